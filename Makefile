@@ -1,0 +1,32 @@
+# Two commands on a fresh machine with Python 3.11 and pip:  make run   and   make test
+PYTHON ?= python3
+VENV   := .venv
+BIN    := $(VENV)/bin
+STAMP  := $(VENV)/.installed
+
+.PHONY: run test bench paper linear clean
+
+$(STAMP): pyproject.toml
+	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "Python 3.11 or newer is needed (found " + sys.version.split()[0] + ")")'
+	$(PYTHON) -m venv $(VENV)
+	$(BIN)/python -m pip install --quiet --upgrade pip
+	$(BIN)/python -m pip install --quiet -e '.[test]'
+	@touch $(STAMP)
+
+run: $(STAMP)
+	$(BIN)/mpbft flight-test
+
+test: $(STAMP)
+	$(BIN)/python -m pytest -q
+
+bench: $(STAMP)
+	$(BIN)/mpbft bench
+
+paper: $(STAMP)
+	$(BIN)/mpbft paper
+
+linear: $(STAMP)
+	$(BIN)/mpbft linear
+
+clean:
+	rm -rf $(VENV) runs .pytest_cache *.egg-info

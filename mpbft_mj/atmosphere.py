@@ -1,0 +1,79 @@
+"""US Standard Atmosphere 1976, from the maintained ``fluids`` library, with a fast lookup.
+
+``fluids.atmosphere.ATMOSPHERE_1976`` takes *geometric* altitude and converts it to geopotential
+altitude internally, as the standard requires. One call costs a few microseconds, too slow for the
+physics hot path (RK4 asks for the drag four times a step), so :func:`density_lookup` samples the
+library once on a fine grid and interpolates ``ln(rho)`` linearly. Within an isothermal layer that
+is exact; within a gradient layer the relative error is below ``dh**2 / 8 * |d2 ln(rho)/dh2|``,
+about 1e-7 at the 20 m grid used here (tested against the library at random heights).
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Callable
+
+import numpy as np
+from fluids.atmosphere import ATMOSPHERE_1976
+
+#: Highest geometric altitude of the 1976 standard's lower atmosphere model, m.
+MAX_ALTITUDE_M = 86_000.0
+
+
+def density_kg_m3(altitude_m: float) -> float:
+    """Air density at geometric altitude ``altitude_m`` (m above mean sea level), kg/m^3.
+
+    Heights below 0 m are clamped to 0 m and above 86 km to 86 km.
+    """
+    return float(ATMOSPHERE_1976(min(max(float(altitude_m), 0.0), MAX_ALTITUDE_M)).rho)
+
+
+def state(altitude_m: float) -> dict[str, float]:
+    """Temperature (K), pressure (Pa), density (kg/m^3) and speed of sound (m/s) at a height."""
+    atm = ATMOSPHERE_1976(min(max(float(altitude_m), 0.0), MAX_ALTITUDE_M))
+    return {
+        "temperature_k": float(atm.T),
+        "pressure_pa": float(atm.P),
+        "density_kg_m3": float(atm.rho),
+        "speed_of_sound_m_s": float(atm.v_sonic),
+    }
+
+
+def density_lookup(*, step_m: float = 20.0, offset_m: float = 0.0) -> Callable[[float], float]:
+    """A fast ``rho(altitude_m)`` (kg/m^3) sampled from the library on a ``step_m`` grid.
+
+    Args:
+        step_m: grid spacing, m; must divide 86 km.
+        offset_m: height added to the argument (the site's elevation above MSL), m.
+
+    The returned function interpolates ``ln(rho)`` linearly and clamps to the 0-86 km range.
+    It is a plain closure (no attribute look-ups), because the physics calls it at every stage.
+    """
+    log_rho = _log_density_grid(float(step_m))
+    inv_step = 1.0 / float(step_m)
+    offset = float(offset_m)
+    last = len(log_rho) - 2
+    exp = math.exp
+
+    def rho(altitude_m: float) -> float:
+        x = (altitude_m + offset) * inv_step
+        if x <= 0.0:
+            return exp(log_rho[0])
+        i = int(x)
+        if i > last:
+            return exp(log_rho[last + 1])
+        lo = log_rho[i]
+        return exp(lo + (log_rho[i + 1] - lo) * (x - i))
+
+    return rho
+
+
+@functools.lru_cache(maxsize=4)
+def _log_density_grid(step_m: float) -> tuple[float, ...]:
+    n = MAX_ALTITUDE_M / step_m
+    if step_m <= 0.0 or abs(n - round(n)) > 1e-9:
+        raise ValueError(f"step_m = {step_m!r} must be positive and divide {MAX_ALTITUDE_M} m")
+    heights = np.linspace(0.0, MAX_ALTITUDE_M, int(round(n)) + 1)
+    # A tuple of Python floats: indexing it in the hot path is cheaper than indexing numpy.
+    return tuple(math.log(ATMOSPHERE_1976(float(h)).rho) for h in heights)

@@ -1,0 +1,179 @@
+"""``mpbft``: the command line. Every error the user can cause becomes one line and exit code 2."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+from typing import Sequence
+
+from .errors import ConfigError, MpbftError, OutputError, SimulationDiverged
+
+EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+
+
+class _Parser(argparse.ArgumentParser):
+    """argparse, but a usage error is one line (and exit 2)."""
+
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
+
+
+def _finite_float(text: str) -> float:
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    return value
+
+
+def _load_scenario(args: argparse.Namespace):
+    from .assets import scenario_path
+    from .params import Scenario
+
+    if getattr(args, "config", None) and getattr(args, "scenario", None):
+        raise ConfigError("give either --config FILE or --scenario NAME, not both")
+    if getattr(args, "config", None):
+        scenario = Scenario.from_toml(args.config)
+    elif getattr(args, "scenario", None):
+        scenario = Scenario.from_toml(scenario_path(args.scenario))
+    else:
+        scenario = Scenario()
+    scenario = scenario.with_gains(kp=getattr(args, "kp", None), ki=getattr(args, "ki", None), kd=getattr(args, "kd", None))
+    sim_changes = {}
+    if getattr(args, "duration", None) is not None:
+        sim_changes["duration_s"] = args.duration
+    if getattr(args, "linearized", False):
+        sim_changes["linearized"] = True
+    if getattr(args, "integrator", None):
+        sim_changes["integrator"] = args.integrator
+    if sim_changes:
+        scenario = scenario.replace(sim=dataclasses.replace(scenario.sim, **sim_changes))
+    return scenario
+
+
+def _add_scenario_args(p: argparse.ArgumentParser, *, gains: bool = True) -> None:
+    p.add_argument("--config", metavar="FILE.toml", help="scenario file (see assets/scenarios/)")
+    p.add_argument("--scenario", metavar="NAME", help="built-in scenario from assets/scenarios/")
+    if gains:
+        p.add_argument("--kp", type=_finite_float, help="proportional gain (overrides the scenario)")
+        p.add_argument("--ki", type=_finite_float, help="integral gain")
+        p.add_argument("--kd", type=_finite_float, help="derivative gain")
+
+
+# --------------------------------------------------------------------------------------------
+# commands
+
+
+def cmd_flight_test(args: argparse.Namespace) -> int:
+    from .flighttest import evaluate, format_report, incomplete_json, prepare_out_dir, write_json, write_results, write_trace_csv
+    from .sim import Flight
+
+    scenario = _load_scenario(args)
+    out_dir = prepare_out_dir(args.out)  # fail on an unwritable folder before flying
+    flight = Flight(scenario)
+    try:
+        trace = flight.run()
+    except (SimulationDiverged, KeyboardInterrupt) as exc:
+        partial = getattr(exc, "trace", None)
+        if partial is not None:
+            write_trace_csv(partial, out_dir / "trace.csv")
+            write_json(incomplete_json(partial), out_dir / "metrics.json")
+        if isinstance(exc, KeyboardInterrupt):
+            print(f"mpbft: interrupted; partial results in {out_dir}", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        print(f"mpbft: flight stopped: {exc}; partial results in {out_dir}", file=sys.stderr)
+        return EXIT_FAILED
+    result = evaluate(trace)
+    paths = write_results(result, out_dir, plots=not args.no_plots)
+    if args.json:
+        print(json.dumps(result.to_json(), indent=2))
+    else:
+        print(format_report(result))
+        print()
+        print(f"results in {out_dir}/: " + ", ".join(p.name for p in paths.values()))
+    return EXIT_OK
+
+
+def cmd_linear(args: argparse.Namespace) -> int:
+    from .linear import describe, format_description
+
+    desc = describe(_load_scenario(args))
+    print(json.dumps(desc, indent=2) if args.json else format_description(desc))
+    return EXIT_OK
+
+
+def cmd_paper(args: argparse.Namespace) -> int:
+    from .flighttest import evaluate
+    from .paper import format_table2
+    from .params import Scenario
+    from .sim import fly
+
+    result = evaluate(fly(Scenario()))
+    print("Paper Table 2 (claims) beside this simulation of the paper's own model and gains\n")
+    print(format_table2(result))
+    return EXIT_OK
+
+
+def cmd_bench(args: argparse.Namespace) -> int:
+    from .bench import format_bench, run_bench
+
+    if args.repeats < 1:
+        raise ConfigError(f"--repeats {args.repeats}: must be >= 1")
+    results = run_bench(_load_scenario(args), repeats=args.repeats)
+    print(json.dumps(results, indent=2) if args.json else format_bench(results))
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = _Parser(prog="mpbft", description="Virtual flight-test bench for reusable-rocket attitude control.")
+    sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
+
+    p = sub.add_parser("flight-test", help="fly a scenario, score it, cross-check it, write results")
+    _add_scenario_args(p)
+    p.add_argument("--duration", type=_finite_float, metavar="S", help="simulated time, s")
+    p.add_argument("--integrator", choices=("RK4", "Euler", "implicit", "implicitfast"), help="MuJoCo integrator")
+    p.add_argument("--linearized", action="store_true", help="use theta for sin(theta) (exact linear comparison)")
+    p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
+    p.add_argument("--json", action="store_true", help="print metrics.json instead of the table")
+    p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.set_defaults(func=cmd_flight_test)
+
+    p = sub.add_parser("linear", help="the analytic linear model: matrices, transfer functions, Routh, poles, margins")
+    _add_scenario_args(p)
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_linear)
+
+    p = sub.add_parser("paper", help="the paper's Table 2 claims beside this simulation and the linear model")
+    p.set_defaults(func=cmd_paper)
+
+    p = sub.add_parser("bench", help="simulation speed against a plain mj_step loop, in one run")
+    _add_scenario_args(p, gains=False)
+    p.add_argument("--repeats", type=int, default=3, help="best of N (default 3)")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_bench)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.func(args)
+    except (ConfigError, OutputError) as exc:
+        print(f"mpbft: error: {exc}", file=sys.stderr)
+        return EXIT_USAGE
+    except MpbftError as exc:
+        print(f"mpbft: error: {exc}", file=sys.stderr)
+        return EXIT_FAILED
+    except KeyboardInterrupt:
+        print("mpbft: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())

@@ -1,0 +1,29 @@
+"""The package's exceptions: one place, each a subclass of the matching built-in."""
+
+from __future__ import annotations
+
+
+class MpbftError(Exception):
+    """Base of every error this package raises on purpose."""
+
+
+class ConfigError(MpbftError, ValueError):
+    """A parameter, scenario file or command-line value is invalid.
+
+    The message names the bad value and says what would be valid.
+    """
+
+
+class SimulationDiverged(MpbftError, RuntimeError):
+    """The simulation produced a non-finite or runaway state, or MuJoCo warned.
+
+    Raised instead of letting MuJoCo silently reset the data.
+    """
+
+
+class OutputError(MpbftError, OSError):
+    """Results could not be written where the user asked."""
+
+
+class RecordingError(MpbftError, ValueError):
+    """A recording (.rrd) is missing, unreadable or lacks the expected entities."""

@@ -1,0 +1,292 @@
+"""A flight test: fly the scenario, score it, cross-check it against the linear model, report it."""
+
+from __future__ import annotations
+
+import csv
+import json
+import math
+import platform
+from dataclasses import dataclass
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from tabulate import tabulate
+
+from . import linear
+from .errors import OutputError
+from .metrics import METRIC_KEYS, StepMetrics, Verdict, judge, step_metrics
+from .params import Scenario
+from .sim import Trace
+
+
+@dataclass(frozen=True)
+class CrossCheck:
+    """How far the MuJoCo pitch trace is from the linear model, on the same sample grid (deg).
+
+    Attributes:
+        max_abs_error_deg: against the analytic continuous-time closed loop (Eq. 14).
+        sampled_data_max_abs_error_deg: against the exact sampled-data model of this controller's
+            difference equations with a zero-order-hold plant (no sample-and-hold difference left;
+            what remains is integration error and, unless ``linearized``, the ``sin`` nonlinearity).
+        linearized: whether the MuJoCo run used ``theta`` for ``sin(theta)``.
+        samples: number of samples compared.
+    """
+
+    max_abs_error_deg: float
+    sampled_data_max_abs_error_deg: float
+    linearized: bool
+    samples: int
+
+    def as_dict(self) -> dict[str, Any]:
+        return {
+            "max_abs_error_deg": self.max_abs_error_deg,
+            "sampled_data_max_abs_error_deg": self.sampled_data_max_abs_error_deg,
+            "linear_model": "continuous-time closed loop T(s) = Gc Gp / (1 + Gc Gp), Eq. 14",
+            "sampled_data_model": "ZOH plant + the PID's difference equations at the control period",
+            "linearized": self.linearized,
+            "samples": self.samples,
+        }
+
+
+def cross_check(trace: Trace) -> tuple[CrossCheck, linear.LinearResponse]:
+    """Compare a trace with both linear models; returns the check and the continuous response."""
+    s = trace.scenario
+    cont = linear.response(s, sampled_data=False, t_s=trace.t_s)
+    disc = linear.response(s, sampled_data=True, t_s=trace.t_s)
+    err_c = float(np.max(np.abs(np.degrees(trace.theta_rad - cont.theta_rad))))
+    err_d = float(np.max(np.abs(np.degrees(trace.theta_rad - disc.theta_rad))))
+    return CrossCheck(err_c, err_d, s.sim.linearized, len(trace)), cont
+
+
+def score_trace(scenario: Scenario, t_s: np.ndarray, theta_rad: np.ndarray, u_rad: np.ndarray | None) -> StepMetrics:
+    """Metrics of a pitch response for ``scenario``'s command (MuJoCo trace or linear model)."""
+    c = scenario.command
+    u = None if u_rad is None else np.asarray(u_rad)
+    return step_metrics(
+        t_s, np.degrees(theta_rad),
+        step_time_s=c.step_time_s, initial_deg=c.initial_deg, step_deg=c.step_deg,
+        u_rad=u, moment_n_m=None if u is None else u * scenario.vehicle.control_effectiveness_n_m_rad,
+        band=scenario.thresholds.settling_band, reference=scenario.thresholds.reference,
+    )
+
+
+@dataclass(frozen=True)
+class FlightTestResult:
+    """Everything a flight test reports."""
+
+    trace: Trace
+    metrics: StepMetrics
+    verdict: Verdict
+    linear_metrics: StepMetrics
+    poles: linear.PoleSummary
+    check: CrossCheck
+    linear_response: linear.LinearResponse
+
+    @property
+    def scenario(self) -> Scenario:
+        return self.trace.scenario
+
+    @property
+    def gimbal_limit_rad(self) -> float:
+        return math.radians(self.scenario.controller.gimbal_limit_deg)
+
+    def to_json(self) -> dict[str, Any]:
+        s = self.scenario
+        th = s.thresholds
+        out: dict[str, Any] = {"scenario": s.name, "complete": self.trace.complete, "stop_reason": self.trace.stop_reason}
+        m = self.metrics.as_dict()
+        out.update({k: m[k] for k in METRIC_KEYS})
+        out["metric_reference"] = self.metrics.reference
+        out["peak_actuator_demand_rad"] = self.metrics.peak_actuator_demand_rad
+        out["gimbal_limit_rad"] = self.gimbal_limit_rad
+        out["gimbal_limit_exceeded"] = self.verdict.gimbal_ok is False
+        out["thresholds"] = {
+            "rise_time_s": {"max": th.rise_time_s},
+            "settling_time_s": {"max": th.settling_time_s, "band": th.settling_band},
+            "overshoot_pct": {"max": th.overshoot_pct},
+            "steady_state_error_deg": {"max": th.steady_state_error_deg},
+            "damping_ratio": {"min": th.damping_ratio_min},
+        }
+        v = self.verdict.as_dict()
+        out["passed"] = {k: v[k] for k in ("rise_time_s", "settling_time_s", "overshoot_pct",
+                                            "steady_state_error_deg", "damping_ratio", "overall")}
+        lm = self.linear_metrics.as_dict()
+        out["linear_model"] = {
+            "metrics": {k: lm[k] for k in METRIC_KEYS},
+            "dominant_pole": _complex(self.poles.dominant_pole),
+            "dominant_damping_ratio": self.poles.dominant_damping_ratio,
+            "dominant_natural_frequency_rad_s": self.poles.dominant_natural_frequency_rad_s,
+            "least_damped_ratio": self.poles.least_damped_ratio,
+            "poles": [_complex(p) for p in self.poles.poles],
+            "stable": self.poles.stable,
+        }
+        out["cross_check"] = self.check.as_dict()
+        out["parameters"] = s.to_dict()
+        out["wall_time_s"] = self.trace.wall_time_s
+        out["software"] = software_versions()
+        return out
+
+
+def _complex(z: complex) -> list[float]:
+    return [float(z.real), float(z.imag)]
+
+
+def evaluate(trace: Trace) -> FlightTestResult:
+    """Score a (complete) trace and cross-check it against the linear model."""
+    s = trace.scenario
+    metrics = score_trace(s, trace.t_s, trace.theta_rad, trace.u_rad)
+    verdict = judge(metrics, s.thresholds, gimbal_limit_rad=math.radians(s.controller.gimbal_limit_deg))
+    check, cont = cross_check(trace)
+    lin_metrics = score_trace(s, cont.t_s, cont.theta_rad, cont.u_rad)
+    poles = linear.pole_summary(linear.closed_loop(s).poles())
+    return FlightTestResult(trace, metrics, verdict, lin_metrics, poles, check, cont)
+
+
+def software_versions() -> dict[str, str]:
+    out = {"python": platform.python_version()}
+    for dist in ("mpbft-mj", "mujoco", "control", "numpy", "scipy", "rerun-sdk", "fluids"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            out[dist] = "not installed"
+    return out
+
+
+# --------------------------------------------------------------------------------------------
+# presentation
+
+
+def _fmt(x: float | None, unit: str = "", digits: int = 4) -> str:
+    if x is None:
+        return "never" if unit == " s" else "n/a"
+    return f"{x:.{digits}g}{unit}"
+
+
+def requirements_table(result: FlightTestResult) -> list[list[str]]:
+    """Rows: metric, value, linear model, threshold, verdict."""
+    m, lm, th, v = result.metrics, result.linear_metrics, result.scenario.thresholds, result.verdict
+    ok = lambda b: "PASS" if b else "FAIL"  # noqa: E731
+    rows = [
+        ["rise time (10-90 %)", _fmt(m.rise_time_s, " s"), _fmt(lm.rise_time_s, " s"), f"< {th.rise_time_s:g} s", ok(v.rise_time_s)],
+        [f"settling time ({th.settling_band:.0%})", _fmt(m.settling_time_s, " s"), _fmt(lm.settling_time_s, " s"),
+         f"< {th.settling_time_s:g} s", ok(v.settling_time_s)],
+        ["overshoot", _fmt(m.overshoot_pct, " %"), _fmt(lm.overshoot_pct, " %"), f"< {th.overshoot_pct:g} %", ok(v.overshoot_pct)],
+        ["steady-state error", _fmt(m.steady_state_error_deg, " deg"), _fmt(lm.steady_state_error_deg, " deg"),
+         f"< {th.steady_state_error_deg:g} deg", ok(v.steady_state_error_deg)],
+        ["damping ratio (from overshoot)", _fmt(m.damping_ratio), _fmt(lm.damping_ratio), f"> {th.damping_ratio_min:g}",
+         ok(v.damping_ratio)],
+        ["peak time", _fmt(m.peak_time_s, " s"), _fmt(lm.peak_time_s, " s"), "-", "reported"],
+        ["natural frequency (from overshoot)", _fmt(m.natural_frequency_rad_s, " rad/s"),
+         _fmt(lm.natural_frequency_rad_s, " rad/s"), "-", "reported"],
+        ["IAE", _fmt(m.iae_deg_s, " deg s"), _fmt(lm.iae_deg_s, " deg s"), "-", "reported"],
+        ["ITAE", _fmt(m.itae_deg_s2, " deg s^2"), _fmt(lm.itae_deg_s2, " deg s^2"), "-", "reported"],
+        ["u RMS", _fmt(m.u_rms_rad, " rad"), _fmt(lm.u_rms_rad, " rad"), "-", "reported"],
+        ["control moment RMS", _fmt(m.control_moment_rms_nm, " N m"), _fmt(lm.control_moment_rms_nm, " N m"), "-", "reported"],
+        ["peak gimbal demand", _fmt(m.peak_actuator_demand_rad, " rad"), _fmt(lm.peak_actuator_demand_rad, " rad"),
+         f"<= {result.gimbal_limit_rad:.4g} rad ({result.scenario.controller.gimbal_limit_deg:g} deg)",
+         "FLAG: exceeds gimbal limit" if result.verdict.gimbal_ok is False else "ok"],
+    ]
+    return rows
+
+
+def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
+    """The requirements table, the dominant poles and the cross-check, as text."""
+    s = result.scenario
+    head = ["metric", "MuJoCo", "linear model", "threshold", "verdict"]
+    table = tabulate(requirements_table(result), headers=head, tablefmt=fmt)
+    p = result.poles
+    lines = [
+        f"flight test '{s.name}': Kp={s.controller.kp:g} Ki={s.controller.ki:g} Kd={s.controller.kd:g} "
+        f"tau_f={s.controller.derivative_filter_s:g} s (derivative on {s.controller.derivative_on}), "
+        f"{s.command.step_deg:g} deg step at t={s.command.step_time_s:g} s, {s.sim.duration_s:g} s, "
+        f"physics {1.0 / s.sim.physics_dt_s:g} Hz {s.sim.integrator}, control {1.0 / s.sim.control_period_s:g} Hz"
+        + (", linearized" if s.sim.linearized else ""),
+        "",
+        table,
+        "",
+        f"overall: {'PASS' if result.verdict.overall else 'FAIL'} (metrics relative to the {result.metrics.reference}"
+        + (" value" if result.metrics.reference == "final" else "") + ")",
+        f"linear model: dominant pole {p.dominant_pole.real:.4g}{p.dominant_pole.imag:+.4g}j "
+        f"(zeta {p.dominant_damping_ratio:.3g}, wn {p.dominant_natural_frequency_rad_s:.4g} rad/s); "
+        f"least damped zeta {p.least_damped_ratio:.3g}; {'stable' if p.stable else 'UNSTABLE'}",
+        f"cross-check: max |theta_MuJoCo - theta_linear| = {result.check.max_abs_error_deg:.3g} deg (continuous-time, Eq. 14); "
+        f"{result.check.sampled_data_max_abs_error_deg:.3g} deg (exact sampled-data model)",
+    ]
+    return "\n".join(lines)
+
+
+def write_results(result: FlightTestResult, out_dir: Path, *, plots: bool = True) -> dict[str, Path]:
+    """Write ``metrics.json``, ``trace.csv`` and the two PNG plots into ``out_dir``."""
+    paths = {
+        "metrics": out_dir / "metrics.json",
+        "trace": out_dir / "trace.csv",
+    }
+    write_trace_csv(result.trace, paths["trace"])
+    write_json(result.to_json(), paths["metrics"])
+    if plots:
+        from .plots import plot_flight
+
+        paths.update(plot_flight(result, out_dir))
+    return paths
+
+
+def write_trace_csv(trace: Trace, path: Path) -> None:
+    header, data = trace.csv_table()
+    try:
+        with open(path, "w", newline="", encoding="utf-8") as fh:
+            w = csv.writer(fh)
+            w.writerow(header)
+            w.writerows([repr(float(x)) for x in row] for row in data)
+    except OSError as exc:
+        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+
+
+def write_json(obj: dict[str, Any], path: Path) -> None:
+    try:
+        path.write_text(json.dumps(obj, indent=2, allow_nan=False, default=_json_default) + "\n", encoding="utf-8")
+    except OSError as exc:
+        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+
+
+def _json_default(x: Any) -> Any:
+    if isinstance(x, (np.floating, np.integer)):
+        return x.item()
+    if isinstance(x, np.ndarray):
+        return x.tolist()
+    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
+
+
+def prepare_out_dir(out: str | Path | None) -> Path:
+    """Create (or accept) the output folder; ``None`` means ``runs/<timestamp>/``.
+
+    Raises :class:`OutputError` when it cannot be created or written.
+    """
+    import datetime
+    import os
+
+    if out is None:
+        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
+        out = Path("runs") / stamp
+    path = Path(out)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise OutputError(f"cannot create output folder {str(path)!r}: {exc.strerror or exc}") from None
+    if not path.is_dir() or not os.access(path, os.W_OK | os.X_OK):
+        raise OutputError(f"output folder {str(path)!r} is not a writable folder")
+    return path
+
+
+def incomplete_json(trace: Trace) -> dict[str, Any]:
+    """``metrics.json`` content for a run that stopped early: what is known, marked incomplete."""
+    return {
+        "scenario": trace.scenario.name,
+        "complete": False,
+        "stop_reason": trace.stop_reason,
+        "samples_recorded": len(trace),
+        "last_time_s": float(trace.t_s[-1]) if len(trace) else None,
+        "parameters": trace.scenario.to_dict(),
+        "software": software_versions(),
+    }

@@ -1,0 +1,441 @@
+"""The analytic linear model (paper Eq. 6-16) with python-control, and its responses.
+
+Signals: ``delta`` (gimbal deflection, rad) and ``m_dist`` (disturbance torque, N m) into the plant;
+``theta`` (rad) and ``q`` (rad/s) out. The controller takes ``r`` and ``theta`` and gives ``delta``.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import control
+import numpy as np
+
+from .params import ControllerConfig, Scenario, Vehicle
+
+
+# --------------------------------------------------------------------------------------------
+# plant and controller
+
+
+def plant_matrices(vehicle: Vehicle) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``A, B, C, D`` of Eq. 7, state ``[theta, q]``, input ``u = delta`` (rad)."""
+    i = vehicle.inertia_yy_kg_m2
+    a = np.array([[0.0, 1.0], [-vehicle.restoring_stiffness_n_m_rad / i, -vehicle.pitch_damping_n_m_s_rad / i]])
+    b = np.array([[0.0], [vehicle.control_effectiveness_n_m_rad / i]])
+    c = np.array([[1.0, 0.0]])
+    d = np.array([[0.0]])
+    return a, b, c, d
+
+
+def plant(vehicle: Vehicle) -> control.StateSpace:
+    """The pitch plant with the disturbance input: inputs ``delta, m_dist``; outputs ``theta, q``."""
+    a, b, _, _ = plant_matrices(vehicle)
+    b2 = np.hstack([b, [[0.0], [1.0 / vehicle.inertia_yy_kg_m2]]])
+    return control.ss(
+        a, b2, np.eye(2), np.zeros((2, 2)),
+        inputs=["delta", "m_dist"], outputs=["theta", "q"], states=["theta", "q"], name="plant",
+    )
+
+
+def plant_tf(vehicle: Vehicle) -> control.TransferFunction:
+    """``G_p(s) = k_delta / (I_yy s^2 + C_q s + T l)`` (Eq. 11-12)."""
+    return control.tf(
+        [vehicle.control_effectiveness_n_m_rad],
+        [vehicle.inertia_yy_kg_m2, vehicle.pitch_damping_n_m_s_rad, vehicle.restoring_stiffness_n_m_rad],
+    )
+
+
+def controller_tf(ctrl: ControllerConfig, *, ideal: bool = False) -> control.TransferFunction:
+    """``G_c(s) = Kp + Ki/s + Kd s/(tau_f s + 1)`` (Eq. 13); ``ideal`` drops the filter."""
+    s = control.tf("s")
+    deriv = ctrl.kd * s if ideal else ctrl.kd * s / (ctrl.derivative_filter_s * s + 1)
+    return ctrl.kp + ctrl.ki / s + deriv
+
+
+def controller(ctrl: ControllerConfig) -> control.StateSpace:
+    """The PID as a state-space system with inputs ``r, theta`` and output ``delta``.
+
+    States ``[integral, filter]``: ``S' = r - theta``; ``tau f' = z - f`` with ``z = r - theta``
+    (derivative on error) or ``z = -theta`` (on measurement);
+    ``delta = Kp (r - theta) + Ki S + Kd (z - f) / tau``. Output limits are not modelled.
+    """
+    tau = ctrl.derivative_filter_s
+    # z as a row over the inputs [r, theta]
+    z = np.array([0.0, -1.0]) if ctrl.derivative_on == "measurement" else np.array([1.0, -1.0])
+    a = np.array([[0.0, 0.0], [0.0, -1.0 / tau]])
+    b = np.vstack([[1.0, -1.0], z / tau])
+    c = np.array([[ctrl.ki, -ctrl.kd / tau]])
+    d = (ctrl.kp * np.array([1.0, -1.0]) + ctrl.kd * z / tau).reshape(1, 2)
+    return control.ss(a, b, c, d, inputs=["r", "theta"], outputs=["delta"], states=["integral", "filter"],
+                      name="pid")
+
+
+def closed_loop(scenario: Scenario, *, sample_period_s: float | None = None) -> control.StateSpace:
+    """The closed pitch loop: inputs ``r, m_dist``; outputs ``theta, q, delta``.
+
+    States ``[theta, q, integral, filter]``. With ``sample_period_s`` it is the exact sampled-data
+    loop: plant discretised with a zero-order hold on ``delta`` and ``m_dist``, controller the
+    ZOH-equivalent difference equations of :class:`mpbft_mj.controller.PID`.
+    """
+    p = plant(scenario.vehicle)
+    c = controller(scenario.controller)
+    if sample_period_s is not None:
+        p = control.c2d(p, sample_period_s, "zoh")
+        c = control.c2d(c, sample_period_s, "zoh")
+    return control.interconnect(
+        [p, c], inplist=["r", "m_dist"], outlist=["theta", "q", "delta"],
+        inputs=["r", "m_dist"], outputs=["theta", "q", "delta"], name="closed_loop",
+    )
+
+
+def reference_loop_tf(scenario: Scenario) -> control.TransferFunction:
+    """``theta/r``: ``T(s) = G_c G_p / (1 + G_c G_p)`` for derivative on error (Eq. 14), or
+    ``G_pi G_p / (1 + G_c G_p)`` for derivative on measurement."""
+    gp = plant_tf(scenario.vehicle)
+    gc = controller_tf(scenario.controller)
+    if scenario.controller.derivative_on == "measurement":
+        s = control.tf("s")
+        gpi = scenario.controller.kp + scenario.controller.ki / s
+        return control.minreal(gpi * gp / (1 + gc * gp), verbose=False)
+    return control.feedback(gc * gp, 1)
+
+
+def characteristic_polynomial(vehicle: Vehicle, ctrl: ControllerConfig, *, ideal: bool) -> np.ndarray:
+    """Coefficients, highest power first, of ``1 + G_c G_p = 0`` cleared of denominators.
+
+    Ideal derivative (Eq. 15): ``I s^3 + (C_q + Kd k) s^2 + (T l + Kp k) s + Ki k``.
+    With the filter: ``s (tau s + 1)(I s^2 + C_q s + T l) + k [(Kp tau + Kd) s^2 + (Kp + Ki tau) s + Ki]``.
+    """
+    i, cq, tl = vehicle.inertia_yy_kg_m2, vehicle.pitch_damping_n_m_s_rad, vehicle.restoring_stiffness_n_m_rad
+    k = vehicle.control_effectiveness_n_m_rad
+    kp, ki, kd, tau = ctrl.kp, ctrl.ki, ctrl.kd, ctrl.derivative_filter_s
+    if ideal:
+        return np.array([i, cq + kd * k, tl + kp * k, ki * k])
+    plant_part = np.polymul([tau, 1.0, 0.0], [i, cq, tl])
+    ctrl_part = k * np.array([0.0, 0.0, kp * tau + kd, kp + ki * tau, ki])
+    return np.polyadd(plant_part, ctrl_part)
+
+
+# --------------------------------------------------------------------------------------------
+# Routh-Hurwitz
+
+
+@dataclass(frozen=True)
+class RouthResult:
+    """The Routh array and its verdict.
+
+    Attributes:
+        table: rows of the array (highest power first), each padded to the same length.
+        sign_changes: sign changes in the first column = roots in the right half-plane.
+        stable: all first-column entries positive (or all negative) and none zero.
+        special: note on a zero first-column entry (epsilon method) or an all-zero row.
+    """
+
+    table: tuple[tuple[float, ...], ...]
+    sign_changes: int
+    stable: bool
+    special: str | None
+
+
+def routh_hurwitz(coefficients: np.ndarray, *, epsilon: float = 1e-9) -> RouthResult:
+    """Routh array of a polynomial (highest power first).
+
+    A zero in the first column is replaced by ``epsilon`` times the row scale (then the verdict is
+    "not asymptotically stable"); an all-zero row is replaced by the derivative of the auxiliary
+    polynomial (roots symmetric about the origin, marginal at best).
+    """
+    coeffs = np.trim_zeros(np.asarray(coefficients, dtype=float), "f")
+    n = len(coeffs)
+    width = (n + 1) // 2
+    rows = [np.zeros(width), np.zeros(width)]
+    rows[0][: len(coeffs[0::2])] = coeffs[0::2]
+    rows[1][: len(coeffs[1::2])] = coeffs[1::2]
+    special: str | None = None
+    degenerate = False
+    for idx in range(2, n):
+        above, prev = rows[idx - 2], rows[idx - 1]
+        if np.all(prev == 0.0):
+            order = n - idx  # power of the auxiliary polynomial of row idx-2
+            powers = np.arange(order, -1, -2)[: width]
+            deriv = np.zeros(width)
+            deriv[: len(powers)] = above[: len(powers)] * powers
+            rows[idx - 1] = prev = deriv
+            special = f"all-zero row for s^{n - idx}: auxiliary polynomial used (symmetric roots)"
+            degenerate = True
+        if prev[0] == 0.0:
+            prev = prev.copy()
+            prev[0] = epsilon * max(1.0, float(np.max(np.abs(prev))))
+            rows[idx - 1] = prev
+            special = f"zero first-column entry in row s^{n - idx}: replaced by epsilon"
+            degenerate = True
+        new = np.zeros(width)
+        for j in range(width - 1):
+            new[j] = (prev[0] * above[j + 1] - above[0] * prev[j + 1]) / prev[0]
+        rows.append(new)
+    rows = rows[:n]
+    first = np.array([r[0] for r in rows])
+    signs = np.sign(first[first != 0.0])
+    changes = int(np.sum(signs[1:] != signs[:-1]))
+    stable = changes == 0 and not degenerate and bool(np.all(first != 0.0))
+    return RouthResult(tuple(tuple(float(x) for x in r) for r in rows), changes, stable, special)
+
+
+# --------------------------------------------------------------------------------------------
+# poles, damping, margins
+
+
+@dataclass(frozen=True)
+class PoleSummary:
+    """Closed-loop poles and the derived second-order figures.
+
+    Attributes:
+        poles: closed-loop poles, 1/s.
+        dominant_pole: the pole closest to the imaginary axis (slowest mode).
+        dominant_damping_ratio, dominant_natural_frequency_rad_s: of that pole.
+        least_damped_ratio: smallest damping ratio over all poles.
+        least_damped_frequency_rad_s: natural frequency of that pole.
+        stable: every pole strictly in the left half-plane.
+    """
+
+    poles: tuple[complex, ...]
+    dominant_pole: complex
+    dominant_damping_ratio: float
+    dominant_natural_frequency_rad_s: float
+    least_damped_ratio: float
+    least_damped_frequency_rad_s: float
+    stable: bool
+
+
+def _zeta_wn(p: complex) -> tuple[float, float]:
+    wn = abs(p)
+    return (-p.real / wn if wn > 0 else 1.0), wn
+
+
+def pole_summary(poles: np.ndarray) -> PoleSummary:
+    poles = np.asarray(poles, dtype=complex)
+    order = np.argsort(-poles.real)  # closest to the imaginary axis first
+    dominant = complex(poles[order[0]])
+    zeta_d, wn_d = _zeta_wn(dominant)
+    zetas = [(_zeta_wn(complex(p)), complex(p)) for p in poles]
+    (zeta_l, wn_l), _ = min(zetas, key=lambda x: x[0][0])
+    return PoleSummary(
+        poles=tuple(complex(p) for p in poles[order]),
+        dominant_pole=dominant,
+        dominant_damping_ratio=zeta_d,
+        dominant_natural_frequency_rad_s=wn_d,
+        least_damped_ratio=zeta_l,
+        least_damped_frequency_rad_s=wn_l,
+        stable=bool(np.all(poles.real < 0.0)),
+    )
+
+
+@dataclass(frozen=True)
+class Margins:
+    """Loop-gain margins of ``L = G_c G_p`` (None where the phase or gain never crosses)."""
+
+    gain_margin: float | None
+    gain_margin_db: float | None
+    phase_margin_deg: float | None
+    phase_crossover_rad_s: float | None
+    gain_crossover_rad_s: float | None
+
+
+def margins(scenario: Scenario) -> Margins:
+    loop = controller_tf(scenario.controller) * plant_tf(scenario.vehicle)
+    gm, pm, wpc, wgc = control.margin(loop)
+
+    def clean(x: float) -> float | None:
+        x = float(x)
+        return x if math.isfinite(x) else None
+
+    gm_c = clean(gm)
+    return Margins(
+        gain_margin=gm_c,
+        gain_margin_db=20.0 * math.log10(gm_c) if gm_c and gm_c > 0 else None,
+        phase_margin_deg=clean(pm),
+        phase_crossover_rad_s=clean(wpc),
+        gain_crossover_rad_s=clean(wgc),
+    )
+
+
+# --------------------------------------------------------------------------------------------
+# responses on a flight's time grid
+
+
+def initial_state(scenario: Scenario) -> np.ndarray:
+    """Closed-loop initial state ``[theta, q, integral, filter]`` matching the PID's start-up
+    (the filter starts at its first input, so there is no start-up kick)."""
+    th0 = math.radians(scenario.initial.pitch_deg)
+    q0 = math.radians(scenario.initial.pitch_rate_deg_s)
+    r0 = math.radians(scenario.command.initial_deg)
+    z0 = -th0 if scenario.controller.derivative_on == "measurement" else r0 - th0
+    return np.array([th0, q0, 0.0, z0])
+
+
+def reference_samples(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
+    """The commanded pitch (rad) on a control-sample grid, with the step at the first sample at or
+    after ``step_time_s`` (as the controller sees it)."""
+    period = scenario.sim.control_period_s
+    k_step = int(math.ceil(scenario.command.step_time_s / period - 1e-9))
+    k = np.rint(np.asarray(t_s) / period).astype(int)
+    r0 = math.radians(scenario.command.initial_deg)
+    return np.where(k >= k_step, r0 + math.radians(scenario.command.step_deg), r0)
+
+
+@dataclass(frozen=True)
+class LinearResponse:
+    """Linear-model response on a time grid: ``theta_rad``, ``q_rad_s``, ``u_rad``."""
+
+    t_s: np.ndarray
+    theta_rad: np.ndarray
+    q_rad_s: np.ndarray
+    u_rad: np.ndarray
+
+
+def response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | None = None) -> LinearResponse:
+    """The linear model's response to the scenario's command on the control-sample grid.
+
+    ``sampled_data=False``: the continuous-time loop (Eq. 14), exact at the sample instants (the
+    command is piecewise constant with its jumps on the grid, so the ZOH discretisation of the
+    continuous loop on that grid is exact). ``sampled_data=True``: the exact sampled-data loop of
+    the 1-sample-hold controller and plant. Output limits and the nonlinear ``sin`` are not modelled.
+    """
+    period = scenario.sim.control_period_s
+    if t_s is None:
+        t_s = np.arange(scenario.sim.n_samples) * period
+    t_s = np.asarray(t_s, dtype=float)
+    if sampled_data:
+        loop = closed_loop(scenario, sample_period_s=period)
+    else:
+        loop = control.c2d(closed_loop(scenario), period, "zoh")
+    r = reference_samples(scenario, t_s)
+    u_in = np.vstack([r, np.zeros_like(r)])
+    x = _simulate_discrete(loop, u_in, initial_state(scenario))
+    y = loop.C @ x + loop.D @ u_in
+    return LinearResponse(t_s=t_s, theta_rad=y[0], q_rad_s=y[1], u_rad=y[2])
+
+
+def _simulate_discrete(sys: control.StateSpace, u: np.ndarray, x0: np.ndarray) -> np.ndarray:
+    """States of ``x[k+1] = A x[k] + B u[k]`` at every sample (``scipy.signal.dlsim`` would do the
+    same; the loop is explicit so the recursion is visible)."""
+    a, b = np.asarray(sys.A), np.asarray(sys.B)
+    n = u.shape[1]
+    x = np.empty((a.shape[0], n))
+    x[:, 0] = x0
+    bu = b @ u
+    for k in range(n - 1):
+        x[:, k + 1] = a @ x[:, k] + bu[:, k]
+    return x
+
+
+# --------------------------------------------------------------------------------------------
+# the `mpbft linear` report
+
+
+def _poly_str(coeffs: np.ndarray) -> str:
+    n = len(coeffs) - 1
+    terms = []
+    for i, c in enumerate(coeffs):
+        p = n - i
+        var = "" if p == 0 else ("s" if p == 1 else f"s^{p}")
+        terms.append(f"{c:.6g} {var}".strip())
+    return " + ".join(terms).replace("+ -", "- ")
+
+
+def describe(scenario: Scenario) -> dict:
+    """Everything ``mpbft linear`` prints, as plain data (JSON-ready)."""
+    v, c = scenario.vehicle, scenario.controller
+    a, b, cc, d = plant_matrices(v)
+    gp, gc = plant_tf(v), controller_tf(c)
+    t_cl = reference_loop_tf(scenario)
+    ideal = characteristic_polynomial(v, c, ideal=True)
+    filt = characteristic_polynomial(v, c, ideal=False)
+    cl = closed_loop(scenario)
+    poles = pole_summary(cl.poles())
+    poles_ideal = pole_summary(np.roots(ideal))
+    mg = margins(scenario)
+
+    def tf_dict(sys: control.TransferFunction) -> dict:
+        return {"num": np.asarray(sys.num[0][0], dtype=float).tolist(), "den": np.asarray(sys.den[0][0], dtype=float).tolist()}
+
+    def routh_dict(coeffs: np.ndarray) -> dict:
+        r = routh_hurwitz(coeffs)
+        return {"coefficients": coeffs.tolist(), "polynomial": _poly_str(coeffs), "table": r.table,
+                "sign_changes": r.sign_changes, "stable": r.stable, "note": r.special}
+
+    def pole_dict(p: PoleSummary) -> dict:
+        return {
+            "poles": [[z.real, z.imag] for z in p.poles],
+            "dominant_pole": [p.dominant_pole.real, p.dominant_pole.imag],
+            "dominant_damping_ratio": p.dominant_damping_ratio,
+            "dominant_natural_frequency_rad_s": p.dominant_natural_frequency_rad_s,
+            "least_damped_ratio": p.least_damped_ratio,
+            "least_damped_frequency_rad_s": p.least_damped_frequency_rad_s,
+            "stable": p.stable,
+        }
+
+    return {
+        "state_space": {"A": a.tolist(), "B": b.tolist(), "C": cc.tolist(), "D": d.tolist(),
+                        "states": ["theta_rad", "q_rad_s"], "input": "delta_rad"},
+        "plant_tf": tf_dict(gp),
+        "controller_tf": tf_dict(gc),
+        "closed_loop_tf": tf_dict(t_cl),
+        "characteristic_ideal_derivative": routh_dict(ideal),
+        "characteristic_filtered_derivative": routh_dict(filt),
+        "poles_filtered": pole_dict(poles),
+        "poles_ideal": pole_dict(poles_ideal),
+        "margins": {
+            "gain_margin": mg.gain_margin, "gain_margin_db": mg.gain_margin_db,
+            "phase_margin_deg": mg.phase_margin_deg, "phase_crossover_rad_s": mg.phase_crossover_rad_s,
+            "gain_crossover_rad_s": mg.gain_crossover_rad_s,
+        },
+        "parameters": {"vehicle": scenario.to_dict()["vehicle"], "controller": scenario.to_dict()["controller"]},
+    }
+
+
+def format_description(desc: dict) -> str:
+    """Human-readable text of :func:`describe`."""
+    from tabulate import tabulate
+
+    ss = desc["state_space"]
+    out = ["Linearised pitch plant (Eq. 6-7), x = [theta, q], u = delta:"]
+    for name in ("A", "B", "C", "D"):
+        rows = ss[name]
+        out.append(f"  {name} = " + "; ".join("[" + ", ".join(f"{x:.6g}" for x in r) + "]" for r in rows))
+
+    def tf_line(label: str, tfd: dict) -> str:
+        return f"{label} = ({_poly_str(np.array(tfd['num']))}) / ({_poly_str(np.array(tfd['den']))})"
+
+    out += ["", tf_line("G_p(s) (Eq. 11-12)", desc["plant_tf"]), tf_line("G_c(s) (Eq. 13)", desc["controller_tf"]),
+            tf_line("T(s) (Eq. 14)", desc["closed_loop_tf"]), ""]
+    for key, label in (("characteristic_ideal_derivative", "ideal derivative (Eq. 15-16)"),
+                       ("characteristic_filtered_derivative", "filtered derivative")):
+        r = desc[key]
+        out.append(f"Characteristic polynomial, {label}: {r['polynomial']}")
+        n = len(r["table"])
+        rows = [[f"s^{n - 1 - i}"] + [f"{x:.6g}" for x in row] for i, row in enumerate(r["table"])]
+        out.append(tabulate(rows, tablefmt="plain"))
+        verdict = "stable (no sign change in the first column)" if r["stable"] else (
+            f"NOT stable: {r['sign_changes']} sign change(s) in the first column")
+        out.append(f"Routh-Hurwitz: {verdict}" + (f"; {r['note']}" if r["note"] else ""))
+        out.append("")
+    for key, label in (("poles_filtered", "with the filter"), ("poles_ideal", "ideal derivative")):
+        p = desc[key]
+        poles = ", ".join(f"{re:.5g}{im:+.5g}j" if im else f"{re:.5g}" for re, im in p["poles"])
+        out.append(f"Closed-loop poles, {label}: {poles}")
+        out.append(
+            f"  dominant pole {p['dominant_pole'][0]:.5g}{p['dominant_pole'][1]:+.5g}j: zeta {p['dominant_damping_ratio']:.4g}, "
+            f"wn {p['dominant_natural_frequency_rad_s']:.4g} rad/s (time constant {1.0 / max(-p['dominant_pole'][0], 1e-300):.4g} s); "
+            f"least damped zeta {p['least_damped_ratio']:.4g} at {p['least_damped_frequency_rad_s']:.4g} rad/s"
+        )
+    m = desc["margins"]
+
+    def opt(x: float | None, unit: str) -> str:
+        return "infinite (no crossing)" if x is None else f"{x:.4g}{unit}"
+
+    out += ["", f"Loop margins of Gc Gp: gain margin {opt(m['gain_margin_db'], ' dB')} "
+                f"(at {opt(m['phase_crossover_rad_s'], ' rad/s')}), phase margin {opt(m['phase_margin_deg'], ' deg')} "
+                f"(at {opt(m['gain_crossover_rad_s'], ' rad/s')})"]
+    return "\n".join(out)

@@ -1,0 +1,158 @@
+"""Builds the MuJoCo model of the rocket from the parameter objects, in one place.
+
+``assets/scene.xml`` (which includes ``assets/rocket.xml``) gives the structure: bodies, joints,
+actuators, sensors, materials. :func:`build` loads it with :class:`mujoco.MjSpec` and sets every
+physical number (mass, inertia, actuator gear, integrator, gravity) and every geometry size from the
+validated :class:`~mpbft_mj.params.Scenario`, then compiles. Consumers that draw the vehicle (the
+Rerun sink, the FlightGear model) read the compiled model's geoms, so there is one geometry.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import mujoco
+import numpy as np
+
+from .assets import asset_path
+from .errors import ConfigError
+from .params import Geometry, Scenario, SimOptions, Vehicle
+
+_INTEGRATORS = {
+    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
+    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+}
+
+
+@dataclass(frozen=True)
+class RocketModel:
+    """A compiled model and the named indices the simulator needs.
+
+    Attributes:
+        model: the compiled :class:`mujoco.MjModel`.
+        altitude_qpos, pitch_qpos: indices into ``qpos`` of the slide (m) and hinge (rad) joints.
+        altitude_dof, pitch_dof: indices into ``qvel``/``qfrc_*`` of the same joints.
+        thrust_actuator, tvc_actuator: actuator ids (thrust in N; gimbal deflection in rad).
+        body_id: id of the rocket body.
+        gimbal_offset_m: height of the gimbal point below the centre of mass, m (the moment arm).
+        bounding_radius_m: radius of a sphere about the CoM that holds every geom, m. While the
+            CoM is higher than this above the ground no contact is possible.
+    """
+
+    model: mujoco.MjModel
+    altitude_qpos: int
+    pitch_qpos: int
+    altitude_dof: int
+    pitch_dof: int
+    thrust_actuator: int
+    tvc_actuator: int
+    body_id: int
+    gimbal_offset_m: float
+    bounding_radius_m: float
+
+
+def _roll_inertia_kg_m2(vehicle: Vehicle) -> float:
+    """Inertia about the long axis. It does not enter the planar model; it only has to make the
+    inertia tensor physical (MuJoCo checks the triangle inequality), so a solid cylinder's value is
+    used, capped below 2 I_yy."""
+    cylinder = 0.5 * vehicle.mass_kg * vehicle.radius_m**2
+    return min(cylinder, 1.9 * vehicle.inertia_yy_kg_m2)
+
+
+def _set_geometry(spec: mujoco.MjSpec, vehicle: Vehicle, geometry: Geometry) -> None:
+    r = vehicle.radius_m
+    z_gimbal = -vehicle.moment_arm_m  # the thrust acts at the gimbal point, l below the CoM
+    z_top = z_gimbal + geometry.body_length_m
+    body = spec.geom("body")
+    body.size = [r, geometry.body_length_m / 2.0, 0.0]
+    body.pos = [0.0, 0.0, z_gimbal + geometry.body_length_m / 2.0]
+    nose = spec.geom("nose")
+    nose.size = [r, r, geometry.nose_length_m]
+    nose.pos = [0.0, 0.0, z_top]
+    band = spec.geom("band")
+    band.size = [r * 1.01, 0.08 * geometry.body_length_m / 2.0, 0.0]
+    band.pos = [0.0, 0.0, z_gimbal + 0.8 * geometry.body_length_m]
+    nozzle = spec.geom("nozzle")
+    nozzle.size = [0.35 * r, geometry.nozzle_length_m / 2.0, 0.0]
+    nozzle.pos = [0.0, 0.0, z_gimbal - geometry.nozzle_length_m / 2.0]
+    spec.site("gimbal").pos = [0.0, 0.0, z_gimbal]
+    spec.site("nose").pos = [0.0, 0.0, z_top + geometry.nose_length_m]
+
+    rocket = spec.body("rocket")
+    z_foot = z_gimbal - geometry.nozzle_length_m - geometry.foot_clearance_m
+    z_attach = z_gimbal + 0.3 * geometry.body_length_m
+    for i in range(geometry.leg_count):
+        phi = 2.0 * math.pi * (i + 0.5) / geometry.leg_count
+        c, s = math.cos(phi), math.sin(phi)
+        leg = rocket.add_geom(name=f"leg{i}", default=spec.find_default("visual"))
+        leg.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+        leg.fromto = [r * c, r * s, z_attach, geometry.leg_span_m * c, geometry.leg_span_m * s, z_foot]
+        leg.size = [0.08 * r, 0.0, 0.0]
+        leg.material = "leg"
+        foot = rocket.add_geom(name=f"foot{i}", default=spec.find_default("foot"))
+        foot.pos = [geometry.leg_span_m * c, geometry.leg_span_m * s, z_foot]
+
+
+def build(scenario: Scenario) -> RocketModel:
+    """Compile the MuJoCo model for ``scenario``.
+
+    Must be called with no Python MuJoCo callback installed (compiling with one installed fails).
+    """
+    vehicle, sim = scenario.vehicle, scenario.sim
+    if scenario.geometry.leg_count and scenario.geometry.leg_span_m <= vehicle.radius_m:
+        raise ConfigError(
+            f"geometry.leg_span_m = {scenario.geometry.leg_span_m!r} must exceed the body radius "
+            f"{vehicle.radius_m:.3f} m implied by vehicle.reference_area_m2"
+        )
+    spec = mujoco.MjSpec.from_file(str(asset_path("scene.xml")))
+    _set_options(spec, sim)
+
+    rocket = spec.body("rocket")
+    rocket.explicitinertial = True
+    rocket.mass = vehicle.mass_kg
+    rocket.ipos = [0.0, 0.0, 0.0]
+    rocket.inertia = [vehicle.inertia_yy_kg_m2, vehicle.inertia_yy_kg_m2, _roll_inertia_kg_m2(vehicle)]
+    spec.actuator("tvc").gear[0] = vehicle.control_effectiveness_n_m_rad
+    spec.actuator("thrust").gear[0] = 1.0
+    _set_geometry(spec, vehicle, scenario.geometry)
+
+    model = spec.compile()
+    return RocketModel(
+        model=model,
+        altitude_qpos=int(model.joint("altitude").qposadr[0]),
+        pitch_qpos=int(model.joint("pitch").qposadr[0]),
+        altitude_dof=int(model.joint("altitude").dofadr[0]),
+        pitch_dof=int(model.joint("pitch").dofadr[0]),
+        thrust_actuator=int(model.actuator("thrust").id),
+        tvc_actuator=int(model.actuator("tvc").id),
+        body_id=int(model.body("rocket").id),
+        gimbal_offset_m=vehicle.moment_arm_m,
+        bounding_radius_m=_bounding_radius_m(model, int(model.body("rocket").id)),
+    )
+
+
+def _bounding_radius_m(model: mujoco.MjModel, body_id: int) -> float:
+    mine = model.geom_bodyid == body_id
+    reach = np.linalg.norm(model.geom_pos[mine], axis=1) + model.geom_rbound[mine]
+    return float(reach.max()) if reach.size else 0.0
+
+
+def _set_options(spec: mujoco.MjSpec, sim: SimOptions) -> None:
+    spec.option.timestep = sim.physics_dt_s
+    spec.option.integrator = _INTEGRATORS[sim.integrator]
+    spec.option.gravity = [0.0, 0.0, -sim.gravity_m_s2]
+
+
+def pitch_quaternion_wxyz(theta_rad: np.ndarray) -> np.ndarray:
+    """Body orientation (MuJoCo order w, x, y, z) of the slide + hinge model at pitch ``theta``.
+
+    The hinge axis is -y, so the quaternion is ``(cos(theta/2), 0, -sin(theta/2), 0)``. Used by
+    tests as an independent check of the orientation MuJoCo reports.
+    """
+    theta_rad = np.asarray(theta_rad, dtype=float)
+    half = 0.5 * theta_rad
+    zeros = np.zeros_like(half)
+    return np.stack([np.cos(half), zeros, -np.sin(half), zeros], axis=-1)

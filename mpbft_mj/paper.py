@@ -1,0 +1,99 @@
+"""The seed paper's Table 2, quoted as claims, beside what this simulation and the linear model give.
+
+The claims below are the paper's printed numbers and appear only in this comparison, always
+labelled as claims. Every other number in the comparison is computed. (The paper's results are not
+reproducible from its own model and gains; this view shows by how much.)
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+from tabulate import tabulate
+
+from .flighttest import FlightTestResult
+
+#: Paper, Table 2 (claims): metric key -> (label, claimed value, unit).
+TABLE2_CLAIMS: dict[str, tuple[str, float, str]] = {
+    "rise_time_s": ("Rise time (10-90 %)", 1.24, "s"),
+    "settling_time_s": ("Settling time (2 %)", 3.87, "s"),
+    "overshoot_pct": ("Maximum overshoot", 8.2, "%"),
+    "steady_state_error_deg": ("Steady-state error", 0.014, "deg"),
+    "peak_time_s": ("Peak time", 2.15, "s"),
+    "damping_ratio": ("Damping ratio", 0.62, ""),
+    "natural_frequency_rad_s": ("Natural frequency", 2.35, "rad/s"),
+    "iae_deg_s": ("IAE", 8.42, "deg s"),
+    "itae_deg_s2": ("ITAE", 12.76, "deg s^2"),
+    "u_rms_rad": ("Control effort RMS (paper: 'N m')", 3.21, "rad"),
+}
+
+#: A computed value within this relative distance of the claim counts as reproducing it.
+RELATIVE_TOLERANCE = 0.10
+
+
+@dataclass(frozen=True)
+class ClaimRow:
+    key: str
+    label: str
+    claim: float
+    unit: str
+    simulated: float | None
+    linear: float | None
+    verdict: str
+
+
+def _verdict(claim: float, value: float | None) -> str:
+    if value is None:
+        return "not reproduced (simulation: never)"
+    if math.isclose(value, claim, rel_tol=RELATIVE_TOLERANCE):
+        return "reproduced (within 10 %)"
+    return f"not reproduced ({value / claim:.3g}x the claim)" if claim else "not reproduced"
+
+
+def compare_table2(result: FlightTestResult) -> list[ClaimRow]:
+    """Row by row: the paper's claim, the MuJoCo flight, the linear model, a verdict."""
+    sim, lin = result.metrics.as_dict(), result.linear_metrics.as_dict()
+    rows = []
+    for key, (label, claim, unit) in TABLE2_CLAIMS.items():
+        rows.append(ClaimRow(key, label, claim, unit, sim[key], lin[key], _verdict(claim, sim[key])))
+    return rows
+
+
+def implied_by_claims() -> dict[str, float]:
+    """What the paper's own claimed zeta and wn imply for a second-order system (computed)."""
+    zeta = TABLE2_CLAIMS["damping_ratio"][1]
+    wn = TABLE2_CLAIMS["natural_frequency_rad_s"][1]
+    wd = wn * math.sqrt(1.0 - zeta**2)
+    return {
+        "overshoot_pct": 100.0 * math.exp(-zeta * math.pi / math.sqrt(1.0 - zeta**2)),
+        "peak_time_s": math.pi / wd,
+        "settling_time_s_4_over_zeta_wn": 4.0 / (zeta * wn),
+    }
+
+
+def format_table2(result: FlightTestResult) -> str:
+    rows = compare_table2(result)
+
+    def f(x: float | None) -> str:
+        return "never" if x is None else f"{x:.4g}"
+
+    table = tabulate(
+        [[r.label, f"{r.claim:g} {r.unit}".strip(), f(r.simulated), f(r.linear), r.verdict] for r in rows],
+        headers=["metric", "paper claims (Table 2)", "MuJoCo", "linear model", "verdict"],
+    )
+    imp = implied_by_claims()
+    p = result.poles
+    notes = [
+        "",
+        "The paper's claims are quoted; every other number is computed from the paper's model (Table 1) and gains.",
+        f"Linear model: closed-loop poles {', '.join(f'{z.real:.4g}{z.imag:+.4g}j' if z.imag else f'{z.real:.4g}' for z in p.poles)}; "
+        f"the slowest is a {1.0 / -p.dominant_pole.real:.3g} s integrator mode, so the step cannot settle in 20 s.",
+        f"Table 2 is not self-consistent either: its own zeta={TABLE2_CLAIMS['damping_ratio'][1]:g} and "
+        f"wn={TABLE2_CLAIMS['natural_frequency_rad_s'][1]:g} rad/s imply {imp['overshoot_pct']:.3g} % overshoot, "
+        f"peak time {imp['peak_time_s']:.3g} s and settling time ~{imp['settling_time_s_4_over_zeta_wn']:.3g} s "
+        "(second-order formulas).",
+        f"The paper reports control effort in N m; u is a deflection in rad. The simulated control-moment RMS is "
+        f"{result.metrics.control_moment_rms_nm:.4g} N m.",
+    ]
+    return table + "\n" + "\n".join(notes)

@@ -1,0 +1,481 @@
+"""Frozen, validated parameter objects and their 1:1 TOML mapping.
+
+Every physical field carries its unit in its name. Sign conventions, used throughout the package:
+
+* Pitch ``theta`` is the rotation of the vehicle about its body y axis, positive nose-up in the
+  aerospace sense (right-hand rule about the axis pointing to the vehicle's right). ``theta = 0``
+  is the vehicle standing vertical, the paper's equilibrium. In the MuJoCo world (x downrange,
+  y left, z up) positive pitch tilts the nose towards -x.
+* Altitude is the height of the vehicle's centre of mass above the ground plane, metres, z up;
+  vertical speed is positive upwards.
+* The gimbal (thrust-vector) deflection ``u`` is in radians; the control moment is
+  ``k_delta * u`` newton-metres about the pitch axis.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+from dataclasses import dataclass, field, fields
+from pathlib import Path
+from typing import Any, Mapping
+
+from .errors import ConfigError
+
+# --------------------------------------------------------------------------------------------
+# validation helpers
+
+
+def _number(owner: str, name: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{owner}.{name} = {value!r}: expected a number")
+    value = float(value)
+    if not math.isfinite(value):
+        raise ConfigError(f"{owner}.{name} = {value!r}: must be a finite number")
+    return value
+
+
+def _positive(owner: str, name: str, value: Any) -> float:
+    value = _number(owner, name, value)
+    if value <= 0.0:
+        raise ConfigError(f"{owner}.{name} = {value!r}: must be > 0")
+    return value
+
+
+def _non_negative(owner: str, name: str, value: Any) -> float:
+    value = _number(owner, name, value)
+    if value < 0.0:
+        raise ConfigError(f"{owner}.{name} = {value!r}: must be >= 0")
+    return value
+
+
+def _choice(owner: str, name: str, value: Any, choices: tuple[str, ...]) -> str:
+    if not isinstance(value, str) or value not in choices:
+        raise ConfigError(f"{owner}.{name} = {value!r}: must be one of {', '.join(choices)}")
+    return value
+
+
+def _check_fields(obj: Any, rules: Mapping[str, Any]) -> None:
+    """Apply ``rules[field](owner, field, value)`` and store the normalised value."""
+    owner = type(obj).__name__
+    for name, rule in rules.items():
+        value = getattr(obj, name)
+        if value is None and name in getattr(obj, "_optional", ()):
+            continue
+        object.__setattr__(obj, name, rule(owner, name, value))
+
+
+def _from_mapping(cls: type, data: Mapping[str, Any], section: str) -> Any:
+    """Build ``cls`` from a TOML table whose keys are exactly its field names."""
+    if not isinstance(data, Mapping):
+        raise ConfigError(f"[{section}] must be a table, got {data!r}")
+    names = [f.name for f in fields(cls) if not f.name.startswith("_")]
+    unknown = sorted(set(data) - set(names))
+    if unknown:
+        raise ConfigError(
+            f"unknown key(s) {', '.join(map(repr, unknown))} in [{section}]; "
+            f"valid keys: {', '.join(names)}"
+        )
+    return cls(**dict(data))
+
+
+# --------------------------------------------------------------------------------------------
+# the vehicle
+
+
+@dataclass(frozen=True)
+class Vehicle:
+    """Rigid-body parameters of the rocket, the paper's Table 1.
+
+    Attributes:
+        mass_kg: vehicle mass during the landing phase, kg.
+        inertia_yy_kg_m2: moment of inertia about the pitch axis through the centre of mass, kg m^2.
+        thrust_n: landing-burn thrust, N, acting along the vertical.
+        moment_arm_m: distance from the centre of mass to the thrust application point, m.
+            With the thrust, it sets the restoring moment ``-T l sin(theta)`` (paper Eq. 4).
+        pitch_damping_n_m_s_rad: rotational damping ``C_q``; moment ``-C_q q``, N m s/rad (Eq. 5).
+        control_effectiveness_n_m_rad: ``k_delta``, moment per radian of gimbal deflection, N m/rad.
+        reference_area_m2: aerodynamic reference (cross-section) area, m^2.
+        drag_coefficient: axial drag coefficient ``C_D``, dimensionless (Eq. 2).
+    """
+
+    mass_kg: float = 2500.0
+    inertia_yy_kg_m2: float = 4250.0
+    thrust_n: float = 32000.0
+    moment_arm_m: float = 1.8
+    pitch_damping_n_m_s_rad: float = 185.0
+    control_effectiveness_n_m_rad: float = 11500.0
+    reference_area_m2: float = 12.6
+    drag_coefficient: float = 0.45
+
+    def __post_init__(self) -> None:
+        _check_fields(self, {f.name: _positive for f in fields(self)})
+
+    @property
+    def restoring_stiffness_n_m_rad(self) -> float:
+        """``T l``, the small-angle restoring stiffness, N m/rad."""
+        return self.thrust_n * self.moment_arm_m
+
+    @property
+    def radius_m(self) -> float:
+        """Body radius implied by the reference area, m."""
+        return math.sqrt(self.reference_area_m2 / math.pi)
+
+
+@dataclass(frozen=True)
+class Geometry:
+    """Visual and contact geometry of the vehicle; it does not change the dynamics.
+
+    The mass properties come only from :class:`Vehicle`. The body radius comes from the reference
+    area; the centre of mass sits ``Vehicle.moment_arm_m`` above the nozzle's gimbal point.
+
+    Attributes:
+        body_length_m: length of the cylindrical body, m.
+        nose_length_m: length of the nose cone (drawn as a capsule end), m.
+        nozzle_length_m: length of the engine nozzle below the gimbal point, m.
+        leg_count: number of landing legs (0 for none); each ends in a contact foot.
+        leg_span_m: radial distance of the feet from the vehicle axis, m (> body radius).
+        foot_clearance_m: how far the feet reach below the nozzle exit, m.
+    """
+
+    body_length_m: float = 7.0
+    nose_length_m: float = 1.5
+    nozzle_length_m: float = 0.9
+    leg_count: int = 4
+    leg_span_m: float = 3.4
+    foot_clearance_m: float = 0.3
+
+    def __post_init__(self) -> None:
+        _check_fields(
+            self,
+            {
+                "body_length_m": _positive,
+                "nose_length_m": _positive,
+                "nozzle_length_m": _positive,
+                "leg_span_m": _positive,
+                "foot_clearance_m": _positive,
+            },
+        )
+        if isinstance(self.leg_count, bool) or not isinstance(self.leg_count, int) or not (
+            0 <= self.leg_count <= 8
+        ):
+            raise ConfigError(f"Geometry.leg_count = {self.leg_count!r}: must be an integer 0..8")
+
+
+# --------------------------------------------------------------------------------------------
+# the controller
+
+DERIVATIVE_MODES = ("error", "measurement")
+
+
+@dataclass(frozen=True)
+class ControllerConfig:
+    """PID gains and options, the paper's Eq. 8-10 and 13.
+
+    ``u = kp e + ki int(e) dt + kd d(e_f)/dt`` with ``tau_f d(e_f)/dt = e - e_f`` and
+    ``e = theta_ref - theta`` in radians; ``u`` is the gimbal deflection in radians.
+
+    Attributes:
+        kp: proportional gain, rad/rad.
+        ki: integral gain, rad/(rad s).
+        kd: derivative gain, rad s/rad.
+        derivative_filter_s: derivative filter time constant ``tau_f``, s (> 0).
+        derivative_on: ``"error"`` (paper, kicks on a step) or ``"measurement"``
+            (derivative of ``-theta``, no kick).
+        output_limit_rad: optional symmetric clamp of ``u``, rad; when set, integration stops
+            while the output is saturated in the direction the error pushes (anti-windup).
+        gimbal_limit_deg: the gimbal's mechanical limit, deg; peak demands beyond it are flagged.
+    """
+
+    kp: float = 12.5
+    ki: float = 0.08
+    kd: float = 5.2
+    derivative_filter_s: float = 0.05
+    derivative_on: str = "error"
+    output_limit_rad: float | None = None
+    gimbal_limit_deg: float = 10.0
+
+    _optional = ("output_limit_rad",)
+
+    def __post_init__(self) -> None:
+        _check_fields(
+            self,
+            {
+                "kp": _non_negative,
+                "ki": _non_negative,
+                "kd": _non_negative,
+                "derivative_filter_s": _positive,
+                "derivative_on": lambda o, n, v: _choice(o, n, v, DERIVATIVE_MODES),
+                "output_limit_rad": _positive,
+                "gimbal_limit_deg": _positive,
+            },
+        )
+
+
+# --------------------------------------------------------------------------------------------
+# the flight: initial state, command, simulation options, requirements
+
+
+@dataclass(frozen=True)
+class InitialState:
+    """State at ``t = 0``: the paper's descent phase by default.
+
+    Attributes:
+        altitude_m: height of the centre of mass above the ground, m (> 0).
+        vertical_speed_m_s: vertical speed, m/s, positive up (the default descends at 60 m/s).
+        pitch_deg: initial pitch, deg.
+        pitch_rate_deg_s: initial pitch rate, deg/s.
+    """
+
+    altitude_m: float = 1500.0
+    vertical_speed_m_s: float = -60.0
+    pitch_deg: float = 0.0
+    pitch_rate_deg_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_fields(
+            self,
+            {
+                "altitude_m": _positive,
+                "vertical_speed_m_s": _number,
+                "pitch_deg": _number,
+                "pitch_rate_deg_s": _number,
+            },
+        )
+        if abs(self.pitch_deg) >= 90.0:
+            raise ConfigError(f"InitialState.pitch_deg = {self.pitch_deg!r}: must be within (-90, 90)")
+
+
+@dataclass(frozen=True)
+class PitchCommand:
+    """A pitch step: ``initial_deg`` before ``step_time_s``, ``initial_deg + step_deg`` after.
+
+    The onset is applied at the first control sample at or after ``step_time_s`` (the command is
+    sampled by the controller).
+    """
+
+    step_deg: float = 5.0
+    step_time_s: float = 1.0
+    initial_deg: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_fields(
+            self,
+            {"step_deg": _number, "step_time_s": _non_negative, "initial_deg": _number},
+        )
+        if abs(self.initial_deg) >= 90.0 or abs(self.initial_deg + self.step_deg) >= 90.0:
+            raise ConfigError(
+                f"PitchCommand: initial_deg={self.initial_deg!r}, step_deg={self.step_deg!r}: "
+                "the commanded pitch must stay within (-90, 90) deg"
+            )
+
+    def value_deg(self, t_s: float) -> float:
+        return self.initial_deg + (self.step_deg if t_s >= self.step_time_s else 0.0)
+
+
+INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
+
+
+@dataclass(frozen=True)
+class SimOptions:
+    """Rates, integrator and model options.
+
+    Attributes:
+        duration_s: simulated time, s.
+        physics_dt_s: MuJoCo time step, s.
+        control_period_s: controller sample period, s; a whole multiple of ``physics_dt_s``.
+        integrator: MuJoCo integrator. ``RK4`` (default) reproduces the exact zero-order-hold
+            response of the linear plant; the one-stage integrators are faster and add a
+            first-order error (about 0.01 deg on the paper's step at 1 ms).
+        linearized: replace ``sin(theta)`` by ``theta`` in the restoring moment, for exact
+            comparison with the linear model.
+        gravity_m_s2: gravitational acceleration, m/s^2 (paper: 9.81).
+        drag: apply the aerodynamic drag of Eq. 2 to the vertical motion.
+        max_pitch_rate_deg_s: a pitch rate beyond this is treated as divergence, deg/s.
+    """
+
+    duration_s: float = 20.0
+    physics_dt_s: float = 0.001
+    control_period_s: float = 0.001
+    integrator: str = "RK4"
+    linearized: bool = False
+    gravity_m_s2: float = 9.81
+    drag: bool = True
+    max_pitch_rate_deg_s: float = 1.0e4
+
+    def __post_init__(self) -> None:
+        _check_fields(
+            self,
+            {
+                "duration_s": _positive,
+                "physics_dt_s": _positive,
+                "control_period_s": _positive,
+                "integrator": lambda o, n, v: _choice(o, n, v, INTEGRATORS),
+                "gravity_m_s2": _non_negative,
+                "max_pitch_rate_deg_s": _positive,
+            },
+        )
+        for name in ("linearized", "drag"):
+            if not isinstance(getattr(self, name), bool):
+                raise ConfigError(f"SimOptions.{name} = {getattr(self, name)!r}: must be true or false")
+        ratio = self.control_period_s / self.physics_dt_s
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+            raise ConfigError(
+                f"SimOptions.control_period_s = {self.control_period_s!r} is not a whole multiple of "
+                f"physics_dt_s = {self.physics_dt_s!r}; valid: physics_dt_s x 1, 2, 3, ..."
+            )
+        n = self.duration_s / self.control_period_s
+        if abs(n - round(n)) > 1e-6 * max(n, 1.0):
+            raise ConfigError(
+                f"SimOptions.duration_s = {self.duration_s!r} is not a whole number of control "
+                f"periods of {self.control_period_s!r} s"
+            )
+        if self.physics_dt_s > 0.05:
+            raise ConfigError(f"SimOptions.physics_dt_s = {self.physics_dt_s!r}: must be <= 0.05 s")
+
+    @property
+    def substeps(self) -> int:
+        """Physics steps per control period."""
+        return int(round(self.control_period_s / self.physics_dt_s))
+
+    @property
+    def n_samples(self) -> int:
+        """Control samples in the run, the one at ``t = 0`` and the one at ``duration_s`` included."""
+        return int(round(self.duration_s / self.control_period_s)) + 1
+
+
+METRIC_REFERENCES = ("command", "final")
+
+
+@dataclass(frozen=True)
+class Thresholds:
+    """Requirements a pitch-step response is scored against (paper's Table 2 thresholds).
+
+    Attributes:
+        rise_time_s: rise time must be below this, s.
+        settling_time_s: settling time must be below this, s.
+        overshoot_pct: overshoot must be below this, percent.
+        steady_state_error_deg: final error must be below this, deg.
+        damping_ratio_min: estimated damping ratio must be above this.
+        settling_band: half-width of the settling band as a fraction of the step (0.02 = 2 %).
+        reference: ``"command"`` (default: metrics relative to the commanded step) or ``"final"``
+            (MATLAB ``stepinfo`` semantics, relative to the response's final value).
+    """
+
+    rise_time_s: float = 3.0
+    settling_time_s: float = 6.0
+    overshoot_pct: float = 15.0
+    steady_state_error_deg: float = 0.1
+    damping_ratio_min: float = 0.5
+    settling_band: float = 0.02
+    reference: str = "command"
+
+    def __post_init__(self) -> None:
+        _check_fields(
+            self,
+            {
+                "rise_time_s": _positive,
+                "settling_time_s": _positive,
+                "overshoot_pct": _positive,
+                "steady_state_error_deg": _positive,
+                "damping_ratio_min": _non_negative,
+                "settling_band": _positive,
+                "reference": lambda o, n, v: _choice(o, n, v, METRIC_REFERENCES),
+            },
+        )
+        if self.settling_band >= 1.0:
+            raise ConfigError(f"Thresholds.settling_band = {self.settling_band!r}: must be < 1")
+
+
+# --------------------------------------------------------------------------------------------
+# the scenario
+
+_SECTIONS = {
+    "vehicle": ("vehicle", Vehicle),
+    "geometry": ("geometry", Geometry),
+    "controller": ("controller", ControllerConfig),
+    "initial": ("initial", InitialState),
+    "command": ("command", PitchCommand),
+    "simulation": ("sim", SimOptions),
+    "requirements": ("thresholds", Thresholds),
+}
+
+
+@dataclass(frozen=True)
+class Scenario:
+    """Everything one flight test needs. TOML tables map 1:1 onto the attributes' fields."""
+
+    name: str = "nominal-pitch-step"
+    vehicle: Vehicle = field(default_factory=Vehicle)
+    geometry: Geometry = field(default_factory=Geometry)
+    controller: ControllerConfig = field(default_factory=ControllerConfig)
+    initial: InitialState = field(default_factory=InitialState)
+    command: PitchCommand = field(default_factory=PitchCommand)
+    sim: SimOptions = field(default_factory=SimOptions)
+    thresholds: Thresholds = field(default_factory=Thresholds)
+
+    def __post_init__(self) -> None:
+        if not isinstance(self.name, str) or not self.name:
+            raise ConfigError(f"Scenario.name = {self.name!r}: must be a non-empty string")
+        if self.command.step_time_s > self.sim.duration_s:
+            raise ConfigError(
+                f"command.step_time_s = {self.command.step_time_s!r} is after the end of the run "
+                f"(simulation.duration_s = {self.sim.duration_s!r})"
+            )
+
+    @classmethod
+    def from_dict(cls, data: Mapping[str, Any], *, source: str = "scenario") -> "Scenario":
+        """Build from a mapping shaped like the TOML file (tables ``[vehicle]``, ...)."""
+        unknown = sorted(set(data) - set(_SECTIONS) - {"name"})
+        if unknown:
+            raise ConfigError(
+                f"{source}: unknown table(s) {', '.join(map(repr, unknown))}; valid: name, "
+                + ", ".join(f"[{s}]" for s in _SECTIONS)
+            )
+        kwargs: dict[str, Any] = {}
+        if "name" in data:
+            kwargs["name"] = data["name"]
+        for section, (attr, klass) in _SECTIONS.items():
+            if section in data:
+                kwargs[attr] = _from_mapping(klass, data[section], section)
+        return cls(**kwargs)
+
+    @classmethod
+    def from_toml(cls, path: str | Path) -> "Scenario":
+        """Load a scenario file. Keys missing from the file keep their defaults."""
+        path = Path(path)
+        try:
+            text = path.read_text(encoding="utf-8")
+        except FileNotFoundError:
+            raise ConfigError(f"scenario file {str(path)!r} does not exist") from None
+        except (OSError, UnicodeDecodeError) as exc:
+            raise ConfigError(f"scenario file {str(path)!r} cannot be read: {exc}") from None
+        try:
+            data = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
+        return cls.from_dict(data, source=str(path))
+
+    def to_dict(self) -> dict[str, Any]:
+        """The TOML-shaped mapping of this scenario (round-trips through :meth:`from_dict`)."""
+        out: dict[str, Any] = {"name": self.name}
+        for section, (attr, _klass) in _SECTIONS.items():
+            obj = getattr(self, attr)
+            out[section] = {
+                f.name: getattr(obj, f.name)
+                for f in fields(obj)
+                if not f.name.startswith("_") and getattr(obj, f.name) is not None
+            }
+        return out
+
+    def replace(self, **sections: Any) -> "Scenario":
+        """A copy with whole sections replaced (validation runs again)."""
+        return dataclasses.replace(self, **sections)
+
+    def with_gains(self, *, kp: float | None = None, ki: float | None = None, kd: float | None = None) -> "Scenario":
+        """A copy with some PID gains changed."""
+        changes = {k: v for k, v in (("kp", kp), ("ki", ki), ("kd", kd)) if v is not None}
+        if not changes:
+            return self
+        return self.replace(controller=dataclasses.replace(self.controller, **changes))

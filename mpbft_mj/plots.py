@@ -1,0 +1,65 @@
+"""PNG plots of a flight test, like the paper's Figures 4-5 (matplotlib, no display needed)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from .errors import OutputError
+
+if TYPE_CHECKING:
+    from .flighttest import FlightTestResult
+
+
+def _save(fig: Figure, path: Path) -> None:
+    FigureCanvasAgg(fig)
+    try:
+        fig.savefig(path, dpi=110)
+    except OSError as exc:
+        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+
+
+def plot_flight(result: "FlightTestResult", out_dir: Path) -> dict[str, Path]:
+    """Write ``pitch.png`` (pitch, command, linear model) and ``error_control.png``."""
+    tr, lin, s = result.trace, result.linear_response, result.scenario
+    t = tr.t_s
+    paths = {"pitch_plot": out_dir / "pitch.png", "error_control_plot": out_dir / "error_control.png"}
+
+    fig = Figure(figsize=(8, 4.5))
+    ax = fig.add_subplot()
+    ax.plot(t, tr.theta_ref_deg, "k--", lw=1.2, label="command")
+    ax.plot(t, tr.theta_deg, lw=1.8, label="MuJoCo")
+    ax.plot(lin.t_s, np.degrees(lin.theta_rad), ":", lw=1.5, label="linear model (Eq. 14)")
+    band = s.thresholds.settling_band * abs(s.command.step_deg)
+    target = s.command.initial_deg + s.command.step_deg
+    ax.axhspan(target - band, target + band, color="tab:green", alpha=0.12, label=f"{s.thresholds.settling_band:.0%} band")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("pitch (deg)")
+    ax.set_title(f"Pitch response: Kp={s.controller.kp:g}, Ki={s.controller.ki:g}, Kd={s.controller.kd:g}")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    _save(fig, paths["pitch_plot"])
+
+    fig = Figure(figsize=(8, 6))
+    ax1, ax2 = fig.subplots(2, 1, sharex=True)
+    ax1.plot(t, tr.theta_ref_deg - tr.theta_deg, lw=1.5)
+    ax1.set_ylabel("tracking error (deg)")
+    ax1.grid(alpha=0.3)
+    ax2.plot(t, tr.u_rad, lw=1.2, label="u (gimbal command)")
+    lim = result.gimbal_limit_rad
+    ax2.axhline(lim, color="tab:red", ls="--", lw=1, label="gimbal limit")
+    ax2.axhline(-lim, color="tab:red", ls="--", lw=1)
+    ax2.set_yscale("symlog", linthresh=max(lim, 1e-3))
+    ax2.set_ylabel("u (rad, symlog)")
+    ax2.set_xlabel("time (s)")
+    ax2.grid(alpha=0.3)
+    ax2.legend(loc="upper right")
+    fig.suptitle("Tracking error and control signal")
+    fig.tight_layout()
+    _save(fig, paths["error_control_plot"])
+    return paths

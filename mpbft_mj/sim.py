@@ -1,0 +1,332 @@
+"""The run loop: MuJoCo steps the rocket, the PID runs in ``mjcb_control``, the package's passive
+forces (pitch restoring moment, pitch damping, drag) in ``mjcb_passive``.
+
+Only this module knows time, and the only clock is the count of physics steps. The controller
+samples once per control period: the loop raises a flag before the first ``mj_step`` of each period
+and the control callback acts only on the call that finds it raised, i.e. the first callback of that
+step, which (under RK4 as under the one-stage integrators) sees the true state at the sample time.
+The other calls (RK4's later stages, the other physics steps of the period) hold the output.
+
+The callbacks are process-global in MuJoCo: they are installed after the model is compiled, guard on
+``model is self.model``, and are always removed in a ``finally``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from dataclasses import dataclass, field
+from typing import Callable
+
+import mujoco
+import numpy as np
+
+from . import atmosphere
+from .controller import PID
+from .errors import SimulationDiverged
+from .model import RocketModel, build
+from .params import Scenario
+
+#: ``trace.csv`` columns, in order, and the Trace attribute (and scale) each comes from.
+CSV_COLUMNS = (
+    ("t_s", "t_s", 1.0),
+    ("theta_deg", "theta_rad", 180.0 / math.pi),
+    ("theta_ref_deg", "theta_ref_rad", 180.0 / math.pi),
+    ("q_deg_s", "q_rad_s", 180.0 / math.pi),
+    ("u_rad", "u_rad", 1.0),
+    ("moment_nm", "moment_n_m", 1.0),
+    ("altitude_m", "altitude_m", 1.0),
+    ("vz_m_s", "vz_m_s", 1.0),
+)
+
+_SERIES = (
+    "t_s", "theta_rad", "theta_ref_rad", "q_rad_s", "u_rad", "moment_n_m", "altitude_m", "vz_m_s",
+    "p_term_rad", "i_term_rad", "d_term_rad", "thrust_n",
+)
+
+
+@dataclass
+class Trace:
+    """What a flight produced, one row per control sample (the sample at ``t = 0`` and the one at
+    the end included). State values are those at the sample time, before the step; ``u_rad`` is the
+    output computed at that sample and held until the next one.
+
+    Attributes:
+        t_s: sample times, s.
+        theta_rad, q_rad_s: pitch (rad, nose-up positive) and pitch rate (rad/s).
+        theta_ref_rad: commanded pitch, rad.
+        u_rad: gimbal command, rad; ``moment_n_m`` = ``k_delta * u_rad``, N m.
+        p_term_rad, i_term_rad, d_term_rad: the PID's terms, rad.
+        altitude_m, vz_m_s: CoM height above ground (m) and vertical speed (m/s, up positive).
+        thrust_n: thrust, N.
+        quat_wxyz: body orientation from MuJoCo, (n, 4), w first.
+        complete: False when the run stopped early; ``stop_reason`` then says why.
+    """
+
+    scenario: Scenario
+    t_s: np.ndarray
+    theta_rad: np.ndarray
+    theta_ref_rad: np.ndarray
+    q_rad_s: np.ndarray
+    u_rad: np.ndarray
+    moment_n_m: np.ndarray
+    altitude_m: np.ndarray
+    vz_m_s: np.ndarray
+    p_term_rad: np.ndarray
+    i_term_rad: np.ndarray
+    d_term_rad: np.ndarray
+    thrust_n: np.ndarray
+    quat_wxyz: np.ndarray
+    complete: bool = True
+    stop_reason: str | None = None
+    wall_time_s: float = field(default=0.0, compare=False)
+
+    def __len__(self) -> int:
+        return len(self.t_s)
+
+    @property
+    def theta_deg(self) -> np.ndarray:
+        return np.degrees(self.theta_rad)
+
+    @property
+    def theta_ref_deg(self) -> np.ndarray:
+        return np.degrees(self.theta_ref_rad)
+
+    def csv_table(self) -> tuple[list[str], np.ndarray]:
+        """Header and (n, 8) array of the ``trace.csv`` columns."""
+        header = [c for c, _, _ in CSV_COLUMNS]
+        data = np.column_stack([getattr(self, a) * s for _, a, s in CSV_COLUMNS])
+        return header, data
+
+
+class _Recorder:
+    """Columns appended once per control sample (Python lists: the cheapest append)."""
+
+    def __init__(self) -> None:
+        self.cols: dict[str, list[float]] = {k: [] for k in _SERIES}
+        self.quat: list[list[float]] = []
+
+    def trace(self, scenario: Scenario, *, complete: bool, stop_reason: str | None) -> Trace:
+        n = min(len(v) for v in self.cols.values())
+        arrays = {k: np.asarray(v[:n], dtype=float) for k, v in self.cols.items()}
+        quat = np.asarray(self.quat[:n], dtype=float).reshape(n, 4)
+        return Trace(scenario=scenario, quat_wxyz=quat, complete=complete, stop_reason=stop_reason, **arrays)
+
+
+class Flight:
+    """One flight of ``scenario``: owns the compiled model, the data and the controller.
+
+    Args:
+        scenario: what to fly.
+        rocket: an already compiled model for this scenario (built when omitted).
+        on_sample: optional ``f(k, t_s)`` called by the loop after each control period, outside
+            the physics; used by sinks that follow a run as it grows (e.g. a real-time pacer).
+    """
+
+    def __init__(
+        self,
+        scenario: Scenario,
+        *,
+        rocket: RocketModel | None = None,
+        on_sample: Callable[[int, float], None] | None = None,
+    ) -> None:
+        self.scenario = scenario
+        self.rocket = rocket if rocket is not None else build(scenario)
+        self.model = self.rocket.model
+        self.data = mujoco.MjData(self.model)
+        self.pid = PID(scenario.controller)
+        self.recorder = _Recorder()
+        self.on_sample = on_sample
+        self._due_flag = [False]  # a list cell: the cheapest flag a closure can read
+        self._k = 0
+
+    # -- state -----------------------------------------------------------------------------
+
+    def _initialise(self) -> None:
+        r, s, d = self.rocket, self.scenario, self.data
+        mujoco.mj_resetData(self.model, d)
+        d.qpos[r.altitude_qpos] = s.initial.altitude_m
+        d.qvel[r.altitude_dof] = s.initial.vertical_speed_m_s
+        d.qpos[r.pitch_qpos] = math.radians(s.initial.pitch_deg)
+        d.qvel[r.pitch_dof] = math.radians(s.initial.pitch_rate_deg_s)
+        d.ctrl[r.thrust_actuator] = s.vehicle.thrust_n
+        self.pid.reset()
+        self.recorder = _Recorder()
+        self._k = 0
+
+    # -- callbacks ---------------------------------------------------------------------------
+
+    def _make_passive(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+        s, r = self.scenario, self.rocket
+        model, d = self.model, self.data
+        qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_passive
+        ip, iv, iz, izv = r.pitch_qpos, r.pitch_dof, r.altitude_qpos, r.altitude_dof
+        stiffness = s.vehicle.restoring_stiffness_n_m_rad
+        damping = s.vehicle.pitch_damping_n_m_s_rad
+        linear = s.sim.linearized
+        sin = math.sin
+        drag_on = s.sim.drag
+        half_cd_a = 0.5 * s.vehicle.drag_coefficient * s.vehicle.reference_area_m2
+        rho = atmosphere.density_lookup()
+
+        def passive(m: mujoco.MjModel, _d: mujoco.MjData) -> None:
+            if m is not model:
+                return
+            # .item() returns Python floats: scalar arithmetic on them is several times cheaper
+            # than on numpy scalars, and this runs at every RK4 stage.
+            th = qpos.item(ip)
+            # Eq. 3-5: restoring moment -T l sin(theta) and damping -C_q q, about the pitch hinge.
+            qfrc[iv] = qfrc.item(iv) - stiffness * (th if linear else sin(th)) - damping * qvel.item(iv)
+            if drag_on:
+                # Eq. 2, drag opposing the vertical velocity: -1/2 rho V|V| C_D A.
+                v = qvel.item(izv)
+                qfrc[izv] = qfrc.item(izv) - half_cd_a * rho(qpos.item(iz)) * v * abs(v)
+
+        return passive
+
+    def _make_control(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+        s, r = self.scenario, self.rocket
+        model, d = self.model, self.data
+        qpos, qvel, ctrl, xquat = d.qpos, d.qvel, d.ctrl, d.xquat
+        ip, iv, iz, izv = r.pitch_qpos, r.pitch_dof, r.altitude_qpos, r.altitude_dof
+        itvc, ithr, ibody = r.tvc_actuator, r.thrust_actuator, r.body_id
+        period = s.sim.control_period_s
+        k_step = int(math.ceil(s.command.step_time_s / period - 1e-9))
+        ref_before = math.radians(s.command.initial_deg)
+        ref_after = math.radians(s.command.initial_deg + s.command.step_deg)
+        k_delta = s.vehicle.control_effectiveness_n_m_rad
+        thrust = s.vehicle.thrust_n
+        q_max = math.radians(s.sim.max_pitch_rate_deg_s)
+        half_pi = 0.5 * math.pi
+        pid = self.pid
+        c = self.recorder.cols
+        t_col, th_col, ref_col, q_col = c["t_s"], c["theta_rad"], c["theta_ref_rad"], c["q_rad_s"]
+        u_col, m_col, h_col, v_col = c["u_rad"], c["moment_n_m"], c["altitude_m"], c["vz_m_s"]
+        p_col, i_col, d_col, f_col = c["p_term_rad"], c["i_term_rad"], c["d_term_rad"], c["thrust_n"]
+        quat = self.recorder.quat
+
+        due = self._due_flag
+
+        def control(m: mujoco.MjModel, _d: mujoco.MjData) -> None:
+            if m is not model or not due[0]:
+                return
+            due[0] = False
+            k = self._k
+            t = k * period
+            th = qpos.item(ip)
+            q = qvel.item(iv)
+            if not (-half_pi < th < half_pi and -q_max < q < q_max):
+                raise SimulationDiverged(
+                    f"pitch {math.degrees(th):.6g} deg, rate {math.degrees(q):.6g} deg/s at t={t:.4f} s: "
+                    "the vehicle left the (-90, 90) deg envelope or the state diverged"
+                )
+            ref = ref_after if k >= k_step else ref_before
+            u = pid.update(t, th, ref)
+            ctrl[itvc] = u
+            ctrl[ithr] = thrust
+            t_col.append(t)
+            th_col.append(th)
+            ref_col.append(ref)
+            q_col.append(q)
+            u_col.append(u)
+            m_col.append(k_delta * u)
+            h_col.append(qpos.item(iz))
+            v_col.append(qvel.item(izv))
+            p_col.append(pid.p_term)
+            i_col.append(pid.i_term)
+            d_col.append(pid.d_term)
+            f_col.append(thrust)
+            quat.append(xquat[ibody].tolist())
+
+        return control
+
+    # -- the loop ----------------------------------------------------------------------------
+
+    def run(self) -> Trace:
+        """Fly the whole scenario and return its trace.
+
+        Raises:
+            SimulationDiverged: on a non-finite or runaway state or a MuJoCo warning; the
+                exception's ``trace`` attribute holds the samples recorded up to then.
+            KeyboardInterrupt: passed through, with ``trace`` attached likewise.
+        """
+        self._initialise()
+        passive = self._make_passive()
+        control = self._make_control()
+        model, d = self.model, self.data
+        sim = self.scenario.sim
+        n, sub, period, h = sim.n_samples, sim.substeps, sim.control_period_s, sim.physics_dt_s
+        step, forward = mujoco.mj_step, mujoco.mj_forward
+        on_sample = self.on_sample
+        due = self._due_flag
+        # Contact detection costs about a third of a plain RK4 step; it is switched on only once
+        # the vehicle's bounding sphere can reach the ground within the next control period.
+        qpos, qvel = d.qpos, d.qvel
+        iz, izv, reach = self.rocket.altitude_qpos, self.rocket.altitude_dof, self.rocket.bounding_radius_m
+        no_contact = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        flags0 = model.opt.disableflags
+        contact_off = not flags0 & no_contact
+        if contact_off:
+            model.opt.disableflags = flags0 | no_contact
+        wall0 = time.perf_counter()
+        mujoco.set_mjcb_passive(passive)
+        mujoco.set_mjcb_control(control)
+        try:
+            for k in range(n):
+                self._k = k
+                due[0] = True
+                if k == n - 1:
+                    forward(model, d)  # evaluates the controller at the final state, records it
+                    break
+                for _ in range(sub):
+                    step(model, d)
+                expected = (k + 1) * period
+                if abs(d.time - expected) > 0.25 * h:
+                    raise SimulationDiverged(_warning_text(d, expected))
+                if contact_off and qpos.item(iz) - reach < 1.0 + 4.0 * period * abs(qvel.item(izv)):
+                    model.opt.disableflags = flags0
+                    contact_off = False
+                if on_sample is not None:
+                    on_sample(k, expected)
+            _raise_on_warning(d)
+        except BaseException as exc:
+            reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+            trace = self.recorder.trace(self.scenario, complete=False, stop_reason=reason)
+            trace.wall_time_s = time.perf_counter() - wall0
+            exc.trace = trace  # type: ignore[attr-defined]
+            raise
+        finally:
+            mujoco.set_mjcb_control(None)
+            mujoco.set_mjcb_passive(None)
+            model.opt.disableflags = flags0
+        trace = self.recorder.trace(self.scenario, complete=True, stop_reason=None)
+        trace.wall_time_s = time.perf_counter() - wall0
+        return trace
+
+
+def _warning_text(d: mujoco.MjData, expected_time_s: float) -> str:
+    active = [
+        f"{w.name} (number {d.warning[int(w)].number})"
+        for w in mujoco.mjtWarning
+        if w.name != "mjNWARNING" and d.warning[int(w)].number > 0
+    ]
+    what = ", ".join(active) if active else "no warning recorded"
+    return (
+        f"MuJoCo reset the simulation near t={expected_time_s:.4f} s (time now {d.time:.4f} s): "
+        f"the state diverged; MuJoCo warnings: {what}"
+    )
+
+
+def _raise_on_warning(d: mujoco.MjData) -> None:
+    for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQPOS,
+              mujoco.mjtWarning.mjWARN_BADCTRL):
+        if d.warning[int(w)].number > 0:
+            raise SimulationDiverged(
+                f"MuJoCo warning {w.name} ({d.warning[int(w)].number} times) at t={d.time:.4f} s: "
+                "the state diverged"
+            )
+
+
+def fly(scenario: Scenario, *, rocket: RocketModel | None = None) -> Trace:
+    """Fly ``scenario`` once and return the :class:`Trace` (see :class:`Flight`)."""
+    return Flight(scenario, rocket=rocket).run()
