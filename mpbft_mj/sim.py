@@ -330,3 +330,35 @@ def _raise_on_warning(d: mujoco.MjData) -> None:
 def fly(scenario: Scenario, *, rocket: RocketModel | None = None) -> Trace:
     """Fly ``scenario`` once and return the :class:`Trace` (see :class:`Flight`)."""
     return Flight(scenario, rocket=rocket).run()
+
+
+def linearize_mujoco(scenario: Scenario, *, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous-time ``A`` (2x2) and ``B`` (2x1) of the MuJoCo pitch dynamics about
+    ``theta = q = delta = 0``, by central differences of ``qacc`` from ``mj_forward`` with the
+    package's passive forces installed. Independent of :mod:`mpbft_mj.linear`, so the two can be
+    compared.
+    """
+    flight = Flight(scenario)
+    m, d, r = flight.model, flight.data, flight.rocket
+    flight._initialise()
+    passive = flight._make_passive()
+
+    def pitch_accel(theta: float, q: float, delta: float) -> float:
+        d.qpos[r.pitch_qpos] = theta
+        d.qvel[r.pitch_dof] = q
+        d.ctrl[r.tvc_actuator] = delta
+        mujoco.mj_forward(m, d)
+        return float(d.qacc[r.pitch_dof])
+
+    mujoco.set_mjcb_passive(passive)
+    try:
+        cols = []
+        for i in range(3):
+            plus, minus = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+            plus[i], minus[i] = eps, -eps
+            cols.append((pitch_accel(*plus) - pitch_accel(*minus)) / (2 * eps))
+    finally:
+        mujoco.set_mjcb_passive(None)
+    a = np.array([[0.0, 1.0], [cols[0], cols[1]]])
+    b = np.array([[0.0], [cols[2]]])
+    return a, b

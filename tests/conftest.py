@@ -1,0 +1,31 @@
+"""Shared fixtures. Tolerances are explained where they are used."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import mujoco
+import pytest
+
+from mpbft_mj.params import Scenario
+
+
+def scenario_with(base: Scenario | None = None, **sections) -> Scenario:
+    """A copy of ``base`` (default scenario) with fields of sections replaced:
+    ``scenario_with(sim={"linearized": True}, controller={"kp": 20.0})``."""
+    s = base or Scenario()
+    changes = {}
+    attr = {"simulation": "sim", "requirements": "thresholds"}
+    for name, fields in sections.items():
+        name = attr.get(name, name)
+        changes[name] = dataclasses.replace(getattr(s, name), **fields)
+    return s.replace(**changes)
+
+
+@pytest.fixture(autouse=True)
+def _no_leftover_callbacks():
+    """Every test starts and must end with MuJoCo's global callbacks removed."""
+    assert mujoco.get_mjcb_control() is None and mujoco.get_mjcb_passive() is None
+    yield
+    assert mujoco.get_mjcb_control() is None, "a test left mjcb_control installed"
+    assert mujoco.get_mjcb_passive() is None, "a test left mjcb_passive installed"

@@ -1,0 +1,83 @@
+"""Parameter objects: the paper's Table 1 defaults, validation, and the 1:1 TOML mapping."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from mpbft_mj.assets import scenario_path
+from mpbft_mj.errors import ConfigError
+from mpbft_mj.params import ControllerConfig, Scenario, SimOptions, Vehicle
+
+
+def test_vehicle_defaults_are_table1_of_the_paper():
+    v = Vehicle()
+    assert (v.mass_kg, v.inertia_yy_kg_m2, v.thrust_n, v.moment_arm_m) == (2500, 4250, 32000, 1.8)
+    assert (v.pitch_damping_n_m_s_rad, v.control_effectiveness_n_m_rad) == (185, 11500)
+    assert (v.reference_area_m2, v.drag_coefficient) == (12.6, 0.45)
+    assert v.restoring_stiffness_n_m_rad == pytest.approx(57600.0)
+
+
+def test_parameters_are_frozen():
+    with pytest.raises(AttributeError):
+        Vehicle().mass_kg = 1.0  # type: ignore[misc]
+
+
+@pytest.mark.parametrize("bad", [0.0, -4250.0, math.nan, math.inf, "4250", True])
+def test_vehicle_rejects_non_physical_values_with_the_name_and_value(bad):
+    with pytest.raises(ConfigError, match="inertia_yy_kg_m2"):
+        Vehicle(inertia_yy_kg_m2=bad)
+
+
+@pytest.mark.parametrize("field", ["kp", "ki", "kd"])
+def test_gains_reject_nan_and_negative(field):
+    with pytest.raises(ConfigError, match=field):
+        ControllerConfig(**{field: math.nan})
+    with pytest.raises(ConfigError, match=field):
+        ControllerConfig(**{field: -1.0})
+
+
+def test_control_period_must_be_a_whole_multiple_of_the_physics_step():
+    SimOptions(physics_dt_s=0.001, control_period_s=0.004)
+    with pytest.raises(ConfigError, match="whole multiple"):
+        SimOptions(physics_dt_s=0.001, control_period_s=0.0015)
+    with pytest.raises(ConfigError, match="whole multiple"):
+        SimOptions(physics_dt_s=0.002, control_period_s=0.001)
+
+
+def test_builtin_scenario_file_maps_onto_the_defaults():
+    s = Scenario.from_toml(scenario_path("pitch-step"))
+    d = Scenario()
+    assert (s.vehicle, s.controller, s.initial, s.command, s.sim, s.thresholds) == (
+        d.vehicle, d.controller, d.initial, d.command, d.sim, d.thresholds)
+
+
+def test_dict_round_trip():
+    s = Scenario().with_gains(kp=20.0)
+    again = Scenario.from_dict(s.to_dict())
+    assert again == s
+
+
+def test_unknown_key_is_an_error_that_lists_the_valid_ones(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text("[vehicle]\nmass = 2500\n")
+    with pytest.raises(ConfigError, match=r"unknown key\(s\) 'mass' in \[vehicle\].*mass_kg"):
+        Scenario.from_toml(f)
+    f.write_text("[vehicel]\nmass_kg = 2500\n")
+    with pytest.raises(ConfigError, match="unknown table"):
+        Scenario.from_toml(f)
+
+
+def test_bad_toml_and_missing_file_are_config_errors(tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text("[vehicle\n")
+    with pytest.raises(ConfigError, match="not valid TOML"):
+        Scenario.from_toml(f)
+    with pytest.raises(ConfigError, match="does not exist"):
+        Scenario.from_toml(tmp_path / "nope.toml")
+
+
+def test_unknown_builtin_scenario_lists_the_known_ones():
+    with pytest.raises(ConfigError, match="pitch-step"):
+        scenario_path("no-such-scenario")
