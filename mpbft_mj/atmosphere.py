@@ -58,7 +58,7 @@ def density_lookup(*, step_m: float = 20.0, offset_m: float = 0.0) -> Callable[[
 
     def rho(altitude_m: float) -> float:
         x = (altitude_m + offset) * inv_step
-        if x <= 0.0:
+        if not x > 0.0:  # also NaN: the diverged state is then caught by the run loop
             return exp(log_rho[0])
         i = int(x)
         if i > last:

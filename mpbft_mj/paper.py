@@ -25,7 +25,7 @@ TABLE2_CLAIMS: dict[str, tuple[str, float, str]] = {
     "natural_frequency_rad_s": ("Natural frequency", 2.35, "rad/s"),
     "iae_deg_s": ("IAE", 8.42, "deg s"),
     "itae_deg_s2": ("ITAE", 12.76, "deg s^2"),
-    "u_rms_rad": ("Control effort RMS (paper: 'N m')", 3.21, "rad"),
+    "u_rms_rad": ("Control effort, RMS of u", 3.21, "N m (sic)"),
 }
 
 #: A computed value within this relative distance of the claim counts as reproducing it.

@@ -58,7 +58,7 @@ def _choice(owner: str, name: str, value: Any, choices: tuple[str, ...]) -> str:
 
 def _check_fields(obj: Any, rules: Mapping[str, Any]) -> None:
     """Apply ``rules[field](owner, field, value)`` and store the normalised value."""
-    owner = type(obj).__name__
+    owner = getattr(type(obj), "_section", type(obj).__name__)
     for name, rule in rules.items():
         value = getattr(obj, name)
         if value is None and name in getattr(obj, "_optional", ()):
@@ -100,6 +100,7 @@ class Vehicle:
         drag_coefficient: axial drag coefficient ``C_D``, dimensionless (Eq. 2).
     """
 
+    _section = "vehicle"
     mass_kg: float = 2500.0
     inertia_yy_kg_m2: float = 4250.0
     thrust_n: float = 32000.0
@@ -139,6 +140,7 @@ class Geometry:
         foot_clearance_m: how far the feet reach below the nozzle exit, m.
     """
 
+    _section = "geometry"
     body_length_m: float = 7.0
     nose_length_m: float = 1.5
     nozzle_length_m: float = 0.9
@@ -160,7 +162,7 @@ class Geometry:
         if isinstance(self.leg_count, bool) or not isinstance(self.leg_count, int) or not (
             0 <= self.leg_count <= 8
         ):
-            raise ConfigError(f"Geometry.leg_count = {self.leg_count!r}: must be an integer 0..8")
+            raise ConfigError(f"geometry.leg_count = {self.leg_count!r}: must be an integer 0..8")
 
 
 # --------------------------------------------------------------------------------------------
@@ -188,6 +190,7 @@ class ControllerConfig:
         gimbal_limit_deg: the gimbal's mechanical limit, deg; peak demands beyond it are flagged.
     """
 
+    _section = "controller"
     kp: float = 12.5
     ki: float = 0.08
     kd: float = 5.2
@@ -228,6 +231,7 @@ class InitialState:
         pitch_rate_deg_s: initial pitch rate, deg/s.
     """
 
+    _section = "initial"
     altitude_m: float = 1500.0
     vertical_speed_m_s: float = -60.0
     pitch_deg: float = 0.0
@@ -244,7 +248,7 @@ class InitialState:
             },
         )
         if abs(self.pitch_deg) >= 90.0:
-            raise ConfigError(f"InitialState.pitch_deg = {self.pitch_deg!r}: must be within (-90, 90)")
+            raise ConfigError(f"initial.pitch_deg = {self.pitch_deg!r}: must be within (-90, 90)")
 
 
 @dataclass(frozen=True)
@@ -255,6 +259,7 @@ class PitchCommand:
     sampled by the controller).
     """
 
+    _section = "command"
     step_deg: float = 5.0
     step_time_s: float = 1.0
     initial_deg: float = 0.0
@@ -266,7 +271,7 @@ class PitchCommand:
         )
         if abs(self.initial_deg) >= 90.0 or abs(self.initial_deg + self.step_deg) >= 90.0:
             raise ConfigError(
-                f"PitchCommand: initial_deg={self.initial_deg!r}, step_deg={self.step_deg!r}: "
+                f"command: initial_deg={self.initial_deg!r}, step_deg={self.step_deg!r}: "
                 "the commanded pitch must stay within (-90, 90) deg"
             )
 
@@ -295,6 +300,7 @@ class SimOptions:
         max_pitch_rate_deg_s: a pitch rate beyond this is treated as divergence, deg/s.
     """
 
+    _section = "simulation"
     duration_s: float = 20.0
     physics_dt_s: float = 0.001
     control_period_s: float = 0.001
@@ -318,21 +324,21 @@ class SimOptions:
         )
         for name in ("linearized", "drag"):
             if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"SimOptions.{name} = {getattr(self, name)!r}: must be true or false")
+                raise ConfigError(f"simulation.{name} = {getattr(self, name)!r}: must be true or false")
         ratio = self.control_period_s / self.physics_dt_s
         if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
             raise ConfigError(
-                f"SimOptions.control_period_s = {self.control_period_s!r} is not a whole multiple of "
+                f"simulation.control_period_s = {self.control_period_s!r} is not a whole multiple of "
                 f"physics_dt_s = {self.physics_dt_s!r}; valid: physics_dt_s x 1, 2, 3, ..."
             )
         n = self.duration_s / self.control_period_s
         if abs(n - round(n)) > 1e-6 * max(n, 1.0):
             raise ConfigError(
-                f"SimOptions.duration_s = {self.duration_s!r} is not a whole number of control "
+                f"simulation.duration_s = {self.duration_s!r} is not a whole number of control "
                 f"periods of {self.control_period_s!r} s"
             )
         if self.physics_dt_s > 0.05:
-            raise ConfigError(f"SimOptions.physics_dt_s = {self.physics_dt_s!r}: must be <= 0.05 s")
+            raise ConfigError(f"simulation.physics_dt_s = {self.physics_dt_s!r}: must be <= 0.05 s")
 
     @property
     def substeps(self) -> int:
@@ -363,6 +369,7 @@ class Thresholds:
             (MATLAB ``stepinfo`` semantics, relative to the response's final value).
     """
 
+    _section = "requirements"
     rise_time_s: float = 3.0
     settling_time_s: float = 6.0
     overshoot_pct: float = 15.0
@@ -385,7 +392,7 @@ class Thresholds:
             },
         )
         if self.settling_band >= 1.0:
-            raise ConfigError(f"Thresholds.settling_band = {self.settling_band!r}: must be < 1")
+            raise ConfigError(f"requirements.settling_band = {self.settling_band!r}: must be < 1")
 
 
 # --------------------------------------------------------------------------------------------
@@ -417,7 +424,7 @@ class Scenario:
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
-            raise ConfigError(f"Scenario.name = {self.name!r}: must be a non-empty string")
+            raise ConfigError(f"name = {self.name!r}: must be a non-empty string")
         if self.command.step_time_s > self.sim.duration_s:
             raise ConfigError(
                 f"command.step_time_s = {self.command.step_time_s!r} is after the end of the run "

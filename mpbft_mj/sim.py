@@ -304,13 +304,22 @@ class Flight:
         return trace
 
 
-def _warning_text(d: mujoco.MjData, expected_time_s: float) -> str:
-    active = [
-        f"{w.name} (number {d.warning[int(w)].number})"
-        for w in mujoco.mjtWarning
-        if w.name != "mjNWARNING" and d.warning[int(w)].number > 0
+_WARNINGS = tuple(
+    (name, int(value)) for name, value in mujoco.mjtWarning.__members__.items() if name != "mjNWARNING"
+)
+_STATE_WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQVEL", "mjWARN_BADQPOS", "mjWARN_BADCTRL")
+
+
+def _active_warnings(d: mujoco.MjData, names: tuple[str, ...] | None = None) -> list[str]:
+    return [
+        f"{name} ({d.warning[i].number} times)"
+        for name, i in _WARNINGS
+        if d.warning[i].number > 0 and (names is None or name in names)
     ]
-    what = ", ".join(active) if active else "no warning recorded"
+
+
+def _warning_text(d: mujoco.MjData, expected_time_s: float) -> str:
+    what = ", ".join(_active_warnings(d)) or "none recorded"
     return (
         f"MuJoCo reset the simulation near t={expected_time_s:.4f} s (time now {d.time:.4f} s): "
         f"the state diverged; MuJoCo warnings: {what}"
@@ -318,13 +327,9 @@ def _warning_text(d: mujoco.MjData, expected_time_s: float) -> str:
 
 
 def _raise_on_warning(d: mujoco.MjData) -> None:
-    for w in (mujoco.mjtWarning.mjWARN_BADQACC, mujoco.mjtWarning.mjWARN_BADQVEL, mujoco.mjtWarning.mjWARN_BADQPOS,
-              mujoco.mjtWarning.mjWARN_BADCTRL):
-        if d.warning[int(w)].number > 0:
-            raise SimulationDiverged(
-                f"MuJoCo warning {w.name} ({d.warning[int(w)].number} times) at t={d.time:.4f} s: "
-                "the state diverged"
-            )
+    active = _active_warnings(d, _STATE_WARNINGS)
+    if active:
+        raise SimulationDiverged(f"MuJoCo warning {', '.join(active)} by t={d.time:.4f} s: the state diverged")
 
 
 def fly(scenario: Scenario, *, rocket: RocketModel | None = None) -> Trace:
