@@ -67,6 +67,29 @@ def bench_flight(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
     }
 
 
+def bench_recording(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
+    """Cost of writing a flight's Rerun recording (to a temporary .rrd) against that flight's own
+    simulation time, both measured here."""
+    import tempfile
+    from pathlib import Path
+
+    from .flighttest import software_versions
+    from .telemetry.rerun_sink import FlightRecording
+
+    rocket = build(scenario)
+    trace = Flight(scenario, rocket=rocket).run()
+    best = float("inf")
+    with tempfile.TemporaryDirectory() as tmp:
+        for i in range(repeats):
+            t0 = time.perf_counter()
+            rec = FlightRecording(Path(tmp) / f"run{i}.rrd", rocket)
+            rec.finish(trace, metrics_json={}, metrics_markdown="", cross_check_png=None, software=software_versions())
+            best = min(best, time.perf_counter() - t0)
+        size = (Path(tmp) / "run0.rrd").stat().st_size
+    return {"recording_write_s": best, "flight_wall_s": trace.wall_time_s,
+            "recording_to_flight_ratio": best / trace.wall_time_s, "rrd_bytes": size}
+
+
 def run_bench(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
     """The flight-test benchmark for the scenario's integrator, and for Euler beside it."""
     t0 = time.perf_counter()
@@ -77,9 +100,11 @@ def run_bench(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
     if scenario.sim.integrator != "Euler":
         euler = scenario.replace(sim=dataclasses.replace(scenario.sim, integrator="Euler"))
         results["cases"].append(bench_flight(euler, repeats=repeats))
+    results["recording"] = bench_recording(scenario, repeats=repeats)
     results["targets"] = {
         "flight_to_plain_ratio_min": 0.25,
         "flight_wall_s_max_20s_at_1khz": 0.25,
+        "recording_to_flight_ratio_max": 0.20,
     }
     return results
 
@@ -101,8 +126,12 @@ def format_bench(results: dict[str, Any]) -> str:
     table = tabulate(rows, headers=["case", "steps", "flight (sim only)", "flight steps/s", "plain mj_step steps/s",
                                     "flight/plain", "model build"])
     t = results["targets"]
+    r = results["recording"]
     return (
         f"start-up (imports): {results['startup_import_s']:.2f} s, not included below\n{table}\n"
+        f"Rerun recording: {r['recording_write_s'] * 1e3:.0f} ms to write ({r['rrd_bytes'] / 1e6:.1f} MB) "
+        f"= {r['recording_to_flight_ratio']:.1%} of that flight's {r['flight_wall_s']:.3f} s simulation\n"
         f"targets: flight/plain >= {t['flight_to_plain_ratio_min']:.0%}; a 20 s flight at 1 kHz in "
-        f"< {t['flight_wall_s_max_20s_at_1khz']} s (simulation wall time)"
+        f"< {t['flight_wall_s_max_20s_at_1khz']} s (simulation wall time); recording < "
+        f"{t['recording_to_flight_ratio_max']:.0%} of the flight"
     )

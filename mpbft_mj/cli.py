@@ -6,9 +6,10 @@ import argparse
 import dataclasses
 import json
 import sys
+from pathlib import Path
 from typing import Sequence
 
-from .errors import ConfigError, MpbftError, OutputError, SimulationDiverged
+from .errors import ConfigError, MpbftError, OutputError, RecordingError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 
@@ -67,32 +68,64 @@ def _add_scenario_args(p: argparse.ArgumentParser, *, gains: bool = True) -> Non
 
 
 def cmd_flight_test(args: argparse.Namespace) -> int:
-    from .flighttest import evaluate, format_report, incomplete_json, prepare_out_dir, write_json, write_results, write_trace_csv
-    from .sim import Flight
+    from .flighttest import format_report, prepare_out_dir
+    from .runner import RecordingOptions, run_flight_test
 
     scenario = _load_scenario(args)
+    if args.connect:
+        from .telemetry.rerun_sink import normalise_address
+
+        normalise_address(args.connect)  # a bad address is an input error, before flying
     out_dir = prepare_out_dir(args.out)  # fail on an unwritable folder before flying
-    flight = Flight(scenario)
-    try:
-        trace = flight.run()
-    except (SimulationDiverged, KeyboardInterrupt) as exc:
-        partial = getattr(exc, "trace", None)
-        if partial is not None:
-            write_trace_csv(partial, out_dir / "trace.csv")
-            write_json(incomplete_json(partial), out_dir / "metrics.json")
-        if isinstance(exc, KeyboardInterrupt):
+    outcome = run_flight_test(
+        scenario, out_dir, plots=not args.no_plots,
+        recording=RecordingOptions(spawn=args.spawn, connect=args.connect),
+    )
+    if outcome.error is not None:
+        if isinstance(outcome.error, KeyboardInterrupt):
             print(f"mpbft: interrupted; partial results in {out_dir}", file=sys.stderr)
             return EXIT_INTERRUPTED
-        print(f"mpbft: flight stopped: {exc}; partial results in {out_dir}", file=sys.stderr)
+        print(f"mpbft: flight stopped: {outcome.error}; partial results in {out_dir}", file=sys.stderr)
         return EXIT_FAILED
-    result = evaluate(trace)
-    paths = write_results(result, out_dir, plots=not args.no_plots)
+    result = outcome.result
     if args.json:
         print(json.dumps(result.to_json(), indent=2))
     else:
         print(format_report(result))
         print()
-        print(f"results in {out_dir}/: " + ", ".join(p.name for p in paths.values()))
+        print(f"results in {out_dir}/: " + ", ".join(p.name for p in outcome.paths.values()))
+    return EXIT_OK
+
+
+def cmd_replay(args: argparse.Namespace) -> int:
+    from .telemetry.rerun_replay import read_recording
+
+    flight = read_recording(args.recording)
+    did = False
+    if args.csv:
+        from .flighttest import write_csv_table
+
+        header, data = flight.csv_table()
+        write_csv_table(header, data, Path(args.csv))
+        print(f"wrote {len(data)} samples to {args.csv}")
+        did = True
+    if args.metrics:
+        from .telemetry.rerun_replay import format_replay_metrics
+
+        print(format_replay_metrics(flight))
+        did = True
+    if args.spawn:
+        import subprocess
+
+        subprocess.Popen([sys.executable, "-m", "rerun", str(flight.path)], start_new_session=True)
+        print(f"opened {flight.path} in the Rerun viewer")
+        did = True
+    if not did:
+        st = flight.status
+        print(f"{flight.path}: scenario '{flight.scenario.name}', {len(flight.t_s)} samples, "
+              f"t = {flight.t_s[0]:g} to {flight.t_s[-1]:g} s, "
+              + ("complete" if st.get("complete") else f"INCOMPLETE ({st.get('stop_reason')})")
+              + "; use --metrics, --csv OUT.csv or --spawn")
     return EXIT_OK
 
 
@@ -141,7 +174,16 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
     p.add_argument("--json", action="store_true", help="print metrics.json instead of the table")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--spawn", action="store_true", help="open the Rerun viewer and stream the flight live")
+    p.add_argument("--connect", metavar="ADDR", help="stream live to a running Rerun viewer (HOST:PORT or URL)")
     p.set_defaults(func=cmd_flight_test)
+
+    p = sub.add_parser("replay", help="read a flight recording (run.rrd) back")
+    p.add_argument("recording", metavar="RUN.rrd")
+    p.add_argument("--metrics", action="store_true", help="recompute the requirements table from the recording")
+    p.add_argument("--csv", metavar="OUT.csv", help="export the recorded series (trace.csv columns)")
+    p.add_argument("--spawn", action="store_true", help="open the recording in the Rerun viewer")
+    p.set_defaults(func=cmd_replay)
 
     p = sub.add_parser("linear", help="the analytic linear model: matrices, transfer functions, Routh, poles, margins")
     _add_scenario_args(p)
@@ -164,7 +206,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = parser.parse_args(argv)
     try:
         return args.func(args)
-    except (ConfigError, OutputError) as exc:
+    except (ConfigError, OutputError, RecordingError) as exc:
         print(f"mpbft: error: {exc}", file=sys.stderr)
         return EXIT_USAGE
     except MpbftError as exc:

@@ -214,7 +214,7 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
         f"cross-check: max |theta_MuJoCo - theta_linear| = {result.check.max_abs_error_deg:.3g} deg (continuous-time, Eq. 14); "
         f"{result.check.sampled_data_max_abs_error_deg:.3g} deg (exact sampled-data model)",
     ]
-    return "\n".join(lines)
+    return ("\n\n" if fmt == "github" else "\n").join(line for line in lines if line or fmt != "github")
 
 
 def write_results(result: FlightTestResult, out_dir: Path, *, plots: bool = True) -> dict[str, Path]:
@@ -233,7 +233,11 @@ def write_results(result: FlightTestResult, out_dir: Path, *, plots: bool = True
 
 
 def write_trace_csv(trace: Trace, path: Path) -> None:
-    header, data = trace.csv_table()
+    write_csv_table(*trace.csv_table(), path)
+
+
+def write_csv_table(header: list[str], data: np.ndarray, path: Path) -> None:
+    """A CSV with a header row; floats written with ``repr`` (round-trip exact)."""
     try:
         with open(path, "w", newline="", encoding="utf-8") as fh:
             w = csv.writer(fh)

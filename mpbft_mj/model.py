@@ -156,3 +156,55 @@ def pitch_quaternion_wxyz(theta_rad: np.ndarray) -> np.ndarray:
     half = 0.5 * theta_rad
     zeros = np.zeros_like(half)
     return np.stack([np.cos(half), zeros, -np.sin(half), zeros], axis=-1)
+
+
+@dataclass(frozen=True)
+class Shape:
+    """One geom of the compiled vehicle, in the body frame (what sinks draw).
+
+    Attributes:
+        name: geom name (``body``, ``nose``, ``nozzle``, ``leg0``, ``foot0``, ...).
+        kind: ``"cylinder"``, ``"capsule"``, ``"ellipsoid"``, ``"sphere"`` or ``"box"``.
+        size_m: MuJoCo's size triple (radius/half-sizes/half-length, m).
+        pos_m: centre in the body frame, m.
+        quat_wxyz: orientation in the body frame (MuJoCo order).
+        rgba: colour, 0..1.
+    """
+
+    name: str
+    kind: str
+    size_m: tuple[float, float, float]
+    pos_m: tuple[float, float, float]
+    quat_wxyz: tuple[float, float, float, float]
+    rgba: tuple[float, float, float, float]
+
+
+_KINDS = {
+    int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
+    int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule",
+    int(mujoco.mjtGeom.mjGEOM_ELLIPSOID): "ellipsoid",
+    int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
+    int(mujoco.mjtGeom.mjGEOM_BOX): "box",
+}
+
+
+def vehicle_shapes(rocket: RocketModel) -> list[Shape]:
+    """The vehicle's geoms from the compiled model, so every view draws the MJCF's geometry."""
+    m = rocket.model
+    shapes = []
+    for g in range(m.ngeom):
+        if m.geom_bodyid[g] != rocket.body_id:
+            continue
+        kind = _KINDS.get(int(m.geom_type[g]))
+        if kind is None:
+            continue
+        mat = m.geom_matid[g]
+        rgba = m.mat_rgba[mat] if mat >= 0 else m.geom_rgba[g]
+        shapes.append(Shape(
+            name=m.geom(g).name, kind=kind,
+            size_m=tuple(float(x) for x in m.geom_size[g]),
+            pos_m=tuple(float(x) for x in m.geom_pos[g]),
+            quat_wxyz=tuple(float(x) for x in m.geom_quat[g]),
+            rgba=tuple(float(x) for x in rgba),
+        ))
+    return shapes

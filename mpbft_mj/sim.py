@@ -106,10 +106,11 @@ class _Recorder:
         self.cols: dict[str, list[float]] = {k: [] for k in _SERIES}
         self.quat: list[list[float]] = []
 
-    def trace(self, scenario: Scenario, *, complete: bool, stop_reason: str | None) -> Trace:
-        n = min(len(v) for v in self.cols.values())
-        arrays = {k: np.asarray(v[:n], dtype=float) for k, v in self.cols.items()}
-        quat = np.asarray(self.quat[:n], dtype=float).reshape(n, 4)
+    def trace(self, scenario: Scenario, *, complete: bool, stop_reason: str | None, start: int = 0) -> Trace:
+        """Rows ``start:`` of what was recorded (a row is complete once its quaternion is in)."""
+        n = len(self.quat)
+        arrays = {k: np.asarray(v[start:n], dtype=float) for k, v in self.cols.items()}
+        quat = np.asarray(self.quat[start:n], dtype=float).reshape(-1, 4)
         return Trace(scenario=scenario, quat_wxyz=quat, complete=complete, stop_reason=stop_reason, **arrays)
 
 
@@ -239,6 +240,14 @@ class Flight:
             quat.append(xquat[ibody].tolist())
 
         return control
+
+    def snapshot(self, start: int = 0) -> Trace:
+        """Rows ``start:`` recorded so far, for sinks that follow a run as it grows."""
+        return self.recorder.trace(self.scenario, complete=False, stop_reason="running", start=start)
+
+    @property
+    def samples_recorded(self) -> int:
+        return len(self.recorder.quat)
 
     # -- the loop ----------------------------------------------------------------------------
 

@@ -1,0 +1,117 @@
+"""One flight test with all its outputs: fly, score, write files, record, whatever happens.
+
+An interrupted or diverged flight still leaves ``trace.csv``, a ``metrics.json`` that says the run
+was incomplete (and why), and a readable ``run.rrd`` holding everything up to the interruption.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable
+
+from .errors import SimulationDiverged
+from .flighttest import (
+    FlightTestResult,
+    evaluate,
+    format_report,
+    incomplete_json,
+    software_versions,
+    write_json,
+    write_results,
+    write_trace_csv,
+)
+from .model import build
+from .params import Scenario
+from .sim import Flight, Trace
+
+
+@dataclass(frozen=True)
+class RecordingOptions:
+    """Where the Rerun recording goes: always ``run.rrd``; optionally a viewer too."""
+
+    enabled: bool = True
+    spawn: bool = False
+    connect: str | None = None
+    live_every_s: float = 0.1  # streaming period (simulated seconds) when a viewer is attached
+
+
+@dataclass
+class FlightTestOutcome:
+    """What :func:`run_flight_test` produced. ``result`` is None when the flight stopped early."""
+
+    trace: Trace
+    result: FlightTestResult | None
+    paths: dict[str, Path]
+    error: BaseException | None
+
+
+def run_flight_test(
+    scenario: Scenario,
+    out_dir: Path,
+    *,
+    plots: bool = True,
+    recording: RecordingOptions = RecordingOptions(),
+    on_sample: Callable[[int, float], None] | None = None,
+) -> FlightTestOutcome:
+    """Fly ``scenario`` and write every output into ``out_dir`` (which must exist).
+
+    ``on_sample(k, t_s)`` is called after each control period (outside the physics), for sinks
+    that follow the run as it goes (a real-time pacer, say).
+
+    A :class:`SimulationDiverged` or ``KeyboardInterrupt`` during the flight is caught, the partial
+    results are written, and the exception is returned in ``error`` (not raised).
+    """
+    rocket = build(scenario)
+    rec = None
+    paths: dict[str, Path] = {}
+    if recording.enabled:
+        from .telemetry.rerun_sink import FlightRecording
+
+        paths["recording"] = out_dir / "run.rrd"
+        rec = FlightRecording(paths["recording"], rocket, spawn=recording.spawn, connect=recording.connect,
+                              recording_id=out_dir.name)
+        rec.log_static(scenario)
+    flight = Flight(scenario, rocket=rocket)
+    hooks = [on_sample] if on_sample is not None else []
+    if rec is not None and (recording.spawn or recording.connect):
+        every = max(1, int(round(recording.live_every_s / scenario.sim.control_period_s)))
+
+        def stream(k: int, _t: float) -> None:
+            if k % every == 0:
+                rec.on_progress(flight.snapshot(rec.samples_sent))
+
+        hooks.append(stream)
+    if hooks:
+        def all_hooks(k: int, t: float) -> None:
+            for hook in hooks:
+                hook(k, t)
+
+        flight.on_sample = all_hooks
+
+    try:
+        trace = flight.run()
+    except (SimulationDiverged, KeyboardInterrupt) as exc:
+        trace = exc.trace  # type: ignore[attr-defined]
+        paths["trace"] = out_dir / "trace.csv"
+        paths["metrics"] = out_dir / "metrics.json"
+        write_trace_csv(trace, paths["trace"])
+        summary = incomplete_json(trace)
+        write_json(summary, paths["metrics"])
+        if rec is not None:
+            rec.finish(trace, metrics_json=summary, metrics_markdown=None, cross_check_png=None,
+                       software=software_versions())
+        return FlightTestOutcome(trace, None, paths, exc)
+
+    try:
+        result = evaluate(trace)
+        paths.update(write_results(result, out_dir, plots=plots))
+    except BaseException:
+        if rec is not None:  # keep the recording readable even if scoring or writing fails
+            rec.finish(trace, metrics_json=None, metrics_markdown=None, cross_check_png=None,
+                       software=software_versions())
+        raise
+    if rec is not None:
+        rec.finish(trace, metrics_json=result.to_json(), metrics_markdown=format_report(result, fmt="github"),
+                   cross_check_png=paths.get("pitch_plot"), software=software_versions())
+    return FlightTestOutcome(trace, result, paths, None)

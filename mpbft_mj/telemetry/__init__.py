@@ -1,0 +1,1 @@
+"""Sinks fed from a recorded trace: Rerun recordings, FlightGear stream, plots."""

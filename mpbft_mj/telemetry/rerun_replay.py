@@ -1,0 +1,196 @@
+"""Reading a flight recording back with Rerun's own reader (``rerun.chunk.RrdReader``)."""
+
+from __future__ import annotations
+
+import json
+import warnings
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pyarrow as pa
+
+from ..errors import ConfigError, RecordingError
+from ..params import Scenario
+from .rerun_sink import CSV_ENTITIES, METRICS_JSON_ENTITY, POSE_ENTITY, SCENARIO_JSON_ENTITY, SERIES, STATUS_ENTITY, TIMELINE
+
+
+@dataclass(frozen=True)
+class RecordedFlight:
+    """What a recording holds, as arrays on the recorded sample times.
+
+    Attributes:
+        path: the file.
+        scenario: the scenario the flight was flown with.
+        t_s: sample times, s.
+        series: entity path -> values (in the unit the entity name says).
+        quat_xyzw: recorded body orientation, (n, 4), Rerun order.
+        translation_m: recorded CoM position, (n, 3).
+        metrics: the ``metrics.json`` stored in the recording (None if it has none).
+        status: ``{"complete": ..., "stop_reason": ..., "samples": ...}``.
+    """
+
+    path: Path
+    scenario: Scenario
+    t_s: np.ndarray
+    series: dict[str, np.ndarray]
+    quat_xyzw: np.ndarray
+    translation_m: np.ndarray
+    metrics: dict[str, Any] | None
+    status: dict[str, Any]
+
+    def csv_table(self) -> tuple[list[str], np.ndarray]:
+        """The same header and columns as ``trace.csv``."""
+        header = ["t_s", *CSV_ENTITIES]
+        return header, np.column_stack([self.t_s, *(self.series[e] for e in CSV_ENTITIES.values())])
+
+
+def _column(batch: pa.RecordBatch, suffix: str) -> pa.Array | None:
+    for name in batch.schema.names:
+        if name.endswith(suffix):
+            return batch.column(name)
+    return None
+
+
+def _floats(arr: pa.Array) -> np.ndarray:
+    """All leaf values of a (nested) list array, as float64."""
+    while pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type) or pa.types.is_large_list(arr.type):
+        arr = arr.flatten()
+    return arr.to_numpy(zero_copy_only=False).astype(float)
+
+
+def read_recording(path: str | Path) -> RecordedFlight:
+    """Read a flight recording; raises :class:`RecordingError` with one line on any problem."""
+    from rerun.chunk import RrdReader
+
+    path = Path(path)
+    if not path.exists():
+        raise RecordingError(f"recording {str(path)!r} does not exist")
+    if not path.is_file():
+        raise RecordingError(f"recording {str(path)!r} is not a file")
+    scalars: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    poses: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    texts: dict[str, str] = {}
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            reader = RrdReader(path)
+            chunks = list(reader.stream())
+        if any("no footer" in str(w.message) for w in caught):
+            raise RecordingError(f"recording {str(path)!r} is truncated or was not closed (no footer)")
+    except RecordingError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - Rerun raises RuntimeError/ValueError/OSError variants
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise RecordingError(f"recording {str(path)!r} is not a readable .rrd file: {msg}") from None
+
+    for chunk in chunks:
+        entity = str(chunk.entity_path).lstrip("/")
+        batch = chunk.to_record_batch()
+        if batch.num_rows == 0:
+            continue
+        text = _column(batch, "TextDocument:text")
+        if text is not None:
+            while pa.types.is_list(text.type) or pa.types.is_large_list(text.type):
+                text = text.flatten()
+            texts[entity] = str(text[len(text) - 1].as_py())
+            continue
+        times = _column(batch, TIMELINE)
+        if times is None:
+            continue
+        t_ns = times.cast(pa.int64()).to_numpy(zero_copy_only=False)
+        values = _column(batch, "Scalars:scalars")
+        if values is not None:
+            flat = _floats(values)
+            scalars.setdefault(entity, []).append((t_ns, flat))
+            continue
+        if entity == POSE_ENTITY:
+            q = _column(batch, "Transform3D:quaternion")
+            tr = _column(batch, "Transform3D:translation")
+            if q is not None and tr is not None:
+                qa = _floats(q).reshape(-1, 4)
+                ta = _floats(tr).reshape(-1, 3)
+                poses.append((t_ns, qa, ta))
+
+    needed = [s.entity for s in SERIES]
+    missing = [e for e in needed if e not in scalars]
+    if SCENARIO_JSON_ENTITY not in texts:
+        missing.append(SCENARIO_JSON_ENTITY)
+    if not poses:
+        missing.append(POSE_ENTITY)
+    if missing:
+        raise RecordingError(
+            f"recording {str(path)!r} is not an mpbft flight recording: missing {', '.join(missing[:4])}"
+            + (f" and {len(missing) - 4} more" if len(missing) > 4 else "")
+        )
+    try:
+        scenario = Scenario.from_dict(json.loads(texts[SCENARIO_JSON_ENTITY]), source=str(path))
+    except (json.JSONDecodeError, ConfigError) as exc:
+        raise RecordingError(f"recording {str(path)!r}: its scenario cannot be read back: {exc}") from None
+
+    t_ref, _ = _merge(scalars[needed[0]])
+    series = {}
+    for entity in needed:
+        t, v = _merge(scalars[entity])
+        if not np.array_equal(t, t_ref):
+            raise RecordingError(f"recording {str(path)!r}: {entity} has {len(t)} samples, expected {len(t_ref)}")
+        series[entity] = v
+    tp, order = _merge_index([p[0] for p in poses])
+    quat = np.concatenate([p[1] for p in poses])[order]
+    trans = np.concatenate([p[2] for p in poses])[order]
+    if not np.array_equal(tp, t_ref):
+        raise RecordingError(f"recording {str(path)!r}: {POSE_ENTITY} has {len(tp)} samples, expected {len(t_ref)}")
+    metrics = json.loads(texts[METRICS_JSON_ENTITY]) if METRICS_JSON_ENTITY in texts else None
+    status = json.loads(texts[STATUS_ENTITY]) if STATUS_ENTITY in texts else {"complete": False, "stop_reason": "no status"}
+    return RecordedFlight(path, scenario, t_ref.astype(float) / 1e9, series, quat, trans, metrics, status)
+
+
+def _merge_index(times: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:
+    t = np.concatenate(times)
+    order = np.argsort(t, kind="stable")
+    return t[order], order
+
+
+def _merge(parts: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.ndarray]:
+    t, order = _merge_index([p[0] for p in parts])
+    return t, np.concatenate([p[1] for p in parts])[order]
+
+
+def replay_metrics(flight: RecordedFlight):
+    """The requirements metrics recomputed from the recorded pitch and command, with the same code
+    that scored the flight, and the verdict against the recorded scenario's thresholds."""
+    import math
+
+    from ..flighttest import score_trace
+    from ..metrics import judge
+
+    s = flight.scenario
+    theta_rad = np.radians(flight.series["plots/pitch/theta_deg"])
+    metrics = score_trace(s, flight.t_s, theta_rad, flight.series["plots/control/u_rad"])
+    return metrics, judge(metrics, s.thresholds, gimbal_limit_rad=math.radians(s.controller.gimbal_limit_deg))
+
+
+def format_replay_metrics(flight: RecordedFlight) -> str:
+    from tabulate import tabulate
+
+    from ..metrics import METRIC_KEYS
+
+    if not flight.status.get("complete", False):
+        head = f"recording of an INCOMPLETE run ({flight.status.get('stop_reason')}); metrics of the recorded part:\n"
+    else:
+        head = ""
+    metrics, verdict = replay_metrics(flight)
+    stored = flight.metrics or {}
+    vd = verdict.as_dict()
+    rows = []
+    for key in METRIC_KEYS:
+        new, old = getattr(metrics, key), stored.get(key)
+        if new is None or old is None:
+            same = "yes" if new is None and old is None else ("-" if key not in stored else "NO")
+        else:
+            same = "yes" if abs(new - old) <= 1e-6 * max(abs(old), 1e-12) + 1e-12 else f"NO ({new - old:+.3g})"
+        rows.append([key, "null" if new is None else f"{new:.6g}", "-" if key not in stored else ("null" if old is None else f"{old:.6g}"),
+                     same, {True: "PASS", False: "FAIL"}.get(vd.get(key), "")])
+    table = tabulate(rows, headers=["metric", "recomputed from recording", "stored in recording", "match", "verdict"])
+    return f"{head}{table}\noverall: {'PASS' if verdict.overall else 'FAIL'}"
