@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test bench paper linear clean
+.PHONY: run test test-flightgear bench paper linear clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "Python 3.11 or newer is needed (found " + sys.version.split()[0] + ")")'
@@ -18,6 +18,11 @@ run: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/python -m pytest -q
+
+# Starts a real FlightGear 2020.3 headless (Xvfb + D-Bus) and checks what it shows; needs
+#   apt-get install flightgear xvfb dbus imagemagick
+test-flightgear: $(STAMP)
+	$(BIN)/python -m pytest -q --flightgear -m flightgear -s
 
 bench: $(STAMP)
 	$(BIN)/mpbft bench

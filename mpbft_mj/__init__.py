@@ -12,13 +12,14 @@ from .params import (
     PitchCommand,
     Scenario,
     SimOptions,
+    Site,
     Thresholds,
     Vehicle,
 )
 
 __all__ = [
     "ConfigError", "MpbftError", "OutputError", "RecordingError", "SimulationDiverged",
-    "ControllerConfig", "Geometry", "InitialState", "PitchCommand", "Scenario", "SimOptions",
+    "ControllerConfig", "Geometry", "InitialState", "PitchCommand", "Scenario", "SimOptions", "Site",
     "Thresholds", "Vehicle", "__version__",
 ]
 __version__ = "0.1.0"

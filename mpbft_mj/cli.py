@@ -7,6 +7,8 @@ import dataclasses
 import json
 import sys
 from pathlib import Path
+
+import numpy as np
 from typing import Sequence
 
 from .errors import ConfigError, MpbftError, OutputError, RecordingError
@@ -54,6 +56,20 @@ def _load_scenario(args: argparse.Namespace):
     return scenario
 
 
+def _positive_float(text: str) -> float:
+    value = _finite_float(text)
+    if not (value > 0 and value == value and value != float("inf")):
+        raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
+    return value
+
+
+def _add_flightgear_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--flightgear", nargs="?", const="127.0.0.1:5502", metavar="HOST:PORT",
+                   help="stream to FlightGear's native-FDM socket at 50 Hz, paced to wall clock (default 127.0.0.1:5502)")
+    p.add_argument("--realtime-factor", type=_positive_float, default=1.0, metavar="X",
+                   help="pacing: simulated seconds per wall-clock second (default 1)")
+
+
 def _add_scenario_args(p: argparse.ArgumentParser, *, gains: bool = True) -> None:
     p.add_argument("--config", metavar="FILE.toml", help="scenario file (see assets/scenarios/)")
     p.add_argument("--scenario", metavar="NAME", help="built-in scenario from assets/scenarios/")
@@ -76,11 +92,23 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
         from .telemetry.rerun_sink import normalise_address
 
         normalise_address(args.connect)  # a bad address is an input error, before flying
+    stream = None
+    if args.flightgear:
+        from .telemetry.flightgear import FlightGearStream
+
+        stream = FlightGearStream(args.flightgear, scenario, realtime_factor=args.realtime_factor)
+    elif args.realtime_factor != 1.0:
+        raise ConfigError("--realtime-factor needs --flightgear (runs are not paced otherwise)")
     out_dir = prepare_out_dir(args.out)  # fail on an unwritable folder before flying
-    outcome = run_flight_test(
-        scenario, out_dir, plots=not args.no_plots,
-        recording=RecordingOptions(spawn=args.spawn, connect=args.connect),
-    )
+    try:
+        outcome = run_flight_test(
+            scenario, out_dir, plots=not args.no_plots,
+            recording=RecordingOptions(spawn=args.spawn, connect=args.connect), flightgear=stream,
+        )
+    finally:
+        if stream is not None:
+            stream.close()
+            print(stream.stats.summary(), file=sys.stderr)
     if outcome.error is not None:
         if isinstance(outcome.error, KeyboardInterrupt):
             print(f"mpbft: interrupted; partial results in {out_dir}", file=sys.stderr)
@@ -120,12 +148,56 @@ def cmd_replay(args: argparse.Namespace) -> int:
         subprocess.Popen([sys.executable, "-m", "rerun", str(flight.path)], start_new_session=True)
         print(f"opened {flight.path} in the Rerun viewer")
         did = True
+    if args.flightgear:
+        from .telemetry.flightgear import FlightGearStream, samples_from_arrays
+
+        stream = FlightGearStream(args.flightgear, flight.scenario, realtime_factor=args.realtime_factor)
+        sr = flight.series
+        try:
+            for sample in samples_from_arrays(
+                flight.t_s, np.radians(sr["plots/pitch/theta_deg"]), np.radians(sr["plots/rate/q_deg_s"]),
+                sr["plots/altitude/altitude_m"], sr["plots/vertical_speed/vz_m_s"], sr["plots/control/u_rad"],
+                sr["plots/thrust/thrust_n"], period_s=stream.period_s,
+            ):
+                stream.send(sample)
+        except KeyboardInterrupt:
+            print("mpbft: replay interrupted", file=sys.stderr)
+        finally:
+            stream.close()
+        print(stream.stats.summary())
+        did = True
     if not did:
         st = flight.status
         print(f"{flight.path}: scenario '{flight.scenario.name}', {len(flight.t_s)} samples, "
               f"t = {flight.t_s[0]:g} to {flight.t_s[-1]:g} s, "
               + ("complete" if st.get("complete") else f"INCOMPLETE ({st.get('stop_reason')})")
-              + "; use --metrics, --csv OUT.csv or --spawn")
+              + "; use --metrics, --csv OUT.csv, --spawn or --flightgear")
+    return EXIT_OK
+
+
+def cmd_flightgear_command(args: argparse.Namespace) -> int:
+    import shlex
+
+    from .telemetry.flightgear import TESTED_FLIGHTGEAR_VERSIONS, fgfs_command
+
+    if not 0 < args.port < 65536:
+        raise ConfigError(f"--port {args.port}: must be within 1-65535")
+    cmd = fgfs_command(_load_scenario(args), port=args.port, telnet_port=args.telnet_port, time_of_day=args.time_of_day,
+                       headless_extras=args.headless)
+    print(" ".join(shlex.quote(c) for c in cmd))
+    print("# then: mpbft flight-test --flightgear 127.0.0.1:%d  (or: mpbft replay RUN.rrd --flightgear)" % args.port,
+          file=sys.stderr)
+    print("# tested with FlightGear " + "; ".join(TESTED_FLIGHTGEAR_VERSIONS), file=sys.stderr)
+    return EXIT_OK
+
+
+def cmd_flightgear_model(args: argparse.Namespace) -> int:
+    from .assets import assets_dir
+    from .telemetry.fg_model import write_aircraft
+
+    out = Path(args.out) if args.out else assets_dir() / "flightgear"
+    files = write_aircraft(_load_scenario(args), out)
+    print("wrote " + ", ".join(str(p) for p in files.values()))
     return EXIT_OK
 
 
@@ -176,6 +248,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--spawn", action="store_true", help="open the Rerun viewer and stream the flight live")
     p.add_argument("--connect", metavar="ADDR", help="stream live to a running Rerun viewer (HOST:PORT or URL)")
+    _add_flightgear_args(p)
     p.set_defaults(func=cmd_flight_test)
 
     p = sub.add_parser("replay", help="read a flight recording (run.rrd) back")
@@ -183,7 +256,22 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--metrics", action="store_true", help="recompute the requirements table from the recording")
     p.add_argument("--csv", metavar="OUT.csv", help="export the recorded series (trace.csv columns)")
     p.add_argument("--spawn", action="store_true", help="open the recording in the Rerun viewer")
+    _add_flightgear_args(p)
     p.set_defaults(func=cmd_replay)
+
+    p = sub.add_parser("flightgear-command", help="print the fgfs command line that shows our stream")
+    _add_scenario_args(p, gains=False)
+    p.add_argument("--port", type=int, default=5502, help="UDP port FlightGear listens on (default 5502)")
+    p.add_argument("--telnet-port", type=int, default=None, help="also open FlightGear's telnet property server")
+    p.add_argument("--time-of-day", default="noon", choices=("real", "dawn", "morning", "noon", "afternoon", "dusk",
+                                                             "evening", "midnight"))
+    p.add_argument("--headless", action="store_true", help="add the flags for a headless run (no sound, no splash)")
+    p.set_defaults(func=cmd_flightgear_command)
+
+    p = sub.add_parser("flightgear-model", help="regenerate the FlightGear aircraft from the MJCF geometry")
+    _add_scenario_args(p, gains=False)
+    p.add_argument("--out", metavar="DIR", help="folder for mpbft-rocket/ (default assets/flightgear)")
+    p.set_defaults(func=cmd_flightgear_model)
 
     p = sub.add_parser("linear", help="the analytic linear model: matrices, transfer functions, Routh, poles, margins")
     _add_scenario_args(p)

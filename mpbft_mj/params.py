@@ -395,6 +395,43 @@ class Thresholds:
             raise ConfigError(f"requirements.settling_band = {self.settling_band!r}: must be < 1")
 
 
+@dataclass(frozen=True)
+class Site:
+    """Where the flight happens on Earth (FlightGear's view, and the atmosphere's base height).
+
+    The default is the missile loading ramp of Barking Sands (PHBK), the Pacific Missile Range
+    Facility on Kauai, which FlightGear's base scenery (Hawaii) includes; the ground elevation there
+    is FlightGear's own (``fgelev``: 3.8 m).
+
+    Attributes:
+        name: label.
+        latitude_deg, longitude_deg: geodetic position of the pad, deg (WGS84).
+        elevation_m: ground elevation of the pad above mean sea level, m; altitude MSL is this plus
+            the simulated height, and the air density is taken at that MSL height.
+        heading_deg: true heading of the vehicle's x axis (downrange), deg.
+    """
+
+    _section = "site"
+
+    name: str = "PHBK Pacific Missile Range Facility, missile loading ramp"
+    latitude_deg: float = 22.02505
+    longitude_deg: float = -159.78487
+    elevation_m: float = 3.8
+    heading_deg: float = 169.0
+
+    def __post_init__(self) -> None:
+        _check_fields(self, {"latitude_deg": _number, "longitude_deg": _number, "elevation_m": _number,
+                             "heading_deg": _number})
+        if not isinstance(self.name, str) or not self.name:
+            raise ConfigError(f"site.name = {self.name!r}: must be a non-empty string")
+        if not -90.0 <= self.latitude_deg <= 90.0:
+            raise ConfigError(f"site.latitude_deg = {self.latitude_deg!r}: must be within [-90, 90]")
+        if not -180.0 <= self.longitude_deg <= 180.0:
+            raise ConfigError(f"site.longitude_deg = {self.longitude_deg!r}: must be within [-180, 180]")
+        if not -500.0 <= self.elevation_m <= 9000.0:
+            raise ConfigError(f"site.elevation_m = {self.elevation_m!r}: must be within [-500, 9000] m")
+
+
 # --------------------------------------------------------------------------------------------
 # the scenario
 
@@ -406,6 +443,7 @@ _SECTIONS = {
     "command": ("command", PitchCommand),
     "simulation": ("sim", SimOptions),
     "requirements": ("thresholds", Thresholds),
+    "site": ("site", Site),
 }
 
 
@@ -421,6 +459,7 @@ class Scenario:
     command: PitchCommand = field(default_factory=PitchCommand)
     sim: SimOptions = field(default_factory=SimOptions)
     thresholds: Thresholds = field(default_factory=Thresholds)
+    site: Site = field(default_factory=Site)
 
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:

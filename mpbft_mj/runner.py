@@ -8,7 +8,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable
+from typing import Any, Callable
 
 from .errors import SimulationDiverged
 from .flighttest import (
@@ -53,11 +53,14 @@ def run_flight_test(
     plots: bool = True,
     recording: RecordingOptions = RecordingOptions(),
     on_sample: Callable[[int, float], None] | None = None,
+    flightgear: Any = None,
 ) -> FlightTestOutcome:
     """Fly ``scenario`` and write every output into ``out_dir`` (which must exist).
 
     ``on_sample(k, t_s)`` is called after each control period (outside the physics), for sinks
-    that follow the run as it goes (a real-time pacer, say).
+    that follow the run as it goes. ``flightgear`` (a
+    :class:`~mpbft_mj.telemetry.flightgear.FlightGearStream`) paces the run to wall clock and sends
+    one packet per 20 ms of simulated time.
 
     A :class:`SimulationDiverged` or ``KeyboardInterrupt`` during the flight is caught, the partial
     results are written, and the exception is returned in ``error`` (not raised).
@@ -74,6 +77,10 @@ def run_flight_test(
         rec.log_static(scenario)
     flight = Flight(scenario, rocket=rocket)
     hooks = [on_sample] if on_sample is not None else []
+    if flightgear is not None:
+        from .telemetry.flightgear import stream_live
+
+        hooks.append(stream_live(flightgear, flight))
     if rec is not None and (recording.spawn or recording.connect):
         every = max(1, int(round(recording.live_every_s / scenario.sim.control_period_s)))
 

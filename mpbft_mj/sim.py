@@ -168,7 +168,7 @@ class Flight:
         sin = math.sin
         drag_on = s.sim.drag
         half_cd_a = 0.5 * s.vehicle.drag_coefficient * s.vehicle.reference_area_m2
-        rho = atmosphere.density_lookup()
+        rho = atmosphere.density_lookup(offset_m=s.site.elevation_m)  # density at MSL height
 
         def passive(m: mujoco.MjModel, _d: mujoco.MjData) -> None:
             if m is not model:

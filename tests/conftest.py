@@ -29,3 +29,17 @@ def _no_leftover_callbacks():
     yield
     assert mujoco.get_mjcb_control() is None, "a test left mjcb_control installed"
     assert mujoco.get_mjcb_passive() is None, "a test left mjcb_passive installed"
+
+
+def pytest_addoption(parser):
+    parser.addoption("--flightgear", action="store_true", default=False,
+                     help="run the tests that start a real FlightGear (make test-flightgear)")
+
+
+def pytest_collection_modifyitems(config, items):
+    if config.getoption("--flightgear"):
+        return
+    skip = pytest.mark.skip(reason="needs a real FlightGear: run `make test-flightgear` (apt-get install flightgear xvfb dbus)")
+    for item in items:
+        if "flightgear" in item.keywords:
+            item.add_marker(skip)

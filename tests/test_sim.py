@@ -136,7 +136,7 @@ def test_vertical_motion_with_drag_matches_an_independent_scipy_integration():
 
     def rhs(_t, x):
         h, vz = x
-        drag = 0.5 * atmosphere.density_kg_m3(h) * vz * abs(vz) * v.drag_coefficient * v.reference_area_m2
+        drag = 0.5 * atmosphere.density_kg_m3(h + s.site.elevation_m) * vz * abs(vz) * v.drag_coefficient * v.reference_area_m2
         return [vz, (v.thrust_n - v.mass_kg * s.sim.gravity_m_s2 - drag) / v.mass_kg]
 
     sol = solve_ivp(rhs, (0.0, s.sim.duration_s), [s.initial.altitude_m, s.initial.vertical_speed_m_s],

@@ -60,6 +60,7 @@ SERIES: tuple[Series, ...] = (
     Series("plots/moment/moment_nm", "control moment (N m)", (140, 86, 75), lambda t: t.moment_n_m),
     Series("plots/altitude/altitude_m", "altitude (m)", (31, 119, 180), lambda t: t.altitude_m),
     Series("plots/vertical_speed/vz_m_s", "vertical speed (m/s, up +)", (227, 119, 194), lambda t: t.vz_m_s),
+    Series("plots/thrust/thrust_n", "thrust (N)", (255, 127, 14), lambda t: t.thrust_n),
 )
 
 #: ``trace.csv`` column -> the entity that holds it (``t_s`` is the timeline itself).
@@ -108,6 +109,7 @@ def blueprint() -> rrb.Blueprint:
         rrb.TimeSeriesView(origin="/plots/moment", name="control moment (N m)"),
         rrb.TimeSeriesView(origin="/plots/altitude", name="altitude (m)"),
         rrb.TimeSeriesView(origin="/plots/vertical_speed", name="vertical speed (m/s)"),
+        rrb.TimeSeriesView(origin="/plots/thrust", name="thrust (N)"),
     ]
     view3d = rrb.Spatial3DView(
         origin="/world",

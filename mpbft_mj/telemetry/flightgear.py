@@ -1,0 +1,392 @@
+"""FlightGear's native-FDM link: the FGNetFDM v24 packet, a paced UDP stream, the fgfs command line.
+
+The packet layout is declared once, in :data:`FIELDS`, from FlightGear 2020.3's
+``src/Network/net_fdm.hxx`` (version 24): 408 bytes, network (big-endian) byte order. FlightGear
+drops any datagram of another size without a word, so the size is checked at import.
+
+Frames: FlightGear's body frame is x forward, y right, z down, with Euler angles phi/theta/psi
+(roll, pitch, heading). The rocket's FlightGear model stands along the body's up axis, so
+``theta = 0`` is the vehicle vertical, as in the simulation, and the simulation's pitch (positive
+nose-up, about the vehicle's right) is FlightGear's theta with the same sign. ``psi`` is the site's
+heading: the direction of the simulation's x (downrange) axis.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import struct
+import time
+from dataclasses import dataclass, field
+from typing import Callable, Iterator, Sequence
+
+import numpy as np
+
+from ..atmosphere import density_kg_m3
+from ..errors import ConfigError
+from ..params import Scenario, Site
+
+FDM_VERSION = 24
+FT_PER_M = 1.0 / 0.3048
+KT_PER_M_S = 3600.0 / 1852.0
+RHO0_KG_M3 = 1.225  # sea-level density of the 1976 standard, for calibrated airspeed
+
+#: (field name with unit, struct code, count). The one declaration of the wire layout.
+FIELDS: tuple[tuple[str, str, int], ...] = (
+    ("version", "I", 1), ("padding", "I", 1),
+    ("longitude_rad", "d", 1), ("latitude_rad", "d", 1), ("altitude_m", "d", 1),
+    ("agl_m", "f", 1), ("phi_rad", "f", 1), ("theta_rad", "f", 1), ("psi_rad", "f", 1),
+    ("alpha_rad", "f", 1), ("beta_rad", "f", 1),
+    ("phidot_rad_s", "f", 1), ("thetadot_rad_s", "f", 1), ("psidot_rad_s", "f", 1),
+    ("vcas_kt", "f", 1), ("climb_rate_ft_s", "f", 1),
+    ("v_north_ft_s", "f", 1), ("v_east_ft_s", "f", 1), ("v_down_ft_s", "f", 1),
+    ("v_body_u_ft_s", "f", 1), ("v_body_v_ft_s", "f", 1), ("v_body_w_ft_s", "f", 1),
+    ("a_x_pilot_ft_s2", "f", 1), ("a_y_pilot_ft_s2", "f", 1), ("a_z_pilot_ft_s2", "f", 1),
+    ("stall_warning", "f", 1), ("slip_deg", "f", 1),
+    ("num_engines", "I", 1), ("eng_state", "I", 4), ("rpm", "f", 4), ("fuel_flow_gph", "f", 4),
+    ("fuel_px_psi", "f", 4), ("egt_degf", "f", 4), ("cht_degf", "f", 4), ("mp_osi", "f", 4),
+    ("tit_degf", "f", 4), ("oil_temp_degf", "f", 4), ("oil_px_psi", "f", 4),
+    ("num_tanks", "I", 1), ("fuel_quantity_gal", "f", 4),
+    ("num_wheels", "I", 1), ("wow", "I", 3), ("gear_pos_norm", "f", 3), ("gear_steer_norm", "f", 3),
+    ("gear_compression_norm", "f", 3),
+    ("cur_time_s", "I", 1), ("warp_s", "i", 1), ("visibility_m", "f", 1),
+    ("elevator_norm", "f", 1), ("elevator_trim_tab_norm", "f", 1), ("left_flap_norm", "f", 1),
+    ("right_flap_norm", "f", 1), ("left_aileron_norm", "f", 1), ("right_aileron_norm", "f", 1),
+    ("rudder_norm", "f", 1), ("nose_wheel_norm", "f", 1), ("speedbrake_norm", "f", 1), ("spoilers_norm", "f", 1),
+)
+
+PACKET = struct.Struct(">" + "".join(f"{n}{c}" if n > 1 else c for _, c, n in FIELDS))
+PACKET_SIZE = 408
+if PACKET.size != PACKET_SIZE:  # pragma: no cover - a wrong table must never ship
+    raise ImportError(f"FGNetFDM v24 layout is {PACKET.size} bytes, expected {PACKET_SIZE}")
+
+_SLOTS: dict[str, tuple[int, int]] = {}
+_pos = 0
+for _name, _code, _n in FIELDS:
+    _SLOTS[_name] = (_pos, _n)
+    _pos += _n
+_N_VALUES = _pos
+
+#: FGNetFDM engine states.
+ENGINE_OFF, ENGINE_CRANKING, ENGINE_RUNNING = 0, 1, 2
+
+#: The FlightGear versions the stream and the aircraft were tested with (tests/test_flightgear_real.py).
+TESTED_FLIGHTGEAR_VERSIONS = ("2020.3.16 (Debian 12 package flightgear 1:2020.3.16+dfsg-1)",)
+
+
+def encode(values: dict[str, float | int | Sequence[float]]) -> bytes:
+    """Pack a mapping of :data:`FIELDS` names to values (missing ones are 0) into 408 bytes."""
+    flat: list[float | int] = [0] * _N_VALUES
+    for name, value in values.items():
+        try:
+            start, n = _SLOTS[name]
+        except KeyError:
+            raise ConfigError(f"unknown FGNetFDM field {name!r}") from None
+        if n == 1:
+            flat[start] = value  # type: ignore[assignment]
+        else:
+            seq = list(value)  # type: ignore[arg-type]
+            flat[start:start + len(seq)] = seq
+    flat[_SLOTS["version"][0]] = FDM_VERSION
+    _coerce_ints(flat)
+    return PACKET.pack(*flat)
+
+
+_INT_INDEXES = [i for name, code, n in FIELDS for i in range(_SLOTS[name][0], _SLOTS[name][0] + n) if code in "Ii"]
+
+
+def _coerce_ints(flat: list) -> None:
+    for i in _INT_INDEXES:
+        flat[i] = int(flat[i])
+
+
+def decode(packet: bytes) -> dict[str, float | int | tuple]:
+    """Unpack 408 bytes into a mapping of :data:`FIELDS` names (arrays as tuples)."""
+    if len(packet) != PACKET_SIZE:
+        raise ValueError(f"FGNetFDM packet must be {PACKET_SIZE} bytes, got {len(packet)}")
+    flat = PACKET.unpack(packet)
+    return {name: (flat[s] if n == 1 else tuple(flat[s:s + n])) for name, (s, n) in _SLOTS.items()}
+
+
+# --------------------------------------------------------------------------------------------
+# from the simulation's state to the packet
+
+
+@dataclass(frozen=True)
+class StreamSample:
+    """What one packet says, in the simulation's units (SI, rad)."""
+
+    t_s: float
+    theta_rad: float
+    q_rad_s: float
+    altitude_m: float  # CoM height above the ground
+    vz_m_s: float  # up positive
+    az_m_s2: float  # vertical acceleration, up positive
+    u_rad: float
+    thrust_n: float
+
+
+def fields_for(sample: StreamSample, scenario: Scenario, *, wall_time_s: float | None = None) -> dict[str, object]:
+    """The packet's fields for one sample, in FlightGear's units."""
+    site = scenario.site
+    g = scenario.sim.gravity_m_s2
+    theta = sample.theta_rad
+    v_down = -sample.vz_m_s
+    # Body velocities for a purely vertical velocity (FlightGear body: x fwd, z down).
+    u_body = -math.sin(theta) * v_down
+    w_body = math.cos(theta) * v_down
+    # Specific force (what an accelerometer reads), body axes: up acceleration + g, pointing up.
+    f_up = sample.az_m_s2 + g
+    a_x = math.sin(theta) * f_up
+    a_z = -math.cos(theta) * f_up
+    rho = density_kg_m3(site.elevation_m + sample.altitude_m)
+    eas = abs(sample.vz_m_s) * math.sqrt(rho / RHO0_KG_M3)  # equivalent airspeed ~ CAS at low Mach
+    limit = math.radians(scenario.controller.gimbal_limit_deg)
+    return {
+        "longitude_rad": math.radians(site.longitude_deg),
+        "latitude_rad": math.radians(site.latitude_deg),
+        "altitude_m": site.elevation_m + sample.altitude_m,
+        "agl_m": sample.altitude_m,
+        "phi_rad": 0.0,
+        "theta_rad": theta,
+        "psi_rad": math.radians(site.heading_deg % 360.0),
+        "thetadot_rad_s": sample.q_rad_s,
+        "vcas_kt": eas * KT_PER_M_S,
+        "climb_rate_ft_s": sample.vz_m_s * FT_PER_M,
+        "v_down_ft_s": v_down * FT_PER_M,
+        "v_body_u_ft_s": u_body * FT_PER_M,
+        "v_body_w_ft_s": w_body * FT_PER_M,
+        "a_x_pilot_ft_s2": a_x * FT_PER_M,
+        "a_z_pilot_ft_s2": a_z * FT_PER_M,
+        "num_engines": 1,
+        "eng_state": [ENGINE_RUNNING if sample.thrust_n > 0 else ENGINE_OFF, 0, 0, 0],
+        "num_tanks": 0,
+        "num_wheels": 0,
+        "cur_time_s": int(wall_time_s if wall_time_s is not None else time.time()),
+        "warp_s": 0,
+        "visibility_m": 20000.0,
+        # The gimbal deflection, normalised to the gimbal's limit (the aircraft model animates the
+        # nozzle from /surface-positions/elevator-pos-norm).
+        "elevator_norm": max(-1.0, min(1.0, sample.u_rad / limit)),
+    }
+
+
+def samples_from_arrays(t_s: np.ndarray, theta_rad: np.ndarray, q_rad_s: np.ndarray, altitude_m: np.ndarray,
+                        vz_m_s: np.ndarray, u_rad: np.ndarray, thrust_n: np.ndarray | float,
+                        *, period_s: float = 0.02) -> Iterator[StreamSample]:
+    """One :class:`StreamSample` per ``period_s`` of recorded time (a trace or a recording)."""
+    t_s = np.asarray(t_s, dtype=float)
+    if len(t_s) < 2:
+        return
+    dt = float(np.median(np.diff(t_s)))
+    every = max(1, int(round(period_s / dt)))
+    az = np.gradient(np.asarray(vz_m_s, dtype=float), t_s)
+    thrust = np.broadcast_to(np.asarray(thrust_n, dtype=float), t_s.shape)
+    for i in range(0, len(t_s), every):
+        yield StreamSample(float(t_s[i]), float(theta_rad[i]), float(q_rad_s[i]), float(altitude_m[i]),
+                           float(vz_m_s[i]), float(az[i]), float(u_rad[i]), float(thrust[i]))
+
+
+# --------------------------------------------------------------------------------------------
+# the UDP stream and its pacing
+
+
+def parse_address(text: str, *, default_port: int = 5502) -> tuple[str, int]:
+    """``HOST[:PORT]`` -> (resolved IPv4/IPv6 address, port). One-line ConfigError when bad."""
+    if text.startswith("["):  # [IPv6]:PORT
+        host, _, rest = text[1:].partition("]")
+        port_text = rest[1:] if rest.startswith(":") else str(default_port)
+    elif text.count(":") == 1:
+        host, _, port_text = text.partition(":")
+    else:
+        host, port_text = text, str(default_port)
+    if not host:
+        raise ConfigError(f"--flightgear {text!r}: expected HOST:PORT, e.g. 127.0.0.1:5502")
+    try:
+        port = int(port_text)
+    except ValueError:
+        raise ConfigError(f"--flightgear {text!r}: port {port_text!r} is not a number (1-65535)") from None
+    if not 0 < port < 65536:
+        raise ConfigError(f"--flightgear {text!r}: port {port} is outside 1-65535")
+    try:
+        info = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
+    except socket.gaierror as exc:
+        raise ConfigError(f"--flightgear {text!r}: cannot resolve host {host!r} ({exc.strerror})") from None
+    return info[0][4][0], port
+
+
+@dataclass
+class StreamStats:
+    """What the stream did: packets, late packets and the send-interval statistics (wall clock)."""
+
+    packets_sent: int = 0
+    send_errors: int = 0
+    late_packets: int = 0
+    late_threshold_s: float = 0.005
+    intervals_s: list[float] = field(default_factory=list, repr=False)
+    first_send_s: float | None = None
+    last_send_s: float | None = None
+    last_deadline_error_s: float = 0.0
+
+    def as_dict(self) -> dict[str, float | int | None]:
+        iv = np.asarray(self.intervals_s)
+        span = (self.last_send_s - self.first_send_s) if self.first_send_s is not None else 0.0
+        return {
+            "packets_sent": self.packets_sent,
+            "send_errors": self.send_errors,
+            "late_packets": self.late_packets,
+            "mean_rate_hz": (len(iv) / span) if span > 0 else None,
+            "interval_mean_ms": float(iv.mean() * 1e3) if iv.size else None,
+            "interval_jitter_std_ms": float(iv.std() * 1e3) if iv.size else None,
+            "interval_max_ms": float(iv.max() * 1e3) if iv.size else None,
+            "final_deadline_error_ms": self.last_deadline_error_s * 1e3,
+        }
+
+    def summary(self) -> str:
+        d = self.as_dict()
+        rate = "n/a" if d["mean_rate_hz"] is None else f"{d['mean_rate_hz']:.3f} Hz"
+        jit = "n/a" if d["interval_jitter_std_ms"] is None else f"{d['interval_jitter_std_ms']:.3f} ms"
+        return (f"FlightGear stream: {d['packets_sent']} packets, mean rate {rate}, interval jitter (std) {jit}, "
+                f"{d['late_packets']} late (> {self.late_threshold_s * 1e3:g} ms), {d['send_errors']} send errors, "
+                f"end drift {d['final_deadline_error_ms']:.3f} ms")
+
+
+class Pacer:
+    """Absolute deadlines: packet ``k`` is due at ``start + k * period / realtime_factor`` (wall
+    clock), so an occasional late packet never shifts the ones after it (no drift).
+
+    ``realtime_factor`` > 1 runs faster than real time; ``None`` disables pacing.
+    """
+
+    def __init__(self, *, realtime_factor: float | None = 1.0, spin_s: float = 0.0015) -> None:
+        if realtime_factor is not None and not (math.isfinite(realtime_factor) and realtime_factor > 0):
+            raise ConfigError(f"--realtime-factor {realtime_factor!r}: must be a positive number")
+        self.factor = realtime_factor
+        self.spin_s = spin_s
+        self.start_wall_s: float | None = None
+        self.start_sim_s = 0.0
+
+    def wait_until(self, sim_t_s: float) -> float:
+        """Block until the wall-clock deadline of simulated time ``sim_t_s``; returns the deadline
+        (or now, unpaced)."""
+        now = time.perf_counter()
+        if self.factor is None:
+            return now
+        if self.start_wall_s is None:
+            self.start_wall_s, self.start_sim_s = now, sim_t_s
+            return now
+        deadline = self.start_wall_s + (sim_t_s - self.start_sim_s) / self.factor
+        remaining = deadline - now
+        if remaining > self.spin_s:
+            time.sleep(remaining - self.spin_s)
+        while time.perf_counter() < deadline:  # the last ~1.5 ms: spin for sub-ms accuracy
+            pass
+        return deadline
+
+
+class FlightGearStream:
+    """Sends one FGNetFDM packet per ``period_s`` of simulated time to FlightGear over UDP.
+
+    Sending never blocks or stops the simulation: the socket is non-blocking, and a missing
+    listener, an ICMP "port unreachable" or any transient send error is counted, not raised.
+    """
+
+    def __init__(self, address: str, scenario: Scenario, *, realtime_factor: float | None = 1.0,
+                 period_s: float = 0.02) -> None:
+        self.host, self.port = parse_address(address)
+        self.scenario = scenario
+        self.period_s = period_s
+        family = socket.AF_INET6 if ":" in self.host else socket.AF_INET
+        self.sock = socket.socket(family, socket.SOCK_DGRAM)
+        self.sock.setblocking(False)
+        self.pacer = Pacer(realtime_factor=realtime_factor)
+        self.stats = StreamStats()
+        #: (wall time, sim time, theta_rad as sent in float32, altitude MSL m), one per packet
+        self.sent_log: list[tuple[float, float, float, float]] = []
+
+    def send(self, sample: StreamSample) -> None:
+        deadline = self.pacer.wait_until(sample.t_s)
+        fields = fields_for(sample, self.scenario)
+        packet = encode(fields)
+        now = time.perf_counter()
+        try:
+            self.sock.sendto(packet, (self.host, self.port))
+        except OSError:  # ECONNREFUSED from an ICMP reply, ENOBUFS, EAGAIN...: count and go on
+            self.stats.send_errors += 1
+        st = self.stats
+        st.packets_sent += 1
+        if st.last_send_s is not None:
+            st.intervals_s.append(now - st.last_send_s)
+        else:
+            st.first_send_s = now
+        st.last_send_s = now
+        if self.pacer.factor is not None:
+            st.last_deadline_error_s = now - deadline
+            if now - deadline > st.late_threshold_s:
+                st.late_packets += 1
+        self.sent_log.append((now, sample.t_s, float(np.float32(fields["theta_rad"])), float(fields["altitude_m"])))
+
+    def close(self) -> None:
+        self.sock.close()
+
+
+def stream_live(stream: FlightGearStream, flight) -> Callable[[int, float], None]:
+    """An ``on_sample(k, t)`` hook that sends a packet every ``stream.period_s`` of a running
+    :class:`~mpbft_mj.sim.Flight` (after its step, with the newest recorded sample)."""
+    every = max(1, int(round(stream.period_s / flight.scenario.sim.control_period_s)))
+
+    def hook(k: int, _t: float) -> None:
+        if (k + 1) % every:
+            return
+        rec = flight.recorder.cols
+        i = len(rec["t_s"]) - 1
+        if i < 0:
+            return
+        vz = rec["vz_m_s"][i]
+        dt = flight.scenario.sim.control_period_s
+        az = (vz - rec["vz_m_s"][i - 1]) / dt if i > 0 else 0.0
+        stream.send(StreamSample(rec["t_s"][i], rec["theta_rad"][i], rec["q_rad_s"][i], rec["altitude_m"][i],
+                                 vz, az, rec["u_rad"][i], rec["thrust_n"][i]))
+
+    return hook
+
+
+# --------------------------------------------------------------------------------------------
+# the fgfs command line
+
+
+def aircraft_dir() -> str:
+    from ..assets import asset_path
+
+    return str(asset_path("flightgear"))
+
+
+def fgfs_command(scenario: Scenario, *, port: int = 5502, host: str = "", telnet_port: int | None = None,
+                 time_of_day: str = "noon", headless_extras: bool = False) -> list[str]:
+    """The ``fgfs`` arguments that show this scenario's flight from our stream."""
+    site: Site = scenario.site
+    alt_ft = (site.elevation_m + scenario.initial.altitude_m) * FT_PER_M
+    cmd = [
+        "fgfs",
+        f"--fg-aircraft={aircraft_dir()}",
+        "--aircraft=mpbft-rocket",
+        "--fdm=null",
+        f"--native-fdm=socket,in,50,{host},{port},udp",
+        f"--lat={site.latitude_deg:.6f}",
+        f"--lon={site.longitude_deg:.6f}",
+        f"--altitude={alt_ft:.0f}",
+        f"--heading={site.heading_deg % 360.0:.1f}",
+        f"--timeofday={time_of_day}",
+        "--disable-real-weather-fetch",
+        "--disable-terrasync",
+        "--disable-ai-traffic",
+    ]
+    if telnet_port is not None:
+        cmd.append(f"--telnet=socket,bi,10,127.0.0.1,{telnet_port},tcp")
+    if headless_extras:
+        # Without a GPU, Mesa's llvmpipe crashes compiling FlightGear 2020.3's terrain shaders
+        # (SIGSEGV in LLVM, seen under Xvfb): headless runs use the fixed-function pipeline.
+        cmd += ["--disable-sound", "--disable-splash-screen", "--geometry=800x600",
+                "--prop:/sim/rendering/shaders/quality-level=0", "--prop:/sim/rendering/shader-effects=false",
+                "--prop:/sim/rendering/shaders/skydome=false"]
+    return cmd

@@ -1,0 +1,246 @@
+"""The FlightGear link without FlightGear: packet layout against an independent decoder, field
+values and units, pacing on loopback, error handling, the fgfs command and the aircraft files."""
+
+from __future__ import annotations
+
+import math
+import socket
+import struct
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from mpbft_mj.cli import main
+from mpbft_mj.errors import ConfigError
+from mpbft_mj.params import Scenario
+from mpbft_mj.telemetry import flightgear as fg
+
+from conftest import scenario_with
+
+fdm_v24 = pytest.importorskip("flightgear_python.fdm_v24", reason="flightgear-python (test extra) not installed")
+
+FT = 1 / 0.3048
+
+
+def test_packet_is_408_bytes_version_24_and_the_documented_struct():
+    assert fg.PACKET.size == 408 == fg.PACKET_SIZE
+    assert struct.calcsize(">2I3d22fI4I36fI4fI3I9fIif10f") == 408
+    assert fg.PACKET.format == ">2I3d22fI4I36fI4fI3I9fIif10f" or struct.Struct(fg.PACKET.format).size == 408
+    pkt = fg.encode({})
+    assert len(pkt) == 408 and struct.unpack(">I", pkt[:4])[0] == 24
+    assert fdm_v24.fdm_struct.sizeof() == 408
+
+
+def _sample(**kw):
+    base = dict(t_s=3.0, theta_rad=math.radians(4.2), q_rad_s=math.radians(-1.5), altitude_m=1234.5,
+                vz_m_s=-42.0, az_m_s2=3.0, u_rad=0.05, thrust_n=32000.0)
+    base.update(kw)
+    return fg.StreamSample(**base)
+
+
+def test_every_field_we_set_decodes_with_the_right_value_and_unit_in_an_independent_decoder():
+    s = Scenario()
+    smp = _sample()
+    pkt = fg.encode(fg.fields_for(smp, s, wall_time_s=1_700_000_000))
+    d = fdm_v24.fdm_struct.parse(pkt)  # flightgear-python's construct-based v24 structure
+    f32 = lambda x: float(np.float32(x))  # noqa: E731  (float fields travel as float32)
+    site = s.site
+    assert d.version == 24
+    assert d.lat_rad == pytest.approx(math.radians(site.latitude_deg), abs=1e-12)
+    assert d.lon_rad == pytest.approx(math.radians(site.longitude_deg), abs=1e-12)
+    assert d.alt_m == pytest.approx(site.elevation_m + 1234.5, abs=1e-9)  # MSL, metres
+    assert d.agl_m == f32(1234.5)
+    assert d.theta_rad == f32(math.radians(4.2)) and d.phi_rad == 0.0
+    assert d.psi_rad == f32(math.radians(site.heading_deg))
+    assert d.thetadot_rad_per_s == f32(math.radians(-1.5))
+    assert d.climb_rate_ft_per_s == pytest.approx(-42.0 * FT, rel=1e-6)  # ft/s
+    assert d.v_down_ft_per_s == pytest.approx(42.0 * FT, rel=1e-6)
+    assert d.v_north_ft_per_s == 0.0 and d.v_east_ft_per_s == 0.0
+    # body frame (x fwd, z down) of a pitched vehicle falling straight down
+    assert d.v_body_w == pytest.approx(math.cos(math.radians(4.2)) * 42.0 * FT, rel=1e-6)
+    assert d.v_body_u == pytest.approx(-math.sin(math.radians(4.2)) * 42.0 * FT, rel=1e-6)
+    # accelerometer: (3 m/s^2 up + g) along body -z
+    assert d.A_Z_pilot_ft_per_s_per_s == pytest.approx(-math.cos(math.radians(4.2)) * (3.0 + 9.81) * FT, rel=1e-6)
+    from mpbft_mj.atmosphere import density_kg_m3
+
+    eas_kt = 42.0 * math.sqrt(density_kg_m3(site.elevation_m + 1234.5) / 1.225) * 3600 / 1852
+    assert d.vcas == pytest.approx(eas_kt, rel=1e-6)  # knots
+    assert d.num_engines == 1 and str(d.eng_state[0]) == "running"
+    assert d.num_tanks == 0 and d.num_wheels == 0
+    assert d.elevator == pytest.approx(0.05 / math.radians(s.controller.gimbal_limit_deg), rel=1e-6)
+    assert d.visibility_m == 20000.0 and d.warp_s == 0 and d.cur_time_s == 1_700_000_000
+
+
+def test_gimbal_command_is_normalised_and_clipped_and_engine_off_without_thrust():
+    s = Scenario()
+    d = fg.decode(fg.encode(fg.fields_for(_sample(u_rad=10.0, thrust_n=0.0), s)))
+    assert d["elevator_norm"] == 1.0 and d["eng_state"][0] == fg.ENGINE_OFF
+    d = fg.decode(fg.encode(fg.fields_for(_sample(u_rad=-10.0), s)))
+    assert d["elevator_norm"] == -1.0
+
+
+def test_own_decoder_round_trips_and_rejects_other_sizes():
+    values = {"theta_rad": 0.25, "altitude_m": 1500.0, "eng_state": [2, 0, 0, 0]}
+    d = fg.decode(fg.encode(values))
+    assert d["theta_rad"] == pytest.approx(0.25) and d["altitude_m"] == 1500.0 and d["eng_state"][0] == 2
+    with pytest.raises(ValueError, match="408"):
+        fg.decode(b"\0" * 407)
+    with pytest.raises(ConfigError, match="unknown"):
+        fg.encode({"theta": 1.0})
+
+
+def test_packet_fields_follow_the_flight(tmp_path):
+    # A 2 s flight streamed unpaced to a loopback receiver: one packet per 20 ms of simulated time,
+    # each saying what the trace says at that sample.
+    from mpbft_mj.runner import run_flight_test
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(0.2)
+    port = rx.getsockname()[1]
+    s = scenario_with(simulation={"duration_s": 2.0})
+    stream = fg.FlightGearStream(f"127.0.0.1:{port}", s, realtime_factor=None)
+    outcome = run_flight_test(s, tmp_path, plots=False, flightgear=stream)
+    stream.close()
+    packets = []
+    while True:
+        try:
+            packets.append(fg.decode(rx.recv(1024)))
+        except socket.timeout:
+            break
+    rx.close()
+    assert len(packets) == stream.stats.packets_sent == 100
+    tr = outcome.trace
+    for j, p in enumerate(packets):
+        i = 20 * j + 19  # sent after the step that ends the 20th control period
+        assert p["theta_rad"] == pytest.approx(tr.theta_rad[i], abs=1e-7)
+        assert p["altitude_m"] == pytest.approx(tr.altitude_m[i] + s.site.elevation_m, abs=1e-9)
+
+
+def test_no_listener_never_stops_the_stream():
+    free = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    free.bind(("127.0.0.1", 0))
+    port = free.getsockname()[1]
+    free.close()  # nobody listens: the kernel answers with ICMP port unreachable
+    stream = fg.FlightGearStream(f"127.0.0.1:{port}", Scenario(), realtime_factor=None)
+    for k in range(200):
+        stream.send(_sample(t_s=k * 0.02))
+    stream.close()
+    assert stream.stats.packets_sent == 200
+
+
+@pytest.mark.parametrize("addr, needle", [
+    ("no-such-host.invalid:5502", "cannot resolve"),
+    ("127.0.0.1:70000", "outside 1-65535"),
+    ("127.0.0.1:abc", "not a number"),
+])
+def test_bad_host_or_port_is_a_one_line_error(tmp_path, capsys, addr, needle):
+    code = main(["flight-test", "--flightgear", addr, "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 2 and needle in err and len(err.strip().splitlines()) == 1
+    assert not (tmp_path / "o").exists()
+
+
+def test_realtime_factor_must_be_positive(capsys):
+    with pytest.raises(SystemExit) as info:
+        main(["flight-test", "--flightgear", "--realtime-factor", "-1"])
+    assert info.value.code == 2
+
+
+def test_pacer_uses_absolute_deadlines():
+    pacer = fg.Pacer(realtime_factor=4.0)
+    t0 = pacer.wait_until(0.0)
+    deadlines = [pacer.wait_until(0.02 * k) for k in range(1, 21)]
+    # deadline k is t0 + k * 20 ms / 4 exactly: no accumulation of per-step errors
+    np.testing.assert_allclose(np.array(deadlines) - t0, 0.005 * np.arange(1, 21), atol=1e-12)
+    assert time.perf_counter() - t0 >= 0.1
+
+
+@pytest.mark.slow
+def test_loopback_rate_is_50_hz_with_low_jitter_and_no_drift():
+    # 10.5 s of paced sending to a loopback receiver; the receiver timestamps arrivals.
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    port = rx.getsockname()[1]
+    arrivals = []
+    stop = threading.Event()
+
+    def receive():
+        rx.settimeout(0.5)
+        while not stop.is_set():
+            try:
+                rx.recv(1024)
+                arrivals.append(time.perf_counter())
+            except socket.timeout:
+                pass
+
+    thread = threading.Thread(target=receive, daemon=True)
+    thread.start()
+    stream = fg.FlightGearStream(f"127.0.0.1:{port}", Scenario(), realtime_factor=1.0)
+    n = 526  # 10.5 s at 50 Hz
+    for k in range(n):
+        stream.send(_sample(t_s=k * 0.02))
+    time.sleep(0.3)
+    stop.set()
+    thread.join()
+    rx.close()
+    assert len(arrivals) == n
+    a = np.array(arrivals)
+    iv = np.diff(a)
+    rate = (n - 1) / (a[-1] - a[0])
+    assert rate == pytest.approx(50.0, rel=0.01)
+    assert iv.std() < 0.002
+    # no cumulative drift: the k-th arrival stays near its absolute slot k * 20 ms
+    drift = (a - a[0]) - 0.02 * np.arange(n)
+    assert abs(drift[-1]) < 0.005 and abs(np.median(drift[-50:])) < 0.002
+
+
+def test_flightgear_command_names_our_aircraft_and_the_socket(capsys):
+    assert main(["flightgear-command", "--port", "5600"]) == 0
+    out, err = capsys.readouterr()
+    assert "--fdm=null" in out and "--native-fdm=socket,in,50,,5600,udp" in out
+    assert "--aircraft=mpbft-rocket" in out and "--fg-aircraft=" in out and "assets/flightgear" in out
+    s = Scenario()
+    assert f"--lat={s.site.latitude_deg:.6f}" in out and "--timeofday=noon" in out
+    assert "2020.3" in err
+
+
+def test_committed_aircraft_is_what_the_generator_makes_from_the_mjcf(tmp_path):
+    from mpbft_mj.assets import asset_path
+    from mpbft_mj.telemetry.fg_model import write_aircraft
+
+    files = write_aircraft(Scenario(), tmp_path)
+    for key, path in files.items():
+        committed = asset_path("flightgear", *path.relative_to(tmp_path).parts)
+        assert committed.read_text() == path.read_text(), f"{committed} is stale: run `mpbft flightgear-model`"
+
+
+def test_aircraft_mesh_matches_the_mjcf_geometry():
+    # The AC3D vertices, mapped back to the MuJoCo body frame, span the compiled geoms.
+    from mpbft_mj.model import build, vehicle_shapes
+    from mpbft_mj.telemetry.fg_model import ac3d_text
+
+    s = Scenario()
+    r = build(s)
+    text = ac3d_text(r)
+    objects = {}
+    name = None
+    lines = text.splitlines()
+    for i, line in enumerate(lines):
+        if line.startswith("name "):
+            name = line.split('"')[1]
+        if line.startswith("numvert") and name:
+            n = int(line.split()[1])
+            objects[name] = np.array([[float(x) for x in lines[i + 1 + j].split()] for j in range(n)])
+    shapes = {sh.name: sh for sh in vehicle_shapes(r)}
+    assert set(objects) == set(shapes)
+    ac = objects["body"]
+    body = np.column_stack([-ac[:, 0], ac[:, 2], ac[:, 1]])  # inverse of body_to_ac
+    sh = shapes["body"]
+    assert body[:, 2].min() == pytest.approx(sh.pos_m[2] - sh.size_m[1], abs=1e-4)
+    assert body[:, 2].max() == pytest.approx(sh.pos_m[2] + sh.size_m[1], abs=1e-4)
+    assert np.hypot(body[:, 0], body[:, 1]).max() == pytest.approx(sh.size_m[0], abs=1e-4)
+    noz = objects["nozzle"]
+    assert noz[:, 1].max() < 0  # the nozzle hangs below the CoM (FlightGear z up = AC y)

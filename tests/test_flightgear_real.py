@@ -1,0 +1,103 @@
+"""A real, unmodified FlightGear 2020.3 shows our stream (issue 4, acceptance 3 and 4).
+
+Marked ``flightgear``: runs with ``make test-flightgear`` and skips with the reason when fgfs, Xvfb
+or D-Bus are missing. It starts FlightGear headless with our aircraft, streams a paced flight at
+50 Hz, and reads ``/orientation/pitch-deg`` and ``/position/altitude-ft`` back through FlightGear's
+telnet property server while it flies. FlightGear keeps the last packet it received, so every
+reading must equal one packet sent shortly before it: within 0.01 deg and 1 ft (both from the same
+packet). Headless on a CPU, FlightGear renders 1-2 frames a second and reads its socket once a
+frame, so "shortly" is the last 3 s.
+"""
+
+from __future__ import annotations
+
+import re
+import socket
+import threading
+import time
+
+import numpy as np
+import pytest
+
+from mpbft_mj.runner import run_flight_test
+from mpbft_mj.telemetry import fg_harness
+from mpbft_mj.telemetry.flightgear import FT_PER_M, FlightGearStream
+
+from conftest import scenario_with
+
+pytestmark = pytest.mark.flightgear
+
+
+def _free_port(kind):
+    with socket.socket(socket.AF_INET, kind) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+@pytest.fixture(scope="module")
+def flightgear(tmp_path_factory):
+    missing = fg_harness.missing_tools()
+    if missing:
+        pytest.skip("real FlightGear not available: missing " + ", ".join(missing))
+    log = tmp_path_factory.mktemp("fg") / "fgfs.log"
+    s = scenario_with(simulation={"duration_s": 40.0}, initial={"altitude_m": 400.0, "vertical_speed_m_s": -25.0})
+    fdm_port, telnet_port = _free_port(socket.SOCK_DGRAM), _free_port(socket.SOCK_STREAM)
+    with fg_harness.HeadlessFlightGear(s, fdm_port=fdm_port, telnet_port=telnet_port, log_path=log) as fgh:
+        props = fgh.wait_ready(timeout_s=300)
+        yield s, fgh, props, fdm_port, log
+        props.close()
+
+
+def test_flightgear_shows_what_we_send(flightgear, tmp_path):
+    s, fgh, props, port, log = flightgear
+    stream = FlightGearStream(f"127.0.0.1:{port}", s, realtime_factor=1.0)
+    readings = []
+    done = threading.Event()
+
+    def poll():
+        while not done.is_set():
+            t = time.perf_counter()
+            pitch, alt = (float(x) for x in props.get_many("/orientation/pitch-deg", "/position/altitude-ft"))
+            readings.append((t, time.perf_counter(), pitch, alt))
+            time.sleep(0.25)
+
+    thread = threading.Thread(target=poll, daemon=True)
+    thread.start()
+    try:
+        outcome = run_flight_test(s, tmp_path, plots=False, flightgear=stream)
+    finally:
+        time.sleep(0.5)
+        done.set()
+        thread.join()
+        stream.close()
+    assert outcome.error is None
+    sent = np.array(stream.sent_log)  # wall, sim t, theta_rad (float32), altitude MSL m
+    assert len(sent) == 2000 and stream.stats.send_errors == 0
+    first = sent[0, 0]
+    matched = 0
+    worst = (0.0, 0.0)
+    for t_ask, t_answer, pitch_deg, alt_ft in readings:
+        if t_ask < first + 3.0:
+            continue  # before FlightGear could have seen our first packets
+        window = sent[(sent[:, 0] <= t_answer) & (sent[:, 0] >= t_ask - 3.0)]
+        d_pitch = np.abs(np.degrees(window[:, 2]) - pitch_deg)
+        d_alt = np.abs(window[:, 3] * FT_PER_M - alt_ft)
+        ok = (d_pitch <= 0.01) & (d_alt <= 1.0)
+        assert ok.any(), f"FlightGear shows pitch {pitch_deg} deg, altitude {alt_ft} ft: no packet sent in the last 3 s says that"
+        best = int(np.argmin(d_alt + d_pitch))
+        worst = (max(worst[0], d_pitch[best]), max(worst[1], d_alt[best]))
+        matched += 1
+    assert matched >= 10, f"only {matched} readings during the flight"
+    print(f"\nreal FlightGear: {matched} readings matched a sent packet; worst differences "
+          f"{worst[0]:.2e} deg pitch, {worst[1]:.2e} ft altitude; {stream.stats.summary()}")
+
+
+def test_our_aircraft_loads_without_errors_in_the_log(flightgear):
+    s, fgh, props, port, log = flightgear
+    assert props.get("/sim/aircraft") == "mpbft-rocket"
+    assert props.get("/sim/model/path") == "Aircraft/mpbft-rocket/Models/mpbft-rocket.xml"
+    text = log.read_text(errors="replace")
+    bad = [line for line in text.splitlines()
+           if re.search(r"mpbft|rocket\.(ac|xml)|version mismatch|Failed to load model|Error loading", line, re.I)
+           and re.search(r"ALRT|WARN|error|fail", line, re.I)]
+    assert not bad, "\n".join(bad[:10])
