@@ -90,7 +90,35 @@ def bench_recording(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
             "recording_to_flight_ratio": best / trace.wall_time_s, "rrd_bytes": size}
 
 
-def run_bench(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
+def bench_flightgear(scenario: Scenario, *, timing_s: float = 10.5) -> dict[str, Any]:
+    """The FlightGear stream: (1) cost of building and sending the packets of a flight, unpaced, to
+    a port nobody listens on, against that flight's simulation time; (2) paced loopback timing."""
+    import socket
+
+    from .telemetry.flightgear import FlightGearStream, loopback_timing, stream_live
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()  # nobody listens there now
+    rocket = build(scenario)
+    flight = Flight(scenario, rocket=rocket)
+    stream = FlightGearStream(f"127.0.0.1:{port}", scenario, realtime_factor=None)
+    flight.on_sample = stream_live(stream, flight)
+    trace = flight.run()
+    stream.close()
+    out: dict[str, Any] = {
+        "packets": stream.stats.packets_sent,
+        "build_and_send_s": stream.stats.build_and_send_s,
+        "flight_wall_s": trace.wall_time_s,
+        "send_to_flight_ratio": stream.stats.build_and_send_s / trace.wall_time_s,
+    }
+    if timing_s > 0:
+        out["loopback"] = loopback_timing(scenario, seconds=timing_s)
+    return out
+
+
+def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: float = 10.5) -> dict[str, Any]:
     """The flight-test benchmark for the scenario's integrator, and for Euler beside it."""
     t0 = time.perf_counter()
     import mpbft_mj.flighttest  # noqa: F401  (start-up: the imports a flight test needs)
@@ -101,10 +129,14 @@ def run_bench(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
         euler = scenario.replace(sim=dataclasses.replace(scenario.sim, integrator="Euler"))
         results["cases"].append(bench_flight(euler, repeats=repeats))
     results["recording"] = bench_recording(scenario, repeats=repeats)
+    results["flightgear"] = bench_flightgear(scenario, timing_s=flightgear_timing_s)
     results["targets"] = {
         "flight_to_plain_ratio_min": 0.25,
         "flight_wall_s_max_20s_at_1khz": 0.25,
         "recording_to_flight_ratio_max": 0.20,
+        "flightgear_send_to_flight_ratio_max": 0.05,
+        "flightgear_rate_hz": "50 +/- 1 %",
+        "flightgear_jitter_std_ms_max": 2.0,
     }
     return results
 
@@ -131,7 +163,21 @@ def format_bench(results: dict[str, Any]) -> str:
         f"start-up (imports): {results['startup_import_s']:.2f} s, not included below\n{table}\n"
         f"Rerun recording: {r['recording_write_s'] * 1e3:.0f} ms to write ({r['rrd_bytes'] / 1e6:.1f} MB) "
         f"= {r['recording_to_flight_ratio']:.1%} of that flight's {r['flight_wall_s']:.3f} s simulation\n"
+        + _format_fg(results["flightgear"]) +
         f"targets: flight/plain >= {t['flight_to_plain_ratio_min']:.0%}; a 20 s flight at 1 kHz in "
         f"< {t['flight_wall_s_max_20s_at_1khz']} s (simulation wall time); recording < "
-        f"{t['recording_to_flight_ratio_max']:.0%} of the flight"
+        f"{t['recording_to_flight_ratio_max']:.0%} of the flight; FlightGear packets < "
+        f"{t['flightgear_send_to_flight_ratio_max']:.0%} of the flight; stream {t['flightgear_rate_hz']} Hz with jitter "
+        f"< {t['flightgear_jitter_std_ms_max']:g} ms"
     )
+
+
+def _format_fg(fgr: dict[str, Any]) -> str:
+    text = (f"FlightGear packets, unpaced, no listener: {fgr['packets']} packets in {fgr['build_and_send_s'] * 1e3:.1f} ms "
+            f"= {fgr['send_to_flight_ratio']:.1%} of that flight's {fgr['flight_wall_s']:.3f} s simulation\n")
+    lb = fgr.get("loopback")
+    if lb and "rate_hz" in lb:
+        text += (f"FlightGear stream, paced, loopback receiver: {lb['received']}/{lb['sent']} packets over "
+                 f"{lb['seconds']:.2f} s, {lb['rate_hz']:.3f} Hz, interval jitter (std) {lb['interval_jitter_std_ms']:.3f} ms, "
+                 f"max interval {lb['interval_max_ms']:.2f} ms, drift at the end {lb['final_drift_ms']:+.3f} ms\n")
+    return text

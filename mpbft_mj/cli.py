@@ -226,7 +226,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     if args.repeats < 1:
         raise ConfigError(f"--repeats {args.repeats}: must be >= 1")
-    results = run_bench(_load_scenario(args), repeats=args.repeats)
+    results = run_bench(_load_scenario(args), repeats=args.repeats, flightgear_timing_s=0.0 if args.quick else 10.5)
     print(json.dumps(results, indent=2) if args.json else format_bench(results))
     return EXIT_OK
 
@@ -284,6 +284,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="simulation speed against a plain mj_step loop, in one run")
     _add_scenario_args(p, gains=False)
     p.add_argument("--repeats", type=int, default=3, help="best of N (default 3)")
+    p.add_argument("--quick", action="store_true", help="skip the 10 s paced FlightGear timing")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
     return parser

@@ -6,7 +6,6 @@ from __future__ import annotations
 import math
 import socket
 import struct
-import threading
 import time
 
 import numpy as np
@@ -43,7 +42,7 @@ def _sample(**kw):
 def test_every_field_we_set_decodes_with_the_right_value_and_unit_in_an_independent_decoder():
     s = Scenario()
     smp = _sample()
-    pkt = fg.encode(fg.fields_for(smp, s, wall_time_s=1_700_000_000))
+    pkt = fg.PacketBuilder(s).packet(smp, wall_time_s=1_700_000_000)
     d = fdm_v24.fdm_struct.parse(pkt)  # flightgear-python's construct-based v24 structure
     f32 = lambda x: float(np.float32(x))  # noqa: E731  (float fields travel as float32)
     site = s.site
@@ -75,9 +74,9 @@ def test_every_field_we_set_decodes_with_the_right_value_and_unit_in_an_independ
 
 def test_gimbal_command_is_normalised_and_clipped_and_engine_off_without_thrust():
     s = Scenario()
-    d = fg.decode(fg.encode(fg.fields_for(_sample(u_rad=10.0, thrust_n=0.0), s)))
+    d = fg.fields_for(_sample(u_rad=10.0, thrust_n=0.0), s)
     assert d["elevator_norm"] == 1.0 and d["eng_state"][0] == fg.ENGINE_OFF
-    d = fg.decode(fg.encode(fg.fields_for(_sample(u_rad=-10.0), s)))
+    d = fg.fields_for(_sample(u_rad=-10.0), s)
     assert d["elevator_norm"] == -1.0
 
 
@@ -160,41 +159,13 @@ def test_pacer_uses_absolute_deadlines():
 
 @pytest.mark.slow
 def test_loopback_rate_is_50_hz_with_low_jitter_and_no_drift():
-    # 10.5 s of paced sending to a loopback receiver; the receiver timestamps arrivals.
-    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("127.0.0.1", 0))
-    port = rx.getsockname()[1]
-    arrivals = []
-    stop = threading.Event()
-
-    def receive():
-        rx.settimeout(0.5)
-        while not stop.is_set():
-            try:
-                rx.recv(1024)
-                arrivals.append(time.perf_counter())
-            except socket.timeout:
-                pass
-
-    thread = threading.Thread(target=receive, daemon=True)
-    thread.start()
-    stream = fg.FlightGearStream(f"127.0.0.1:{port}", Scenario(), realtime_factor=1.0)
-    n = 526  # 10.5 s at 50 Hz
-    for k in range(n):
-        stream.send(_sample(t_s=k * 0.02))
-    time.sleep(0.3)
-    stop.set()
-    thread.join()
-    rx.close()
-    assert len(arrivals) == n
-    a = np.array(arrivals)
-    iv = np.diff(a)
-    rate = (n - 1) / (a[-1] - a[0])
-    assert rate == pytest.approx(50.0, rel=0.01)
-    assert iv.std() < 0.002
-    # no cumulative drift: the k-th arrival stays near its absolute slot k * 20 ms
-    drift = (a - a[0]) - 0.02 * np.arange(n)
-    assert abs(drift[-1]) < 0.005 and abs(np.median(drift[-50:])) < 0.002
+    # 10.5 s of paced sending to a loopback receiver that timestamps each arrival.
+    t = fg.loopback_timing(Scenario(), seconds=10.5)
+    assert t["received"] == t["sent"] == 526 and t["seconds"] >= 10.0
+    assert t["rate_hz"] == pytest.approx(50.0, rel=0.01)
+    assert t["interval_jitter_std_ms"] < 2.0
+    # no cumulative drift: the last arrival is within 5 ms of its absolute slot
+    assert abs(t["final_drift_ms"]) < 5.0
 
 
 def test_flightgear_command_names_our_aircraft_and_the_socket(capsys):

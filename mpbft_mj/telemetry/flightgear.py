@@ -22,7 +22,7 @@ from typing import Callable, Iterator, Sequence
 
 import numpy as np
 
-from ..atmosphere import density_kg_m3
+from ..atmosphere import density_lookup
 from ..errors import ConfigError
 from ..params import Scenario, Site
 
@@ -74,9 +74,13 @@ ENGINE_OFF, ENGINE_CRANKING, ENGINE_RUNNING = 0, 1, 2
 TESTED_FLIGHTGEAR_VERSIONS = ("2020.3.16 (Debian 12 package flightgear 1:2020.3.16+dfsg-1)",)
 
 
+_ZEROS: tuple[float | int, ...] = tuple(0 if code in "Ii" else 0.0 for _, code, n in FIELDS for _ in range(n))
+
+
 def encode(values: dict[str, float | int | Sequence[float]]) -> bytes:
-    """Pack a mapping of :data:`FIELDS` names to values (missing ones are 0) into 408 bytes."""
-    flat: list[float | int] = [0] * _N_VALUES
+    """Pack a mapping of :data:`FIELDS` names to values (missing ones are 0) into 408 bytes.
+    Integer fields (``I``/``i``) take ints."""
+    flat = list(_ZEROS)
     for name, value in values.items():
         try:
             start, n = _SLOTS[name]
@@ -87,17 +91,8 @@ def encode(values: dict[str, float | int | Sequence[float]]) -> bytes:
         else:
             seq = list(value)  # type: ignore[arg-type]
             flat[start:start + len(seq)] = seq
-    flat[_SLOTS["version"][0]] = FDM_VERSION
-    _coerce_ints(flat)
+    flat[0] = FDM_VERSION
     return PACKET.pack(*flat)
-
-
-_INT_INDEXES = [i for name, code, n in FIELDS for i in range(_SLOTS[name][0], _SLOTS[name][0] + n) if code in "Ii"]
-
-
-def _coerce_ints(flat: list) -> None:
-    for i in _INT_INDEXES:
-        flat[i] = int(flat[i])
 
 
 def decode(packet: bytes) -> dict[str, float | int | tuple]:
@@ -126,49 +121,73 @@ class StreamSample:
     thrust_n: float
 
 
+def _slot(name: str) -> int:
+    return _SLOTS[name][0]
+
+
+class PacketBuilder:
+    """Builds the packet of a :class:`StreamSample` for one scenario. The fields that do not change
+    during a flight are filled once; the stream builds 50 packets a second."""
+
+    def __init__(self, scenario: Scenario) -> None:
+        site = scenario.site
+        self.elevation_m = site.elevation_m
+        base = list(_ZEROS)
+        for name, value in {
+            "version": FDM_VERSION,
+            "longitude_rad": math.radians(site.longitude_deg),
+            "latitude_rad": math.radians(site.latitude_deg),
+            "phi_rad": 0.0,
+            "psi_rad": math.radians(site.heading_deg % 360.0),
+            "num_engines": 1,
+            "num_tanks": 0,
+            "num_wheels": 0,
+            "warp_s": 0,
+            "visibility_m": 20000.0,
+        }.items():
+            base[_slot(name)] = value
+        self._base = base
+        self.limit_rad = math.radians(scenario.controller.gimbal_limit_deg)
+        self.g = scenario.sim.gravity_m_s2
+        self.rho = density_lookup(offset_m=site.elevation_m)
+
+    def packet(self, sample: StreamSample, *, wall_time_s: float | None = None) -> bytes:
+        """The 408-byte packet for one sample, in FlightGear's units."""
+        theta = sample.theta_rad
+        sin_t, cos_t = math.sin(theta), math.cos(theta)
+        v_down = -sample.vz_m_s
+        f_up = sample.az_m_s2 + self.g  # specific force (what an accelerometer reads), up
+        eas = abs(sample.vz_m_s) * math.sqrt(self.rho(sample.altitude_m) / RHO0_KG_M3)  # ~ CAS at low Mach
+        flat = self._base.copy()
+        flat[_I_ALT] = self.elevation_m + sample.altitude_m  # MSL, m
+        flat[_I_AGL] = sample.altitude_m
+        flat[_I_THETA] = theta
+        flat[_I_THETADOT] = sample.q_rad_s
+        flat[_I_VCAS] = eas * KT_PER_M_S
+        flat[_I_CLIMB] = sample.vz_m_s * FT_PER_M
+        flat[_I_VDOWN] = v_down * FT_PER_M
+        # body axes (x fwd, z down) of a vehicle moving straight up or down
+        flat[_I_U] = -sin_t * v_down * FT_PER_M
+        flat[_I_W] = cos_t * v_down * FT_PER_M
+        flat[_I_AX] = sin_t * f_up * FT_PER_M
+        flat[_I_AZ] = -cos_t * f_up * FT_PER_M
+        flat[_I_ENG] = ENGINE_RUNNING if sample.thrust_n > 0 else ENGINE_OFF
+        flat[_I_TIME] = int(wall_time_s if wall_time_s is not None else time.time())
+        # The gimbal deflection normalised to the gimbal's limit: the aircraft model turns the
+        # nozzle by /surface-positions/elevator-pos-norm.
+        flat[_I_ELEV] = max(-1.0, min(1.0, sample.u_rad / self.limit_rad))
+        return PACKET.pack(*flat)
+
+
+(_I_ALT, _I_AGL, _I_THETA, _I_THETADOT, _I_VCAS, _I_CLIMB, _I_VDOWN, _I_U, _I_W, _I_AX, _I_AZ, _I_ENG, _I_TIME,
+ _I_ELEV) = (_slot(n) for n in (
+    "altitude_m", "agl_m", "theta_rad", "thetadot_rad_s", "vcas_kt", "climb_rate_ft_s", "v_down_ft_s",
+    "v_body_u_ft_s", "v_body_w_ft_s", "a_x_pilot_ft_s2", "a_z_pilot_ft_s2", "eng_state", "cur_time_s", "elevator_norm"))
+
+
 def fields_for(sample: StreamSample, scenario: Scenario, *, wall_time_s: float | None = None) -> dict[str, object]:
-    """The packet's fields for one sample, in FlightGear's units."""
-    site = scenario.site
-    g = scenario.sim.gravity_m_s2
-    theta = sample.theta_rad
-    v_down = -sample.vz_m_s
-    # Body velocities for a purely vertical velocity (FlightGear body: x fwd, z down).
-    u_body = -math.sin(theta) * v_down
-    w_body = math.cos(theta) * v_down
-    # Specific force (what an accelerometer reads), body axes: up acceleration + g, pointing up.
-    f_up = sample.az_m_s2 + g
-    a_x = math.sin(theta) * f_up
-    a_z = -math.cos(theta) * f_up
-    rho = density_kg_m3(site.elevation_m + sample.altitude_m)
-    eas = abs(sample.vz_m_s) * math.sqrt(rho / RHO0_KG_M3)  # equivalent airspeed ~ CAS at low Mach
-    limit = math.radians(scenario.controller.gimbal_limit_deg)
-    return {
-        "longitude_rad": math.radians(site.longitude_deg),
-        "latitude_rad": math.radians(site.latitude_deg),
-        "altitude_m": site.elevation_m + sample.altitude_m,
-        "agl_m": sample.altitude_m,
-        "phi_rad": 0.0,
-        "theta_rad": theta,
-        "psi_rad": math.radians(site.heading_deg % 360.0),
-        "thetadot_rad_s": sample.q_rad_s,
-        "vcas_kt": eas * KT_PER_M_S,
-        "climb_rate_ft_s": sample.vz_m_s * FT_PER_M,
-        "v_down_ft_s": v_down * FT_PER_M,
-        "v_body_u_ft_s": u_body * FT_PER_M,
-        "v_body_w_ft_s": w_body * FT_PER_M,
-        "a_x_pilot_ft_s2": a_x * FT_PER_M,
-        "a_z_pilot_ft_s2": a_z * FT_PER_M,
-        "num_engines": 1,
-        "eng_state": [ENGINE_RUNNING if sample.thrust_n > 0 else ENGINE_OFF, 0, 0, 0],
-        "num_tanks": 0,
-        "num_wheels": 0,
-        "cur_time_s": int(wall_time_s if wall_time_s is not None else time.time()),
-        "warp_s": 0,
-        "visibility_m": 20000.0,
-        # The gimbal deflection, normalised to the gimbal's limit (the aircraft model animates the
-        # nozzle from /surface-positions/elevator-pos-norm).
-        "elevator_norm": max(-1.0, min(1.0, sample.u_rad / limit)),
-    }
+    """The packet of one sample of ``scenario``, decoded back to named fields (for inspection)."""
+    return decode(PacketBuilder(scenario).packet(sample, wall_time_s=wall_time_s))
 
 
 def samples_from_arrays(t_s: np.ndarray, theta_rad: np.ndarray, q_rad_s: np.ndarray, altitude_m: np.ndarray,
@@ -227,6 +246,7 @@ class StreamStats:
     first_send_s: float | None = None
     last_send_s: float | None = None
     last_deadline_error_s: float = 0.0
+    build_and_send_s: float = 0.0  # CPU-side cost of building and sending, pacing waits excluded
 
     def as_dict(self) -> dict[str, float | int | None]:
         iv = np.asarray(self.intervals_s)
@@ -240,6 +260,7 @@ class StreamStats:
             "interval_jitter_std_ms": float(iv.std() * 1e3) if iv.size else None,
             "interval_max_ms": float(iv.max() * 1e3) if iv.size else None,
             "final_deadline_error_ms": self.last_deadline_error_s * 1e3,
+            "build_and_send_s": self.build_and_send_s,
         }
 
     def summary(self) -> str:
@@ -300,20 +321,22 @@ class FlightGearStream:
         self.sock = socket.socket(family, socket.SOCK_DGRAM)
         self.sock.setblocking(False)
         self.pacer = Pacer(realtime_factor=realtime_factor)
+        self.builder = PacketBuilder(scenario)
         self.stats = StreamStats()
         #: (wall time, sim time, theta_rad as sent in float32, altitude MSL m), one per packet
         self.sent_log: list[tuple[float, float, float, float]] = []
 
     def send(self, sample: StreamSample) -> None:
         deadline = self.pacer.wait_until(sample.t_s)
-        fields = fields_for(sample, self.scenario)
-        packet = encode(fields)
+        t_build = time.perf_counter()
+        packet = self.builder.packet(sample)
         now = time.perf_counter()
         try:
             self.sock.sendto(packet, (self.host, self.port))
         except OSError:  # ECONNREFUSED from an ICMP reply, ENOBUFS, EAGAIN...: count and go on
             self.stats.send_errors += 1
         st = self.stats
+        st.build_and_send_s += time.perf_counter() - t_build
         st.packets_sent += 1
         if st.last_send_s is not None:
             st.intervals_s.append(now - st.last_send_s)
@@ -324,10 +347,60 @@ class FlightGearStream:
             st.last_deadline_error_s = now - deadline
             if now - deadline > st.late_threshold_s:
                 st.late_packets += 1
-        self.sent_log.append((now, sample.t_s, float(np.float32(fields["theta_rad"])), float(fields["altitude_m"])))
+        self.sent_log.append((now, sample.t_s, float(np.float32(sample.theta_rad)), self.builder.elevation_m + sample.altitude_m))
 
     def close(self) -> None:
         self.sock.close()
+
+
+def loopback_timing(scenario: Scenario, *, seconds: float = 10.5) -> dict[str, float]:
+    """Stream ``seconds`` of packets, paced at real time, to a receiver on 127.0.0.1 that stamps
+    each arrival; return the receiver's rate, interval jitter and drift from the absolute slots."""
+    import threading
+
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(0.5)
+    arrivals: list[float] = []
+    stop = threading.Event()
+
+    def receive() -> None:
+        while not stop.is_set():
+            try:
+                rx.recv(1024)
+                arrivals.append(time.perf_counter())
+            except socket.timeout:
+                pass
+
+    thread = threading.Thread(target=receive, daemon=True)
+    thread.start()
+    stream = FlightGearStream(f"127.0.0.1:{rx.getsockname()[1]}", scenario, realtime_factor=1.0)
+    n = int(round(seconds / stream.period_s)) + 1
+    sample = StreamSample(0.0, 0.0, 0.0, 100.0, 0.0, 0.0, 0.0, 1.0)
+    try:
+        for k in range(n):
+            stream.send(StreamSample(k * stream.period_s, *list(sample.__dict__.values())[1:]))
+        time.sleep(0.3)
+    finally:
+        stop.set()
+        thread.join()
+        rx.close()
+        stream.close()
+    a = np.asarray(arrivals)
+    if len(a) < 2:
+        return {"sent": n, "received": len(a)}
+    iv = np.diff(a)
+    drift = (a - a[0]) - stream.period_s * np.arange(len(a))
+    return {
+        "sent": n,
+        "received": len(a),
+        "seconds": float(a[-1] - a[0]),
+        "rate_hz": float((len(a) - 1) / (a[-1] - a[0])),
+        "interval_jitter_std_ms": float(iv.std() * 1e3),
+        "interval_max_ms": float(iv.max() * 1e3),
+        "final_drift_ms": float(drift[-1] * 1e3),
+        "late_packets": stream.stats.late_packets,
+    }
 
 
 def stream_live(stream: FlightGearStream, flight) -> Callable[[int, float], None]:
