@@ -464,10 +464,11 @@ class Scenario:
     def __post_init__(self) -> None:
         if not isinstance(self.name, str) or not self.name:
             raise ConfigError(f"name = {self.name!r}: must be a non-empty string")
-        if self.command.step_time_s > self.sim.duration_s:
+        if self.command.step_time_s + 2.0 * self.sim.control_period_s > self.sim.duration_s + 1e-12:
             raise ConfigError(
-                f"command.step_time_s = {self.command.step_time_s!r} is after the end of the run "
-                f"(simulation.duration_s = {self.sim.duration_s!r})"
+                f"command.step_time_s = {self.command.step_time_s!r} leaves no response to score before the end "
+                f"of the run (simulation.duration_s = {self.sim.duration_s!r}); valid: at least two control "
+                "periods before the end"
             )
 
     @classmethod

@@ -215,3 +215,25 @@ def test_aircraft_mesh_matches_the_mjcf_geometry():
     assert np.hypot(body[:, 0], body[:, 1]).max() == pytest.approx(sh.size_m[0], abs=1e-4)
     noz = objects["nozzle"]
     assert noz[:, 1].max() < 0  # the nozzle hangs below the CoM (FlightGear z up = AC y)
+
+
+def test_replay_restreams_a_recording(tmp_path, capsys):
+    from mpbft_mj.runner import run_flight_test
+
+    s = scenario_with(simulation={"duration_s": 1.0}, command={"step_time_s": 0.5})
+    run_flight_test(s, tmp_path, plots=False)
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(0.3)
+    port = rx.getsockname()[1]
+    assert main(["replay", str(tmp_path / "run.rrd"), "--flightgear", f"127.0.0.1:{port}", "--realtime-factor", "20"]) == 0
+    got = []
+    while True:
+        try:
+            got.append(fg.decode(rx.recv(1024)))
+        except socket.timeout:
+            break
+    rx.close()
+    assert len(got) == 51  # t = 0, 0.02, ..., 1.0 s
+    assert "51 packets" in capsys.readouterr().out
+    assert got[-1]["theta_rad"] == pytest.approx(np.float32(np.radians(np.loadtxt(tmp_path / "trace.csv", delimiter=",", skiprows=1)[-1, 1])))

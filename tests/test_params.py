@@ -81,3 +81,10 @@ def test_bad_toml_and_missing_file_are_config_errors(tmp_path):
 def test_unknown_builtin_scenario_lists_the_known_ones():
     with pytest.raises(ConfigError, match="pitch-step"):
         scenario_path("no-such-scenario")
+
+
+def test_a_step_too_late_to_score_is_an_error():
+    from mpbft_mj.params import PitchCommand
+
+    with pytest.raises(ConfigError, match="step_time_s"):
+        Scenario(command=PitchCommand(step_time_s=20.0))
