@@ -72,21 +72,42 @@ def controller(ctrl: ControllerConfig) -> control.StateSpace:
                       name="pid")
 
 
-def closed_loop(scenario: Scenario, *, sample_period_s: float | None = None) -> control.StateSpace:
+def _response_plant(vehicle: Vehicle) -> control.StateSpace:
+    """The plant for responses, with the disturbance split into a piecewise-constant part
+    ``m_dist`` and a ramp part held in a state ``m_ramp`` driven by its piecewise-constant rate
+    ``m_dist_rate``: with every input piecewise constant, a zero-order-hold discretisation is exact
+    for steps, pulses and ramps whose corners lie on the sample grid."""
+    i = vehicle.inertia_yy_kg_m2
+    a = np.array([
+        [0.0, 1.0, 0.0],
+        [-vehicle.restoring_stiffness_n_m_rad / i, -vehicle.pitch_damping_n_m_s_rad / i, 1.0 / i],
+        [0.0, 0.0, 0.0],
+    ])
+    b = np.array([[0.0, 0.0, 0.0], [vehicle.control_effectiveness_n_m_rad / i, 1.0 / i, 0.0], [0.0, 0.0, 1.0]])
+    c = np.array([[1.0, 0.0, 0.0], [0.0, 1.0, 0.0]])
+    return control.ss(a, b, c, np.zeros((2, 3)), inputs=["delta", "m_dist", "m_dist_rate"], outputs=["theta", "q"],
+                      states=["theta", "q", "m_ramp"], name="plant")
+
+
+def closed_loop(scenario: Scenario, *, sample_period_s: float | None = None,
+                for_response: bool = False) -> control.StateSpace:
     """The closed pitch loop: inputs ``r, m_dist``; outputs ``theta, q, delta``.
 
     States ``[theta, q, integral, filter]``. With ``sample_period_s`` it is the exact sampled-data
     loop: plant discretised with a zero-order hold on ``delta`` and ``m_dist``, controller the
-    ZOH-equivalent difference equations of :class:`mpbft_mj.controller.PID`.
+    ZOH-equivalent difference equations of :class:`mpbft_mj.controller.PID`. ``for_response`` adds
+    the ramp-disturbance input ``m_dist_rate`` and state ``m_ramp`` (see :func:`_response_plant`);
+    that state's integrator is not a mode of the loop, so poles come from the loop without it.
     """
-    p = plant(scenario.vehicle)
+    p = _response_plant(scenario.vehicle) if for_response else plant(scenario.vehicle)
     c = controller(scenario.controller)
     if sample_period_s is not None:
         p = control.c2d(p, sample_period_s, "zoh")
         c = control.c2d(c, sample_period_s, "zoh")
+    inputs = ["r", "m_dist", "m_dist_rate"] if for_response else ["r", "m_dist"]
     return control.interconnect(
-        [p, c], inplist=["r", "m_dist"], outlist=["theta", "q", "delta"],
-        inputs=["r", "m_dist"], outputs=["theta", "q", "delta"], name="closed_loop",
+        [p, c], inplist=inputs, outlist=["theta", "q", "delta"],
+        inputs=inputs, outputs=["theta", "q", "delta"], name="closed_loop",
     )
 
 
@@ -265,13 +286,27 @@ def margins(scenario: Scenario) -> Margins:
 
 
 def initial_state(scenario: Scenario) -> np.ndarray:
-    """Closed-loop initial state ``[theta, q, integral, filter]`` matching the PID's start-up
-    (the filter starts at its first input, so there is no start-up kick)."""
+    """Initial state ``[theta, q, m_ramp, integral, filter]`` of the response loop, matching the
+    PID's start-up (the filter starts at its first input, so there is no start-up kick)."""
     th0 = math.radians(scenario.initial.pitch_deg)
     q0 = math.radians(scenario.initial.pitch_rate_deg_s)
     r0 = math.radians(scenario.command.initial_deg)
     z0 = -th0 if scenario.controller.derivative_on == "measurement" else r0 - th0
-    return np.array([th0, q0, 0.0, z0])
+    return np.array([th0, q0, 0.0, 0.0, z0])
+
+
+def disturbance_samples(scenario: Scenario, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """``(m_dist, m_dist_rate)`` on the sample grid: the steps and pulses (N m) and the slope of the
+    ramps (N m/s) over each interval. Onsets count from the sample they fall on (as in the sim)."""
+    t = np.asarray(t_s, dtype=float) + 1e-9
+    pwc = np.zeros_like(t)
+    rate = np.zeros_like(t)
+    for d in scenario.disturbances:
+        if d.kind == "ramp":
+            rate += np.where((t >= d.start_s) & (t < d.start_s + d.duration_s), d.magnitude_n_m / d.duration_s, 0.0)
+        else:
+            pwc += d.torque_samples(t)
+    return pwc, rate
 
 
 def reference_samples(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
@@ -307,11 +342,11 @@ def response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | None =
         t_s = np.arange(scenario.sim.n_samples) * period
     t_s = np.asarray(t_s, dtype=float)
     if sampled_data:
-        loop = closed_loop(scenario, sample_period_s=period)
+        loop = closed_loop(scenario, sample_period_s=period, for_response=True)
     else:
-        loop = control.c2d(closed_loop(scenario), period, "zoh")
+        loop = control.c2d(closed_loop(scenario, for_response=True), period, "zoh")
     r = reference_samples(scenario, t_s)
-    u_in = np.vstack([r, np.zeros_like(r)])
+    u_in = np.vstack([r, *disturbance_samples(scenario, t_s)])
     x = _simulate_discrete(loop, u_in, initial_state(scenario))
     y = loop.C @ x + loop.D @ u_in
     return LinearResponse(t_s=t_s, theta_rad=y[0], q_rad_s=y[1], u_rad=y[2])

@@ -279,6 +279,62 @@ class PitchCommand:
         return self.initial_deg + (self.step_deg if t_s >= self.step_time_s else 0.0)
 
 
+DISTURBANCE_KINDS = ("step", "pulse", "ramp")
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    """A disturbance torque ``M_dist`` about the pitch axis (paper Eq. 3), N m, positive nose-up.
+
+    Attributes:
+        kind: ``"step"`` (``magnitude`` from ``start_s`` on), ``"pulse"`` (``magnitude`` during
+            ``[start_s, start_s + duration_s)``) or ``"ramp"`` (rising linearly from 0 at ``start_s``
+            to ``magnitude`` at ``start_s + duration_s``, then held).
+        start_s: onset, s.
+        magnitude_n_m: torque, N m.
+        duration_s: pulse length or ramp rise time, s (> 0 for those kinds).
+    """
+
+    _section = "disturbance"
+
+    kind: str = "step"
+    start_s: float = 5.0
+    magnitude_n_m: float = 5.0
+    duration_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_fields(self, {
+            "kind": lambda o, n, v: _choice(o, n, v, DISTURBANCE_KINDS),
+            "start_s": _non_negative,
+            "magnitude_n_m": _number,
+            "duration_s": _non_negative,
+        })
+        if self.kind in ("pulse", "ramp") and self.duration_s <= 0.0:
+            raise ConfigError(f"disturbance.duration_s = {self.duration_s!r}: a {self.kind} needs a duration > 0")
+
+    def torque_n_m(self, t_s: float) -> float:
+        """The torque at time ``t_s``."""
+        if t_s < self.start_s:
+            return 0.0
+        if self.kind == "step":
+            return self.magnitude_n_m
+        if self.kind == "pulse":
+            return self.magnitude_n_m if t_s < self.start_s + self.duration_s else 0.0
+        return self.magnitude_n_m * min(1.0, (t_s - self.start_s) / self.duration_s)
+
+    def torque_samples(self, t_s: "np.ndarray") -> "np.ndarray":
+        """The torque on an array of times (same definition as :meth:`torque_n_m`)."""
+        import numpy as np
+
+        t = np.asarray(t_s, dtype=float)
+        on = t >= self.start_s
+        if self.kind == "step":
+            return np.where(on, self.magnitude_n_m, 0.0)
+        if self.kind == "pulse":
+            return np.where(on & (t < self.start_s + self.duration_s), self.magnitude_n_m, 0.0)
+        return np.where(on, self.magnitude_n_m * np.clip((t - self.start_s) / self.duration_s, 0.0, 1.0), 0.0)
+
+
 INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
 
 
@@ -460,8 +516,13 @@ class Scenario:
     sim: SimOptions = field(default_factory=SimOptions)
     thresholds: Thresholds = field(default_factory=Thresholds)
     site: Site = field(default_factory=Site)
+    disturbances: tuple[Disturbance, ...] = ()
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "disturbances", tuple(self.disturbances))
+        for d in self.disturbances:
+            if not isinstance(d, Disturbance):
+                raise ConfigError(f"disturbances: {d!r} is not a Disturbance")
         if not isinstance(self.name, str) or not self.name:
             raise ConfigError(f"name = {self.name!r}: must be a non-empty string")
         if self.command.step_time_s + 2.0 * self.sim.control_period_s > self.sim.duration_s + 1e-12:
@@ -474,11 +535,11 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "scenario") -> "Scenario":
         """Build from a mapping shaped like the TOML file (tables ``[vehicle]``, ...)."""
-        unknown = sorted(set(data) - set(_SECTIONS) - {"name"})
+        unknown = sorted(set(data) - set(_SECTIONS) - {"name", "disturbance"})
         if unknown:
             raise ConfigError(
                 f"{source}: unknown table(s) {', '.join(map(repr, unknown))}; valid: name, "
-                + ", ".join(f"[{s}]" for s in _SECTIONS)
+                + ", ".join(f"[{s}]" for s in _SECTIONS) + ", [[disturbance]]"
             )
         kwargs: dict[str, Any] = {}
         if "name" in data:
@@ -486,6 +547,13 @@ class Scenario:
         for section, (attr, klass) in _SECTIONS.items():
             if section in data:
                 kwargs[attr] = _from_mapping(klass, data[section], section)
+        if "disturbance" in data:
+            items = data["disturbance"]
+            if isinstance(items, Mapping):
+                items = [items]
+            if not isinstance(items, list):
+                raise ConfigError(f"{source}: [[disturbance]] must be an array of tables, got {items!r}")
+            kwargs["disturbances"] = tuple(_from_mapping(Disturbance, d, "disturbance") for d in items)
         return cls(**kwargs)
 
     @classmethod
@@ -514,6 +582,8 @@ class Scenario:
                 for f in fields(obj)
                 if not f.name.startswith("_") and getattr(obj, f.name) is not None
             }
+        if self.disturbances:
+            out["disturbance"] = [dataclasses.asdict(d) for d in self.disturbances]
         return out
 
     def replace(self, **sections: Any) -> "Scenario":

@@ -139,6 +139,7 @@ class Flight:
         self.recorder = _Recorder()
         self.on_sample = on_sample
         self._due_flag = [False]  # a list cell: the cheapest flag a closure can read
+        self._step_start = [0.0]  # start time of the current physics step (for held disturbances)
         self._k = 0
 
     # -- state -----------------------------------------------------------------------------
@@ -169,6 +170,17 @@ class Flight:
         drag_on = s.sim.drag
         half_cd_a = 0.5 * s.vehicle.drag_coefficient * s.vehicle.reference_area_m2
         rho = atmosphere.density_lookup(offset_m=s.site.elevation_m)  # density at MSL height
+        # Disturbance torque. Steps and pulses are held over each physics step at their value at the
+        # step's start (RK4's last stage sits at t+h: a jump there belongs to the next step); ramps,
+        # continuous, are evaluated at the stage time. 1e-9 s puts an onset on the grid at its step.
+        disturbances = tuple(s.disturbances)
+        jumps = tuple(dist for dist in disturbances if dist.kind != "ramp")
+        ramps = tuple(dist for dist in disturbances if dist.kind == "ramp")
+        step_start = self._step_start
+
+        def m_dist(t_stage: float) -> float:
+            t0 = step_start[0] + 1e-9
+            return sum(dist.torque_n_m(t0) for dist in jumps) + sum(dist.torque_n_m(t_stage) for dist in ramps)
 
         def passive(m: mujoco.MjModel, _d: mujoco.MjData) -> None:
             if m is not model:
@@ -178,6 +190,8 @@ class Flight:
             th = qpos.item(ip)
             # Eq. 3-5: restoring moment -T l sin(theta) and damping -C_q q, about the pitch hinge.
             qfrc[iv] = qfrc.item(iv) - stiffness * (th if linear else sin(th)) - damping * qvel.item(iv)
+            if disturbances:
+                qfrc[iv] = qfrc.item(iv) + m_dist(_d.time)
             if drag_on:
                 # Eq. 2, drag opposing the vertical velocity: -1/2 rho V|V| C_D A.
                 v = qvel.item(izv)
@@ -268,6 +282,7 @@ class Flight:
         step, forward = mujoco.mj_step, mujoco.mj_forward
         on_sample = self.on_sample
         due = self._due_flag
+        step_start, track_step = self._step_start, bool(self.scenario.disturbances)
         # Contact detection costs about a third of a plain RK4 step; it is switched on only once
         # the vehicle's bounding sphere can reach the ground within the next control period.
         qpos, qvel = d.qpos, d.qvel
@@ -287,8 +302,13 @@ class Flight:
                 if k == n - 1:
                     forward(model, d)  # evaluates the controller at the final state, records it
                     break
-                for _ in range(sub):
-                    step(model, d)
+                if track_step:
+                    for j in range(sub):
+                        step_start[0] = (k * sub + j) * h
+                        step(model, d)
+                else:
+                    for _ in range(sub):
+                        step(model, d)
                 expected = (k + 1) * period
                 if abs(d.time - expected) > 0.25 * h:
                     raise SimulationDiverged(_warning_text(d, expected))
