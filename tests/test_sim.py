@@ -66,7 +66,7 @@ def test_unstable_loop_stops_with_a_clear_error_and_keeps_the_partial_trace():
 def test_mujoco_reset_on_a_bad_state_is_an_error_not_a_silent_restart():
     # A thrust so large that forces overflow: MuJoCo warns (bad qacc) and resets the data. The loop
     # must notice (time jumped back) and raise instead of continuing from the reset state.
-    s = scenario_with(vehicle={"thrust_n": 1e308}, initial={"pitch_deg": 1.0}, simulation={"duration_s": 1.0})
+    s = scenario_with(vehicle={"thrust_n": 1e308}, initial={"pitch_deg": 1.0}, simulation={"duration_s": 1.5})
     with pytest.raises(SimulationDiverged, match="MuJoCo|diverged"):
         fly(s)
 
