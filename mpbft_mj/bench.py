@@ -11,6 +11,7 @@ import time
 from typing import Any
 
 import mujoco
+import numpy as np
 
 from .model import RocketModel, build
 from .params import Scenario
@@ -118,7 +119,61 @@ def bench_flightgear(scenario: Scenario, *, timing_s: float = 10.5) -> dict[str,
     return out
 
 
-def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: float = 10.5) -> dict[str, Any]:
+def bench_campaign(*, runs: int = 500, workers: int = 2, batch_size: int = 250) -> dict[str, Any]:
+    """A Monte Carlo campaign of dispersed 20 s flights (the default campaign file), its aggregate
+    simulated steps per second, beside MuJoCo's own multi-threaded open-loop ``rollout`` of the
+    single-vehicle model with the same number of threads (the ceiling: no controller at all)."""
+    import tempfile
+    from pathlib import Path
+
+    from mujoco import rollout
+
+    from .campaigns import montecarlo as mc
+
+    camp = mc.load_campaign(None, runs=runs, seed=0, batch_size=batch_size)
+    steps_per_flight = (camp.base.sim.n_samples - 1) * camp.base.sim.substeps
+    with tempfile.TemporaryDirectory() as tmp:
+        t0 = time.perf_counter()
+        mc.run_campaign(camp, Path(tmp), workers=workers, progress=False)
+        campaign_s = time.perf_counter() - t0
+    rocket = build(camp.base)
+    m = rocket.model
+    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    datas = [mujoco.MjData(m) for _ in range(workers)]
+    nbatch = max(2 * workers, 8)
+    d0 = datas[0]
+    d0.qpos[rocket.altitude_qpos] = camp.base.initial.altitude_m
+    spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    state0 = np.zeros(mujoco.mj_stateSize(m, spec))
+    mujoco.mj_getState(m, d0, state0, spec)
+    ctrl = np.zeros((nbatch, 1, m.nu))
+    ctrl[:, :, rocket.thrust_actuator] = camp.base.vehicle.thrust_n
+    t0 = time.perf_counter()
+    rollout.rollout([m] * nbatch, datas, np.tile(state0, (nbatch, 1)), ctrl, nstep=steps_per_flight)
+    rollout_s = time.perf_counter() - t0
+    # The same open-loop rollout of the batch model (batch_size vehicles per MjData), one per thread.
+    from .sim_batch import BatchFlight
+
+    bm = BatchFlight([camp.base] * batch_size).model
+    bdatas = [mujoco.MjData(bm) for _ in range(workers)]
+    bstate = np.zeros(mujoco.mj_stateSize(bm, spec))
+    mujoco.mj_getState(bm, bdatas[0], bstate, spec)
+    bctrl = np.zeros((workers, 1, bm.nu))
+    t0 = time.perf_counter()
+    rollout.rollout([bm] * workers, bdatas, np.tile(bstate, (workers, 1)), bctrl, nstep=steps_per_flight // 4)
+    batch_rollout_s = time.perf_counter() - t0
+    total = runs * steps_per_flight
+    return {
+        "runs": runs, "workers": workers, "steps_per_flight": steps_per_flight, "campaign_wall_s": campaign_s,
+        "campaign_steps_per_s": total / campaign_s,
+        "projected_1000_flights_s": 1000 * steps_per_flight / (total / campaign_s),
+        "rollout_threads": workers, "rollout_steps_per_s": nbatch * steps_per_flight / rollout_s,
+        "batch_rollout_vehicle_steps_per_s": workers * batch_size * (steps_per_flight // 4) / batch_rollout_s,
+    }
+
+
+def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: float = 10.5,
+              campaign_runs: int = 500) -> dict[str, Any]:
     """The flight-test benchmark for the scenario's integrator, and for Euler beside it."""
     t0 = time.perf_counter()
     import mpbft_mj.flighttest  # noqa: F401  (start-up: the imports a flight test needs)
@@ -130,6 +185,8 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
         results["cases"].append(bench_flight(euler, repeats=repeats))
     results["recording"] = bench_recording(scenario, repeats=repeats)
     results["flightgear"] = bench_flightgear(scenario, timing_s=flightgear_timing_s)
+    if campaign_runs > 0:
+        results["campaign"] = bench_campaign(runs=campaign_runs)
     results["targets"] = {
         "flight_to_plain_ratio_min": 0.25,
         "flight_wall_s_max_20s_at_1khz": 0.25,
@@ -137,6 +194,7 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
         "flightgear_send_to_flight_ratio_max": 0.05,
         "flightgear_rate_hz": "50 +/- 1 %",
         "flightgear_jitter_std_ms_max": 2.0,
+        "campaign_1000_flights_s_max": 60.0,
     }
     return results
 
@@ -163,13 +221,25 @@ def format_bench(results: dict[str, Any]) -> str:
         f"start-up (imports): {results['startup_import_s']:.2f} s, not included below\n{table}\n"
         f"Rerun recording: {r['recording_write_s'] * 1e3:.0f} ms to write ({r['rrd_bytes'] / 1e6:.1f} MB) "
         f"= {r['recording_to_flight_ratio']:.1%} of that flight's {r['flight_wall_s']:.3f} s simulation\n"
-        + _format_fg(results["flightgear"]) +
+        + _format_fg(results["flightgear"]) + _format_campaign(results.get("campaign")) +
         f"targets: flight/plain >= {t['flight_to_plain_ratio_min']:.0%}; a 20 s flight at 1 kHz in "
         f"< {t['flight_wall_s_max_20s_at_1khz']} s (simulation wall time); recording < "
         f"{t['recording_to_flight_ratio_max']:.0%} of the flight; FlightGear packets < "
         f"{t['flightgear_send_to_flight_ratio_max']:.0%} of the flight; stream {t['flightgear_rate_hz']} Hz with jitter "
         f"< {t['flightgear_jitter_std_ms_max']:g} ms"
     )
+
+
+def _format_campaign(c: dict[str, Any] | None) -> str:
+    if not c:
+        return ""
+    return (f"Monte Carlo: {c['runs']} dispersed {c['steps_per_flight']}-step flights on {c['workers']} workers in "
+            f"{c['campaign_wall_s']:.1f} s = {c['campaign_steps_per_s']:,.0f} steps/s (1000 flights: "
+            f"~{c['projected_1000_flights_s']:.0f} s); MuJoCo rollout, open loop, {c['rollout_threads']} threads: "
+            f"{c['rollout_steps_per_s']:,.0f} steps/s of the one-vehicle model, "
+            f"{c['batch_rollout_vehicle_steps_per_s']:,.0f} vehicle-steps/s of the batch model (the ceiling of this "
+            f"design: no controller, no passive forces) -> campaign at "
+            f"{c['campaign_steps_per_s'] / c['batch_rollout_vehicle_steps_per_s']:.0%} of it\n")
 
 
 def _format_fg(fgr: dict[str, Any]) -> str:

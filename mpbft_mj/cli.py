@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import sys
 from pathlib import Path
 
@@ -201,6 +202,71 @@ def cmd_flightgear_model(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_robustness(args: argparse.Namespace) -> int:
+    from .campaigns import robustness as rb
+    from .flighttest import prepare_out_dir
+    from .paper import format_table3
+
+    cases = rb.load_cases(args.config) if args.config else rb.paper_cases()
+    out_dir = prepare_out_dir(args.out)
+    results = rb.run_cases(cases, out_dir, recordings=not args.no_recordings)
+    paths = rb.write_outputs(results, out_dir)
+    if args.json:
+        print(json.dumps(rb.to_json(results), indent=2))
+    else:
+        print(rb.format_table(results))
+        print("\nThe paper's Table 3 (claims / this simulation):")
+        print(format_table3(results))
+        print(f"\nresults in {out_dir}/: {paths['json'].name}, {paths['overlay'].name}, one folder per case")
+    return EXIT_OK
+
+
+def cmd_monte_carlo(args: argparse.Namespace) -> int:
+    from .campaigns import montecarlo as mc
+    from .flighttest import prepare_out_dir
+
+    campaign = mc.load_campaign(args.config, runs=args.runs, seed=args.seed, batch_size=args.batch_size)
+    if args.workers < 1:
+        raise ConfigError(f"--workers {args.workers}: must be >= 1")
+    if args.rerun_sample is not None:
+        from .flighttest import format_report
+        from .runner import run_flight_test
+
+        k = args.rerun_sample
+        if not 0 <= k < campaign.runs:
+            raise ConfigError(f"--rerun-sample {k}: must be within 0..{campaign.runs - 1} for --runs {campaign.runs}")
+        values = campaign.sample_values(k)
+        scenario = mc.apply_values(campaign.base, values, where=f"sample {k}").replace(name=f"sample-{k}")
+        out_dir = prepare_out_dir(Path(args.out or "runs/monte-carlo") / f"sample-{k}")
+        outcome = run_flight_test(scenario, out_dir)
+        print(f"sample {k} of seed {campaign.seed}: " + ", ".join(f"{p} = {v:.6g}" for p, v in values.items()))
+        if outcome.result is not None:
+            print(format_report(outcome.result))
+        else:
+            print(f"flight stopped: {outcome.error}")
+        print(f"results in {out_dir}/ (run.rrd, metrics.json, trace.csv, plots)")
+        return EXIT_OK
+    if args.resume and not args.out:
+        raise ConfigError("--resume needs --out DIR (the folder of the campaign to continue)")
+    out_dir = prepare_out_dir(args.out)
+    path = mc.run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                           progress=not args.json)
+    import pyarrow.parquet as pq
+
+    table = pq.read_table(path)
+    summary = mc.summarise(campaign, table)
+    figures = mc.plots(campaign, table, summary, out_dir)
+    from .flighttest import write_json
+
+    write_json(summary, out_dir / "summary.json")
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(mc.format_summary(summary))
+        print(f"\nresults in {out_dir}/: results.parquet, summary.json, " + ", ".join(p.name for p in figures.values()))
+    return EXIT_OK
+
+
 def cmd_linear(args: argparse.Namespace) -> int:
     from .linear import describe, format_description
 
@@ -226,7 +292,8 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     if args.repeats < 1:
         raise ConfigError(f"--repeats {args.repeats}: must be >= 1")
-    results = run_bench(_load_scenario(args), repeats=args.repeats, flightgear_timing_s=0.0 if args.quick else 10.5)
+    results = run_bench(_load_scenario(args), repeats=args.repeats, flightgear_timing_s=0.0 if args.quick else 10.5,
+                        campaign_runs=0 if args.quick else 500)
     print(json.dumps(results, indent=2) if args.json else format_bench(results))
     return EXIT_OK
 
@@ -273,6 +340,27 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="folder for mpbft-rocket/ (default assets/flightgear)")
     p.set_defaults(func=cmd_flightgear_model)
 
+    p = sub.add_parser("robustness", help="fly a robustness set (default: the paper's Table 3 cases)")
+    p.add_argument("--config", metavar="FILE.toml", help="base scenario tables plus [[case]] entries")
+    p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
+    p.add_argument("--json", action="store_true")
+    p.add_argument("--no-recordings", action="store_true", help="skip the run.rrd of each case")
+    p.set_defaults(func=cmd_robustness)
+
+    p = sub.add_parser("monte-carlo", help="a Monte Carlo campaign of dispersed flights")
+    p.add_argument("--runs", type=int, required=True, metavar="N")
+    p.add_argument("--seed", type=int, default=0, metavar="S")
+    p.add_argument("--config", metavar="FILE.toml", help="base scenario + [[dispersion]] (default assets/scenarios/monte-carlo.toml)")
+    p.add_argument("--workers", type=int, default=max(1, min(2, os.cpu_count() or 1)), metavar="W",
+                   help="local worker processes (default: the cores, at most 2)")
+    p.add_argument("--scheduler", metavar="ADDR", help="a Dask distributed scheduler (tcp://host:8786) instead of local workers")
+    p.add_argument("--batch-size", type=int, default=250, metavar="B", help="vehicles flown side by side per batch")
+    p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
+    p.add_argument("--resume", action="store_true", help="continue the interrupted campaign in --out")
+    p.add_argument("--rerun-sample", type=int, metavar="K", help="fly sample K alone, with its recording")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_monte_carlo)
+
     p = sub.add_parser("linear", help="the analytic linear model: matrices, transfer functions, Routh, poles, margins")
     _add_scenario_args(p)
     p.add_argument("--json", action="store_true")
@@ -284,7 +372,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("bench", help="simulation speed against a plain mj_step loop, in one run")
     _add_scenario_args(p, gains=False)
     p.add_argument("--repeats", type=int, default=3, help="best of N (default 3)")
-    p.add_argument("--quick", action="store_true", help="skip the 10 s paced FlightGear timing")
+    p.add_argument("--quick", action="store_true", help="skip the 10 s paced FlightGear timing and the campaign")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_bench)
     return parser

@@ -73,8 +73,9 @@ def _first_crossing(t: np.ndarray, y: np.ndarray, level: float) -> float | None:
     return float(t[i - 1] + frac * (t[i] - t[i - 1]))
 
 
-def _settling(t: np.ndarray, dev: np.ndarray, band: float) -> float | None:
-    """Time at which ``dev`` (>= 0) last drops to ``band`` and stays (interpolated)."""
+def time_into_band(t: np.ndarray, dev: np.ndarray, band: float) -> float | None:
+    """Time at which ``dev`` (>= 0) last drops to ``band`` and stays to the end (interpolated
+    between samples); ``t[0]`` if it is never outside, ``None`` if the last sample is outside."""
     outside = np.nonzero(dev > band)[0]
     if outside.size == 0:
         return float(t[0])
@@ -131,7 +132,7 @@ def step_metrics(
     rise10 = _first_crossing(tt, y, 0.1)
     rise90 = _first_crossing(tt, y, 0.9)
     rise = None if rise10 is None or rise90 is None else rise90 - rise10
-    settle = _settling(tt, np.abs(y - 1.0), band)
+    settle = time_into_band(tt, np.abs(y - 1.0), band)
     ipk = int(np.argmax(y))
     overshoot = max(0.0, float(y[ipk]) - 1.0) * 100.0
     peak_time = float(tt[ipk])

@@ -97,3 +97,38 @@ def format_table2(result: FlightTestResult) -> str:
         f"{result.metrics.control_moment_rms_nm:.4g} N m.",
     ]
     return table + "\n" + "\n".join(notes)
+
+
+#: Paper, Table 3 (claims): case -> (overshoot %, settling time s, steady-state error deg, stability).
+TABLE3_CLAIMS: dict[str, tuple[float, float, float, str]] = {
+    "nominal": (8.2, 3.87, 0.014, "Stable"),
+    "+20% I_yy": (10.3, 4.52, 0.018, "Stable"),
+    "+15% C_q": (6.8, 4.21, 0.012, "Stable"),
+    "step disturbance 5 N m at 5 s": (12.4, 4.98, 0.021, "Stable (recovered)"),
+}
+
+
+def format_table3(results) -> str:
+    """The paper's Table 3 claims beside the robustness set flown here (cases matched by name)."""
+    def f(x: float | None) -> str:
+        return "never" if x is None else f"{x:.4g}"
+
+    rows = []
+    for r in results:
+        claim = TABLE3_CLAIMS.get(r.case.name)
+        if claim is None or r.result is None:
+            continue
+        m = r.result.metrics
+        stab = "stable" if r.poles.stable else "UNSTABLE"
+        if r.disturbance is not None:
+            stab += ", recovered" if r.disturbance["recovery_time_s"] is not None else ", not back in the 2 % band"
+        rows.append([r.case.name, f"{claim[0]:g} / {f(m.overshoot_pct)}", f"{claim[1]:g} / {f(m.settling_time_s)}",
+                     f"{claim[2]:g} / {f(m.steady_state_error_deg)}", f"{claim[3]} / {stab}",
+                     "reproduced" if all(
+                         v is not None and math.isclose(v, c, rel_tol=RELATIVE_TOLERANCE)
+                         for v, c in ((m.overshoot_pct, claim[0]), (m.settling_time_s, claim[1]),
+                                      (m.steady_state_error_deg, claim[2]))) else "not reproduced"])
+    if not rows:
+        return "(no case of the paper's Table 3 in this set)"
+    return tabulate(rows, headers=["case", "overshoot % (paper claims / here)", "settling s (claims / here)",
+                                   "steady-state error deg (claims / here)", "stability (claims / here)", "verdict"])

@@ -1,0 +1,1 @@
+"""Campaigns built on the flight test: robustness sets, Monte Carlo, gain tuning."""

@@ -1,0 +1,490 @@
+"""Monte Carlo campaigns: dispersed flights, results table, summary, resume, Dask.
+
+Random numbers: sample ``i`` draws from ``np.random.default_rng(SeedSequence(seed).spawn(N)[i])``,
+one value per dispersion in the order they are declared, so sample ``i`` is the same whatever the
+worker count, the scheduler or the batch it is flown in. Samples are flown in fixed batches of
+consecutive indices (:mod:`mpbft_mj.sim_batch`), each batch's rows written to ``parts/`` as soon
+as it is done; ``--resume`` skips the batches already there, and the final ``results.parquet`` is
+assembled sorted by sample, so an interrupted-and-resumed campaign gives the same bytes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping, Sequence
+
+import numpy as np
+
+from ..errors import ConfigError, MpbftError
+from ..metrics import METRIC_KEYS, judge
+from ..params import Scenario
+from .robustness import modify
+
+DISTRIBUTIONS = ("normal", "uniform", "truncnormal")
+CAMPAIGN_FILE = "campaign.json"
+
+
+@dataclass(frozen=True)
+class Dispersion:
+    """A parameter drawn from a distribution.
+
+    Attributes:
+        parameter: ``section.field`` (``vehicle.inertia_yy_kg_m2``, ``controller.kp``,
+            ``initial.pitch_deg``, ...) or ``disturbance.N.field`` for the N-th disturbance.
+        distribution: ``normal`` (mean, std), ``uniform`` (low, high) or ``truncnormal``
+            (mean, std, truncated to [low, high]).
+    """
+
+    parameter: str
+    distribution: str
+    mean: float | None = None
+    std: float | None = None
+    low: float | None = None
+    high: float | None = None
+
+    def draw(self, rng: np.random.Generator) -> float:
+        if self.distribution == "normal":
+            return float(rng.normal(self.mean, self.std))
+        if self.distribution == "uniform":
+            return float(rng.uniform(self.low, self.high))
+        # truncated normal by inversion of the CDF: one uniform draw per sample, always
+        from scipy.stats import truncnorm
+
+        a, b = (self.low - self.mean) / self.std, (self.high - self.mean) / self.std
+        return float(truncnorm.ppf(rng.uniform(), a, b, loc=self.mean, scale=self.std))
+
+
+def _num(where: str, key: str, value: Any) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise ConfigError(f"{where}: {key} = {value!r}: expected a finite number")
+    return float(value)
+
+
+def parse_dispersion(raw: Mapping[str, Any], base: Scenario, where: str) -> Dispersion:
+    unknown = sorted(set(raw) - {"parameter", "distribution", "mean", "std", "low", "high"})
+    if unknown:
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; valid: parameter, distribution, "
+                          "mean, std, low, high")
+    param = raw.get("parameter")
+    if not isinstance(param, str):
+        raise ConfigError(f"{where}: needs parameter = 'section.field'")
+    dist = raw.get("distribution")
+    if dist not in DISTRIBUTIONS:
+        raise ConfigError(f"{where}: distribution = {dist!r}: must be one of {', '.join(DISTRIBUTIONS)}")
+    need = {"normal": ("mean", "std"), "uniform": ("low", "high"), "truncnormal": ("mean", "std", "low", "high")}[dist]
+    vals = {}
+    for key in need:
+        if key not in raw:
+            raise ConfigError(f"{where}: a {dist} dispersion needs {', '.join(need)}")
+        vals[key] = _num(where, key, raw[key])
+    extra = sorted(set(raw) - set(need) - {"parameter", "distribution"})
+    if extra:
+        raise ConfigError(f"{where}: {', '.join(extra)} not used by a {dist} dispersion (it takes {', '.join(need)})")
+    if "std" in vals and vals["std"] < 0:
+        raise ConfigError(f"{where}: std = {vals['std']!r}: must be >= 0")
+    if "low" in vals and not vals["low"] < vals["high"]:
+        raise ConfigError(f"{where}: empty range low = {vals['low']!r}, high = {vals['high']!r}: need low < high")
+    d = Dispersion(param, dist, **vals)
+    apply_values(base, {param: d.mean if d.mean is not None else d.low}, where=where)  # the path must exist
+    return d
+
+
+def apply_values(base: Scenario, values: Mapping[str, float], *, where: str = "sample") -> Scenario:
+    """``base`` with each ``parameter -> value`` set (``disturbance.N.field`` included)."""
+    plain = {k: v for k, v in values.items() if not k.startswith("disturbance.")}
+    out = modify(base, set_=plain, where=where) if plain else base
+    dists = list(out.disturbances)
+    for key, value in values.items():
+        if not key.startswith("disturbance."):
+            continue
+        parts = key.split(".")
+        if len(parts) != 3 or not parts[1].isdigit():
+            raise ConfigError(f"{where}: parameter {key!r}: expected disturbance.N.field")
+        i = int(parts[1])
+        if i >= len(dists):
+            raise ConfigError(f"{where}: parameter {key!r}: the scenario has {len(dists)} disturbance(s)")
+        names = [f.name for f in dataclasses.fields(dists[i]) if not f.name.startswith("_")]
+        if parts[2] not in names:
+            raise ConfigError(f"{where}: parameter {key!r}: a disturbance has no field {parts[2]!r}; valid: {', '.join(names)}")
+        dists[i] = dataclasses.replace(dists[i], **{parts[2]: value})
+    return out.replace(disturbances=tuple(dists)) if len(dists) else out
+
+
+@dataclass(frozen=True)
+class Campaign:
+    """A base scenario, its dispersions, and the sampling plan."""
+
+    base: Scenario
+    dispersions: tuple[Dispersion, ...]
+    runs: int
+    seed: int
+    batch_size: int = 250
+
+    def __post_init__(self) -> None:
+        if isinstance(self.runs, bool) or not isinstance(self.runs, int) or self.runs <= 0:
+            raise ConfigError(f"--runs {self.runs!r}: must be a positive integer")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"--seed {self.seed!r}: must be a non-negative integer")
+        if not isinstance(self.batch_size, int) or self.batch_size <= 0:
+            raise ConfigError(f"--batch-size {self.batch_size!r}: must be a positive integer")
+        names = [d.parameter for d in self.dispersions]
+        if len(set(names)) != len(names):
+            raise ConfigError(f"dispersions: each parameter may be dispersed once, got {names}")
+
+    def to_json(self) -> dict[str, Any]:
+        return {"base": self.base.to_dict(), "dispersions": [dataclasses.asdict(d) for d in self.dispersions],
+                "runs": self.runs, "seed": self.seed, "batch_size": self.batch_size}
+
+    def seeds(self) -> list[np.random.SeedSequence]:
+        return np.random.SeedSequence(self.seed).spawn(self.runs)
+
+    def sample_values(self, i: int, seed: np.random.SeedSequence | None = None) -> dict[str, float]:
+        rng = np.random.default_rng(seed if seed is not None else self.seeds()[i])
+        return {d.parameter: d.draw(rng) for d in self.dispersions}
+
+    def batches(self) -> list[range]:
+        return [range(s, min(s + self.batch_size, self.runs)) for s in range(0, self.runs, self.batch_size)]
+
+
+def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: int = 250) -> Campaign:
+    """A campaign file: the base scenario's tables plus ``[[dispersion]]`` entries."""
+    from ..assets import scenario_path
+
+    path = Path(path) if path is not None else scenario_path("monte-carlo")
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"campaign file {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"campaign file {str(path)!r} is not valid TOML: {exc}") from None
+    raw = data.pop("dispersion", [])
+    base = Scenario.from_dict(data, source=str(path))
+    if not isinstance(raw, list):
+        raise ConfigError(f"{path}: [[dispersion]] must be an array of tables")
+    disps = tuple(parse_dispersion(r, base, f"{path}: dispersion {i + 1}") for i, r in enumerate(raw))
+    return Campaign(base, disps, runs, seed, batch_size)
+
+
+# --------------------------------------------------------------------------------------------
+# flying a batch (runs in worker processes: module-level, picklable arguments)
+
+
+def _row(campaign: Campaign, i: int, values: Mapping[str, float]) -> dict[str, Any]:
+    row: dict[str, Any] = {"sample": i}
+    row.update({f"in:{k}": float(v) for k, v in values.items()})
+    return row
+
+
+def _score(row: dict[str, Any], scenario: Scenario, t_s: np.ndarray, theta: np.ndarray, u: np.ndarray) -> None:
+    from .. import linear
+    from ..flighttest import score_trace
+
+    m = score_trace(scenario, t_s, theta, u)
+    v = judge(m, scenario.thresholds, gimbal_limit_rad=math.radians(scenario.controller.gimbal_limit_deg))
+    for key in METRIC_KEYS:
+        row[key] = getattr(m, key)
+    row["peak_actuator_demand_rad"] = m.peak_actuator_demand_rad
+    for key in ("rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_deg", "damping_ratio"):
+        row[f"pass:{key}"] = getattr(v, key)
+    row["passed"] = v.overall
+    poles = np.roots(linear.characteristic_polynomial(scenario.vehicle, scenario.controller, ideal=False))
+    row["linear_stable"] = bool(np.all(poles.real < 0))
+    row["linear_slowest_pole_real"] = float(np.max(poles.real))
+
+
+def _failed(row: dict[str, Any], status: str, error: str) -> dict[str, Any]:
+    row["status"], row["error"] = status, error
+    row["passed"] = False
+    return row
+
+
+def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequence[np.random.SeedSequence]) -> list[dict[str, Any]]:
+    """Fly samples ``indices`` (their seeds given) and return one row each. Never raises for a
+    sample: invalid inputs, divergence and exceptions become rows with a status and an error."""
+    from ..sim import Flight
+    from ..sim_batch import BatchFlight
+
+    campaign = campaign_from_json(campaign_json)
+    rows: dict[int, dict[str, Any]] = {}
+    flyable: list[tuple[int, Scenario]] = []
+    for i, seed in zip(indices, seeds):
+        values = campaign.sample_values(i, seed)
+        row = _row(campaign, i, values)
+        rows[i] = row
+        try:
+            scenario = apply_values(campaign.base, values, where=f"sample {i}")
+            flyable.append((i, scenario))
+        except MpbftError as exc:
+            _failed(row, "invalid", str(exc))
+    if flyable:
+        try:
+            res = BatchFlight([s for _, s in flyable]).run()
+        except Exception:  # noqa: BLE001 - isolate the culprit: fly this batch one by one
+            res = None
+        for j, (i, scenario) in enumerate(flyable):
+            row = rows[i]
+            try:
+                if res is None:
+                    tr = Flight(scenario).run()
+                    t, theta, u = tr.t_s, tr.theta_rad, tr.u_rad
+                elif res.status[j] != "ok":
+                    _failed(row, res.status[j], res.reason[j] or "")
+                    continue
+                else:
+                    t, theta, u = res.t_s, res.theta_rad[:, j], res.u_rad[:, j]
+                _score(row, scenario, t, theta, u)
+                row["status"], row["error"] = "ok", None
+            except Exception as exc:  # noqa: BLE001 - a failed sample is a result, not a crash
+                kind = "diverged" if type(exc).__name__ == "SimulationDiverged" else "error"
+                _failed(row, kind, f"{type(exc).__name__}: {exc}")
+    return [rows[i] for i in sorted(rows)]
+
+
+def campaign_from_json(data: dict[str, Any]) -> Campaign:
+    base = Scenario.from_dict(data["base"])
+    disps = tuple(Dispersion(**d) for d in data["dispersions"])
+    return Campaign(base, disps, data["runs"], data["seed"], data["batch_size"])
+
+
+# --------------------------------------------------------------------------------------------
+# the results table
+
+
+def _schema(campaign: Campaign):
+    import pyarrow as pa
+
+    fields = [pa.field("sample", pa.int64())]
+    fields += [pa.field(f"in:{d.parameter}", pa.float64()) for d in campaign.dispersions]
+    fields += [pa.field("status", pa.string()), pa.field("error", pa.string())]
+    fields += [pa.field(k, pa.float64()) for k in METRIC_KEYS]
+    fields += [pa.field("peak_actuator_demand_rad", pa.float64())]
+    fields += [pa.field(f"pass:{k}", pa.bool_()) for k in ("rise_time_s", "settling_time_s", "overshoot_pct",
+                                                           "steady_state_error_deg", "damping_ratio")]
+    fields += [pa.field("passed", pa.bool_()), pa.field("linear_stable", pa.bool_()),
+               pa.field("linear_slowest_pole_real", pa.float64())]
+    return pa.schema(fields)
+
+
+def rows_to_table(campaign: Campaign, rows: Iterable[dict[str, Any]]):
+    import pyarrow as pa
+
+    schema = _schema(campaign)
+    rows = sorted(rows, key=lambda r: r["sample"])
+    cols = {f.name: [r.get(f.name) for r in rows] for f in schema}
+    return pa.Table.from_pydict(cols, schema=schema)
+
+
+def write_table(table, path: Path) -> None:
+    """Deterministic Parquet (same table, same bytes): fixed row groups, no timestamps."""
+    import pyarrow.parquet as pq
+
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    pq.write_table(table, tmp, compression="zstd", row_group_size=100_000, write_statistics=True)
+    os.replace(tmp, path)
+
+
+# --------------------------------------------------------------------------------------------
+# running a campaign
+
+
+def prepare(campaign: Campaign, out_dir: Path, *, resume: bool) -> set[int]:
+    """Write (or check, on resume) ``campaign.json``; return the batches already done."""
+    meta = out_dir / CAMPAIGN_FILE
+    parts = out_dir / "parts"
+    if resume:
+        if not meta.exists():
+            raise ConfigError(f"--resume: {str(out_dir)!r} holds no campaign to resume ({CAMPAIGN_FILE} missing)")
+        if json.loads(meta.read_text()) != json.loads(json.dumps(campaign.to_json())):
+            raise ConfigError(f"--resume: the campaign in {str(out_dir)!r} differs (seed, runs, dispersions or scenario)")
+    else:
+        if meta.exists():
+            raise ConfigError(f"{str(out_dir)!r} already holds a campaign: use --resume or another --out")
+        meta.write_text(json.dumps(campaign.to_json(), indent=2))
+    parts.mkdir(exist_ok=True)
+    done = set()
+    for p in parts.glob("batch-*.parquet"):
+        done.add(int(p.stem.split("-")[1]))
+    return done
+
+
+def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, scheduler: str | None = None,
+                 resume: bool = False, progress: bool = True) -> Path:
+    """Fly every batch not done yet (locally or on Dask), then assemble ``results.parquet``."""
+    import pyarrow.parquet as pq
+    from tqdm import tqdm
+
+    done = prepare(campaign, out_dir, resume=resume)
+    batches = campaign.batches()
+    seeds = campaign.seeds()
+    todo = [b for b in range(len(batches)) if b not in done]
+    cj = campaign.to_json()
+    bar = tqdm(total=campaign.runs, initial=sum(len(batches[b]) for b in done), unit="flight",
+               desc="Monte Carlo", disable=not progress, leave=True)
+
+    def store(b: int, rows: list[dict[str, Any]]) -> None:
+        write_table(rows_to_table(campaign, rows), out_dir / "parts" / f"batch-{b:05d}.parquet")
+        bar.update(len(rows))
+
+    args = [(cj, list(batches[b]), [seeds[i] for i in batches[b]]) for b in todo]
+    try:
+        if scheduler:
+            from dask.distributed import Client, as_completed
+
+            try:
+                client = Client(scheduler, timeout=20)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise ConfigError(f"--scheduler {scheduler!r}: cannot connect to a Dask scheduler ({exc})") from None
+            try:
+                futures = {client.submit(run_batch, *a, pure=False): b for b, a in zip(todo, args)}
+                for fut in as_completed(futures):
+                    store(futures[fut], fut.result())
+            finally:
+                client.close()
+        elif workers <= 1:
+            for b, a in zip(todo, args):
+                store(b, run_batch(*a))
+        else:
+            from concurrent.futures import ProcessPoolExecutor, as_completed as done_first
+            import multiprocessing
+
+            with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+                futures = {pool.submit(run_batch, *a): b for b, a in zip(todo, args)}
+                for fut in done_first(futures):
+                    store(futures[fut], fut.result())
+    finally:
+        bar.close()
+    import pyarrow as pa
+
+    parts = sorted((out_dir / "parts").glob("batch-*.parquet"))
+    table = pa.concat_tables([pq.read_table(p) for p in parts]).sort_by("sample")
+    table = rows_to_table(campaign, table.to_pylist())
+    path = out_dir / "results.parquet"
+    write_table(table, path)
+    return path
+
+
+# --------------------------------------------------------------------------------------------
+# summary
+
+
+def summarise(campaign: Campaign, table) -> dict[str, Any]:
+    from scipy import stats
+
+    rows = table.to_pylist()
+    n = len(rows)
+    passes = sum(1 for r in rows if r["passed"])
+    ci = stats.binomtest(passes, n).proportion_ci(confidence_level=0.95, method="wilson")
+    status: dict[str, int] = {}
+    for r in rows:
+        status[r["status"]] = status.get(r["status"], 0) + 1
+    pct = {}
+    for key in METRIC_KEYS + ("peak_actuator_demand_rad",):
+        vals = np.array([r[key] for r in rows if r[key] is not None], dtype=float)
+        pct[key] = {"n": int(vals.size), "missing": n - int(vals.size)}
+        if vals.size:
+            for p in (5, 50, 95, 99):
+                pct[key][f"p{p}"] = float(np.percentile(vals, p))
+    infl = influence(campaign, rows, "itae_deg_s2")
+    ok_rows = [r for r in rows if r["status"] == "ok"]
+    worst = sorted(ok_rows, key=lambda r: -(r["itae_deg_s2"] or 0.0))[:5]
+    failures = [r for r in rows if r["status"] != "ok"][:10]
+    return {
+        "runs": n, "seed": campaign.seed, "passed": passes, "pass_rate": passes / n,
+        "pass_rate_ci95_wilson": [float(ci.low), float(ci.high)], "status": status,
+        "percentiles": pct, "influence_on_itae": infl,
+        "worst_by_itae": [{k: r[k] for k in ("sample", "itae_deg_s2", "overshoot_pct", "steady_state_error_deg",
+                                              "settling_time_s", "passed")} for r in worst],
+        "failures": [{"sample": r["sample"], "status": r["status"], "error": r["error"],
+                      "inputs": {k[3:]: v for k, v in r.items() if k.startswith("in:")}} for r in failures],
+    }
+
+
+def influence(campaign: Campaign, rows: list[dict[str, Any]], metric: str) -> list[dict[str, Any]]:
+    """Spearman rank correlation of each dispersed input with ``metric`` (over samples that have it)."""
+    from scipy import stats
+
+    out = []
+    for d in campaign.dispersions:
+        pairs = [(r[f"in:{d.parameter}"], r[metric]) for r in rows if r.get(metric) is not None]
+        if len(pairs) < 3:
+            continue
+        x, y = np.array(pairs).T
+        if np.ptp(x) == 0 or np.ptp(y) == 0:
+            rho = 0.0
+        else:
+            rho = float(stats.spearmanr(x, y).statistic)
+        out.append({"parameter": d.parameter, "spearman_rho": rho})
+    return sorted(out, key=lambda e: -abs(e["spearman_rho"]))
+
+
+def format_summary(s: dict[str, Any]) -> str:
+    from tabulate import tabulate
+
+    lo, hi = s["pass_rate_ci95_wilson"]
+    lines = [f"{s['runs']} dispersed flights (seed {s['seed']}): {s['passed']} passed every requirement, "
+             f"pass rate {s['pass_rate']:.1%} (95 % CI {lo:.1%} - {hi:.1%}, Wilson); status: "
+             + ", ".join(f"{k} {v}" for k, v in sorted(s["status"].items())), ""]
+    rows = []
+    for key, p in s["percentiles"].items():
+        if p["n"]:
+            rows.append([key, p["n"], *(f"{p[f'p{q}']:.4g}" for q in (5, 50, 95, 99))])
+        else:
+            rows.append([key, 0, "-", "-", "-", "-"])
+    lines.append(tabulate(rows, headers=["metric", "samples", "p5", "p50", "p95", "p99"]))
+    if s["influence_on_itae"]:
+        top = s["influence_on_itae"][0]
+        lines.append(f"\nmost influential on ITAE: {top['parameter']} (Spearman rho {top['spearman_rho']:+.3f})")
+    if s["worst_by_itae"]:
+        lines.append("worst samples by ITAE: " + ", ".join(f"#{w['sample']} ({w['itae_deg_s2']:.4g})" for w in s["worst_by_itae"]))
+    for f in s["failures"]:
+        lines.append(f"failed sample #{f['sample']} ({f['status']}): {f['error']}")
+    return "\n".join(lines)
+
+
+def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> dict[str, Path]:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    rows = table.to_pylist()
+    paths = {"histograms": out_dir / "histograms.png"}
+    keys = ("overshoot_pct", "settling_time_s", "steady_state_error_deg", "rise_time_s", "itae_deg_s2",
+            "peak_actuator_demand_rad")
+    fig = Figure(figsize=(12, 7))
+    FigureCanvasAgg(fig)
+    for n, key in enumerate(keys):
+        ax = fig.add_subplot(2, 3, n + 1)
+        vals = np.array([r[key] for r in rows if r[key] is not None], dtype=float)
+        if vals.size:
+            ax.hist(vals, bins=30, color="tab:blue", alpha=0.8)
+        missing = sum(1 for r in rows if r[key] is None)
+        ax.set_title(key + (f" ({missing} never/none)" if missing else ""), fontsize=9)
+        ax.grid(alpha=0.3)
+    fig.suptitle(f"Monte Carlo, {len(rows)} flights")
+    fig.tight_layout()
+    fig.savefig(paths["histograms"], dpi=100)
+    infl = summary["influence_on_itae"]
+    if infl:
+        param = infl[0]["parameter"]
+        paths["scatter"] = out_dir / "scatter.png"
+        fig = Figure(figsize=(7, 5))
+        FigureCanvasAgg(fig)
+        ax = fig.add_subplot()
+        for ok, color, label in ((True, "tab:green", "passed"), (False, "tab:red", "failed")):
+            pts = [(r[f"in:{param}"], r["itae_deg_s2"]) for r in rows if r["itae_deg_s2"] is not None and bool(r["passed"]) == ok]
+            if pts:
+                x, y = np.array(pts).T
+                ax.scatter(x, y, s=8, color=color, label=label)
+        ax.set_xlabel(param)
+        ax.set_ylabel("ITAE (deg s^2)")
+        ax.set_title(f"most influential parameter (Spearman rho {infl[0]['spearman_rho']:+.2f})")
+        ax.grid(alpha=0.3)
+        ax.legend()
+        fig.tight_layout()
+        fig.savefig(paths["scatter"], dpi=100)
+    return paths

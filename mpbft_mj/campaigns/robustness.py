@@ -1,0 +1,265 @@
+"""Robustness sets: the same flight test under perturbed vehicles, gains and disturbances.
+
+Each case is a full flight test (MuJoCo run, metrics, cross-check against the linear model, its own
+``run.rrd``), plus the closed-loop poles of the perturbed linear model with the stability verdict.
+
+Disturbance cases are also scored on what matters for them, after the first disturbance onset
+``t_d`` (definitions, also in the README):
+
+* ``peak_deviation_deg``: the largest ``|command - pitch|`` from ``t_d`` to the end;
+* ``disturbance_effect_deg``: the largest ``|pitch - pitch_undisturbed|`` from ``t_d`` on, where the
+  undisturbed pitch is the same case flown without its disturbances: what the torque itself did;
+* ``recovery_time_s``: from ``t_d`` until the pitch is back within the settling band (2 % of the
+  step) of the command and stays there to the end; ``None`` when it never is (for a response that
+  had not settled before the disturbance, that is not the disturbance's doing; see the effect);
+* ``final_error_deg``: ``|command - pitch|`` at the end.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import re
+import tomllib
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Mapping
+
+import numpy as np
+
+from .. import linear
+from ..errors import ConfigError
+from ..flighttest import FlightTestResult, write_json
+from ..metrics import time_into_band
+from ..params import Disturbance, Scenario, _from_mapping
+from ..runner import RecordingOptions, run_flight_test
+
+_SECTION_ATTR = {"vehicle": "vehicle", "controller": "controller", "initial": "initial", "command": "command",
+                 "simulation": "sim", "requirements": "thresholds", "geometry": "geometry", "site": "site"}
+
+
+@dataclass(frozen=True)
+class Case:
+    """One robustness case: a name and the scenario it flies."""
+
+    name: str
+    scenario: Scenario
+
+    @property
+    def slug(self) -> str:
+        return re.sub(r"[^A-Za-z0-9]+", "-", self.name).strip("-").lower() or "case"
+
+
+def modify(base: Scenario, *, scale: Mapping[str, float] | None = None, set_: Mapping[str, Any] | None = None,
+           where: str = "case") -> Scenario:
+    """``base`` with parameters scaled or set; keys are ``section.field`` (``vehicle.inertia_yy_kg_m2``,
+    ``controller.kp``, ...). Unknown paths and non-numeric scales are errors naming the key."""
+    changes: dict[str, dict[str, Any]] = {}
+    for mapping, op in ((scale or {}, "scale"), (set_ or {}, "set")):
+        for key, value in mapping.items():
+            section, _, name = key.partition(".")
+            attr = _SECTION_ATTR.get(section)
+            if attr is None or not name:
+                raise ConfigError(f"{where}: {op} key {key!r}: expected SECTION.FIELD with SECTION one of "
+                                  f"{', '.join(_SECTION_ATTR)}")
+            obj = getattr(base, attr)
+            names = [f.name for f in dataclasses.fields(obj) if not f.name.startswith("_")]
+            if name not in names:
+                raise ConfigError(f"{where}: {op} key {key!r}: [{section}] has no field {name!r}; valid: {', '.join(names)}")
+            current = changes.get(attr, {}).get(name, getattr(obj, name))
+            if op == "scale":
+                if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+                    raise ConfigError(f"{where}: scale {key!r} = {value!r}: expected a finite number")
+                if isinstance(current, bool) or not isinstance(current, (int, float)):
+                    raise ConfigError(f"{where}: scale {key!r}: the field is not numeric")
+                value = current * value
+            changes.setdefault(attr, {})[name] = value
+    return base.replace(**{attr: dataclasses.replace(getattr(base, attr), **fields) for attr, fields in changes.items()})
+
+
+def paper_cases(base: Scenario | None = None) -> list[Case]:
+    """The paper's set (its Table 3): nominal, +20 % I_yy, +15 % C_q, a 5 N m step torque at 5 s."""
+    base = base or Scenario()
+    return [
+        Case("nominal", base),
+        Case("+20% I_yy", modify(base, scale={"vehicle.inertia_yy_kg_m2": 1.2})),
+        Case("+15% C_q", modify(base, scale={"vehicle.pitch_damping_n_m_s_rad": 1.15})),
+        Case("step disturbance 5 N m at 5 s",
+             base.replace(disturbances=base.disturbances + (Disturbance("step", 5.0, 5.0),))),
+    ]
+
+
+def load_cases(path: str | Path) -> list[Case]:
+    """A robustness file: the base scenario's tables plus ``[[case]]`` entries, each with ``name``,
+    optional ``scale = {...}``, ``set = {...}`` and ``[[case.disturbance]]``. Without cases, the
+    paper's set is flown on the file's base scenario."""
+    path = Path(path)
+    try:
+        data = tomllib.loads(path.read_text(encoding="utf-8"))
+    except FileNotFoundError:
+        raise ConfigError(f"robustness file {str(path)!r} does not exist") from None
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"robustness file {str(path)!r} is not valid TOML: {exc}") from None
+    raw_cases = data.pop("case", [])
+    base = Scenario.from_dict(data, source=str(path))
+    if not raw_cases:
+        return paper_cases(base)
+    cases = []
+    for i, raw in enumerate(raw_cases):
+        where = f"{path}: case {i + 1}"
+        unknown = sorted(set(raw) - {"name", "scale", "set", "disturbance"})
+        if unknown:
+            raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; valid: name, scale, set, disturbance")
+        name = raw.get("name")
+        if not isinstance(name, str) or not name:
+            raise ConfigError(f"{where}: needs a non-empty name")
+        scenario = modify(base, scale=raw.get("scale"), set_=raw.get("set"), where=where)
+        dists = raw.get("disturbance", [])
+        if isinstance(dists, Mapping):
+            dists = [dists]
+        extra = tuple(_from_mapping(Disturbance, d, "case.disturbance") for d in dists)
+        cases.append(Case(name, scenario.replace(name=name, disturbances=scenario.disturbances + extra)))
+    names = [c.name for c in cases]
+    if len(set(names)) != len(names):
+        raise ConfigError(f"{path}: case names must be unique, got {names}")
+    return cases
+
+
+@dataclass
+class CaseResult:
+    case: Case
+    result: FlightTestResult | None
+    poles: linear.PoleSummary
+    disturbance: dict[str, float | None] | None
+    error: str | None = None
+    paths: dict[str, Path] = field(default_factory=dict)
+
+    @property
+    def passed(self) -> bool:
+        return self.result is not None and self.result.verdict.overall
+
+
+def disturbance_scores(result: FlightTestResult, undisturbed_theta_rad: np.ndarray) -> dict[str, float | None]:
+    """The disturbance metrics of the module docstring."""
+    s = result.scenario
+    t_d = min(d.start_s for d in s.disturbances)
+    tr = result.trace
+    after = tr.t_s >= t_d - 1e-9
+    err = np.degrees(tr.theta_ref_rad - tr.theta_rad)
+    band = s.thresholds.settling_band * abs(s.command.step_deg)
+    rec = time_into_band(tr.t_s[after] - t_d, np.abs(err[after]), band)
+    effect = np.degrees(np.abs(tr.theta_rad - undisturbed_theta_rad))[after]
+    return {
+        "onset_s": t_d,
+        "peak_deviation_deg": float(np.max(np.abs(err[after]))),
+        "disturbance_effect_deg": float(np.max(effect)),
+        "recovery_time_s": rec,
+        "final_error_deg": float(abs(err[-1])),
+    }
+
+
+def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True) -> list[CaseResult]:
+    """Fly every case into ``out_dir/<case>/`` and score it."""
+    from ..sim import fly
+
+    results = []
+    for case in cases:
+        folder = out_dir / case.slug
+        folder.mkdir(parents=True, exist_ok=True)
+        poles = linear.pole_summary(linear.closed_loop(case.scenario).poles())
+        outcome = run_flight_test(case.scenario, folder, plots=False, recording=RecordingOptions(enabled=recordings))
+        if outcome.result is None:
+            results.append(CaseResult(case, None, poles, None, error=str(outcome.error), paths=outcome.paths))
+            continue
+        dist = None
+        if case.scenario.disturbances:
+            calm = fly(case.scenario.replace(disturbances=()))
+            dist = disturbance_scores(outcome.result, calm.theta_rad)
+        results.append(CaseResult(case, outcome.result, poles, dist, paths=outcome.paths))
+    return results
+
+
+def to_json(results: list[CaseResult]) -> dict[str, Any]:
+    cases = []
+    for r in results:
+        entry: dict[str, Any] = {
+            "name": r.case.name,
+            "linear_poles": [[p.real, p.imag] for p in r.poles.poles],
+            "linear_stable": r.poles.stable,
+            "error": r.error,
+        }
+        if r.result is not None:
+            entry["metrics"] = r.result.to_json()
+        if r.disturbance is not None:
+            entry["disturbance"] = r.disturbance
+            entry["recovered"] = r.disturbance["recovery_time_s"] is not None
+        entry["passed"] = r.passed
+        cases.append(entry)
+    return {"cases": cases, "all_passed": all(r.passed for r in results)}
+
+
+def table_rows(results: list[CaseResult]) -> list[list[str]]:
+    def f(x: float | None, unit: str = "") -> str:
+        return "never" if x is None else f"{x:.4g}{unit}"
+
+    rows = []
+    for r in results:
+        if r.result is None:
+            rows.append([r.case.name, "-", "-", "-", "-", "UNSTABLE" if not r.poles.stable else "stopped", "FAIL"])
+            continue
+        m = r.result.metrics
+        stab = "stable" if r.poles.stable else "UNSTABLE"
+        if r.disturbance is not None:
+            rec = r.disturbance["recovery_time_s"]
+            stab += ", recovered" if rec is not None else ", not back in band"
+        rows.append([r.case.name, f(m.overshoot_pct, " %"), f(m.settling_time_s, " s"), f(m.steady_state_error_deg, " deg"),
+                     f(m.peak_actuator_demand_rad, " rad"), stab, "PASS" if r.passed else "FAIL"])
+    return rows
+
+
+def format_table(results: list[CaseResult]) -> str:
+    from tabulate import tabulate
+
+    out = [tabulate(table_rows(results), headers=["case", "overshoot", "settling", "steady-state error",
+                                                   "peak gimbal demand", "linear model", "verdict"])]
+    for r in results:
+        if r.disturbance is not None:
+            d = r.disturbance
+            rec = "never" if d["recovery_time_s"] is None else f"{d['recovery_time_s']:.3g} s"
+            out.append(f"{r.case.name}: after the onset at {d['onset_s']:g} s, peak deviation from the command "
+                       f"{d['peak_deviation_deg']:.4g} deg, of which the torque itself caused at most "
+                       f"{d['disturbance_effect_deg']:.3g} deg; back in the band: {rec}; final error "
+                       f"{d['final_error_deg']:.4g} deg")
+        if r.error:
+            out.append(f"{r.case.name}: {r.error}")
+    return "\n".join(out)
+
+
+def overlay_plot(results: list[CaseResult], path: Path) -> Path:
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(9, 5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    first = next((r for r in results if r.result is not None), None)
+    if first is not None:
+        ax.plot(first.result.trace.t_s, first.result.trace.theta_ref_deg, "k--", lw=1, label="command")
+    for r in results:
+        if r.result is not None:
+            ax.plot(r.result.trace.t_s, r.result.trace.theta_deg, lw=1.4, label=r.case.name)
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("pitch (deg)")
+    ax.set_title("Robustness set: pitch response of every case (MuJoCo)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    return path
+
+
+def write_outputs(results: list[CaseResult], out_dir: Path) -> dict[str, Path]:
+    paths = {"json": out_dir / "robustness.json", "overlay": out_dir / "overlay.png"}
+    write_json(to_json(results), paths["json"])
+    overlay_plot(results, paths["overlay"])
+    return paths
