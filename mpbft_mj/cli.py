@@ -267,6 +267,43 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def cmd_tune(args: argparse.Namespace) -> int:
+    import math
+
+    from .campaigns import robustness as rb
+    from .campaigns import tune as tn
+    from .flighttest import prepare_out_dir, write_json
+
+    cases = rb.load_cases(args.config) if args.config else rb.paper_cases()
+    modes = {"error": ["error"], "measurement": ["measurement"], "both": ["error", "measurement"],
+             None: None}[args.derivative]
+    if not 0.0 <= args.margin < 0.5:
+        raise ConfigError(f"--margin {args.margin}: must be within [0, 0.5)")
+    limit = math.radians(args.gimbal_limit_deg) if args.gimbal_limit_deg is not None else None
+    out_dir = prepare_out_dir(args.out)
+    print("searching gains on the linear model ...", file=sys.stderr)
+    result = tn.tune(cases, cost=args.cost, margin=args.margin, gimbal_limit_rad=limit, derivative_modes=modes,
+                     tune_filter=args.tune_filter, seed=args.seed)
+    print("verifying in MuJoCo on every case ...", file=sys.stderr)
+    tuned = tn.verify(cases, result.gains, out_dir / "tuned")
+    paper = rb.run_cases(cases, out_dir / "paper-gains", recordings=False)
+    summary = {
+        "gains": {"kp": result.gains.kp, "ki": result.gains.ki, "kd": result.gains.kd,
+                  "derivative_filter_s": result.gains.derivative_filter_s, "derivative_on": result.gains.derivative_on},
+        "cost": args.cost, "linear_cost": result.evaluation.cost, "linear_feasible": result.feasible,
+        "binding": result.evaluation.binding, "by_mode": result.by_mode, "evaluations": result.evaluations,
+        "verified_in_mujoco": rb.to_json(tuned), "paper_gains_in_mujoco": rb.to_json(paper),
+        "all_cases_pass_in_mujoco": all(r.passed for r in tuned),
+    }
+    write_json(summary, out_dir / "tune.json")
+    if args.json:
+        print(json.dumps(summary, indent=2))
+    else:
+        print(tn.format_comparison(tuned, paper, result))
+        print(f"\nresults in {out_dir}/: tune.json, tuned/<case>/ (run.rrd, metrics.json, trace.csv)")
+    return EXIT_OK
+
+
 def cmd_linear(args: argparse.Namespace) -> int:
     from .linear import describe, format_description
 
@@ -360,6 +397,19 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--rerun-sample", type=int, metavar="K", help="fly sample K alone, with its recording")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_monte_carlo)
+
+    p = sub.add_parser("tune", help="search PID gains that meet every requirement on the robustness set")
+    p.add_argument("--config", metavar="FILE.toml", help="robustness file (default: the paper's four cases)")
+    p.add_argument("--cost", default="itae", choices=("itae", "iae"), help="minimised: the sum over the cases")
+    p.add_argument("--margin", type=_finite_float, default=0.05, help="thresholds tightened by this fraction in the search")
+    p.add_argument("--gimbal-limit-deg", type=_positive_float, default=None, help="also require peak |u| below this")
+    p.add_argument("--derivative", choices=("error", "measurement", "both"), default=None,
+                   help="derivative mode(s) to search (default: the scenario's)")
+    p.add_argument("--tune-filter", action="store_true", help="also search the derivative filter time constant")
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--out", metavar="DIR")
+    p.add_argument("--json", action="store_true")
+    p.set_defaults(func=cmd_tune)
 
     p = sub.add_parser("linear", help="the analytic linear model: matrices, transfer functions, Routh, poles, margins")
     _add_scenario_args(p)

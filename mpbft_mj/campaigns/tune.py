@@ -1,0 +1,302 @@
+"""Gain tuning on the linear model, verified in MuJoCo.
+
+The search minimises a stated cost (the sum over the robustness cases of ITAE by default) subject to
+every requirement threshold on every case, and optionally the gimbal limit, with
+``scipy.optimize.differential_evolution`` over ``log10`` of the gains. Each evaluation scores the
+exact sampled-data linear model of every case (the same model the flight test cross-checks to
+1e-4 deg) with the same metrics code as the flights; responses are computed in closed form from the
+eigen-decomposition of the discrete closed loop, so an evaluation of four 20 s cases takes a few
+milliseconds. Thresholds are tightened by a margin during the search (5 % by default) so that the
+nonlinear MuJoCo flights, which differ from the linear model by a few thousandths of a degree, still
+pass. The winner is then flown in MuJoCo on every case and judged there.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import functools
+import math
+from dataclasses import dataclass
+from typing import Any, Sequence
+
+import numpy as np
+from scipy.linalg import expm
+
+from .. import linear
+from ..errors import ConfigError
+from ..flighttest import score_trace
+from ..metrics import StepMetrics
+from ..params import ControllerConfig, Scenario, Vehicle
+from .robustness import Case
+
+COSTS = ("itae", "iae")
+
+
+@functools.lru_cache(maxsize=64)
+def _plant_zoh(v: Vehicle, T: float) -> tuple[np.ndarray, np.ndarray]:
+    """The pitch plant discretised with a zero-order hold (``expm`` of the augmented matrix); it
+    does not depend on the gains, so it is computed once per vehicle."""
+    i = v.inertia_yy_kg_m2
+    a = np.array([[0.0, 1.0], [-v.restoring_stiffness_n_m_rad / i, -v.pitch_damping_n_m_s_rad / i]])
+    b = np.array([[0.0, 0.0], [v.control_effectiveness_n_m_rad / i, 1.0 / i]])
+    big = np.zeros((4, 4))
+    big[:2, :2], big[:2, 2:] = a * T, b * T
+    e = expm(big)
+    return e[:2, :2], e[:2, 2:]
+
+
+def sampled_loop(s: Scenario) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """Discrete closed loop at the control period: state ``[theta, q, integral, filter]``, inputs
+    ``[r, m_dist]``, outputs ``[theta, u]``; built from the closed forms (plant ZOH by ``expm``,
+    controller by its exact difference equations). Equal to :func:`mpbft_mj.linear.closed_loop`
+    with ``sample_period_s`` (tested), only faster to build."""
+    c, T = s.controller, s.sim.control_period_s
+    ad, bd = _plant_zoh(s.vehicle, T)  # plant x+ = ad x + bd [u, d]
+    tau = c.derivative_filter_s
+    alpha = -math.expm1(-T / tau)
+    meas = c.derivative_on == "measurement"
+    # controller: S+ = S + T (r - th); f+ = f + alpha (z - f); u = kp (r - th) + ki S + kd (z - f)/tau
+    zr, zth = (0.0, -1.0) if meas else (1.0, -1.0)
+    du_r = c.kp + c.kd * zr / tau
+    du_th = -c.kp + c.kd * zth / tau
+    du_s, du_f = c.ki, -c.kd / tau
+    A = np.zeros((4, 4))
+    B = np.zeros((4, 2))
+    # plant rows with u substituted
+    A[:2, :2] = ad + np.outer(bd[:, 0], [du_th, 0.0])
+    A[:2, 2] = bd[:, 0] * du_s
+    A[:2, 3] = bd[:, 0] * du_f
+    B[:2, 0] = bd[:, 0] * du_r
+    B[:2, 1] = bd[:, 1]
+    A[2, :] = [-T, 0.0, 1.0, 0.0]
+    B[2, 0] = T
+    A[3, :] = [alpha * zth, 0.0, 0.0, 1.0 - alpha]
+    B[3, 0] = alpha * zr
+    C = np.array([[1.0, 0.0, 0.0, 0.0], [du_th, 0.0, du_s, du_f]])
+    D = np.array([[0.0, 0.0], [du_r, 0.0]])
+    return A, B, C, D
+
+
+class _Unstable(Exception):
+    """The sampled closed loop has a pole on or outside the unit circle."""
+
+
+@dataclass(frozen=True)
+class Grid:
+    """What a case's response needs besides the gains: the sample grid, the samples to evaluate,
+    the inputs, their change points and the initial state (computed once per case)."""
+
+    t_s: np.ndarray
+    idx: np.ndarray
+    u_in: np.ndarray
+    changes: np.ndarray
+    du: np.ndarray
+    x0_plant: np.ndarray
+    ramps: bool
+
+    @classmethod
+    def of(cls, s: Scenario, stride: int = 1) -> "Grid":
+        n = s.sim.n_samples
+        t = np.arange(n) * s.sim.control_period_s
+        r = linear.reference_samples(s, t)
+        d, rate = linear.disturbance_samples(s, t)
+        u_in = np.vstack([r, d])
+        du = np.diff(u_in, axis=1, prepend=np.zeros((2, 1)))
+        changes = np.nonzero(np.any(du != 0.0, axis=0))[0]
+        if stride > 1:  # every stride-th sample, plus the samples right after each input change
+            extra = np.concatenate([changes + o for o in range(3)] + [np.array([n - 1])])
+            idx = np.unique(np.concatenate([np.arange(0, n, stride), extra[extra < n]]))
+        else:
+            idx = np.arange(n)
+        return cls(t, idx, u_in, changes, du, linear.initial_state(s), bool(np.any(rate != 0.0)))
+
+
+def fast_response(s: Scenario, A: np.ndarray, B: np.ndarray, C: np.ndarray, D: np.ndarray,
+                  grid: Grid) -> tuple[np.ndarray, np.ndarray] | None:
+    """``(theta, u)`` at the samples ``grid.idx`` in closed form from the eigen-decomposition of
+    ``A``: exact, since the inputs are piecewise constant on the grid. None when the loop is not
+    stable, has ramp inputs, or its eigenvectors are too ill-conditioned (then
+    :func:`linear.response` is the way)."""
+    if grid.ramps:
+        return None
+    lam, vec = np.linalg.eig(A)
+    if np.max(np.abs(lam)) >= 1.0 - 1e-12:
+        raise _Unstable
+    if np.linalg.cond(vec) > 1e8:
+        return None
+    vinv = np.linalg.inv(vec)
+    k = grid.idx
+    log_lam = np.log(lam.astype(complex))[:, None]
+    x0 = grid.x0_plant[[0, 1, 3, 4]]  # the response loop's state less its ramp state
+    x = (vec @ (np.exp(log_lam * k[None, :]) * (vinv @ x0)[:, None])).real  # A**k x0
+    inv_ia = np.linalg.inv(np.eye(4) - A)
+    for j in grid.changes:
+        # an input step at sample j adds (I - A**(k-j)) (I - A)^-1 B du for k >= j
+        w = vinv @ (inv_ia @ (B @ grid.du[:, j]))
+        after = k >= j
+        kk = k[after] - j
+        x[:, after] += (vec @ w).real[:, None] - (vec @ (np.exp(log_lam * kk[None, :]) * w[:, None])).real
+    y = C @ x + D @ grid.u_in[:, k]
+    return y[0], y[1]
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    cost: float
+    violation: float
+    binding: list[str]
+    metrics: list[StepMetrics | None]
+
+
+def evaluate_gains(cases: Sequence[Case], gains: ControllerConfig, *, cost: str = "itae", margin: float = 0.05,
+                   gimbal_limit_rad: float | None = None, stride: int = 1,
+                   grids: Sequence[Grid] | None = None) -> Evaluation:
+    """Cost and constraint violation of ``gains`` on every case (linear, sampled-data), scored on
+    every ``stride``-th sample and the samples at each input change (``grids``, when given, are
+    the cases' precomputed :class:`Grid`)."""
+    total, viol, binding, mets = 0.0, 0.0, [], []
+    for n_case, case in enumerate(cases):
+        s = case.scenario.replace(controller=gains)
+        grid = grids[n_case] if grids is not None else Grid.of(s, stride)
+        A, B, C, D = sampled_loop(s)
+        t = grid.t_s[grid.idx]
+        try:
+            resp = fast_response(s, A, B, C, D, grid)
+        except _Unstable:
+            resp = None
+        else:
+            if resp is None:  # ramps or an ill-conditioned basis: the general (slower) route
+                t = grid.t_s
+                lr = linear.response(s, sampled_data=True, t_s=t)
+                resp = (lr.theta_rad, lr.u_rad) if np.all(np.isfinite(lr.theta_rad)) else None
+        if resp is None:
+            mets.append(None)
+            viol += 100.0
+            binding.append(f"{case.name}: closed loop unstable")
+            continue
+        theta, u = resp
+        m = score_trace(s, t, theta, u)
+        mets.append(m)
+        total += m.itae_deg_s2 if cost == "itae" else m.iae_deg_s
+        th = s.thresholds
+        f = 1.0 - margin
+        checks = [
+            ("rise time", m.rise_time_s, th.rise_time_s * f, "max"),
+            ("settling time", m.settling_time_s, th.settling_time_s * f, "max"),
+            ("overshoot", m.overshoot_pct, th.overshoot_pct * f, "max"),
+            ("steady-state error", m.steady_state_error_deg, th.steady_state_error_deg * f, "max"),
+            ("damping ratio", m.damping_ratio, th.damping_ratio_min * (1.0 + margin), "min"),
+        ]
+        if gimbal_limit_rad is not None:
+            checks.append(("peak gimbal demand", m.peak_actuator_demand_rad, gimbal_limit_rad * f, "max"))
+        for label, value, bound, kind in checks:
+            if value is None:
+                if label == "damping ratio":
+                    continue  # no overshoot: zeta >= 1
+                viol += 10.0
+                binding.append(f"{case.name}: {label} never reached")
+                continue
+            excess = (value / bound - 1.0) if kind == "max" else (1.0 - value / bound)
+            if excess > 0:
+                viol += excess
+                binding.append(f"{case.name}: {label} {value:.4g} vs {'<' if kind == 'max' else '>'} {bound:.4g}")
+    return Evaluation(total, viol, binding, mets)
+
+
+@dataclass
+class TuneResult:
+    gains: ControllerConfig
+    evaluation: Evaluation
+    feasible: bool
+    evaluations: int
+    by_mode: dict[str, dict[str, Any]]
+
+
+def tune(cases: Sequence[Case], *, cost: str = "itae", margin: float = 0.05, gimbal_limit_rad: float | None = None,
+         derivative_modes: Sequence[str] | None = None, tune_filter: bool = False, seed: int = 0,
+         maxiter: int = 50, popsize: int = 10, search_stride: int = 10, polish_evals: int = 60) -> TuneResult:
+    """Search the gains (and optionally the filter and derivative mode); see the module doc."""
+    from scipy.optimize import differential_evolution, minimize
+
+    if cost not in COSTS:
+        raise ConfigError(f"--cost {cost!r}: must be one of {', '.join(COSTS)}")
+    if not cases:
+        raise ConfigError("tune: no cases")
+    base = cases[0].scenario.controller
+    modes = list(derivative_modes or [base.derivative_on])
+    bounds = [(-1.0, 2.5), (-2.0, 2.3), (-2.0, 2.0)] + ([(math.log10(0.005), math.log10(0.5))] if tune_filter else [])
+    # The grids do not depend on the gains: coarse ones for the global search, full ones to polish.
+    coarse = [Grid.of(c.scenario, search_stride) for c in cases]
+    fine = [Grid.of(c.scenario, 1) for c in cases]
+    best: TuneResult | None = None
+    by_mode = {}
+    count = {"n": 0}
+    for mode in modes:
+        def gains_of(x: np.ndarray) -> ControllerConfig:
+            kw = {"kp": 10 ** x[0], "ki": 10 ** x[1], "kd": 10 ** x[2], "derivative_on": mode, "output_limit_rad": None}
+            if tune_filter:
+                kw["derivative_filter_s"] = 10 ** x[3]
+            return dataclasses.replace(base, **kw)
+
+        def objective(x: np.ndarray, grids: Sequence[Grid]) -> float:
+            count["n"] += 1
+            if np.any(x < [b[0] for b in bounds]) or np.any(x > [b[1] for b in bounds]):
+                return 1e12
+            ev = evaluate_gains(cases, gains_of(x), cost=cost, margin=margin, gimbal_limit_rad=gimbal_limit_rad,
+                                grids=grids)
+            return ev.cost + 1e4 * ev.violation
+
+        res = differential_evolution(objective, bounds, args=(coarse,), seed=seed, maxiter=maxiter, popsize=popsize,
+                                     tol=1e-8, polish=False, init="sobol", updating="deferred")
+        x = res.x
+        if polish_evals > 0:  # refine on every sample: the coarse grid misplaces a kick's peak slightly
+            local = minimize(objective, x, args=(fine,), method="Nelder-Mead",
+                             options={"maxfev": polish_evals, "xatol": 1e-4, "fatol": 1e-6})
+            if local.fun <= objective(x, fine):
+                x = local.x
+        g = gains_of(x)
+        ev = evaluate_gains(cases, g, cost=cost, margin=margin, gimbal_limit_rad=gimbal_limit_rad, grids=fine)
+        by_mode[mode] = {"kp": g.kp, "ki": g.ki, "kd": g.kd, "tau_f": g.derivative_filter_s, "cost": ev.cost,
+                         "violation": ev.violation, "binding": ev.binding}
+        cand = TuneResult(g, ev, ev.violation <= 1e-3, count["n"], by_mode)  # 1e-3: inside the margin
+        if best is None or (cand.feasible, -cand.evaluation.cost - 1e4 * cand.evaluation.violation) > (
+                best.feasible, -best.evaluation.cost - 1e4 * best.evaluation.violation):
+            best = cand
+    assert best is not None
+    best.evaluations = count["n"]
+    return best
+
+
+def verify(cases: Sequence[Case], gains: ControllerConfig, out_dir, *, recordings: bool = True):
+    """Fly every case in MuJoCo with ``gains`` (into ``out_dir``) and judge it there."""
+    from .robustness import run_cases
+
+    tuned = [Case(c.name, c.scenario.replace(controller=dataclasses.replace(gains, gimbal_limit_deg=c.scenario.controller.gimbal_limit_deg)))
+             for c in cases]
+    return run_cases(tuned, out_dir, recordings=recordings)
+
+
+def format_comparison(tuned_results, paper_results, result: TuneResult) -> str:
+    from tabulate import tabulate
+
+    def f(x: float | None, unit: str = "") -> str:
+        return "never" if x is None else f"{x:.4g}{unit}"
+
+    rows = []
+    for label, results in (("tuned", tuned_results), ("paper gains", paper_results)):
+        for r in results:
+            if r.result is None:
+                rows.append([label, r.case.name, "-", "-", "-", "-", "-", "FAIL (" + (r.error or "stopped") + ")"])
+                continue
+            m = r.result.metrics
+            rows.append([label, r.case.name, f(m.rise_time_s, " s"), f(m.settling_time_s, " s"), f(m.overshoot_pct, " %"),
+                         f(m.steady_state_error_deg, " deg"), f(m.damping_ratio), "PASS" if r.passed else "FAIL"])
+    g = result.gains
+    head = (f"tuned gains: Kp={g.kp:.5g} Ki={g.ki:.5g} Kd={g.kd:.5g} tau_f={g.derivative_filter_s:.4g} s, derivative on "
+            f"{g.derivative_on} ({result.evaluations} linear-model evaluations; cost "
+            f"{result.evaluation.cost:.4g})")
+    if not result.feasible:
+        head += "\nNO gains in the search range meet every requirement on the linear model; binding: " + "; ".join(
+            result.evaluation.binding[:6])
+    table = tabulate(rows, headers=["gains", "case", "rise", "settling", "overshoot", "ss error", "zeta", "MuJoCo verdict"])
+    return head + "\n\nverified in MuJoCo:\n" + table
