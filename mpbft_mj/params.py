@@ -80,6 +80,22 @@ def _from_mapping(cls: type, data: Mapping[str, Any], section: str) -> Any:
     return cls(**dict(data))
 
 
+def read_toml(path: str | Path, what: str) -> dict[str, Any]:
+    """The tables of a TOML file; a missing, unreadable or invalid file is a one-line ConfigError
+    naming ``what`` it should have been (``"scenario file"``, ``"campaign file"``, ...)."""
+    path = Path(path)
+    try:
+        text = path.read_text(encoding="utf-8")
+    except FileNotFoundError:
+        raise ConfigError(f"{what} {str(path)!r} does not exist") from None
+    except (OSError, UnicodeDecodeError) as exc:
+        raise ConfigError(f"{what} {str(path)!r} cannot be read: {exc}") from None
+    try:
+        return tomllib.loads(text)
+    except tomllib.TOMLDecodeError as exc:
+        raise ConfigError(f"{what} {str(path)!r} is not valid TOML: {exc}") from None
+
+
 # --------------------------------------------------------------------------------------------
 # the vehicle
 
@@ -559,18 +575,7 @@ class Scenario:
     @classmethod
     def from_toml(cls, path: str | Path) -> "Scenario":
         """Load a scenario file. Keys missing from the file keep their defaults."""
-        path = Path(path)
-        try:
-            text = path.read_text(encoding="utf-8")
-        except FileNotFoundError:
-            raise ConfigError(f"scenario file {str(path)!r} does not exist") from None
-        except (OSError, UnicodeDecodeError) as exc:
-            raise ConfigError(f"scenario file {str(path)!r} cannot be read: {exc}") from None
-        try:
-            data = tomllib.loads(text)
-        except tomllib.TOMLDecodeError as exc:
-            raise ConfigError(f"scenario file {str(path)!r} is not valid TOML: {exc}") from None
-        return cls.from_dict(data, source=str(path))
+        return cls.from_dict(read_toml(path, "scenario file"), source=str(path))
 
     def to_dict(self) -> dict[str, Any]:
         """The TOML-shaped mapping of this scenario (round-trips through :meth:`from_dict`)."""

@@ -14,7 +14,6 @@ import dataclasses
 import json
 import math
 import os
-import tomllib
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -23,7 +22,7 @@ import numpy as np
 
 from ..errors import ConfigError, MpbftError
 from ..metrics import METRIC_KEYS, judge
-from ..params import Scenario
+from ..params import Scenario, read_toml
 from .robustness import modify
 
 DISTRIBUTIONS = ("normal", "uniform", "truncnormal")
@@ -157,12 +156,7 @@ def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: 
     from ..assets import scenario_path
 
     path = Path(path) if path is not None else scenario_path("monte-carlo")
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"campaign file {str(path)!r} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"campaign file {str(path)!r} is not valid TOML: {exc}") from None
+    data = read_toml(path, "campaign file")
     raw = data.pop("dispersion", [])
     base = Scenario.from_dict(data, source=str(path))
     if not isinstance(raw, list):

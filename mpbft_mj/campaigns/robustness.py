@@ -20,7 +20,6 @@ from __future__ import annotations
 import dataclasses
 import math
 import re
-import tomllib
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any, Mapping
@@ -31,7 +30,7 @@ from .. import linear
 from ..errors import ConfigError
 from ..flighttest import FlightTestResult, write_json
 from ..metrics import time_into_band
-from ..params import Disturbance, Scenario, _from_mapping
+from ..params import Disturbance, Scenario, _from_mapping, read_toml
 from ..runner import RecordingOptions, run_flight_test
 
 _SECTION_ATTR = {"vehicle": "vehicle", "controller": "controller", "initial": "initial", "command": "command",
@@ -94,12 +93,7 @@ def load_cases(path: str | Path) -> list[Case]:
     optional ``scale = {...}``, ``set = {...}`` and ``[[case.disturbance]]``. Without cases, the
     paper's set is flown on the file's base scenario."""
     path = Path(path)
-    try:
-        data = tomllib.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise ConfigError(f"robustness file {str(path)!r} does not exist") from None
-    except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"robustness file {str(path)!r} is not valid TOML: {exc}") from None
+    data = read_toml(path, "robustness file")
     raw_cases = data.pop("case", [])
     base = Scenario.from_dict(data, source=str(path))
     if not raw_cases:
