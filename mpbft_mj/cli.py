@@ -24,7 +24,8 @@ class _Parser(argparse.ArgumentParser):
         self.exit(EXIT_USAGE, f"{self.prog}: error: {message} (see '{self.prog} --help')\n")
 
 
-def _finite_float(text: str) -> float:
+def _float(text: str) -> float:
+    """A number as typed (NaN and inf pass here, so that validation names the field they went to)."""
     try:
         value = float(text)
     except ValueError:
@@ -58,7 +59,7 @@ def _load_scenario(args: argparse.Namespace):
 
 
 def _positive_float(text: str) -> float:
-    value = _finite_float(text)
+    value = _float(text)
     if not (value > 0 and value == value and value != float("inf")):
         raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
     return value
@@ -75,9 +76,9 @@ def _add_scenario_args(p: argparse.ArgumentParser, *, gains: bool = True) -> Non
     p.add_argument("--config", metavar="FILE.toml", help="scenario file (see assets/scenarios/)")
     p.add_argument("--scenario", metavar="NAME", help="built-in scenario from assets/scenarios/")
     if gains:
-        p.add_argument("--kp", type=_finite_float, help="proportional gain (overrides the scenario)")
-        p.add_argument("--ki", type=_finite_float, help="integral gain")
-        p.add_argument("--kd", type=_finite_float, help="derivative gain")
+        p.add_argument("--kp", type=_float, help="proportional gain (overrides the scenario)")
+        p.add_argument("--ki", type=_float, help="integral gain")
+        p.add_argument("--kd", type=_float, help="derivative gain")
 
 
 # --------------------------------------------------------------------------------------------
@@ -293,13 +294,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
         "cost": args.cost, "linear_cost": result.evaluation.cost, "linear_feasible": result.feasible,
         "binding": result.evaluation.binding, "by_mode": result.by_mode, "evaluations": result.evaluations,
         "verified_in_mujoco": rb.to_json(tuned), "paper_gains_in_mujoco": rb.to_json(paper),
-        "all_cases_pass_in_mujoco": all(r.passed for r in tuned),
+        "gimbal_limit_rad": limit,
+        "all_cases_pass_in_mujoco": all(tn.passes(r, limit) for r in tuned),
     }
     write_json(summary, out_dir / "tune.json")
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
-        print(tn.format_comparison(tuned, paper, result))
+        print(tn.format_comparison(tuned, paper, result, gimbal_limit_rad=limit))
         print(f"\nresults in {out_dir}/: tune.json, tuned/<case>/ (run.rrd, metrics.json, trace.csv)")
     return EXIT_OK
 
@@ -344,7 +346,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("flight-test", help="fly a scenario, score it, cross-check it, write results")
     _add_scenario_args(p)
-    p.add_argument("--duration", type=_finite_float, metavar="S", help="simulated time, s")
+    p.add_argument("--duration", type=_float, metavar="S", help="simulated time, s")
     p.add_argument("--integrator", choices=("RK4", "Euler", "implicit", "implicitfast"), help="MuJoCo integrator")
     p.add_argument("--linearized", action="store_true", help="use theta for sin(theta) (exact linear comparison)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
@@ -401,7 +403,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("tune", help="search PID gains that meet every requirement on the robustness set")
     p.add_argument("--config", metavar="FILE.toml", help="robustness file (default: the paper's four cases)")
     p.add_argument("--cost", default="itae", choices=("itae", "iae"), help="minimised: the sum over the cases")
-    p.add_argument("--margin", type=_finite_float, default=0.05, help="thresholds tightened by this fraction in the search")
+    p.add_argument("--margin", type=_float, default=0.05, help="thresholds tightened by this fraction in the search")
     p.add_argument("--gimbal-limit-deg", type=_positive_float, default=None, help="also require peak |u| below this")
     p.add_argument("--derivative", choices=("error", "measurement", "both"), default=None,
                    help="derivative mode(s) to search (default: the scenario's)")

@@ -133,7 +133,7 @@ def test_tune_finds_gains_that_pass_every_paper_case_in_mujoco(tmp_path):
     assert result.feasible
     verified = tn.verify(cases, result.gains, tmp_path, recordings=False)
     # the verdict that counts is MuJoCo's, not the optimiser's
-    assert all(r.passed for r in verified), tn.format_comparison(verified, [], result)
+    assert all(tn.passes(r, None) for r in verified), tn.format_comparison(verified, [], result)
     for r in verified:
         m = r.result.metrics
         th = r.case.scenario.thresholds

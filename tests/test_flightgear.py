@@ -90,26 +90,37 @@ def test_own_decoder_round_trips_and_rejects_other_sizes():
         fg.encode({"theta": 1.0})
 
 
+def _receiver(timeout_s: float = 0.3):
+    """A UDP socket on a free loopback port."""
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(timeout_s)
+    return rx, rx.getsockname()[1]
+
+
+def _drain(rx) -> list[dict]:
+    """Every packet queued on ``rx``, decoded; closes it."""
+    got = []
+    while True:
+        try:
+            got.append(fg.decode(rx.recv(1024)))
+        except socket.timeout:
+            break
+    rx.close()
+    return got
+
+
 def test_packet_fields_follow_the_flight(tmp_path):
     # A 2 s flight streamed unpaced to a loopback receiver: one packet per 20 ms of simulated time,
     # each saying what the trace says at that sample.
     from mpbft_mj.runner import run_flight_test
 
-    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("127.0.0.1", 0))
-    rx.settimeout(0.2)
-    port = rx.getsockname()[1]
+    rx, port = _receiver()
     s = scenario_with(simulation={"duration_s": 2.0})
     stream = fg.FlightGearStream(f"127.0.0.1:{port}", s, realtime_factor=None)
     outcome = run_flight_test(s, tmp_path, plots=False, flightgear=stream)
     stream.close()
-    packets = []
-    while True:
-        try:
-            packets.append(fg.decode(rx.recv(1024)))
-        except socket.timeout:
-            break
-    rx.close()
+    packets = _drain(rx)
     assert len(packets) == stream.stats.packets_sent == 100
     tr = outcome.trace
     for j, p in enumerate(packets):
@@ -222,18 +233,9 @@ def test_replay_restreams_a_recording(tmp_path, capsys):
 
     s = scenario_with(simulation={"duration_s": 1.0}, command={"step_time_s": 0.5})
     run_flight_test(s, tmp_path, plots=False)
-    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("127.0.0.1", 0))
-    rx.settimeout(0.3)
-    port = rx.getsockname()[1]
+    rx, port = _receiver()
     assert main(["replay", str(tmp_path / "run.rrd"), "--flightgear", f"127.0.0.1:{port}", "--realtime-factor", "20"]) == 0
-    got = []
-    while True:
-        try:
-            got.append(fg.decode(rx.recv(1024)))
-        except socket.timeout:
-            break
-    rx.close()
+    got = _drain(rx)
     assert len(got) == 51  # t = 0, 0.02, ..., 1.0 s
     assert "51 packets" in capsys.readouterr().out
     assert got[-1]["theta_rad"] == pytest.approx(np.float32(np.radians(np.loadtxt(tmp_path / "trace.csv", delimiter=",", skiprows=1)[-1, 1])))

@@ -276,27 +276,39 @@ def verify(cases: Sequence[Case], gains: ControllerConfig, out_dir, *, recording
     return run_cases(tuned, out_dir, recordings=recordings)
 
 
-def format_comparison(tuned_results, paper_results, result: TuneResult) -> str:
+def passes(case_result, gimbal_limit_rad: float | None) -> bool:
+    """A verified case passes every threshold in MuJoCo, and the gimbal limit when one was asked."""
+    if not case_result.passed:
+        return False
+    peak = case_result.result.metrics.peak_actuator_demand_rad
+    return gimbal_limit_rad is None or (peak is not None and peak <= gimbal_limit_rad)
+
+
+def format_comparison(tuned_results, paper_results, result: TuneResult, *, gimbal_limit_rad: float | None = None) -> str:
     from tabulate import tabulate
 
-    def f(x: float | None, unit: str = "") -> str:
-        return "never" if x is None else f"{x:.4g}{unit}"
+    def f(x: float | None, unit: str = "", none: str = "never") -> str:
+        return none if x is None else f"{x:.4g}{unit}"
 
     rows = []
     for label, results in (("tuned", tuned_results), ("paper gains", paper_results)):
         for r in results:
             if r.result is None:
-                rows.append([label, r.case.name, "-", "-", "-", "-", "-", "FAIL (" + (r.error or "stopped") + ")"])
+                rows.append([label, r.case.name, "-", "-", "-", "-", "-", "-", "FAIL (" + (r.error or "stopped") + ")"])
                 continue
             m = r.result.metrics
             rows.append([label, r.case.name, f(m.rise_time_s, " s"), f(m.settling_time_s, " s"), f(m.overshoot_pct, " %"),
-                         f(m.steady_state_error_deg, " deg"), f(m.damping_ratio), "PASS" if r.passed else "FAIL"])
+                         f(m.steady_state_error_deg, " deg"), f(m.damping_ratio, none="n/a (no overshoot)"),
+                         f(m.peak_actuator_demand_rad, " rad"), "PASS" if passes(r, gimbal_limit_rad) else "FAIL"])
     g = result.gains
     head = (f"tuned gains: Kp={g.kp:.5g} Ki={g.ki:.5g} Kd={g.kd:.5g} tau_f={g.derivative_filter_s:.4g} s, derivative on "
             f"{g.derivative_on} ({result.evaluations} linear-model evaluations; cost "
             f"{result.evaluation.cost:.4g})")
+    if gimbal_limit_rad is not None:
+        head += f"; gimbal limit {math.degrees(gimbal_limit_rad):.4g} deg required"
     if not result.feasible:
         head += "\nNO gains in the search range meet every requirement on the linear model; binding: " + "; ".join(
             result.evaluation.binding[:6])
-    table = tabulate(rows, headers=["gains", "case", "rise", "settling", "overshoot", "ss error", "zeta", "MuJoCo verdict"])
+    table = tabulate(rows, headers=["gains", "case", "rise", "settling", "overshoot", "ss error", "zeta",
+                                    "peak gimbal", "MuJoCo verdict"])
     return head + "\n\nverified in MuJoCo:\n" + table
