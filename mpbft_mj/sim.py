@@ -259,10 +259,6 @@ class Flight:
         """Rows ``start:`` recorded so far, for sinks that follow a run as it grows."""
         return self.recorder.trace(self.scenario, complete=False, stop_reason="running", start=start)
 
-    @property
-    def samples_recorded(self) -> int:
-        return len(self.recorder.quat)
-
     # -- the loop ----------------------------------------------------------------------------
 
     def run(self) -> Trace:
@@ -289,7 +285,11 @@ class Flight:
         iz, izv, reach = self.rocket.altitude_qpos, self.rocket.altitude_dof, self.rocket.bounding_radius_m
         no_contact = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         flags0 = model.opt.disableflags
-        contact_off = not flags0 & no_contact
+
+        def near_ground() -> bool:
+            return qpos.item(iz) - reach < 1.0 + 4.0 * period * abs(qvel.item(izv))
+
+        contact_off = not flags0 & no_contact and not near_ground()
         if contact_off:
             model.opt.disableflags = flags0 | no_contact
         wall0 = time.perf_counter()
@@ -312,7 +312,7 @@ class Flight:
                 expected = (k + 1) * period
                 if abs(d.time - expected) > 0.25 * h:
                     raise SimulationDiverged(_warning_text(d, expected))
-                if contact_off and qpos.item(iz) - reach < 1.0 + 4.0 * period * abs(qvel.item(izv)):
+                if contact_off and near_ground():
                     model.opt.disableflags = flags0
                     contact_off = False
                 if on_sample is not None:

@@ -144,3 +144,13 @@ def test_vertical_motion_with_drag_matches_an_independent_scipy_integration():
     np.testing.assert_allclose(tr.vz_m_s[::100], sol.y[1], rtol=1e-3, atol=1e-3)
     np.testing.assert_allclose(tr.altitude_m[::100], sol.y[0], rtol=1e-6)
     assert tr.vz_m_s[0] == -60.0 and tr.vz_m_s[-1] > tr.vz_m_s[0]  # the landing burn slows the descent
+
+
+def test_contact_is_on_near_the_ground_and_the_vehicle_rests_on_its_feet():
+    # Thrust below weight, released just above the pad: it settles on the four feet, whose lowest
+    # point is 1.8 + 0.9 + 0.3 + 0.15 = 3.15 m below the CoM (MuJoCo's soft contact sinks a little).
+    s = scenario_with(initial={"altitude_m": 3.5, "vertical_speed_m_s": -1.0}, simulation={"duration_s": 3.0},
+                      vehicle={"thrust_n": 20000.0})
+    tr = fly(s)
+    assert tr.altitude_m[-1] == pytest.approx(3.15, abs=0.06)
+    assert abs(tr.vz_m_s[-1]) < 0.05
