@@ -250,8 +250,14 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
     if args.resume and not args.out:
         raise ConfigError("--resume needs --out DIR (the folder of the campaign to continue)")
     out_dir = prepare_out_dir(args.out)
-    path = mc.run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                           progress=not args.json)
+    try:
+        path = mc.run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                               progress=not args.json)
+    except KeyboardInterrupt:
+        kept = len(list((out_dir / "parts").glob("batch-*.parquet")))
+        print(f"mpbft: interrupted; {kept} finished batch(es) kept in {out_dir}/parts: continue with "
+              f"--resume --out {out_dir} (same --runs, --seed and --config)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     import pyarrow.parquet as pq
 
     table = pq.read_table(path)
