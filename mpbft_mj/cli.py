@@ -120,6 +120,10 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
     result = outcome.result
     if args.json:
         print(json.dumps(result.to_json(), indent=2))
+    elif scenario.mode != "pitch-step":
+        from .vertical import format_vertical
+
+        print(format_vertical(result))
     else:
         print(format_report(result))
         print()

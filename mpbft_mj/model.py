@@ -40,6 +40,9 @@ class RocketModel:
         gimbal_offset_m: height of the gimbal point below the centre of mass, m (the moment arm).
         bounding_radius_m: radius of a sphere about the CoM that holds every geom, m. While the
             CoM is higher than this above the ground no contact is possible.
+        foot_depth_m: how far the lowest point of the vehicle (feet, or nozzle without legs) is
+            below the CoM when the vehicle stands vertical, m: the CoM height when it stands on the pad.
+        geom_ids: ids of the vehicle's geoms (for contact detection).
     """
 
     model: mujoco.MjModel
@@ -52,6 +55,8 @@ class RocketModel:
     body_id: int
     gimbal_offset_m: float
     bounding_radius_m: float
+    foot_depth_m: float
+    geom_ids: tuple[int, ...]
 
 
 def _roll_inertia_kg_m2(vehicle: Vehicle) -> float:
@@ -131,7 +136,24 @@ def build(scenario: Scenario) -> RocketModel:
         body_id=int(model.body("rocket").id),
         gimbal_offset_m=vehicle.moment_arm_m,
         bounding_radius_m=_bounding_radius_m(model, int(model.body("rocket").id)),
+        foot_depth_m=_foot_depth_m(model, int(model.body("rocket").id)),
+        geom_ids=tuple(int(g) for g in np.nonzero(model.geom_bodyid == int(model.body("rocket").id))[0]),
     )
+
+
+def _foot_depth_m(model: mujoco.MjModel, body_id: int) -> float:
+    """Depth of the lowest contact geom (or any geom) below the CoM at pitch 0 (spheres and
+    cylinders; enough for the feet and the nozzle)."""
+    mine = np.nonzero(model.geom_bodyid == body_id)[0]
+    contact = [g for g in mine if model.geom_contype[g] or model.geom_conaffinity[g]] or list(mine)
+    lows = []
+    for g in contact:
+        z, size = model.geom_pos[g][2], model.geom_size[g]
+        t = int(model.geom_type[g])
+        extent = size[0] if t == int(mujoco.mjtGeom.mjGEOM_SPHERE) else (
+            size[1] if t == int(mujoco.mjtGeom.mjGEOM_CYLINDER) else model.geom_rbound[g])
+        lows.append(z - extent)
+    return float(-min(lows))
 
 
 def _bounding_radius_m(model: mujoco.MjModel, body_id: int) -> float:

@@ -504,6 +504,91 @@ class Site:
             raise ConfigError(f"site.elevation_m = {self.elevation_m!r}: must be within [-500, 9000] m")
 
 
+THROTTLE_LAWS = ("fixed", "vertical-speed")
+FLIGHT_MODES = ("pitch-step", "landing", "launch")
+STANDARD_GRAVITY_M_S2 = 9.80665  # for the specific impulse (by definition, not the local g)
+
+
+@dataclass(frozen=True)
+class Engine:
+    """The engine: thrust law, limits and propellant (paper Eq. 1's "instantaneous vehicle mass").
+
+    Attributes:
+        throttle: ``"fixed"`` (thrust held at ``vehicle.thrust_n``, the paper's case) or
+            ``"vertical-speed"`` (a vertical-speed loop: ``T = m (g + k (v_ref - v))`` within the
+            limits, with ``v_ref`` the landing profile or the launch climb rate).
+        min_thrust_n, max_thrust_n: throttle range while the engine runs, N.
+        isp_s: specific impulse, s; the mass falls by ``T / (isp g0)`` (0: constant mass).
+        propellant_kg: propellant on board (part of ``vehicle.mass_kg``), kg; the engine stops when
+            it is gone.
+        speed_gain_1_s: ``k`` of the vertical-speed loop, 1/s.
+        descent_time_constant_s: landing profile ``v_ref = -(v_touchdown + h / tau)``, ``h`` the
+            height of the feet above the ground, s.
+        max_descent_speed_m_s: the profile's cap, m/s.
+        touchdown_speed_m_s: the profile's speed at ``h = 0``, m/s.
+        climb_rate_m_s: launch: the commanded climb rate, m/s.
+        cutoff_at_touchdown: stop the engine at the first ground contact.
+
+    The pitch model follows the actual thrust: the restoring moment is ``-T(t) l sin(theta)`` and
+    the gimbal's control effectiveness ``k_delta T(t) / T_nominal`` (``T_nominal = vehicle.thrust_n``).
+    """
+
+    _section = "engine"
+
+    throttle: str = "fixed"
+    min_thrust_n: float = 8000.0
+    max_thrust_n: float = 48000.0
+    isp_s: float = 0.0
+    propellant_kg: float = 700.0
+    speed_gain_1_s: float = 1.2
+    descent_time_constant_s: float = 7.0
+    max_descent_speed_m_s: float = 90.0
+    touchdown_speed_m_s: float = 1.0
+    climb_rate_m_s: float = 40.0
+    cutoff_at_touchdown: bool = True
+
+    def __post_init__(self) -> None:
+        _check_fields(self, {
+            "throttle": lambda o, n, v: _choice(o, n, v, THROTTLE_LAWS),
+            "min_thrust_n": _non_negative, "max_thrust_n": _positive, "isp_s": _non_negative,
+            "propellant_kg": _non_negative, "speed_gain_1_s": _positive, "descent_time_constant_s": _positive,
+            "max_descent_speed_m_s": _positive, "touchdown_speed_m_s": _positive, "climb_rate_m_s": _positive,
+        })
+        if not isinstance(self.cutoff_at_touchdown, bool):
+            raise ConfigError(f"engine.cutoff_at_touchdown = {self.cutoff_at_touchdown!r}: must be true or false")
+        if self.min_thrust_n >= self.max_thrust_n:
+            raise ConfigError(f"engine.min_thrust_n = {self.min_thrust_n!r} must be below max_thrust_n = "
+                              f"{self.max_thrust_n!r}")
+
+
+@dataclass(frozen=True)
+class TouchdownLimits:
+    """What a touchdown must stay within (defaults a reusable-booster engineer would accept for a
+    vehicle of this size: legs sized for about 3 m/s, a few degrees of tilt).
+
+    Attributes:
+        max_vertical_speed_m_s: sink rate at first contact, m/s.
+        max_lateral_speed_m_s: horizontal speed of the feet at contact, m/s (in the planar model
+            the CoM does not move sideways; the feet do, by the pitch rate times their lever arm).
+        max_tilt_deg: |pitch| at contact, deg.
+        max_tilt_rate_deg_s: |pitch rate| at contact, deg/s.
+        settle_s: how long the run goes on after contact to see the vehicle settle or tip, s.
+        tip_over_deg: a |pitch| beyond this after contact is a tip-over, deg.
+    """
+
+    _section = "touchdown"
+
+    max_vertical_speed_m_s: float = 3.0
+    max_lateral_speed_m_s: float = 1.0
+    max_tilt_deg: float = 5.0
+    max_tilt_rate_deg_s: float = 10.0
+    settle_s: float = 3.0
+    tip_over_deg: float = 20.0
+
+    def __post_init__(self) -> None:
+        _check_fields(self, {f.name: _positive for f in fields(self)})
+
+
 # --------------------------------------------------------------------------------------------
 # the scenario
 
@@ -516,6 +601,8 @@ _SECTIONS = {
     "simulation": ("sim", SimOptions),
     "requirements": ("thresholds", Thresholds),
     "site": ("site", Site),
+    "engine": ("engine", Engine),
+    "touchdown": ("touchdown", TouchdownLimits),
 }
 
 
@@ -532,16 +619,26 @@ class Scenario:
     sim: SimOptions = field(default_factory=SimOptions)
     thresholds: Thresholds = field(default_factory=Thresholds)
     site: Site = field(default_factory=Site)
+    engine: Engine = field(default_factory=Engine)
+    touchdown: TouchdownLimits = field(default_factory=TouchdownLimits)
     disturbances: tuple[Disturbance, ...] = ()
+    mode: str = "pitch-step"
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
+        _choice("scenario", "mode", self.mode, FLIGHT_MODES)
+        if self.mode != "pitch-step" and self.engine.throttle != "vertical-speed":
+            raise ConfigError(f"mode = {self.mode!r} needs [engine] throttle = 'vertical-speed' (got "
+                              f"{self.engine.throttle!r})")
+        if self.engine.propellant_kg >= self.vehicle.mass_kg:
+            raise ConfigError(f"engine.propellant_kg = {self.engine.propellant_kg!r} must be below vehicle.mass_kg = "
+                              f"{self.vehicle.mass_kg!r}")
         for d in self.disturbances:
             if not isinstance(d, Disturbance):
                 raise ConfigError(f"disturbances: {d!r} is not a Disturbance")
         if not isinstance(self.name, str) or not self.name:
             raise ConfigError(f"name = {self.name!r}: must be a non-empty string")
-        if self.command.step_time_s + 2.0 * self.sim.control_period_s > self.sim.duration_s + 1e-12:
+        if self.mode != "landing" and self.command.step_time_s + 2.0 * self.sim.control_period_s > self.sim.duration_s + 1e-12:
             raise ConfigError(
                 f"command.step_time_s = {self.command.step_time_s!r} leaves no response to score before the end "
                 f"of the run (simulation.duration_s = {self.sim.duration_s!r}); valid: at least two control "
@@ -551,15 +648,16 @@ class Scenario:
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "scenario") -> "Scenario":
         """Build from a mapping shaped like the TOML file (tables ``[vehicle]``, ...)."""
-        unknown = sorted(set(data) - set(_SECTIONS) - {"name", "disturbance"})
+        unknown = sorted(set(data) - set(_SECTIONS) - {"name", "mode", "disturbance"})
         if unknown:
             raise ConfigError(
-                f"{source}: unknown table(s) {', '.join(map(repr, unknown))}; valid: name, "
+                f"{source}: unknown table(s) {', '.join(map(repr, unknown))}; valid: name, mode, "
                 + ", ".join(f"[{s}]" for s in _SECTIONS) + ", [[disturbance]]"
             )
         kwargs: dict[str, Any] = {}
-        if "name" in data:
-            kwargs["name"] = data["name"]
+        for key in ("name", "mode"):
+            if key in data:
+                kwargs[key] = data[key]
         for section, (attr, klass) in _SECTIONS.items():
             if section in data:
                 kwargs[attr] = _from_mapping(klass, data[section], section)
@@ -579,7 +677,7 @@ class Scenario:
 
     def to_dict(self) -> dict[str, Any]:
         """The TOML-shaped mapping of this scenario (round-trips through :meth:`from_dict`)."""
-        out: dict[str, Any] = {"name": self.name}
+        out: dict[str, Any] = {"name": self.name, "mode": self.mode}
         for section, (attr, _klass) in _SECTIONS.items():
             obj = getattr(self, attr)
             out[section] = {

@@ -25,7 +25,7 @@ from . import atmosphere
 from .controller import PID
 from .errors import SimulationDiverged
 from .model import RocketModel, build
-from .params import Scenario
+from .params import STANDARD_GRAVITY_M_S2, Scenario
 
 #: ``trace.csv`` columns, in order, and the Trace attribute (and scale) each comes from.
 CSV_COLUMNS = (
@@ -41,7 +41,7 @@ CSV_COLUMNS = (
 
 _SERIES = (
     "t_s", "theta_rad", "theta_ref_rad", "q_rad_s", "u_rad", "moment_n_m", "altitude_m", "vz_m_s",
-    "p_term_rad", "i_term_rad", "d_term_rad", "thrust_n",
+    "p_term_rad", "i_term_rad", "d_term_rad", "thrust_n", "mass_kg",
 )
 
 
@@ -58,9 +58,12 @@ class Trace:
         u_rad: gimbal command, rad; ``moment_n_m`` = ``k_delta * u_rad``, N m.
         p_term_rad, i_term_rad, d_term_rad: the PID's terms, rad.
         altitude_m, vz_m_s: CoM height above ground (m) and vertical speed (m/s, up positive).
-        thrust_n: thrust, N.
+        thrust_n: thrust, N; ``mass_kg``: vehicle mass, kg (falls with the propellant burnt).
         quat_wxyz: body orientation from MuJoCo, (n, 4), w first.
         complete: False when the run stopped early; ``stop_reason`` then says why.
+        events: what happened on the way (``touchdown``: time and state at first ground contact;
+            ``engine_cutoff_s``, ``propellant_exhausted_s``, ``tipped_over_s``, ``end``: why the
+            run ended when it ended before ``duration_s``).
     """
 
     scenario: Scenario
@@ -76,10 +79,12 @@ class Trace:
     i_term_rad: np.ndarray
     d_term_rad: np.ndarray
     thrust_n: np.ndarray
+    mass_kg: np.ndarray
     quat_wxyz: np.ndarray
     complete: bool = True
     stop_reason: str | None = None
     wall_time_s: float = field(default=0.0, compare=False)
+    events: dict = field(default_factory=dict, compare=False)
 
     def __len__(self) -> int:
         return len(self.t_s)
@@ -155,6 +160,10 @@ class Flight:
         self.pid.reset()
         self.recorder = _Recorder()
         self._k = 0
+        self.events: dict = {}
+        self._thrust = [s.vehicle.thrust_n]  # thrust decided at the last sample, N
+        self._mass = [s.vehicle.mass_kg]  # mass now, kg
+        self._engine_off = [False]
 
     # -- callbacks ---------------------------------------------------------------------------
 
@@ -163,7 +172,8 @@ class Flight:
         model, d = self.model, self.data
         qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_passive
         ip, iv, iz, izv = r.pitch_qpos, r.pitch_dof, r.altitude_qpos, r.altitude_dof
-        stiffness = s.vehicle.restoring_stiffness_n_m_rad
+        arm = s.vehicle.moment_arm_m
+        thrust_now = self._thrust
         damping = s.vehicle.pitch_damping_n_m_s_rad
         linear = s.sim.linearized
         sin = math.sin
@@ -188,8 +198,8 @@ class Flight:
             # .item() returns Python floats: scalar arithmetic on them is several times cheaper
             # than on numpy scalars, and this runs at every RK4 stage.
             th = qpos.item(ip)
-            # Eq. 3-5: restoring moment -T l sin(theta) and damping -C_q q, about the pitch hinge.
-            qfrc[iv] = qfrc.item(iv) - stiffness * (th if linear else sin(th)) - damping * qvel.item(iv)
+            # Eq. 3-5: restoring moment -T l sin(theta) (T the actual thrust) and damping -C_q q.
+            qfrc[iv] = qfrc.item(iv) - thrust_now[0] * arm * (th if linear else sin(th)) - damping * qvel.item(iv)
             if disturbances:
                 qfrc[iv] = qfrc.item(iv) + m_dist(_d.time)
             if drag_on:
@@ -210,7 +220,14 @@ class Flight:
         ref_before = math.radians(s.command.initial_deg)
         ref_after = math.radians(s.command.initial_deg + s.command.step_deg)
         k_delta = s.vehicle.control_effectiveness_n_m_rad
-        thrust = s.vehicle.thrust_n
+        thrust_nominal = s.vehicle.thrust_n
+        eng = s.engine
+        throttled = eng.throttle == "vertical-speed"
+        landing = s.mode == "landing"
+        g = s.sim.gravity_m_s2
+        foot = r.foot_depth_m
+        thrust_cell, mass_cell, off = self._thrust, self._mass, self._engine_off
+        propellant_floor = s.vehicle.mass_kg - eng.propellant_kg
         q_max = math.radians(s.sim.max_pitch_rate_deg_s)
         half_pi = 0.5 * math.pi
         pid = self.pid
@@ -218,6 +235,7 @@ class Flight:
         t_col, th_col, ref_col, q_col = c["t_s"], c["theta_rad"], c["theta_ref_rad"], c["q_rad_s"]
         u_col, m_col, h_col, v_col = c["u_rad"], c["moment_n_m"], c["altitude_m"], c["vz_m_s"]
         p_col, i_col, d_col, f_col = c["p_term_rad"], c["i_term_rad"], c["d_term_rad"], c["thrust_n"]
+        mass_col = c["mass_kg"]
         quat = self.recorder.quat
 
         due = self._due_flag
@@ -237,20 +255,36 @@ class Flight:
                 )
             ref = ref_after if k >= k_step else ref_before
             u = pid.update(t, th, ref)
-            ctrl[itvc] = u
+            mass = mass_cell[0]
+            if off[0] or mass <= propellant_floor + 1e-9:
+                thrust = 0.0
+            elif throttled:
+                vz = qvel.item(izv)
+                if landing:  # the descent profile: slower as the feet near the ground
+                    h_feet = max(qpos.item(iz) - foot, 0.0)
+                    v_ref = -min(eng.max_descent_speed_m_s, eng.touchdown_speed_m_s + h_feet / eng.descent_time_constant_s)
+                else:
+                    v_ref = eng.climb_rate_m_s
+                thrust = min(max(mass * (g + eng.speed_gain_1_s * (v_ref - vz)), eng.min_thrust_n), eng.max_thrust_n)
+            else:
+                thrust = thrust_nominal
+            thrust_cell[0] = thrust
+            # the gimbal moment scales with the thrust it deflects: k_delta at the nominal thrust
+            ctrl[itvc] = u * (thrust / thrust_nominal)
             ctrl[ithr] = thrust
             t_col.append(t)
             th_col.append(th)
             ref_col.append(ref)
             q_col.append(q)
             u_col.append(u)
-            m_col.append(k_delta * u)
+            m_col.append(k_delta * u * (thrust / thrust_nominal))
             h_col.append(qpos.item(iz))
             v_col.append(qvel.item(izv))
             p_col.append(pid.p_term)
             i_col.append(pid.i_term)
             d_col.append(pid.d_term)
             f_col.append(thrust)
+            mass_col.append(mass)
             quat.append(xquat[ibody].tolist())
 
         return control
@@ -292,6 +326,23 @@ class Flight:
         contact_off = not flags0 & no_contact and not near_ground()
         if contact_off:
             model.opt.disableflags = flags0 | no_contact
+        # Mass depletion (Eq. 1's instantaneous mass): over each control period the body carries its
+        # mid-period mass, from the thrust last decided (exact for a constant thrust, second order
+        # otherwise); the pitch inertia scales with the mass.
+        sc = self.scenario
+        body = self.rocket.body_id
+        mass0, inertia0 = float(model.body_mass[body]), model.body_inertia[body].copy()
+        # MuJoCo keeps the diagonal mass of a "simple" body (joints through its CoM) in dof_M0,
+        # computed when compiling: a changing mass must update it too, or qM stays the old one.
+        dofs = [self.rocket.altitude_dof, self.rocket.pitch_dof]
+        m0_diag = model.dof_M0[dofs].copy()
+        isp_g0 = sc.engine.isp_s * STANDARD_GRAVITY_M_S2
+        floor = sc.vehicle.mass_kg - sc.engine.propellant_kg
+        thrust_cell, mass_cell, off = self._thrust, self._mass, self._engine_off
+        landing = sc.mode == "landing"
+        rocket_geoms = np.array(self.rocket.geom_ids)
+        stop_k: int | None = None
+        events = self.events
         wall0 = time.perf_counter()
         mujoco.set_mjcb_passive(passive)
         mujoco.set_mjcb_control(control)
@@ -299,9 +350,14 @@ class Flight:
             for k in range(n):
                 self._k = k
                 due[0] = True
-                if k == n - 1:
+                if k == n - 1 or (stop_k is not None and k >= stop_k):
                     forward(model, d)  # evaluates the controller at the final state, records it
                     break
+                if isp_g0 > 0.0:
+                    m_mid = max(mass_cell[0] - 0.5 * period * thrust_cell[0] / isp_g0, floor)
+                    model.body_mass[body] = m_mid
+                    model.body_inertia[body] = inertia0 * (m_mid / mass0)
+                    model.dof_M0[dofs] = m0_diag * (m_mid / mass0)
                 if track_step:
                     for j in range(sub):
                         step_start[0] = (k * sub + j) * h
@@ -312,9 +368,15 @@ class Flight:
                 expected = (k + 1) * period
                 if abs(d.time - expected) > 0.25 * h:
                     raise SimulationDiverged(_warning_text(d, expected))
+                if isp_g0 > 0.0 and mass_cell[0] > floor:
+                    mass_cell[0] = max(mass_cell[0] - period * thrust_cell[0] / isp_g0, floor)
+                    if mass_cell[0] <= floor:
+                        events["propellant_exhausted_s"] = expected
                 if contact_off and near_ground():
                     model.opt.disableflags = flags0
                     contact_off = False
+                if landing and not contact_off:
+                    stop_k = self._touchdown(k, expected, rocket_geoms, stop_k)
                 if on_sample is not None:
                     on_sample(k, expected)
             _raise_on_warning(d)
@@ -322,15 +384,53 @@ class Flight:
             reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
             trace = self.recorder.trace(self.scenario, complete=False, stop_reason=reason)
             trace.wall_time_s = time.perf_counter() - wall0
+            trace.events = dict(self.events)
             exc.trace = trace  # type: ignore[attr-defined]
             raise
         finally:
             mujoco.set_mjcb_control(None)
             mujoco.set_mjcb_passive(None)
             model.opt.disableflags = flags0
+            model.body_mass[body] = mass0
+            model.body_inertia[body] = inertia0
+            model.dof_M0[dofs] = m0_diag
         trace = self.recorder.trace(self.scenario, complete=True, stop_reason=None)
         trace.wall_time_s = time.perf_counter() - wall0
+        trace.events = dict(self.events)
         return trace
+
+    def _touchdown(self, k: int, t_s: float, rocket_geoms: np.ndarray, stop_k: int | None) -> int | None:
+        """Landing: note the first ground contact (state, propellant), cut the engine, and end the
+        run ``settle_s`` later, or at once if the vehicle tips over. Returns the sample to stop at."""
+        d, s, r = self.data, self.scenario, self.rocket
+        td = s.touchdown
+        theta = d.qpos.item(r.pitch_qpos)
+        if "touchdown" not in self.events:
+            if d.ncon == 0:
+                return stop_k
+            hit = np.isin(d.contact.geom1[: d.ncon], rocket_geoms) | np.isin(d.contact.geom2[: d.ncon], rocket_geoms)
+            if not hit.any():
+                return stop_k
+            q = d.qvel.item(r.pitch_dof)
+            self.events["touchdown"] = {
+                "time_s": t_s,
+                "vertical_speed_m_s": d.qvel.item(r.altitude_dof),
+                # planar model: the CoM does not move sideways; the feet do, by q times their lever arm
+                "lateral_speed_m_s": abs(q) * r.foot_depth_m,
+                "tilt_deg": math.degrees(theta),
+                "tilt_rate_deg_s": math.degrees(q),
+                "mass_kg": self._mass[0],
+                "propellant_used_kg": s.vehicle.mass_kg - self._mass[0],
+            }
+            if s.engine.cutoff_at_touchdown:
+                self._engine_off[0] = True
+                self.events["engine_cutoff_s"] = t_s
+            return k + 1 + int(round(td.settle_s / s.sim.control_period_s))
+        if abs(math.degrees(theta)) > td.tip_over_deg and "tipped_over_s" not in self.events:
+            self.events["tipped_over_s"] = t_s
+            self.events["end"] = "tipped over"
+            return k + 1
+        return stop_k
 
 
 _WARNINGS = tuple(

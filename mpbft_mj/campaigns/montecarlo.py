@@ -192,6 +192,29 @@ def _score(row: dict[str, Any], scenario: Scenario, t_s: np.ndarray, theta: np.n
     row["linear_slowest_pole_real"] = float(np.max(poles.real))
 
 
+def _score_vertical(row: dict[str, Any], trace) -> None:
+    """Landing/launch samples: the touchdown (or pitch-over) scores of :mod:`mpbft_mj.vertical`."""
+    from ..vertical import evaluate_vertical
+
+    r = evaluate_vertical(trace)
+    td = r.touchdown or {}
+    row["td_vertical_speed_m_s"] = td.get("vertical_speed_m_s")
+    row["td_lateral_speed_m_s"] = td.get("lateral_speed_m_s")
+    row["td_tilt_deg"] = td.get("tilt_deg")
+    row["td_tilt_rate_deg_s"] = td.get("tilt_rate_deg_s")
+    row["propellant_used_kg"] = r.flight["propellant_used_kg"]
+    row["outcome"] = "; ".join(r.reasons) if r.reasons else "ok"
+    if r.pitch_metrics is not None:
+        for key in METRIC_KEYS:
+            row[key] = getattr(r.pitch_metrics, key)
+    row["passed"] = r.passed
+
+
+def _batchable(s: Scenario) -> bool:
+    """The batch engine flies pitch steps at constant thrust and mass, clear of the ground."""
+    return s.mode == "pitch-step" and s.engine.throttle == "fixed" and s.engine.isp_s == 0.0
+
+
 def _failed(row: dict[str, Any], status: str, error: str) -> dict[str, Any]:
     row["status"], row["error"] = status, error
     row["passed"] = False
@@ -216,6 +239,20 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
             flyable.append((i, scenario))
         except MpbftError as exc:
             _failed(row, "invalid", str(exc))
+    singles = [(i, sc) for i, sc in flyable if not _batchable(sc)]
+    flyable = [(i, sc) for i, sc in flyable if _batchable(sc)]
+    for i, scenario in singles:
+        row = rows[i]
+        try:
+            tr = Flight(scenario).run()
+            if scenario.mode == "pitch-step":
+                _score(row, scenario, tr.t_s, tr.theta_rad, tr.u_rad)
+            else:
+                _score_vertical(row, tr)
+            row["status"], row["error"] = "ok", None
+        except Exception as exc:  # noqa: BLE001 - a failed sample is a result, not a crash
+            kind = "diverged" if type(exc).__name__ == "SimulationDiverged" else "error"
+            _failed(row, kind, f"{type(exc).__name__}: {exc}")
     if flyable:
         try:
             res = BatchFlight([s for _, s in flyable]).run()
@@ -262,6 +299,10 @@ def _schema(campaign: Campaign):
                                                            "steady_state_error_deg", "damping_ratio")]
     fields += [pa.field("passed", pa.bool_()), pa.field("linear_stable", pa.bool_()),
                pa.field("linear_slowest_pole_real", pa.float64())]
+    if campaign.base.mode != "pitch-step":
+        fields += [pa.field(k, pa.float64()) for k in ("td_vertical_speed_m_s", "td_lateral_speed_m_s", "td_tilt_deg",
+                                                       "td_tilt_rate_deg_s", "propellant_used_kg")]
+        fields += [pa.field("outcome", pa.string())]
     return pa.schema(fields)
 
 

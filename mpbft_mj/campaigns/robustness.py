@@ -33,8 +33,9 @@ from ..metrics import time_into_band
 from ..params import Disturbance, Scenario, _from_mapping, read_toml
 from ..runner import RecordingOptions, run_flight_test
 
-_SECTION_ATTR = {"vehicle": "vehicle", "controller": "controller", "initial": "initial", "command": "command",
-                 "simulation": "sim", "requirements": "thresholds", "geometry": "geometry", "site": "site"}
+from ..params import _SECTIONS
+
+_SECTION_ATTR = {section: attr for section, (attr, _klass) in _SECTIONS.items()}
 
 
 @dataclass(frozen=True)

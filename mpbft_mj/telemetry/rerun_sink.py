@@ -61,6 +61,7 @@ SERIES: tuple[Series, ...] = (
     Series("plots/altitude/altitude_m", "altitude (m)", (31, 119, 180), lambda t: t.altitude_m),
     Series("plots/vertical_speed/vz_m_s", "vertical speed (m/s, up +)", (227, 119, 194), lambda t: t.vz_m_s),
     Series("plots/thrust/thrust_n", "thrust (N)", (255, 127, 14), lambda t: t.thrust_n),
+    Series("plots/mass/mass_kg", "mass (kg)", (23, 190, 207), lambda t: t.mass_kg),
 )
 
 #: ``trace.csv`` column -> the entity that holds it (``t_s`` is the timeline itself).
@@ -110,6 +111,7 @@ def blueprint() -> rrb.Blueprint:
         rrb.TimeSeriesView(origin="/plots/altitude", name="altitude (m)"),
         rrb.TimeSeriesView(origin="/plots/vertical_speed", name="vertical speed (m/s)"),
         rrb.TimeSeriesView(origin="/plots/thrust", name="thrust (N)"),
+        rrb.TimeSeriesView(origin="/plots/mass", name="mass (kg)"),
     ]
     view3d = rrb.Spatial3DView(
         origin="/world",

@@ -1,0 +1,158 @@
+"""Launch and landing flights (issue 6): vertical dynamics, mass depletion, throttle, touchdown."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+from scipy.integrate import solve_ivp
+
+from mpbft_mj import atmosphere
+from mpbft_mj.assets import scenario_path
+from mpbft_mj.campaigns import montecarlo as mc
+from mpbft_mj.cli import main
+from mpbft_mj.errors import ConfigError
+from mpbft_mj.params import STANDARD_GRAVITY_M_S2, Scenario
+from mpbft_mj.sim import fly
+from mpbft_mj.vertical import evaluate_vertical
+
+from conftest import scenario_with
+
+
+def landing(**sections) -> Scenario:
+    return scenario_with(Scenario.from_toml(scenario_path("landing")), **sections)
+
+
+def test_ballistic_fall_with_drag_matches_an_independent_scipy_integration():
+    # No propellant: the engine never lights, the vehicle falls with drag (Eq. 1 with T = 0).
+    s = scenario_with(engine={"isp_s": 300.0, "propellant_kg": 0.0}, initial={"altitude_m": 3000.0, "vertical_speed_m_s": 0.0},
+                      simulation={"duration_s": 15.0})
+    tr = fly(s)
+    assert np.all(tr.thrust_n == 0.0)
+    v = s.vehicle
+
+    def rhs(_t, x):
+        drag = 0.5 * atmosphere.density_kg_m3(x[0] + s.site.elevation_m) * x[1] * abs(x[1]) * v.drag_coefficient * v.reference_area_m2
+        return [x[1], -s.sim.gravity_m_s2 - drag / v.mass_kg]
+
+    sol = solve_ivp(rhs, (0, 15.0), [3000.0, 0.0], t_eval=tr.t_s[::250], rtol=1e-11, atol=1e-11)
+    np.testing.assert_allclose(tr.vz_m_s[::250][1:], sol.y[1][1:], rtol=1e-3)
+    assert tr.vz_m_s[-1] < -50.0
+
+
+def test_constant_thrust_with_mass_depletion_follows_the_rocket_equation():
+    # Drag off, thrust held, Isp 250 s: v = v0 - g t + Isp g0 ln(m0/m), h from its integral. The
+    # body carries its mid-period mass over each 1 ms control period: exact to O(dt^2) per period.
+    isp = 250.0
+    s = scenario_with(engine={"isp_s": isp, "propellant_kg": 800.0}, simulation={"drag": False, "duration_s": 20.0})
+    tr = fly(s)
+    c = isp * STANDARD_GRAVITY_M_S2
+    mdot = s.vehicle.thrust_n / c
+    t = tr.t_s
+    m = s.vehicle.mass_kg - mdot * t
+    np.testing.assert_allclose(tr.mass_kg, m, rtol=1e-12)
+    g, v0, h0 = s.sim.gravity_m_s2, s.initial.vertical_speed_m_s, s.initial.altitude_m
+    v = v0 - g * t + c * np.log(s.vehicle.mass_kg / m)
+    h = h0 + v0 * t - 0.5 * g * t**2 + c * (t + (m / mdot) * np.log(m / s.vehicle.mass_kg))
+    np.testing.assert_allclose(tr.vz_m_s, v, atol=1e-6)
+    np.testing.assert_allclose(tr.altitude_m, h, atol=1e-5)
+
+
+def test_default_landing_touches_down_within_the_limits():
+    tr = fly(landing())
+    r = evaluate_vertical(tr)
+    assert r.passed, r.reasons
+    td = r.touchdown
+    lim = landing().touchdown
+    assert abs(td["vertical_speed_m_s"]) <= lim.max_vertical_speed_m_s and abs(td["tilt_deg"]) <= lim.max_tilt_deg
+    # touched down on the feet: the CoM rests at the foot depth
+    assert tr.altitude_m[-1] == pytest.approx(3.15, abs=0.06)
+    assert tr.thrust_n[-1] == 0.0 and tr.events["engine_cutoff_s"] == pytest.approx(td["time_s"])
+    assert 0 < td["propellant_used_kg"] < 700.0
+    assert tr.mass_kg[-1] == pytest.approx(landing().vehicle.mass_kg - td["propellant_used_kg"])
+
+
+def test_pitch_terms_follow_the_actual_thrust():
+    # With the throttle moving, the restoring moment is -T(t) l sin(theta) and the control moment
+    # k_delta u T(t)/T_nominal: the recorded moment column says so.
+    tr = fly(landing(simulation={"duration_s": 20.0}))
+    s = tr.scenario
+    np.testing.assert_allclose(tr.moment_n_m, s.vehicle.control_effectiveness_n_m_rad * tr.u_rad * tr.thrust_n / s.vehicle.thrust_n)
+    assert tr.thrust_n.std() > 1000.0
+
+
+@pytest.mark.parametrize("sections, needle", [
+    ({"engine": {"max_thrust_n": 26000.0}}, "hit too hard"),
+    ({"engine": {"propellant_kg": 60.0}}, "ran out of propellant"),
+    ({"simulation": {"duration_s": 20.0}}, "never reached the ground"),
+    ({"disturbance": 25000.0}, "tilted"),  # a steady 25 kN m torque holds it ~6 deg off vertical
+])
+def test_failed_landings_end_cleanly_with_the_reason(tmp_path, sections, needle):
+    from mpbft_mj.params import Disturbance
+    from mpbft_mj.runner import run_flight_test
+
+    torque = sections.pop("disturbance", None)
+    s = landing(**sections)
+    if torque is not None:
+        s = s.replace(disturbances=(Disturbance("step", 0.0, torque),))
+    outcome = run_flight_test(s, tmp_path, plots=False)
+    assert outcome.error is None
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["passed"]["overall"] is False
+    assert any(needle in r for r in metrics["reasons"]), metrics["reasons"]
+    from mpbft_mj.telemetry.rerun_replay import read_recording
+
+    assert read_recording(tmp_path / "run.rrd").status["complete"] is True
+
+
+def test_tipping_over_is_detected_after_touchdown():
+    # After a good touchdown the engine is off: a strong gust-like torque (150 kN m, more than the
+    # ~60 kN m the legs' footprint can hold against) pushes the vehicle over on its legs.
+    from mpbft_mj.params import Disturbance
+
+    calm = fly(landing())
+    t_td = calm.events["touchdown"]["time_s"]
+    s = landing(touchdown={"settle_s": 5.0}).replace(disturbances=(Disturbance("step", t_td + 0.5, 150000.0),))
+    tr = fly(s)
+    r = evaluate_vertical(tr)
+    assert tr.complete and "tipped_over_s" in tr.events and tr.events["tipped_over_s"] > t_td
+    assert not r.passed and any("tipped over" in x for x in r.reasons)
+    assert r.checks["vertical_speed"]  # the touchdown itself was fine
+
+
+def test_launch_lifts_off_climbs_and_pitches_over(tmp_path, capsys):
+    code = main(["flight-test", "--scenario", "launch", "--out", str(tmp_path)])
+    assert code == 0
+    out = capsys.readouterr().out
+    assert "lift-off" in out and "pitch-over" in out
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["flight"]["altitude_max_m"] > 500.0 and m["flight"]["lift_off_s"] < 1.0
+    assert m["pitch_over"]["rise_time_s"] is not None
+    assert m["cross_check"]["max_abs_error_deg"] is None
+
+
+def test_landing_cli_and_recording_show_thrust_and_mass(tmp_path, capsys):
+    assert main(["flight-test", "--scenario", "landing", "--out", str(tmp_path), "--no-plots"]) == 0
+    assert "touchdown" in capsys.readouterr().out
+    from mpbft_mj.telemetry.rerun_replay import read_recording
+
+    rec = read_recording(tmp_path / "run.rrd")
+    assert rec.series["plots/thrust/thrust_n"].max() > 20000.0
+    assert rec.series["plots/mass/mass_kg"][-1] < rec.series["plots/mass/mass_kg"][0]
+
+
+def test_landing_mode_needs_the_throttle():
+    with pytest.raises(ConfigError, match="vertical-speed"):
+        Scenario(mode="landing")
+
+
+def test_a_small_landing_campaign_reports_touchdowns(tmp_path):
+    camp = mc.load_campaign(scenario_path("landing-monte-carlo"), runs=4, seed=1, batch_size=4)
+    rows = mc.run_batch(camp.to_json(), list(range(4)), camp.seeds())
+    table = mc.rows_to_table(camp, rows)
+    assert table.num_rows == 4
+    for r in table.to_pylist():
+        assert r["status"] == "ok" and r["outcome"]
+        assert r["td_vertical_speed_m_s"] is None or r["td_vertical_speed_m_s"] < 0
