@@ -231,6 +231,7 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
     from .flighttest import prepare_out_dir
 
     campaign = mc.load_campaign(args.config, runs=args.runs, seed=args.seed, batch_size=args.batch_size)
+
     if args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: must be >= 1")
     if args.rerun_sample is not None:
@@ -403,7 +404,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--workers", type=int, default=max(1, min(2, os.cpu_count() or 1)), metavar="W",
                    help="local worker processes (default: the cores, at most 2)")
     p.add_argument("--scheduler", metavar="ADDR", help="a Dask distributed scheduler (tcp://host:8786) instead of local workers")
-    p.add_argument("--batch-size", type=int, default=250, metavar="B", help="vehicles flown side by side per batch")
+    p.add_argument("--batch-size", type=int, default=None, metavar="B",
+                   help="samples per batch (default 250 side by side for pitch steps; 10 for landings and launches, "
+                        "which fly one by one)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
     p.add_argument("--resume", action="store_true", help="continue the interrupted campaign in --out")
     p.add_argument("--rerun-sample", type=int, metavar="K", help="fly sample K alone, with its recording")

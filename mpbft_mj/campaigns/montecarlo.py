@@ -151,8 +151,10 @@ class Campaign:
         return [range(s, min(s + self.batch_size, self.runs)) for s in range(0, self.runs, self.batch_size)]
 
 
-def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: int = 250) -> Campaign:
-    """A campaign file: the base scenario's tables plus ``[[dispersion]]`` entries."""
+def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: int | None = None) -> Campaign:
+    """A campaign file: the base scenario's tables plus ``[[dispersion]]`` entries. The default batch
+    is 250 samples for pitch steps (flown side by side) and 10 for landings and launches (flown one
+    by one, so smaller batches spread over the workers); results do not depend on it."""
     from ..assets import scenario_path
 
     path = Path(path) if path is not None else scenario_path("monte-carlo")
@@ -162,6 +164,8 @@ def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: 
     if not isinstance(raw, list):
         raise ConfigError(f"{path}: [[dispersion]] must be an array of tables")
     disps = tuple(parse_dispersion(r, base, f"{path}: dispersion {i + 1}") for i, r in enumerate(raw))
+    if batch_size is None:
+        batch_size = 250 if base.mode == "pitch-step" else 10
     return Campaign(base, disps, runs, seed, batch_size)
 
 
@@ -419,23 +423,35 @@ def summarise(campaign: Campaign, table) -> dict[str, Any]:
     for r in rows:
         status[r["status"]] = status.get(r["status"], 0) + 1
     pct = {}
-    for key in METRIC_KEYS + ("peak_actuator_demand_rad",):
+    keys = METRIC_KEYS + ("peak_actuator_demand_rad",)
+    if campaign.base.mode == "landing":  # the touchdown is what a landing is scored on
+        keys = ("td_vertical_speed_m_s", "td_lateral_speed_m_s", "td_tilt_deg", "td_tilt_rate_deg_s", "propellant_used_kg")
+    for key in keys:
         vals = np.array([r[key] for r in rows if r[key] is not None], dtype=float)
         pct[key] = {"n": int(vals.size), "missing": n - int(vals.size)}
         if vals.size:
             for p in (5, 50, 95, 99):
                 pct[key][f"p{p}"] = float(np.percentile(vals, p))
-    infl = influence(campaign, rows, "itae_deg_s2")
+    landing = campaign.base.mode == "landing"
+    key_metric = "td_vertical_speed_m_s" if landing else "itae_deg_s2"
+    infl = influence(campaign, rows, key_metric)
     ok_rows = [r for r in rows if r["status"] == "ok"]
-    worst = sorted(ok_rows, key=lambda r: -(r["itae_deg_s2"] or 0.0))[:5]
-    failures = [r for r in rows if r["status"] != "ok"][:10]
+    if landing:
+        worst = sorted(ok_rows, key=lambda r: (r[key_metric] if r[key_metric] is not None else -1e9))[:5]
+    else:
+        worst = sorted(ok_rows, key=lambda r: -(r["itae_deg_s2"] or 0.0))[:5]
+    failures = [r for r in rows if r["status"] != "ok" or (landing and not r["passed"])][:10]
+    outcomes: dict[str, int] = {}
+    for r in rows:
+        if "outcome" in r:
+            outcomes[r["outcome"] or r["status"]] = outcomes.get(r["outcome"] or r["status"], 0) + 1
     return {
         "runs": n, "seed": campaign.seed, "passed": passes, "pass_rate": passes / n,
         "pass_rate_ci95_wilson": [float(ci.low), float(ci.high)], "status": status,
-        "percentiles": pct, "influence_on_itae": infl,
-        "worst_by_itae": [{k: r[k] for k in ("sample", "itae_deg_s2", "overshoot_pct", "steady_state_error_deg",
-                                              "settling_time_s", "passed")} for r in worst],
-        "failures": [{"sample": r["sample"], "status": r["status"], "error": r["error"],
+        "percentiles": pct, "key_metric": key_metric, "influence_on_itae": infl, "outcomes": outcomes,
+        "worst_by_itae": [{k: r.get(k) for k in ("sample", key_metric, "overshoot_pct", "steady_state_error_deg",
+                                                  "settling_time_s", "outcome", "passed")} for r in worst],
+        "failures": [{"sample": r["sample"], "status": r["status"], "error": r["error"] or r.get("outcome"),
                       "inputs": {k[3:]: v for k, v in r.items() if k.startswith("in:")}} for r in failures],
     }
 
@@ -472,11 +488,15 @@ def format_summary(s: dict[str, Any]) -> str:
         else:
             rows.append([key, 0, "-", "-", "-", "-"])
     lines.append(tabulate(rows, headers=["metric", "samples", "p5", "p50", "p95", "p99"]))
+    key = s["key_metric"]
     if s["influence_on_itae"]:
         top = s["influence_on_itae"][0]
-        lines.append(f"\nmost influential on ITAE: {top['parameter']} (Spearman rho {top['spearman_rho']:+.3f})")
+        lines.append(f"\nmost influential on {key}: {top['parameter']} (Spearman rho {top['spearman_rho']:+.3f})")
     if s["worst_by_itae"]:
-        lines.append("worst samples by ITAE: " + ", ".join(f"#{w['sample']} ({w['itae_deg_s2']:.4g})" for w in s["worst_by_itae"]))
+        lines.append(f"worst samples by {key}: " + ", ".join(
+            f"#{w['sample']} ({w[key]:.4g})" for w in s["worst_by_itae"] if w[key] is not None))
+    if s["outcomes"]:
+        lines.append("outcomes: " + "; ".join(f"{v} x {k}" for k, v in sorted(s["outcomes"].items(), key=lambda kv: -kv[1])))
     for f in s["failures"]:
         lines.append(f"failed sample #{f['sample']} ({f['status']}): {f['error']}")
     return "\n".join(lines)
@@ -490,6 +510,9 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
     paths = {"histograms": out_dir / "histograms.png"}
     keys = ("overshoot_pct", "settling_time_s", "steady_state_error_deg", "rise_time_s", "itae_deg_s2",
             "peak_actuator_demand_rad")
+    if campaign.base.mode == "landing":
+        keys = ("td_vertical_speed_m_s", "td_lateral_speed_m_s", "td_tilt_deg", "td_tilt_rate_deg_s",
+                "propellant_used_kg", "in:initial.altitude_m")
     fig = Figure(figsize=(12, 7))
     FigureCanvasAgg(fig)
     for n, key in enumerate(keys):
@@ -504,6 +527,7 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
     fig.tight_layout()
     fig.savefig(paths["histograms"], dpi=100)
     infl = summary["influence_on_itae"]
+    key = summary["key_metric"]
     if infl:
         param = infl[0]["parameter"]
         paths["scatter"] = out_dir / "scatter.png"
@@ -511,12 +535,12 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
         FigureCanvasAgg(fig)
         ax = fig.add_subplot()
         for ok, color, label in ((True, "tab:green", "passed"), (False, "tab:red", "failed")):
-            pts = [(r[f"in:{param}"], r["itae_deg_s2"]) for r in rows if r["itae_deg_s2"] is not None and bool(r["passed"]) == ok]
+            pts = [(r[f"in:{param}"], r[key]) for r in rows if r[key] is not None and bool(r["passed"]) == ok]
             if pts:
                 x, y = np.array(pts).T
                 ax.scatter(x, y, s=8, color=color, label=label)
         ax.set_xlabel(param)
-        ax.set_ylabel("ITAE (deg s^2)")
+        ax.set_ylabel(key)
         ax.set_title(f"most influential parameter (Spearman rho {infl[0]['spearman_rho']:+.2f})")
         ax.grid(alpha=0.3)
         ax.legend()
