@@ -156,3 +156,16 @@ def test_a_small_landing_campaign_reports_touchdowns(tmp_path):
     for r in table.to_pylist():
         assert r["status"] == "ok" and r["outcome"]
         assert r["td_vertical_speed_m_s"] is None or r["td_vertical_speed_m_s"] < 0
+
+
+def test_robustness_sets_refuse_landings_and_replay_shows_the_stored_touchdown(tmp_path, capsys):
+    f = tmp_path / "rb.toml"
+    f.write_text('mode = "landing"\n[engine]\nthrottle = "vertical-speed"\n')
+    code = main(["robustness", "--config", str(f), "--out", str(tmp_path / "o")])
+    assert code == 2 and "pitch steps" in capsys.readouterr().err
+    assert main(["flight-test", "--scenario", "landing", "--out", str(tmp_path / "l"), "--no-plots",
+                 "--duration", "60"]) == 0
+    capsys.readouterr()
+    assert main(["replay", str(tmp_path / "l" / "run.rrd"), "--metrics"]) == 0
+    out = capsys.readouterr().out
+    assert "touchdown" in out and "passed: True" in out

@@ -97,6 +97,9 @@ def load_cases(path: str | Path) -> list[Case]:
     data = read_toml(path, "robustness file")
     raw_cases = data.pop("case", [])
     base = Scenario.from_dict(data, source=str(path))
+    if base.mode != "pitch-step":
+        raise ConfigError(f"{path}: mode = {base.mode!r}: robustness sets and tuning score pitch steps; fly "
+                          "landings and launches with flight-test or monte-carlo")
     if not raw_cases:
         return paper_cases(base)
     cases = []

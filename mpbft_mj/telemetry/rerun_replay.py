@@ -176,6 +176,15 @@ def format_replay_metrics(flight: RecordedFlight) -> str:
 
     from ..metrics import METRIC_KEYS
 
+    if flight.scenario.mode != "pitch-step":
+        stored = flight.metrics or {}
+        td = stored.get("touchdown")
+        lines = [f"recording of a {flight.scenario.mode} flight: it is scored on events (first ground contact) "
+                 "that come from MuJoCo's contact data, not from the recorded series, so the scores are the stored ones:",
+                 f"passed: {stored.get('passed', {}).get('overall')}; reasons: {stored.get('reasons')}"]
+        if td:
+            lines.append("touchdown: " + ", ".join(f"{k} = {v:.4g}" for k, v in td.items()))
+        return "\n".join(lines)
     if not flight.status.get("complete", False):
         head = f"recording of an INCOMPLETE run ({flight.status.get('stop_reason')}); metrics of the recorded part:\n"
     else:
