@@ -291,9 +291,6 @@ class PitchCommand:
                 "the commanded pitch must stay within (-90, 90) deg"
             )
 
-    def value_deg(self, t_s: float) -> float:
-        return self.initial_deg + (self.step_deg if t_s >= self.step_time_s else 0.0)
-
 
 DISTURBANCE_KINDS = ("step", "pulse", "ramp")
 
