@@ -162,7 +162,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         try:
             for sample in samples_from_arrays(
                 flight.t_s, np.radians(sr["plots/pitch/theta_deg"]), np.radians(sr["plots/rate/q_deg_s"]),
-                sr["plots/altitude/altitude_m"], sr["plots/vertical_speed/vz_m_s"], sr["plots/control/u_rad"],
+                sr["plots/altitude/altitude_m"], sr["plots/vertical_speed/vz_m_s"], sr["plots/control/delta_rad"],
                 sr["plots/thrust/thrust_n"], period_s=stream.period_s,
             ):
                 stream.send(sample)

@@ -41,7 +41,7 @@ class PID:
     __slots__ = (
         "config", "kp", "ki", "kd", "tau_s", "on_measurement", "limit", "integral", "filtered",
         "_t_prev", "_e_prev", "_z_prev", "_dt_cached", "_alpha", "p_term", "i_term", "d_term",
-        "output", "saturated", "_sat_sign",
+        "output", "saturated", "_sat_sign", "external_saturation",
     )
 
     def __init__(self, config: ControllerConfig) -> None:
@@ -66,6 +66,9 @@ class PID:
         self.p_term = self.i_term = self.d_term = self.output = 0.0
         self.saturated = False
         self._sat_sign = 0
+        #: set by the caller when a downstream actuator could not follow the last output
+        #: (+1 / -1, the direction it fell short in); the next interval is then not integrated
+        self.external_saturation = 0
 
     def update(self, t_s: float, measurement_rad: float, setpoint_rad: float) -> float:
         """Advance to sample time ``t_s`` (s) and return the new output ``u`` (rad)."""
@@ -83,7 +86,8 @@ class PID:
                 self._dt_cached = dt
                 self._alpha = -math.expm1(-dt / self.tau_s)
             # Anti-windup: do not integrate an error that pushed a saturated output further.
-            if not (self._sat_sign and self._sat_sign * self._e_prev > 0.0):
+            sat = self._sat_sign or self.external_saturation
+            if not (sat and sat * self._e_prev > 0.0):
                 self.integral += dt * self._e_prev
             self.filtered += self._alpha * (self._z_prev - self.filtered)
         self._t_prev = t_s

@@ -104,11 +104,42 @@ def closed_loop(scenario: Scenario, *, sample_period_s: float | None = None,
     if sample_period_s is not None:
         p = control.c2d(p, sample_period_s, "zoh")
         c = control.c2d(c, sample_period_s, "zoh")
+    systems = [p, c]
+    servo_sys = servo(scenario, sample_period_s)
+    if servo_sys is not None:  # controller -> servo -> plant
+        c = control.ss(c.A, c.B, c.C, c.D, inputs=["r", "theta"], outputs=["u"], states=c.state_labels,
+                       name="pid", dt=c.dt)
+        systems = [p, c, servo_sys]
     inputs = ["r", "m_dist", "m_dist_rate"] if for_response else ["r", "m_dist"]
     return control.interconnect(
-        [p, c], inplist=inputs, outlist=["theta", "q", "delta"],
+        systems, inplist=inputs, outlist=["theta", "q", "delta"],
         inputs=inputs, outputs=["theta", "q", "delta"], name="closed_loop",
     )
+
+
+def servo(scenario: Scenario, sample_period_s: float | None = None) -> control.StateSpace | None:
+    """The linear part of the actuator model (first-order lag or second-order servo), input ``u``,
+    output ``delta``; None for the ideal actuator. Sampled: the difference equations of
+    :class:`mpbft_mj.devices.Actuator` (the output of a period is the state reached at its end).
+    Limits, deadband, backlash, bias, delay and failures are not linear and not in this model."""
+    a = scenario.actuator
+    if not a.enabled or (a.lag_s <= 0 and a.natural_frequency_rad_s <= 0):
+        return None
+    names = dict(inputs=["u"], outputs=["delta"], name="servo")
+    if a.natural_frequency_rad_s > 0:
+        wn, z = a.natural_frequency_rad_s, a.damping_ratio
+        A, B = np.array([[0.0, 1.0], [-wn * wn, -2 * z * wn]]), np.array([[0.0], [wn * wn]])
+        states = ["servo_delta", "servo_rate"]
+    else:
+        A, B = np.array([[-1.0 / a.lag_s]]), np.array([[1.0 / a.lag_s]])
+        states = ["servo_delta"]
+    C, D = np.eye(len(states))[:1], np.zeros((1, 1))
+    if sample_period_s is None:
+        return control.ss(A, B, C, D, states=states, **names)
+    from .devices import servo_matrices
+
+    ad, bd, cm, dm = servo_matrices(a, sample_period_s)
+    return control.ss(ad, bd, cm, dm, dt=sample_period_s, states=states, **names)
 
 
 def reference_loop_tf(scenario: Scenario) -> control.TransferFunction:
@@ -292,7 +323,8 @@ def initial_state(scenario: Scenario) -> np.ndarray:
     q0 = math.radians(scenario.initial.pitch_rate_deg_s)
     r0 = math.radians(scenario.command.initial_deg)
     z0 = -th0 if scenario.controller.derivative_on == "measurement" else r0 - th0
-    return np.array([th0, q0, 0.0, 0.0, z0])
+    sv = servo(scenario)
+    return np.concatenate([[th0, q0, 0.0, 0.0, z0], np.zeros(0 if sv is None else sv.nstates)])
 
 
 def disturbance_samples(scenario: Scenario, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

@@ -586,6 +586,98 @@ class TouchdownLimits:
         _check_fields(self, {f.name: _positive for f in fields(self)})
 
 
+FAILURES = ("none", "zero", "hardover", "stuck")
+
+
+@dataclass(frozen=True)
+class ActuatorConfig:
+    """The gimbal servo. Angles in deg in the file, as engineers write them.
+
+    Attributes:
+        enabled: use the model (false: ``delta = u``, the ideal actuator).
+        lag_s: first-order time constant, s (0: none).
+        natural_frequency_rad_s, damping_ratio: a second-order servo instead (0: none).
+        rate_limit_deg_s: slew rate limit, deg/s (0: none).
+        position_limit_deg: travel limit, deg (0: none).
+        deadband_deg: half-width of the deadband around zero, deg.
+        backlash_deg: total play of the backlash (hysteresis), deg.
+        bias_deg: constant offset, deg.
+        delay_s: transport delay, s (rounded to whole control periods).
+        failure: ``none``, ``zero`` (the gimbal returns to 0), ``hardover`` (to the position limit,
+            or 10 deg without one), ``stuck`` (frozen where it is).
+        failure_time_s: when the failure happens, s.
+    """
+
+    _section = "actuator"
+
+    enabled: bool = False
+    lag_s: float = 0.0
+    natural_frequency_rad_s: float = 0.0
+    damping_ratio: float = 0.7
+    rate_limit_deg_s: float = 0.0
+    position_limit_deg: float = 0.0
+    deadband_deg: float = 0.0
+    backlash_deg: float = 0.0
+    bias_deg: float = 0.0
+    delay_s: float = 0.0
+    failure: str = "none"
+    failure_time_s: float = 0.0
+
+    def __post_init__(self) -> None:
+        _check_fields(self, {
+            "lag_s": _non_negative, "natural_frequency_rad_s": _non_negative, "damping_ratio": _positive,
+            "rate_limit_deg_s": _non_negative, "position_limit_deg": _non_negative, "deadband_deg": _non_negative,
+            "backlash_deg": _non_negative, "bias_deg": _number, "delay_s": _non_negative,
+            "failure": lambda o, n, v: _choice(o, n, v, FAILURES), "failure_time_s": _non_negative,
+        })
+        if not isinstance(self.enabled, bool):
+            raise ConfigError(f"actuator.enabled = {self.enabled!r}: must be true or false")
+        if self.lag_s > 0 and self.natural_frequency_rad_s > 0:
+            raise ConfigError("actuator: give lag_s (first order) or natural_frequency_rad_s (second order), not both")
+
+
+@dataclass(frozen=True)
+class SensorConfig:
+    """The attitude sensor (pitch and pitch rate), as the controller sees it.
+
+    Attributes:
+        enabled: use the model (false: the controller sees the true pitch).
+        sample_period_s: its sample period, s (a whole multiple of the control period; 0: every sample).
+        noise_deg, rate_noise_deg_s: white-noise standard deviations (per sample).
+        bias_deg, rate_bias_deg_s: constant offsets.
+        drift_deg_sqrt_s: random-walk intensity of the pitch drift, deg/sqrt(s).
+        quantisation_deg: resolution of the pitch output, deg (0: none).
+        lag_s: first-order lag of the measurement, s.
+        delay_s: delay, s (rounded to whole sensor samples).
+        seed: the noise seed (a Monte Carlo campaign sets it per sample).
+    """
+
+    _section = "sensor"
+
+    enabled: bool = False
+    sample_period_s: float = 0.0
+    noise_deg: float = 0.0
+    rate_noise_deg_s: float = 0.0
+    bias_deg: float = 0.0
+    rate_bias_deg_s: float = 0.0
+    drift_deg_sqrt_s: float = 0.0
+    quantisation_deg: float = 0.0
+    lag_s: float = 0.0
+    delay_s: float = 0.0
+    seed: int = 0
+
+    def __post_init__(self) -> None:
+        _check_fields(self, {
+            "sample_period_s": _non_negative, "noise_deg": _non_negative, "rate_noise_deg_s": _non_negative,
+            "bias_deg": _number, "rate_bias_deg_s": _number, "drift_deg_sqrt_s": _non_negative,
+            "quantisation_deg": _non_negative, "lag_s": _non_negative, "delay_s": _non_negative,
+        })
+        if not isinstance(self.enabled, bool):
+            raise ConfigError(f"sensor.enabled = {self.enabled!r}: must be true or false")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
+            raise ConfigError(f"sensor.seed = {self.seed!r}: must be a non-negative integer")
+
+
 # --------------------------------------------------------------------------------------------
 # the scenario
 
@@ -600,6 +692,8 @@ _SECTIONS = {
     "site": ("site", Site),
     "engine": ("engine", Engine),
     "touchdown": ("touchdown", TouchdownLimits),
+    "actuator": ("actuator", ActuatorConfig),
+    "sensor": ("sensor", SensorConfig),
 }
 
 
@@ -618,6 +712,8 @@ class Scenario:
     site: Site = field(default_factory=Site)
     engine: Engine = field(default_factory=Engine)
     touchdown: TouchdownLimits = field(default_factory=TouchdownLimits)
+    actuator: ActuatorConfig = field(default_factory=ActuatorConfig)
+    sensor: SensorConfig = field(default_factory=SensorConfig)
     disturbances: tuple[Disturbance, ...] = ()
     mode: str = "pitch-step"
 

@@ -23,6 +23,7 @@ import numpy as np
 
 from . import atmosphere
 from .controller import PID
+from .devices import Actuator, Sensor
 from .errors import SimulationDiverged
 from .model import RocketModel, build
 from .params import STANDARD_GRAVITY_M_S2, Scenario
@@ -41,7 +42,7 @@ CSV_COLUMNS = (
 
 _SERIES = (
     "t_s", "theta_rad", "theta_ref_rad", "q_rad_s", "u_rad", "moment_n_m", "altitude_m", "vz_m_s",
-    "p_term_rad", "i_term_rad", "d_term_rad", "thrust_n", "mass_kg",
+    "p_term_rad", "i_term_rad", "d_term_rad", "thrust_n", "mass_kg", "delta_rad", "theta_meas_rad",
 )
 
 
@@ -59,6 +60,8 @@ class Trace:
         p_term_rad, i_term_rad, d_term_rad: the PID's terms, rad.
         altitude_m, vz_m_s: CoM height above ground (m) and vertical speed (m/s, up positive).
         thrust_n: thrust, N; ``mass_kg``: vehicle mass, kg (falls with the propellant burnt).
+        delta_rad: the gimbal angle the actuator delivered (``u_rad`` with the ideal actuator).
+        theta_meas_rad: the pitch the controller saw (``theta_rad`` with the ideal sensor).
         quat_wxyz: body orientation from MuJoCo, (n, 4), w first.
         complete: False when the run stopped early; ``stop_reason`` then says why.
         events: what happened on the way (``touchdown``: time and state at first ground contact;
@@ -80,6 +83,8 @@ class Trace:
     d_term_rad: np.ndarray
     thrust_n: np.ndarray
     mass_kg: np.ndarray
+    delta_rad: np.ndarray
+    theta_meas_rad: np.ndarray
     quat_wxyz: np.ndarray
     complete: bool = True
     stop_reason: str | None = None
@@ -141,6 +146,9 @@ class Flight:
         self.model = self.rocket.model
         self.data = mujoco.MjData(self.model)
         self.pid = PID(scenario.controller)
+        period = scenario.sim.control_period_s
+        self.actuator = Actuator(scenario.actuator, period) if scenario.actuator.enabled else None
+        self.sensor = Sensor(scenario.sensor, period) if scenario.sensor.enabled else None
         self.recorder = _Recorder()
         self.on_sample = on_sample
         self._due_flag = [False]  # a list cell: the cheapest flag a closure can read
@@ -158,6 +166,9 @@ class Flight:
         d.qvel[r.pitch_dof] = math.radians(s.initial.pitch_rate_deg_s)
         d.ctrl[r.thrust_actuator] = s.vehicle.thrust_n
         self.pid.reset()
+        for device in (self.actuator, self.sensor):
+            if device is not None:
+                device.reset()
         self.recorder = _Recorder()
         self._k = 0
         self.events: dict = {}
@@ -235,7 +246,8 @@ class Flight:
         t_col, th_col, ref_col, q_col = c["t_s"], c["theta_rad"], c["theta_ref_rad"], c["q_rad_s"]
         u_col, m_col, h_col, v_col = c["u_rad"], c["moment_n_m"], c["altitude_m"], c["vz_m_s"]
         p_col, i_col, d_col, f_col = c["p_term_rad"], c["i_term_rad"], c["d_term_rad"], c["thrust_n"]
-        mass_col = c["mass_kg"]
+        mass_col, delta_col, meas_col = c["mass_kg"], c["delta_rad"], c["theta_meas_rad"]
+        actuator, sensor = self.actuator, self.sensor
         quat = self.recorder.quat
 
         due = self._due_flag
@@ -254,7 +266,13 @@ class Flight:
                     "the vehicle left the (-90, 90) deg envelope or the state diverged"
                 )
             ref = ref_after if k >= k_step else ref_before
-            u = pid.update(t, th, ref)
+            th_meas = th if sensor is None else sensor.measure(th, q)[0]
+            u = pid.update(t, th_meas, ref)
+            if actuator is None:
+                delta = u
+            else:
+                delta = actuator.update(t, u)
+                pid.external_saturation = actuator.saturated
             mass = mass_cell[0]
             if off[0] or mass <= propellant_floor + 1e-9:
                 thrust = 0.0
@@ -270,14 +288,14 @@ class Flight:
                 thrust = thrust_nominal
             thrust_cell[0] = thrust
             # the gimbal moment scales with the thrust it deflects: k_delta at the nominal thrust
-            ctrl[itvc] = u * (thrust / thrust_nominal)
+            ctrl[itvc] = delta * (thrust / thrust_nominal)
             ctrl[ithr] = thrust
             t_col.append(t)
             th_col.append(th)
             ref_col.append(ref)
             q_col.append(q)
             u_col.append(u)
-            m_col.append(k_delta * u * (thrust / thrust_nominal))
+            m_col.append(k_delta * delta * (thrust / thrust_nominal))
             h_col.append(qpos.item(iz))
             v_col.append(qvel.item(izv))
             p_col.append(pid.p_term)
@@ -285,6 +303,8 @@ class Flight:
             d_col.append(pid.d_term)
             f_col.append(thrust)
             mass_col.append(mass)
+            delta_col.append(delta)
+            meas_col.append(th_meas)
             quat.append(xquat[ibody].tolist())
 
         return control

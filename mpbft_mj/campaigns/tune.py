@@ -222,6 +222,9 @@ def tune(cases: Sequence[Case], *, cost: str = "itae", margin: float = 0.05, gim
         raise ConfigError(f"--cost {cost!r}: must be one of {', '.join(COSTS)}")
     if not cases:
         raise ConfigError("tune: no cases")
+    if any(c.scenario.actuator.enabled or c.scenario.sensor.enabled for c in cases):
+        raise ConfigError("tune searches on the ideal-actuator, ideal-sensor linear model: switch [actuator] and "
+                          "[sensor] off in the tuning cases (then fly the result with them on)")
     base = cases[0].scenario.controller
     modes = list(derivative_modes or [base.derivative_on])
     bounds = [(-1.0, 2.5), (-2.0, 2.3), (-2.0, 2.0)] + ([(math.log10(0.005), math.log10(0.5))] if tune_filter else [])

@@ -117,7 +117,7 @@ class StreamSample:
     altitude_m: float  # CoM height above the ground
     vz_m_s: float  # up positive
     az_m_s2: float  # vertical acceleration, up positive
-    u_rad: float
+    u_rad: float  # the gimbal angle (as the actuator delivered it), rad
     thrust_n: float
 
 
@@ -419,7 +419,7 @@ def stream_live(stream: FlightGearStream, flight) -> Callable[[int, float], None
         dt = flight.scenario.sim.control_period_s
         az = (vz - rec["vz_m_s"][i - 1]) / dt if i > 0 else 0.0
         stream.send(StreamSample(rec["t_s"][i], rec["theta_rad"][i], rec["q_rad_s"][i], rec["altitude_m"][i],
-                                 vz, az, rec["u_rad"][i], rec["thrust_n"][i]))
+                                 vz, az, rec["delta_rad"][i], rec["thrust_n"][i]))
 
     return hook
 

@@ -54,6 +54,8 @@ SERIES: tuple[Series, ...] = (
     Series("plots/error/tracking_error_deg", "tracking error (deg)", (214, 39, 40), lambda t: (t.theta_ref_rad - t.theta_rad) * _DEG),
     Series("plots/rate/q_deg_s", "pitch rate (deg/s)", (148, 103, 189), lambda t: t.q_rad_s * _DEG),
     Series("plots/control/u_rad", "u, gimbal command (rad)", (255, 127, 14), lambda t: t.u_rad),
+    Series("plots/control/delta_rad", "gimbal angle delivered (rad)", (31, 119, 180), lambda t: t.delta_rad),
+    Series("plots/pitch/theta_measured_deg", "measured pitch (deg)", (148, 103, 189), lambda t: t.theta_meas_rad * _DEG),
     Series("plots/pid/p_term_rad", "P term (rad)", (44, 160, 44), lambda t: t.p_term_rad),
     Series("plots/pid/i_term_rad", "I term (rad)", (188, 189, 34), lambda t: t.i_term_rad),
     Series("plots/pid/d_term_rad", "D term (rad)", (23, 190, 207), lambda t: t.d_term_rad),
@@ -257,7 +259,7 @@ class FlightRecording:
         rec.send_columns(POSE_ENTITY, indexes=[times], columns=rr.Transform3D.columns(
             translation=pos, quaternion=quat_wxyz_to_xyzw(trace.quat_wxyz[sl])))
         limit = math.radians(trace.scenario.controller.gimbal_limit_deg)
-        drawn = np.clip(trace.u_rad[sl], -limit, limit)
+        drawn = np.clip(trace.delta_rad[sl], -limit, limit)  # the angle the actuator delivered
         # A positive command gives a positive (nose-up) moment: the exhaust swings towards -x,
         # i.e. the nozzle turns about +y.
         rec.send_columns(GIMBAL_ENTITY, indexes=[times], columns=rr.Transform3D.columns(
