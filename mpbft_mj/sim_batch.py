@@ -67,9 +67,10 @@ class BatchFlight:
                 raise ConfigError("BatchFlight: all scenarios must share the simulation options and site elevation")
             if s.controller.derivative_filter_s <= 0:
                 raise ConfigError("BatchFlight: derivative_filter_s must be > 0")
-            if s.mode != "pitch-step" or s.engine.throttle != "fixed" or s.engine.isp_s != 0.0:
-                raise ConfigError("BatchFlight flies pitch steps at constant thrust and mass only; fly landings, "
-                                  "launches and burning engines with mpbft_mj.sim.Flight")
+            if (s.mode != "pitch-step" or s.engine.throttle != "fixed" or s.engine.isp_s != 0.0
+                    or s.actuator.enabled or s.sensor.enabled):
+                raise ConfigError("BatchFlight flies pitch steps at constant thrust and mass with the ideal actuator "
+                                  "and sensor only; fly the others with mpbft_mj.sim.Flight")
         self.scenarios = list(scenarios)
         self.sim = scenarios[0].sim
         self.model = self._build()

@@ -152,3 +152,30 @@ def test_position_limited_actuator_winds_up_the_integral_no_further():
     tr = fly(s)
     assert np.max(np.abs(tr.delta_rad)) <= math.radians(0.5) + 1e-15
     assert np.max(np.abs(tr.u_rad)) < 0.2  # without anti-windup the integral would grow far beyond
+
+
+def test_campaign_samples_with_a_sensor_fly_alone_with_their_own_noise(tmp_path):
+    from mpbft_mj.campaigns import montecarlo as mc
+
+    f = tmp_path / "mc.toml"
+    f.write_text("""
+[simulation]
+duration_s = 3.0
+[sensor]
+enabled = true
+noise_deg = 0.05
+[actuator]
+enabled = true
+lag_s = 0.02
+[[dispersion]]
+parameter = "actuator.lag_s"
+distribution = "uniform"
+low = 0.01
+high = 0.03
+""")
+    camp = mc.load_campaign(f, runs=3, seed=5)
+    rows = mc.run_batch(camp.to_json(), [0, 1, 2], camp.seeds())
+    again = mc.run_batch(camp.to_json(), [2], [camp.seeds()[2]])
+    assert all(r["status"] == "ok" for r in rows)
+    assert len({r["itae_deg_s2"] for r in rows}) == 3
+    assert again[0]["itae_deg_s2"] == rows[2]["itae_deg_s2"]  # sample i is the same alone or in a batch

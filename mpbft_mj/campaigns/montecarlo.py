@@ -215,8 +215,10 @@ def _score_vertical(row: dict[str, Any], trace) -> None:
 
 
 def _batchable(s: Scenario) -> bool:
-    """The batch engine flies pitch steps at constant thrust and mass, clear of the ground."""
-    return s.mode == "pitch-step" and s.engine.throttle == "fixed" and s.engine.isp_s == 0.0
+    """The batch engine flies pitch steps at constant thrust and mass, clear of the ground, with the
+    ideal actuator and sensor."""
+    return (s.mode == "pitch-step" and s.engine.throttle == "fixed" and s.engine.isp_s == 0.0
+            and not s.actuator.enabled and not s.sensor.enabled)
 
 
 def _failed(row: dict[str, Any], status: str, error: str) -> dict[str, Any]:
@@ -240,6 +242,9 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
         rows[i] = row
         try:
             scenario = apply_values(campaign.base, values, where=f"sample {i}")
+            if scenario.sensor.enabled:  # each sample its own noise, from its own seed
+                noise_seed = int(np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key + (1,)).generate_state(1)[0])
+                scenario = scenario.replace(sensor=dataclasses.replace(scenario.sensor, seed=noise_seed))
             flyable.append((i, scenario))
         except MpbftError as exc:
             _failed(row, "invalid", str(exc))
