@@ -678,6 +678,15 @@ class SensorConfig:
             raise ConfigError(f"sensor.seed = {self.seed!r}: must be a non-negative integer")
 
 
+def parse_disturbances(items: Any, section: str, source: str) -> tuple[Disturbance, ...]:
+    """A ``[[disturbance]]`` array of tables (a single table is taken as one) -> Disturbances."""
+    if isinstance(items, Mapping):
+        items = [items]
+    if not isinstance(items, list):
+        raise ConfigError(f"{source}: [[{section}]] must be an array of tables, got {items!r}")
+    return tuple(_from_mapping(Disturbance, d, section) for d in items)
+
+
 # --------------------------------------------------------------------------------------------
 # the scenario
 
@@ -755,12 +764,7 @@ class Scenario:
             if section in data:
                 kwargs[attr] = _from_mapping(klass, data[section], section)
         if "disturbance" in data:
-            items = data["disturbance"]
-            if isinstance(items, Mapping):
-                items = [items]
-            if not isinstance(items, list):
-                raise ConfigError(f"{source}: [[disturbance]] must be an array of tables, got {items!r}")
-            kwargs["disturbances"] = tuple(_from_mapping(Disturbance, d, "disturbance") for d in items)
+            kwargs["disturbances"] = parse_disturbances(data["disturbance"], "disturbance", source)
         return cls(**kwargs)
 
     @classmethod

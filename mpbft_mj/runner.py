@@ -110,38 +110,39 @@ def run_flight_test(
                        software=software_versions())
         return FlightTestOutcome(trace, None, paths, exc)
 
-    if scenario.mode != "pitch-step":
-        return _finish_vertical(trace, out_dir, paths, rec, plots)
+    if scenario.mode == "pitch-step":
+        score, report, figure = _score_pitch_step, format_report, "pitch_plot"
+    else:
+        from .vertical import format_vertical
+
+        score, report, figure = _score_vertical, format_vertical, "flight_plot"
     try:
-        result = evaluate(trace)
-        paths.update(write_results(result, out_dir, plots=plots))
+        result = score(trace, out_dir, paths, plots)
     except BaseException:
         if rec is not None:  # keep the recording readable even if scoring or writing fails
             rec.finish(trace, metrics_json=None, metrics_markdown=None, cross_check_png=None,
                        software=software_versions())
         raise
     if rec is not None:
-        rec.finish(trace, metrics_json=result.to_json(), metrics_markdown=format_report(result, fmt="github"),
-                   cross_check_png=paths.get("pitch_plot"), software=software_versions())
+        rec.finish(trace, metrics_json=result.to_json(), metrics_markdown=report(result, fmt="github"),
+                   cross_check_png=paths.get(figure), software=software_versions())
     return FlightTestOutcome(trace, result, paths, None)
 
 
-def _finish_vertical(trace: Trace, out_dir: Path, paths: dict[str, Path], rec: Any, plots: bool) -> FlightTestOutcome:
+def _score_pitch_step(trace: Trace, out_dir: Path, paths: dict[str, Path], plots: bool) -> Any:
+    result = evaluate(trace)
+    paths.update(write_results(result, out_dir, plots=plots))
+    return result
+
+
+def _score_vertical(trace: Trace, out_dir: Path, paths: dict[str, Path], plots: bool) -> Any:
     """Landing and launch flights: scored on touchdown / pitch-over (see :mod:`mpbft_mj.vertical`)."""
-    from .vertical import evaluate_vertical, format_vertical, plot_vertical
+    from .vertical import evaluate_vertical, plot_vertical
 
-    try:
-        result = evaluate_vertical(trace)
-        paths["metrics"], paths["trace"] = out_dir / "metrics.json", out_dir / "trace.csv"
-        write_json(result.to_json(), paths["metrics"])
-        write_trace_csv(trace, paths["trace"])
-        if plots:
-            paths.update(plot_vertical(result, out_dir))
-    except BaseException:
-        if rec is not None:
-            rec.finish(trace, metrics_json=None, metrics_markdown=None, cross_check_png=None, software=software_versions())
-        raise
-    if rec is not None:
-        rec.finish(trace, metrics_json=result.to_json(), metrics_markdown=format_vertical(result, fmt="github"),
-                   cross_check_png=paths.get("flight_plot"), software=software_versions())
-    return FlightTestOutcome(trace, result, paths, None)
+    result = evaluate_vertical(trace)
+    paths["metrics"], paths["trace"] = out_dir / "metrics.json", out_dir / "trace.csv"
+    write_json(result.to_json(), paths["metrics"])
+    write_trace_csv(trace, paths["trace"])
+    if plots:
+        paths.update(plot_vertical(result, out_dir))
+    return result

@@ -30,7 +30,7 @@ from .. import linear
 from ..errors import ConfigError
 from ..flighttest import FlightTestResult, write_json
 from ..metrics import time_into_band
-from ..params import Disturbance, Scenario, _from_mapping, read_toml
+from ..params import Disturbance, Scenario, parse_disturbances, read_toml
 from ..runner import RecordingOptions, run_flight_test
 
 from ..params import _SECTIONS
@@ -112,10 +112,7 @@ def load_cases(path: str | Path) -> list[Case]:
         if not isinstance(name, str) or not name:
             raise ConfigError(f"{where}: needs a non-empty name")
         scenario = modify(base, scale=raw.get("scale"), set_=raw.get("set"), where=where)
-        dists = raw.get("disturbance", [])
-        if isinstance(dists, Mapping):
-            dists = [dists]
-        extra = tuple(_from_mapping(Disturbance, d, "case.disturbance") for d in dists)
+        extra = parse_disturbances(raw.get("disturbance", []), "case.disturbance", where)
         cases.append(Case(name, scenario.replace(name=name, disturbances=scenario.disturbances + extra)))
     names = [c.name for c in cases]
     if len(set(names)) != len(names):

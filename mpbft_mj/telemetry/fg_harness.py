@@ -55,9 +55,6 @@ class PropsClient:
         self.sock.sendall(f"get {path}\r\n".encode())
         return self._line()
 
-    def get_float(self, path: str) -> float:
-        return float(self.get(path))
-
     def get_many(self, *paths: str) -> list[str]:
         """Several values in one round trip (FlightGear answers once per frame)."""
         self.sock.sendall("".join(f"get {p}\r\n" for p in paths).encode())
