@@ -37,6 +37,7 @@ class RocketModel:
         altitude_dof, pitch_dof: indices into ``qvel``/``qfrc_*`` of the same joints.
         thrust_actuator, tvc_actuator: actuator ids (thrust in N; gimbal deflection in rad).
         body_id: id of the rocket body.
+        nozzle_body_id: id of the nozzle body, hinged at the gimbal point (see :func:`nozzle_quat_wxyz`).
         gimbal_offset_m: height of the gimbal point below the centre of mass, m (the moment arm).
         bounding_radius_m: radius of a sphere about the CoM that holds every geom, m. While the
             CoM is higher than this above the ground no contact is possible.
@@ -53,6 +54,7 @@ class RocketModel:
     thrust_actuator: int
     tvc_actuator: int
     body_id: int
+    nozzle_body_id: int
     gimbal_offset_m: float
     bounding_radius_m: float
     foot_depth_m: float
@@ -80,9 +82,10 @@ def _set_geometry(spec: mujoco.MjSpec, vehicle: Vehicle, geometry: Geometry) -> 
     band = spec.geom("band")
     band.size = [r * 1.01, 0.08 * geometry.body_length_m / 2.0, 0.0]
     band.pos = [0.0, 0.0, z_gimbal + 0.8 * geometry.body_length_m]
+    spec.body("nozzle").pos = [0.0, 0.0, z_gimbal]
     nozzle = spec.geom("nozzle")
     nozzle.size = [0.35 * r, geometry.nozzle_length_m / 2.0, 0.0]
-    nozzle.pos = [0.0, 0.0, z_gimbal - geometry.nozzle_length_m / 2.0]
+    nozzle.pos = [0.0, 0.0, -geometry.nozzle_length_m / 2.0]
     spec.site("gimbal").pos = [0.0, 0.0, z_gimbal]
     spec.site("nose").pos = [0.0, 0.0, z_top + geometry.nose_length_m]
 
@@ -125,6 +128,7 @@ def build(scenario: Scenario) -> RocketModel:
     _set_geometry(spec, vehicle, scenario.geometry)
 
     model = spec.compile()
+    body_id = int(model.body("rocket").id)
     return RocketModel(
         model=model,
         altitude_qpos=int(model.joint("altitude").qposadr[0]),
@@ -133,22 +137,53 @@ def build(scenario: Scenario) -> RocketModel:
         pitch_dof=int(model.joint("pitch").dofadr[0]),
         thrust_actuator=int(model.actuator("thrust").id),
         tvc_actuator=int(model.actuator("tvc").id),
-        body_id=int(model.body("rocket").id),
+        body_id=body_id,
+        nozzle_body_id=int(model.body("nozzle").id),
         gimbal_offset_m=vehicle.moment_arm_m,
-        bounding_radius_m=_bounding_radius_m(model, int(model.body("rocket").id)),
-        foot_depth_m=_foot_depth_m(model, int(model.body("rocket").id)),
-        geom_ids=tuple(int(g) for g in np.nonzero(model.geom_bodyid == int(model.body("rocket").id))[0]),
+        bounding_radius_m=_bounding_radius_m(model, body_id),
+        foot_depth_m=_foot_depth_m(model, body_id),
+        geom_ids=tuple(_vehicle_geoms(model, body_id)),
     )
+
+
+def _vehicle_geoms(model: mujoco.MjModel, body_id: int) -> dict[int, np.ndarray]:
+    """The geoms of the rocket and the bodies hinged to it, each with its centre in the rocket's
+    frame at zero gimbal angle (child bodies compile with their frame unrotated), m."""
+    out = {}
+    for g in range(model.ngeom):
+        b = int(model.geom_bodyid[g])
+        if model.body_rootid[b] != body_id:
+            continue
+        pos = model.geom_pos[g].copy()
+        while b != body_id:
+            pos += model.body_pos[b]
+            b = int(model.body_parentid[b])
+        out[g] = pos
+    return out
+
+
+def nozzle_angle_rad(delta_rad, gimbal_limit_rad: float):
+    """The angle the drawn and hinged nozzle turns to for a delivered gimbal angle: ``delta``
+    clipped to the gimbal's mechanical limit (the ideal actuator may deliver more, as the paper's
+    linear moment does; a nozzle cannot turn further)."""
+    return np.clip(delta_rad, -gimbal_limit_rad, gimbal_limit_rad)
+
+
+def nozzle_quat_wxyz(angle_rad: float) -> tuple[float, float, float, float]:
+    """The nozzle body's orientation in the rocket frame: a turn of ``angle`` about +y. A positive
+    angle (nose-up moment) swings the exhaust towards -x, pushing the tail towards +x."""
+    half = 0.5 * angle_rad
+    return (math.cos(half), 0.0, math.sin(half), 0.0)
 
 
 def _foot_depth_m(model: mujoco.MjModel, body_id: int) -> float:
     """Depth of the lowest contact geom (or any geom) below the CoM at pitch 0 (spheres and
     cylinders; enough for the feet and the nozzle)."""
-    mine = np.nonzero(model.geom_bodyid == body_id)[0]
+    mine = _vehicle_geoms(model, body_id)
     contact = [g for g in mine if model.geom_contype[g] or model.geom_conaffinity[g]] or list(mine)
     lows = []
     for g in contact:
-        z, size = model.geom_pos[g][2], model.geom_size[g]
+        z, size = mine[g][2], model.geom_size[g]
         t = int(model.geom_type[g])
         extent = size[0] if t == int(mujoco.mjtGeom.mjGEOM_SPHERE) else (
             size[1] if t == int(mujoco.mjtGeom.mjGEOM_CYLINDER) else model.geom_rbound[g])
@@ -157,9 +192,9 @@ def _foot_depth_m(model: mujoco.MjModel, body_id: int) -> float:
 
 
 def _bounding_radius_m(model: mujoco.MjModel, body_id: int) -> float:
-    mine = model.geom_bodyid == body_id
-    reach = np.linalg.norm(model.geom_pos[mine], axis=1) + model.geom_rbound[mine]
-    return float(reach.max()) if reach.size else 0.0
+    mine = _vehicle_geoms(model, body_id)
+    reach = [float(np.linalg.norm(pos)) + float(model.geom_rbound[g]) for g, pos in mine.items()]
+    return max(reach, default=0.0)
 
 
 def _set_options(spec: mujoco.MjSpec, sim: SimOptions) -> None:
@@ -211,12 +246,11 @@ _KINDS = {
 
 
 def vehicle_shapes(rocket: RocketModel) -> list[Shape]:
-    """The vehicle's geoms from the compiled model, so every view draws the MJCF's geometry."""
+    """The vehicle's geoms from the compiled model, so every view draws the MJCF's geometry
+    (positions in the rocket's frame, the nozzle at zero gimbal angle)."""
     m = rocket.model
     shapes = []
-    for g in range(m.ngeom):
-        if m.geom_bodyid[g] != rocket.body_id:
-            continue
+    for g, pos in _vehicle_geoms(m, rocket.body_id).items():
         kind = _KINDS.get(int(m.geom_type[g]))
         if kind is None:
             continue
@@ -225,7 +259,7 @@ def vehicle_shapes(rocket: RocketModel) -> list[Shape]:
         shapes.append(Shape(
             name=m.geom(g).name, kind=kind,
             size_m=tuple(float(x) for x in m.geom_size[g]),
-            pos_m=tuple(float(x) for x in m.geom_pos[g]),
+            pos_m=tuple(float(x) for x in pos),
             quat_wxyz=tuple(float(x) for x in m.geom_quat[g]),
             rgba=tuple(float(x) for x in rgba),
         ))

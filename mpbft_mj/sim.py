@@ -25,8 +25,9 @@ from . import atmosphere
 from .controller import PID
 from .devices import Actuator, Sensor
 from .errors import SimulationDiverged
-from .model import RocketModel, build
+from .model import RocketModel, build, nozzle_quat_wxyz
 from .params import STANDARD_GRAVITY_M_S2, Scenario
+from .wind import Wind
 
 #: ``trace.csv`` columns, in order, and the Trace attribute (and scale) each comes from.
 CSV_COLUMNS = (
@@ -43,6 +44,7 @@ CSV_COLUMNS = (
 _SERIES = (
     "t_s", "theta_rad", "theta_ref_rad", "q_rad_s", "u_rad", "moment_n_m", "altitude_m", "vz_m_s",
     "p_term_rad", "i_term_rad", "d_term_rad", "thrust_n", "mass_kg", "delta_rad", "theta_meas_rad",
+    "nozzle_rad", "wind_x_m_s", "wind_z_m_s", "aero_moment_n_m",
 )
 
 
@@ -62,6 +64,11 @@ class Trace:
         thrust_n: thrust, N; ``mass_kg``: vehicle mass, kg (falls with the propellant burnt).
         delta_rad: the gimbal angle the actuator delivered (``u_rad`` with the ideal actuator).
         theta_meas_rad: the pitch the controller saw (``theta_rad`` with the ideal sensor).
+        nozzle_rad: the angle the MJCF's hinged nozzle was turned to (``delta_rad`` clipped to the
+            gimbal limit).
+        wind_x_m_s, wind_z_m_s: the air's velocity at the vehicle (steady + gust + turbulence), m/s,
+            world x (downrange) and z (up); 0 in still air.
+        aero_moment_n_m: the wind's aerodynamic pitch moment at the sample, N m (0 in still air).
         quat_wxyz: body orientation from MuJoCo, (n, 4), w first.
         complete: False when the run stopped early; ``stop_reason`` then says why.
         events: what happened on the way (``touchdown``: time and state at first ground contact;
@@ -85,6 +92,10 @@ class Trace:
     mass_kg: np.ndarray
     delta_rad: np.ndarray
     theta_meas_rad: np.ndarray
+    nozzle_rad: np.ndarray
+    wind_x_m_s: np.ndarray
+    wind_z_m_s: np.ndarray
+    aero_moment_n_m: np.ndarray
     quat_wxyz: np.ndarray
     complete: bool = True
     stop_reason: str | None = None
@@ -149,6 +160,10 @@ class Flight:
         period = scenario.sim.control_period_s
         self.actuator = Actuator(scenario.actuator, period) if scenario.actuator.enabled else None
         self.sensor = Sensor(scenario.sensor, period) if scenario.sensor.enabled else None
+        sim = scenario.sim
+        self.wind = Wind(scenario.wind, reference_area_m2=scenario.vehicle.reference_area_m2,
+                         dt_s=sim.physics_dt_s, n_steps=sim.n_samples * sim.substeps) if scenario.wind.enabled else None
+        self._air = [0.0, 0.0]  # the air's velocity (w_x, w_z) over the current physics step, m/s
         self.recorder = _Recorder()
         self.on_sample = on_sample
         self._due_flag = [False]  # a list cell: the cheapest flag a closure can read
@@ -166,9 +181,11 @@ class Flight:
         d.qvel[r.pitch_dof] = math.radians(s.initial.pitch_rate_deg_s)
         d.ctrl[r.thrust_actuator] = s.vehicle.thrust_n
         self.pid.reset()
-        for device in (self.actuator, self.sensor):
+        for device in (self.actuator, self.sensor, self.wind):
             if device is not None:
                 device.reset()
+        self._air[0] = self._air[1] = 0.0
+        self.model.body_quat[self.rocket.nozzle_body_id] = nozzle_quat_wxyz(0.0)
         self.recorder = _Recorder()
         self._k = 0
         self.events: dict = {}
@@ -198,6 +215,8 @@ class Flight:
         jumps = tuple(dist for dist in disturbances if dist.kind != "ramp")
         ramps = tuple(dist for dist in disturbances if dist.kind == "ramp")
         step_start = self._step_start
+        wind, air = self.wind, self._air
+        aero = wind.pitch_moment_n_m if wind is not None else None
 
         def m_dist(t_stage: float) -> float:
             t0 = step_start[0] + 1e-9
@@ -213,9 +232,11 @@ class Flight:
             qfrc[iv] = qfrc.item(iv) - thrust_now[0] * arm * (th if linear else sin(th)) - damping * qvel.item(iv)
             if disturbances:
                 qfrc[iv] = qfrc.item(iv) + m_dist(_d.time)
+            if aero is not None:  # the wind's normal force at the centre of pressure
+                qfrc[iv] = qfrc.item(iv) + aero(th, qvel.item(izv), air[0], air[1], rho(qpos.item(iz)))
             if drag_on:
-                # Eq. 2, drag opposing the vertical velocity: -1/2 rho V|V| C_D A.
-                v = qvel.item(izv)
+                # Eq. 2, drag opposing the vertical velocity through the air: -1/2 rho V|V| C_D A.
+                v = qvel.item(izv) - air[1]
                 qfrc[izv] = qfrc.item(izv) - half_cd_a * rho(qpos.item(iz)) * v * abs(v)
 
         return passive
@@ -247,7 +268,13 @@ class Flight:
         u_col, m_col, h_col, v_col = c["u_rad"], c["moment_n_m"], c["altitude_m"], c["vz_m_s"]
         p_col, i_col, d_col, f_col = c["p_term_rad"], c["i_term_rad"], c["d_term_rad"], c["thrust_n"]
         mass_col, delta_col, meas_col = c["mass_kg"], c["delta_rad"], c["theta_meas_rad"]
+        noz_col, wx_col, wz_col, aero_col = c["nozzle_rad"], c["wind_x_m_s"], c["wind_z_m_s"], c["aero_moment_n_m"]
+        body_quat, inozzle = model.body_quat, r.nozzle_body_id
+        limit = math.radians(s.controller.gimbal_limit_deg)
+        nozzle_now = [0.0]
+        wind, air = self.wind, self._air
         actuator, sensor = self.actuator, self.sensor
+        rho = atmosphere.density_lookup(offset_m=s.site.elevation_m)
         quat = self.recorder.quat
 
         due = self._due_flag
@@ -290,6 +317,11 @@ class Flight:
             # the gimbal moment scales with the thrust it deflects: k_delta at the nominal thrust
             ctrl[itvc] = delta * (thrust / thrust_nominal)
             ctrl[ithr] = thrust
+            # the hinged nozzle follows the delivered angle (as far as it can turn)
+            nozzle = delta if -limit <= delta <= limit else (limit if delta > 0 else -limit)
+            if nozzle != nozzle_now[0]:
+                nozzle_now[0] = nozzle
+                body_quat[inozzle] = nozzle_quat_wxyz(nozzle)
             t_col.append(t)
             th_col.append(th)
             ref_col.append(ref)
@@ -305,6 +337,10 @@ class Flight:
             mass_col.append(mass)
             delta_col.append(delta)
             meas_col.append(th_meas)
+            noz_col.append(nozzle)
+            wx_col.append(air[0])
+            wz_col.append(air[1])
+            aero_col.append(0.0 if wind is None else wind.pitch_moment_n_m(th, qvel.item(izv), air[0], air[1], rho(qpos.item(iz))))
             quat.append(xquat[ibody].tolist())
 
         return control
@@ -332,7 +368,8 @@ class Flight:
         step, forward = mujoco.mj_step, mujoco.mj_forward
         on_sample = self.on_sample
         due = self._due_flag
-        step_start, track_step = self._step_start, bool(self.scenario.disturbances)
+        wind, air = self.wind, self._air
+        step_start, track_step = self._step_start, bool(self.scenario.disturbances) or wind is not None
         # Contact detection costs about a third of a plain RK4 step; it is switched on only once
         # the vehicle's bounding sphere can reach the ground within the next control period.
         qpos, qvel = d.qpos, d.qvel
@@ -380,7 +417,9 @@ class Flight:
                     model.dof_M0[dofs] = m0_diag * (m_mid / mass0)
                 if track_step:
                     for j in range(sub):
-                        step_start[0] = (k * sub + j) * h
+                        t_step = step_start[0] = (k * sub + j) * h
+                        if wind is not None:  # the air over this step, from the state at its start
+                            air[0], air[1] = wind.sample(t_step, qpos.item(iz), qvel.item(izv))
                         step(model, d)
                 else:
                     for _ in range(sub):
@@ -414,6 +453,7 @@ class Flight:
             model.body_mass[body] = mass0
             model.body_inertia[body] = inertia0
             model.dof_M0[dofs] = m0_diag
+            model.body_quat[self.rocket.nozzle_body_id] = nozzle_quat_wxyz(0.0)
         trace = self.recorder.trace(self.scenario, complete=True, stop_reason=None)
         trace.wall_time_s = time.perf_counter() - wall0
         trace.events = dict(self.events)

@@ -55,6 +55,7 @@ SERIES: tuple[Series, ...] = (
     Series("plots/rate/q_deg_s", "pitch rate (deg/s)", (148, 103, 189), lambda t: t.q_rad_s * _DEG),
     Series("plots/control/u_rad", "u, gimbal command (rad)", (255, 127, 14), lambda t: t.u_rad),
     Series("plots/control/delta_rad", "gimbal angle delivered (rad)", (31, 119, 180), lambda t: t.delta_rad),
+    Series("plots/control/nozzle_rad", "nozzle angle in the MJCF (rad)", (44, 160, 44), lambda t: t.nozzle_rad),
     Series("plots/pitch/theta_measured_deg", "measured pitch (deg)", (148, 103, 189), lambda t: t.theta_meas_rad * _DEG),
     Series("plots/pid/p_term_rad", "P term (rad)", (44, 160, 44), lambda t: t.p_term_rad),
     Series("plots/pid/i_term_rad", "I term (rad)", (188, 189, 34), lambda t: t.i_term_rad),
@@ -64,6 +65,9 @@ SERIES: tuple[Series, ...] = (
     Series("plots/vertical_speed/vz_m_s", "vertical speed (m/s, up +)", (227, 119, 194), lambda t: t.vz_m_s),
     Series("plots/thrust/thrust_n", "thrust (N)", (255, 127, 14), lambda t: t.thrust_n),
     Series("plots/mass/mass_kg", "mass (kg)", (23, 190, 207), lambda t: t.mass_kg),
+    Series("plots/wind/wind_x_m_s", "wind, horizontal (m/s, +x)", (31, 119, 180), lambda t: t.wind_x_m_s),
+    Series("plots/wind/wind_z_m_s", "wind, vertical (m/s, up +)", (255, 127, 14), lambda t: t.wind_z_m_s),
+    Series("plots/moment/aero_moment_nm", "wind's aerodynamic moment (N m)", (214, 39, 40), lambda t: t.aero_moment_n_m),
 )
 
 #: ``trace.csv`` column -> the entity that holds it (``t_s`` is the timeline itself).
@@ -114,6 +118,7 @@ def blueprint() -> rrb.Blueprint:
         rrb.TimeSeriesView(origin="/plots/vertical_speed", name="vertical speed (m/s)"),
         rrb.TimeSeriesView(origin="/plots/thrust", name="thrust (N)"),
         rrb.TimeSeriesView(origin="/plots/mass", name="mass (kg)"),
+        rrb.TimeSeriesView(origin="/plots/wind", name="wind at the vehicle (m/s)"),
     ]
     view3d = rrb.Spatial3DView(
         origin="/world",
@@ -258,12 +263,10 @@ class FlightRecording:
         pos[:, 2] = trace.altitude_m[sl]
         rec.send_columns(POSE_ENTITY, indexes=[times], columns=rr.Transform3D.columns(
             translation=pos, quaternion=quat_wxyz_to_xyzw(trace.quat_wxyz[sl])))
-        limit = math.radians(trace.scenario.controller.gimbal_limit_deg)
-        drawn = np.clip(trace.delta_rad[sl], -limit, limit)  # the angle the actuator delivered
-        # A positive command gives a positive (nose-up) moment: the exhaust swings towards -x,
-        # i.e. the nozzle turns about +y.
+        # The MJCF's hinged nozzle, at the angle the flight turned it to (the delivered gimbal angle,
+        # as far as the nozzle can turn): a positive angle turns it about +y (model.nozzle_quat_wxyz).
         rec.send_columns(GIMBAL_ENTITY, indexes=[times], columns=rr.Transform3D.columns(
-            quaternion=_axis_y_quat_xyzw(drawn)))
+            quaternion=_axis_y_quat_xyzw(trace.nozzle_rad[sl])))
 
     def on_progress(self, new_rows: Trace) -> None:
         """Live streaming: send rows recorded since the last call (``new_rows`` holds only those)."""

@@ -1,0 +1,310 @@
+"""Wind in the pitch plane: a steady height profile, a discrete 1-cos gust, Dryden turbulence, and
+the aerodynamic normal force through which the wind turns the vehicle (paper's future work 2).
+
+Off by default (``[wind] enabled = false``): the flight is then exactly the still-air one.
+
+**Steady wind** ``W(h)`` at the centre of mass's height ``h`` above the ground: ``uniform``,
+``power`` (``W_ref (h/h_ref)^alpha``) or ``log`` (``W_ref ln(h/z0) / ln(h_ref/z0)``, zero below
+``z0``), horizontal along the world x axis.
+
+**Discrete gust**: the 1-cos shape of MIL-F-8785C 3.7.4, written in time:
+``v(t) = A/2 (1 - cos(2 pi (t - t0) / duration))`` for ``t0 <= t <= t0 + duration``.
+
+**Dryden turbulence** (MIL-F-8785C 3.7.2 and MIL-HDBK-1797 forms, as in Yeager, NASA CR-206937):
+scale lengths and intensities from the height,
+
+* below 1000 ft: ``L_w = h``, ``L_u = h / (0.177 + 0.000823 h)^1.2``, ``sigma_w = 0.1 W20``,
+  ``sigma_u = sigma_w / (0.177 + 0.000823 h)^0.4`` (h in ft, clipped at 10 ft), with the wind at
+  20 ft ``W20`` = 15 / 30 / 45 kt for light / moderate / severe;
+* above 2000 ft: ``L_u = L_w = 1750 ft`` and ``sigma_u = sigma_w`` from MIL-F-8785C Figure 7 at
+  the probability of exceedance 1e-2 / 1e-3 / 1e-5 (table below);
+* in between, both interpolated linearly in height.
+
+The spectra (one-sided, per rad/s of temporal frequency, Taylor's frozen field carried past the
+vehicle at its airspeed ``V`` relative to the mean wind):
+
+``Phi_u(w) = sigma_u^2 (2 L_u / (pi V)) / (1 + (L_u w / V)^2)``
+
+``Phi_w(w) = sigma_w^2 (L_w / (pi V)) (1 + 3 (L_w w / V)^2) / (1 + (L_w w / V)^2)^2``
+
+The longitudinal component ``u`` is the horizontal one (along the mean wind, as MIL-F-8785C puts it
+at low altitude), ``w`` the vertical one; the lateral ``v`` is out of the pitch plane and not
+modelled. Each is a unit-variance shaping filter with time constant ``T = L / V`` scaled by its
+intensity; the filters are advanced by their exact discrete equivalents (the zero-order-hold
+transition matrix and the integrated noise covariance), so the sampled sequence has the continuous
+process's variance and autocorrelation at any step, and the state is drawn from the stationary
+distribution at ``t = 0``. The filter's state is written so its statistics do not depend on ``T``,
+so a height or airspeed that changes during the flight changes the spectrum without a jump in
+variance. ``V`` is floored at ``MIN_AIRSPEED_M_S`` (a hovering vehicle in calm air has no frozen
+field to fly through).
+
+**Aerodynamic normal force** (slender body, Allen-Perkins crossflow form): with ``V_a`` and ``V_n``
+the components of the vehicle's velocity relative to the air along the body axis and normal to it
+(body x), the normal force is ``N = -1/2 rho S V_n (C_N_alpha |V_a| + C_dc |V_n|)`` along body x
+(``C_N_alpha sin a |cos a| + C_dc sin^2 a`` times the dynamic pressure), acting at the centre of
+pressure ``cop_offset_m`` below the centre of mass; its pitch moment is ``cop_offset_m * N``. The
+paper's plant has no static aerodynamic moment in still air, so by default the moment applied is
+what the wind changes: ``M(v - w) - M(v)``; ``still_air_moment = true`` applies ``M(v - w)``. The
+moment of the pitch rate itself is the paper's damping ``C_q`` and is not counted again.
+"""
+
+from __future__ import annotations
+
+import bisect
+import math
+
+import numpy as np
+
+from .params import WindConfig
+
+FT_M = 0.3048
+KT_M_S = 1852.0 / 3600.0
+MIN_AIRSPEED_M_S = 0.5
+
+#: wind speed at 20 ft that sets the low-altitude intensity, kt (MIL-F-8785C 3.7.2.1)
+W20_KT = {"light": 15.0, "moderate": 30.0, "severe": 45.0}
+#: the MIL-F-8785C Figure 7 curve for each intensity (probability of exceedance)
+EXCEEDANCE = {"light": 1e-2, "moderate": 1e-3, "severe": 1e-5}
+#: MIL-F-8785C Figure 7: sigma (ft/s) against altitude (ft), one row per probability of exceedance
+#: (2e-1, 1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6), as tabulated in JSBSim's FGWinds.
+_FIG7_ALT_FT = np.array([500.0, 1750.0, 3750.0, 7500.0, 15000.0, 25000.0, 35000.0, 45000.0, 55000.0,
+                         65000.0, 75000.0, 80000.0])
+_FIG7_ALT_LIST = tuple(float(a) for a in _FIG7_ALT_FT)
+_FIG7_SIGMA_FT_S = {
+    2e-1: (3.2, 2.2, 1.5, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    1e-1: (4.2, 3.6, 3.3, 1.6, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0),
+    1e-2: (6.6, 6.9, 7.4, 6.7, 4.6, 2.7, 0.4, 0.0, 0.0, 0.0, 0.0, 0.0),
+    1e-3: (8.6, 9.6, 10.6, 10.1, 8.0, 6.6, 5.0, 4.2, 2.7, 0.0, 0.0, 0.0),
+    1e-4: (11.8, 13.0, 16.0, 15.1, 11.6, 9.7, 8.1, 8.2, 7.9, 4.9, 3.2, 2.1),
+    1e-5: (15.6, 17.6, 23.0, 23.6, 22.1, 20.0, 16.0, 15.1, 12.1, 7.9, 6.2, 5.1),
+    1e-6: (18.7, 21.5, 28.4, 30.2, 30.7, 31.0, 25.2, 23.1, 17.5, 10.7, 8.4, 7.2),
+}
+
+
+# --------------------------------------------------------------------------------------------
+# steady wind and gust
+
+
+def steady_speed_m_s(cfg: WindConfig, height_m: float) -> float:
+    """The steady horizontal wind at ``height_m`` above the ground, m/s."""
+    w = cfg.speed_m_s
+    if w == 0.0 or cfg.profile == "uniform":
+        return w
+    if cfg.profile == "power":
+        return w * (max(height_m, 0.0) / cfg.reference_height_m) ** cfg.shear_exponent
+    z0 = cfg.roughness_length_m
+    if height_m <= z0:
+        return 0.0
+    return w * math.log(height_m / z0) / math.log(cfg.reference_height_m / z0)
+
+
+def gust_m_s(cfg: WindConfig, t_s: float) -> float:
+    """The discrete 1-cos gust at ``t_s``, m/s (0 outside it)."""
+    a = cfg.gust_amplitude_m_s
+    x = (t_s - cfg.gust_start_s) / cfg.gust_duration_s
+    if a == 0.0 or x < 0.0 or x > 1.0:
+        return 0.0
+    return 0.5 * a * (1.0 - math.cos(2.0 * math.pi * x))
+
+
+# --------------------------------------------------------------------------------------------
+# Dryden turbulence
+
+
+def dryden_scales(intensity: str, height_m: float, scale: float = 1.0) -> tuple[float, float, float, float]:
+    """``(sigma_u, sigma_w, L_u, L_w)`` in m/s and m for ``intensity`` at ``height_m`` above the
+    ground (module docstring), the intensities multiplied by ``scale``."""
+    if intensity == "none":
+        return 0.0, 0.0, 1.0, 1.0
+    h = max(height_m / FT_M, 10.0)
+    w20 = W20_KT[intensity] * KT_M_S / FT_M  # ft/s
+    if h <= 1000.0:
+        base = 0.177 + 0.000823 * h
+        l_u, l_w = h / base**1.2, h
+        s_w = 0.1 * w20
+        s_u = s_w / base**0.4
+    elif h <= 2000.0:
+        sigma_hi = _figure7_ft_s(intensity, h)
+        f = (h - 1000.0) / 1000.0
+        l_u = l_w = 1000.0 + f * 750.0
+        s_u = s_w = 0.1 * w20 + f * (sigma_hi - 0.1 * w20)
+    else:
+        l_u = l_w = 1750.0
+        s_u = s_w = _figure7_ft_s(intensity, h)
+    return scale * s_u * FT_M, scale * s_w * FT_M, l_u * FT_M, l_w * FT_M
+
+
+def _figure7_ft_s(intensity: str, h_ft: float) -> float:
+    """Figure 7's sigma at ``h_ft``, linear between its altitudes, held beyond its ends."""
+    alts, sig = _FIG7_ALT_LIST, _FIG7_SIGMA_FT_S[EXCEEDANCE[intensity]]
+    if h_ft <= alts[0]:
+        return sig[0]
+    if h_ft >= alts[-1]:
+        return sig[-1]
+    i = bisect.bisect_right(alts, h_ft)
+    f = (h_ft - alts[i - 1]) / (alts[i] - alts[i - 1])
+    return sig[i - 1] + f * (sig[i] - sig[i - 1])
+
+
+def psd_u(omega_rad_s: np.ndarray, sigma_m_s: float, length_m: float, airspeed_m_s: float) -> np.ndarray:
+    """Dryden longitudinal PSD, one-sided, (m/s)^2 per rad/s."""
+    x = length_m * np.asarray(omega_rad_s) / airspeed_m_s
+    return sigma_m_s**2 * (2.0 * length_m / (math.pi * airspeed_m_s)) / (1.0 + x * x)
+
+
+def psd_w(omega_rad_s: np.ndarray, sigma_m_s: float, length_m: float, airspeed_m_s: float) -> np.ndarray:
+    """Dryden vertical PSD, one-sided, (m/s)^2 per rad/s."""
+    x = length_m * np.asarray(omega_rad_s) / airspeed_m_s
+    return sigma_m_s**2 * (length_m / (math.pi * airspeed_m_s)) * (1.0 + 3.0 * x * x) / (1.0 + x * x) ** 2
+
+
+def _moments(r: float) -> tuple[float, float, float]:
+    """``I_k = int_0^r s^k e^(-2s) ds`` for k = 0, 1, 2, accurate for small ``r`` too."""
+    if r > 0.5:
+        e = math.exp(-2.0 * r)
+        return 0.5 * (1.0 - e), 0.25 - 0.25 * e * (2.0 * r + 1.0), 0.25 - 0.25 * e * (2.0 * r * r + 2.0 * r + 1.0)
+    out = []
+    for k in range(3):
+        term, total, j = 1.0, 0.0, 0
+        while True:  # sum_j (-2)^j / j! * r^(k+j+1) / (k+j+1)
+            add = term * r ** (k + j + 1) / (k + j + 1)
+            total += add
+            j += 1
+            term *= -2.0 / j
+            if abs(add) < 1e-18 * abs(total) or j > 60:
+                break
+        out.append(total)
+    return out[0], out[1], out[2]
+
+
+class DrydenTurbulence:
+    """Seeded Dryden gust velocities ``(u_g, w_g)`` (m/s), advanced one step of ``dt_s`` at a time.
+
+    Args:
+        intensity: ``light``, ``moderate`` or ``severe``.
+        scale: multiplies the intensities.
+        seed: seed of the noise (numpy PCG64); the same seed gives the same turbulence.
+        dt_s: the step, s.
+        n_steps: how many steps will be taken (the noise is drawn up front, in one call).
+    """
+
+    SQRT3 = math.sqrt(3.0)
+
+    def __init__(self, intensity: str, *, scale: float, seed: int, dt_s: float, n_steps: int) -> None:
+        self.intensity, self.scale, self.seed, self.dt_s = intensity, scale, seed, dt_s
+        self.n_steps = n_steps
+        self.reset()
+
+    def reset(self) -> None:
+        self._rng = rng = np.random.Generator(np.random.PCG64(self.seed))
+        start = rng.standard_normal(3)
+        self._noise = rng.standard_normal((max(self.n_steps, 1), 3)).tolist()
+        self._k = 0
+        # the stationary state: z_u ~ N(0, 1); (z1, z2) ~ N(0, [[1/2, 1/4], [1/4, 1/4]])
+        self.z_u = float(start[0])
+        self.z1 = math.sqrt(0.5) * float(start[1])
+        self.z2 = 0.5 * self.z1 + math.sqrt(0.125) * float(start[2])
+        self._cache_key: tuple[float, float] | None = None
+
+    def _coefficients(self, r_u: float, r_w: float) -> tuple[float, ...]:
+        a_u = math.exp(-r_u)
+        g_u = math.sqrt(-math.expm1(-2.0 * r_u))
+        e = math.exp(-r_w)
+        i0, i1, i2 = _moments(r_w)
+        l11 = math.sqrt(i0)
+        l21 = i1 / l11
+        l22 = math.sqrt(max(i2 - l21 * l21, 0.0))
+        return a_u, g_u, e, e * r_w, l11, l21, l22
+
+    def step(self, height_m: float, airspeed_m_s: float) -> tuple[float, float]:
+        """Advance one step at ``height_m`` and airspeed ``airspeed_m_s``; returns ``(u_g, w_g)``
+        at the new time, m/s. Before the first call :meth:`value` gives the ``t = 0`` value."""
+        s_u, s_w, l_u, l_w = dryden_scales(self.intensity, height_m, self.scale)
+        v = max(airspeed_m_s, MIN_AIRSPEED_M_S)
+        key = (v / l_u, v / l_w)
+        if key != self._cache_key:
+            self._cache_key = key
+            self._c = self._coefficients(self.dt_s * key[0], self.dt_s * key[1])
+        a_u, g_u, e, er, l11, l21, l22 = self._c
+        if self._k >= len(self._noise):  # more steps than planned: the same stream goes on
+            self._noise, self._k = self._rng.standard_normal((max(self.n_steps, 1024), 3)).tolist(), 0
+        n = self._noise[self._k]
+        self._k += 1
+        self.z_u = a_u * self.z_u + g_u * n[0]
+        z1 = e * self.z1 + l11 * n[1]
+        self.z2 = er * self.z1 + e * self.z2 + l21 * n[1] + l22 * n[2]
+        self.z1 = z1
+        self._sigmas = (s_u, s_w)
+        return self.value(height_m)
+
+    def value(self, height_m: float | None = None) -> tuple[float, float]:
+        """``(u_g, w_g)`` now, m/s (with the intensities of the last step, or of ``height_m``)."""
+        if height_m is not None or not hasattr(self, "_sigmas"):
+            s_u, s_w, _, _ = dryden_scales(self.intensity, height_m or 0.0, self.scale)
+        else:
+            s_u, s_w = self._sigmas
+        return s_u * self.z_u, s_w * (self.SQRT3 * self.z1 + (1.0 - self.SQRT3) * self.z2)
+
+
+# --------------------------------------------------------------------------------------------
+# the whole wind and its moment
+
+
+class Wind:
+    """The wind of a :class:`WindConfig` as the flight sees it, one physics step at a time.
+
+    :meth:`sample` gives the air velocity ``(w_x, w_z)`` (m/s, world frame) at the start of a
+    step; the loop holds it over the step. :meth:`pitch_moment_n_m` is the aerodynamic moment for
+    a pitch, vertical speed and air density.
+    """
+
+    def __init__(self, cfg: WindConfig, *, reference_area_m2: float, dt_s: float, n_steps: int) -> None:
+        self.cfg = cfg
+        self.half_s = 0.5 * reference_area_m2
+        self.turbulence = None
+        if cfg.turbulence != "none" and cfg.turbulence_scale > 0.0:
+            self.turbulence = DrydenTurbulence(cfg.turbulence, scale=cfg.turbulence_scale, seed=cfg.seed,
+                                               dt_s=dt_s, n_steps=n_steps)
+        self._started = False
+
+    def reset(self) -> None:
+        if self.turbulence is not None:
+            self.turbulence.reset()
+        self._started = False
+
+    def sample(self, t_s: float, height_m: float, vertical_speed_m_s: float) -> tuple[float, float]:
+        """Air velocity ``(w_x, w_z)`` at the start of the step beginning at ``t_s``, m/s."""
+        cfg = self.cfg
+        wx = steady_speed_m_s(cfg, height_m)
+        wz = 0.0
+        g = gust_m_s(cfg, t_s)
+        if cfg.gust_axis == "horizontal":
+            wx += g
+        else:
+            wz += g
+        if self.turbulence is not None:
+            if self._started:  # the first step starts from the stationary state drawn at t = 0
+                ug, wg = self.turbulence.step(height_m, math.hypot(wx, vertical_speed_m_s))
+            else:
+                self._started = True
+                ug, wg = self.turbulence.value(height_m)
+            wx += ug
+            wz += wg
+        return wx, wz
+
+    def pitch_moment_n_m(self, theta_rad: float, vz_m_s: float, wx_m_s: float, wz_m_s: float,
+                         rho_kg_m3: float) -> float:
+        """Pitch moment (N m, nose-up positive) of the normal force at the centre of pressure."""
+        m = self._moment(theta_rad, 0.0 - wx_m_s, vz_m_s - wz_m_s, rho_kg_m3)
+        if not self.cfg.still_air_moment:
+            m -= self._moment(theta_rad, 0.0, vz_m_s, rho_kg_m3)
+        return m
+
+    def _moment(self, theta: float, vx: float, vz: float, rho: float) -> float:
+        # body x = (cos t, sin t), nose = (-sin t, cos t) in the world (x, z) plane
+        c, s = math.cos(theta), math.sin(theta)
+        vn = vx * c + vz * s
+        va = -vx * s + vz * c
+        cfg = self.cfg
+        normal = -self.half_s * rho * vn * (cfg.normal_force_slope_per_rad * abs(va) + cfg.crossflow_drag_coefficient * abs(vn))
+        return cfg.cop_offset_m * normal
