@@ -209,20 +209,55 @@ def cmd_flightgear_model(args: argparse.Namespace) -> int:
 
 def cmd_robustness(args: argparse.Namespace) -> int:
     from .campaigns import robustness as rb
+    from .campaigns import stress as st
     from .flighttest import prepare_out_dir
     from .paper import format_table3
+    from .params import Scenario
 
-    cases = rb.load_cases(args.config) if args.config else rb.paper_cases()
+    base, cases = rb.load_set(args.config) if args.config else (Scenario(), rb.paper_cases())
+    gains = dict(kp=args.kp, ki=args.ki, kd=args.kd)
+    base = base.with_gains(**gains)
+    cases = [rb.Case(c.name, c.scenario.with_gains(**gains)) for c in cases]
+    if args.set == "fidelity":
+        cases = rb.fidelity_cases(base)
+    elif args.set == "all":
+        cases = cases + rb.fidelity_cases(base)
     out_dir = prepare_out_dir(args.out)
     results = rb.run_cases(cases, out_dir, recordings=not args.no_recordings)
-    paths = rb.write_outputs(results, out_dir)
+    extra: dict = {}
+    sweeps: list[st.SweepResult] = []
+    if args.set != "paper":
+        calm = st.verdicts(base)
+        fidelity_names = {c.name for c in rb.fidelity_cases(base)}
+        extra["fidelity_cases"] = {
+            r.case.name: {"fails": [k for k in st.REQUIREMENTS if r.result is not None and not r.result.verdict.as_dict()[k]],
+                          "newly_failed": [k for k in st.REQUIREMENTS if calm[k] and (r.result is None or not r.result.verdict.as_dict()[k])]}
+            for r in results if r.case.name in fidelity_names
+        }
+        extra["base_verdicts"] = calm
+        if not args.no_sweep:
+            progress = None if args.json else (lambda line: print("  sweep: " + line, file=sys.stderr, flush=True))
+            for stress in st.builtin_stresses(base):
+                sweeps.append(st.sweep(base, stress, progress=progress))
+            extra["stress_sweeps"] = st.sweeps_json(sweeps)
+    paths = rb.write_outputs(results, out_dir, extra=extra)
     if args.json:
-        print(json.dumps(rb.to_json(results), indent=2))
-    else:
-        print(rb.format_table(results))
+        print(json.dumps({**rb.to_json(results), **extra}, indent=2))
+        return EXIT_OK
+    print(rb.format_table(results))
+    if "fidelity_cases" in extra:
+        print("\nFidelity cases: requirements each one fails that hold without it (" + ", ".join(
+            f"{st.REQUIREMENT_NAMES[k]} {'ok' if ok else 'FAIL'}" for k, ok in extra["base_verdicts"].items()) + " without):")
+        for name, entry in extra["fidelity_cases"].items():
+            broken = ", ".join(st.REQUIREMENT_NAMES[k] for k in entry["newly_failed"]) or "none"
+            print(f"  {name}: {broken}")
+    if sweeps:
+        print()
+        print(st.format_sweeps(sweeps))
+    if args.set != "fidelity":
         print("\nThe paper's Table 3 (claims / this simulation):")
         print(format_table3(results))
-        print(f"\nresults in {out_dir}/: {paths['json'].name}, {paths['overlay'].name}, one folder per case")
+    print(f"\nresults in {out_dir}/: {paths['json'].name}, {paths['overlay'].name}, one folder per case")
     return EXIT_OK
 
 
@@ -390,8 +425,17 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="folder for mpbft-rocket/ (default assets/flightgear)")
     p.set_defaults(func=cmd_flightgear_model)
 
-    p = sub.add_parser("robustness", help="fly a robustness set (default: the paper's Table 3 cases)")
+    p = sub.add_parser("robustness", help="fly a robustness set: the paper's Table 3 cases and the fidelity cases "
+                                          "(servo lag, rate limit, sensor noise, gust), with what each breaks first")
     p.add_argument("--config", metavar="FILE.toml", help="base scenario tables plus [[case]] entries")
+    p.add_argument("--set", choices=("all", "paper", "fidelity"), default="all",
+                   help="paper: the file's cases (default the paper's four); fidelity: the four fidelity cases and their "
+                        "sweeps; all (default): both")
+    p.add_argument("--kp", type=_float, help="proportional gain for every case (overrides the file)")
+    p.add_argument("--ki", type=_float, help="integral gain")
+    p.add_argument("--kd", type=_float, help="derivative gain")
+    p.add_argument("--no-sweep", action="store_true",
+                   help="skip the severity sweeps that find where each requirement breaks (about 3 min of flights)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-recordings", action="store_true", help="skip the run.rrd of each case")

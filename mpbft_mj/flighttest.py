@@ -32,12 +32,15 @@ class CrossCheck:
             what remains is integration error and, unless ``linearized``, the ``sin`` nonlinearity).
         linearized: whether the MuJoCo run used ``theta`` for ``sin(theta)``.
         samples: number of samples compared.
+        not_modelled: what the flight had that the linear models leave out (then the gap is that
+            effect, not an error): see :func:`linear_model_gaps`.
     """
 
     max_abs_error_deg: float
     sampled_data_max_abs_error_deg: float
     linearized: bool
     samples: int
+    not_modelled: tuple[str, ...] = ()
 
     def as_dict(self) -> dict[str, Any]:
         return {
@@ -47,7 +50,41 @@ class CrossCheck:
             "sampled_data_model": "ZOH plant + the PID's difference equations at the control period",
             "linearized": self.linearized,
             "samples": self.samples,
+            "not_in_linear_model": list(self.not_modelled),
         }
+
+
+def linear_model_gaps(scenario: Scenario) -> tuple[str, ...]:
+    """What of ``scenario`` the linear models leave out. They hold the plant, the PID, the servo's
+    linear dynamics (lag or second order) and the disturbance torques; everything else listed
+    here makes the MuJoCo trace differ from them by its own effect."""
+    gaps = []
+    a = scenario.actuator
+    if a.enabled:
+        for name, on in (("actuator rate limit", a.rate_limit_deg_s > 0), ("actuator position limit", a.position_limit_deg > 0),
+                         ("actuator deadband", a.deadband_deg > 0), ("actuator backlash", a.backlash_deg > 0),
+                         ("actuator bias", a.bias_deg != 0), ("actuator delay", a.delay_s > 0),
+                         ("actuator failure", a.failure != "none")):
+            if on:
+                gaps.append(name)
+    n = scenario.sensor
+    if n.enabled:
+        for name, on in (("sensor noise", n.noise_deg > 0 or n.rate_noise_deg_s > 0),
+                         ("sensor bias", n.bias_deg != 0 or n.rate_bias_deg_s != 0), ("sensor drift", n.drift_deg_sqrt_s > 0),
+                         ("sensor quantisation", n.quantisation_deg > 0), ("sensor lag", n.lag_s > 0),
+                         ("sensor delay", n.delay_s > 0), ("sensor sample rate", n.sample_period_s > 0)):
+            if on:
+                gaps.append(name)
+    w = scenario.wind
+    if w.enabled:
+        for name, on in (("steady wind", w.speed_m_s != 0), ("gust", w.gust_amplitude_m_s != 0),
+                         ("turbulence", w.turbulence != "none" and w.turbulence_scale > 0),
+                         ("still-air normal-force moment", w.still_air_moment)):
+            if on:
+                gaps.append(name)
+    if scenario.controller.output_limit_rad is not None:
+        gaps.append("controller output limit")
+    return tuple(gaps)
 
 
 def cross_check(trace: Trace) -> tuple[CrossCheck, linear.LinearResponse]:
@@ -57,7 +94,7 @@ def cross_check(trace: Trace) -> tuple[CrossCheck, linear.LinearResponse]:
     disc = linear.response(s, sampled_data=True, t_s=trace.t_s)
     err_c = float(np.max(np.abs(np.degrees(trace.theta_rad - cont.theta_rad))))
     err_d = float(np.max(np.abs(np.degrees(trace.theta_rad - disc.theta_rad))))
-    return CrossCheck(err_c, err_d, s.sim.linearized, len(trace)), cont
+    return CrossCheck(err_c, err_d, s.sim.linearized, len(trace), linear_model_gaps(s)), cont
 
 
 def score_trace(scenario: Scenario, t_s: np.ndarray, theta_rad: np.ndarray, u_rad: np.ndarray | None) -> StepMetrics:
@@ -212,7 +249,9 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
         f"(zeta {p.dominant_damping_ratio:.3g}, wn {p.dominant_natural_frequency_rad_s:.4g} rad/s); "
         f"least damped zeta {p.least_damped_ratio:.3g}; {'stable' if p.stable else 'UNSTABLE'}",
         f"cross-check: max |theta_MuJoCo - theta_linear| = {result.check.max_abs_error_deg:.3g} deg (continuous-time, Eq. 14); "
-        f"{result.check.sampled_data_max_abs_error_deg:.3g} deg (exact sampled-data model)",
+        f"{result.check.sampled_data_max_abs_error_deg:.3g} deg (exact sampled-data model)"
+        + (f"; not in the linear model, so part of that gap: {', '.join(result.check.not_modelled)}"
+           if result.check.not_modelled else ""),
     ]
     return ("\n\n" if fmt == "github" else "\n").join(line for line in lines if line or fmt != "github")
 

@@ -216,9 +216,9 @@ def _score_vertical(row: dict[str, Any], trace) -> None:
 
 def _batchable(s: Scenario) -> bool:
     """The batch engine flies pitch steps at constant thrust and mass, clear of the ground, with the
-    ideal actuator and sensor."""
+    ideal actuator and sensor, in still air."""
     return (s.mode == "pitch-step" and s.engine.throttle == "fixed" and s.engine.isp_s == 0.0
-            and not s.actuator.enabled and not s.sensor.enabled)
+            and not s.actuator.enabled and not s.sensor.enabled and not s.wind.enabled)
 
 
 def _failed(row: dict[str, Any], status: str, error: str) -> dict[str, Any]:
@@ -245,6 +245,9 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
             if scenario.sensor.enabled:  # each sample its own noise, from its own seed
                 noise_seed = int(np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key + (1,)).generate_state(1)[0])
                 scenario = scenario.replace(sensor=dataclasses.replace(scenario.sensor, seed=noise_seed))
+            if scenario.wind.enabled:  # and its own turbulence
+                turb_seed = int(np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key + (2,)).generate_state(1)[0])
+                scenario = scenario.replace(wind=dataclasses.replace(scenario.wind, seed=turb_seed))
             flyable.append((i, scenario))
         except MpbftError as exc:
             _failed(row, "invalid", str(exc))

@@ -89,10 +89,29 @@ def paper_cases(base: Scenario | None = None) -> list[Case]:
     ]
 
 
+def fidelity_cases(base: Scenario | None = None) -> list[Case]:
+    """The built-in fidelity cases, one per :func:`~mpbft_mj.campaigns.stress.builtin_stresses`
+    knob at its nominal value: a 50 ms servo lag, a 60 deg/s gimbal rate limit, 0.05 deg of pitch
+    sensor noise, and a moderate (3-sigma) 1-cos crosswind gust at 5 s."""
+    from .stress import builtin_stresses
+
+    base = base or Scenario()
+    out = []
+    for stress in builtin_stresses(base):
+        name = stress.case
+        out.append(Case(name, stress.apply(base, stress.nominal, 0).replace(name=re.sub(r"[^A-Za-z0-9]+", "-", name).strip("-"))))
+    return out
+
+
 def load_cases(path: str | Path) -> list[Case]:
+    """The cases of a robustness file (see :func:`load_set`)."""
+    return load_set(path)[1]
+
+
+def load_set(path: str | Path) -> tuple[Scenario, list[Case]]:
     """A robustness file: the base scenario's tables plus ``[[case]]`` entries, each with ``name``,
     optional ``scale = {...}``, ``set = {...}`` and ``[[case.disturbance]]``. Without cases, the
-    paper's set is flown on the file's base scenario."""
+    paper's set is flown on the file's base scenario. Returns the base and the cases."""
     path = Path(path)
     data = read_toml(path, "robustness file")
     raw_cases = data.pop("case", [])
@@ -101,7 +120,7 @@ def load_cases(path: str | Path) -> list[Case]:
         raise ConfigError(f"{path}: mode = {base.mode!r}: robustness sets and tuning score pitch steps; fly "
                           "landings and launches with flight-test or monte-carlo")
     if not raw_cases:
-        return paper_cases(base)
+        return base, paper_cases(base)
     cases = []
     for i, raw in enumerate(raw_cases):
         where = f"{path}: case {i + 1}"
@@ -117,7 +136,7 @@ def load_cases(path: str | Path) -> list[Case]:
     names = [c.name for c in cases]
     if len(set(names)) != len(names):
         raise ConfigError(f"{path}: case names must be unique, got {names}")
-    return cases
+    return base, cases
 
 
 @dataclass
@@ -172,6 +191,17 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True) -> l
             dist = disturbance_scores(outcome.result, calm.theta_rad)
         results.append(CaseResult(case, outcome.result, poles, dist, paths=outcome.paths))
     return results
+
+
+def newly_failed(result: CaseResult, reference: CaseResult | None) -> list[str] | None:
+    """The requirements ``result`` fails that ``reference`` (the same base without the case's
+    change) meets; None without a reference."""
+    if reference is None or reference.result is None or result.result is None:
+        return None
+    from .stress import REQUIREMENTS
+
+    mine, ref = result.result.verdict.as_dict(), reference.result.verdict.as_dict()
+    return [k for k in REQUIREMENTS if ref[k] and not mine[k]]
 
 
 def to_json(results: list[CaseResult]) -> dict[str, Any]:
@@ -253,8 +283,8 @@ def overlay_plot(results: list[CaseResult], path: Path) -> Path:
     return path
 
 
-def write_outputs(results: list[CaseResult], out_dir: Path) -> dict[str, Path]:
+def write_outputs(results: list[CaseResult], out_dir: Path, *, extra: Mapping[str, Any] | None = None) -> dict[str, Path]:
     paths = {"json": out_dir / "robustness.json", "overlay": out_dir / "overlay.png"}
-    write_json(to_json(results), paths["json"])
+    write_json({**to_json(results), **(extra or {})}, paths["json"])
     overlay_plot(results, paths["overlay"])
     return paths
