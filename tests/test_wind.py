@@ -222,3 +222,33 @@ def test_hinged_nozzle_follows_the_delivered_angle():
 def test_bad_wind_tables_are_one_line_errors(table, message):
     with pytest.raises(ConfigError, match=message.replace("(", r"\(").replace(")", r"\)")):
         Scenario.from_dict({"wind": table})
+
+
+def test_campaign_disperses_wind_and_gives_each_sample_its_own_turbulence(tmp_path):
+    from mpbft_mj.campaigns import montecarlo as mc
+
+    f = tmp_path / "mc.toml"
+    f.write_text("""
+[simulation]
+duration_s = 2.0
+[wind]
+enabled = true
+turbulence = "light"
+[[dispersion]]
+parameter = "wind.speed_m_s"
+distribution = "normal"
+mean = 0.0
+std = 3.0
+[[dispersion]]
+parameter = "wind.cop_offset_m"
+distribution = "uniform"
+low = 0.5
+high = 1.5
+""")
+    camp = mc.load_campaign(f, runs=3, seed=9)
+    rows = mc.run_batch(camp.to_json(), [0, 1, 2], camp.seeds())
+    again = mc.run_batch(camp.to_json(), [1], [camp.seeds()[1]])
+    assert all(r["status"] == "ok" for r in rows)
+    assert len({r["itae_deg_s2"] for r in rows}) == 3
+    assert again[0]["itae_deg_s2"] == rows[1]["itae_deg_s2"]  # sample i is the same alone or in a batch
+    assert len({r["in:wind.speed_m_s"] for r in rows}) == 3
