@@ -1,4 +1,4 @@
-"""Actuator and sensor models (issue 7, in progress): each element against its closed form, the
+"""Actuator and sensor models (issue 7): each element against its closed form, the
 sensor's statistics, the loop with a servo lag against the linear model, and off = ideal exactly."""
 
 from __future__ import annotations
@@ -122,11 +122,16 @@ def test_sensor_drift_variance_grows_linearly_in_time():
     assert v4 / v1 == pytest.approx(4.0, rel=0.25)
 
 
-def test_in_the_loop_servo_lag_matches_the_linear_models():
-    s = scenario_with(actuator={"enabled": True, "lag_s": 0.02}, simulation={"linearized": True})
+@pytest.mark.parametrize("lag_s, continuous_tol_deg", [(0.005, 0.05), (0.01, 0.05), (0.02, 0.06)])
+def test_in_the_loop_servo_lag_matches_the_linear_models(lag_s, continuous_tol_deg):
+    """Against the exact sampled-data loop with the servo: 1e-11 deg (the bench's 1e-4). Against
+    python-control's continuous loop with the lag: the controller's sample-and-hold difference
+    (0.042 deg without a servo) grows as the lag eats phase margin: measured 0.0451 / 0.0474 /
+    0.0507 deg at 5 / 10 / 20 ms, so within the bench's 0.05 deg up to about 15 ms."""
+    s = scenario_with(actuator={"enabled": True, "lag_s": lag_s}, simulation={"linearized": True})
     check = cross_check(fly(s))[0]
-    assert check.sampled_data_max_abs_error_deg < 1e-4  # the exact sampled-data model with the servo
-    assert check.max_abs_error_deg < 0.06  # python-control's continuous loop with the lag
+    assert check.sampled_data_max_abs_error_deg < 1e-4
+    assert check.max_abs_error_deg < continuous_tol_deg
 
 
 def test_devices_off_reproduce_the_ideal_flight_exactly():
