@@ -275,7 +275,7 @@ class Wind:
     def sample(self, t_s: float, height_m: float, vertical_speed_m_s: float) -> tuple[float, float]:
         """Air velocity ``(w_x, w_z)`` at the start of the step beginning at ``t_s``, m/s."""
         cfg = self.cfg
-        wx = steady_speed_m_s(cfg, height_m)
+        wx = mean = steady_speed_m_s(cfg, height_m)
         wz = 0.0
         g = gust_m_s(cfg, t_s)
         if cfg.gust_axis == "horizontal":
@@ -284,7 +284,8 @@ class Wind:
             wz += g
         if self.turbulence is not None:
             if self._started:  # the first step starts from the stationary state drawn at t = 0
-                ug, wg = self.turbulence.step(height_m, math.hypot(wx, vertical_speed_m_s))
+                # Taylor's frozen field moves past at the vehicle's speed relative to the mean wind
+                ug, wg = self.turbulence.step(height_m, math.hypot(mean, vertical_speed_m_s))
             else:
                 self._started = True
                 ug, wg = self.turbulence.value(height_m)
