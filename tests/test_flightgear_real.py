@@ -101,3 +101,52 @@ def test_our_aircraft_loads_without_errors_in_the_log(flightgear):
            if re.search(r"mpbft|rocket\.(ac|xml)|version mismatch|Failed to load model|Error loading", line, re.I)
            and re.search(r"ALRT|WARN|error|fail", line, re.I)]
     assert not bad, "\n".join(bad[:10])
+
+
+def test_flightgear_turns_the_nozzle_we_send(flightgear, tmp_path):
+    """The nozzle of the MJCF, lagging its command through a 0.1 s servo, arrives in FlightGear as
+    /surface-positions/elevator-pos-norm (the property the aircraft model turns its nozzle by):
+    every reading equals the value of a packet sent in the 3 s before it. A 1 deg step with the
+    derivative on the measurement keeps the angle inside the 10 deg gimbal limit, so the values are
+    not just the clipped +/-1."""
+    s0, fgh, props, port, log = flightgear
+    s = scenario_with(s0, simulation={"duration_s": 15.0}, command={"step_deg": 1.0},
+                      controller={"kp": 6.3625, "ki": 27.919, "kd": 3.2617, "derivative_on": "measurement"},
+                      actuator={"enabled": True, "lag_s": 0.1})
+    stream = FlightGearStream(f"127.0.0.1:{port}", s, realtime_factor=1.0)
+    readings = []
+    done = threading.Event()
+
+    def poll():
+        while not done.is_set():
+            t = time.perf_counter()
+            value = float(props.get("/surface-positions/elevator-pos-norm"))
+            readings.append((t, time.perf_counter(), value))
+            time.sleep(0.2)
+
+    thread = threading.Thread(target=poll, daemon=True)
+    thread.start()
+    try:
+        outcome = run_flight_test(s, tmp_path, plots=False, flightgear=stream)
+    finally:
+        time.sleep(0.5)
+        done.set()
+        thread.join()
+        stream.close()
+    assert outcome.error is None
+    tr = outcome.result.trace
+    k = int(round(1.02 / s.sim.control_period_s))  # 20 ms after the step: 1 - exp(-0.2) of the way
+    assert abs(tr.nozzle_rad[k]) < 0.5 * abs(tr.u_rad[k])  # the nozzle lags its command ...
+    sent = np.array(stream.sent_log)
+    first = sent[0, 0]
+    matched, moving = 0, 0
+    for t_ask, t_answer, value in readings:
+        if t_ask < first + 3.0:
+            continue
+        window = sent[(sent[:, 0] <= t_answer) & (sent[:, 0] >= t_ask - 3.0)]
+        assert np.any(np.abs(window[:, 4] - value) <= 1e-6), f"FlightGear's nozzle at {value}: no packet in the last 3 s says that"
+        matched += 1
+        moving += 0.01 < abs(value) < 0.99
+    assert matched >= 10 and moving >= 3, (matched, moving)  # ... and FlightGear turns it as sent
+    print(f"\nreal FlightGear nozzle: {matched} readings of elevator-pos-norm matched a sent packet, "
+          f"{moving} strictly inside the limit")

@@ -117,7 +117,7 @@ class StreamSample:
     altitude_m: float  # CoM height above the ground
     vz_m_s: float  # up positive
     az_m_s2: float  # vertical acceleration, up positive
-    u_rad: float  # the gimbal angle (as the actuator delivered it), rad
+    u_rad: float  # the nozzle's gimbal angle (as the actuator delivered it), rad
     thrust_n: float
 
 
@@ -151,6 +151,11 @@ class PacketBuilder:
         self.g = scenario.sim.gravity_m_s2
         self.rho = density_lookup(offset_m=site.elevation_m)
 
+    def nozzle_norm(self, angle_rad: float) -> float:
+        """The nozzle angle as ``/surface-positions/elevator-pos-norm``: over the gimbal limit, in [-1, 1]
+        (the aircraft model turns its nozzle by that times the limit)."""
+        return max(-1.0, min(1.0, angle_rad / self.limit_rad))
+
     def packet(self, sample: StreamSample, *, wall_time_s: float | None = None) -> bytes:
         """The 408-byte packet for one sample, in FlightGear's units."""
         theta = sample.theta_rad
@@ -175,7 +180,7 @@ class PacketBuilder:
         flat[_I_TIME] = int(wall_time_s if wall_time_s is not None else time.time())
         # The gimbal deflection normalised to the gimbal's limit: the aircraft model turns the
         # nozzle by /surface-positions/elevator-pos-norm.
-        flat[_I_ELEV] = max(-1.0, min(1.0, sample.u_rad / self.limit_rad))
+        flat[_I_ELEV] = self.nozzle_norm(sample.u_rad)
         return PACKET.pack(*flat)
 
 
@@ -323,8 +328,9 @@ class FlightGearStream:
         self.pacer = Pacer(realtime_factor=realtime_factor)
         self.builder = PacketBuilder(scenario)
         self.stats = StreamStats()
-        #: (wall time, sim time, theta_rad as sent in float32, altitude MSL m), one per packet
-        self.sent_log: list[tuple[float, float, float, float]] = []
+        #: (wall time, sim time, theta_rad as sent in float32, altitude MSL m, elevator-pos-norm as
+        #: sent in float32, i.e. the nozzle angle over the gimbal limit), one per packet
+        self.sent_log: list[tuple[float, float, float, float, float]] = []
 
     def send(self, sample: StreamSample) -> None:
         deadline = self.pacer.wait_until(sample.t_s)
@@ -347,7 +353,8 @@ class FlightGearStream:
             st.last_deadline_error_s = now - deadline
             if now - deadline > st.late_threshold_s:
                 st.late_packets += 1
-        self.sent_log.append((now, sample.t_s, float(np.float32(sample.theta_rad)), self.builder.elevation_m + sample.altitude_m))
+        self.sent_log.append((now, sample.t_s, float(np.float32(sample.theta_rad)), self.builder.elevation_m + sample.altitude_m,
+                              float(np.float32(self.builder.nozzle_norm(sample.u_rad)))))
 
     def close(self) -> None:
         self.sock.close()
@@ -419,7 +426,7 @@ def stream_live(stream: FlightGearStream, flight) -> Callable[[int, float], None
         dt = flight.scenario.sim.control_period_s
         az = (vz - rec["vz_m_s"][i - 1]) / dt if i > 0 else 0.0
         stream.send(StreamSample(rec["t_s"][i], rec["theta_rad"][i], rec["q_rad_s"][i], rec["altitude_m"][i],
-                                 vz, az, rec["delta_rad"][i], rec["thrust_n"][i]))
+                                 vz, az, rec["nozzle_rad"][i], rec["thrust_n"][i]))
 
     return hook
 
