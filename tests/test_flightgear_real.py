@@ -48,8 +48,10 @@ def flightgear(tmp_path_factory):
         props.close()
 
 
-def test_flightgear_shows_what_we_send(flightgear, tmp_path):
-    s, fgh, props, port, log = flightgear
+def _fly_and_poll(s, port, tmp_path, read, every_s):
+    """Stream a paced flight of ``s`` to FlightGear while a thread calls ``read()`` every
+    ``every_s``; returns the outcome, the stream (its ``sent_log``) and the readings as
+    ``(time asked, time answered, value)``."""
     stream = FlightGearStream(f"127.0.0.1:{port}", s, realtime_factor=1.0)
     readings = []
     done = threading.Event()
@@ -57,9 +59,9 @@ def test_flightgear_shows_what_we_send(flightgear, tmp_path):
     def poll():
         while not done.is_set():
             t = time.perf_counter()
-            pitch, alt = (float(x) for x in props.get_many("/orientation/pitch-deg", "/position/altitude-ft"))
-            readings.append((t, time.perf_counter(), pitch, alt))
-            time.sleep(0.25)
+            value = read()
+            readings.append((t, time.perf_counter(), value))
+            time.sleep(every_s)
 
     thread = threading.Thread(target=poll, daemon=True)
     thread.start()
@@ -70,13 +72,20 @@ def test_flightgear_shows_what_we_send(flightgear, tmp_path):
         done.set()
         thread.join()
         stream.close()
+    return outcome, stream, readings
+
+
+def test_flightgear_shows_what_we_send(flightgear, tmp_path):
+    s, fgh, props, port, log = flightgear
+    outcome, stream, readings = _fly_and_poll(
+        s, port, tmp_path, lambda: [float(x) for x in props.get_many("/orientation/pitch-deg", "/position/altitude-ft")], 0.25)
     assert outcome.error is None
     sent = np.array(stream.sent_log)  # wall, sim t, theta_rad (float32), altitude MSL m
     assert len(sent) == 2000 and stream.stats.send_errors == 0
     first = sent[0, 0]
     matched = 0
     worst = (0.0, 0.0)
-    for t_ask, t_answer, pitch_deg, alt_ft in readings:
+    for t_ask, t_answer, (pitch_deg, alt_ft) in readings:
         if t_ask < first + 3.0:
             continue  # before FlightGear could have seen our first packets
         window = sent[(sent[:, 0] <= t_answer) & (sent[:, 0] >= t_ask - 3.0)]
@@ -113,26 +122,8 @@ def test_flightgear_turns_the_nozzle_we_send(flightgear, tmp_path):
     s = scenario_with(s0, simulation={"duration_s": 15.0}, command={"step_deg": 1.0},
                       controller={"kp": 6.3625, "ki": 27.919, "kd": 3.2617, "derivative_on": "measurement"},
                       actuator={"enabled": True, "lag_s": 0.1})
-    stream = FlightGearStream(f"127.0.0.1:{port}", s, realtime_factor=1.0)
-    readings = []
-    done = threading.Event()
-
-    def poll():
-        while not done.is_set():
-            t = time.perf_counter()
-            value = float(props.get("/surface-positions/elevator-pos-norm"))
-            readings.append((t, time.perf_counter(), value))
-            time.sleep(0.2)
-
-    thread = threading.Thread(target=poll, daemon=True)
-    thread.start()
-    try:
-        outcome = run_flight_test(s, tmp_path, plots=False, flightgear=stream)
-    finally:
-        time.sleep(0.5)
-        done.set()
-        thread.join()
-        stream.close()
+    outcome, stream, readings = _fly_and_poll(
+        s, port, tmp_path, lambda: float(props.get("/surface-positions/elevator-pos-norm")), 0.2)
     assert outcome.error is None
     tr = outcome.result.trace
     k = int(round(1.02 / s.sim.control_period_s))  # 20 ms after the step: 1 - exp(-0.2) of the way
