@@ -164,6 +164,7 @@ class Flight:
         self.wind = Wind(scenario.wind, reference_area_m2=scenario.vehicle.reference_area_m2,
                          dt_s=sim.physics_dt_s, n_steps=sim.n_samples * sim.substeps) if scenario.wind.enabled else None
         self._air = [0.0, 0.0]  # the air's velocity (w_x, w_z) over the current physics step, m/s
+        self._rho = atmosphere.density_lookup(offset_m=scenario.site.elevation_m)  # kg/m^3 at a CoM height
         self.recorder = _Recorder()
         self.on_sample = on_sample
         self._due_flag = [False]  # a list cell: the cheapest flag a closure can read
@@ -207,7 +208,7 @@ class Flight:
         sin = math.sin
         drag_on = s.sim.drag
         half_cd_a = 0.5 * s.vehicle.drag_coefficient * s.vehicle.reference_area_m2
-        rho = atmosphere.density_lookup(offset_m=s.site.elevation_m)  # density at MSL height
+        rho = self._rho
         # Disturbance torque. Steps and pulses are held over each physics step at their value at the
         # step's start (RK4's last stage sits at t+h: a jump there belongs to the next step); ramps,
         # continuous, are evaluated at the stage time. 1e-9 s puts an onset on the grid at its step.
@@ -274,7 +275,7 @@ class Flight:
         nozzle_now = [0.0]
         wind, air = self.wind, self._air
         actuator, sensor = self.actuator, self.sensor
-        rho = atmosphere.density_lookup(offset_m=s.site.elevation_m)
+        rho = self._rho
         quat = self.recorder.quat
 
         due = self._due_flag
