@@ -76,9 +76,13 @@ def _add_scenario_args(p: argparse.ArgumentParser, *, gains: bool = True) -> Non
     p.add_argument("--config", metavar="FILE.toml", help="scenario file (see assets/scenarios/)")
     p.add_argument("--scenario", metavar="NAME", help="built-in scenario from assets/scenarios/")
     if gains:
-        p.add_argument("--kp", type=_float, help="proportional gain (overrides the scenario)")
-        p.add_argument("--ki", type=_float, help="integral gain")
-        p.add_argument("--kd", type=_float, help="derivative gain")
+        _add_gain_args(p, "the scenario")
+
+
+def _add_gain_args(p: argparse.ArgumentParser, overrides: str) -> None:
+    p.add_argument("--kp", type=_float, help=f"proportional gain (overrides {overrides})")
+    p.add_argument("--ki", type=_float, help="integral gain")
+    p.add_argument("--kd", type=_float, help="derivative gain")
 
 
 # --------------------------------------------------------------------------------------------
@@ -220,22 +224,18 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     gains = dict(kp=args.kp, ki=args.ki, kd=args.kd)
     base = base.with_gains(**gains)
     cases = [rb.Case(c.name, c.scenario.with_gains(**gains)) for c in cases]
+    fidelity = rb.fidelity_cases(base) if args.set != "paper" else []
     if args.set == "fidelity":
-        cases = rb.fidelity_cases(base)
+        cases = fidelity
     elif args.set == "all":
-        cases = cases + rb.fidelity_cases(base)
+        cases = cases + fidelity
     out_dir = prepare_out_dir(args.out)
     results = rb.run_cases(cases, out_dir, recordings=not args.no_recordings)
     extra: dict = {}
     sweeps: list[st.SweepResult] = []
-    if args.set != "paper":
+    if fidelity:
         calm = st.verdicts(base)
-        fidelity_names = {c.name for c in rb.fidelity_cases(base)}
-        extra["fidelity_cases"] = {
-            r.case.name: {"fails": [k for k in st.REQUIREMENTS if r.result is not None and not r.result.verdict.as_dict()[k]],
-                          "newly_failed": [k for k in st.REQUIREMENTS if calm[k] and (r.result is None or not r.result.verdict.as_dict()[k])]}
-            for r in results if r.case.name in fidelity_names
-        }
+        extra["fidelity_cases"] = rb.fidelity_verdicts(results, calm, {c.name for c in fidelity})
         extra["base_verdicts"] = calm
         if not args.no_sweep:
             progress = None if args.json else (lambda line: print("  sweep: " + line, file=sys.stderr, flush=True))
@@ -433,9 +433,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--set", choices=("all", "paper", "fidelity"), default="all",
                    help="paper: the file's cases (default the paper's four); fidelity: the four fidelity cases and their "
                         "sweeps; all (default): both")
-    p.add_argument("--kp", type=_float, help="proportional gain for every case (overrides the file)")
-    p.add_argument("--ki", type=_float, help="integral gain")
-    p.add_argument("--kd", type=_float, help="derivative gain")
+    _add_gain_args(p, "the file, in every case")
     p.add_argument("--no-sweep", action="store_true",
                    help="skip the severity sweeps that find where each requirement breaks (about 3 min of flights)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")

@@ -205,6 +205,7 @@ class DrydenTurbulence:
         self.z1 = math.sqrt(0.5) * float(start[1])
         self.z2 = 0.5 * self.z1 + math.sqrt(0.125) * float(start[2])
         self._cache_key: tuple[float, float] | None = None
+        self._sigmas: tuple[float, float] | None = None  # (sigma_u, sigma_w) of the last step, m/s
 
     def _coefficients(self, r_u: float, r_w: float) -> tuple[float, ...]:
         a_u = math.exp(-r_u)
@@ -239,7 +240,7 @@ class DrydenTurbulence:
 
     def value(self, height_m: float | None = None) -> tuple[float, float]:
         """``(u_g, w_g)`` now, m/s (with the intensities of the last step, or of ``height_m``)."""
-        if height_m is not None or not hasattr(self, "_sigmas"):
+        if height_m is not None or self._sigmas is None:
             s_u, s_w, _, _ = dryden_scales(self.intensity, height_m or 0.0, self.scale)
         else:
             s_u, s_w = self._sigmas

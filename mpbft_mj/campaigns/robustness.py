@@ -193,15 +193,20 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True) -> l
     return results
 
 
-def newly_failed(result: CaseResult, reference: CaseResult | None) -> list[str] | None:
-    """The requirements ``result`` fails that ``reference`` (the same base without the case's
-    change) meets; None without a reference."""
-    if reference is None or reference.result is None or result.result is None:
-        return None
+def fidelity_verdicts(results: list[CaseResult], base_verdicts: Mapping[str, bool],
+                      names: set[str]) -> dict[str, dict[str, list[str]]]:
+    """For each case named in ``names``: the requirements it fails, and those of them that the
+    base scenario (``base_verdicts``, the same flight without the case's change) meets."""
     from .stress import REQUIREMENTS
 
-    mine, ref = result.result.verdict.as_dict(), reference.result.verdict.as_dict()
-    return [k for k in REQUIREMENTS if ref[k] and not mine[k]]
+    out = {}
+    for r in results:
+        if r.case.name not in names:
+            continue
+        v = r.result.verdict.as_dict() if r.result is not None else {k: False for k in REQUIREMENTS}
+        fails = [k for k in REQUIREMENTS if not v[k]]
+        out[r.case.name] = {"fails": fails, "newly_failed": [k for k in fails if base_verdicts[k]]}
+    return out
 
 
 def to_json(results: list[CaseResult]) -> dict[str, Any]:
