@@ -4,7 +4,7 @@ VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
 
-.PHONY: run test test-flightgear bench paper linear clean
+.PHONY: run test test-flightgear test-realtime bench paper linear clean
 
 $(STAMP): pyproject.toml
 	@$(PYTHON) -c 'import sys; sys.exit(0 if sys.version_info >= (3, 11) else "Python 3.11 or newer is needed (found " + sys.version.split()[0] + ")")'
@@ -23,6 +23,10 @@ test: $(STAMP)
 #   apt-get install flightgear xvfb dbus imagemagick
 test-flightgear: $(STAMP)
 	$(BIN)/python -m pytest -q --flightgear -m flightgear -s
+
+# Wall-clock assertions (the paced FlightGear stream's rate and jitter); run on an idle machine.
+test-realtime: $(STAMP)
+	$(BIN)/python -m pytest -q --realtime -m realtime -s
 
 bench: $(STAMP)
 	$(BIN)/mpbft bench

@@ -116,7 +116,26 @@ def bench_flightgear(scenario: Scenario, *, timing_s: float = 10.5) -> dict[str,
     }
     if timing_s > 0:
         out["loopback"] = loopback_timing(scenario, seconds=timing_s)
+        out["loopback_under_load"] = _under_load(lambda: loopback_timing(scenario, seconds=timing_s))
     return out
+
+
+def _under_load(measure: Any) -> Any:
+    """``measure()`` while one busy loop per core runs beside it (as on a shared CI machine)."""
+    import os
+    import subprocess
+    import sys
+
+    loops = [subprocess.Popen([sys.executable, "-c", "while 1: pass"]) for _ in range(os.cpu_count() or 1)]
+    try:
+        result = measure()
+    finally:
+        for p in loops:
+            p.kill()
+            p.wait()
+    if isinstance(result, dict):
+        result["busy_loops"] = len(loops)
+    return result
 
 
 def bench_campaign(*, runs: int = 500, workers: int = 2, batch_size: int = 250) -> dict[str, Any]:
@@ -245,9 +264,11 @@ def _format_campaign(c: dict[str, Any] | None) -> str:
 def _format_fg(fgr: dict[str, Any]) -> str:
     text = (f"FlightGear packets, unpaced, no listener: {fgr['packets']} packets in {fgr['build_and_send_s'] * 1e3:.1f} ms "
             f"= {fgr['send_to_flight_ratio']:.1%} of that flight's {fgr['flight_wall_s']:.3f} s simulation\n")
-    lb = fgr.get("loopback")
-    if lb and "rate_hz" in lb:
-        text += (f"FlightGear stream, paced, loopback receiver: {lb['received']}/{lb['sent']} packets over "
-                 f"{lb['seconds']:.2f} s, {lb['rate_hz']:.3f} Hz, interval jitter (std) {lb['interval_jitter_std_ms']:.3f} ms, "
-                 f"max interval {lb['interval_max_ms']:.2f} ms, drift at the end {lb['final_drift_ms']:+.3f} ms\n")
+    for key, label in (("loopback", "alone"), ("loopback_under_load", "beside busy loops")):
+        lb = fgr.get(key)
+        if lb and "rate_hz" in lb:
+            text += (f"FlightGear stream, paced, loopback receiver, {label}: {lb['received']}/{lb['sent']} packets over "
+                     f"{lb['seconds']:.2f} s, {lb['rate_hz']:.3f} Hz, interval jitter (std) "
+                     f"{lb['interval_jitter_std_ms']:.3f} ms, max interval {lb['interval_max_ms']:.2f} ms, drift at the end "
+                     f"{lb['final_drift_ms']:+.3f} ms; pacer priority {lb['priority']}\n")
     return text

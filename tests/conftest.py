@@ -34,12 +34,18 @@ def _no_leftover_callbacks():
 def pytest_addoption(parser):
     parser.addoption("--flightgear", action="store_true", default=False,
                      help="run the tests that start a real FlightGear (make test-flightgear)")
+    parser.addoption("--realtime", action="store_true", default=False,
+                     help="run the tests that assert wall-clock figures (make test-realtime; needs an idle machine)")
 
 
 def pytest_collection_modifyitems(config, items):
-    if config.getoption("--flightgear"):
-        return
-    skip = pytest.mark.skip(reason="needs a real FlightGear: run `make test-flightgear` (apt-get install flightgear xvfb dbus)")
+    skips = {
+        "flightgear": (config.getoption("--flightgear"), "needs a real FlightGear: run `make test-flightgear` "
+                                                         "(apt-get install flightgear xvfb dbus)"),
+        "realtime": (config.getoption("--realtime"), "asserts wall-clock timing: run `make test-realtime` on an "
+                                                     "idle machine (or see `mpbft bench`)"),
+    }
     for item in items:
-        if "flightgear" in item.keywords:
-            item.add_marker(skip)
+        for marker, (wanted, reason) in skips.items():
+            if marker in item.keywords and not wanted:
+                item.add_marker(pytest.mark.skip(reason=reason))

@@ -159,18 +159,79 @@ def test_realtime_factor_must_be_positive(capsys):
     assert info.value.code == 2
 
 
-def test_pacer_uses_absolute_deadlines():
-    pacer = fg.Pacer(realtime_factor=4.0)
+class _FakeClock:
+    """A wall clock that moves only when slept on or spun on (each read advances it by ``tick``)."""
+
+    def __init__(self, t0: float = 100.0, tick: float = 1e-5, oversleep: float = 0.0) -> None:
+        self.t, self.tick, self.oversleep = t0, tick, oversleep
+        self.sleeps: list[float] = []
+
+    def __call__(self) -> float:
+        self.t += self.tick
+        return self.t
+
+    def sleep(self, s: float) -> None:
+        self.sleeps.append(s)
+        self.t += s + self.oversleep
+
+
+def test_pacer_deadlines_are_absolute_on_an_injected_clock():
+    clock = _FakeClock()
+    pacer = fg.Pacer(realtime_factor=4.0, clock=clock, sleep=clock.sleep, realtime_priority=False)
     t0 = pacer.wait_until(0.0)
     deadlines = [pacer.wait_until(0.02 * k) for k in range(1, 21)]
-    # deadline k is t0 + k * 20 ms / 4 exactly: no accumulation of per-step errors
-    np.testing.assert_allclose(np.array(deadlines) - t0, 0.005 * np.arange(1, 21), atol=1e-12)
-    assert time.perf_counter() - t0 >= 0.1
+    # deadline k is t0 + k * 20 ms / 4, computed from the start, not from the previous wait
+    np.testing.assert_allclose(np.array(deadlines) - t0, 0.005 * np.arange(1, 21), rtol=0, atol=1e-12)
+    # it sleeps to within spin_s of each deadline and spins the rest: never past the deadline
+    assert all(s <= 0.005 - pacer.spin_s + 1e-12 for s in clock.sleeps) and len(clock.sleeps) == 20
+    assert clock.t >= deadlines[-1] and clock.t - deadlines[-1] < 2 * clock.tick
 
 
-@pytest.mark.slow
+def test_pacer_a_late_packet_does_not_shift_the_next_deadlines():
+    clock = _FakeClock()
+    pacer = fg.Pacer(realtime_factor=1.0, clock=clock, sleep=clock.sleep, realtime_priority=False)
+    t0 = pacer.wait_until(0.0)
+    pacer.wait_until(0.02)
+    clock.t += 0.05  # the simulation stalls for 50 ms: packets 2 and 3 are late
+    late = [pacer.wait_until(0.02 * k) for k in (2, 3)]
+    assert late == [pytest.approx(t0 + 0.04, abs=1e-12), pytest.approx(t0 + 0.06, abs=1e-12)]
+    assert len(clock.sleeps) == 1  # no sleep for a deadline already past
+    # packet 4 is due on its own slot again (t0 + 80 ms), not 20 ms after the late ones
+    assert pacer.wait_until(0.08) == pytest.approx(t0 + 0.08, abs=1e-12)
+
+
+def test_pacer_oversleep_is_absorbed_by_the_spin_window():
+    # A sleep that wakes 0.5 ms late still meets the deadline when the spin window is 1 ms.
+    clock = _FakeClock(oversleep=0.0005)
+    pacer = fg.Pacer(realtime_factor=1.0, clock=clock, sleep=clock.sleep, realtime_priority=False)
+    t0 = pacer.wait_until(0.0)
+    for k in range(1, 11):
+        d = pacer.wait_until(0.02 * k)
+        assert d == pytest.approx(t0 + 0.02 * k, abs=1e-12)
+        assert clock.t - d < 2 * clock.tick  # left the spin right at the deadline
+
+
+def test_pacer_unpaced_never_waits():
+    clock = _FakeClock()
+    pacer = fg.Pacer(realtime_factor=None, clock=clock, sleep=clock.sleep)
+    for k in range(5):
+        pacer.wait_until(k * 10.0)
+    assert clock.sleeps == [] and pacer.priority == "normal"
+
+
+def test_stream_to_loopback_binds_to_loopback_only():
+    stream = fg.FlightGearStream("127.0.0.1:5502", Scenario(), realtime_factor=None)
+    try:
+        assert stream.sock.getsockname()[0] == "127.0.0.1"
+    finally:
+        stream.close()
+
+
+@pytest.mark.realtime
 def test_loopback_rate_is_50_hz_with_low_jitter_and_no_drift():
-    # 10.5 s of paced sending to a loopback receiver that timestamps each arrival.
+    # Wall-clock figures: run by `make test-realtime` (and measured by `mpbft bench`), not by
+    # `make test`, whose machine is shared. 10.5 s of paced sending to a loopback receiver that
+    # timestamps each arrival.
     t = fg.loopback_timing(Scenario(), seconds=10.5)
     assert t["received"] == t["sent"] == 526 and t["seconds"] >= 10.0
     assert t["rate_hz"] == pytest.approx(50.0, rel=0.01)

@@ -13,9 +13,12 @@ heading: the direction of the simulation's x (downrange) axis.
 
 from __future__ import annotations
 
+import ipaddress
 import math
+import os
 import socket
 import struct
+import sys
 import time
 from dataclasses import dataclass, field
 from typing import Callable, Iterator, Sequence
@@ -236,6 +239,8 @@ def parse_address(text: str, *, default_port: int = 5502) -> tuple[str, int]:
         info = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
     except socket.gaierror as exc:
         raise ConfigError(f"--flightgear {text!r}: cannot resolve host {host!r} ({exc.strerror})") from None
+    except (UnicodeError, ValueError, OSError) as exc:  # not a valid IDNA name, a NUL, too long...
+        raise ConfigError(f"--flightgear {text!r}: {host!r} is not a valid host name ({exc})") from None
     return info[0][4][0], port
 
 
@@ -281,21 +286,41 @@ class Pacer:
     """Absolute deadlines: packet ``k`` is due at ``start + k * period / realtime_factor`` (wall
     clock), so an occasional late packet never shifts the ones after it (no drift).
 
-    ``realtime_factor`` > 1 runs faster than real time; ``None`` disables pacing.
+    ``realtime_factor`` > 1 runs faster than real time; ``None`` disables pacing. The wait sleeps
+    to within ``spin_s`` of the deadline and spins the rest (a sleep alone wakes up to a
+    millisecond late). ``clock`` and ``sleep`` are injectable (seconds), so the deadline arithmetic
+    can be tested exactly without a wall clock.
+
+    With ``realtime_priority`` (the default) the waiting thread asks the kernel for real-time
+    scheduling (``SCHED_FIFO``) while it waits and sends, and drops back afterwards, so that other
+    work on a busy machine does not delay its wake-up; where that is not permitted it waits at
+    normal priority (``priority`` says which it got).
     """
 
-    def __init__(self, *, realtime_factor: float | None = 1.0, spin_s: float = 0.0015) -> None:
+    def __init__(self, *, realtime_factor: float | None = 1.0, spin_s: float = 0.001,
+                 clock: Callable[[], float] = time.perf_counter, sleep: Callable[[float], None] = time.sleep,
+                 realtime_priority: bool = True) -> None:
         if realtime_factor is not None and not (math.isfinite(realtime_factor) and realtime_factor > 0):
             raise ConfigError(f"--realtime-factor {realtime_factor!r}: must be a positive number")
         self.factor = realtime_factor
         self.spin_s = spin_s
+        self.clock, self.sleep = clock, sleep
         self.start_wall_s: float | None = None
         self.start_sim_s = 0.0
+        self._want_rt = realtime_priority and realtime_factor is not None and hasattr(os, "sched_setscheduler")
+        self.priority = "normal"
+
+    def deadline(self, sim_t_s: float) -> float | None:
+        """The wall-clock deadline of simulated time ``sim_t_s`` (None before the first wait or unpaced)."""
+        if self.factor is None or self.start_wall_s is None:
+            return None
+        return self.start_wall_s + (sim_t_s - self.start_sim_s) / self.factor
 
     def wait_until(self, sim_t_s: float) -> float:
         """Block until the wall-clock deadline of simulated time ``sim_t_s``; returns the deadline
-        (or now, unpaced)."""
-        now = time.perf_counter()
+        (or now, unpaced, and on the first call, which starts the clock)."""
+        clock = self.clock
+        now = clock()
         if self.factor is None:
             return now
         if self.start_wall_s is None:
@@ -304,10 +329,29 @@ class Pacer:
         deadline = self.start_wall_s + (sim_t_s - self.start_sim_s) / self.factor
         remaining = deadline - now
         if remaining > self.spin_s:
-            time.sleep(remaining - self.spin_s)
-        while time.perf_counter() < deadline:  # the last ~1.5 ms: spin for sub-ms accuracy
+            self.sleep(remaining - self.spin_s)
+        while clock() < deadline:  # the last millisecond: spin for sub-ms accuracy
             pass
         return deadline
+
+    def __enter__(self) -> "Pacer":
+        """Real-time scheduling for the wait and the send that follows it (see the class doc)."""
+        if self._want_rt:
+            try:
+                self._saved = (os.sched_getscheduler(0), os.sched_getparam(0))
+                os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(_RT_PRIORITY))
+                self.priority = "realtime (SCHED_FIFO)"
+            except (OSError, AttributeError):  # not permitted here: wait at normal priority from now on
+                self._want_rt = False
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        if self._want_rt:
+            policy, param = self._saved
+            os.sched_setscheduler(0, policy, param)
+
+
+_RT_PRIORITY = 10  # low among real-time priorities: above every normal process, below the kernel's own
 
 
 class FlightGearStream:
@@ -324,6 +368,9 @@ class FlightGearStream:
         self.period_s = period_s
         family = socket.AF_INET6 if ":" in self.host else socket.AF_INET
         self.sock = socket.socket(family, socket.SOCK_DGRAM)
+        if ipaddress.ip_address(self.host.split("%")[0]).is_loopback:
+            # nothing leaves the machine: do not listen on every interface for the (ignored) replies
+            self.sock.bind(("::1" if family == socket.AF_INET6 else "127.0.0.1", 0))
         self.sock.setblocking(False)
         self.pacer = Pacer(realtime_factor=realtime_factor)
         self.builder = PacketBuilder(scenario)
@@ -333,14 +380,15 @@ class FlightGearStream:
         self.sent_log: list[tuple[float, float, float, float, float]] = []
 
     def send(self, sample: StreamSample) -> None:
-        deadline = self.pacer.wait_until(sample.t_s)
-        t_build = time.perf_counter()
-        packet = self.builder.packet(sample)
-        now = time.perf_counter()
-        try:
-            self.sock.sendto(packet, (self.host, self.port))
-        except OSError:  # ECONNREFUSED from an ICMP reply, ENOBUFS, EAGAIN...: count and go on
-            self.stats.send_errors += 1
+        with self.pacer:
+            deadline = self.pacer.wait_until(sample.t_s)
+            t_build = time.perf_counter()
+            packet = self.builder.packet(sample)
+            now = time.perf_counter()
+            try:
+                self.sock.sendto(packet, (self.host, self.port))
+            except OSError:  # ECONNREFUSED from an ICMP reply, ENOBUFS, EAGAIN...: count and go on
+                self.stats.send_errors += 1
         st = self.stats
         st.build_and_send_s += time.perf_counter() - t_build
         st.packets_sent += 1
@@ -368,14 +416,28 @@ def loopback_timing(scenario: Scenario, *, seconds: float = 10.5) -> dict[str, f
     rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     rx.bind(("127.0.0.1", 0))
     rx.settimeout(0.5)
+    # The kernel's arrival stamp where there is one (Linux SO_TIMESTAMPNS): it measures the stream,
+    # not how soon this receiver thread got the CPU back on a busy machine.
+    stamp_opt = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswith("linux") else None)
+    try:
+        rx.setsockopt(socket.SOL_SOCKET, stamp_opt, 1)
+        kernel_stamps = stamp_opt is not None
+    except (OSError, TypeError):
+        kernel_stamps = False
     arrivals: list[float] = []
     stop = threading.Event()
 
     def receive() -> None:
         while not stop.is_set():
             try:
-                rx.recv(1024)
-                arrivals.append(time.perf_counter())
+                if kernel_stamps:
+                    _data, anc, _flags, _addr = rx.recvmsg(1024, socket.CMSG_SPACE(16))
+                    sec, nsec = next((struct.unpack("qq", d[:16]) for lvl, typ, d in anc
+                                      if lvl == socket.SOL_SOCKET and typ == stamp_opt), (0, -1))
+                    arrivals.append(sec + nsec * 1e-9 if nsec >= 0 else time.time())
+                else:
+                    rx.recv(1024)
+                    arrivals.append(time.perf_counter())
             except socket.timeout:
                 pass
 
@@ -407,6 +469,8 @@ def loopback_timing(scenario: Scenario, *, seconds: float = 10.5) -> dict[str, f
         "interval_max_ms": float(iv.max() * 1e3),
         "final_drift_ms": float(drift[-1] * 1e3),
         "late_packets": stream.stats.late_packets,
+        "priority": stream.pacer.priority,
+        "arrival_stamps": "kernel (SO_TIMESTAMPNS)" if kernel_stamps else "receiver thread",
     }
 
 
