@@ -398,7 +398,8 @@ class Flight:
         floor = sc.vehicle.mass_kg - sc.engine.propellant_kg
         thrust_cell, mass_cell, off = self._thrust, self._mass, self._engine_off
         landing = sc.mode == "landing"
-        rocket_geoms = np.array(self.rocket.geom_ids)
+        full_state = mujoco.mjtState.mjSTATE_INTEGRATION
+        before = np.empty(mujoco.mj_stateSize(model, full_state))  # the state at the start of a watched step
         stop_k: int | None = None
         events = self.events
         wall0 = time.perf_counter()
@@ -416,12 +417,18 @@ class Flight:
                     model.body_mass[body] = m_mid
                     model.body_inertia[body] = inertia0 * (m_mid / mass0)
                     model.dof_M0[dofs] = m0_diag * (m_mid / mass0)
-                if track_step:
+                watch = landing and not contact_off and "touchdown" not in events
+                if track_step or watch:
                     for j in range(sub):
                         t_step = step_start[0] = (k * sub + j) * h
                         if wind is not None:  # the air over this step, from the state at its start
                             air[0], air[1] = wind.sample(t_step, qpos.item(iz), qvel.item(izv))
+                        if watch:
+                            mujoco.mj_getState(model, d, before, full_state)
                         step(model, d)
+                        if watch and self._contact_gap_m(d.qpos) <= 0.0:
+                            self._first_contact(before, k, stop_k)
+                            watch = False
                 else:
                     for _ in range(sub):
                         step(model, d)
@@ -436,7 +443,7 @@ class Flight:
                     model.opt.disableflags = flags0
                     contact_off = False
                 if landing and not contact_off:
-                    stop_k = self._touchdown(k, expected, rocket_geoms, stop_k)
+                    stop_k = self._after_touchdown(k, expected, stop_k)
                 if on_sample is not None:
                     on_sample(k, expected)
             _raise_on_warning(d)
@@ -460,33 +467,102 @@ class Flight:
         trace.events = dict(self.events)
         return trace
 
-    def _touchdown(self, k: int, t_s: float, rocket_geoms: np.ndarray, stop_k: int | None) -> int | None:
-        """Landing: note the first ground contact (state, propellant), cut the engine, and end the
-        run ``settle_s`` later, or at once if the vehicle tips over. Returns the sample to stop at."""
-        d, s, r = self.data, self.scenario, self.rocket
-        td = s.touchdown
-        theta = d.qpos.item(r.pitch_qpos)
+    # -- touchdown ---------------------------------------------------------------------------
+
+    def _contact_pairs(self) -> tuple[mujoco.MjData, tuple[tuple[int, int], ...]]:
+        """A scratch MjData for kinematics, and the (ground geom, vehicle geom) pairs that can collide."""
+        if not hasattr(self, "_scratch"):
+            m = self.model
+            mine = [g for g in self.rocket.geom_ids if m.geom_contype[g] or m.geom_conaffinity[g]]
+            ground = [g for g in range(m.ngeom) if m.geom_bodyid[g] == 0 and (m.geom_contype[g] or m.geom_conaffinity[g])]
+            pairs = tuple((a, b) for a in ground for b in mine
+                          if (m.geom_contype[a] & m.geom_conaffinity[b]) or (m.geom_contype[b] & m.geom_conaffinity[a]))
+            self._scratch = mujoco.MjData(m)
+            self._pairs = pairs
+        return self._scratch, self._pairs
+
+    def _contact_gap_m(self, qpos: np.ndarray) -> float:
+        """The smallest signed distance between the vehicle's contact geoms and the ground at the
+        configuration ``qpos``, m (negative: they overlap). Kinematics only, on a scratch MjData."""
+        scratch, pairs = self._contact_pairs()
+        scratch.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, scratch)
+        return min((mujoco.mj_geomDistance(self.model, scratch, a, b, 10.0, None) for a, b in pairs), default=10.0)
+
+    def _first_contact(self, before: np.ndarray, k: int, stop_k: int | None) -> None:
+        """Record the state at the moment of first contact, within the physics step that just ended.
+
+        The step that crossed the ground may already carry contact forces (RK4's later stages see
+        the feet below the ground), so the state after it is not the impact state. The step is flown
+        again from its start with contact disabled, which gives the free-flight end state; the
+        motion over the step is the cubic Hermite interpolant of the two ends (positions and
+        velocities: fourth-order accurate in the step), and the contact instant is the root of the
+        ground gap along it (bisection to 1e-12 of a step). Then the real state is put back, so the
+        flight itself is unchanged.
+        """
+        m, d, r, s = self.model, self.data, self.rocket, self.scenario
+        kind = mujoco.mjtState.mjSTATE_INTEGRATION
+        after = np.empty_like(before)
+        mujoco.mj_getState(m, d, after, kind)
+        mujoco.mj_setState(m, d, before, kind)
+        q0, v0, t0 = d.qpos.copy(), d.qvel.copy(), float(d.time)
+        flags = m.opt.disableflags
+        m.opt.disableflags = flags | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        try:
+            mujoco.mj_step(m, d)
+        finally:
+            m.opt.disableflags = flags
+        q1, v1, h = d.qpos.copy(), d.qvel.copy(), float(d.time) - t0
+        mujoco.mj_setState(m, d, after, kind)
+
+        def pos(x: float) -> np.ndarray:
+            h00, h10, h01, h11 = 2 * x**3 - 3 * x**2 + 1, x**3 - 2 * x**2 + x, -2 * x**3 + 3 * x**2, x**3 - x**2
+            return h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
+
+        def vel(x: float) -> np.ndarray:
+            d00, d10, d01, d11 = 6 * x**2 - 6 * x, 3 * x**2 - 4 * x + 1, -6 * x**2 + 6 * x, 3 * x**2 - 2 * x
+            return (d00 * q0 + d01 * q1) / h + d10 * v0 + d11 * v1
+
+        lo, hi = 0.0, 1.0
+        if self._contact_gap_m(q0) <= 0.0:  # already touching at the start of the step
+            hi = 0.0
+        else:
+            while hi - lo > 1e-12:
+                mid = 0.5 * (lo + hi)
+                if self._contact_gap_m(pos(mid)) > 0.0:
+                    lo = mid
+                else:
+                    hi = mid
+        qc, vc = pos(hi), vel(hi)
+        t_c = t0 + hi * h
+        theta, q = float(qc[r.pitch_qpos]), float(vc[r.pitch_dof])
+        isp_g0 = s.engine.isp_s * STANDARD_GRAVITY_M_S2
+        burnt = (t_c - k * s.sim.control_period_s) * self._thrust[0] / isp_g0 if isp_g0 > 0 else 0.0
+        mass = max(self._mass[0] - burnt, s.vehicle.mass_kg - s.engine.propellant_kg)  # at the contact instant
+        self.events["touchdown"] = {
+            "time_s": t_c,
+            "vertical_speed_m_s": float(vc[r.altitude_dof]),
+            # planar model: the CoM does not move sideways; the feet do, by q times their lever arm
+            "lateral_speed_m_s": abs(q) * r.foot_depth_m,
+            "tilt_deg": math.degrees(theta),
+            "tilt_rate_deg_s": math.degrees(q),
+            "mass_kg": mass,
+            "propellant_used_kg": s.vehicle.mass_kg - mass,
+        }
+
+    def _after_touchdown(self, k: int, t_s: float, stop_k: int | None) -> int | None:
+        """Landing, after each control period: once the first contact is recorded, cut the engine
+        and end the run ``settle_s`` later, or at once if the vehicle tips over. Returns the sample
+        to stop at."""
+        s, td = self.scenario, self.scenario.touchdown
         if "touchdown" not in self.events:
-            if d.ncon == 0:
-                return stop_k
-            hit = np.isin(d.contact.geom1[: d.ncon], rocket_geoms) | np.isin(d.contact.geom2[: d.ncon], rocket_geoms)
-            if not hit.any():
-                return stop_k
-            q = d.qvel.item(r.pitch_dof)
-            self.events["touchdown"] = {
-                "time_s": t_s,
-                "vertical_speed_m_s": d.qvel.item(r.altitude_dof),
-                # planar model: the CoM does not move sideways; the feet do, by q times their lever arm
-                "lateral_speed_m_s": abs(q) * r.foot_depth_m,
-                "tilt_deg": math.degrees(theta),
-                "tilt_rate_deg_s": math.degrees(q),
-                "mass_kg": self._mass[0],
-                "propellant_used_kg": s.vehicle.mass_kg - self._mass[0],
-            }
-            if s.engine.cutoff_at_touchdown:
+            return stop_k
+        if stop_k is None:
+            if s.engine.cutoff_at_touchdown and "engine_cutoff_s" not in self.events:
                 self._engine_off[0] = True
                 self.events["engine_cutoff_s"] = t_s
             return k + 1 + int(round(td.settle_s / s.sim.control_period_s))
+        theta = self.data.qpos.item(self.rocket.pitch_qpos)
         if abs(math.degrees(theta)) > td.tip_over_deg and "tipped_over_s" not in self.events:
             self.events["tipped_over_s"] = t_s
             self.events["end"] = "tipped over"

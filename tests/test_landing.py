@@ -69,9 +69,14 @@ def test_default_landing_touches_down_within_the_limits():
     assert abs(td["vertical_speed_m_s"]) <= lim.max_vertical_speed_m_s and abs(td["tilt_deg"]) <= lim.max_tilt_deg
     # touched down on the feet: the CoM rests at the foot depth
     assert tr.altitude_m[-1] == pytest.approx(3.15, abs=0.06)
-    assert tr.thrust_n[-1] == 0.0 and tr.events["engine_cutoff_s"] == pytest.approx(td["time_s"])
+    # the engine stops at the first control sample after the contact instant
+    dt = tr.scenario.sim.control_period_s
+    assert tr.thrust_n[-1] == 0.0 and 0.0 <= tr.events["engine_cutoff_s"] - td["time_s"] <= dt + 1e-12
     assert 0 < td["propellant_used_kg"] < 700.0
-    assert tr.mass_kg[-1] == pytest.approx(landing().vehicle.mass_kg - td["propellant_used_kg"])
+    # the mass at contact; the engine burns on to the end of that control period, then stops
+    mass_at_contact = landing().vehicle.mass_kg - td["propellant_used_kg"]
+    burn_per_period = dt * tr.thrust_n.max() / (landing().engine.isp_s * STANDARD_GRAVITY_M_S2)
+    assert 0.0 <= mass_at_contact - tr.mass_kg[-1] <= burn_per_period
 
 
 def test_pitch_terms_follow_the_actual_thrust():
@@ -169,3 +174,93 @@ def test_robustness_sets_refuse_landings_and_replay_shows_the_stored_touchdown(t
     assert main(["replay", str(tmp_path / "l" / "run.rrd"), "--metrics"]) == 0
     out = capsys.readouterr().out
     assert "touchdown" in out and "passed: True" in out
+
+
+def _impact(tr) -> dict:
+    assert "touchdown" in tr.events, "the vehicle never touched the ground"
+    return tr.events["touchdown"]
+
+
+def test_engine_off_impact_speed_is_scored_at_first_contact_against_the_closed_form():
+    # No propellant, no drag, upright: free fall from h0 at v0 until the feet (foot_depth below the
+    # CoM) reach the ground: v = -sqrt(v0^2 + 2 g (h0 - foot_depth)) exactly. The contact force
+    # must not have braked the reported speed (before the fix it was read after the contact step).
+    s = landing(engine={"propellant_kg": 0.0}, initial={"altitude_m": 60.0, "vertical_speed_m_s": -30.0, "pitch_deg": 0.0},
+                simulation={"drag": False, "duration_s": 10.0})
+    tr = fly(s)
+    from mpbft_mj.model import build
+
+    depth = build(s).foot_depth_m
+    g, v0, h0 = s.sim.gravity_m_s2, s.initial.vertical_speed_m_s, s.initial.altitude_m
+    v_closed = -math.sqrt(v0**2 + 2 * g * (h0 - depth))
+    t_closed = (-v0 - math.sqrt(v0**2 + 2 * g * (h0 - depth))) / -g
+    td = _impact(tr)
+    # 1e-3 m/s is the bound; the Hermite interpolant over a 1 ms step of a parabola is exact,
+    # so only round-off and the 1e-12 bisection remain.
+    assert td["vertical_speed_m_s"] == pytest.approx(v_closed, abs=1e-3)
+    assert td["time_s"] == pytest.approx(t_closed, abs=1e-6)
+
+
+def test_engine_off_impact_with_drag_matches_scipy_at_first_contact():
+    # Drag on (US76 density, as the bench), no thrust: scipy integrates Eq. 1 to the event at which
+    # the feet reach the ground (85 m/s class impact from 400 m).
+    s = landing(engine={"propellant_kg": 0.0}, initial={"altitude_m": 400.0, "vertical_speed_m_s": -60.0, "pitch_deg": 0.0},
+                simulation={"duration_s": 20.0})
+    tr = fly(s)
+    from mpbft_mj.model import build
+
+    depth = build(s).foot_depth_m
+    v = s.vehicle
+
+    def rhs(_t, x):
+        rho = atmosphere.density_kg_m3(x[0] + s.site.elevation_m)
+        return [x[1], -s.sim.gravity_m_s2 - 0.5 * rho * x[1] * abs(x[1]) * v.drag_coefficient * v.reference_area_m2 / v.mass_kg]
+
+    def ground(_t, x):
+        return x[0] - depth
+
+    ground.terminal, ground.direction = True, -1
+    sol = solve_ivp(rhs, (0, 20.0), [400.0, -60.0], events=ground, rtol=1e-12, atol=1e-12)
+    td = _impact(tr)
+    assert td["vertical_speed_m_s"] == pytest.approx(sol.y_events[0][0][1], abs=1e-3)
+    assert td["time_s"] == pytest.approx(sol.t_events[0][0], abs=1e-5)
+    assert td["vertical_speed_m_s"] < -60.0
+
+
+def test_powered_impact_with_mass_depletion_matches_scipy_at_first_contact():
+    # The throttle law asks for more than max_thrust_n all the way down (the vehicle sinks faster
+    # than the profile), so the thrust is max_thrust_n, constant; the mass falls by T/(Isp g0).
+    # scipy integrates the same equations (no drag) to the contact event. The bench carries the
+    # mid-period mass over each 1 ms control period: second order, far below 1e-3 m/s here.
+    isp, thrust = 250.0, 20000.0
+    s = landing(engine={"isp_s": isp, "max_thrust_n": thrust, "min_thrust_n": thrust - 1.0, "propellant_kg": 700.0},
+                initial={"altitude_m": 100.0, "vertical_speed_m_s": -40.0, "pitch_deg": 0.0},
+                simulation={"drag": False, "duration_s": 10.0})
+    tr = fly(s)
+    td = _impact(tr)
+    k_td = int(np.searchsorted(tr.t_s, td["time_s"]))
+    assert np.all(tr.thrust_n[:k_td] == thrust)
+    from mpbft_mj.model import build
+
+    depth = build(s).foot_depth_m
+    c = isp * STANDARD_GRAVITY_M_S2
+
+    def rhs(_t, x):
+        return [x[1], thrust / x[2] - s.sim.gravity_m_s2, -thrust / c]
+
+    def ground(_t, x):
+        return x[0] - depth
+
+    ground.terminal, ground.direction = True, -1
+    sol = solve_ivp(rhs, (0, 10.0), [100.0, -40.0, s.vehicle.mass_kg], events=ground, rtol=1e-12, atol=1e-12)
+    assert td["vertical_speed_m_s"] == pytest.approx(sol.y_events[0][0][1], abs=1e-3)
+    assert td["time_s"] == pytest.approx(sol.t_events[0][0], abs=1e-5)
+
+
+def test_a_hard_landing_over_the_limit_fails():
+    # The case: touchdown_speed_m_s = 2.65 hits at about 3.05 m/s, over the 3 m/s limit; read
+    # after the contact step it was 2.80 m/s and passed.
+    s = landing(engine={"touchdown_speed_m_s": 2.65})
+    r = evaluate_vertical(fly(s))
+    assert abs(r.touchdown["vertical_speed_m_s"]) > 3.0
+    assert not r.checks["vertical_speed"] and not r.passed
