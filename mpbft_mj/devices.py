@@ -3,13 +3,27 @@
 Both are off by default (``enabled = false``), and then the flight is exactly the ideal one.
 
 **Actuator** (the thrust-vector servo), evaluated once per control sample on the controller's
-command ``u`` (rad), output the gimbal angle ``delta`` (rad) held until the next sample. In order:
-failure (zero / hardover / stuck from ``failure_time_s``), transport delay (whole control periods),
-deadband, backlash (hysteresis), bias, rate limit, position limit, then the servo dynamics: a
-first-order lag ``tau delta' = c - delta`` or a second-order servo (``wn``, ``zeta``), each advanced by
-its exact solution over the period with the input held (zero-order hold); the plant gets the servo's
-average angle over the period, so the loop keeps an exact sampled-data linear model. ``saturated`` tells the PID's anti-windup when the command is beyond
-what the actuator can deliver.
+command ``u`` (rad), output the gimbal angle ``delta`` (rad) held until the next sample. Its stages
+run in the order of JSBSim's ``FGActuator::Run()``, each only when configured:
+
+1. failure on the input: ``zero`` forces it to 0, ``hardover`` to the travel limit on the side of
+   the command; ``stuck``
+   skips stages 2-7 and holds the previous output;
+2. servo dynamics: a first-order lag ``tau delta' = u - delta`` or a second-order servo (``wn``,
+   ``zeta``), advanced by its exact solution over the period with the input held (zero-order
+   hold). The stage's output is the servo's *average* angle over the coming period, which keeps the
+   torque impulse of the continuous servo and so an exact sampled-data linear model of the loop
+   (JSBSim discretises the same lag with Tustin's rule; the two agree to second order in the
+   period);
+4. rate limit: at most ``rate * T`` from the previous output of this stage;
+5. deadband of full width ``w``: 0 within ``+/- w/2``, shifted by ``w/2`` outside;
+6. hysteresis (backlash) of full width ``w``: the output moves only once the input has moved
+   ``w/2`` past it;
+7. bias;
+8. clip to the position limit.
+
+``saturated`` tells the PID's anti-windup when the rate limit or the clip kept the output from
+following (the direction in which it could not follow).
 
 **Sensor**, evaluated at each control sample on the true pitch and rate, updating at its own sample
 period (a whole multiple of the control period) and holding in between: bias, random-walk drift
@@ -37,9 +51,9 @@ def servo_matrices(cfg: ActuatorConfig, period_s: float) -> tuple[np.ndarray, np
         wn, z = cfg.natural_frequency_rad_s, cfg.damping_ratio
         a = np.array([[0.0, 1.0], [-wn * wn, -2.0 * z * wn]])
         b = np.array([[0.0], [wn * wn]])
-    elif cfg.lag_s > 0:
-        a = np.array([[-1.0 / cfg.lag_s]])
-        b = np.array([[1.0 / cfg.lag_s]])
+    elif cfg.lag_time_constant_s > 0:
+        a = np.array([[-1.0 / cfg.lag_time_constant_s]])
+        b = np.array([[1.0 / cfg.lag_time_constant_s]])
     else:
         return None
     n = a.shape[0]
@@ -53,6 +67,10 @@ def servo_matrices(cfg: ActuatorConfig, period_s: float) -> tuple[np.ndarray, np
     return ad, bd, cm[:1], dm[:1]
 
 
+#: Hard-over angle without a position limit, rad.
+HARDOVER_DEFAULT_RAD = math.radians(10.0)
+
+
 class Actuator:
     """The servo of :class:`ActuatorConfig`, sampled at ``period_s``. Call :meth:`update` once per
     control sample with the command (rad); it returns the gimbal angle (rad) for the next period."""
@@ -63,63 +81,86 @@ class Actuator:
         self.delay_n = int(round(cfg.delay_s / period_s))
         self.rate = math.radians(cfg.rate_limit_deg_s) * period_s if cfg.rate_limit_deg_s > 0 else math.inf
         self.limit = math.radians(cfg.position_limit_deg) if cfg.position_limit_deg > 0 else math.inf
-        self.dead = math.radians(cfg.deadband_deg)
-        self.play = math.radians(cfg.backlash_deg)
+        self.half_dead = 0.5 * math.radians(cfg.deadband_width_deg)
+        self.half_hyst = 0.5 * math.radians(cfg.hysteresis_width_deg)
         self.bias = math.radians(cfg.bias_deg)
         self.servo = servo_matrices(cfg, period_s)
         self.reset()
 
     def reset(self) -> None:
         self.queue: deque[float] = deque([0.0] * self.delay_n)
-        self.out_play = 0.0  # backlash output
-        self.slewed = 0.0  # rate-limited command
+        self.hyst_out = 0.0  # previous output of the hysteresis stage
+        self.rate_out = 0.0  # previous output of the rate-limit stage
         self.x = np.zeros(0 if self.servo is None else self.servo[0].shape[0])
         self.delta = 0.0
         self.saturated = 0  # +1 / -1 when the command exceeds what can be delivered
-        self.k = 0
 
-    def _play(self, c: float) -> float:
-        half = 0.5 * self.play
-        if c > self.out_play + half:
-            self.out_play = c - half
-        elif c < self.out_play - half:
-            self.out_play = c + half
-        return self.out_play
+    # -- the stages, in FGActuator's order -----------------------------------------------------
+
+    def _fail(self, t_s: float, u: float) -> float:
+        cfg = self.cfg
+        if cfg.failure == "zero":
+            return 0.0
+        hard = self.limit if math.isfinite(self.limit) else HARDOVER_DEFAULT_RAD
+        return math.copysign(hard, u) if u else hard  # FGActuator: clipmax * sign(input), sign(0) = +1
+
+    def _lag(self, c: float) -> float:
+        ad, bd, cm, dm = self.servo
+        out = float(cm[0] @ self.x + dm[0, 0] * c)  # the average over the coming period
+        self.x = ad @ self.x + bd[:, 0] * c
+        return out
+
+    def _rate_limit(self, c: float) -> float:
+        step = c - self.rate_out
+        if abs(step) > self.rate:
+            c = self.rate_out + math.copysign(self.rate, step)
+        self.rate_out = c
+        return c
+
+    def _deadband(self, c: float) -> float:
+        if c < -self.half_dead:
+            return c + self.half_dead
+        if c > self.half_dead:
+            return c - self.half_dead
+        return 0.0
+
+    def _hysteresis(self, c: float) -> float:
+        if c > self.hyst_out:
+            self.hyst_out = max(self.hyst_out, c - self.half_hyst)
+        elif c < self.hyst_out:
+            self.hyst_out = min(self.hyst_out, c + self.half_hyst)
+        return self.hyst_out
+
+    def _delay(self, c: float) -> float:
+        self.queue.append(c)
+        return self.queue.popleft()
 
     def update(self, t_s: float, u_rad: float) -> float:
         cfg = self.cfg
-        if cfg.failure != "none" and t_s >= cfg.failure_time_s:
-            if cfg.failure == "stuck":
-                return self.delta
-            hard = self.limit if math.isfinite(self.limit) else math.radians(10.0)
-            u_rad = 0.0 if cfg.failure == "zero" else math.copysign(hard, self.delta or 1.0)
+        failed = cfg.failure != "none" and t_s >= cfg.failure_time_s
+        if failed and cfg.failure == "stuck":
+            self.saturated = 0
+            return self.delta
+        c = self._fail(t_s, u_rad) if failed else u_rad
         if self.delay_n:
-            self.queue.append(u_rad)
-            u_rad = self.queue.popleft()
-        c = u_rad
-        if abs(c) <= self.dead:
-            c = 0.0
-        elif self.dead:
-            c -= math.copysign(self.dead, c)
-        if self.play:
-            c = self._play(c)
+            c = self._delay(c)
+        if self.servo is not None:
+            c = self._lag(c)
+        cut = 0.0  # what the rate limit and the clip took away, in the command's direction
+        if self.rate != math.inf:
+            before = c
+            c = self._rate_limit(c)
+            cut += before - c
+        if self.half_dead:
+            c = self._deadband(c)
+        if self.half_hyst:
+            c = self._hysteresis(c)
         c += self.bias
-        wanted = c
-        step = c - self.slewed
-        if abs(step) > self.rate:
-            c = self.slewed + math.copysign(self.rate, step)
-        c = min(max(c, -self.limit), self.limit)
-        self.slewed = c
-        # for the PID's anti-windup: the direction in which the servo could not follow the command
-        gap = wanted - c
-        self.saturated = 0 if abs(gap) <= 1e-15 else (1 if gap > 0 else -1)
-        if self.servo is None:
-            self.delta = c
-        else:
-            ad, bd, cm, dm = self.servo
-            self.delta = float(cm[0] @ self.x + dm[0, 0] * c)  # the average over the coming period
-            self.x = ad @ self.x + bd[:, 0] * c
-        return self.delta
+        clipped = min(max(c, -self.limit), self.limit)
+        cut += c - clipped
+        self.saturated = 0 if abs(cut) <= 1e-15 else (1 if cut > 0 else -1)
+        self.delta = clipped
+        return clipped
 
 
 class Sensor:

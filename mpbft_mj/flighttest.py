@@ -62,7 +62,7 @@ def linear_model_gaps(scenario: Scenario) -> tuple[str, ...]:
     a = scenario.actuator
     if a.enabled:
         for name, on in (("actuator rate limit", a.rate_limit_deg_s > 0), ("actuator position limit", a.position_limit_deg > 0),
-                         ("actuator deadband", a.deadband_deg > 0), ("actuator backlash", a.backlash_deg > 0),
+                         ("actuator deadband", a.deadband_width_deg > 0), ("actuator hysteresis", a.hysteresis_width_deg > 0),
                          ("actuator bias", a.bias_deg != 0), ("actuator delay", a.delay_s > 0),
                          ("actuator failure", a.failure != "none")):
             if on:

@@ -123,7 +123,7 @@ def servo(scenario: Scenario, sample_period_s: float | None = None) -> control.S
     :class:`mpbft_mj.devices.Actuator` (the output of a period is the state reached at its end).
     Limits, deadband, backlash, bias, delay and failures are not linear and not in this model."""
     a = scenario.actuator
-    if not a.enabled or (a.lag_s <= 0 and a.natural_frequency_rad_s <= 0):
+    if not a.enabled or (a.lag_time_constant_s <= 0 and a.natural_frequency_rad_s <= 0):
         return None
     names = dict(inputs=["u"], outputs=["delta"], name="servo")
     if a.natural_frequency_rad_s > 0:
@@ -131,7 +131,7 @@ def servo(scenario: Scenario, sample_period_s: float | None = None) -> control.S
         A, B = np.array([[0.0, 1.0], [-wn * wn, -2 * z * wn]]), np.array([[0.0], [wn * wn]])
         states = ["servo_delta", "servo_rate"]
     else:
-        A, B = np.array([[-1.0 / a.lag_s]]), np.array([[1.0 / a.lag_s]])
+        A, B = np.array([[-1.0 / a.lag_time_constant_s]]), np.array([[1.0 / a.lag_time_constant_s]])
         states = ["servo_delta"]
     C, D = np.eye(len(states))[:1], np.zeros((1, 1))
     if sample_period_s is None:

@@ -72,6 +72,10 @@ def _from_mapping(cls: type, data: Mapping[str, Any], section: str) -> Any:
         raise ConfigError(f"[{section}] must be a table, got {data!r}")
     names = [f.name for f in fields(cls) if not f.name.startswith("_")]
     unknown = sorted(set(data) - set(names))
+    renamed = getattr(cls, "_renamed", {})
+    for key in unknown:
+        if key in renamed:
+            raise ConfigError(f"[{section}] {key} was renamed: use {renamed[key]}")
     if unknown:
         raise ConfigError(
             f"unknown key(s) {', '.join(map(repr, unknown))} in [{section}]; "
@@ -591,49 +595,60 @@ FAILURES = ("none", "zero", "hardover", "stuck")
 
 @dataclass(frozen=True)
 class ActuatorConfig:
-    """The gimbal servo. Angles in deg in the file, as engineers write them.
+    """The gimbal servo, its stages in JSBSim's ``FGActuator`` order (see :mod:`mpbft_mj.devices`).
+    Angles in deg in the file, as engineers write them.
 
     Attributes:
         enabled: use the model (false: ``delta = u``, the ideal actuator).
-        lag_s: first-order time constant, s (0: none).
-        natural_frequency_rad_s, damping_ratio: a second-order servo instead (0: none).
-        rate_limit_deg_s: slew rate limit, deg/s (0: none).
-        position_limit_deg: travel limit, deg (0: none).
-        deadband_deg: half-width of the deadband around zero, deg.
-        backlash_deg: total play of the backlash (hysteresis), deg.
+        lag_time_constant_s: first-order lag ``tau``, s (0: none). JSBSim's ``<lag>`` is its
+            inverse, ``1/tau`` in rad/s.
+        natural_frequency_rad_s, damping_ratio: a second-order servo in the lag's place (0: none).
+        rate_limit_deg_s: slew-rate limit, deg/s (0: none).
+        deadband_width_deg: *full* width of the deadband around zero, deg (as JSBSim's
+            ``<deadband_width>``): inputs within +/- half of it give 0.
+        hysteresis_width_deg: *full* width of the hysteresis (backlash, play), deg (as JSBSim's
+            ``<hysteresis_width>``): the output trails a moving input by half of it.
         bias_deg: constant offset, deg.
         delay_s: transport delay, s (rounded to whole control periods).
-        failure: ``none``, ``zero`` (the gimbal returns to 0), ``hardover`` (to the position limit,
-            or 10 deg without one), ``stuck`` (frozen where it is).
+        position_limit_deg: travel limit (JSBSim's ``<clipto>``), deg (0: none).
+        failure: ``none``, ``zero`` (the input is forced to 0), ``hardover`` (to the position limit,
+            or 10 deg without one, on the side of the command), ``stuck`` (frozen where it is).
         failure_time_s: when the failure happens, s.
     """
 
     _section = "actuator"
+    _renamed = {
+        "lag_s": "lag_time_constant_s (s; JSBSim's <lag> is its inverse)",
+        "deadband_deg": "deadband_width_deg (the FULL width, twice the old half-width)",
+        "backlash_deg": "hysteresis_width_deg (the full width, as backlash_deg was)",
+    }
 
     enabled: bool = False
-    lag_s: float = 0.0
+    lag_time_constant_s: float = 0.0
     natural_frequency_rad_s: float = 0.0
     damping_ratio: float = 0.7
     rate_limit_deg_s: float = 0.0
-    position_limit_deg: float = 0.0
-    deadband_deg: float = 0.0
-    backlash_deg: float = 0.0
+    deadband_width_deg: float = 0.0
+    hysteresis_width_deg: float = 0.0
     bias_deg: float = 0.0
     delay_s: float = 0.0
+    position_limit_deg: float = 0.0
     failure: str = "none"
     failure_time_s: float = 0.0
 
     def __post_init__(self) -> None:
         _check_fields(self, {
-            "lag_s": _non_negative, "natural_frequency_rad_s": _non_negative, "damping_ratio": _positive,
-            "rate_limit_deg_s": _non_negative, "position_limit_deg": _non_negative, "deadband_deg": _non_negative,
-            "backlash_deg": _non_negative, "bias_deg": _number, "delay_s": _non_negative,
-            "failure": lambda o, n, v: _choice(o, n, v, FAILURES), "failure_time_s": _non_negative,
+            "lag_time_constant_s": _non_negative, "natural_frequency_rad_s": _non_negative, "damping_ratio": _positive,
+            "rate_limit_deg_s": _non_negative, "position_limit_deg": _non_negative,
+            "deadband_width_deg": _non_negative, "hysteresis_width_deg": _non_negative, "bias_deg": _number,
+            "delay_s": _non_negative, "failure": lambda o, n, v: _choice(o, n, v, FAILURES),
+            "failure_time_s": _non_negative,
         })
         if not isinstance(self.enabled, bool):
             raise ConfigError(f"actuator.enabled = {self.enabled!r}: must be true or false")
-        if self.lag_s > 0 and self.natural_frequency_rad_s > 0:
-            raise ConfigError("actuator: give lag_s (first order) or natural_frequency_rad_s (second order), not both")
+        if self.lag_time_constant_s > 0 and self.natural_frequency_rad_s > 0:
+            raise ConfigError("actuator: give lag_time_constant_s (first order) or natural_frequency_rad_s (second "
+                              "order), not both")
 
 
 @dataclass(frozen=True)

@@ -25,7 +25,7 @@ def drive(cfg: ActuatorConfig, u: np.ndarray) -> np.ndarray:
 
 def test_first_order_lag_step_is_the_exponential_averaged_over_each_period():
     tau = 0.03
-    out = drive(ActuatorConfig(enabled=True, lag_s=tau), np.ones(300))
+    out = drive(ActuatorConfig(enabled=True, lag_time_constant_s=tau), np.ones(300))
     k = np.arange(300)
     # the angle held over period k is the average of 1 - exp(-t/tau) over [kT, (k+1)T]
     avg = 1.0 - tau / T * (np.exp(-k * T / tau) - np.exp(-(k + 1) * T / tau))
@@ -49,7 +49,7 @@ def test_rate_limit_gives_the_ramp_slope():
 
 def test_deadband_and_position_limit_maps():
     d = math.radians(1.0)
-    cfg = ActuatorConfig(enabled=True, deadband_deg=1.0, position_limit_deg=5.0)
+    cfg = ActuatorConfig(enabled=True, deadband_width_deg=2.0, position_limit_deg=5.0)  # +/- 1 deg
     u = np.radians(np.linspace(-10, 10, 401))
     out = np.array([Actuator(cfg, T).update(0.0, float(x)) for x in u])
     expected = np.clip(np.sign(u) * np.maximum(np.abs(u) - d, 0.0), -math.radians(5.0), math.radians(5.0))
@@ -59,7 +59,7 @@ def test_deadband_and_position_limit_maps():
 def test_backlash_is_a_hysteresis_loop():
     play = math.radians(2.0)
     u = np.radians(np.concatenate([np.linspace(0, 5, 51), np.linspace(5, -5, 101), np.linspace(-5, 5, 101)]))
-    out = drive(ActuatorConfig(enabled=True, backlash_deg=2.0), u)
+    out = drive(ActuatorConfig(enabled=True, hysteresis_width_deg=2.0), u)
     up = np.diff(u) > 0
     # on the way up the output trails the input by half the play, on the way down it leads
     np.testing.assert_allclose(out[1:][up & (np.arange(len(u) - 1) > 170)], u[1:][up & (np.arange(len(u) - 1) > 170)] - play / 2, atol=1e-12)
@@ -128,7 +128,7 @@ def test_in_the_loop_servo_lag_matches_the_linear_models(lag_s, continuous_tol_d
     python-control's continuous loop with the lag: the controller's sample-and-hold difference
     (0.042 deg without a servo) grows as the lag eats phase margin: measured 0.0451 / 0.0474 /
     0.0507 deg at 5 / 10 / 20 ms, so within the bench's 0.05 deg up to about 15 ms."""
-    s = scenario_with(actuator={"enabled": True, "lag_s": lag_s}, simulation={"linearized": True})
+    s = scenario_with(actuator={"enabled": True, "lag_time_constant_s": lag_s}, simulation={"linearized": True})
     check = cross_check(fly(s))[0]
     assert check.sampled_data_max_abs_error_deg < 1e-4
     assert check.max_abs_error_deg < continuous_tol_deg
@@ -136,7 +136,7 @@ def test_in_the_loop_servo_lag_matches_the_linear_models(lag_s, continuous_tol_d
 
 def test_devices_off_reproduce_the_ideal_flight_exactly():
     ideal = fly(scenario_with(simulation={"duration_s": 5.0}))
-    off = fly(scenario_with(simulation={"duration_s": 5.0}, actuator={"enabled": False, "lag_s": 0.1},
+    off = fly(scenario_with(simulation={"duration_s": 5.0}, actuator={"enabled": False, "lag_time_constant_s": 0.1},
                             sensor={"enabled": False, "noise_deg": 1.0}))
     for name in ("theta_rad", "u_rad", "altitude_m", "moment_n_m"):
         np.testing.assert_array_equal(getattr(ideal, name), getattr(off, name))
@@ -171,9 +171,9 @@ enabled = true
 noise_deg = 0.05
 [actuator]
 enabled = true
-lag_s = 0.02
+lag_time_constant_s = 0.02
 [[dispersion]]
-parameter = "actuator.lag_s"
+parameter = "actuator.lag_time_constant_s"
 distribution = "uniform"
 low = 0.01
 high = 0.03

@@ -121,7 +121,7 @@ def test_flightgear_turns_the_nozzle_we_send(flightgear, tmp_path):
     s0, fgh, props, port, log = flightgear
     s = scenario_with(s0, simulation={"duration_s": 15.0}, command={"step_deg": 1.0},
                       controller={"kp": 6.3625, "ki": 27.919, "kd": 3.2617, "derivative_on": "measurement"},
-                      actuator={"enabled": True, "lag_s": 0.1})
+                      actuator={"enabled": True, "lag_time_constant_s": 0.1})
     outcome, stream, readings = _fly_and_poll(
         s, port, tmp_path, lambda: float(props.get("/surface-positions/elevator-pos-norm")), 0.2)
     assert outcome.error is None

@@ -71,7 +71,7 @@ def test_noise_sweep_is_repeatable(tuned_short):
 def test_fidelity_cases_are_the_four_knobs():
     cases = rb.fidelity_cases(Scenario())
     s = [c.scenario for c in cases]
-    assert s[0].actuator.enabled and s[0].actuator.lag_s == 0.05
+    assert s[0].actuator.enabled and s[0].actuator.lag_time_constant_s == 0.05
     assert s[1].actuator.enabled and s[1].actuator.rate_limit_deg_s == 60.0
     assert s[2].sensor.enabled and s[2].sensor.noise_deg == 0.05
     assert s[3].wind.enabled and s[3].wind.gust_amplitude_m_s == pytest.approx(3 * 3.18328)  # 3 x moderate sigma at 1500 m

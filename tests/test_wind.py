@@ -180,7 +180,7 @@ def test_turbulent_flight_is_seeded_and_recorded():
 def test_hinged_nozzle_follows_the_delivered_angle():
     """The MJCF's nozzle body turns about the gimbal point to the delivered angle (clipped to the
     gimbal limit); its world orientation is the rocket's times that hinge turn."""
-    s = scenario_with(simulation={"duration_s": 1.5}, actuator={"enabled": True, "lag_s": 0.05})
+    s = scenario_with(simulation={"duration_s": 1.5}, actuator={"enabled": True, "lag_time_constant_s": 0.05})
     flight = Flight(s)
     seen = []
 

@@ -70,7 +70,7 @@ def _set(base: Scenario, section: str, **changes: Any) -> Scenario:
 def servo_lag(nominal_s: float = 0.05) -> Stress:
     grid = (0.001, 0.002, 0.005, 0.01, 0.02, 0.03, 0.05, 0.075, 0.1, 0.15, 0.2, 0.3)
     return Stress("servo lag", "s", nominal_s, grid,
-                  lambda b, v, _i: _set(b, "actuator", enabled=True, lag_s=v, natural_frequency_rad_s=0.0))
+                  lambda b, v, _i: _set(b, "actuator", enabled=True, lag_time_constant_s=v, natural_frequency_rad_s=0.0))
 
 
 def rate_limit(nominal_deg_s: float = 60.0) -> Stress:
