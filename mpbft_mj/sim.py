@@ -403,8 +403,10 @@ class Flight:
         stop_k: int | None = None
         events = self.events
         wall0 = time.perf_counter()
+        warned = MujocoWarnings()
         mujoco.set_mjcb_passive(passive)
         mujoco.set_mjcb_control(control)
+        warned.install()
         try:
             for k in range(n):
                 self._k = k
@@ -434,7 +436,9 @@ class Flight:
                         step(model, d)
                 expected = (k + 1) * period
                 if abs(d.time - expected) > 0.25 * h:
-                    raise SimulationDiverged(_warning_text(d, expected))
+                    raise SimulationDiverged(_warning_text(d, expected, warned.first))
+                if warned.first is not None:  # checked every control period, as dm_control does
+                    raise SimulationDiverged(warned.message(k * period))
                 if isp_g0 > 0.0 and mass_cell[0] > floor:
                     mass_cell[0] = max(mass_cell[0] - period * thrust_cell[0] / isp_g0, floor)
                     if mass_cell[0] <= floor:
@@ -446,7 +450,8 @@ class Flight:
                     stop_k = self._after_touchdown(k, expected, stop_k)
                 if on_sample is not None:
                     on_sample(k, expected)
-            _raise_on_warning(d)
+            if warned.first is not None:  # a warning in the final evaluation
+                raise SimulationDiverged(warned.message((n - 1) * period))
         except BaseException as exc:
             reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
             trace = self.recorder.trace(self.scenario, complete=False, stop_reason=reason)
@@ -455,6 +460,7 @@ class Flight:
             exc.trace = trace  # type: ignore[attr-defined]
             raise
         finally:
+            warned.remove()
             mujoco.set_mjcb_control(None)
             mujoco.set_mjcb_passive(None)
             model.opt.disableflags = flags0
@@ -573,29 +579,47 @@ class Flight:
 _WARNINGS = tuple(
     (name, int(value)) for name, value in mujoco.mjtWarning.__members__.items() if name != "mjNWARNING"
 )
-_STATE_WARNINGS = ("mjWARN_BADQACC", "mjWARN_BADQVEL", "mjWARN_BADQPOS", "mjWARN_BADCTRL")
 
 
-def _active_warnings(d: mujoco.MjData, names: tuple[str, ...] | None = None) -> list[str]:
-    return [
-        f"{name} ({d.warning[i].number} times)"
-        for name, i in _WARNINGS
-        if d.warning[i].number > 0 and (names is None or name in names)
-    ]
+class MujocoWarnings:
+    """Catches MuJoCo's warnings while a flight runs (``mju_user_warning``, process-global like the
+    callbacks: installed by the run loop, always removed in its ``finally``). MuJoCo then neither
+    prints them nor writes ``MUJOCO_LOG.TXT``; the loop checks ``first`` after every control period
+    and stops the flight at the first one (a bad control is zeroed by MuJoCo, a diverged state reset:
+    neither may go on silently)."""
+
+    def __init__(self) -> None:
+        self.first: str | None = None
+        self.count = 0
+        self._previous = None
+
+    def _catch(self, text: str) -> None:  # called from C: must not raise
+        self.count += 1
+        if self.first is None:
+            self.first = " ".join(str(text).split())  # one line
+
+    def install(self) -> None:
+        self._previous = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(self._catch)
+
+    def remove(self) -> None:
+        mujoco.set_mju_user_warning(self._previous)
+
+    def message(self, t_s: float) -> str:
+        more = f" ({self.count - 1} more after it)" if self.count > 1 else ""
+        return f"MuJoCo warned in the control period from t={t_s:.4f} s: {self.first}{more}; the flight stopped there"
 
 
-def _warning_text(d: mujoco.MjData, expected_time_s: float) -> str:
+def _active_warnings(d: mujoco.MjData) -> list[str]:
+    return [f"{name} ({d.warning[i].number} times)" for name, i in _WARNINGS if d.warning[i].number > 0]
+
+
+def _warning_text(d: mujoco.MjData, expected_time_s: float, first: str | None = None) -> str:
     what = ", ".join(_active_warnings(d)) or "none recorded"
     return (
         f"MuJoCo reset the simulation near t={expected_time_s:.4f} s (time now {d.time:.4f} s): "
-        f"the state diverged; MuJoCo warnings: {what}"
+        f"the state diverged; MuJoCo warnings: {what}" + (f" (first: {first})" if first else "")
     )
-
-
-def _raise_on_warning(d: mujoco.MjData) -> None:
-    active = _active_warnings(d, _STATE_WARNINGS)
-    if active:
-        raise SimulationDiverged(f"MuJoCo warning {', '.join(active)} by t={d.time:.4f} s: the state diverged")
 
 
 def fly(scenario: Scenario, *, rocket: RocketModel | None = None) -> Trace:

@@ -27,6 +27,7 @@ from . import atmosphere
 from .errors import ConfigError, SimulationDiverged
 from .model import _INTEGRATORS, _roll_inertia_kg_m2
 from .params import Scenario
+from .sim import MujocoWarnings
 
 _SHARED_SIM = ("duration_s", "physics_dt_s", "control_period_s", "integrator", "linearized", "gravity_m_s2", "drag")
 
@@ -240,8 +241,10 @@ class BatchFlight:
         d.qpos[ip] = np.radians(arr(lambda s: s.initial.pitch_deg))
         d.qvel[vq_i] = np.radians(arr(lambda s: s.initial.pitch_rate_deg_s))
         wall0 = time.perf_counter()
+        warned = MujocoWarnings()
         mujoco.set_mjcb_passive(passive)
         mujoco.set_mjcb_control(control)
+        warned.install()
         try:
             for k in range(n):
                 state["k"] = k
@@ -254,12 +257,15 @@ class BatchFlight:
                     mujoco.mj_step(m, d)
                 if abs(d.time - (k + 1) * period) > 0.25 * h:
                     raise SimulationDiverged(f"MuJoCo reset the batch near t={(k + 1) * period:.4f} s")
+                if warned.first is not None:  # MuJoCo cannot say which vehicle: the caller flies them one by one
+                    raise SimulationDiverged(warned.message(k * period))
                 if not active.all():  # park stopped vehicles at rest so they cannot go non-finite
                     off = ~active
                     d.qpos[ip[off]] = 0.0
                     d.qvel[vq_i[off]] = 0.0
                     d.qvel[vz_i[off]] = 0.0
         finally:
+            warned.remove()
             mujoco.set_mjcb_control(None)
             mujoco.set_mjcb_passive(None)
         wall = time.perf_counter() - wall0

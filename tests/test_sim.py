@@ -154,3 +154,18 @@ def test_contact_is_on_near_the_ground_and_the_vehicle_rests_on_its_feet():
     tr = fly(s)
     assert tr.altitude_m[-1] == pytest.approx(3.15, abs=0.06)
     assert abs(tr.vz_m_s[-1]) < 0.05
+
+
+def test_a_mujoco_warning_stops_the_flight_in_the_control_period_it_happens(tmp_path, capsys):
+    # Kd = 1e308: the derivative kick at the 1 s step is a control MuJoCo calls "huge" and zeroes
+    # (mjWARN_BADCTRL). Checked every control period, the flight stops there: the partial trace ends
+    # at the sample of the step, and the reason is one line. MuJoCo itself prints nothing.
+    s = scenario_with(controller={"kd": 1e308}, simulation={"duration_s": 3.0})
+    with pytest.raises(SimulationDiverged) as info:
+        fly(s)
+    tr = info.value.trace
+    assert tr.t_s[-1] == pytest.approx(1.0) and not tr.complete
+    assert "CTRL" in str(info.value) and "\n" not in str(info.value)
+    out = capsys.readouterr()
+    assert "WARNING" not in out.out + out.err
+    assert mujoco.get_mju_user_warning() is None  # the warning handler is removed again
