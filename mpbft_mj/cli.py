@@ -105,7 +105,7 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
         stream = FlightGearStream(args.flightgear, scenario, realtime_factor=args.realtime_factor)
     elif args.realtime_factor != 1.0:
         raise ConfigError("--realtime-factor needs --flightgear (runs are not paced otherwise)")
-    out_dir = prepare_out_dir(args.out)  # fail on an unwritable folder before flying
+    out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)  # refused before flying
     try:
         outcome = run_flight_test(
             scenario, out_dir, plots=not args.no_plots,
@@ -216,6 +216,7 @@ def cmd_flightgear_model(args: argparse.Namespace) -> int:
 def cmd_robustness(args: argparse.Namespace) -> int:
     from .campaigns import robustness as rb
     from .campaigns import stress as st
+    from .files import deferred_interrupt
     from .flighttest import prepare_out_dir
     from .paper import format_table3
     from .params import Scenario
@@ -229,20 +230,33 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         cases = fidelity
     elif args.set == "all":
         cases = cases + fidelity
-    out_dir = prepare_out_dir(args.out)
-    results = rb.run_cases(cases, out_dir, recordings=not args.no_recordings)
+    rb.check_folders(cases)
+    out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)
+    results: list = []
     extra: dict = {}
     sweeps: list[st.SweepResult] = []
-    if fidelity:
-        calm = st.verdicts(base)
-        extra["fidelity_cases"] = rb.fidelity_verdicts(results, calm, {c.name for c in fidelity})
-        extra["base_verdicts"] = calm
-        if not args.no_sweep:
-            progress = None if args.json else (lambda line: print("  sweep: " + line, file=sys.stderr, flush=True))
-            for stress in st.builtin_stresses(base):
-                sweeps.append(st.sweep(base, stress, progress=progress))
-            extra["stress_sweeps"] = st.sweeps_json(sweeps)
-    paths = rb.write_outputs(results, out_dir, extra=extra)
+    try:
+        rb.run_cases(cases, out_dir, recordings=not args.no_recordings, into=results)
+        if fidelity:
+            calm = st.verdicts(base)
+            extra["fidelity_cases"] = rb.fidelity_verdicts(results, calm, {c.name for c in fidelity})
+            extra["base_verdicts"] = calm
+            if not args.no_sweep:
+                progress = None if args.json else (lambda line: print("  sweep: " + line, file=sys.stderr, flush=True))
+                for stress in st.builtin_stresses(base):
+                    sweeps.append(st.sweep(base, stress, progress=progress))
+                extra["stress_sweeps"] = st.sweeps_json(sweeps)
+        with deferred_interrupt():
+            paths = rb.write_outputs(results, out_dir, extra={"complete": True, **extra})
+    except KeyboardInterrupt:
+        with deferred_interrupt():
+            if sweeps:
+                extra["stress_sweeps"] = st.sweeps_json(sweeps)
+            rb.write_outputs(results, out_dir, extra={"complete": False, "stop_reason": "KeyboardInterrupt",
+                                                      "cases_planned": [c.name for c in cases], **extra})
+        print(f"mpbft: interrupted; {len(results)} of {len(cases)} case(s) flown, results so far in {out_dir}/ "
+              "(robustness.json says complete: false)", file=sys.stderr)
+        return EXIT_INTERRUPTED
     if args.json:
         print(json.dumps({**rb.to_json(results), **extra}, indent=2))
         return EXIT_OK
@@ -272,42 +286,37 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
     if args.workers < 1:
         raise ConfigError(f"--workers {args.workers}: must be >= 1")
     if args.rerun_sample is not None:
-        from .flighttest import format_report
-        from .runner import run_flight_test
-
-        k = args.rerun_sample
-        if not 0 <= k < campaign.runs:
-            raise ConfigError(f"--rerun-sample {k}: must be within 0..{campaign.runs - 1} for --runs {campaign.runs}")
-        values = campaign.sample_values(k)
-        scenario = mc.apply_values(campaign.base, values, where=f"sample {k}").replace(name=f"sample-{k}")
-        out_dir = prepare_out_dir(Path(args.out or "runs/monte-carlo") / f"sample-{k}")
-        outcome = run_flight_test(scenario, out_dir)
-        print(f"sample {k} of seed {campaign.seed}: " + ", ".join(f"{p} = {v:.6g}" for p, v in values.items()))
-        if outcome.result is not None:
-            print(format_report(outcome.result))
-        else:
-            print(f"flight stopped: {outcome.error}")
-        print(f"results in {out_dir}/ (run.rrd, metrics.json, trace.csv, plots)")
-        return EXIT_OK
+        return _rerun_sample(args, campaign)
     if args.resume and not args.out:
         raise ConfigError("--resume needs --out DIR (the folder of the campaign to continue)")
-    out_dir = prepare_out_dir(args.out)
-    try:
-        path = mc.run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                               progress=not args.json)
-    except KeyboardInterrupt:
-        kept = len(list((out_dir / "parts").glob("batch-*.parquet")))
-        print(f"mpbft: interrupted; {kept} finished batch(es) kept in {out_dir}/parts: continue with "
-              f"--resume --out {out_dir} (same --runs, --seed and --config)", file=sys.stderr)
-        return EXIT_INTERRUPTED
-    import pyarrow.parquet as pq
-
-    table = pq.read_table(path)
-    summary = mc.summarise(campaign, table)
-    figures = mc.plots(campaign, table, summary, out_dir)
+    if args.resume and args.overwrite:
+        raise ConfigError("give --resume (continue the campaign in --out) or --overwrite (replace it), not both")
+    out_dir = prepare_out_dir(args.out, overwrite=args.overwrite, reuse=args.resume)
+    from .files import deferred_interrupt
     from .flighttest import write_json
 
-    write_json(summary, out_dir / "summary.json")
+    try:
+        path = mc.run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
+                               overwrite=args.overwrite, progress=not args.json)
+        import pyarrow.parquet as pq
+
+        table = pq.read_table(path)
+        summary = mc.summarise(campaign, table)
+        figures = mc.plots(campaign, table, summary, out_dir)
+        write_json({"complete": True, **summary}, out_dir / "summary.json")  # last: the set is whole
+    except KeyboardInterrupt:
+        with deferred_interrupt():
+            kept = sorted((out_dir / "parts").glob("batch-*.parquet"))
+            flights = sum(len(campaign.batches()[int(p.stem.split("-")[1])]) for p in kept
+                          if p.stem.split("-")[1].isdigit() and int(p.stem.split("-")[1]) < len(campaign.batches()))
+            hint = f"--resume --out {out_dir} (same --runs, --seed and --config)"
+            (out_dir / "results.parquet").unlink(missing_ok=True)  # only a whole campaign has one
+            write_json({"complete": False, "stop_reason": "KeyboardInterrupt", "runs": campaign.runs,
+                        "flights_done": flights, "batches_done": len(kept), "continue_with": hint},
+                       out_dir / "summary.json")
+        print(f"mpbft: interrupted; {flights} of {campaign.runs} flights kept in {out_dir}/parts: continue with {hint}",
+              file=sys.stderr)
+        return EXIT_INTERRUPTED
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -316,11 +325,45 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _rerun_sample(args: argparse.Namespace, campaign) -> int:
+    """``monte-carlo --rerun-sample K``: sample K again, alone. Its row is recomputed by the
+    campaign's own path (so it equals the row in results.parquet exactly) and written as
+    ``row.json``; the flight is also flown with every output (recording, trace, plots)."""
+    from .campaigns import montecarlo as mc
+    from .flighttest import format_report, prepare_out_dir, write_json
+    from .runner import run_flight_test
+
+    k = args.rerun_sample
+    if not 0 <= k < campaign.runs:
+        raise ConfigError(f"--rerun-sample {k}: must be within 0..{campaign.runs - 1} for --runs {campaign.runs}")
+    values, scenario = campaign.sample_scenario(k)
+    row = mc.run_batch(campaign.to_json(), [k], [campaign.seeds()[k]])[0]
+    campaign_dir = Path(args.out or "runs/monte-carlo")
+    out_dir = prepare_out_dir(campaign_dir / f"sample-{k}", overwrite=True)  # a re-flight replaces its own folder
+    write_json(row, out_dir / "row.json")
+    outcome = run_flight_test(scenario.replace(name=f"sample-{k}"), out_dir)
+    print(f"sample {k} of seed {campaign.seed}: " + ", ".join(f"{p} = {v:.6g}" for p, v in values.items()))
+    if outcome.result is None:
+        print(f"flight stopped: {outcome.error}")
+    elif scenario.mode == "pitch-step":
+        print(format_report(outcome.result))
+    else:
+        from .vertical import format_vertical
+
+        print(format_vertical(outcome.result))
+    stored = campaign_dir / "results.parquet"
+    if stored.is_file():
+        print(mc.compare_with_stored_row(stored, row))
+    print(f"results in {out_dir}/ (row.json, run.rrd, metrics.json, trace.csv, plots)")
+    return EXIT_OK
+
+
 def cmd_tune(args: argparse.Namespace) -> int:
     import math
 
     from .campaigns import robustness as rb
     from .campaigns import tune as tn
+    from .files import deferred_interrupt
     from .flighttest import prepare_out_dir, write_json
 
     cases = rb.load_cases(args.config) if args.config else rb.paper_cases()
@@ -329,23 +372,39 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if not 0.0 <= args.margin < 0.5:
         raise ConfigError(f"--margin {args.margin}: must be within [0, 0.5)")
     limit = math.radians(args.gimbal_limit_deg) if args.gimbal_limit_deg is not None else None
-    out_dir = prepare_out_dir(args.out)
-    print("searching gains on the linear model ...", file=sys.stderr)
-    result = tn.tune(cases, cost=args.cost, margin=args.margin, gimbal_limit_rad=limit, derivative_modes=modes,
-                     tune_filter=args.tune_filter, seed=args.seed)
-    print("verifying in MuJoCo on every case ...", file=sys.stderr)
-    tuned = tn.verify(cases, result.gains, out_dir / "tuned")
-    paper = rb.run_cases(cases, out_dir / "paper-gains", recordings=False)
-    summary = {
-        "gains": {"kp": result.gains.kp, "ki": result.gains.ki, "kd": result.gains.kd,
-                  "derivative_filter_s": result.gains.derivative_filter_s, "derivative_on": result.gains.derivative_on},
-        "cost": args.cost, "linear_cost": result.evaluation.cost, "linear_feasible": result.feasible,
-        "binding": result.evaluation.binding, "by_mode": result.by_mode, "evaluations": result.evaluations,
-        "verified_in_mujoco": rb.to_json(tuned), "paper_gains_in_mujoco": rb.to_json(paper),
-        "gimbal_limit_rad": limit,
-        "all_cases_pass_in_mujoco": all(tn.passes(r, limit) for r in tuned),
-    }
-    write_json(summary, out_dir / "tune.json")
+    out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)
+    summary: dict = {"complete": False, "stop_reason": "KeyboardInterrupt", "stage": "searching gains on the linear model"}
+    tuned: list = []
+    paper: list = []
+    try:
+        print("searching gains on the linear model ...", file=sys.stderr)
+        result = tn.tune(cases, cost=args.cost, margin=args.margin, gimbal_limit_rad=limit, derivative_modes=modes,
+                         tune_filter=args.tune_filter, seed=args.seed)
+        summary.update({
+            "stage": "verifying in MuJoCo",
+            "gains": {"kp": result.gains.kp, "ki": result.gains.ki, "kd": result.gains.kd,
+                      "derivative_filter_s": result.gains.derivative_filter_s,
+                      "derivative_on": result.gains.derivative_on},
+            "cost": args.cost, "linear_cost": result.evaluation.cost, "linear_feasible": result.feasible,
+            "binding": result.evaluation.binding, "by_mode": result.by_mode, "evaluations": result.evaluations,
+            "gimbal_limit_rad": limit,
+        })
+        print("verifying in MuJoCo on every case ...", file=sys.stderr)
+        tn.verify(cases, result.gains, out_dir / "tuned", into=tuned)
+        rb.run_cases(cases, out_dir / "paper-gains", recordings=False, into=paper)
+    except KeyboardInterrupt:
+        with deferred_interrupt():
+            summary.update({"verified_in_mujoco": rb.to_json(tuned), "paper_gains_in_mujoco": rb.to_json(paper)})
+            write_json(summary, out_dir / "tune.json")
+        print(f"mpbft: interrupted while {summary['stage']}; what is known is in {out_dir}/tune.json "
+              "(complete: false)", file=sys.stderr)
+        return EXIT_INTERRUPTED
+    summary.update({"complete": True, "stop_reason": None, "verified_in_mujoco": rb.to_json(tuned),
+                    "paper_gains_in_mujoco": rb.to_json(paper),
+                    "all_cases_pass_in_mujoco": all(tn.passes(r, limit) for r in tuned)})
+    del summary["stage"]
+    with deferred_interrupt():
+        write_json(summary, out_dir / "tune.json")
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -398,6 +457,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--integrator", choices=("RK4", "Euler", "implicit", "implicitfast"), help="MuJoCo integrator")
     p.add_argument("--linearized", action="store_true", help="use theta for sin(theta) (exact linear comparison)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
+    p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
     p.add_argument("--json", action="store_true", help="print metrics.json instead of the table")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--spawn", action="store_true", help="open the Rerun viewer and stream the flight live")
@@ -437,6 +497,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-sweep", action="store_true",
                    help="skip the severity sweeps that find where each requirement breaks (about 3 min of flights)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
+    p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-recordings", action="store_true", help="skip the run.rrd of each case")
     p.set_defaults(func=cmd_robustness)
@@ -452,6 +513,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="samples per batch (default 250 side by side for pitch steps; 10 for landings and launches, "
                         "which fly one by one)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
+    p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
     p.add_argument("--resume", action="store_true", help="continue the interrupted campaign in --out")
     p.add_argument("--rerun-sample", type=int, metavar="K", help="fly sample K alone, with its recording")
     p.add_argument("--json", action="store_true")
@@ -467,6 +529,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--tune-filter", action="store_true", help="also search the derivative filter time constant")
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--out", metavar="DIR")
+    p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_tune)
 

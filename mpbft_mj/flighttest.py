@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import csv
-import json
 import math
 import platform
 from dataclasses import dataclass
@@ -14,8 +12,7 @@ from typing import Any
 import numpy as np
 from tabulate import tabulate
 
-from . import linear
-from .errors import OutputError
+from . import files, linear
 from .metrics import METRIC_KEYS, StepMetrics, Verdict, judge, step_metrics
 from .params import Scenario
 from .sim import Trace
@@ -256,41 +253,19 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
     return ("\n\n" if fmt == "github" else "\n").join(line for line in lines if line or fmt != "github")
 
 
-def write_results(result: FlightTestResult, out_dir: Path, *, plots: bool = True) -> dict[str, Path]:
-    """Write ``metrics.json``, ``trace.csv`` and the two PNG plots into ``out_dir``."""
-    paths = {
-        "metrics": out_dir / "metrics.json",
-        "trace": out_dir / "trace.csv",
-    }
-    write_trace_csv(result.trace, paths["trace"])
-    write_json(result.to_json(), paths["metrics"])
-    if plots:
-        from .plots import plot_flight
-
-        paths.update(plot_flight(result, out_dir))
-    return paths
-
-
 def write_trace_csv(trace: Trace, path: Path) -> None:
     write_csv_table(*trace.csv_table(), path)
 
 
 def write_csv_table(header: list[str], data: np.ndarray, path: Path) -> None:
-    """A CSV with a header row; floats written with ``repr`` (round-trip exact)."""
-    try:
-        with open(path, "w", newline="", encoding="utf-8") as fh:
-            w = csv.writer(fh)
-            w.writerow(header)
-            w.writerows([repr(float(x)) for x in row] for row in data)
-    except OSError as exc:
-        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+    """A CSV with a header row; floats written with ``repr`` (round-trip exact); atomically."""
+    lines = [",".join(header)]
+    lines += [",".join(repr(float(x)) for x in row) for row in data]
+    files.write_text(path, "\r\n".join(lines) + "\r\n")  # the csv module's dialect, as before
 
 
 def write_json(obj: dict[str, Any], path: Path) -> None:
-    try:
-        path.write_text(json.dumps(obj, indent=2, allow_nan=False, default=_json_default) + "\n", encoding="utf-8")
-    except OSError as exc:
-        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+    files.write_json(obj, path, default=_json_default)
 
 
 def _json_default(x: Any) -> Any:
@@ -301,25 +276,9 @@ def _json_default(x: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 
 
-def prepare_out_dir(out: str | Path | None) -> Path:
-    """Create (or accept) the output folder; ``None`` means ``runs/<timestamp>/``.
-
-    Raises :class:`OutputError` when it cannot be created or written.
-    """
-    import datetime
-    import os
-
-    if out is None:
-        stamp = datetime.datetime.now().strftime("%Y%m%d-%H%M%S-%f")
-        out = Path("runs") / stamp
-    path = Path(out)
-    try:
-        path.mkdir(parents=True, exist_ok=True)
-    except OSError as exc:
-        raise OutputError(f"cannot create output folder {str(path)!r}: {exc.strerror or exc}") from None
-    if not path.is_dir() or not os.access(path, os.W_OK | os.X_OK):
-        raise OutputError(f"output folder {str(path)!r} is not a writable folder")
-    return path
+def prepare_out_dir(out: str | Path | None, *, overwrite: bool = False, reuse: bool = False) -> Path:
+    """The output folder (see :func:`mpbft_mj.files.prepare_out_dir`)."""
+    return files.prepare_out_dir(out, overwrite=overwrite, reuse=reuse)
 
 
 def incomplete_json(trace: Trace) -> dict[str, Any]:

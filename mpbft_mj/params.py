@@ -838,6 +838,12 @@ class Scenario:
                 raise ConfigError(f"disturbances: {d!r} is not a Disturbance")
         if not isinstance(self.name, str) or not self.name:
             raise ConfigError(f"name = {self.name!r}: must be a non-empty string")
+        period = self.sim.control_period_s
+        if self.sensor.enabled and self.sensor.sample_period_s > 0:
+            every = self.sensor.sample_period_s / period
+            if abs(every - round(every)) > 1e-6 * max(every, 1.0) or round(every) < 1:
+                raise ConfigError(f"sensor.sample_period_s = {self.sensor.sample_period_s!r} is not a whole multiple of "
+                                  f"simulation.control_period_s = {period!r}; valid: {period!r} x 1, 2, 3, ...")
         if self.mode != "landing" and self.command.step_time_s + 2.0 * self.sim.control_period_s > self.sim.duration_s + 1e-12:
             raise ConfigError(
                 f"command.step_time_s = {self.command.step_time_s!r} leaves no response to score before the end "

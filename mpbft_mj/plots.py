@@ -9,18 +9,14 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
-from .errors import OutputError
+from .files import save_figure
 
 if TYPE_CHECKING:
     from .flighttest import FlightTestResult
 
 
 def _save(fig: Figure, path: Path) -> None:
-    FigureCanvasAgg(fig)
-    try:
-        fig.savefig(path, dpi=110)
-    except OSError as exc:
-        raise OutputError(f"cannot write {str(path)!r}: {exc.strerror or exc}") from None
+    save_figure(fig, path, dpi=110)
 
 
 def plot_flight(result: "FlightTestResult", out_dir: Path) -> dict[str, Path]:

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from .errors import SimulationDiverged
+from .files import deferred_interrupt
 from .flighttest import (
     FlightTestResult,
     evaluate,
@@ -18,7 +19,6 @@ from .flighttest import (
     incomplete_json,
     software_versions,
     write_json,
-    write_results,
     write_trace_csv,
 )
 from .model import build
@@ -62,10 +62,15 @@ def run_flight_test(
     :class:`~mpbft_mj.telemetry.flightgear.FlightGearStream`) paces the run to wall clock and sends
     one packet per 20 ms of simulated time.
 
-    A :class:`SimulationDiverged` or ``KeyboardInterrupt`` during the flight is caught, the partial
-    results are written, and the exception is returned in ``error`` (not raised).
+    Order, so that no result is lost and none is half written: everything that can refuse the
+    scenario (model build, devices) runs before any file is touched; then the flight; then the
+    scoring; then the result set is written with Ctrl-C held off (each file atomically,
+    ``metrics.json`` last). A :class:`SimulationDiverged` or ``KeyboardInterrupt`` during the
+    flight or the scoring is caught, the partial results are written (``metrics.json`` says
+    ``complete: false`` and why), and the exception is returned in ``error`` (not raised).
     """
     rocket = build(scenario)
+    flight = Flight(scenario, rocket=rocket)  # validates the devices before anything is written
     rec = None
     paths: dict[str, Path] = {}
     if recording.enabled:
@@ -75,7 +80,6 @@ def run_flight_test(
         rec = FlightRecording(paths["recording"], rocket, spawn=recording.spawn, connect=recording.connect,
                               recording_id=out_dir.name)
         rec.log_static(scenario)
-    flight = Flight(scenario, rocket=rocket)
     hooks = [on_sample] if on_sample is not None else []
     if flightgear is not None:
         from .telemetry.flightgear import stream_live
@@ -99,16 +103,7 @@ def run_flight_test(
     try:
         trace = flight.run()
     except (SimulationDiverged, KeyboardInterrupt) as exc:
-        trace = exc.trace  # type: ignore[attr-defined]
-        paths["trace"] = out_dir / "trace.csv"
-        paths["metrics"] = out_dir / "metrics.json"
-        write_trace_csv(trace, paths["trace"])
-        summary = incomplete_json(trace)
-        write_json(summary, paths["metrics"])
-        if rec is not None:
-            rec.finish(trace, metrics_json=summary, metrics_markdown=None, cross_check_png=None,
-                       software=software_versions())
-        return FlightTestOutcome(trace, None, paths, exc)
+        return _write_incomplete(exc.trace, exc, out_dir, paths, rec)  # type: ignore[attr-defined]
 
     if scenario.mode == "pitch-step":
         score, report, figure = _score_pitch_step, format_report, "pitch_plot"
@@ -117,32 +112,67 @@ def run_flight_test(
 
         score, report, figure = _score_vertical, format_vertical, "flight_plot"
     try:
-        result = score(trace, out_dir, paths, plots)
+        result = score(trace)
+    except KeyboardInterrupt as exc:
+        trace.complete, trace.stop_reason = False, "KeyboardInterrupt: interrupted while scoring the flight"
+        return _write_incomplete(trace, exc, out_dir, paths, rec)
     except BaseException:
-        if rec is not None:  # keep the recording readable even if scoring or writing fails
-            rec.finish(trace, metrics_json=None, metrics_markdown=None, cross_check_png=None,
-                       software=software_versions())
+        if rec is not None:
+            rec.close()
         raise
-    if rec is not None:
-        rec.finish(trace, metrics_json=result.to_json(), metrics_markdown=report(result, fmt="github"),
-                   cross_check_png=paths.get(figure), software=software_versions())
+    with deferred_interrupt():
+        try:
+            paths.update(_write_result(result, out_dir, plots))
+            if rec is not None:
+                rec.finish(trace, metrics_json=result.to_json(), metrics_markdown=report(result, fmt="github"),
+                           cross_check_png=paths.get(figure), software=software_versions())
+            paths["metrics"] = out_dir / "metrics.json"
+            write_json(result.to_json(), paths["metrics"])  # last: its presence means the set is whole
+        except BaseException:
+            if rec is not None:
+                rec.close()
+            raise
     return FlightTestOutcome(trace, result, paths, None)
 
 
-def _score_pitch_step(trace: Trace, out_dir: Path, paths: dict[str, Path], plots: bool) -> Any:
-    result = evaluate(trace)
-    paths.update(write_results(result, out_dir, plots=plots))
-    return result
+def _write_incomplete(trace: Trace, exc: BaseException, out_dir: Path, paths: dict[str, Path],
+                      rec: Any) -> FlightTestOutcome:
+    """The result set of a run that stopped: trace.csv, run.rrd and a metrics.json that says so."""
+    with deferred_interrupt():
+        paths["trace"] = out_dir / "trace.csv"
+        paths["metrics"] = out_dir / "metrics.json"
+        write_trace_csv(trace, paths["trace"])
+        summary = incomplete_json(trace)
+        if rec is not None:
+            rec.finish(trace, metrics_json=summary, metrics_markdown=None, cross_check_png=None,
+                       software=software_versions())
+        write_json(summary, paths["metrics"])
+    return FlightTestOutcome(trace, None, paths, exc)
 
 
-def _score_vertical(trace: Trace, out_dir: Path, paths: dict[str, Path], plots: bool) -> Any:
+def _score_pitch_step(trace: Trace) -> Any:
+    return evaluate(trace)
+
+
+def _score_vertical(trace: Trace) -> Any:
     """Landing and launch flights: scored on touchdown / pitch-over (see :mod:`mpbft_mj.vertical`)."""
-    from .vertical import evaluate_vertical, plot_vertical
+    from .vertical import evaluate_vertical
 
-    result = evaluate_vertical(trace)
-    paths["metrics"], paths["trace"] = out_dir / "metrics.json", out_dir / "trace.csv"
-    write_json(result.to_json(), paths["metrics"])
-    write_trace_csv(trace, paths["trace"])
-    if plots:
+    return evaluate_vertical(trace)
+
+
+def _write_result(result: Any, out_dir: Path, plots: bool) -> dict[str, Path]:
+    """trace.csv and the plots of a scored flight (metrics.json is written by the caller, last)."""
+    paths = {"trace": out_dir / "trace.csv"}
+    write_trace_csv(result.trace, paths["trace"])
+    if not plots:
+        return paths
+    if result.scenario.mode == "pitch-step":
+        from .plots import plot_flight
+
+        paths.update(plot_flight(result, out_dir))
+    else:
+        from .vertical import plot_vertical
+
         paths.update(plot_vertical(result, out_dir))
-    return result
+    return paths

@@ -17,6 +17,7 @@ from typing import Any
 
 import numpy as np
 
+from .files import save_figure
 from .flighttest import score_trace, software_versions
 from .metrics import METRIC_KEYS, StepMetrics, judge
 from .sim import Trace
@@ -202,5 +203,5 @@ def plot_vertical(r: VerticalResult, out_dir: Path) -> dict[str, Path]:
             ax.axvline(td["time_s"], color="tab:red", ls=":", lw=1)
     fig.suptitle(f"{r.scenario.mode}: " + ("PASS" if r.passed else "FAIL"))
     fig.tight_layout()
-    fig.savefig(path, dpi=100)
+    save_figure(fig, path, dpi=100)
     return {"flight_plot": path}

@@ -39,7 +39,7 @@ def installed(tmp_path_factory) -> Path:
     """A fresh venv holding only the wheel built from a copy of the source tree (and its dependencies)."""
     tmp = tmp_path_factory.mktemp("install")
     src = tmp / "src"
-    files = subprocess.run(["git", "ls-files", "-z"], cwd=ROOT, capture_output=True, check=True).stdout
+    files = subprocess.run(["git", "ls-files", "-z", "--cached", "--others", "--exclude-standard"], cwd=ROOT, capture_output=True, check=True).stdout
     for rel in filter(None, files.decode().split("\0")):
         target = src / rel
         if (ROOT / rel).is_file():

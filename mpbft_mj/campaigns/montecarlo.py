@@ -13,7 +13,6 @@ from __future__ import annotations
 import dataclasses
 import json
 import math
-import os
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping, Sequence
@@ -21,6 +20,7 @@ from typing import Any, Iterable, Mapping, Sequence
 import numpy as np
 
 from ..errors import ConfigError, MpbftError
+from ..files import save_figure, write_json, writing
 from ..metrics import METRIC_KEYS, judge
 from ..params import Scenario, read_toml
 from .robustness import modify
@@ -147,6 +147,21 @@ class Campaign:
         rng = np.random.default_rng(seed if seed is not None else self.seeds()[i])
         return {d.parameter: d.draw(rng) for d in self.dispersions}
 
+    def sample_scenario(self, i: int, seed: np.random.SeedSequence | None = None) -> tuple[dict[str, float], Scenario]:
+        """Sample ``i``: its drawn values and the scenario it flies, with its own sensor-noise and
+        turbulence seeds derived from its seed (the one place that builds a sample, so a sample
+        re-flown alone is the sample of the campaign). Raises ConfigError for invalid values."""
+        seed = seed if seed is not None else self.seeds()[i]
+        values = self.sample_values(i, seed)
+        scenario = apply_values(self.base, values, where=f"sample {i}")
+        if scenario.sensor.enabled:  # each sample its own noise, from its own seed
+            noise_seed = int(np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key + (1,)).generate_state(1)[0])
+            scenario = scenario.replace(sensor=dataclasses.replace(scenario.sensor, seed=noise_seed))
+        if scenario.wind.enabled:  # and its own turbulence
+            turb_seed = int(np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key + (2,)).generate_state(1)[0])
+            scenario = scenario.replace(wind=dataclasses.replace(scenario.wind, seed=turb_seed))
+        return values, scenario
+
     def batches(self) -> list[range]:
         return [range(s, min(s + self.batch_size, self.runs)) for s in range(0, self.runs, self.batch_size)]
 
@@ -241,14 +256,7 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
         row = _row(campaign, i, values)
         rows[i] = row
         try:
-            scenario = apply_values(campaign.base, values, where=f"sample {i}")
-            if scenario.sensor.enabled:  # each sample its own noise, from its own seed
-                noise_seed = int(np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key + (1,)).generate_state(1)[0])
-                scenario = scenario.replace(sensor=dataclasses.replace(scenario.sensor, seed=noise_seed))
-            if scenario.wind.enabled:  # and its own turbulence
-                turb_seed = int(np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key + (2,)).generate_state(1)[0])
-                scenario = scenario.replace(wind=dataclasses.replace(scenario.wind, seed=turb_seed))
-            flyable.append((i, scenario))
+            flyable.append((i, campaign.sample_scenario(i, seed)[1]))
         except MpbftError as exc:
             _failed(row, "invalid", str(exc))
     singles = [(i, sc) for i, sc in flyable if not _batchable(sc)]
@@ -331,42 +339,134 @@ def write_table(table, path: Path) -> None:
     """Deterministic Parquet (same table, same bytes): fixed row groups, no timestamps."""
     import pyarrow.parquet as pq
 
-    tmp = path.with_suffix(path.suffix + ".tmp")
-    pq.write_table(table, tmp, compression="zstd", row_group_size=100_000, write_statistics=True)
-    os.replace(tmp, path)
+    writing(path, lambda tmp: pq.write_table(table, tmp, compression="zstd", row_group_size=100_000,
+                                              write_statistics=True))
 
 
 # --------------------------------------------------------------------------------------------
 # running a campaign
 
 
-def prepare(campaign: Campaign, out_dir: Path, *, resume: bool) -> set[int]:
-    """Write (or check, on resume) ``campaign.json``; return the batches already done."""
+_PART = "batch-{:05d}.parquet"
+#: what a campaign writes into its folder (replaced by --overwrite)
+CAMPAIGN_OUTPUTS = (CAMPAIGN_FILE, "results.parquet", "summary.json", "histograms.png", "scatter.png")
+
+
+def _differences(a: Any, b: Any, where: str = "") -> list[str]:
+    """Paths where two JSON-shaped values differ (for a refused resume)."""
+    if isinstance(a, dict) and isinstance(b, dict):
+        out: list[str] = []
+        for k in sorted(set(a) | set(b), key=str):
+            out += _differences(a.get(k), b.get(k), f"{where}.{k}" if where else str(k))
+        return out
+    if isinstance(a, list) and isinstance(b, list) and len(a) == len(b):
+        out = []
+        for i, (x, y) in enumerate(zip(a, b)):
+            out += _differences(x, y, f"{where}.{i}")
+        return out
+    return [] if a == b else [f"{where} ({a!r} in the folder, {b!r} now)"]
+
+
+def prepare(campaign: Campaign, out_dir: Path, *, resume: bool, overwrite: bool = False) -> set[int]:
+    """Write (or check, on resume) ``campaign.json``; return the batches already done.
+
+    On resume, a part that cannot be read (truncated by a kill, say) is set aside as
+    ``*.parquet.damaged`` and its batch flown again; files that are not parts are left alone."""
+    import pyarrow.parquet as pq
+
     meta = out_dir / CAMPAIGN_FILE
     parts = out_dir / "parts"
+    wanted = json.loads(json.dumps(campaign.to_json()))
     if resume:
-        if not meta.exists():
+        if not meta.is_file():
             raise ConfigError(f"--resume: {str(out_dir)!r} holds no campaign to resume ({CAMPAIGN_FILE} missing)")
-        if json.loads(meta.read_text()) != json.loads(json.dumps(campaign.to_json())):
-            raise ConfigError(f"--resume: the campaign in {str(out_dir)!r} differs (seed, runs, dispersions or scenario)")
+        try:
+            stored = json.loads(meta.read_text(encoding="utf-8"))
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
+            raise ConfigError(f"--resume: {str(meta)!r} is damaged ({' '.join(str(exc).split())}); start the campaign "
+                              "again with --overwrite") from None
+        if stored != wanted:
+            diff = _differences(stored, wanted)
+            shown = "; ".join(diff[:3]) + (f"; and {len(diff) - 3} more" if len(diff) > 3 else "")
+            raise ConfigError(f"--resume: the campaign in {str(out_dir)!r} differs: {shown or 'in its layout'}")
     else:
-        if meta.exists():
-            raise ConfigError(f"{str(out_dir)!r} already holds a campaign: use --resume or another --out")
-        meta.write_text(json.dumps(campaign.to_json(), indent=2))
-    parts.mkdir(exist_ok=True)
+        if overwrite:
+            for name in CAMPAIGN_OUTPUTS:
+                (out_dir / name).unlink(missing_ok=True)
+            if parts.is_dir():
+                for p in parts.glob("batch-*.parquet*"):
+                    p.unlink()
+        elif meta.exists():
+            raise ConfigError(f"{str(out_dir)!r} already holds a campaign: use --resume, --overwrite or another --out")
+        write_json(campaign.to_json(), meta)
+    try:
+        parts.mkdir(exist_ok=True)
+    except OSError as exc:
+        from ..files import output_error
+
+        raise output_error(parts, exc, "create") from None
     done = set()
+    n_batches = len(campaign.batches())
     for p in parts.glob("batch-*.parquet"):
-        done.add(int(p.stem.split("-")[1]))
+        stem = p.stem.split("-", 1)[1]
+        if not stem.isdigit() or int(stem) >= n_batches or p.name != _PART.format(int(stem)):
+            continue  # not one of ours
+        b = int(stem)
+        try:
+            rows = pq.read_table(p).num_rows
+        except Exception:  # noqa: BLE001 - any unreadable part is flown again
+            rows = -1
+        if rows != len(campaign.batches()[b]):
+            p.replace(p.with_name(p.name + ".damaged"))
+            continue
+        done.add(b)
     return done
 
 
+def compare_with_stored_row(results: Path, row: dict[str, Any]) -> str:
+    """One line: does ``row`` equal the row of the same sample in ``results`` (a results.parquet)?"""
+    import pyarrow.parquet as pq
+
+    try:
+        table = pq.read_table(results)
+    except Exception as exc:  # noqa: BLE001
+        return f"(could not read {str(results)!r} to compare: {' '.join(str(exc).split())})"
+    stored = [r for r in table.to_pylist() if r.get("sample") == row["sample"]]
+    if not stored:
+        return f"sample {row['sample']} is not in {str(results)!r}"
+    diff = [k for k in row if k in stored[0] and not _same(stored[0][k], row[k])]
+    if not diff:
+        return f"equals its row in {str(results)!r} exactly ({len(row)} columns)"
+    return f"DIFFERS from its row in {str(results)!r} in: {', '.join(diff)} (another campaign file, seed or version?)"
+
+
+def _same(a: Any, b: Any) -> bool:
+    if isinstance(a, float) and isinstance(b, float) and math.isnan(a) and math.isnan(b):
+        return True
+    return a == b
+
+
 def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, scheduler: str | None = None,
-                 resume: bool = False, progress: bool = True) -> Path:
+                 resume: bool = False, overwrite: bool = False, progress: bool = True) -> Path:
     """Fly every batch not done yet (locally or on Dask), then assemble ``results.parquet``."""
     import pyarrow.parquet as pq
     from tqdm import tqdm
 
-    done = prepare(campaign, out_dir, resume=resume)
+    client = None
+    if scheduler:  # connect first: a refused scheduler must leave nothing behind in out_dir
+        from dask.distributed import Client
+
+        try:
+            client = Client(scheduler, timeout=20)
+        except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, ValueError, a bad address...
+            raise ConfigError(f"--scheduler {scheduler!r}: cannot connect to a Dask scheduler "
+                              f"({' '.join(str(exc).split()) or type(exc).__name__})") from None
+    try:
+        done = prepare(campaign, out_dir, resume=resume, overwrite=overwrite)
+    except BaseException:
+        if client is not None:
+            client.close()
+        raise
     batches = campaign.batches()
     seeds = campaign.seeds()
     todo = [b for b in range(len(batches)) if b not in done]
@@ -375,18 +475,14 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
                desc="Monte Carlo", disable=not progress, leave=True)
 
     def store(b: int, rows: list[dict[str, Any]]) -> None:
-        write_table(rows_to_table(campaign, rows), out_dir / "parts" / f"batch-{b:05d}.parquet")
+        write_table(rows_to_table(campaign, rows), out_dir / "parts" / _PART.format(b))
         bar.update(len(rows))
 
     args = [(cj, list(batches[b]), [seeds[i] for i in batches[b]]) for b in todo]
     try:
-        if scheduler:
-            from dask.distributed import Client, as_completed
+        if client is not None:
+            from dask.distributed import as_completed
 
-            try:
-                client = Client(scheduler, timeout=20)
-            except (OSError, TimeoutError, ValueError) as exc:
-                raise ConfigError(f"--scheduler {scheduler!r}: cannot connect to a Dask scheduler ({exc})") from None
             try:
                 futures = {client.submit(run_batch, *a, pure=False): b for b, a in zip(todo, args)}
                 for fut in as_completed(futures):
@@ -533,7 +629,7 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
         ax.grid(alpha=0.3)
     fig.suptitle(f"Monte Carlo, {len(rows)} flights")
     fig.tight_layout()
-    fig.savefig(paths["histograms"], dpi=100)
+    save_figure(fig, paths["histograms"], dpi=100)
     infl = summary["influence_on_itae"]
     key = summary["key_metric"]
     if infl:
@@ -553,5 +649,5 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
         ax.grid(alpha=0.3)
         ax.legend()
         fig.tight_layout()
-        fig.savefig(paths["scatter"], dpi=100)
+        save_figure(fig, paths["scatter"], dpi=100)
     return paths

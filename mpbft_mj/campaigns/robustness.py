@@ -28,6 +28,7 @@ import numpy as np
 
 from .. import linear
 from ..errors import ConfigError
+from ..files import save_figure
 from ..flighttest import FlightTestResult, write_json
 from ..metrics import time_into_band
 from ..params import Disturbance, Scenario, parse_disturbances, read_toml
@@ -47,7 +48,8 @@ class Case:
 
     @property
     def slug(self) -> str:
-        return re.sub(r"[^A-Za-z0-9]+", "-", self.name).strip("-").lower() or "case"
+        """The case's folder name: letters and digits, lower case, at most 80 characters."""
+        return re.sub(r"[^A-Za-z0-9]+", "-", self.name).strip("-").lower()[:80].strip("-") or "case"
 
 
 def modify(base: Scenario, *, scale: Mapping[str, float] | None = None, set_: Mapping[str, Any] | None = None,
@@ -116,6 +118,10 @@ def load_set(path: str | Path) -> tuple[Scenario, list[Case]]:
     data = read_toml(path, "robustness file")
     raw_cases = data.pop("case", [])
     base = Scenario.from_dict(data, source=str(path))
+    if isinstance(raw_cases, Mapping):
+        raw_cases = [raw_cases]
+    if not isinstance(raw_cases, list):
+        raise ConfigError(f"{path}: [[case]] must be an array of tables, got {_brief(raw_cases)}")
     if base.mode != "pitch-step":
         raise ConfigError(f"{path}: mode = {base.mode!r}: robustness sets and tuning score pitch steps; fly "
                           "landings and launches with flight-test or monte-carlo")
@@ -124,6 +130,8 @@ def load_set(path: str | Path) -> tuple[Scenario, list[Case]]:
     cases = []
     for i, raw in enumerate(raw_cases):
         where = f"{path}: case {i + 1}"
+        if not isinstance(raw, Mapping):
+            raise ConfigError(f"{where}: must be a table (name = ..., scale = {{...}}, set = {{...}}), got {_brief(raw)}")
         unknown = sorted(set(raw) - {"name", "scale", "set", "disturbance"})
         if unknown:
             raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; valid: name, scale, set, disturbance")
@@ -133,10 +141,23 @@ def load_set(path: str | Path) -> tuple[Scenario, list[Case]]:
         scenario = modify(base, scale=raw.get("scale"), set_=raw.get("set"), where=where)
         extra = parse_disturbances(raw.get("disturbance", []), "case.disturbance", where)
         cases.append(Case(name, scenario.replace(name=name, disturbances=scenario.disturbances + extra)))
-    names = [c.name for c in cases]
-    if len(set(names)) != len(names):
-        raise ConfigError(f"{path}: case names must be unique, got {names}")
+    check_folders(cases, where=str(path))
     return base, cases
+
+
+def check_folders(cases: list[Case], where: str = "robustness set") -> None:
+    """Each case gets a folder of its own: refuse names that differ only in case and punctuation."""
+    seen: dict[str, str] = {}
+    for c in cases:
+        if c.slug in seen:
+            raise ConfigError(f"{where}: cases {seen[c.slug]!r} and {c.name!r} would share the folder {c.slug!r}; "
+                              "give names that differ in more than case and punctuation")
+        seen[c.slug] = c.name
+
+
+def _brief(value: Any) -> str:
+    text = repr(value)
+    return text if len(text) <= 60 else text[:57] + "..."
 
 
 @dataclass
@@ -172,18 +193,26 @@ def disturbance_scores(result: FlightTestResult, undisturbed_theta_rad: np.ndarr
     }
 
 
-def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True) -> list[CaseResult]:
-    """Fly every case into ``out_dir/<case>/`` and score it."""
+def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
+              into: list[CaseResult] | None = None) -> list[CaseResult]:
+    """Fly every case into ``out_dir/<case>/`` and score it. Results are appended to ``into`` (a
+    new list by default) as each case ends, so a caller that catches ``KeyboardInterrupt`` still
+    holds the cases done; Ctrl-C stops the whole set (the interrupted case keeps its partial
+    results and is listed as stopped), it is then raised again."""
+    from ..files import prepare_out_dir
     from ..sim import fly
 
-    results = []
+    check_folders(cases)
+    results = [] if into is None else into
     for case in cases:
-        folder = out_dir / case.slug
-        folder.mkdir(parents=True, exist_ok=True)
+        folder = prepare_out_dir(out_dir / case.slug, overwrite=True)  # the set's own folder, refused or not above
         poles = linear.pole_summary(linear.closed_loop(case.scenario).poles())
         outcome = run_flight_test(case.scenario, folder, plots=False, recording=RecordingOptions(enabled=recordings))
         if outcome.result is None:
-            results.append(CaseResult(case, None, poles, None, error=str(outcome.error), paths=outcome.paths))
+            results.append(CaseResult(case, None, poles, None, error=str(outcome.error) or type(outcome.error).__name__,
+                                      paths=outcome.paths))
+            if isinstance(outcome.error, KeyboardInterrupt):
+                raise KeyboardInterrupt
             continue
         dist = None
         if case.scenario.disturbances:
@@ -284,7 +313,7 @@ def overlay_plot(results: list[CaseResult], path: Path) -> Path:
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right", fontsize=8)
     fig.tight_layout()
-    fig.savefig(path, dpi=110)
+    save_figure(fig, path, dpi=110)
     return path
 
 

@@ -270,13 +270,14 @@ def tune(cases: Sequence[Case], *, cost: str = "itae", margin: float = 0.05, gim
     return best
 
 
-def verify(cases: Sequence[Case], gains: ControllerConfig, out_dir, *, recordings: bool = True):
-    """Fly every case in MuJoCo with ``gains`` (into ``out_dir``) and judge it there."""
+def verify(cases: Sequence[Case], gains: ControllerConfig, out_dir, *, recordings: bool = True, into: list | None = None):
+    """Fly every case in MuJoCo with ``gains`` (into ``out_dir``) and judge it there (appended to
+    ``into`` as each ends, see :func:`~mpbft_mj.campaigns.robustness.run_cases`)."""
     from .robustness import run_cases
 
     tuned = [Case(c.name, c.scenario.replace(controller=dataclasses.replace(gains, gimbal_limit_deg=c.scenario.controller.gimbal_limit_deg)))
              for c in cases]
-    return run_cases(tuned, out_dir, recordings=recordings)
+    return run_cases(tuned, out_dir, recordings=recordings, into=into)
 
 
 def passes(case_result, gimbal_limit_rad: float | None) -> bool:

@@ -28,6 +28,7 @@ import numpy as np
 import rerun as rr
 import rerun.blueprint as rrb
 
+from .. import files
 from ..errors import ConfigError, OutputError
 from ..model import RocketModel, Shape, vehicle_shapes
 from ..sim import Trace
@@ -150,8 +151,20 @@ def normalise_address(addr: str) -> str:
     return f"rerun+http://{host}:{port}/proxy"
 
 
+#: how long the end of a run waits for a live viewer to take the last data, s
+LIVE_FLUSH_TIMEOUT_S = 3.0
+
+
 class FlightRecording:
-    """One flight's recording stream and what goes into it.
+    """One flight's recording and what goes into it.
+
+    The ``.rrd`` file is written once, when the run ends (:meth:`finish`), from the whole trace:
+    encoded in memory (Rerun's binary stream) and written atomically by
+    :func:`mpbft_mj.files.write_bytes`. So a run that is refused, interrupted or killed never
+    leaves a half-written or footer-less file, and never replaces an earlier one until the new one
+    is whole; a full disk is one :class:`OutputError` line. A live viewer (``spawn``/``connect``)
+    gets its own stream during the flight, whose last flush waits at most
+    :data:`LIVE_FLUSH_TIMEOUT_S` (a viewer that is not there never holds the run up).
 
     Args:
         path: the ``.rrd`` file to write (None: memory only, for tests).
@@ -172,39 +185,33 @@ class FlightRecording:
     ) -> None:
         self.rocket = rocket
         self.path = path
-        self.rec = rr.RecordingStream(APP_ID, recording_id=recording_id, send_properties=False)
+        self.recording_id = recording_id
         self.memory = None
-        sinks: list[Any] = []
-        if spawn:
+        self.live: rr.RecordingStream | None = None
+        self.live_problem: str | None = None
+        if spawn or connect:
+            self.live = rr.RecordingStream(APP_ID, recording_id=recording_id, send_properties=False)
+            sinks: list[Any] = []
+            if spawn:
+                _check_viewer_can_start()
+                try:
+                    rr.spawn(connect=False, recording=self.live)
+                except Exception as exc:  # noqa: BLE001 - the viewer is optional; the file is not
+                    raise OutputError(f"cannot spawn the Rerun viewer: {' '.join(str(exc).split())}") from None
+                sinks.append(rr.GrpcSink())
+            if connect:
+                sinks.append(rr.GrpcSink(normalise_address(connect)))
             try:
-                rr.spawn(connect=False, recording=self.rec)
-            except Exception as exc:  # noqa: BLE001 - the viewer is optional; the file is not
-                raise OutputError(f"cannot spawn the Rerun viewer: {exc}") from None
-            sinks.append(rr.GrpcSink())
-        if connect:
-            sinks.append(rr.GrpcSink(normalise_address(connect)))
-        if path is not None:
-            sinks.append(rr.FileSink(str(path)))
-        if sinks:
-            try:
-                self.rec.set_sinks(*sinks, default_blueprint=blueprint())
+                self.live.set_sinks(*sinks, default_blueprint=blueprint())
             except Exception as exc:  # noqa: BLE001
-                raise OutputError(f"cannot open the recording {str(path)!r}: {exc}") from None
-        else:
-            self.memory = self.rec.memory_recording()
-            self.rec.send_blueprint(blueprint())
+                raise OutputError(f"cannot stream to the Rerun viewer: {' '.join(str(exc).split())}") from None
         self._sent = 0
-        self._static_done = False
+        self._live_static = False
 
     # -- static ------------------------------------------------------------------------------
 
-    def log_static(self, trace_or_scenario: Any) -> None:
-        """Series styles, geometry, ground and scenario: once, before any sample."""
-        if self._static_done:
-            return
-        self._static_done = True
-        rec = self.rec
-        scenario = getattr(trace_or_scenario, "scenario", trace_or_scenario)
+    def _log_static(self, rec: rr.RecordingStream, scenario: Any) -> None:
+        """Series styles, geometry, ground and scenario: once per stream, before any sample."""
         for s in SERIES:
             rec.log(s.entity, rr.SeriesLines(colors=[s.color], names=[s.name], widths=[1.5]), static=True)
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
@@ -216,15 +223,22 @@ class FlightRecording:
         for shape in vehicle_shapes(self.rocket):
             if shape.name == "nozzle":
                 rel = (shape.pos_m[0], shape.pos_m[1], shape.pos_m[2] - gimbal_z)
-                self._log_shape(f"{GIMBAL_ENTITY}/nozzle", shape, rel)
+                self._log_shape(rec, f"{GIMBAL_ENTITY}/nozzle", shape, rel)
             else:
-                self._log_shape(f"{POSE_ENTITY}/geoms/{shape.name}", shape, shape.pos_m)
+                self._log_shape(rec, f"{POSE_ENTITY}/geoms/{shape.name}", shape, shape.pos_m)
         rec.log(GIMBAL_ENTITY, rr.Transform3D(translation=[0.0, 0.0, gimbal_z]), static=True)
         text = json.dumps(scenario.to_dict(), indent=2)
         rec.log(SCENARIO_JSON_ENTITY, rr.TextDocument(text, media_type=rr.MediaType.TEXT), static=True)
         rec.log("meta/scenario", rr.TextDocument(_scenario_markdown(scenario), media_type=rr.MediaType.MARKDOWN), static=True)
 
-    def _log_shape(self, entity: str, shape: Shape, pos: tuple[float, float, float]) -> None:
+    def log_static(self, trace_or_scenario: Any) -> None:
+        """The static part on the live stream (the file gets it at :meth:`finish`)."""
+        if self.live is not None and not self._live_static:
+            self._live_static = True
+            self._log_static(self.live, getattr(trace_or_scenario, "scenario", trace_or_scenario))
+
+    @staticmethod
+    def _log_shape(rec: rr.RecordingStream, entity: str, shape: Shape, pos: tuple[float, float, float]) -> None:
         color = [_rgba8(shape.rgba)]
         quat = [quat_wxyz_to_xyzw(np.array(shape.quat_wxyz)).tolist()]
         if shape.kind == "cylinder":
@@ -244,19 +258,18 @@ class FlightRecording:
         else:
             arch = rr.Boxes3D(half_sizes=[list(shape.size_m)], centers=[pos], quaternions=quat, colors=color,
                               fill_mode="solid")
-        self.rec.log(entity, arch, static=True)
+        rec.log(entity, arch, static=True)
 
     # -- time series ---------------------------------------------------------------------------
 
-    def _send(self, trace: Trace, start: int) -> None:
+    @staticmethod
+    def _send(rec: rr.RecordingStream, trace: Trace, start: int) -> None:
         """Send rows ``start:`` of ``trace`` in bulk (columns, not rows)."""
-        self.log_static(trace)
         n = len(trace)
         if n <= start:
             return
         sl = slice(start, n)
         times = rr.TimeColumn(TIMELINE, duration=trace.t_s[sl])
-        rec = self.rec
         for s in SERIES:
             rec.send_columns(s.entity, indexes=[times], columns=rr.Scalars.columns(scalars=s.values(trace)[sl]))
         pos = np.zeros((n - start, 3))
@@ -270,7 +283,10 @@ class FlightRecording:
 
     def on_progress(self, new_rows: Trace) -> None:
         """Live streaming: send rows recorded since the last call (``new_rows`` holds only those)."""
-        self._send(new_rows, 0)
+        if self.live is None:
+            return
+        self.log_static(new_rows)
+        self._send(self.live, new_rows, 0)
         self._sent += len(new_rows)
 
     @property
@@ -279,12 +295,8 @@ class FlightRecording:
 
     # -- at the end -----------------------------------------------------------------------------
 
-    def finish(self, trace: Trace, *, metrics_json: dict | None, metrics_markdown: str | None,
-               cross_check_png: Path | None, software: dict[str, str]) -> None:
-        """Log the samples not sent yet, the trajectory and the results; flush and close."""
-        self._send(trace, self._sent)
-        self._sent = len(trace)
-        rec = self.rec
+    def _log_results(self, rec: rr.RecordingStream, trace: Trace, metrics_json: dict | None,
+                     metrics_markdown: str | None, cross_check_png: Path | None, software: dict[str, str]) -> None:
         if len(trace):
             path = np.column_stack([np.zeros(len(trace)), np.zeros(len(trace)), trace.altitude_m])
             rec.log("world/trajectory", rr.LineStrips3D([path[:: max(1, len(path) // 2000)]], colors=[[255, 140, 0]],
@@ -303,12 +315,78 @@ class FlightRecording:
         rec.log("meta/software", rr.TextDocument(
             "| package | version |\n|---|---|\n" + "\n".join(f"| {k} | {v} |" for k, v in software.items()),
             media_type=rr.MediaType.MARKDOWN), static=True)
-        self.close()
+
+    def finish(self, trace: Trace, *, metrics_json: dict | None, metrics_markdown: str | None,
+               cross_check_png: Path | None, software: dict[str, str]) -> None:
+        """Write the whole recording (file, atomically) and close the live stream, if any."""
+        results = (metrics_json, metrics_markdown, cross_check_png, software)
+        try:
+            rec = rr.RecordingStream(APP_ID, recording_id=self.recording_id, send_properties=False)
+            if self.path is None:
+                self.memory = rec.memory_recording()
+                rec.send_blueprint(blueprint())
+                stream = None
+            else:
+                stream = rec.binary_stream()
+                rec.send_blueprint(blueprint())
+            self._log_static(rec, trace.scenario)
+            self._send(rec, trace, 0)
+            self._log_results(rec, trace, *results)
+            data = stream.read(flush=True, flush_timeout_sec=30.0) if stream is not None else None
+            if stream is not None:
+                rec.disconnect()
+                data = (data or b"") + (stream.read(flush=True, flush_timeout_sec=30.0) or b"")
+        finally:
+            self._close_live(trace, results)
+        if self.path is not None:
+            if not data:
+                raise OutputError(f"cannot write {str(self.path)!r}: Rerun produced no data for the recording")
+            files.write_bytes(self.path, data)
+
+    def _close_live(self, trace: Trace, results: tuple) -> None:
+        live, self.live = self.live, None
+        if live is None:
+            return
+        try:
+            self.log_static(trace)
+            self._send(live, trace, self._sent)
+            self._sent = len(trace)
+            self._log_results(live, trace, *results)
+            live.flush(timeout_sec=LIVE_FLUSH_TIMEOUT_S)
+        except Exception as exc:  # noqa: BLE001 - a viewer that went away must not cost the results
+            self.live_problem = " ".join(str(exc).split())
+        finally:
+            _disconnect_within(live, LIVE_FLUSH_TIMEOUT_S)
 
     def close(self) -> None:
-        self.rec.flush()
-        if self.memory is None:
-            self.rec.disconnect()
+        """Drop the live stream without sending more (the file is written only by :meth:`finish`)."""
+        live, self.live = self.live, None
+        if live is not None:
+            _disconnect_within(live, LIVE_FLUSH_TIMEOUT_S)
+
+
+def _disconnect_within(rec: rr.RecordingStream, timeout_s: float) -> None:
+    """``rec.disconnect()`` in a daemon thread, waited on for at most ``timeout_s``: with no viewer
+    listening a disconnect can wait for data that will never be taken, and must not hang the run."""
+    import threading
+
+    t = threading.Thread(target=rec.disconnect, daemon=True)
+    t.start()
+    t.join(timeout_s)
+
+
+def _check_viewer_can_start() -> None:
+    """``--spawn`` needs a Rerun viewer on PATH and a display to show it on; say so in one line."""
+    import os
+    import shutil
+    import sys
+
+    if shutil.which("rerun") is None and shutil.which("rerun", path=os.path.dirname(sys.executable)) is None:
+        raise OutputError("--spawn: no Rerun viewer ('rerun') on PATH; install rerun-sdk where you can see a screen, or "
+                          "open the run.rrd elsewhere with `rerun run.rrd`")
+    if sys.platform.startswith("linux") and not (os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY")):
+        raise OutputError("--spawn: no display (DISPLAY and WAYLAND_DISPLAY unset) to show the Rerun viewer on; copy "
+                          "run.rrd to a machine with a screen and open it with `rerun run.rrd`, or use --connect HOST:PORT")
 
 
 def _scenario_markdown(scenario: Any) -> str:
