@@ -60,9 +60,9 @@ def density_lookup(*, step_m: float = 20.0, offset_m: float = 0.0) -> Callable[[
         x = (altitude_m + offset) * inv_step
         if not x > 0.0:  # also NaN: the diverged state is then caught by the run loop
             return exp(log_rho[0])
-        i = int(x)
-        if i > last:
+        if x >= last + 1.0:  # above the table (also inf, which int() cannot take)
             return exp(log_rho[last + 1])
+        i = int(x)
         lo = log_rho[i]
         return exp(lo + (log_rho[i + 1] - lo) * (x - i))
 

@@ -15,6 +15,7 @@ from typing import Sequence
 from .errors import ConfigError, MpbftError, OutputError, RecordingError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_INTERNAL = 70  # EX_SOFTWARE: a bug in the package, never the user's input
 
 
 class _Parser(argparse.ArgumentParser):
@@ -140,9 +141,11 @@ def cmd_replay(args: argparse.Namespace) -> int:
 
     flight = read_recording(args.recording)
     did = False
-    if args.csv:
+    if args.csv is not None:
         from .flighttest import write_csv_table
 
+        if not args.csv.strip():
+            raise ConfigError("--csv '': give the path of the CSV file to write")
         header, data = flight.csv_table()
         write_csv_table(header, data, Path(args.csv))
         print(f"wrote {len(data)} samples to {args.csv}")
@@ -194,6 +197,8 @@ def cmd_flightgear_command(args: argparse.Namespace) -> int:
 
     if not 0 < args.port < 65536:
         raise ConfigError(f"--port {args.port}: must be within 1-65535")
+    if args.telnet_port is not None and not 0 < args.telnet_port < 65536:
+        raise ConfigError(f"--telnet-port {args.telnet_port}: must be within 1-65535")
     cmd = fgfs_command(_load_scenario(args), port=args.port, telnet_port=args.telnet_port, time_of_day=args.time_of_day,
                        headless_extras=args.headless)
     print(" ".join(shlex.quote(c) for c in cmd))
@@ -207,7 +212,7 @@ def cmd_flightgear_model(args: argparse.Namespace) -> int:
     from .assets import assets_dir
     from .telemetry.fg_model import write_aircraft
 
-    out = Path(args.out) if args.out else assets_dir() / "flightgear"
+    out = args.out if args.out is not None else assets_dir() / "flightgear"
     files = write_aircraft(_load_scenario(args), out)
     print("wrote " + ", ".join(str(p) for p in files.values()))
     return EXIT_OK
@@ -221,7 +226,12 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     from .paper import format_table3
     from .params import Scenario
 
-    base, cases = rb.load_set(args.config) if args.config else (Scenario(), rb.paper_cases())
+    wants_cases = args.set != "fidelity"
+    if args.config:
+        base, cases = rb.load_set(args.config, cases=wants_cases)
+    else:
+        base = Scenario()
+        cases = rb.paper_cases() if wants_cases else []
     gains = dict(kp=args.kp, ki=args.ki, kd=args.kd)
     base = base.with_gains(**gains)
     cases = [rb.Case(c.name, c.scenario.with_gains(**gains)) for c in cases]
@@ -283,8 +293,8 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
 
     campaign = mc.load_campaign(args.config, runs=args.runs, seed=args.seed, batch_size=args.batch_size)
 
-    if args.workers < 1:
-        raise ConfigError(f"--workers {args.workers}: must be >= 1")
+    if not 1 <= args.workers <= 256:
+        raise ConfigError(f"--workers {args.workers}: must be within 1..256")
     if args.rerun_sample is not None:
         return _rerun_sample(args, campaign)
     if args.resume and not args.out:
@@ -308,7 +318,8 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
         with deferred_interrupt():
             kept = sorted((out_dir / "parts").glob("batch-*.parquet"))
             flights = sum(len(campaign.batches()[int(p.stem.split("-")[1])]) for p in kept
-                          if p.stem.split("-")[1].isdigit() and int(p.stem.split("-")[1]) < len(campaign.batches()))
+                          if p.stem.split("-")[1].isascii() and p.stem.split("-")[1].isdigit()
+                          and int(p.stem.split("-")[1]) < len(campaign.batches()))
             hint = f"--resume --out {out_dir} (same --runs, --seed and --config)"
             (out_dir / "results.parquet").unlink(missing_ok=True)  # only a whole campaign has one
             write_json({"complete": False, "stop_reason": "KeyboardInterrupt", "runs": campaign.runs,
@@ -371,6 +382,10 @@ def cmd_tune(args: argparse.Namespace) -> int:
              None: None}[args.derivative]
     if not 0.0 <= args.margin < 0.5:
         raise ConfigError(f"--margin {args.margin}: must be within [0, 0.5)")
+    from .params import MAX_SEED
+
+    if not 0 <= args.seed <= MAX_SEED:
+        raise ConfigError(f"--seed {args.seed}: must be within 0..{MAX_SEED}")
     limit = math.radians(args.gimbal_limit_deg) if args.gimbal_limit_deg is not None else None
     out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)
     summary: dict = {"complete": False, "stop_reason": "KeyboardInterrupt", "stage": "searching gains on the linear model"}
@@ -436,8 +451,8 @@ def cmd_paper(args: argparse.Namespace) -> int:
 def cmd_bench(args: argparse.Namespace) -> int:
     from .bench import format_bench, run_bench
 
-    if args.repeats < 1:
-        raise ConfigError(f"--repeats {args.repeats}: must be >= 1")
+    if not 1 <= args.repeats <= 100:
+        raise ConfigError(f"--repeats {args.repeats}: must be within 1..100")
     results = run_bench(_load_scenario(args), repeats=args.repeats, flightgear_timing_s=0.0 if args.quick else 10.5,
                         campaign_runs=0 if args.quick else 500)
     print(json.dumps(results, indent=2) if args.json else format_bench(results))
@@ -556,14 +571,31 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         return args.func(args)
     except (ConfigError, OutputError, RecordingError) as exc:
-        print(f"mpbft: error: {exc}", file=sys.stderr)
+        print(f"mpbft: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except MpbftError as exc:
-        print(f"mpbft: error: {exc}", file=sys.stderr)
+        print(f"mpbft: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED
     except KeyboardInterrupt:
         print("mpbft: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
+    except OSError as exc:  # a file or socket the package did not wrap: still one line, still an input problem
+        from .files import describe_os_error
+
+        where = f" {exc.filename!r}" if getattr(exc, "filename", None) else ""
+        print(f"mpbft: error:{where} {describe_os_error(exc)}", file=sys.stderr)
+        return EXIT_USAGE
+    except Exception as exc:  # noqa: BLE001 - a bug: one line for the user, the traceback on request
+        if os.environ.get("MPBFT_DEBUG"):
+            raise
+        print(f"mpbft: internal error: {type(exc).__name__}: {_one_line(exc)} (a bug: please report it; "
+              "MPBFT_DEBUG=1 shows the traceback)", file=sys.stderr)
+        return EXIT_INTERNAL
+
+
+def _one_line(exc: BaseException) -> str:
+    text = " ".join(str(exc).split())
+    return text if len(text) <= 600 else text[:580] + " ..."
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -16,6 +16,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+import reprlib
 import tomllib
 from dataclasses import dataclass, field, fields
 from pathlib import Path
@@ -27,32 +28,80 @@ from .errors import ConfigError
 # validation helpers
 
 
+#: Largest magnitude any number in a scenario may have. Far beyond every physical value of a
+#: vehicle of this class, and far below where the linear model (python-control) or the physics
+#: overflow (gains of 1e308 did).
+MAX_MAGNITUDE = 1e9
+#: Largest run: control samples (1000 s at 1 kHz) and physics steps. Beyond them a run cannot hold
+#: its trace in memory or finish in reasonable time; the message names the limit.
+MAX_CONTROL_SAMPLES = 1_000_000
+MAX_PHYSICS_STEPS = 10_000_000
+#: Seeds: numpy's SeedSequence takes any size, but results tables and other tools expect 32 bits.
+MAX_SEED = 2**32 - 1
+
+_brief_repr = reprlib.Repr()
+_brief_repr.maxlevel, _brief_repr.maxstring, _brief_repr.maxother = 3, 60, 60
+_brief_repr.maxlist = _brief_repr.maxdict = _brief_repr.maxtuple = 4
+
+
+def brief(value: Any) -> str:
+    """A short, safe ``repr`` for error messages (deep or huge values are cut, never recursed into)."""
+    try:
+        return _brief_repr.repr(value)
+    except Exception:  # noqa: BLE001 - a repr must never be what fails
+        return f"<{type(value).__name__}>"
+
+
 def _number(owner: str, name: str, value: Any) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)):
-        raise ConfigError(f"{owner}.{name} = {value!r}: expected a number")
-    value = float(value)
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: expected a number")
+    try:
+        value = float(value)
+    except OverflowError:  # an integer too large for a float
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be within +/-{MAX_MAGNITUDE:g}") from None
     if not math.isfinite(value):
-        raise ConfigError(f"{owner}.{name} = {value!r}: must be a finite number")
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be a finite number")
+    if abs(value) > MAX_MAGNITUDE:
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be within +/-{MAX_MAGNITUDE:g}")
+    return value
+
+
+def _seed(owner: str, name: str, value: Any) -> int:
+    if isinstance(value, bool) or not isinstance(value, int) or not 0 <= value <= MAX_SEED:
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be an integer within 0..{MAX_SEED}")
+    return value
+
+
+def _flag(owner: str, name: str, value: Any) -> bool:
+    if not isinstance(value, bool):
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be true or false")
+    return value
+
+
+def _text(owner: str, name: str, value: Any) -> str:
+    if not isinstance(value, str) or not value.strip() or len(value) > 200 or not value.isprintable():
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be a non-empty printable string of at most 200 "
+                          "characters")
     return value
 
 
 def _positive(owner: str, name: str, value: Any) -> float:
     value = _number(owner, name, value)
     if value <= 0.0:
-        raise ConfigError(f"{owner}.{name} = {value!r}: must be > 0")
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be > 0")
     return value
 
 
 def _non_negative(owner: str, name: str, value: Any) -> float:
     value = _number(owner, name, value)
     if value < 0.0:
-        raise ConfigError(f"{owner}.{name} = {value!r}: must be >= 0")
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be >= 0")
     return value
 
 
 def _choice(owner: str, name: str, value: Any, choices: tuple[str, ...]) -> str:
     if not isinstance(value, str) or value not in choices:
-        raise ConfigError(f"{owner}.{name} = {value!r}: must be one of {', '.join(choices)}")
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be one of {', '.join(choices)}")
     return value
 
 
@@ -69,16 +118,16 @@ def _check_fields(obj: Any, rules: Mapping[str, Any]) -> None:
 def _from_mapping(cls: type, data: Mapping[str, Any], section: str) -> Any:
     """Build ``cls`` from a TOML table whose keys are exactly its field names."""
     if not isinstance(data, Mapping):
-        raise ConfigError(f"[{section}] must be a table, got {data!r}")
+        raise ConfigError(f"[{section}] must be a table, got {brief(data)}")
     names = [f.name for f in fields(cls) if not f.name.startswith("_")]
-    unknown = sorted(set(data) - set(names))
+    unknown = sorted(map(str, set(data) - set(names)))
     renamed = getattr(cls, "_renamed", {})
     for key in unknown:
         if key in renamed:
             raise ConfigError(f"[{section}] {key} was renamed: use {renamed[key]}")
     if unknown:
         raise ConfigError(
-            f"unknown key(s) {', '.join(map(repr, unknown))} in [{section}]; "
+            f"unknown key(s) {', '.join(map(brief, unknown))} in [{section}]; "
             f"valid keys: {', '.join(names)}"
         )
     return cls(**dict(data))
@@ -97,7 +146,9 @@ def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     try:
         return tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
-        raise ConfigError(f"{what} {str(path)!r} is not valid TOML: {exc}") from None
+        raise ConfigError(f"{what} {str(path)!r} is not valid TOML: {' '.join(str(exc).split())}") from None
+    except RecursionError:
+        raise ConfigError(f"{what} {str(path)!r}: nested too deeply to read") from None
 
 
 # --------------------------------------------------------------------------------------------
@@ -182,7 +233,7 @@ class Geometry:
         if isinstance(self.leg_count, bool) or not isinstance(self.leg_count, int) or not (
             0 <= self.leg_count <= 8
         ):
-            raise ConfigError(f"geometry.leg_count = {self.leg_count!r}: must be an integer 0..8")
+            raise ConfigError(f"geometry.leg_count = {brief(self.leg_count)}: must be an integer 0..8")
 
 
 # --------------------------------------------------------------------------------------------
@@ -268,7 +319,7 @@ class InitialState:
             },
         )
         if abs(self.pitch_deg) >= 90.0:
-            raise ConfigError(f"initial.pitch_deg = {self.pitch_deg!r}: must be within (-90, 90)")
+            raise ConfigError(f"initial.pitch_deg = {brief(self.pitch_deg)}: must be within (-90, 90)")
 
 
 @dataclass(frozen=True)
@@ -291,7 +342,7 @@ class PitchCommand:
         )
         if abs(self.initial_deg) >= 90.0 or abs(self.initial_deg + self.step_deg) >= 90.0:
             raise ConfigError(
-                f"command: initial_deg={self.initial_deg!r}, step_deg={self.step_deg!r}: "
+                f"command: initial_deg={brief(self.initial_deg)}, step_deg={brief(self.step_deg)}: "
                 "the commanded pitch must stay within (-90, 90) deg"
             )
 
@@ -327,7 +378,7 @@ class Disturbance:
             "duration_s": _non_negative,
         })
         if self.kind in ("pulse", "ramp") and self.duration_s <= 0.0:
-            raise ConfigError(f"disturbance.duration_s = {self.duration_s!r}: a {self.kind} needs a duration > 0")
+            raise ConfigError(f"disturbance.duration_s = {brief(self.duration_s)}: a {self.kind} needs a duration > 0")
 
     def torque_n_m(self, t_s: float) -> float:
         """The torque at time ``t_s``."""
@@ -397,21 +448,28 @@ class SimOptions:
         )
         for name in ("linearized", "drag"):
             if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"simulation.{name} = {getattr(self, name)!r}: must be true or false")
+                raise ConfigError(f"simulation.{name} = {brief(getattr(self, name))}: must be true or false")
+        if self.physics_dt_s > 0.05 or self.physics_dt_s < 1e-6:
+            raise ConfigError(f"simulation.physics_dt_s = {brief(self.physics_dt_s)}: must be within [1e-06, 0.05] s")
         ratio = self.control_period_s / self.physics_dt_s
-        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-6 * ratio:
+        # exact multiples only (to round-off): a period of 0.0010000001 s at a 1 ms step would be flown as 1 ms
+        if ratio < 1.0 - 1e-9 or abs(ratio - round(ratio)) > 1e-9 * ratio:
             raise ConfigError(
-                f"simulation.control_period_s = {self.control_period_s!r} is not a whole multiple of "
-                f"physics_dt_s = {self.physics_dt_s!r}; valid: physics_dt_s x 1, 2, 3, ..."
+                f"simulation.control_period_s = {brief(self.control_period_s)} is not a whole multiple of "
+                f"physics_dt_s = {brief(self.physics_dt_s)}; valid: physics_dt_s x 1, 2, 3, ..."
             )
         n = self.duration_s / self.control_period_s
-        if abs(n - round(n)) > 1e-6 * max(n, 1.0):
+        if n > MAX_CONTROL_SAMPLES or n * round(ratio) > MAX_PHYSICS_STEPS:
             raise ConfigError(
-                f"simulation.duration_s = {self.duration_s!r} is not a whole number of control "
-                f"periods of {self.control_period_s!r} s"
+                f"simulation.duration_s = {brief(self.duration_s)} needs {n:.3g} control samples and "
+                f"{n * round(ratio):.3g} physics steps; at most {MAX_CONTROL_SAMPLES:,} samples and "
+                f"{MAX_PHYSICS_STEPS:,} steps (e.g. 1000 s at 1 kHz): shorten the run or lengthen the periods"
             )
-        if self.physics_dt_s > 0.05:
-            raise ConfigError(f"simulation.physics_dt_s = {self.physics_dt_s!r}: must be <= 0.05 s")
+        if abs(n - round(n)) > 1e-9 * max(n, 1.0):
+            raise ConfigError(
+                f"simulation.duration_s = {brief(self.duration_s)} is not a whole number of control "
+                f"periods of {brief(self.control_period_s)} s"
+            )
 
     @property
     def substeps(self) -> int:
@@ -465,7 +523,7 @@ class Thresholds:
             },
         )
         if self.settling_band >= 1.0:
-            raise ConfigError(f"requirements.settling_band = {self.settling_band!r}: must be < 1")
+            raise ConfigError(f"requirements.settling_band = {brief(self.settling_band)}: must be < 1")
 
 
 @dataclass(frozen=True)
@@ -495,14 +553,13 @@ class Site:
     def __post_init__(self) -> None:
         _check_fields(self, {"latitude_deg": _number, "longitude_deg": _number, "elevation_m": _number,
                              "heading_deg": _number})
-        if not isinstance(self.name, str) or not self.name:
-            raise ConfigError(f"site.name = {self.name!r}: must be a non-empty string")
+        _text("site", "name", self.name)
         if not -90.0 <= self.latitude_deg <= 90.0:
-            raise ConfigError(f"site.latitude_deg = {self.latitude_deg!r}: must be within [-90, 90]")
+            raise ConfigError(f"site.latitude_deg = {brief(self.latitude_deg)}: must be within [-90, 90]")
         if not -180.0 <= self.longitude_deg <= 180.0:
-            raise ConfigError(f"site.longitude_deg = {self.longitude_deg!r}: must be within [-180, 180]")
+            raise ConfigError(f"site.longitude_deg = {brief(self.longitude_deg)}: must be within [-180, 180]")
         if not -500.0 <= self.elevation_m <= 9000.0:
-            raise ConfigError(f"site.elevation_m = {self.elevation_m!r}: must be within [-500, 9000] m")
+            raise ConfigError(f"site.elevation_m = {brief(self.elevation_m)}: must be within [-500, 9000] m")
 
 
 THROTTLE_LAWS = ("fixed", "vertical-speed")
@@ -556,10 +613,10 @@ class Engine:
             "max_descent_speed_m_s": _positive, "touchdown_speed_m_s": _positive, "climb_rate_m_s": _positive,
         })
         if not isinstance(self.cutoff_at_touchdown, bool):
-            raise ConfigError(f"engine.cutoff_at_touchdown = {self.cutoff_at_touchdown!r}: must be true or false")
+            raise ConfigError(f"engine.cutoff_at_touchdown = {brief(self.cutoff_at_touchdown)}: must be true or false")
         if self.min_thrust_n >= self.max_thrust_n:
-            raise ConfigError(f"engine.min_thrust_n = {self.min_thrust_n!r} must be below max_thrust_n = "
-                              f"{self.max_thrust_n!r}")
+            raise ConfigError(f"engine.min_thrust_n = {brief(self.min_thrust_n)} must be below max_thrust_n = "
+                              f"{brief(self.max_thrust_n)}")
 
 
 @dataclass(frozen=True)
@@ -645,7 +702,7 @@ class ActuatorConfig:
             "failure_time_s": _non_negative,
         })
         if not isinstance(self.enabled, bool):
-            raise ConfigError(f"actuator.enabled = {self.enabled!r}: must be true or false")
+            raise ConfigError(f"actuator.enabled = {brief(self.enabled)}: must be true or false")
         if self.lag_time_constant_s > 0 and self.natural_frequency_rad_s > 0:
             raise ConfigError("actuator: give lag_time_constant_s (first order) or natural_frequency_rad_s (second "
                               "order), not both")
@@ -688,9 +745,8 @@ class SensorConfig:
             "quantisation_deg": _non_negative, "lag_s": _non_negative, "delay_s": _non_negative,
         })
         if not isinstance(self.enabled, bool):
-            raise ConfigError(f"sensor.enabled = {self.enabled!r}: must be true or false")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError(f"sensor.seed = {self.seed!r}: must be a non-negative integer")
+            raise ConfigError(f"sensor.enabled = {brief(self.enabled)}: must be true or false")
+        _seed("sensor", "seed", self.seed)
 
 
 WIND_PROFILES = ("uniform", "power", "log")
@@ -766,12 +822,11 @@ class WindConfig:
         })
         for name in ("enabled", "still_air_moment"):
             if not isinstance(getattr(self, name), bool):
-                raise ConfigError(f"wind.{name} = {getattr(self, name)!r}: must be true or false")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError(f"wind.seed = {self.seed!r}: must be a non-negative integer")
+                raise ConfigError(f"wind.{name} = {brief(getattr(self, name))}: must be true or false")
+        _seed("wind", "seed", self.seed)
         if self.profile == "log" and self.reference_height_m <= self.roughness_length_m:
-            raise ConfigError(f"wind.reference_height_m = {self.reference_height_m!r}: must exceed "
-                              f"wind.roughness_length_m = {self.roughness_length_m!r} for the log profile")
+            raise ConfigError(f"wind.reference_height_m = {brief(self.reference_height_m)}: must exceed "
+                              f"wind.roughness_length_m = {brief(self.roughness_length_m)} for the log profile")
 
 
 def parse_disturbances(items: Any, section: str, source: str) -> tuple[Disturbance, ...]:
@@ -779,7 +834,7 @@ def parse_disturbances(items: Any, section: str, source: str) -> tuple[Disturban
     if isinstance(items, Mapping):
         items = [items]
     if not isinstance(items, list):
-        raise ConfigError(f"{source}: [[{section}]] must be an array of tables, got {items!r}")
+        raise ConfigError(f"{source}: [[{section}]] must be an array of tables, got {brief(items)}")
     return tuple(_from_mapping(Disturbance, d, section) for d in items)
 
 
@@ -828,36 +883,47 @@ class Scenario:
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
         _choice("scenario", "mode", self.mode, FLIGHT_MODES)
         if self.mode != "pitch-step" and self.engine.throttle != "vertical-speed":
-            raise ConfigError(f"mode = {self.mode!r} needs [engine] throttle = 'vertical-speed' (got "
-                              f"{self.engine.throttle!r})")
+            raise ConfigError(f"mode = {brief(self.mode)} needs [engine] throttle = 'vertical-speed' (got "
+                              f"{brief(self.engine.throttle)})")
         if self.engine.propellant_kg >= self.vehicle.mass_kg:
-            raise ConfigError(f"engine.propellant_kg = {self.engine.propellant_kg!r} must be below vehicle.mass_kg = "
-                              f"{self.vehicle.mass_kg!r}")
+            raise ConfigError(f"engine.propellant_kg = {brief(self.engine.propellant_kg)} must be below vehicle.mass_kg = "
+                              f"{brief(self.vehicle.mass_kg)}")
         for d in self.disturbances:
             if not isinstance(d, Disturbance):
-                raise ConfigError(f"disturbances: {d!r} is not a Disturbance")
-        if not isinstance(self.name, str) or not self.name:
-            raise ConfigError(f"name = {self.name!r}: must be a non-empty string")
+                raise ConfigError(f"disturbances: {brief(d)} is not a Disturbance")
+        _text("scenario", "name", self.name)
         period = self.sim.control_period_s
+        for owner, cfg, fields_ in (("actuator", self.actuator, ("delay_s",)),
+                                    ("sensor", self.sensor, ("delay_s", "sample_period_s"))):
+            for f in fields_:
+                if cfg.enabled and getattr(cfg, f) > self.sim.duration_s:
+                    raise ConfigError(f"{owner}.{f} = {brief(getattr(cfg, f))} is longer than the run "
+                                      f"(simulation.duration_s = {brief(self.sim.duration_s)}); valid: 0 to duration_s")
+        for i, d in enumerate(self.disturbances):
+            if d.start_s >= self.sim.duration_s:
+                raise ConfigError(f"disturbance {i + 1}: start_s = {brief(d.start_s)} is not before the end of the run "
+                                  f"(simulation.duration_s = {brief(self.sim.duration_s)}): it would never act")
         if self.sensor.enabled and self.sensor.sample_period_s > 0:
             every = self.sensor.sample_period_s / period
             if abs(every - round(every)) > 1e-6 * max(every, 1.0) or round(every) < 1:
-                raise ConfigError(f"sensor.sample_period_s = {self.sensor.sample_period_s!r} is not a whole multiple of "
-                                  f"simulation.control_period_s = {period!r}; valid: {period!r} x 1, 2, 3, ...")
+                raise ConfigError(f"sensor.sample_period_s = {brief(self.sensor.sample_period_s)} is not a whole multiple of "
+                                  f"simulation.control_period_s = {brief(period)}; valid: {brief(period)} x 1, 2, 3, ...")
         if self.mode != "landing" and self.command.step_time_s + 2.0 * self.sim.control_period_s > self.sim.duration_s + 1e-12:
             raise ConfigError(
-                f"command.step_time_s = {self.command.step_time_s!r} leaves no response to score before the end "
-                f"of the run (simulation.duration_s = {self.sim.duration_s!r}); valid: at least two control "
+                f"command.step_time_s = {brief(self.command.step_time_s)} leaves no response to score before the end "
+                f"of the run (simulation.duration_s = {brief(self.sim.duration_s)}); valid: at least two control "
                 "periods before the end"
             )
 
     @classmethod
     def from_dict(cls, data: Mapping[str, Any], *, source: str = "scenario") -> "Scenario":
         """Build from a mapping shaped like the TOML file (tables ``[vehicle]``, ...)."""
-        unknown = sorted(set(data) - set(_SECTIONS) - {"name", "mode", "disturbance"})
+        if not isinstance(data, Mapping):
+            raise ConfigError(f"{source}: a scenario must be a table of tables, got {brief(data)}")
+        unknown = sorted(map(str, set(data) - set(_SECTIONS) - {"name", "mode", "disturbance"}))
         if unknown:
             raise ConfigError(
-                f"{source}: unknown table(s) {', '.join(map(repr, unknown))}; valid: name, mode, "
+                f"{source}: unknown table(s) {', '.join(map(brief, unknown))}; valid: name, mode, "
                 + ", ".join(f"[{s}]" for s in _SECTIONS) + ", [[disturbance]]"
             )
         kwargs: dict[str, Any] = {}

@@ -64,9 +64,10 @@ def test_unstable_loop_stops_with_a_clear_error_and_keeps_the_partial_trace():
 
 
 def test_mujoco_reset_on_a_bad_state_is_an_error_not_a_silent_restart():
-    # A thrust so large that forces overflow: MuJoCo warns (bad qacc) and resets the data. The loop
-    # must notice (time jumped back) and raise instead of continuing from the reset state.
-    s = scenario_with(vehicle={"thrust_n": 1e308}, initial={"pitch_deg": 1.0}, simulation={"duration_s": 1.5})
+    # A 1 g vehicle under 1e9 N: accelerations past MuJoCo's limit (1e10), so MuJoCo warns (bad
+    # qacc) and resets the data. The loop must raise instead of continuing from the reset state.
+    s = scenario_with(vehicle={"thrust_n": 1e9, "mass_kg": 1e-3, "inertia_yy_kg_m2": 1e-3}, engine={"propellant_kg": 0.0},
+                      initial={"pitch_deg": 1.0}, simulation={"duration_s": 1.5})
     with pytest.raises(SimulationDiverged, match="MuJoCo|diverged"):
         fly(s)
 
@@ -157,10 +158,11 @@ def test_contact_is_on_near_the_ground_and_the_vehicle_rests_on_its_feet():
 
 
 def test_a_mujoco_warning_stops_the_flight_in_the_control_period_it_happens(tmp_path, capsys):
-    # Kd = 1e308: the derivative kick at the 1 s step is a control MuJoCo calls "huge" and zeroes
-    # (mjWARN_BADCTRL). Checked every control period, the flight stops there: the partial trace ends
-    # at the sample of the step, and the reason is one line. MuJoCo itself prints nothing.
-    s = scenario_with(controller={"kd": 1e308}, simulation={"duration_s": 3.0})
+    # Kd = 1e9 with a 1 ms filter: the derivative kick at the 1 s step (9e10 rad) is a control MuJoCo
+    # calls "huge" (beyond 1e10) and zeroes (mjWARN_BADCTRL). Checked every control period, the
+    # flight stops there: the partial trace ends at the sample of the step, and the reason is one
+    # line. MuJoCo itself prints nothing.
+    s = scenario_with(controller={"kd": 1e9, "derivative_filter_s": 1e-3}, simulation={"duration_s": 3.0})
     with pytest.raises(SimulationDiverged) as info:
         fly(s)
     tr = info.value.trace

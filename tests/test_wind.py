@@ -216,7 +216,7 @@ def test_hinged_nozzle_follows_the_delivered_angle():
     ({"profile": "cubic"}, "wind.profile = 'cubic': must be one of uniform, power, log"),
     ({"turbulence": "extreme"}, "wind.turbulence = 'extreme': must be one of none, light, moderate, severe"),
     ({"gust_duration_s": 0.0}, "wind.gust_duration_s = 0.0: must be > 0"),
-    ({"seed": -1}, "wind.seed = -1: must be a non-negative integer"),
+    ({"seed": -1}, "wind.seed = -1: must be an integer within 0..4294967295"),
     ({"profile": "log", "reference_height_m": 0.01}, "must exceed wind.roughness_length_m"),
 ])
 def test_bad_wind_tables_are_one_line_errors(table, message):

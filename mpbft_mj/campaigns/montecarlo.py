@@ -22,10 +22,13 @@ import numpy as np
 from ..errors import ConfigError, MpbftError
 from ..files import save_figure, write_json, writing
 from ..metrics import METRIC_KEYS, judge
-from ..params import Scenario, read_toml
+from ..params import MAX_SEED, Scenario, brief, read_toml
 from .robustness import modify
 
 DISTRIBUTIONS = ("normal", "uniform", "truncnormal")
+#: the largest campaign (its seeds and its table must fit in memory), and the largest batch
+MAX_RUNS = 1_000_000
+MAX_BATCH = 10_000
 CAMPAIGN_FILE = "campaign.json"
 
 
@@ -60,22 +63,32 @@ class Dispersion:
 
 
 def _num(where: str, key: str, value: Any) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-        raise ConfigError(f"{where}: {key} = {value!r}: expected a finite number")
-    return float(value)
+    from ..params import MAX_MAGNITUDE
+
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        raise ConfigError(f"{where}: {key} = {brief(value)}: expected a finite number")
+    try:
+        x = float(value)
+    except OverflowError:
+        x = math.inf
+    if not math.isfinite(x) or abs(x) > MAX_MAGNITUDE:
+        raise ConfigError(f"{where}: {key} = {brief(value)}: expected a finite number within +/-{MAX_MAGNITUDE:g}")
+    return x
 
 
 def parse_dispersion(raw: Mapping[str, Any], base: Scenario, where: str) -> Dispersion:
-    unknown = sorted(set(raw) - {"parameter", "distribution", "mean", "std", "low", "high"})
+    if not isinstance(raw, Mapping):
+        raise ConfigError(f"{where}: must be a table (parameter = ..., distribution = ...), got {brief(raw)}")
+    unknown = sorted(map(str, set(raw) - {"parameter", "distribution", "mean", "std", "low", "high"}))
     if unknown:
-        raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; valid: parameter, distribution, "
+        raise ConfigError(f"{where}: unknown key(s) {', '.join(map(brief, unknown))}; valid: parameter, distribution, "
                           "mean, std, low, high")
     param = raw.get("parameter")
-    if not isinstance(param, str):
-        raise ConfigError(f"{where}: needs parameter = 'section.field'")
+    if not isinstance(param, str) or not param:
+        raise ConfigError(f"{where}: needs parameter = 'section.field', got {brief(param)}")
     dist = raw.get("distribution")
-    if dist not in DISTRIBUTIONS:
-        raise ConfigError(f"{where}: distribution = {dist!r}: must be one of {', '.join(DISTRIBUTIONS)}")
+    if not isinstance(dist, str) or dist not in DISTRIBUTIONS:
+        raise ConfigError(f"{where}: distribution = {brief(dist)}: must be one of {', '.join(DISTRIBUTIONS)}")
     need = {"normal": ("mean", "std"), "uniform": ("low", "high"), "truncnormal": ("mean", "std", "low", "high")}[dist]
     vals = {}
     for key in need:
@@ -87,8 +100,18 @@ def parse_dispersion(raw: Mapping[str, Any], base: Scenario, where: str) -> Disp
         raise ConfigError(f"{where}: {', '.join(extra)} not used by a {dist} dispersion (it takes {', '.join(need)})")
     if "std" in vals and vals["std"] < 0:
         raise ConfigError(f"{where}: std = {vals['std']!r}: must be >= 0")
+    if dist == "truncnormal" and vals["std"] <= 0:
+        raise ConfigError(f"{where}: std = {vals['std']!r}: a truncnormal needs std > 0 (use low = high bounds of a "
+                          "uniform, or a normal with std = 0, for a constant)")
     if "low" in vals and not vals["low"] < vals["high"]:
         raise ConfigError(f"{where}: empty range low = {vals['low']!r}, high = {vals['high']!r}: need low < high")
+    if dist == "truncnormal":
+        from scipy.stats import norm
+
+        a, b = (vals["low"] - vals["mean"]) / vals["std"], (vals["high"] - vals["mean"]) / vals["std"]
+        if not norm.cdf(b) - norm.cdf(a) > 1e-12 and not norm.sf(a) - norm.sf(b) > 1e-12:
+            raise ConfigError(f"{where}: [low, high] = [{vals['low']!r}, {vals['high']!r}] lies more than 7 std from the "
+                              f"mean {vals['mean']!r}: the truncated normal has (numerically) no mass there")
     d = Dispersion(param, dist, **vals)
     apply_values(base, {param: d.mean if d.mean is not None else d.low}, where=where)  # the path must exist
     return d
@@ -103,7 +126,7 @@ def apply_values(base: Scenario, values: Mapping[str, float], *, where: str = "s
         if not key.startswith("disturbance."):
             continue
         parts = key.split(".")
-        if len(parts) != 3 or not parts[1].isdigit():
+        if len(parts) != 3 or not (parts[1].isascii() and parts[1].isdigit()):
             raise ConfigError(f"{where}: parameter {key!r}: expected disturbance.N.field")
         i = int(parts[1])
         if i >= len(dists):
@@ -126,12 +149,12 @@ class Campaign:
     batch_size: int = 250
 
     def __post_init__(self) -> None:
-        if isinstance(self.runs, bool) or not isinstance(self.runs, int) or self.runs <= 0:
-            raise ConfigError(f"--runs {self.runs!r}: must be a positive integer")
-        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or self.seed < 0:
-            raise ConfigError(f"--seed {self.seed!r}: must be a non-negative integer")
-        if not isinstance(self.batch_size, int) or self.batch_size <= 0:
-            raise ConfigError(f"--batch-size {self.batch_size!r}: must be a positive integer")
+        if isinstance(self.runs, bool) or not isinstance(self.runs, int) or not 0 < self.runs <= MAX_RUNS:
+            raise ConfigError(f"--runs {brief(self.runs)}: must be an integer within 1..{MAX_RUNS:,}")
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int) or not 0 <= self.seed <= MAX_SEED:
+            raise ConfigError(f"--seed {brief(self.seed)}: must be an integer within 0..{MAX_SEED}")
+        if isinstance(self.batch_size, bool) or not isinstance(self.batch_size, int) or not 0 < self.batch_size <= MAX_BATCH:
+            raise ConfigError(f"--batch-size {brief(self.batch_size)}: must be an integer within 1..{MAX_BATCH:,}")
         names = [d.parameter for d in self.dispersions]
         if len(set(names)) != len(names):
             raise ConfigError(f"dispersions: each parameter may be dispersed once, got {names}")
@@ -176,8 +199,10 @@ def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: 
     data = read_toml(path, "campaign file")
     raw = data.pop("dispersion", [])
     base = Scenario.from_dict(data, source=str(path))
+    if isinstance(raw, Mapping):
+        raw = [raw]
     if not isinstance(raw, list):
-        raise ConfigError(f"{path}: [[dispersion]] must be an array of tables")
+        raise ConfigError(f"{path}: [[dispersion]] must be an array of tables, got {brief(raw)}")
     disps = tuple(parse_dispersion(r, base, f"{path}: dispersion {i + 1}") for i, r in enumerate(raw))
     if batch_size is None:
         batch_size = 250 if base.mode == "pitch-step" else 10
@@ -409,7 +434,7 @@ def prepare(campaign: Campaign, out_dir: Path, *, resume: bool, overwrite: bool 
     n_batches = len(campaign.batches())
     for p in parts.glob("batch-*.parquet"):
         stem = p.stem.split("-", 1)[1]
-        if not stem.isdigit() or int(stem) >= n_batches or p.name != _PART.format(int(stem)):
+        if not (stem.isascii() and stem.isdigit()) or int(stem) >= n_batches or p.name != _PART.format(int(stem)):
             continue  # not one of ours
         b = int(stem)
         try:
@@ -471,8 +496,10 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
     seeds = campaign.seeds()
     todo = [b for b in range(len(batches)) if b not in done]
     cj = campaign.to_json()
+    import sys
+
     bar = tqdm(total=campaign.runs, initial=sum(len(batches[b]) for b in done), unit="flight",
-               desc="Monte Carlo", disable=not progress, leave=True)
+               desc="Monte Carlo", disable=not progress or not sys.stderr.isatty(), leave=True)
 
     def store(b: int, rows: list[dict[str, Any]]) -> None:
         write_table(rows_to_table(campaign, rows), out_dir / "parts" / _PART.format(b))

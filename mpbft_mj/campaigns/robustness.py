@@ -31,7 +31,7 @@ from ..errors import ConfigError
 from ..files import save_figure
 from ..flighttest import FlightTestResult, write_json
 from ..metrics import time_into_band
-from ..params import Disturbance, Scenario, parse_disturbances, read_toml
+from ..params import Disturbance, Scenario, brief, parse_disturbances, read_toml
 from ..runner import RecordingOptions, run_flight_test
 
 from ..params import _SECTIONS
@@ -58,20 +58,25 @@ def modify(base: Scenario, *, scale: Mapping[str, float] | None = None, set_: Ma
     ``controller.kp``, ...). Unknown paths and non-numeric scales are errors naming the key."""
     changes: dict[str, dict[str, Any]] = {}
     for mapping, op in ((scale or {}, "scale"), (set_ or {}, "set")):
+        if not isinstance(mapping, Mapping):
+            raise ConfigError(f"{where}: {op} must be a table of SECTION.FIELD = value, got {brief(mapping)}")
         for key, value in mapping.items():
+            if not isinstance(key, str):
+                raise ConfigError(f"{where}: {op} key {brief(key)}: expected SECTION.FIELD")
             section, _, name = key.partition(".")
             attr = _SECTION_ATTR.get(section)
             if attr is None or not name:
-                raise ConfigError(f"{where}: {op} key {key!r}: expected SECTION.FIELD with SECTION one of "
+                raise ConfigError(f"{where}: {op} key {brief(key)}: expected SECTION.FIELD with SECTION one of "
                                   f"{', '.join(_SECTION_ATTR)}")
             obj = getattr(base, attr)
             names = [f.name for f in dataclasses.fields(obj) if not f.name.startswith("_")]
             if name not in names:
-                raise ConfigError(f"{where}: {op} key {key!r}: [{section}] has no field {name!r}; valid: {', '.join(names)}")
+                raise ConfigError(f"{where}: {op} key {brief(key)}: [{section}] has no field {brief(name)}; valid: "
+                                  f"{', '.join(names)}")
             current = changes.get(attr, {}).get(name, getattr(obj, name))
             if op == "scale":
                 if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                    raise ConfigError(f"{where}: scale {key!r} = {value!r}: expected a finite number")
+                    raise ConfigError(f"{where}: scale {key!r} = {brief(value)}: expected a finite number")
                 if isinstance(current, bool) or not isinstance(current, (int, float)):
                     raise ConfigError(f"{where}: scale {key!r}: the field is not numeric")
                 value = current * value
@@ -110,10 +115,11 @@ def load_cases(path: str | Path) -> list[Case]:
     return load_set(path)[1]
 
 
-def load_set(path: str | Path) -> tuple[Scenario, list[Case]]:
+def load_set(path: str | Path, *, cases: bool = True) -> tuple[Scenario, list[Case]]:
     """A robustness file: the base scenario's tables plus ``[[case]]`` entries, each with ``name``,
     optional ``scale = {...}``, ``set = {...}`` and ``[[case.disturbance]]``. Without cases, the
-    paper's set is flown on the file's base scenario. Returns the base and the cases."""
+    paper's set is flown on the file's base scenario. Returns the base and the cases (none when
+    ``cases`` is false: only the base is wanted)."""
     path = Path(path)
     data = read_toml(path, "robustness file")
     raw_cases = data.pop("case", [])
@@ -121,17 +127,19 @@ def load_set(path: str | Path) -> tuple[Scenario, list[Case]]:
     if isinstance(raw_cases, Mapping):
         raw_cases = [raw_cases]
     if not isinstance(raw_cases, list):
-        raise ConfigError(f"{path}: [[case]] must be an array of tables, got {_brief(raw_cases)}")
+        raise ConfigError(f"{path}: [[case]] must be an array of tables, got {brief(raw_cases)}")
     if base.mode != "pitch-step":
         raise ConfigError(f"{path}: mode = {base.mode!r}: robustness sets and tuning score pitch steps; fly "
                           "landings and launches with flight-test or monte-carlo")
+    if not cases:
+        return base, []
     if not raw_cases:
         return base, paper_cases(base)
-    cases = []
+    out: list[Case] = []
     for i, raw in enumerate(raw_cases):
         where = f"{path}: case {i + 1}"
         if not isinstance(raw, Mapping):
-            raise ConfigError(f"{where}: must be a table (name = ..., scale = {{...}}, set = {{...}}), got {_brief(raw)}")
+            raise ConfigError(f"{where}: must be a table (name = ..., scale = {{...}}, set = {{...}}), got {brief(raw)}")
         unknown = sorted(set(raw) - {"name", "scale", "set", "disturbance"})
         if unknown:
             raise ConfigError(f"{where}: unknown key(s) {', '.join(map(repr, unknown))}; valid: name, scale, set, disturbance")
@@ -140,9 +148,9 @@ def load_set(path: str | Path) -> tuple[Scenario, list[Case]]:
             raise ConfigError(f"{where}: needs a non-empty name")
         scenario = modify(base, scale=raw.get("scale"), set_=raw.get("set"), where=where)
         extra = parse_disturbances(raw.get("disturbance", []), "case.disturbance", where)
-        cases.append(Case(name, scenario.replace(name=name, disturbances=scenario.disturbances + extra)))
-    check_folders(cases, where=str(path))
-    return base, cases
+        out.append(Case(name, scenario.replace(name=name, disturbances=scenario.disturbances + extra)))
+    check_folders(out, where=str(path))
+    return base, out
 
 
 def check_folders(cases: list[Case], where: str = "robustness set") -> None:
@@ -153,11 +161,6 @@ def check_folders(cases: list[Case], where: str = "robustness set") -> None:
             raise ConfigError(f"{where}: cases {seen[c.slug]!r} and {c.name!r} would share the folder {c.slug!r}; "
                               "give names that differ in more than case and punctuation")
         seen[c.slug] = c.name
-
-
-def _brief(value: Any) -> str:
-    text = repr(value)
-    return text if len(text) <= 60 else text[:57] + "..."
 
 
 @dataclass

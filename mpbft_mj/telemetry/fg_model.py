@@ -18,6 +18,7 @@ from pathlib import Path
 
 import numpy as np
 
+from ..errors import OutputError
 from ..model import RocketModel, Shape, build, vehicle_shapes
 from ..params import Scenario
 
@@ -178,15 +179,22 @@ def set_xml(scenario: Scenario, rocket: RocketModel) -> str:
 
 def write_aircraft(scenario: Scenario, folder: Path) -> dict[str, Path]:
     """Write the aircraft for ``scenario``'s geometry under ``folder/mpbft-rocket/``."""
+    from .. import files as out
+
     rocket = build(scenario)
+    if isinstance(folder, str) and not folder.strip():
+        raise OutputError("--out '': give the folder to write the aircraft into")
     root = Path(folder) / AIRCRAFT
-    (root / "Models").mkdir(parents=True, exist_ok=True)
+    try:
+        (root / "Models").mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise out.output_error(root / "Models", exc, "create") from None
     files = {
         "set": root / f"{AIRCRAFT}-set.xml",
         "model": root / "Models" / f"{AIRCRAFT}.xml",
         "mesh": root / "Models" / f"{AIRCRAFT}.ac",
     }
-    files["set"].write_text(set_xml(scenario, rocket), encoding="utf-8")
-    files["model"].write_text(model_xml(scenario, rocket), encoding="utf-8")
-    files["mesh"].write_text(ac3d_text(rocket), encoding="utf-8")
+    out.write_text(files["set"], set_xml(scenario, rocket))
+    out.write_text(files["model"], model_xml(scenario, rocket))
+    out.write_text(files["mesh"], ac3d_text(rocket))
     return files
