@@ -316,10 +316,8 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
         write_json({"complete": True, **summary}, out_dir / "summary.json")  # last: the set is whole
     except KeyboardInterrupt:
         with deferred_interrupt():
-            kept = sorted((out_dir / "parts").glob("batch-*.parquet"))
-            flights = sum(len(campaign.batches()[int(p.stem.split("-")[1])]) for p in kept
-                          if p.stem.split("-")[1].isascii() and p.stem.split("-")[1].isdigit()
-                          and int(p.stem.split("-")[1]) < len(campaign.batches()))
+            kept = [b for b in mc.finished_batches(campaign, out_dir)]
+            flights = sum(len(campaign.batches()[b]) for b in kept)
             hint = f"--resume --out {out_dir} (same --runs, --seed and --config)"
             (out_dir / "results.parquet").unlink(missing_ok=True)  # only a whole campaign has one
             write_json({"complete": False, "stop_reason": "KeyboardInterrupt", "runs": campaign.runs,

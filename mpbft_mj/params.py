@@ -63,7 +63,7 @@ def _number(owner: str, name: str, value: Any) -> float:
         raise ConfigError(f"{owner}.{name} = {brief(value)}: must be a finite number")
     if abs(value) > MAX_MAGNITUDE:
         raise ConfigError(f"{owner}.{name} = {brief(value)}: must be within +/-{MAX_MAGNITUDE:g}")
-    return value
+    return value + 0.0  # -0.0 -> 0.0
 
 
 def _seed(owner: str, name: str, value: Any) -> int:

@@ -69,36 +69,15 @@ def run_flight_test(
     flight or the scoring is caught, the partial results are written (``metrics.json`` says
     ``complete: false`` and why), and the exception is returned in ``error`` (not raised).
     """
-    rocket = build(scenario)
-    flight = Flight(scenario, rocket=rocket)  # validates the devices before anything is written
-    rec = None
-    paths: dict[str, Path] = {}
-    if recording.enabled:
-        from .telemetry.rerun_sink import FlightRecording
+    try:
+        flight, rec, paths = _prepare(scenario, out_dir, recording, on_sample, flightgear)
+    except KeyboardInterrupt as exc:  # before the flight began: say so, in the folder asked for
+        from .sim import _Recorder
 
-        paths["recording"] = out_dir / "run.rrd"
-        rec = FlightRecording(paths["recording"], rocket, spawn=recording.spawn, connect=recording.connect,
-                              recording_id=out_dir.name)
-        rec.log_static(scenario)
-    hooks = [on_sample] if on_sample is not None else []
-    if flightgear is not None:
-        from .telemetry.flightgear import stream_live
-
-        hooks.append(stream_live(flightgear, flight))
-    if rec is not None and (recording.spawn or recording.connect):
-        every = max(1, int(round(recording.live_every_s / scenario.sim.control_period_s)))
-
-        def stream(k: int, _t: float) -> None:
-            if k % every == 0:
-                rec.on_progress(flight.snapshot(rec.samples_sent))
-
-        hooks.append(stream)
-    if hooks:
-        def all_hooks(k: int, t: float) -> None:
-            for hook in hooks:
-                hook(k, t)
-
-        flight.on_sample = all_hooks
+        empty = _Recorder().trace(scenario, complete=False, stop_reason="KeyboardInterrupt: before the flight started")
+        with deferred_interrupt():
+            write_json(incomplete_json(empty), out_dir / "metrics.json")
+        return FlightTestOutcome(empty, None, {"metrics": out_dir / "metrics.json"}, exc)
 
     try:
         trace = flight.run()
@@ -176,3 +155,39 @@ def _write_result(result: Any, out_dir: Path, plots: bool) -> dict[str, Path]:
 
         paths.update(plot_vertical(result, out_dir))
     return paths
+
+
+def _prepare(scenario: Scenario, out_dir: Path, recording: RecordingOptions,
+             on_sample: Callable[[int, float], None] | None, flightgear: Any) -> tuple[Flight, Any, dict[str, Path]]:
+    """The flight and its sinks, built before anything is written (a refused scenario stops here)."""
+    rocket = build(scenario)
+    flight = Flight(scenario, rocket=rocket)  # validates the devices before anything is written
+    rec = None
+    paths: dict[str, Path] = {}
+    if recording.enabled:
+        from .telemetry.rerun_sink import FlightRecording
+
+        paths["recording"] = out_dir / "run.rrd"
+        rec = FlightRecording(paths["recording"], rocket, spawn=recording.spawn, connect=recording.connect,
+                              recording_id=out_dir.name)
+        rec.log_static(scenario)
+    hooks = [on_sample] if on_sample is not None else []
+    if flightgear is not None:
+        from .telemetry.flightgear import stream_live
+
+        hooks.append(stream_live(flightgear, flight))
+    if rec is not None and (recording.spawn or recording.connect):
+        every = max(1, int(round(recording.live_every_s / scenario.sim.control_period_s)))
+
+        def stream(k: int, _t: float) -> None:
+            if k % every == 0:
+                rec.on_progress(flight.snapshot(rec.samples_sent))
+
+        hooks.append(stream)
+    if hooks:
+        def all_hooks(k: int, t: float) -> None:
+            for hook in hooks:
+                hook(k, t)
+
+        flight.on_sample = all_hooks
+    return flight, rec, paths

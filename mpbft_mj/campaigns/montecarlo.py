@@ -73,7 +73,7 @@ def _num(where: str, key: str, value: Any) -> float:
         x = math.inf
     if not math.isfinite(x) or abs(x) > MAX_MAGNITUDE:
         raise ConfigError(f"{where}: {key} = {brief(value)}: expected a finite number within +/-{MAX_MAGNITUDE:g}")
-    return x
+    return x + 0.0  # -0.0 -> 0.0 (numpy refuses a normal of scale -0.0)
 
 
 def parse_dispersion(raw: Mapping[str, Any], base: Scenario, where: str) -> Dispersion:
@@ -431,12 +431,9 @@ def prepare(campaign: Campaign, out_dir: Path, *, resume: bool, overwrite: bool 
 
         raise output_error(parts, exc, "create") from None
     done = set()
-    n_batches = len(campaign.batches())
-    for p in parts.glob("batch-*.parquet"):
-        stem = p.stem.split("-", 1)[1]
-        if not (stem.isascii() and stem.isdigit()) or int(stem) >= n_batches or p.name != _PART.format(int(stem)):
-            continue  # not one of ours
-        b = int(stem)
+    for b, p in enumerate(parts / _PART.format(b) for b in range(len(campaign.batches()))):
+        if not p.exists():
+            continue
         try:
             rows = pq.read_table(p).num_rows
         except Exception:  # noqa: BLE001 - any unreadable part is flown again
@@ -446,6 +443,11 @@ def prepare(campaign: Campaign, out_dir: Path, *, resume: bool, overwrite: bool 
             continue
         done.add(b)
     return done
+
+
+def finished_batches(campaign: Campaign, out_dir: Path) -> list[int]:
+    """The batches whose part file is in ``out_dir/parts`` (by name; :func:`prepare` checks them)."""
+    return [b for b in range(len(campaign.batches())) if (out_dir / "parts" / _PART.format(b)).is_file()]
 
 
 def compare_with_stored_row(results: Path, row: dict[str, Any]) -> str:
@@ -531,7 +533,7 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
         bar.close()
     import pyarrow as pa
 
-    parts = sorted((out_dir / "parts").glob("batch-*.parquet"))
+    parts = [out_dir / "parts" / _PART.format(b) for b in range(len(batches))]  # ours only, every batch
     table = pa.concat_tables([pq.read_table(p) for p in parts]).sort_by("sample")
     table = rows_to_table(campaign, table.to_pylist())
     path = out_dir / "results.parquet"
@@ -643,15 +645,16 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
             "peak_actuator_demand_rad")
     if campaign.base.mode == "landing":
         keys = ("td_vertical_speed_m_s", "td_lateral_speed_m_s", "td_tilt_deg", "td_tilt_rate_deg_s",
-                "propellant_used_kg", "in:initial.altitude_m")
+                "propellant_used_kg") + tuple(f"in:{d.parameter}" for d in campaign.dispersions[:1])
     fig = Figure(figsize=(12, 7))
     FigureCanvasAgg(fig)
     for n, key in enumerate(keys):
         ax = fig.add_subplot(2, 3, n + 1)
-        vals = np.array([r[key] for r in rows if r[key] is not None], dtype=float)
+        vals = np.array([r.get(key) for r in rows if r.get(key) is not None], dtype=float)
+        vals = vals[np.isfinite(vals)]
         if vals.size:
             ax.hist(vals, bins=30, color="tab:blue", alpha=0.8)
-        missing = sum(1 for r in rows if r[key] is None)
+        missing = sum(1 for r in rows if r.get(key) is None)
         ax.set_title(key + (f" ({missing} never/none)" if missing else ""), fontsize=9)
         ax.grid(alpha=0.3)
     fig.suptitle(f"Monte Carlo, {len(rows)} flights")

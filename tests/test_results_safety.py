@@ -1,0 +1,325 @@
+"""Results are never lost or half written: refused runs, existing folders, Ctrl-C at any moment, a
+full disk, damaged campaign folders, viewers that are not there (issue 11, items 5, 7 and 8)."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pyarrow.parquet as pq
+import pytest
+
+from mpbft_mj.assets import scenario_path
+from mpbft_mj.cli import main
+
+ROOT = Path(__file__).resolve().parent.parent
+MPBFT = [sys.executable, "-m", "mpbft_mj.cli"]
+
+
+def one_line_error(capsys, code: int, expected: int = 2) -> str:
+    err = capsys.readouterr().err
+    assert code == expected and len(err.strip().splitlines()) == 1 and "Traceback" not in err, err
+    return err
+
+
+# -- item 8: an output folder that holds results ---------------------------------------------------
+
+
+def test_out_folder_with_results_is_refused_without_overwrite(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["flight-test", "--duration", "2", "--no-plots", "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    capsys.readouterr()
+    err = one_line_error(capsys, main(["flight-test", "--duration", "3", "--no-plots", "--out", str(out)]))
+    assert "--overwrite" in err and "already holds results" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before  # untouched
+    assert main(["flight-test", "--duration", "3", "--no-plots", "--out", str(out), "--overwrite"]) == 0
+    assert json.loads((out / "metrics.json").read_text())["complete"] is True
+    assert (out / "trace.csv").read_bytes() != before["trace.csv"]
+
+
+def test_a_refused_scenario_never_touches_earlier_results_even_with_overwrite(tmp_path, capsys):
+    out = tmp_path / "o"
+    assert main(["flight-test", "--duration", "2", "--no-plots", "--out", str(out)]) == 0
+    before = {p.name: p.read_bytes() for p in out.iterdir()}
+    bad = tmp_path / "bad.toml"  # a sensor period that is not a multiple of the control period
+    bad.write_text("[sensor]\nenabled = true\nsample_period_s = 0.0015\n")
+    capsys.readouterr()
+    err = one_line_error(capsys, main(["flight-test", "--config", str(bad), "--out", str(out), "--overwrite"]))
+    assert "sensor.sample_period_s" in err
+    assert {p.name: p.read_bytes() for p in out.iterdir()} == before
+
+
+def test_empty_output_paths_are_refused(tmp_path, capsys):
+    one_line_error(capsys, main(["flight-test", "--duration", "2", "--out", ""]))
+    rec = tmp_path / "o"
+    assert main(["flight-test", "--duration", "2", "--no-plots", "--out", str(rec)]) == 0
+    capsys.readouterr()
+    one_line_error(capsys, main(["replay", str(rec / "run.rrd"), "--csv", ""]))
+
+
+def test_read_only_and_too_long_output_paths_are_one_line_errors(tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    try:
+        if os.access(ro, os.W_OK):  # root ignores permissions: use a path under a file instead
+            target = tmp_path / "afile"
+            target.write_text("x")
+            ro_out = target / "sub"
+        else:
+            ro_out = ro / "sub"
+        one_line_error(capsys, main(["flightgear-model", "--out", str(ro_out)]))
+    finally:
+        ro.chmod(0o700)
+    one_line_error(capsys, main(["flight-test", "--duration", "2", "--out", str(tmp_path / ("n" * 300))]))
+
+
+# -- item 7: robustness case folders, resume, scheduler -----------------------------------------
+
+
+def test_cases_that_would_share_a_folder_are_refused(tmp_path, capsys):
+    f = tmp_path / "rb.toml"
+    f.write_text('[simulation]\nduration_s = 3.0\n[[case]]\nname = "Heavy Case"\n[[case]]\nname = "heavy-case"\n')
+    err = one_line_error(capsys, main(["robustness", "--config", str(f), "--set", "paper", "--out", str(tmp_path / "o")]))
+    assert "share the folder" in err
+
+
+def _small_campaign(tmp_path) -> Path:
+    f = tmp_path / "mc.toml"
+    f.write_text("[simulation]\nduration_s = 3.0\n[[dispersion]]\nparameter = \"controller.kp\"\n"
+                 "distribution = \"uniform\"\nlow = 10.0\nhigh = 14.0\n")
+    return f
+
+
+def test_resume_of_a_damaged_campaign_folder(tmp_path, capsys):
+    f, out = _small_campaign(tmp_path), tmp_path / "mc"
+    args = ["monte-carlo", "--config", str(f), "--runs", "6", "--batch-size", "2", "--workers", "1", "--json"]
+    assert main([*args, "--out", str(out)]) == 0
+    reference = pq.read_table(out / "results.parquet")
+    capsys.readouterr()
+    # a truncated part and a stray file: the part is flown again, the stray file left alone
+    part = out / "parts" / "batch-00001.parquet"
+    part.write_bytes(part.read_bytes()[:40])
+    (out / "parts" / "batch-xyz.parquet").write_text("not ours")
+    assert main([*args, "--out", str(out), "--resume"]) == 0
+    assert pq.read_table(out / "results.parquet").equals(reference)
+    assert (out / "parts" / "batch-00001.parquet.damaged").exists()
+    capsys.readouterr()
+    # a refused resume says what differs
+    err = one_line_error(capsys, main([*args[:4], "7", *args[5:], "--out", str(out), "--resume"]))
+    assert "runs (6 in the folder, 7 now)" in err
+    # a corrupt campaign.json
+    (out / "campaign.json").write_text("{not json")
+    err = one_line_error(capsys, main([*args, "--out", str(out), "--resume"]))
+    assert "damaged" in err and "--overwrite" in err
+
+
+def test_a_refused_scheduler_leaves_nothing_behind(tmp_path, capsys):
+    f, out = _small_campaign(tmp_path), tmp_path / "mc"
+    port = _free_port()
+    err = one_line_error(capsys, main(["monte-carlo", "--config", str(f), "--runs", "2", "--out", str(out),
+                                       "--scheduler", f"tcp://127.0.0.1:{port}"]))
+    assert "cannot connect" in err
+    assert not (out / "campaign.json").exists()
+    assert main(["monte-carlo", "--config", str(f), "--runs", "2", "--workers", "1", "--json", "--out", str(out)]) == 0
+
+
+def test_truncnormal_with_zero_std_is_refused_before_anything_is_written(tmp_path, capsys):
+    f = tmp_path / "mc.toml"
+    f.write_text("[[dispersion]]\nparameter = \"controller.kp\"\ndistribution = \"truncnormal\"\nmean = 12.0\n"
+                 "std = 0.0\nlow = 10.0\nhigh = 14.0\n")
+    out = tmp_path / "mc"
+    err = one_line_error(capsys, main(["monte-carlo", "--config", str(f), "--runs", "2", "--out", str(out)]))
+    assert "std > 0" in err and not out.exists()
+
+
+def _free_port() -> int:
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+# -- item 5: a sample re-flown alone equals its row --------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["pitch-step", "devices-and-wind", "landing"])
+def test_rerun_sample_equals_its_campaign_row_exactly(tmp_path, capsys, kind):
+    if kind == "landing":
+        text = scenario_path("landing-monte-carlo").read_text()
+    else:
+        text = (("[sensor]\nenabled = true\nnoise_deg = 0.05\n[actuator]\nenabled = true\nlag_time_constant_s = 0.02\n"
+                 "[wind]\nenabled = true\nturbulence = \"light\"\n") if kind == "devices-and-wind" else "")
+        text += ("[simulation]\nduration_s = 4.0\n[[dispersion]]\nparameter = \"vehicle.inertia_yy_kg_m2\"\n"
+                 "distribution = \"normal\"\nmean = 4250.0\nstd = 200.0\n")
+    f = tmp_path / "mc.toml"
+    f.write_text(text)
+    out = tmp_path / "mc"
+    args = ["monte-carlo", "--config", str(f), "--runs", "3", "--seed", "11", "--workers", "1", "--json"]
+    assert main([*args, "--out", str(out)]) == 0
+    rows = {r["sample"]: r for r in pq.read_table(out / "results.parquet").to_pylist()}
+    capsys.readouterr()
+    assert main([*args, "--out", str(out), "--rerun-sample", "1"]) == 0
+    stdout = capsys.readouterr().out
+    assert "equals its row" in stdout
+    row = json.loads((out / "sample-1" / "row.json").read_text())
+    assert row == {k: v for k, v in rows[1].items() if k in row} and set(row) <= set(rows[1])
+    metrics = json.loads((out / "sample-1" / "metrics.json").read_text())
+    if kind == "landing":  # flown by the same engine as in the campaign: the very same touchdown
+        assert metrics["touchdown"]["vertical_speed_m_s"] == rows[1]["td_vertical_speed_m_s"]
+        assert metrics["touchdown"]["tilt_deg"] == rows[1]["td_tilt_deg"]
+    elif kind == "devices-and-wind":
+        assert metrics["itae_deg_s2"] == rows[1]["itae_deg_s2"]
+    else:  # the campaign flies ideal pitch steps side by side; alone, the one-vehicle engine: 1e-12
+        assert metrics["itae_deg_s2"] == pytest.approx(rows[1]["itae_deg_s2"], rel=1e-12)
+
+
+# -- item 7: Ctrl-C at any moment ----------------------------------------------------------------
+
+
+def _interrupt(args: list[str], after_s: float, cwd: Path) -> subprocess.CompletedProcess:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen([*MPBFT, *args], cwd=cwd, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    time.sleep(after_s)
+    p.send_signal(signal.SIGINT)
+    try:
+        out, err = p.communicate(timeout=120)
+    except subprocess.TimeoutExpired:
+        p.kill()
+        out, err = p.communicate()
+        pytest.fail(f"{args[0]} hung after Ctrl-C: {err[-500:]}")
+    return subprocess.CompletedProcess(args, p.returncode, out, err)
+
+
+def _started(out: Path, timeout_s: float = 60.0) -> None:
+    """Wait until the command has created its output folder (imports done, flying)."""
+    t0 = time.time()
+    while not out.exists() and time.time() - t0 < timeout_s:
+        time.sleep(0.05)
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("delay_s", [0.3, 1.2, 2.5])
+def test_ctrl_c_during_a_flight_test_leaves_a_consistent_set(tmp_path, delay_s):
+    out = tmp_path / "o"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen([*MPBFT, "flight-test", "--duration", "60", "--out", str(out)], cwd=tmp_path, env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _started(out)
+    time.sleep(delay_s)
+    p.send_signal(signal.SIGINT)
+    _out, err = p.communicate(timeout=120)
+    assert "Traceback" not in err
+    assert (out / "metrics.json").exists(), (p.returncode, err, list(out.iterdir()))
+    metrics = json.loads((out / "metrics.json").read_text())
+    if p.returncode == 130:
+        rows = (out / "trace.csv").read_text().count("\n") - 1
+        if not metrics["complete"]:
+            assert rows >= 1 and "KeyboardInterrupt" in metrics["stop_reason"]
+            assert rows < 60001
+        else:  # Ctrl-C came while the whole set was being written: it was finished first
+            assert rows == 60001
+        from mpbft_mj.telemetry.rerun_replay import read_recording
+
+        rec = read_recording(out / "run.rrd")  # readable, and says the same as metrics.json
+        assert bool(rec.status.get("complete")) == metrics["complete"] and len(rec.t_s) == rows
+    else:
+        assert p.returncode == 0 and metrics["complete"]
+
+
+@pytest.mark.slow
+def test_ctrl_c_stops_a_whole_robustness_set(tmp_path):
+    out = tmp_path / "o"
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen([*MPBFT, "robustness", "--set", "paper", "--out", str(out)], cwd=tmp_path, env=env,
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    _started(out)
+    while not (out / "nominal" / "metrics.json").exists() and p.poll() is None:
+        time.sleep(0.02)
+    p.send_signal(signal.SIGINT)
+    _out, err = p.communicate(timeout=120)
+    if p.returncode == 0:
+        pytest.skip("the set finished before the interrupt arrived")
+    assert p.returncode == 130 and "Traceback" not in err
+    data = json.loads((out / "robustness.json").read_text())
+    assert data["complete"] is False and len(data["cases"]) < 4 and len(data["cases_planned"]) == 4
+
+
+@pytest.mark.slow
+def test_ctrl_c_during_a_campaign_keeps_the_finished_batches_and_resumes(tmp_path):
+    f, out = _small_campaign(tmp_path), tmp_path / "mc"
+    args = ["monte-carlo", "--config", str(f), "--runs", "40", "--batch-size", "4", "--workers", "1", "--json"]
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    p = subprocess.Popen([*MPBFT, *args, "--out", str(out)], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                         stderr=subprocess.PIPE, text=True)
+    while not list((out / "parts").glob("batch-*.parquet")) and p.poll() is None:
+        time.sleep(0.02)
+    p.send_signal(signal.SIGINT)
+    _out, err = p.communicate(timeout=120)
+    if p.returncode == 0:
+        pytest.skip("the campaign finished before the interrupt arrived")
+    assert p.returncode == 130 and "Traceback" not in err and "--resume" in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["complete"] is False and not (out / "results.parquet").exists()
+    assert main([*args, "--out", str(out), "--resume"]) == 0
+    assert json.loads((out / "summary.json").read_text())["complete"] is True
+
+
+# -- viewers that are not there, a full disk -------------------------------------------------------
+
+
+def test_connect_to_no_viewer_does_not_hang(tmp_path, capsys):
+    t0 = time.perf_counter()
+    code = main(["flight-test", "--duration", "2", "--no-plots", "--connect", "127.0.0.1:1", "--out", str(tmp_path / "o")])
+    assert code == 0 and time.perf_counter() - t0 < 60
+    assert json.loads((tmp_path / "o" / "metrics.json").read_text())["complete"]
+
+
+def test_spawn_without_a_display_is_one_line(tmp_path, capsys, monkeypatch):
+    monkeypatch.delenv("DISPLAY", raising=False)
+    monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
+    if sys.platform.startswith("linux"):
+        err = one_line_error(capsys, main(["flight-test", "--duration", "2", "--spawn", "--out", str(tmp_path / "o")]))
+        assert "rerun run.rrd" in err
+
+
+@pytest.fixture
+def full_disk(tmp_path):
+    """A 200 kB tmpfs (needs root, as CI and this machine have); skipped where it cannot be mounted."""
+    mnt = tmp_path / "small"
+    mnt.mkdir()
+    if shutil.which("mount") is None or subprocess.run(["mount", "-t", "tmpfs", "-o", "size=200k", "tmpfs", str(mnt)],
+                                                       capture_output=True).returncode != 0:
+        pytest.skip("cannot mount a small tmpfs here (needs root)")
+    try:
+        yield mnt
+    finally:
+        subprocess.run(["umount", "-l", str(mnt)], capture_output=True)
+
+
+@pytest.mark.parametrize("command", [
+    ["flight-test", "--duration", "20"],
+    ["robustness", "--set", "paper"],
+    ["monte-carlo", "--runs", "4", "--workers", "1"],
+])
+def test_a_full_disk_is_one_line_and_never_hangs(full_disk, capsys, command):
+    t0 = time.perf_counter()
+    code = main([*command, "--out", str(full_disk / "o")])
+    err = capsys.readouterr().err
+    assert time.perf_counter() - t0 < 120
+    assert "Traceback" not in err
+    if code == 2:
+        assert len(err.strip().splitlines()) == 1 and "no space left" in err
+    else:  # everything fitted (small results): then they are whole
+        assert code == 0
+    # no half-written file is left behind: every file is whole or absent
+    for p in (full_disk / "o").rglob("*"):
+        assert not p.name.endswith(".tmp"), p
