@@ -91,7 +91,8 @@ def _add_gain_args(p: argparse.ArgumentParser, overrides: str) -> None:
 
 
 def cmd_flight_test(args: argparse.Namespace) -> int:
-    from .flighttest import format_report, prepare_out_dir
+    from .files import prepare_out_dir
+    from .flighttest import format_report
     from .runner import RecordingOptions, run_flight_test
 
     scenario = _load_scenario(args)
@@ -221,8 +222,7 @@ def cmd_flightgear_model(args: argparse.Namespace) -> int:
 def cmd_robustness(args: argparse.Namespace) -> int:
     from .campaigns import robustness as rb
     from .campaigns import stress as st
-    from .files import deferred_interrupt
-    from .flighttest import prepare_out_dir
+    from .files import deferred_interrupt, prepare_out_dir
     from .paper import format_table3
     from .params import Scenario
 
@@ -289,7 +289,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
 
 def cmd_monte_carlo(args: argparse.Namespace) -> int:
     from .campaigns import montecarlo as mc
-    from .flighttest import prepare_out_dir
+    from .files import prepare_out_dir
 
     campaign = mc.load_campaign(args.config, runs=args.runs, seed=args.seed, batch_size=args.batch_size)
 
@@ -339,7 +339,8 @@ def _rerun_sample(args: argparse.Namespace, campaign) -> int:
     campaign's own path (so it equals the row in results.parquet exactly) and written as
     ``row.json``; the flight is also flown with every output (recording, trace, plots)."""
     from .campaigns import montecarlo as mc
-    from .flighttest import format_report, prepare_out_dir, write_json
+    from .files import prepare_out_dir
+    from .flighttest import format_report, write_json
     from .runner import run_flight_test
 
     k = args.rerun_sample
@@ -372,8 +373,8 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
     from .campaigns import robustness as rb
     from .campaigns import tune as tn
-    from .files import deferred_interrupt
-    from .flighttest import prepare_out_dir, write_json
+    from .files import deferred_interrupt, prepare_out_dir
+    from .flighttest import write_json
 
     cases = rb.load_cases(args.config) if args.config else rb.paper_cases()
     modes = {"error": ["error"], "measurement": ["measurement"], "both": ["error", "measurement"],

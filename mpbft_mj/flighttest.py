@@ -276,11 +276,6 @@ def _json_default(x: Any) -> Any:
     raise TypeError(f"not JSON serialisable: {type(x).__name__}")
 
 
-def prepare_out_dir(out: str | Path | None, *, overwrite: bool = False, reuse: bool = False) -> Path:
-    """The output folder (see :func:`mpbft_mj.files.prepare_out_dir`)."""
-    return files.prepare_out_dir(out, overwrite=overwrite, reuse=reuse)
-
-
 def incomplete_json(trace: Trace) -> dict[str, Any]:
     """``metrics.json`` content for a run that stopped early: what is known, marked incomplete."""
     return {

@@ -13,8 +13,9 @@ import argparse
 import dataclasses
 
 from mpbft_mj import ControllerConfig, Scenario
-from mpbft_mj.flighttest import evaluate, format_report, prepare_out_dir, write_results
-from mpbft_mj.sim import fly
+from mpbft_mj.files import prepare_out_dir
+from mpbft_mj.flighttest import format_report
+from mpbft_mj.runner import run_flight_test
 
 
 def main() -> None:
@@ -29,10 +30,11 @@ def main() -> None:
         sim=dataclasses.replace(scenario.sim, duration_s=20.0),
     )
 
-    out_dir = prepare_out_dir(args.out)
-    result = evaluate(fly(scenario))
-    write_results(result, out_dir)
-    print(format_report(result))
+    out_dir = prepare_out_dir(args.out)  # a folder that already holds results is refused
+    outcome = run_flight_test(scenario, out_dir)  # recording, trace.csv, plots, metrics.json
+    if outcome.result is None:
+        raise SystemExit(f"flight stopped: {outcome.error}; partial results in {out_dir}/")
+    print(format_report(outcome.result))
     print(f"\nresults in {out_dir}/")
 
 

@@ -16,7 +16,8 @@ import subprocess
 import sys
 
 from mpbft_mj import Scenario
-from mpbft_mj.flighttest import format_report, prepare_out_dir
+from mpbft_mj.files import prepare_out_dir
+from mpbft_mj.flighttest import format_report
 from mpbft_mj.runner import run_flight_test
 
 
