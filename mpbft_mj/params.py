@@ -892,6 +892,9 @@ class Scenario:
             if not isinstance(d, Disturbance):
                 raise ConfigError(f"disturbances: {brief(d)} is not a Disturbance")
         _text("scenario", "name", self.name)
+        if self.mode == "pitch-step" and self.command.step_deg == 0.0:
+            raise ConfigError("command.step_deg = 0.0: a pitch-step flight test needs a step to score (a non-zero "
+                              "step_deg, deg); to hold attitude through a descent, fly mode = 'landing'")
         period = self.sim.control_period_s
         for owner, cfg, fields_ in (("actuator", self.actuator, ("delay_s",)),
                                     ("sensor", self.sensor, ("delay_s", "sample_period_s"))):
