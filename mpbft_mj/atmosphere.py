@@ -17,8 +17,11 @@ from typing import Callable
 import numpy as np
 from fluids.atmosphere import ATMOSPHERE_1976
 
-#: Highest geometric altitude of the 1976 standard's lower atmosphere model, m.
-MAX_ALTITUDE_M = 86_000.0
+from .params import MAX_ALTITUDE_MSL_M
+
+#: Highest geometric altitude of the 1976 standard's lower atmosphere model, m (scenarios are
+#: validated against it).
+MAX_ALTITUDE_M = MAX_ALTITUDE_MSL_M
 
 
 def density_kg_m3(altitude_m: float) -> float:

@@ -38,6 +38,8 @@ MAX_CONTROL_SAMPLES = 1_000_000
 MAX_PHYSICS_STEPS = 10_000_000
 #: Seeds: numpy's SeedSequence takes any size, but results tables and other tools expect 32 bits.
 MAX_SEED = 2**32 - 1
+#: the top of the US 1976 standard atmosphere's lower model (mpbft_mj.atmosphere.MAX_ALTITUDE_M), m
+MAX_ALTITUDE_MSL_M = 86_000.0
 
 _brief_repr = reprlib.Repr()
 _brief_repr.maxlevel, _brief_repr.maxstring, _brief_repr.maxother = 3, 60, 60
@@ -902,6 +904,18 @@ class Scenario:
                 if cfg.enabled and getattr(cfg, f) > self.sim.duration_s:
                     raise ConfigError(f"{owner}.{f} = {brief(getattr(cfg, f))} is longer than the run "
                                       f"(simulation.duration_s = {brief(self.sim.duration_s)}); valid: 0 to duration_s")
+        if self.actuator.enabled and self.actuator.failure != "none" and self.actuator.failure_time_s >= self.sim.duration_s:
+            raise ConfigError(f"actuator.failure_time_s = {brief(self.actuator.failure_time_s)} is not before the end of "
+                              f"the run (simulation.duration_s = {brief(self.sim.duration_s)}): the failure would never "
+                              "happen")
+        w = self.wind
+        if w.enabled and w.gust_amplitude_m_s != 0.0 and w.gust_start_s >= self.sim.duration_s:
+            raise ConfigError(f"wind.gust_start_s = {brief(w.gust_start_s)} is not before the end of the run "
+                              f"(simulation.duration_s = {brief(self.sim.duration_s)}): the gust would never blow")
+        top = self.site.elevation_m + self.initial.altitude_m
+        if top > MAX_ALTITUDE_MSL_M:
+            raise ConfigError(f"initial.altitude_m = {brief(self.initial.altitude_m)}: {top:g} m above sea level is "
+                              f"beyond the atmosphere model (US 1976, to {MAX_ALTITUDE_MSL_M:g} m)")
         for i, d in enumerate(self.disturbances):
             if d.start_s >= self.sim.duration_s:
                 raise ConfigError(f"disturbance {i + 1}: start_s = {brief(d.start_s)} is not before the end of the run "

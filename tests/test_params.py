@@ -88,3 +88,42 @@ def test_a_step_too_late_to_score_is_an_error():
 
     with pytest.raises(ConfigError, match="step_time_s"):
         Scenario(command=PitchCommand(step_time_s=20.0))
+
+
+@pytest.mark.parametrize("tables, needle", [
+    ({"controller": {"kd": 1e308}}, "controller.kd = 1e+308: must be within +/-1e+09"),
+    ({"vehicle": {"mass_kg": 2**70}}, "vehicle.mass_kg"),
+    ({"simulation": {"physics_dt_s": 1e-300}}, "physics_dt_s = 1e-300: must be within [1e-06, 0.05] s"),
+    ({"simulation": {"duration_s": 1e9}}, "at most 1,000,000 samples"),
+    ({"simulation": {"control_period_s": 0.0010000001}}, "not a whole multiple of physics_dt_s"),
+    ({"simulation": {"duration_s": 20.00001}}, "not a whole number of control periods"),
+    ({"actuator": {"enabled": True, "delay_s": 1e6}}, "actuator.delay_s = 1000000.0 is longer than the run"),
+    ({"actuator": {"enabled": True, "failure": "stuck", "failure_time_s": 30.0}}, "the failure would never happen"),
+    ({"wind": {"enabled": True, "gust_amplitude_m_s": 5.0, "gust_start_s": 25.0}}, "the gust would never blow"),
+    ({"disturbance": [{"kind": "step", "start_s": 20.0, "magnitude_n_m": 5.0}]}, "it would never act"),
+    ({"sensor": {"enabled": True, "seed": 2**32}}, "sensor.seed = 4294967296: must be an integer within 0..4294967295"),
+    ({"wind": {"seed": -1}}, "wind.seed = -1"),
+    ({"initial": {"altitude_m": 90000.0}}, "beyond the atmosphere model"),
+    ({"command": {"step_deg": 0.0}}, "needs a step to score"),
+    ({"vehicle": 5}, "[vehicle] must be a table, got 5"),
+    ({"vehicle": [1, 2]}, "[vehicle] must be a table"),
+    ({"disturbance": "x"}, "must be an array of tables"),
+    ({"controller": {"kp": [[[[[[[[1]]]]]]]]}}, "controller.kp = [[[[...]]]]: expected a number"),
+    ({"name": ""}, "scenario.name"),
+    ({"name": "a\nb"}, "printable"),
+])
+def test_hostile_values_are_refused_with_the_field_and_the_limit(tables, needle):
+    with pytest.raises(ConfigError) as info:
+        Scenario.from_dict(tables)
+    assert needle in str(info.value) and "\n" not in str(info.value)
+
+
+def test_a_deeply_nested_toml_file_is_one_error(tmp_path):
+    f = tmp_path / "deep.toml"
+    f.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(ConfigError, match="deep.toml"):
+        Scenario.from_toml(f)
+
+
+def test_negative_zero_is_normalised():
+    assert math.copysign(1.0, Scenario.from_dict({"initial": {"pitch_rate_deg_s": -0.0}}).initial.pitch_rate_deg_s) == 1.0

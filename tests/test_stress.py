@@ -87,7 +87,9 @@ def test_cli_fidelity_set_without_sweep(tmp_path, capsys):
     assert code == 0
     assert "Fidelity cases: requirements each one fails that hold without it" in out
     data = json.loads((tmp_path / "o" / "robustness.json").read_text())
-    assert len(data["cases"]) == 4 and set(data["fidelity_cases"]) == {c.name for c in rb.fidelity_cases()}
+    short = Scenario.from_toml(f)  # a 4 s run: the gust blows at half of it (2 s), not at 5 s
+    assert len(data["cases"]) == 4 and set(data["fidelity_cases"]) == {c.name for c in rb.fidelity_cases(short)}
+    assert any("at 2 s" in name for name in data["fidelity_cases"])
     assert all(data["base_verdicts"].values())
     # the 50 ms servo lag breaks the tuned gains' overshoot and damping, which hold without it
     lag = data["fidelity_cases"]["servo lag 0.05 s"]

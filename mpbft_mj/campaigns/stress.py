@@ -106,7 +106,8 @@ def gust(base: Scenario, *, start_s: float = 5.0, duration_s: float = 2.0) -> St
 
 def builtin_stresses(base: Scenario) -> list[Stress]:
     """The four fidelity cases of ``mpbft robustness``."""
-    return [servo_lag(), rate_limit(), sensor_noise(), gust(base)]
+    # the gust at 5 s, or at half the run when the run is shorter than 10 s (it must act within it)
+    return [servo_lag(), rate_limit(), sensor_noise(), gust(base, start_s=min(5.0, 0.5 * base.sim.duration_s))]
 
 
 @dataclass
