@@ -49,3 +49,19 @@ def pytest_collection_modifyitems(config, items):
         for marker, (wanted, reason) in skips.items():
             if marker in item.keywords and not wanted:
                 item.add_marker(pytest.mark.skip(reason=reason))
+
+
+@pytest.fixture(scope="session", autouse=True)
+def _nothing_written_into_the_checkout():
+    """No test may leave files in the repository's top folder (outputs belong in tmp_path): a
+    fuzzed relative path once did."""
+    import pathlib
+
+    root = pathlib.Path(__file__).resolve().parent.parent
+    allowed = {".venv", ".git", ".pytest_cache", ".hypothesis", "build", "MUJOCO_LOG.TXT"}
+    before = {p.name for p in root.iterdir()}
+    yield
+    new = sorted({p.name for p in root.iterdir()} - before - allowed
+                 - {p for p in (root / ".gitignore").read_text().split() if "*" not in p and "/" not in p.strip("/")})
+    new = [n for n in new if not n.endswith(".egg-info")]
+    assert not new, f"tests wrote into the checkout: {new}"

@@ -19,6 +19,7 @@ test); the long one is ``MPBFT_FUZZ_EXAMPLES=2000 MPBFT_FUZZ_RANDOM=1 pytest tes
 from __future__ import annotations
 
 import contextlib
+import copy
 import io
 import json
 import math
@@ -117,7 +118,7 @@ def _deep(n: int) -> Any:
     return v
 
 
-hostile = st.one_of(st.sampled_from(HOSTILE_NUMBERS), st.sampled_from(HOSTILE_OTHER),
+hostile = st.one_of(st.sampled_from(HOSTILE_NUMBERS), st.sampled_from(HOSTILE_OTHER).map(copy.deepcopy),
                     st.integers(min_value=5, max_value=400).map(_deep),
                     st.floats(allow_nan=True, allow_infinity=True),
                     st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), max_size=12))
@@ -282,7 +283,8 @@ FLAGS = {
 @SETTINGS
 @given(command=st.sampled_from(sorted(FLAGS)), data=st.data())
 def test_hostile_flag_values_are_one_line_errors_or_run(tmp_path_factory, command, data):
-    tmp = tmp_path_factory.mktemp("flags")
+    tmp = tmp_path_factory.mktemp("flags") / "cwd" / "here"
+    tmp.mkdir(parents=True)
     flags = data.draw(st.lists(st.sampled_from(FLAGS[command]), min_size=1, max_size=2, unique=True))
     argv = [command]
     if command == "replay":
@@ -299,7 +301,12 @@ def test_hostile_flag_values_are_one_line_errors_or_run(tmp_path_factory, comman
         argv += ["--set", "paper", "--no-recordings"]
     if command == "flight-test" and "--flightgear" in flags:
         argv += ["--realtime-factor", "1000"] if "--realtime-factor" not in flags else []
-    code, _stdout, err = run_cli(argv)
+    cwd = os.getcwd()
+    os.chdir(tmp)  # relative paths among the hostile values ('x', '..', '-') land in the temporary folder
+    try:
+        code, _stdout, err = run_cli(argv)
+    finally:
+        os.chdir(cwd)
     check(code, err, argv)
 
 
