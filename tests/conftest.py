@@ -61,7 +61,5 @@ def _nothing_written_into_the_checkout():
     allowed = {".venv", ".git", ".pytest_cache", ".hypothesis", "build", "MUJOCO_LOG.TXT"}
     before = {p.name for p in root.iterdir()}
     yield
-    new = sorted({p.name for p in root.iterdir()} - before - allowed
-                 - {p for p in (root / ".gitignore").read_text().split() if "*" not in p and "/" not in p.strip("/")})
-    new = [n for n in new if not n.endswith(".egg-info")]
+    new = [n for n in sorted({p.name for p in root.iterdir()} - before - allowed) if not n.endswith(".egg-info")]
     assert not new, f"tests wrote into the checkout: {new}"
