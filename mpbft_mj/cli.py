@@ -46,17 +46,39 @@ def _load_scenario(args: argparse.Namespace):
         scenario = Scenario.from_toml(scenario_path(args.scenario))
     else:
         scenario = Scenario()
-    scenario = scenario.with_gains(kp=getattr(args, "kp", None), ki=getattr(args, "ki", None), kd=getattr(args, "kd", None))
-    sim_changes = {}
-    if getattr(args, "duration", None) is not None:
-        sim_changes["duration_s"] = args.duration
+    changes: dict = {}
+    for flag, key in (("kp", "controller.kp"), ("ki", "controller.ki"), ("kd", "controller.kd"),
+                      ("duration", "simulation.duration_s"), ("integrator", "simulation.integrator")):
+        if getattr(args, flag, None) is not None:
+            changes[key] = getattr(args, flag)
     if getattr(args, "linearized", False):
-        sim_changes["linearized"] = True
-    if getattr(args, "integrator", None):
-        sim_changes["integrator"] = args.integrator
-    if sim_changes:
-        scenario = scenario.replace(sim=dataclasses.replace(scenario.sim, **sim_changes))
-    return scenario
+        changes["simulation.linearized"] = True
+    changes.update(getattr(args, "set_values", None) or {})  # --set KEY=VALUE, last
+    return scenario.with_values(changes, where="command line") if changes else scenario
+
+
+def _key_value(text: str) -> tuple[str, object]:
+    """``--set TABLE.FIELD=VALUE``: the value in TOML syntax (``20``, ``true``, ``"light"``), or a bare word."""
+    import tomllib
+
+    key, sep, raw = text.partition("=")
+    if not sep or not key.strip():
+        raise argparse.ArgumentTypeError(f"{text!r}: expected TABLE.FIELD=VALUE, e.g. controller.kp=20")
+    try:
+        value = tomllib.loads(f"v = {raw.strip()}")["v"]
+    except (tomllib.TOMLDecodeError, RecursionError):
+        value = raw.strip()
+    return key.strip(), value
+
+
+class _SetAction(argparse.Action):
+    """Collects repeated ``--set KEY=VALUE`` into a dict on ``set_values``."""
+
+    def __call__(self, parser, namespace, value, option_string=None):
+        values = dict(getattr(namespace, "set_values", None) or {})
+        key, v = value
+        values[key] = v
+        namespace.set_values = values
 
 
 def _positive_float(text: str) -> float:
@@ -74,8 +96,13 @@ def _add_flightgear_args(p: argparse.ArgumentParser) -> None:
 
 
 def _add_scenario_args(p: argparse.ArgumentParser, *, gains: bool = True) -> None:
+    from .assets import builtin_scenarios
+
     p.add_argument("--config", metavar="FILE.toml", help="scenario file (see assets/scenarios/)")
-    p.add_argument("--scenario", metavar="NAME", help="built-in scenario from assets/scenarios/")
+    p.add_argument("--scenario", metavar="NAME", help="built-in scenario: " + ", ".join(builtin_scenarios()))
+    p.add_argument("--set", dest="set_values", action=_SetAction, type=_key_value, metavar="TABLE.FIELD=VALUE",
+                   help="change one field of the scenario (repeatable), e.g. --set controller.kp=20 --set "
+                        "wind.turbulence=light")
     if gains:
         _add_gain_args(p, "the scenario")
 

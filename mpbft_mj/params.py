@@ -860,6 +860,10 @@ _SECTIONS = {
 }
 
 
+#: the attribute names that differ from their TOML table names (``scenario.sim`` is ``[simulation]``)
+_SECTION_BY_ATTR = {attr: section for section, (attr, _klass) in _SECTIONS.items() if attr != section}
+
+
 @dataclass(frozen=True)
 class Scenario:
     """Everything one flight test needs. TOML tables map 1:1 onto the attributes' fields."""
@@ -977,9 +981,74 @@ class Scenario:
         """A copy with whole sections replaced (validation runs again)."""
         return dataclasses.replace(self, **sections)
 
+    def with_values(self, values: Mapping[str, Any], *, where: str = "with_values") -> "Scenario":
+        """A copy with fields set by their TOML path, validated once at the end::
+
+            scenario.with_values({"controller.kp": 20, "wind.speed_m_s": 8, "disturbance.0.start_s": 3})
+
+        Keys are ``TABLE.FIELD`` with ``TABLE`` a scenario table as the TOML file names it
+        (``simulation``, ``requirements``, ``controller``, ...), ``disturbance.N.FIELD`` for the
+        N-th disturbance (0-based), or ``name`` / ``mode``. The one way to change a scenario: the
+        CLI's ``--set``, robustness cases, Monte Carlo samples and stress sweeps all use it.
+        Unknown paths are a :class:`ConfigError` naming the key and what is valid.
+        """
+        if not isinstance(values, Mapping):
+            raise ConfigError(f"{where}: expected a table of TABLE.FIELD = value, got {brief(values)}")
+        top: dict[str, Any] = {}
+        sections: dict[str, dict[str, Any]] = {}
+        dists = list(self.disturbances)
+        for key, value in values.items():
+            kind, owner, name = self._path(key, where)
+            if kind == "top":
+                top[name] = value
+            elif kind == "disturbance":
+                dists[owner] = dataclasses.replace(dists[owner], **{name: value})
+            else:
+                sections.setdefault(owner, {})[name] = value
+        changed = {attr: dataclasses.replace(getattr(self, attr), **f) for attr, f in sections.items()}
+        if dists != list(self.disturbances):
+            changed["disturbances"] = tuple(dists)
+        return dataclasses.replace(self, **top, **changed) if (top or changed) else self
+
+    def value(self, key: str, *, where: str = "scenario") -> Any:
+        """The value at a :meth:`with_values` path (``"controller.kp"``, ``"disturbance.0.start_s"``)."""
+        kind, owner, name = self._path(key, where)
+        if kind == "top":
+            return getattr(self, name)
+        if kind == "disturbance":
+            return getattr(self.disturbances[owner], name)
+        return getattr(getattr(self, owner), name)
+
+    def _path(self, key: Any, where: str) -> tuple[str, Any, str]:
+        """``key`` -> ("top", None, name) | ("disturbance", index, field) | ("section", attribute, field)."""
+        if not isinstance(key, str):
+            raise ConfigError(f"{where}: key {brief(key)}: expected TABLE.FIELD")
+        if key in ("name", "mode"):
+            return "top", None, key
+        parts = key.split(".")
+        if parts[0] == "disturbance":
+            if len(parts) != 3 or not (parts[1].isascii() and parts[1].isdigit()):
+                raise ConfigError(f"{where}: {brief(key)}: expected disturbance.N.FIELD")
+            i = int(parts[1])
+            if i >= len(self.disturbances):
+                raise ConfigError(f"{where}: {brief(key)}: the scenario has {len(self.disturbances)} disturbance(s)")
+            names = [f.name for f in fields(Disturbance) if not f.name.startswith("_")]
+            if parts[2] not in names:
+                raise ConfigError(f"{where}: {brief(key)}: a disturbance has no field {brief(parts[2])}; valid: "
+                                  f"{', '.join(names)}")
+            return "disturbance", i, parts[2]
+        section = _SECTION_BY_ATTR.get(parts[0], parts[0])
+        if len(parts) != 2 or section not in _SECTIONS:
+            raise ConfigError(f"{where}: {brief(key)}: expected TABLE.FIELD with TABLE one of {', '.join(_SECTIONS)}, "
+                              "disturbance.N.FIELD, name or mode")
+        attr, klass = _SECTIONS[section]
+        names = [f.name for f in fields(klass) if not f.name.startswith("_")]
+        if parts[1] not in names:
+            renamed = getattr(klass, "_renamed", {}).get(parts[1])
+            hint = f" (renamed: use {renamed})" if renamed else f"; valid: {', '.join(names)}"
+            raise ConfigError(f"{where}: {brief(key)}: [{section}] has no field {brief(parts[1])}{hint}")
+        return "section", attr, parts[1]
+
     def with_gains(self, *, kp: float | None = None, ki: float | None = None, kd: float | None = None) -> "Scenario":
         """A copy with some PID gains changed."""
-        changes = {k: v for k, v in (("kp", kp), ("ki", ki), ("kd", kd)) if v is not None}
-        if not changes:
-            return self
-        return self.replace(controller=dataclasses.replace(self.controller, **changes))
+        return self.with_values({f"controller.{k}": v for k, v in (("kp", kp), ("ki", ki), ("kd", kd)) if v is not None})

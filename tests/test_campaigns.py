@@ -99,7 +99,7 @@ duration_s = 0.5
 @pytest.mark.parametrize("text, needle", [
     ('[[case]]\nname = "x"\nscale = { "vehicle.inertia" = 1.2 }\n', "inertia"),
     ('[[case]]\nname = "x"\nscale = { "vehicle.mass_kg" = "big" }\n', "finite number"),
-    ('[[case]]\nname = "x"\nset = { "rocket.kp" = 1.0 }\n', "SECTION.FIELD"),
+    ('[[case]]\nname = "x"\nset = { "rocket.kp" = 1.0 }\n', "TABLE.FIELD"),
     ('[[case]]\nscale = { "vehicle.mass_kg" = 1.1 }\n', "name"),
     ('[[case]]\nname = "x"\n[[case.disturbance]]\nkind = "pulse"\nstart_s = 1.0\nmagnitude_n_m = 1.0\n', "duration"),
 ])

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import math
+import re
 
 import pytest
 
@@ -127,3 +128,33 @@ def test_a_deeply_nested_toml_file_is_one_error(tmp_path):
 
 def test_negative_zero_is_normalised():
     assert math.copysign(1.0, Scenario.from_dict({"initial": {"pitch_rate_deg_s": -0.0}}).initial.pitch_rate_deg_s) == 1.0
+
+
+def test_with_values_sets_fields_by_their_toml_path_and_validates_once():
+    s = Scenario().with_values({"controller.kp": 20, "simulation.duration_s": 5.0, "requirements.overshoot_pct": 12.0,
+                                "wind.enabled": True, "wind.speed_m_s": 8.0, "name": "x"})
+    assert (s.controller.kp, s.sim.duration_s, s.thresholds.overshoot_pct, s.wind.speed_m_s, s.name) == (20.0, 5.0, 12.0,
+                                                                                                         8.0, "x")
+    assert s.value("simulation.duration_s") == 5.0 and s.value("controller.kp") == 20.0
+    d = Scenario.from_dict({"disturbance": [{"kind": "step", "start_s": 5.0, "magnitude_n_m": 5.0}]})
+    assert d.with_values({"disturbance.0.start_s": 3.0}).disturbances[0].start_s == 3.0
+    assert Scenario().with_values({}) == Scenario()
+    for bad, needle in (({"controller.kpp": 1}, "has no field 'kpp'; valid: kp"), ({"rocket.kp": 1}, "TABLE.FIELD"),
+                        ({"disturbance.0.start_s": 1}, "has 0 disturbance(s)"), ({"controller.kp": -1}, "controller.kp"),
+                        ({"actuator.lag_s": 0.1}, "renamed: use lag_time_constant_s")):
+        with pytest.raises(ConfigError, match=re.escape(needle)):
+            Scenario().with_values(bad)
+
+
+def test_cli_set_changes_any_field(tmp_path, capsys):
+    import json
+
+    from mpbft_mj.cli import main
+
+    assert main(["flight-test", "--set", "controller.kp=20", "--set", "simulation.duration_s=3", "--set",
+                 "wind.enabled=true", "--set", "wind.turbulence=light", "--no-plots", "--json",
+                 "--out", str(tmp_path / "o")]) == 0
+    p = json.loads(capsys.readouterr().out)["parameters"]
+    assert (p["controller"]["kp"], p["simulation"]["duration_s"], p["wind"]["turbulence"]) == (20.0, 3.0, "light")
+    assert main(["flight-test", "--set", "controller.kpp=1", "--out", str(tmp_path / "p")]) == 2
+    assert "has no field 'kpp'" in capsys.readouterr().err

@@ -23,7 +23,6 @@ from ..errors import ConfigError, MpbftError
 from ..files import save_figure, write_json, writing
 from ..metrics import METRIC_KEYS, judge
 from ..params import MAX_SEED, Scenario, brief, read_toml
-from .robustness import modify
 
 DISTRIBUTIONS = ("normal", "uniform", "truncnormal")
 #: the largest campaign (its seeds and its table must fit in memory), and the largest batch
@@ -118,24 +117,8 @@ def parse_dispersion(raw: Mapping[str, Any], base: Scenario, where: str) -> Disp
 
 
 def apply_values(base: Scenario, values: Mapping[str, float], *, where: str = "sample") -> Scenario:
-    """``base`` with each ``parameter -> value`` set (``disturbance.N.field`` included)."""
-    plain = {k: v for k, v in values.items() if not k.startswith("disturbance.")}
-    out = modify(base, set_=plain, where=where) if plain else base
-    dists = list(out.disturbances)
-    for key, value in values.items():
-        if not key.startswith("disturbance."):
-            continue
-        parts = key.split(".")
-        if len(parts) != 3 or not (parts[1].isascii() and parts[1].isdigit()):
-            raise ConfigError(f"{where}: parameter {key!r}: expected disturbance.N.field")
-        i = int(parts[1])
-        if i >= len(dists):
-            raise ConfigError(f"{where}: parameter {key!r}: the scenario has {len(dists)} disturbance(s)")
-        names = [f.name for f in dataclasses.fields(dists[i]) if not f.name.startswith("_")]
-        if parts[2] not in names:
-            raise ConfigError(f"{where}: parameter {key!r}: a disturbance has no field {parts[2]!r}; valid: {', '.join(names)}")
-        dists[i] = dataclasses.replace(dists[i], **{parts[2]: value})
-    return out.replace(disturbances=tuple(dists)) if len(dists) else out
+    """``base`` with each ``parameter -> value`` set (:meth:`Scenario.with_values` paths)."""
+    return base.with_values(values, where=where)
 
 
 @dataclass(frozen=True)
@@ -179,10 +162,10 @@ class Campaign:
         scenario = apply_values(self.base, values, where=f"sample {i}")
         if scenario.sensor.enabled:  # each sample its own noise, from its own seed
             noise_seed = int(np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key + (1,)).generate_state(1)[0])
-            scenario = scenario.replace(sensor=dataclasses.replace(scenario.sensor, seed=noise_seed))
+            scenario = scenario.with_values({"sensor.seed": noise_seed})
         if scenario.wind.enabled:  # and its own turbulence
             turb_seed = int(np.random.SeedSequence(seed.entropy, spawn_key=seed.spawn_key + (2,)).generate_state(1)[0])
-            scenario = scenario.replace(wind=dataclasses.replace(scenario.wind, seed=turb_seed))
+            scenario = scenario.with_values({"wind.seed": turb_seed})
         return values, scenario
 
     def batches(self) -> list[range]:

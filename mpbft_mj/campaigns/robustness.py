@@ -34,9 +34,6 @@ from ..metrics import time_into_band
 from ..params import Disturbance, Scenario, brief, parse_disturbances, read_toml
 from ..runner import RecordingOptions, run_flight_test
 
-from ..params import _SECTIONS
-
-_SECTION_ATTR = {section: attr for section, (attr, _klass) in _SECTIONS.items()}
 
 
 @dataclass(frozen=True)
@@ -54,34 +51,22 @@ class Case:
 
 def modify(base: Scenario, *, scale: Mapping[str, float] | None = None, set_: Mapping[str, Any] | None = None,
            where: str = "case") -> Scenario:
-    """``base`` with parameters scaled or set; keys are ``section.field`` (``vehicle.inertia_yy_kg_m2``,
-    ``controller.kp``, ...). Unknown paths and non-numeric scales are errors naming the key."""
-    changes: dict[str, dict[str, Any]] = {}
+    """``base`` with parameters scaled or set; keys are :meth:`Scenario.with_values` paths
+    (``vehicle.inertia_yy_kg_m2``, ``controller.kp``, ...). Non-numeric scales are errors naming the key."""
+    values: dict[str, Any] = {}
     for mapping, op in ((scale or {}, "scale"), (set_ or {}, "set")):
         if not isinstance(mapping, Mapping):
-            raise ConfigError(f"{where}: {op} must be a table of SECTION.FIELD = value, got {brief(mapping)}")
+            raise ConfigError(f"{where}: {op} must be a table of TABLE.FIELD = value, got {brief(mapping)}")
         for key, value in mapping.items():
-            if not isinstance(key, str):
-                raise ConfigError(f"{where}: {op} key {brief(key)}: expected SECTION.FIELD")
-            section, _, name = key.partition(".")
-            attr = _SECTION_ATTR.get(section)
-            if attr is None or not name:
-                raise ConfigError(f"{where}: {op} key {brief(key)}: expected SECTION.FIELD with SECTION one of "
-                                  f"{', '.join(_SECTION_ATTR)}")
-            obj = getattr(base, attr)
-            names = [f.name for f in dataclasses.fields(obj) if not f.name.startswith("_")]
-            if name not in names:
-                raise ConfigError(f"{where}: {op} key {brief(key)}: [{section}] has no field {brief(name)}; valid: "
-                                  f"{', '.join(names)}")
-            current = changes.get(attr, {}).get(name, getattr(obj, name))
             if op == "scale":
                 if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
-                    raise ConfigError(f"{where}: scale {key!r} = {brief(value)}: expected a finite number")
+                    raise ConfigError(f"{where}: scale {brief(key)} = {brief(value)}: expected a finite number")
+                current = values[key] if key in values else base.value(key) if isinstance(key, str) else None
                 if isinstance(current, bool) or not isinstance(current, (int, float)):
-                    raise ConfigError(f"{where}: scale {key!r}: the field is not numeric")
+                    raise ConfigError(f"{where}: scale {brief(key)}: the field is not numeric")
                 value = current * value
-            changes.setdefault(attr, {})[name] = value
-    return base.replace(**{attr: dataclasses.replace(getattr(base, attr), **fields) for attr, fields in changes.items()})
+            values[key] = value
+    return base.with_values(values, where=where)
 
 
 def paper_cases(base: Scenario | None = None) -> list[Case]:

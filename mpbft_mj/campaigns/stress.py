@@ -64,7 +64,7 @@ class Stress:
 
 
 def _set(base: Scenario, section: str, **changes: Any) -> Scenario:
-    return base.replace(**{section: dataclasses.replace(getattr(base, section), **changes)})
+    return base.with_values({f"{section}.{k}": v for k, v in changes.items()}, where="stress")
 
 
 def servo_lag(nominal_s: float = 0.05) -> Stress:
