@@ -299,7 +299,10 @@ def overlay_plot(results: list[CaseResult], path: Path) -> Path:
     ax.set_ylabel("pitch (deg)")
     ax.set_title("Robustness set: pitch response of every case (MuJoCo)")
     ax.grid(alpha=0.3)
-    ax.legend(loc="lower right", fontsize=8)
+    if ax.get_lines():
+        ax.legend(loc="lower right", fontsize=8)
+    else:
+        ax.text(0.5, 0.5, "no case flew to a result", transform=ax.transAxes, ha="center")
     fig.tight_layout()
     save_figure(fig, path, dpi=110)
     return path
@@ -307,6 +310,6 @@ def overlay_plot(results: list[CaseResult], path: Path) -> Path:
 
 def write_outputs(results: list[CaseResult], out_dir: Path, *, extra: Mapping[str, Any] | None = None) -> dict[str, Path]:
     paths = {"json": out_dir / "robustness.json", "overlay": out_dir / "overlay.png"}
-    write_json({**to_json(results), **(extra or {})}, paths["json"])
     overlay_plot(results, paths["overlay"])
+    write_json({**to_json(results), **(extra or {})}, paths["json"])  # last: its presence means the set is whole
     return paths
