@@ -193,14 +193,11 @@ def cmd_replay(args: argparse.Namespace) -> int:
         from .telemetry.flightgear import FlightGearStream, samples_from_arrays
 
         stream = FlightGearStream(args.flightgear, flight.scenario, realtime_factor=args.realtime_factor)
-        sr = flight.series
+        ch = flight.channel
         try:
             for sample in samples_from_arrays(
-                flight.t_s, np.radians(sr["plots/pitch/theta_deg"]), np.radians(sr["plots/rate/q_deg_s"]),
-                sr["plots/altitude/altitude_m"], sr["plots/vertical_speed/vz_m_s"],
-                next(sr[e] for e in ("plots/control/nozzle_rad", "plots/control/delta_rad", "plots/control/u_rad")
-                     if e in sr),  # the nozzle angle; older recordings have only the delivered angle or u
-                sr["plots/thrust/thrust_n"], period_s=stream.period_s,
+                flight.t_s, ch("theta_rad"), ch("q_rad_s"), ch("altitude_m"), ch("vz_m_s"), ch("nozzle_rad"),
+                ch("thrust_n"), period_s=stream.period_s,
             ):
                 stream.send(sample)
         except KeyboardInterrupt:

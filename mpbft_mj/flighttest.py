@@ -15,7 +15,7 @@ from tabulate import tabulate
 from . import files, linear
 from .metrics import METRIC_KEYS, StepMetrics, Verdict, judge, step_metrics
 from .params import Scenario
-from .sim import Trace
+from .trace import Trace
 
 
 @dataclass(frozen=True)

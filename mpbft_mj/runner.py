@@ -23,7 +23,8 @@ from .flighttest import (
 )
 from .model import build
 from .params import Scenario
-from .sim import Flight, Trace
+from .sim import Flight
+from .trace import Trace
 
 
 @dataclass(frozen=True)

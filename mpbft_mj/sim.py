@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import math
 import time
-from dataclasses import dataclass, field
 from typing import Callable
 
 import mujoco
@@ -27,112 +26,21 @@ from .devices import Actuator, Sensor
 from .errors import SimulationDiverged
 from .model import RocketModel, build, nozzle_quat_wxyz
 from .params import STANDARD_GRAVITY_M_S2, Scenario
+from .trace import NAMES, Trace, from_columns
 from .wind import Wind
 
-#: ``trace.csv`` columns, in order, and the Trace attribute (and scale) each comes from.
-CSV_COLUMNS = (
-    ("t_s", "t_s", 1.0),
-    ("theta_deg", "theta_rad", 180.0 / math.pi),
-    ("theta_ref_deg", "theta_ref_rad", 180.0 / math.pi),
-    ("q_deg_s", "q_rad_s", 180.0 / math.pi),
-    ("u_rad", "u_rad", 1.0),
-    ("moment_nm", "moment_n_m", 1.0),
-    ("altitude_m", "altitude_m", 1.0),
-    ("vz_m_s", "vz_m_s", 1.0),
-)
-
-_SERIES = (
-    "t_s", "theta_rad", "theta_ref_rad", "q_rad_s", "u_rad", "moment_n_m", "altitude_m", "vz_m_s",
-    "p_term_rad", "i_term_rad", "d_term_rad", "thrust_n", "mass_kg", "delta_rad", "theta_meas_rad",
-    "nozzle_rad", "wind_x_m_s", "wind_z_m_s", "aero_moment_n_m",
-)
-
-
-@dataclass
-class Trace:
-    """What a flight produced, one row per control sample (the sample at ``t = 0`` and the one at
-    the end included). State values are those at the sample time, before the step; ``u_rad`` is the
-    output computed at that sample and held until the next one.
-
-    Attributes:
-        t_s: sample times, s.
-        theta_rad, q_rad_s: pitch (rad, nose-up positive) and pitch rate (rad/s).
-        theta_ref_rad: commanded pitch, rad.
-        u_rad: gimbal command, rad; ``moment_n_m`` = ``k_delta * u_rad``, N m.
-        p_term_rad, i_term_rad, d_term_rad: the PID's terms, rad.
-        altitude_m, vz_m_s: CoM height above ground (m) and vertical speed (m/s, up positive).
-        thrust_n: thrust, N; ``mass_kg``: vehicle mass, kg (falls with the propellant burnt).
-        delta_rad: the gimbal angle the actuator delivered (``u_rad`` with the ideal actuator).
-        theta_meas_rad: the pitch the controller saw (``theta_rad`` with the ideal sensor).
-        nozzle_rad: the angle the MJCF's hinged nozzle was turned to (``delta_rad`` clipped to the
-            gimbal limit).
-        wind_x_m_s, wind_z_m_s: the air's velocity at the vehicle (steady + gust + turbulence), m/s,
-            world x (downrange) and z (up); 0 in still air.
-        aero_moment_n_m: the wind's aerodynamic pitch moment at the sample, N m (0 in still air).
-        quat_wxyz: body orientation from MuJoCo, (n, 4), w first.
-        complete: False when the run stopped early; ``stop_reason`` then says why.
-        events: what happened on the way (``touchdown``: time and state at first ground contact;
-            ``engine_cutoff_s``, ``propellant_exhausted_s``, ``tipped_over_s``, ``end``: why the
-            run ended when it ended before ``duration_s``).
-    """
-
-    scenario: Scenario
-    t_s: np.ndarray
-    theta_rad: np.ndarray
-    theta_ref_rad: np.ndarray
-    q_rad_s: np.ndarray
-    u_rad: np.ndarray
-    moment_n_m: np.ndarray
-    altitude_m: np.ndarray
-    vz_m_s: np.ndarray
-    p_term_rad: np.ndarray
-    i_term_rad: np.ndarray
-    d_term_rad: np.ndarray
-    thrust_n: np.ndarray
-    mass_kg: np.ndarray
-    delta_rad: np.ndarray
-    theta_meas_rad: np.ndarray
-    nozzle_rad: np.ndarray
-    wind_x_m_s: np.ndarray
-    wind_z_m_s: np.ndarray
-    aero_moment_n_m: np.ndarray
-    quat_wxyz: np.ndarray
-    complete: bool = True
-    stop_reason: str | None = None
-    wall_time_s: float = field(default=0.0, compare=False)
-    events: dict = field(default_factory=dict, compare=False)
-
-    def __len__(self) -> int:
-        return len(self.t_s)
-
-    @property
-    def theta_deg(self) -> np.ndarray:
-        return np.degrees(self.theta_rad)
-
-    @property
-    def theta_ref_deg(self) -> np.ndarray:
-        return np.degrees(self.theta_ref_rad)
-
-    def csv_table(self) -> tuple[list[str], np.ndarray]:
-        """Header and (n, 8) array of the ``trace.csv`` columns."""
-        header = [c for c, _, _ in CSV_COLUMNS]
-        data = np.column_stack([getattr(self, a) * s for _, a, s in CSV_COLUMNS])
-        return header, data
-
-
 class _Recorder:
-    """Columns appended once per control sample (Python lists: the cheapest append)."""
+    """Columns appended once per control sample (Python lists: the cheapest append), one per
+    :data:`mpbft_mj.trace.NAMES` entry, and the body quaternion."""
 
     def __init__(self) -> None:
-        self.cols: dict[str, list[float]] = {k: [] for k in _SERIES}
+        self.cols: dict[str, list[float]] = {k: [] for k in NAMES}
         self.quat: list[list[float]] = []
 
     def trace(self, scenario: Scenario, *, complete: bool, stop_reason: str | None, start: int = 0) -> Trace:
         """Rows ``start:`` of what was recorded (a row is complete once its quaternion is in)."""
-        n = len(self.quat)
-        arrays = {k: np.asarray(v[start:n], dtype=float) for k, v in self.cols.items()}
-        quat = np.asarray(self.quat[start:n], dtype=float).reshape(-1, 4)
-        return Trace(scenario=scenario, quat_wxyz=quat, complete=complete, stop_reason=stop_reason, **arrays)
+        return from_columns(scenario, self.cols, self.quat, complete=complete, stop_reason=stop_reason, start=start,
+                            stop=len(self.quat))
 
 
 class Flight:

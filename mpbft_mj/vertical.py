@@ -20,7 +20,7 @@ import numpy as np
 from .files import save_figure
 from .flighttest import score_trace, software_versions
 from .metrics import METRIC_KEYS, StepMetrics, judge
-from .sim import Trace
+from .trace import Trace
 
 
 @dataclass(frozen=True)

@@ -24,7 +24,8 @@ def test_flight_test_writes_metrics_trace_and_plots(tmp_path, capsys):
     assert "rise time" in out and "cross-check" in out and str(tmp_path) in out
     with open(tmp_path / "trace.csv", newline="") as fh:
         rows = list(csv.reader(fh))
-    assert rows[0] == ["t_s", "theta_deg", "theta_ref_deg", "q_deg_s", "u_rad", "moment_nm", "altitude_m", "vz_m_s"]
+    assert rows[0][:8] == ["t_s", "theta_deg", "theta_ref_deg", "q_deg_s", "u_rad", "moment_nm", "altitude_m", "vz_m_s"]
+    assert "nozzle_rad" in rows[0] and "mass_kg" in rows[0]  # every recorded channel
     assert len(rows) == 1 + 6001
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     for key in METRIC_KEYS + ("thresholds", "passed", "cross_check", "parameters"):

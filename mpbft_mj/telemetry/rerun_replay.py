@@ -13,7 +13,8 @@ import pyarrow as pa
 
 from ..errors import ConfigError, RecordingError
 from ..params import Scenario
-from .rerun_sink import CSV_ENTITIES, METRICS_JSON_ENTITY, POSE_ENTITY, SCENARIO_JSON_ENTITY, SERIES, STATUS_ENTITY, TIMELINE
+from ..trace import BY_NAME, CHANNELS, CSV_HEADER
+from .rerun_sink import METRICS_JSON_ENTITY, POSE_ENTITY, SCENARIO_JSON_ENTITY, STATUS_ENTITY, TIMELINE
 
 
 @dataclass(frozen=True)
@@ -42,8 +43,12 @@ class RecordedFlight:
 
     def csv_table(self) -> tuple[list[str], np.ndarray]:
         """The same header and columns as ``trace.csv``."""
-        header = ["t_s", *CSV_ENTITIES]
-        return header, np.column_stack([self.t_s, *(self.series[e] for e in CSV_ENTITIES.values())])
+        return list(CSV_HEADER), np.column_stack([self.t_s, *(self.series[c.entity] for c in CHANNELS)])
+
+    def channel(self, name: str) -> np.ndarray:
+        """A channel in its SI unit (``"theta_rad"``), from its recorded series."""
+        c = BY_NAME[name]
+        return self.series[c.entity] / c.scale
 
 
 def _column(batch: pa.RecordBatch, suffix: str) -> pa.Array | None:
@@ -113,7 +118,7 @@ def read_recording(path: str | Path) -> RecordedFlight:
                 ta = _floats(tr).reshape(-1, 3)
                 poses.append((t_ns, qa, ta))
 
-    needed = [s.entity for s in SERIES]
+    needed = [c.entity for c in CHANNELS]
     missing = [e for e in needed if e not in scalars]
     if SCENARIO_JSON_ENTITY not in texts:
         missing.append(SCENARIO_JSON_ENTITY)
@@ -166,8 +171,7 @@ def replay_metrics(flight: RecordedFlight):
     from ..metrics import judge
 
     s = flight.scenario
-    theta_rad = np.radians(flight.series["plots/pitch/theta_deg"])
-    metrics = score_trace(s, flight.t_s, theta_rad, flight.series["plots/control/u_rad"])
+    metrics = score_trace(s, flight.t_s, flight.channel("theta_rad"), flight.channel("u_rad"))
     return metrics, judge(metrics, s.thresholds, gimbal_limit_rad=math.radians(s.controller.gimbal_limit_deg))
 
 

@@ -5,8 +5,8 @@ with ``send_columns``; static data (geometry, scenario, metrics, software) is lo
 
 Entities:
 
-* ``plots/...``: the time series listed in :data:`SERIES` (pitch, command, error, rate, u, control
-  moment, P/I/D terms, altitude, vertical speed), each a named, coloured line;
+* ``plots/...``: one series per channel of :data:`mpbft_mj.trace.CHANNELS` (its entity, legend and
+  colour from that table), and the tracking error; each a named, coloured line;
 * ``world/rocket``: the body pose from the simulation (translation = CoM position, rotation = the
   MuJoCo body quaternion converted to Rerun's order in :func:`quat_wxyz_to_xyzw`, the one place);
   ``world/rocket/geoms/*`` the MJCF's geoms in the body frame; ``world/rocket/gimbal`` the nozzle,
@@ -31,7 +31,8 @@ import rerun.blueprint as rrb
 from .. import files
 from ..errors import ConfigError, OutputError
 from ..model import RocketModel, Shape, vehicle_shapes
-from ..sim import Trace
+from .. import trace as trace_schema
+from ..trace import Trace
 
 APP_ID = "mpbft-mj"
 TIMELINE = "sim_time"
@@ -49,38 +50,15 @@ class Series:
     values: Callable[[Trace], np.ndarray]
 
 
-SERIES: tuple[Series, ...] = (
-    Series("plots/pitch/theta_deg", "pitch (deg)", (31, 119, 180), lambda t: t.theta_rad * _DEG),
-    Series("plots/pitch/theta_ref_deg", "command (deg)", (40, 40, 40), lambda t: t.theta_ref_rad * _DEG),
-    Series("plots/error/tracking_error_deg", "tracking error (deg)", (214, 39, 40), lambda t: (t.theta_ref_rad - t.theta_rad) * _DEG),
-    Series("plots/rate/q_deg_s", "pitch rate (deg/s)", (148, 103, 189), lambda t: t.q_rad_s * _DEG),
-    Series("plots/control/u_rad", "u, gimbal command (rad)", (255, 127, 14), lambda t: t.u_rad),
-    Series("plots/control/delta_rad", "gimbal angle delivered (rad)", (31, 119, 180), lambda t: t.delta_rad),
-    Series("plots/control/nozzle_rad", "nozzle angle in the MJCF (rad)", (44, 160, 44), lambda t: t.nozzle_rad),
-    Series("plots/pitch/theta_measured_deg", "measured pitch (deg)", (148, 103, 189), lambda t: t.theta_meas_rad * _DEG),
-    Series("plots/pid/p_term_rad", "P term (rad)", (44, 160, 44), lambda t: t.p_term_rad),
-    Series("plots/pid/i_term_rad", "I term (rad)", (188, 189, 34), lambda t: t.i_term_rad),
-    Series("plots/pid/d_term_rad", "D term (rad)", (23, 190, 207), lambda t: t.d_term_rad),
-    Series("plots/moment/moment_nm", "control moment (N m)", (140, 86, 75), lambda t: t.moment_n_m),
-    Series("plots/altitude/altitude_m", "altitude (m)", (31, 119, 180), lambda t: t.altitude_m),
-    Series("plots/vertical_speed/vz_m_s", "vertical speed (m/s, up +)", (227, 119, 194), lambda t: t.vz_m_s),
-    Series("plots/thrust/thrust_n", "thrust (N)", (255, 127, 14), lambda t: t.thrust_n),
-    Series("plots/mass/mass_kg", "mass (kg)", (23, 190, 207), lambda t: t.mass_kg),
-    Series("plots/wind/wind_x_m_s", "wind, horizontal (m/s, +x)", (31, 119, 180), lambda t: t.wind_x_m_s),
-    Series("plots/wind/wind_z_m_s", "wind, vertical (m/s, up +)", (255, 127, 14), lambda t: t.wind_z_m_s),
-    Series("plots/moment/aero_moment_nm", "wind's aerodynamic moment (N m)", (214, 39, 40), lambda t: t.aero_moment_n_m),
-)
+def _channel_series(c: trace_schema.Channel) -> Series:
+    return Series(c.entity, c.label, c.color, lambda t, c=c: getattr(t, c.name) * c.scale)
 
-#: ``trace.csv`` column -> the entity that holds it (``t_s`` is the timeline itself).
-CSV_ENTITIES: dict[str, str] = {
-    "theta_deg": "plots/pitch/theta_deg",
-    "theta_ref_deg": "plots/pitch/theta_ref_deg",
-    "q_deg_s": "plots/rate/q_deg_s",
-    "u_rad": "plots/control/u_rad",
-    "moment_nm": "plots/moment/moment_nm",
-    "altitude_m": "plots/altitude/altitude_m",
-    "vz_m_s": "plots/vertical_speed/vz_m_s",
-}
+
+#: every channel of :data:`mpbft_mj.trace.CHANNELS`, plus the tracking error (derived, for reading)
+SERIES: tuple[Series, ...] = tuple(_channel_series(c) for c in trace_schema.CHANNELS) + (
+    Series("plots/error/tracking_error_deg", "tracking error (deg)", (214, 39, 40),
+           lambda t: (t.theta_ref_rad - t.theta_rad) * _DEG),
+)
 
 POSE_ENTITY = "world/rocket"
 GIMBAL_ENTITY = "world/rocket/gimbal"

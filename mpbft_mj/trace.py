@@ -1,0 +1,147 @@
+"""The one trace schema: every recorded channel, with its unit, CSV column, Rerun entity and colour.
+
+:data:`CHANNELS` is the single declaration. The :class:`Trace` the engine returns has one array per
+channel (its fields are generated from the table), ``trace.csv`` has one column per channel (the
+first eight in the order earlier versions wrote them), the Rerun recording one series per channel,
+and replay and the FlightGear stream read them back by channel name. A new recorded quantity is one
+row here plus the line in the run loop that records it.
+
+Units: a channel's name carries its SI unit (``theta_rad``); its CSV column and Rerun series carry
+the unit engineers read (``theta_deg``), ``scale`` converting one to the other.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+_DEG = 180.0 / math.pi
+
+
+@dataclass(frozen=True)
+class Channel:
+    """One recorded quantity, sampled once per control period.
+
+    Attributes:
+        name: the :class:`Trace` attribute, SI unit in the name (rad, m, N, kg, s).
+        csv: its ``trace.csv`` column, unit in the name.
+        scale: CSV and Rerun value = ``scale`` x the Trace value (180/pi for rad -> deg).
+        entity: its Rerun entity path (the CSV column's unit).
+        label: the legend of its Rerun series.
+        color: RGB of its Rerun series.
+        description: what it is, frame and sign.
+    """
+
+    name: str
+    csv: str
+    scale: float
+    entity: str
+    label: str
+    color: tuple[int, int, int]
+    description: str
+
+
+#: the sample time column (the Rerun timeline itself, not a series)
+TIME = "t_s"
+
+CHANNELS: tuple[Channel, ...] = (
+    Channel("theta_rad", "theta_deg", _DEG, "plots/pitch/theta_deg", "pitch (deg)", (31, 119, 180),
+            "pitch, rotation about body y, nose-up positive; 0 is vertical"),
+    Channel("theta_ref_rad", "theta_ref_deg", _DEG, "plots/pitch/theta_ref_deg", "command (deg)", (40, 40, 40),
+            "commanded pitch"),
+    Channel("q_rad_s", "q_deg_s", _DEG, "plots/rate/q_deg_s", "pitch rate (deg/s)", (148, 103, 189),
+            "pitch rate, nose-up positive"),
+    Channel("u_rad", "u_rad", 1.0, "plots/control/u_rad", "u, gimbal command (rad)", (255, 127, 14),
+            "the controller's gimbal command, computed at the sample and held until the next"),
+    Channel("moment_n_m", "moment_nm", 1.0, "plots/moment/moment_nm", "control moment (N m)", (140, 86, 75),
+            "the gimbal's control moment, k_delta x delivered angle x thrust / nominal thrust"),
+    Channel("altitude_m", "altitude_m", 1.0, "plots/altitude/altitude_m", "altitude (m)", (31, 119, 180),
+            "height of the centre of mass above the ground"),
+    Channel("vz_m_s", "vz_m_s", 1.0, "plots/vertical_speed/vz_m_s", "vertical speed (m/s, up +)", (227, 119, 194),
+            "vertical speed, up positive"),
+    Channel("theta_meas_rad", "theta_meas_deg", _DEG, "plots/pitch/theta_measured_deg", "measured pitch (deg)",
+            (148, 103, 189), "the pitch the controller saw (the true pitch with the ideal sensor)"),
+    Channel("delta_rad", "delta_rad", 1.0, "plots/control/delta_rad", "gimbal angle delivered (rad)", (31, 119, 180),
+            "the gimbal angle the actuator delivered (u with the ideal actuator)"),
+    Channel("nozzle_rad", "nozzle_rad", 1.0, "plots/control/nozzle_rad", "nozzle angle in the MJCF (rad)",
+            (44, 160, 44), "the angle the MJCF's hinged nozzle was turned to (delivered angle within the gimbal limit)"),
+    Channel("p_term_rad", "p_term_rad", 1.0, "plots/pid/p_term_rad", "P term (rad)", (44, 160, 44),
+            "the PID's proportional term"),
+    Channel("i_term_rad", "i_term_rad", 1.0, "plots/pid/i_term_rad", "I term (rad)", (188, 189, 34),
+            "the PID's integral term"),
+    Channel("d_term_rad", "d_term_rad", 1.0, "plots/pid/d_term_rad", "D term (rad)", (23, 190, 207),
+            "the PID's filtered derivative term"),
+    Channel("thrust_n", "thrust_n", 1.0, "plots/thrust/thrust_n", "thrust (N)", (255, 127, 14),
+            "engine thrust decided at the sample"),
+    Channel("mass_kg", "mass_kg", 1.0, "plots/mass/mass_kg", "mass (kg)", (23, 190, 207),
+            "vehicle mass (falls with the propellant burnt)"),
+    Channel("wind_x_m_s", "wind_x_m_s", 1.0, "plots/wind/wind_x_m_s", "wind, horizontal (m/s, +x)", (31, 119, 180),
+            "the air's velocity at the vehicle, world x (downrange): steady + gust + turbulence"),
+    Channel("wind_z_m_s", "wind_z_m_s", 1.0, "plots/wind/wind_z_m_s", "wind, vertical (m/s, up +)", (255, 127, 14),
+            "the air's velocity at the vehicle, world z (up)"),
+    Channel("aero_moment_n_m", "aero_moment_nm", 1.0, "plots/moment/aero_moment_nm", "wind's aerodynamic moment (N m)",
+            (214, 39, 40), "the wind's normal-force moment about the pitch axis (0 in still air)"),
+)
+
+BY_NAME: dict[str, Channel] = {c.name: c for c in CHANNELS}
+NAMES: tuple[str, ...] = (TIME, *BY_NAME)
+CSV_HEADER: tuple[str, ...] = (TIME, *(c.csv for c in CHANNELS))
+
+if len(set(NAMES)) != len(NAMES) or len({c.csv for c in CHANNELS}) != len(CHANNELS) \
+        or len({c.entity for c in CHANNELS}) != len(CHANNELS):  # pragma: no cover - a wrong table must never ship
+    raise RuntimeError("trace.CHANNELS: names, CSV columns and entities must be unique")
+
+
+def _theta_deg(self) -> np.ndarray:
+    return self.theta_rad * _DEG
+
+
+def _theta_ref_deg(self) -> np.ndarray:
+    return self.theta_ref_rad * _DEG
+
+
+def _csv_table(self) -> tuple[list[str], np.ndarray]:
+    """Header and ``(n, 1 + len(CHANNELS))`` array of the ``trace.csv`` columns."""
+    data = np.column_stack([self.t_s, *(getattr(self, c.name) * c.scale for c in CHANNELS)])
+    return list(CSV_HEADER), data
+
+
+def _len(self) -> int:
+    return len(self.t_s)
+
+
+_DOC = """What a flight produced, one row per control sample (the sample at ``t = 0`` and the one at
+the end included). State values are those at the sample time, before the step; commands are those
+computed at that sample and held until the next one. Generated from :data:`CHANNELS`:
+
+    t_s: sample times, s.
+""" + "".join(f"    {c.name}: {c.description}.\n" for c in CHANNELS) + """    quat_wxyz: body orientation from MuJoCo, (n, 4), w first.
+    complete: False when the run stopped early; ``stop_reason`` then says why.
+    events: what happened on the way (``touchdown``: time and state at first ground contact;
+        ``engine_cutoff_s``, ``propellant_exhausted_s``, ``tipped_over_s``, ``end``).
+"""
+
+Trace = dataclasses.make_dataclass(
+    "Trace",
+    [("scenario", Any), (TIME, np.ndarray), *((c.name, np.ndarray) for c in CHANNELS), ("quat_wxyz", np.ndarray),
+     ("complete", bool, field(default=True)), ("stop_reason", "str | None", field(default=None)),
+     ("wall_time_s", float, field(default=0.0, compare=False)),
+     ("events", dict, field(default_factory=dict, compare=False))],
+    namespace={"__len__": _len, "csv_table": _csv_table, "theta_deg": property(_theta_deg),
+               "theta_ref_deg": property(_theta_ref_deg), "__doc__": _DOC, "__module__": __name__},
+)
+
+
+def from_columns(scenario: Any, columns: dict[str, list[float] | np.ndarray], quat: Any, *, complete: bool,
+                 stop_reason: str | None, start: int = 0, stop: int | None = None) -> Any:
+    """A :class:`Trace` from recorded columns (every name in :data:`NAMES`), rows ``start:stop``."""
+    missing = [n for n in NAMES if n not in columns]
+    if missing:
+        raise KeyError(f"trace columns missing: {', '.join(missing)}")
+    arrays = {n: np.asarray(columns[n][start:stop], dtype=float) for n in NAMES}
+    q = np.asarray(quat[start:stop], dtype=float).reshape(-1, 4)
+    return Trace(scenario=scenario, quat_wxyz=q, complete=complete, stop_reason=stop_reason, **arrays)
