@@ -17,9 +17,41 @@ from .params import (
     Vehicle,
 )
 
+
+
+def load_scenario(name_or_path: str) -> Scenario:
+    """A built-in scenario by name (``"landing"``, see :func:`mpbft_mj.assets.builtin_scenarios`)
+    or a scenario file by path."""
+    from pathlib import Path
+
+    from .assets import builtin_scenarios, scenario_path
+
+    if name_or_path in builtin_scenarios():
+        return Scenario.from_toml(scenario_path(name_or_path))
+    if Path(name_or_path).suffix == ".toml" or Path(name_or_path).exists():
+        return Scenario.from_toml(name_or_path)
+    raise ConfigError(f"{name_or_path!r} is neither a built-in scenario ({', '.join(builtin_scenarios())}) nor a "
+                      "scenario file")
+
+
+def fly(scenario: Scenario):
+    """Fly ``scenario`` once; returns its :class:`~mpbft_mj.trace.Trace` (raises
+    :class:`SimulationDiverged`, with the partial trace on ``.trace``, if the flight stops)."""
+    from .sim import fly as _fly
+
+    return _fly(scenario)
+
+
+def evaluate(trace):
+    """Score a trace by its mode (pitch step, landing, launch): see :mod:`mpbft_mj.evaluation`."""
+    from .evaluation import evaluate as _evaluate
+
+    return _evaluate(trace)
+
+
 __all__ = [
     "ConfigError", "MpbftError", "OutputError", "RecordingError", "SimulationDiverged",
     "ControllerConfig", "Geometry", "InitialState", "PitchCommand", "Scenario", "SimOptions", "Site",
-    "Thresholds", "Vehicle", "__version__",
+    "Thresholds", "Vehicle", "__version__", "load_scenario", "fly", "evaluate",
 ]
 __version__ = "0.1.0"

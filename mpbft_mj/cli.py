@@ -460,7 +460,7 @@ def cmd_linear(args: argparse.Namespace) -> int:
 
 
 def cmd_paper(args: argparse.Namespace) -> int:
-    from .flighttest import evaluate
+    from .evaluation import evaluate
     from .paper import format_table2
     from .params import Scenario
     from .sim import fly

@@ -260,7 +260,7 @@ def write_trace_csv(trace: Trace, path: Path) -> None:
 def write_csv_table(header: list[str], data: np.ndarray, path: Path) -> None:
     """A CSV with a header row; floats written with ``repr`` (round-trip exact); atomically."""
     lines = [",".join(header)]
-    lines += [",".join(repr(float(x)) for x in row) for row in data]
+    lines += [",".join(map(repr, row)) for row in np.asarray(data, dtype=float).tolist()]  # Python floats: fast repr
     files.write_text(path, "\r\n".join(lines) + "\r\n")  # the csv module's dialect, as before
 
 

@@ -12,9 +12,9 @@ from typing import Any, Callable
 
 from .errors import SimulationDiverged
 from .files import deferred_interrupt
+from .evaluation import evaluate
 from .flighttest import (
     FlightTestResult,
-    evaluate,
     format_report,
     incomplete_json,
     software_versions,
@@ -76,9 +76,11 @@ def run_flight_test(
         from .sim import _Recorder
 
         empty = _Recorder().trace(scenario, complete=False, stop_reason="KeyboardInterrupt: before the flight started")
+        paths = {"trace": out_dir / "trace.csv", "metrics": out_dir / "metrics.json"}
         with deferred_interrupt():
-            write_json(incomplete_json(empty), out_dir / "metrics.json")
-        return FlightTestOutcome(empty, None, {"metrics": out_dir / "metrics.json"}, exc)
+            write_trace_csv(empty, paths["trace"])  # the header: no sample was flown
+            write_json(incomplete_json(empty), paths["metrics"])
+        return FlightTestOutcome(empty, None, paths, exc)
 
     try:
         trace = flight.run()
@@ -86,13 +88,13 @@ def run_flight_test(
         return _write_incomplete(exc.trace, exc, out_dir, paths, rec)  # type: ignore[attr-defined]
 
     if scenario.mode == "pitch-step":
-        score, report, figure = _score_pitch_step, format_report, "pitch_plot"
+        report, figure = format_report, "pitch_plot"
     else:
         from .vertical import format_vertical
 
-        score, report, figure = _score_vertical, format_vertical, "flight_plot"
+        report, figure = format_vertical, "flight_plot"
     try:
-        result = score(trace)
+        result = evaluate(trace)
     except KeyboardInterrupt as exc:
         trace.complete, trace.stop_reason = False, "KeyboardInterrupt: interrupted while scoring the flight"
         return _write_incomplete(trace, exc, out_dir, paths, rec)
@@ -128,17 +130,6 @@ def _write_incomplete(trace: Trace, exc: BaseException, out_dir: Path, paths: di
                        software=software_versions())
         write_json(summary, paths["metrics"])
     return FlightTestOutcome(trace, None, paths, exc)
-
-
-def _score_pitch_step(trace: Trace) -> Any:
-    return evaluate(trace)
-
-
-def _score_vertical(trace: Trace) -> Any:
-    """Landing and launch flights: scored on touchdown / pitch-over (see :mod:`mpbft_mj.vertical`)."""
-    from .vertical import evaluate_vertical
-
-    return evaluate_vertical(trace)
 
 
 def _write_result(result: Any, out_dir: Path, plots: bool) -> dict[str, Path]:

@@ -264,3 +264,12 @@ def test_a_hard_landing_over_the_limit_fails():
     r = evaluate_vertical(fly(s))
     assert abs(r.touchdown["vertical_speed_m_s"]) > 3.0
     assert not r.checks["vertical_speed"] and not r.passed
+
+
+def test_one_evaluate_for_every_mode():
+    import mpbft_mj as mp
+
+    landing_result = mp.evaluate(mp.fly(mp.load_scenario("landing")))
+    assert landing_result.touchdown is not None and "touchdown" in landing_result.to_json()
+    step = mp.evaluate(mp.fly(mp.load_scenario("pitch-step").with_values({"simulation.duration_s": 3.0})))
+    assert step.metrics.rise_time_s is not None and step.check.max_abs_error_deg < 0.05

@@ -223,10 +223,12 @@ def test_ctrl_c_during_a_flight_test_leaves_a_consistent_set(tmp_path, delay_s):
     if p.returncode == 130:
         rows = (out / "trace.csv").read_text().count("\n") - 1
         if not metrics["complete"]:
-            assert rows >= 1 and "KeyboardInterrupt" in metrics["stop_reason"]
-            assert rows < 60001
+            assert "KeyboardInterrupt" in metrics["stop_reason"] and rows == metrics["samples_recorded"] < 60001
         else:  # Ctrl-C came while the whole set was being written: it was finished first
             assert rows == 60001
+        if rows == 0:  # before the flight began (a busy machine still importing): nothing else to hold
+            assert "before the flight started" in metrics["stop_reason"]
+            return
         from mpbft_mj.telemetry.rerun_replay import read_recording
 
         rec = read_recording(out / "run.rrd")  # readable, and says the same as metrics.json

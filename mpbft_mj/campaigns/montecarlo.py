@@ -221,9 +221,9 @@ def _score(row: dict[str, Any], scenario: Scenario, t_s: np.ndarray, theta: np.n
 
 def _score_vertical(row: dict[str, Any], trace) -> None:
     """Landing/launch samples: the touchdown (or pitch-over) scores of :mod:`mpbft_mj.vertical`."""
-    from ..vertical import evaluate_vertical
+    from ..evaluation import evaluate
 
-    r = evaluate_vertical(trace)
+    r = evaluate(trace)
     td = r.touchdown or {}
     row["td_vertical_speed_m_s"] = td.get("vertical_speed_m_s")
     row["td_lateral_speed_m_s"] = td.get("lateral_speed_m_s")
