@@ -32,7 +32,7 @@ from typing import Any
 import pytest
 
 hypothesis = pytest.importorskip("hypothesis")
-from hypothesis import HealthCheck, event, given, settings  # noqa: E402
+from hypothesis import HealthCheck, event, given, reject, settings  # noqa: E402
 from hypothesis import strategies as st  # noqa: E402
 
 from mpbft_mj.assets import scenario_path  # noqa: E402
@@ -244,7 +244,7 @@ def test_mutated_input_files_never_crash_hang_or_lose_results(tmp_path_factory, 
     try:
         text = to_toml(data)
     except RecursionError:
-        pytest.skip("too deep for the test's own TOML writer")
+        reject()  # too deep for the test's own TOML writer: not an input for the bench
     config.write_text(text, encoding="utf-8")
     out = _prepared_out(tmp, earlier)
     argv = _command(kind, config, out, overwrite)
