@@ -3,13 +3,11 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import json
 import os
 import sys
 from pathlib import Path
 
-import numpy as np
 from typing import Sequence
 
 from .errors import ConfigError, MpbftError, OutputError, RecordingError

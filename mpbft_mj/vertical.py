@@ -10,7 +10,6 @@ pitch-over scored as a pitch step with the same metrics code as the flight test.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any

@@ -10,7 +10,7 @@ import pytest
 
 from mpbft_mj.devices import Actuator, Sensor
 from mpbft_mj.flighttest import cross_check
-from mpbft_mj.params import ActuatorConfig, Scenario, SensorConfig
+from mpbft_mj.params import ActuatorConfig, SensorConfig
 from mpbft_mj.sim import fly
 
 from conftest import scenario_with

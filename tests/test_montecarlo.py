@@ -4,15 +4,13 @@ batch engine against the single-vehicle engine and the linear model."""
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
 
 from mpbft_mj.campaigns import montecarlo as mc
 from mpbft_mj.cli import main
-from mpbft_mj.errors import ConfigError
-from mpbft_mj.params import Disturbance, Scenario
+from mpbft_mj.params import Disturbance
 from mpbft_mj.sim import fly
 from mpbft_mj.sim_batch import BatchFlight
 

@@ -17,7 +17,6 @@ Disturbance cases are also scored on what matters for them, after the first dist
 
 from __future__ import annotations
 
-import dataclasses
 import math
 import re
 from dataclasses import dataclass, field
