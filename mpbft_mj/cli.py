@@ -484,7 +484,10 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
 
 def build_parser() -> argparse.ArgumentParser:
+    from . import __version__
+
     parser = _Parser(prog="mpbft", description="Virtual flight-test bench for reusable-rocket attitude control.")
+    parser.add_argument("--version", action="version", version=f"mpbft-mj {__version__}")
     sub = parser.add_subparsers(dest="command", required=True, parser_class=_Parser)
 
     p = sub.add_parser("flight-test", help="fly a scenario, score it, cross-check it, write results")
