@@ -58,7 +58,7 @@ def _nothing_written_into_the_checkout():
     import pathlib
 
     root = pathlib.Path(__file__).resolve().parent.parent
-    allowed = {".venv", ".git", ".pytest_cache", ".hypothesis", "build", "MUJOCO_LOG.TXT"}
+    allowed = {".venv", ".git", ".pytest_cache", ".hypothesis", ".ruff_cache", "build", "MUJOCO_LOG.TXT"}
     before = {p.name for p in root.iterdir()}
     yield
     new = [n for n in sorted({p.name for p in root.iterdir()} - before - allowed) if not n.endswith(".egg-info")]
