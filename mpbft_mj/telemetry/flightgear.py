@@ -408,54 +408,63 @@ class FlightGearStream:
         self.sock.close()
 
 
+_RECEIVER = r"""
+import json, socket, struct, sys, time
+n = int(sys.argv[1])
+rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+rx.bind(("127.0.0.1", 0))
+opt = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswith("linux") else None)
+try:
+    rx.setsockopt(socket.SOL_SOCKET, opt, 1)
+    kernel = opt is not None
+except (OSError, TypeError):
+    kernel = False
+print(rx.getsockname()[1], flush=True)
+rx.settimeout(5.0)
+stamps = []
+try:
+    while len(stamps) < n:
+        if kernel:
+            _d, anc, _f, _a = rx.recvmsg(1024, socket.CMSG_SPACE(16))
+            st = [struct.unpack("qq", d[:16]) for lvl, typ, d in anc if lvl == socket.SOL_SOCKET and typ == opt]
+            stamps.append(st[0][0] + st[0][1] * 1e-9 if st else time.time())
+        else:
+            rx.recv(1024)
+            stamps.append(time.perf_counter())
+        rx.settimeout(1.0)
+except socket.timeout:
+    pass
+print(json.dumps({"kernel": kernel, "stamps": stamps}), flush=True)
+"""
+
+
 def loopback_timing(scenario: Scenario, *, seconds: float = 10.5) -> dict[str, float]:
     """Stream ``seconds`` of packets, paced at real time, to a receiver on 127.0.0.1 that stamps
-    each arrival; return the receiver's rate, interval jitter and drift from the absolute slots."""
-    import threading
+    each arrival; return the receiver's rate, interval jitter and drift from the absolute slots.
 
-    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("127.0.0.1", 0))
-    rx.settimeout(0.5)
-    # The kernel's arrival stamp where there is one (Linux SO_TIMESTAMPNS): it measures the stream,
-    # not how soon this receiver thread got the CPU back on a busy machine.
-    stamp_opt = getattr(socket, "SO_TIMESTAMPNS", 35 if sys.platform.startswith("linux") else None)
+    The receiver is a separate process (as FlightGear is), so it never holds this process's GIL
+    when the pacer wakes, and it takes the kernel's arrival stamps where there are some (Linux
+    ``SO_TIMESTAMPNS``): the figures measure the stream, not the receiver's own scheduling."""
+    import json
+    import subprocess
+
+    stream_n = int(round(seconds / 0.02)) + 1
+    rx = subprocess.Popen([sys.executable, "-c", _RECEIVER, str(stream_n)], stdout=subprocess.PIPE, text=True)
+    stream = None
     try:
-        rx.setsockopt(socket.SOL_SOCKET, stamp_opt, 1)
-        kernel_stamps = stamp_opt is not None
-    except (OSError, TypeError):
-        kernel_stamps = False
-    arrivals: list[float] = []
-    stop = threading.Event()
-
-    def receive() -> None:
-        while not stop.is_set():
-            try:
-                if kernel_stamps:
-                    _data, anc, _flags, _addr = rx.recvmsg(1024, socket.CMSG_SPACE(16))
-                    sec, nsec = next((struct.unpack("qq", d[:16]) for lvl, typ, d in anc
-                                      if lvl == socket.SOL_SOCKET and typ == stamp_opt), (0, -1))
-                    arrivals.append(sec + nsec * 1e-9 if nsec >= 0 else time.time())
-                else:
-                    rx.recv(1024)
-                    arrivals.append(time.perf_counter())
-            except socket.timeout:
-                pass
-
-    thread = threading.Thread(target=receive, daemon=True)
-    thread.start()
-    stream = FlightGearStream(f"127.0.0.1:{rx.getsockname()[1]}", scenario, realtime_factor=1.0)
-    n = int(round(seconds / stream.period_s)) + 1
-    sample = StreamSample(0.0, 0.0, 0.0, 100.0, 0.0, 0.0, 0.0, 1.0)
-    try:
+        port = int(rx.stdout.readline())
+        stream = FlightGearStream(f"127.0.0.1:{port}", scenario, realtime_factor=1.0)
+        n = int(round(seconds / stream.period_s)) + 1
+        sample = StreamSample(0.0, 0.0, 0.0, 100.0, 0.0, 0.0, 0.0, 1.0)
         for k in range(n):
             stream.send(StreamSample(k * stream.period_s, *list(sample.__dict__.values())[1:]))
-        time.sleep(0.3)
+        got = json.loads(rx.stdout.readline() or "{}")
     finally:
-        stop.set()
-        thread.join()
-        rx.close()
-        stream.close()
-    a = np.asarray(arrivals)
+        if stream is not None:
+            stream.close()
+        rx.kill()
+        rx.wait()
+    a = np.asarray(got.get("stamps", []))
     if len(a) < 2:
         return {"sent": n, "received": len(a)}
     iv = np.diff(a)
@@ -470,7 +479,7 @@ def loopback_timing(scenario: Scenario, *, seconds: float = 10.5) -> dict[str, f
         "final_drift_ms": float(drift[-1] * 1e3),
         "late_packets": stream.stats.late_packets,
         "priority": stream.pacer.priority,
-        "arrival_stamps": "kernel (SO_TIMESTAMPNS)" if kernel_stamps else "receiver thread",
+        "arrival_stamps": "kernel (SO_TIMESTAMPNS)" if got.get("kernel") else "receiver process",
     }
 
 
