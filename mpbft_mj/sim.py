@@ -21,8 +21,7 @@ import mujoco
 import numpy as np
 
 from . import atmosphere
-from .controller import PID
-from .devices import Actuator, Sensor
+from .gnc import FlightComputer, Measurement
 from .errors import SimulationDiverged
 from .model import RocketModel, build, nozzle_quat_wxyz
 from .params import STANDARD_GRAVITY_M_S2, Scenario
@@ -64,10 +63,8 @@ class Flight:
         self.rocket = rocket if rocket is not None else build(scenario)
         self.model = self.rocket.model
         self.data = mujoco.MjData(self.model)
-        self.pid = PID(scenario.controller)
-        period = scenario.sim.control_period_s
-        self.actuator = Actuator(scenario.actuator, period) if scenario.actuator.enabled else None
-        self.sensor = Sensor(scenario.sensor, period) if scenario.sensor.enabled else None
+        #: the flight software: sensor, attitude law, actuator and throttle law (mpbft_mj.gnc)
+        self.computer = FlightComputer(scenario)
         sim = scenario.sim
         self.wind = Wind(scenario.wind, reference_area_m2=scenario.vehicle.reference_area_m2,
                          dt_s=sim.physics_dt_s, n_steps=sim.n_samples * sim.substeps) if scenario.wind.enabled else None
@@ -89,10 +86,9 @@ class Flight:
         d.qpos[r.pitch_qpos] = math.radians(s.initial.pitch_deg)
         d.qvel[r.pitch_dof] = math.radians(s.initial.pitch_rate_deg_s)
         d.ctrl[r.thrust_actuator] = s.vehicle.thrust_n
-        self.pid.reset()
-        for device in (self.actuator, self.sensor, self.wind):
-            if device is not None:
-                device.reset()
+        self.computer.reset()
+        if self.wind is not None:
+            self.wind.reset()
         self._air[0] = self._air[1] = 0.0
         self.model.body_quat[self.rocket.nozzle_body_id] = nozzle_quat_wxyz(0.0)
         self.recorder = _Recorder()
@@ -151,27 +147,24 @@ class Flight:
         return passive
 
     def _make_control(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+        """The control callback: on the first call of each control period, sample the plant into
+        the flight computer's :class:`~mpbft_mj.gnc.Measurement`, take its command, apply it and
+        record the row; every other call holds the command (sample-and-hold)."""
         s, r = self.scenario, self.rocket
         model, d = self.model, self.data
         qpos, qvel, ctrl, xquat = d.qpos, d.qvel, d.ctrl, d.xquat
         ip, iv, iz, izv = r.pitch_qpos, r.pitch_dof, r.altitude_qpos, r.altitude_dof
         itvc, ithr, ibody = r.tvc_actuator, r.thrust_actuator, r.body_id
         period = s.sim.control_period_s
-        k_step = int(math.ceil(s.command.step_time_s / period - 1e-9))
-        ref_before = math.radians(s.command.initial_deg)
-        ref_after = math.radians(s.command.initial_deg + s.command.step_deg)
         k_delta = s.vehicle.control_effectiveness_n_m_rad
         thrust_nominal = s.vehicle.thrust_n
-        eng = s.engine
-        throttled = eng.throttle == "vertical-speed"
-        landing = s.mode == "landing"
-        g = s.sim.gravity_m_s2
         foot = r.foot_depth_m
         thrust_cell, mass_cell, off = self._thrust, self._mass, self._engine_off
-        propellant_floor = s.vehicle.mass_kg - eng.propellant_kg
+        propellant_floor = s.vehicle.mass_kg - s.engine.propellant_kg
         q_max = math.radians(s.sim.max_pitch_rate_deg_s)
         half_pi = 0.5 * math.pi
-        pid = self.pid
+        computer = self.computer
+        m = Measurement()
         c = self.recorder.cols
         t_col, th_col, ref_col, q_col = c["t_s"], c["theta_rad"], c["theta_ref_rad"], c["q_rad_s"]
         u_col, m_col, h_col, v_col = c["u_rad"], c["moment_n_m"], c["altitude_m"], c["vz_m_s"]
@@ -182,14 +175,13 @@ class Flight:
         limit = math.radians(s.controller.gimbal_limit_deg)
         nozzle_now = [0.0]
         wind, air = self.wind, self._air
-        actuator, sensor = self.actuator, self.sensor
         rho = self._rho
         quat = self.recorder.quat
 
         due = self._due_flag
 
-        def control(m: mujoco.MjModel, _d: mujoco.MjData) -> None:
-            if m is not model or not due[0]:
+        def control(mdl: mujoco.MjModel, _d: mujoco.MjData) -> None:
+            if mdl is not model or not due[0]:
                 return
             due[0] = False
             k = self._k
@@ -201,27 +193,13 @@ class Flight:
                     f"pitch {math.degrees(th):.6g} deg, rate {math.degrees(q):.6g} deg/s at t={t:.4f} s: "
                     "the vehicle left the (-90, 90) deg envelope or the state diverged"
                 )
-            ref = ref_after if k >= k_step else ref_before
-            th_meas = th if sensor is None else sensor.measure(th, q)[0]
-            u = pid.update(t, th_meas, ref)
-            if actuator is None:
-                delta = u
-            else:
-                delta = actuator.update(t, u)
-                pid.external_saturation = actuator.saturated
             mass = mass_cell[0]
-            if off[0] or mass <= propellant_floor + 1e-9:
-                thrust = 0.0
-            elif throttled:
-                vz = qvel.item(izv)
-                if landing:  # the descent profile: slower as the feet near the ground
-                    h_feet = max(qpos.item(iz) - foot, 0.0)
-                    v_ref = -min(eng.max_descent_speed_m_s, eng.touchdown_speed_m_s + h_feet / eng.descent_time_constant_s)
-                else:
-                    v_ref = eng.climb_rate_m_s
-                thrust = min(max(mass * (g + eng.speed_gain_1_s * (v_ref - vz)), eng.min_thrust_n), eng.max_thrust_n)
-            else:
-                thrust = thrust_nominal
+            z, vz = qpos.item(iz), qvel.item(izv)
+            m.t_s, m.theta_rad, m.q_rad_s, m.mass_kg = t, th, q, mass
+            m.position_m, m.velocity_m_s, m.height_feet_m = (0.0, 0.0, z), (0.0, 0.0, vz), z - foot
+            m.engine_available = not (off[0] or mass <= propellant_floor + 1e-9)
+            cmd = computer.step(k, m)
+            delta, thrust = cmd.gimbal_pitch_rad, cmd.thrust_n
             thrust_cell[0] = thrust
             # the gimbal moment scales with the thrust it deflects: k_delta at the nominal thrust
             ctrl[itvc] = delta * (thrust / thrust_nominal)
@@ -233,23 +211,23 @@ class Flight:
                 body_quat[inozzle] = nozzle_quat_wxyz(nozzle)
             t_col.append(t)
             th_col.append(th)
-            ref_col.append(ref)
+            ref_col.append(cmd.theta_ref_rad)
             q_col.append(q)
-            u_col.append(u)
+            u_col.append(cmd.u_rad)
             m_col.append(k_delta * delta * (thrust / thrust_nominal))
-            h_col.append(qpos.item(iz))
-            v_col.append(qvel.item(izv))
-            p_col.append(pid.p_term)
-            i_col.append(pid.i_term)
-            d_col.append(pid.d_term)
+            h_col.append(z)
+            v_col.append(vz)
+            p_col.append(cmd.p_term_rad)
+            i_col.append(cmd.i_term_rad)
+            d_col.append(cmd.d_term_rad)
             f_col.append(thrust)
             mass_col.append(mass)
             delta_col.append(delta)
-            meas_col.append(th_meas)
+            meas_col.append(cmd.theta_meas_rad)
             noz_col.append(nozzle)
             wx_col.append(air[0])
             wz_col.append(air[1])
-            aero_col.append(0.0 if wind is None else wind.pitch_moment_n_m(th, qvel.item(izv), air[0], air[1], rho(qpos.item(iz))))
+            aero_col.append(0.0 if wind is None else wind.pitch_moment_n_m(th, vz, air[0], air[1], rho(z)))
             quat.append(xquat[ibody].tolist())
 
         return control
