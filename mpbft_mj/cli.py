@@ -13,6 +13,7 @@ from typing import Sequence
 from .errors import ConfigError, MpbftError, OutputError, RecordingError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
+EXIT_REQUIREMENTS = 3  # --check: the flight flew, and a requirement failed
 EXIT_INTERNAL = 70  # EX_SOFTWARE: a bug in the package, never the user's input
 
 
@@ -143,12 +144,15 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
             stream.close()
             print(stream.stats.summary(), file=sys.stderr)
     if outcome.error is not None:
+        if args.json:  # a JSON document whatever happened: the incomplete metrics.json
+            print(outcome.paths["metrics"].read_text(encoding="utf-8"), end="")
         if isinstance(outcome.error, KeyboardInterrupt):
             print(f"mpbft: interrupted; partial results in {out_dir}", file=sys.stderr)
             return EXIT_INTERRUPTED
-        print(f"mpbft: flight stopped: {outcome.error}; partial results in {out_dir}", file=sys.stderr)
+        print(f"mpbft: flight stopped: {_one_line(outcome.error)}; partial results in {out_dir}", file=sys.stderr)
         return EXIT_FAILED
     result = outcome.result
+    passed = result.passed if hasattr(result, "passed") else result.verdict.overall
     if args.json:
         print(json.dumps(result.to_json(), indent=2))
     elif scenario.mode != "pitch-step":
@@ -159,6 +163,10 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
         print(format_report(result))
         print()
         print(f"results in {out_dir}/: " + ", ".join(p.name for p in outcome.paths.values()))
+    if scenario.mode != "pitch-step" and not args.json:
+        print(f"\nresults in {out_dir}/: " + ", ".join(p.name for p in outcome.paths.values()))
+    if args.check and not passed:
+        return EXIT_REQUIREMENTS
     return EXIT_OK
 
 
@@ -289,9 +297,10 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         print(f"mpbft: interrupted; {len(results)} of {len(cases)} case(s) flown, results so far in {out_dir}/ "
               "(robustness.json says complete: false)", file=sys.stderr)
         return EXIT_INTERRUPTED
+    failed = args.check and not all(r.passed for r in results)
     if args.json:
         print(json.dumps({**rb.to_json(results), **extra}, indent=2))
-        return EXIT_OK
+        return EXIT_REQUIREMENTS if failed else EXIT_OK
     print(rb.format_table(results))
     if "fidelity_cases" in extra:
         print("\nFidelity cases: requirements each one fails that hold without it (" + ", ".join(
@@ -306,6 +315,8 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         print("\nThe paper's Table 3 (claims / this simulation):")
         print(format_table3(results))
     print(f"\nresults in {out_dir}/: {paths['json'].name}, {paths['overlay'].name}, one folder per case")
+    if failed:
+        return EXIT_REQUIREMENTS
     return EXIT_OK
 
 
@@ -353,6 +364,8 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
     else:
         print(mc.format_summary(summary))
         print(f"\nresults in {out_dir}/: results.parquet, summary.json, " + ", ".join(p.name for p in figures.values()))
+    if args.check and not all(bool(x) for x in table.column("passed").to_pylist()):
+        return EXIT_REQUIREMENTS
     return EXIT_OK
 
 
@@ -499,6 +512,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
     p.add_argument("--json", action="store_true", help="print metrics.json instead of the table")
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
+    p.add_argument("--check", action="store_true",
+                   help=f"exit {EXIT_REQUIREMENTS} when a requirement fails (for CI gates; without it a FAIL exits 0)")
     p.add_argument("--spawn", action="store_true", help="open the Rerun viewer and stream the flight live")
     p.add_argument("--connect", metavar="ADDR", help="stream live to a running Rerun viewer (HOST:PORT or URL)")
     _add_flightgear_args(p)
@@ -539,6 +554,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
     p.add_argument("--json", action="store_true")
     p.add_argument("--no-recordings", action="store_true", help="skip the run.rrd of each case")
+    p.add_argument("--check", action="store_true",
+                   help=f"exit {EXIT_REQUIREMENTS} when a case fails a requirement (for CI gates)")
     p.set_defaults(func=cmd_robustness)
 
     p = sub.add_parser("monte-carlo", help="a Monte Carlo campaign of dispersed flights")
@@ -555,6 +572,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
     p.add_argument("--resume", action="store_true", help="continue the interrupted campaign in --out")
     p.add_argument("--rerun-sample", type=int, metavar="K", help="fly sample K alone, with its recording")
+    p.add_argument("--check", action="store_true",
+                   help=f"exit {EXIT_REQUIREMENTS} when a sample fails a requirement (for CI gates)")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_monte_carlo)
 

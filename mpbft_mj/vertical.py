@@ -162,9 +162,11 @@ def format_vertical(r: VerticalResult, *, fmt: str = "simple") -> str:
             lines.append(tabulate(rows, headers=["touchdown", "value", "limit", "verdict"], tablefmt=fmt))
     elif r.pitch_metrics is not None:
         m = r.pitch_metrics
+        def secs(x: float | None) -> str:
+            return "never" if x is None else f"{x:.3g} s"
+
         lines.append(f"pitch-over ({s.command.step_deg:g} deg at {s.command.step_time_s:g} s): rise "
-                     f"{m.rise_time_s if m.rise_time_s is None else round(m.rise_time_s, 3)} s, overshoot "
-                     f"{m.overshoot_pct:.3g} %, settling {m.settling_time_s if m.settling_time_s is None else round(m.settling_time_s, 3)} s, "
+                     f"{secs(m.rise_time_s)}, overshoot {m.overshoot_pct:.3g} %, settling {secs(m.settling_time_s)}, "
                      f"error at the end {m.steady_state_error_deg:.3g} deg")
         if f["lift_off_s"] is not None:
             lines.append(f"lift-off at {f['lift_off_s']:.3f} s")

@@ -122,3 +122,25 @@ def test_paper_command_shows_claims_beside_computed_values(capsys):
     assert code == 0
     assert "paper claims" in out and "not reproduced" in out
     assert "3.87" in out  # the claim, quoted as a claim
+
+
+def test_check_gives_a_documented_exit_code_when_a_requirement_fails(tmp_path, capsys):
+    from mpbft_mj.cli import EXIT_REQUIREMENTS
+
+    # the paper's gains fail their own requirements: 0 without --check (make run), 3 with it
+    assert main(["flight-test", "--duration", "3", "--no-plots", "--out", str(tmp_path / "a")]) == 0
+    assert main(["flight-test", "--duration", "3", "--no-plots", "--out", str(tmp_path / "b"), "--check"]) == EXIT_REQUIREMENTS == 3
+    capsys.readouterr()
+    f = tmp_path / "rb.toml"
+    f.write_text("[simulation]\nduration_s = 6.0\n")  # the paper's disturbance case acts at 5 s
+    assert main(["robustness", "--config", str(f), "--set", "paper", "--no-recordings", "--json", "--check",
+                 "--out", str(tmp_path / "c")]) == 3
+
+
+def test_json_is_a_document_also_when_the_flight_stops(tmp_path, capsys):
+    code = main(["flight-test", "--set", "controller.kd=1e9", "--set", "controller.derivative_filter_s=0.001",
+                 "--duration", "3", "--json", "--out", str(tmp_path / "o")])
+    out, err = capsys.readouterr()
+    assert code == 1 and len(err.strip().splitlines()) == 1
+    doc = json.loads(out)
+    assert doc["complete"] is False and "MuJoCo" in doc["stop_reason"]
