@@ -174,7 +174,7 @@ def evaluate(trace: Trace) -> FlightTestResult:
     verdict = judge(metrics, s.thresholds, gimbal_limit_rad=math.radians(s.controller.gimbal_limit_deg))
     check, cont = cross_check(trace)
     lin_metrics = score_trace(s, cont.t_s, cont.theta_rad, cont.u_rad)
-    poles = linear.pole_summary(linear.closed_loop(s).poles())
+    poles = linear.pole_summary(linear.closed_loop_poles(s))
     return FlightTestResult(trace, metrics, verdict, lin_metrics, poles, check, cont)
 
 

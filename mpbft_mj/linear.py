@@ -265,6 +265,17 @@ def _zeta_wn(p: complex) -> tuple[float, float]:
     return (-p.real / wn if wn > 0 else 1.0), wn
 
 
+def closed_loop_poles(scenario: Scenario) -> np.ndarray:
+    """The poles of the continuous closed loop (plant, PID with its derivative filter, and the
+    servo when the actuator model has one): the one place every report, case and campaign row
+    takes them from. Without a servo they are the roots of :func:`characteristic_polynomial`
+    (the same loop, and a hundred times cheaper than building it); with one, the eigenvalues of
+    :func:`closed_loop`, which includes the servo's states."""
+    if servo(scenario) is None:
+        return np.roots(characteristic_polynomial(scenario.vehicle, scenario.controller, ideal=False))
+    return closed_loop(scenario).poles()
+
+
 def pole_summary(poles: np.ndarray) -> PoleSummary:
     poles = np.asarray(poles, dtype=complex)
     order = np.argsort(-poles.real)  # closest to the imaginary axis first
@@ -419,8 +430,7 @@ def describe(scenario: Scenario) -> dict:
     t_cl = reference_loop_tf(scenario)
     ideal = characteristic_polynomial(v, c, ideal=True)
     filt = characteristic_polynomial(v, c, ideal=False)
-    cl = closed_loop(scenario)
-    poles = pole_summary(cl.poles())
+    poles = pole_summary(closed_loop_poles(scenario))
     poles_ideal = pole_summary(np.roots(ideal))
     mg = margins(scenario)
 

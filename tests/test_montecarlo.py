@@ -227,3 +227,21 @@ def test_rerun_sample_flies_that_sample_alone_with_its_recording(short_campaign,
     assert (tmp_path / "sample-13" / "run.rrd").exists()
     assert metrics["itae_deg_s2"] == pytest.approx(rows[0]["itae_deg_s2"], rel=1e-9)
     assert metrics["parameters"]["controller"]["kp"] == pytest.approx(rows[0]["in:controller.kp"])
+
+
+def test_campaign_rows_take_their_poles_from_the_loop_with_the_servo(tmp_path):
+    # A sample flown with a servo lag is judged on the closed loop that includes the servo (the
+    # bench's one pole function), not on the ideal-actuator polynomial.
+    import numpy as np
+
+    from mpbft_mj import linear
+    from mpbft_mj.campaigns import montecarlo as mc
+
+    f = tmp_path / "mc.toml"
+    f.write_text("[simulation]\nduration_s = 3.0\n[actuator]\nenabled = true\nlag_time_constant_s = 0.2\n"
+                 "[[dispersion]]\nparameter = \"controller.kd\"\ndistribution = \"uniform\"\nlow = 5.0\nhigh = 6.0\n")
+    camp = mc.load_campaign(f, runs=1, seed=1)
+    row = mc.run_batch(camp.to_json(), [0], camp.seeds())[0]
+    with_servo = linear.closed_loop(camp.sample_scenario(0)[1]).poles()
+    assert row["linear_slowest_pole_real"] == pytest.approx(float(np.max(with_servo.real)), rel=1e-9)
+    assert row["linear_stable"] == bool(np.all(with_servo.real < 0))

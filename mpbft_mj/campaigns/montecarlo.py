@@ -214,7 +214,7 @@ def _score(row: dict[str, Any], scenario: Scenario, t_s: np.ndarray, theta: np.n
     for key in ("rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_deg", "damping_ratio"):
         row[f"pass:{key}"] = getattr(v, key)
     row["passed"] = v.overall
-    poles = np.roots(linear.characteristic_polynomial(scenario.vehicle, scenario.controller, ideal=False))
+    poles = linear.closed_loop_poles(scenario)  # the servo too, when the actuator has one
     row["linear_stable"] = bool(np.all(poles.real < 0))
     row["linear_slowest_pole_real"] = float(np.max(poles.real))
 

@@ -193,7 +193,7 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
     results = [] if into is None else into
     for case in cases:
         folder = prepare_out_dir(out_dir / case.slug, overwrite=True)  # the set's own folder, refused or not above
-        poles = linear.pole_summary(linear.closed_loop(case.scenario).poles())
+        poles = linear.pole_summary(linear.closed_loop_poles(case.scenario))
         outcome = run_flight_test(case.scenario, folder, plots=False, recording=RecordingOptions(enabled=recordings))
         if outcome.result is None:
             results.append(CaseResult(case, None, poles, None, error=str(outcome.error) or type(outcome.error).__name__,
