@@ -509,10 +509,13 @@ def format_description(desc: dict) -> str:
         )
     m = desc["margins"]
 
-    def opt(x: float | None, unit: str) -> str:
-        return "infinite (no crossing)" if x is None else f"{x:.4g}{unit}"
-
-    out += ["", f"Loop margins of Gc Gp: gain margin {opt(m['gain_margin_db'], ' dB')} "
-                f"(at {opt(m['phase_crossover_rad_s'], ' rad/s')}), phase margin {opt(m['phase_margin_deg'], ' deg')} "
-                f"(at {opt(m['gain_crossover_rad_s'], ' rad/s')})"]
+    if m["gain_margin_db"] is None:
+        gm = "gain margin: infinite (the phase never crosses -180 deg)"
+    else:
+        gm = f"gain margin: {m['gain_margin_db']:.4g} dB at {m['phase_crossover_rad_s']:.4g} rad/s"
+    if m["phase_margin_deg"] is None:
+        pm = "phase margin: infinite (the gain never crosses 0 dB)"
+    else:
+        pm = f"phase margin: {m['phase_margin_deg']:.4g} deg at {m['gain_crossover_rad_s']:.4g} rad/s"
+    out += ["", f"Loop margins of Gc Gp: {gm}; {pm}"]
     return "\n".join(out)

@@ -72,14 +72,20 @@ def implied_by_claims() -> dict[str, float]:
     }
 
 
+def _sim_unit(row) -> str:
+    return "rad" if row.unit == "N m (sic)" else row.unit
+
+
 def format_table2(result: FlightTestResult) -> str:
     rows = compare_table2(result)
 
-    def f(x: float | None) -> str:
-        return "never" if x is None else f"{x:.4g}"
+    def f(x: float | None, unit: str) -> str:
+        return "never" if x is None else f"{x:.4g} {unit}".strip()
 
+    # every value with its unit; the paper's control effort is in its own (wrong) unit, ours in rad
     table = tabulate(
-        [[r.label, f"{r.claim:g} {r.unit}".strip(), f(r.simulated), f(r.linear), r.verdict] for r in rows],
+        [[r.label, f"{r.claim:g} {r.unit}".strip(), f(r.simulated, _sim_unit(r)), f(r.linear, _sim_unit(r)), r.verdict]
+         for r in rows],
         headers=["metric", "paper claims (Table 2)", "MuJoCo", "linear model", "verdict"],
     )
     imp = implied_by_claims()

@@ -144,3 +144,12 @@ def test_json_is_a_document_also_when_the_flight_stops(tmp_path, capsys):
     assert code == 1 and len(err.strip().splitlines()) == 1
     doc = json.loads(out)
     assert doc["complete"] is False and "MuJoCo" in doc["stop_reason"]
+
+
+def test_linear_says_an_infinite_gain_margin_once_and_paper_gives_units(capsys):
+    assert main(["linear"]) == 0
+    out = capsys.readouterr().out
+    assert out.count("infinite") == 1 and "gain margin: infinite (the phase never crosses -180 deg)" in out
+    assert main(["paper"]) == 0
+    out = capsys.readouterr().out
+    assert "18.13 %" in out and "1.314 deg" in out and "rad/s" in out and "0.5025 rad" in out
