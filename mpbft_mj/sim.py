@@ -282,7 +282,7 @@ class Flight:
         m0_diag = model.dof_M0[dofs].copy()
         isp_g0 = sc.engine.isp_s * STANDARD_GRAVITY_M_S2
         floor = sc.vehicle.mass_kg - sc.engine.propellant_kg
-        thrust_cell, mass_cell, off = self._thrust, self._mass, self._engine_off
+        thrust_cell, mass_cell = self._thrust, self._mass
         landing = sc.mode == "landing"
         full_state = mujoco.mjtState.mjSTATE_INTEGRATION
         before = np.empty(mujoco.mj_stateSize(model, full_state))  # the state at the start of a watched step
