@@ -275,6 +275,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     results: list = []
     extra: dict = {}
     sweeps: list[st.SweepResult] = []
+    paths = None
     try:
         rb.run_cases(cases, out_dir, recordings=not args.no_recordings, into=results)
         if fidelity:
@@ -289,6 +290,9 @@ def cmd_robustness(args: argparse.Namespace) -> int:
         with deferred_interrupt():
             paths = rb.write_outputs(results, out_dir, extra={"complete": True, **extra})
     except KeyboardInterrupt:
+        if paths is not None:  # Ctrl-C came while the whole set was being written: it was finished first
+            print(f"mpbft: interrupted; the results were complete and are in {out_dir}/", file=sys.stderr)
+            return EXIT_INTERRUPTED
         with deferred_interrupt():
             if sweeps:
                 extra["stress_sweeps"] = st.sweeps_json(sweeps)
@@ -338,6 +342,7 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
     from .files import deferred_interrupt
     from .flighttest import write_json
 
+    whole = False
     try:
         path = mc.run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
                                overwrite=args.overwrite, progress=not args.json)
@@ -346,8 +351,13 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
         table = pq.read_table(path)
         summary = mc.summarise(campaign, table)
         figures = mc.plots(campaign, table, summary, out_dir)
-        write_json({"complete": True, **summary}, out_dir / "summary.json")  # last: the set is whole
+        with deferred_interrupt():
+            write_json({"complete": True, **summary}, out_dir / "summary.json")  # last: the set is whole
+            whole = True
     except KeyboardInterrupt:
+        if whole:  # Ctrl-C came as the last file was written: the campaign is complete
+            print(f"mpbft: interrupted; the campaign was complete and is in {out_dir}/", file=sys.stderr)
+            return EXIT_INTERRUPTED
         with deferred_interrupt():
             kept = [b for b in mc.finished_batches(campaign, out_dir)]
             flights = sum(len(campaign.batches()[b]) for b in kept)

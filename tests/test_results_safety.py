@@ -223,7 +223,9 @@ def test_ctrl_c_during_a_flight_test_leaves_a_consistent_set(tmp_path, delay_s):
     if p.returncode == 130:
         rows = (out / "trace.csv").read_text().count("\n") - 1
         if not metrics["complete"]:
-            assert "KeyboardInterrupt" in metrics["stop_reason"] and rows == metrics["samples_recorded"] < 60001
+            assert "KeyboardInterrupt" in metrics["stop_reason"] and rows == metrics["samples_recorded"] <= 60001
+            # the whole trace only when the flight had ended and the scoring was interrupted
+            assert rows < 60001 or "while scoring" in metrics["stop_reason"]
         else:  # Ctrl-C came while the whole set was being written: it was finished first
             assert rows == 60001
         if rows == 0:  # before the flight began (a busy machine still importing): nothing else to hold
@@ -252,7 +254,10 @@ def test_ctrl_c_stops_a_whole_robustness_set(tmp_path):
         pytest.skip("the set finished before the interrupt arrived")
     assert p.returncode == 130 and "Traceback" not in err
     data = json.loads((out / "robustness.json").read_text())
-    assert data["complete"] is False and len(data["cases"]) < 4 and len(data["cases_planned"]) == 4
+    if data["complete"]:  # Ctrl-C came while the whole set was being written: it was finished first
+        assert len(data["cases"]) == 4
+    else:
+        assert len(data["cases"]) < 4 and len(data["cases_planned"]) == 4
 
 
 @pytest.mark.slow
@@ -270,7 +275,9 @@ def test_ctrl_c_during_a_campaign_keeps_the_finished_batches_and_resumes(tmp_pat
         pytest.skip("the campaign finished before the interrupt arrived")
     assert p.returncode == 130 and "Traceback" not in err and "--resume" in err
     summary = json.loads((out / "summary.json").read_text())
-    assert summary["complete"] is False and not (out / "results.parquet").exists()
+    if summary["complete"]:  # interrupted as the last file was written: the campaign is whole
+        return
+    assert not (out / "results.parquet").exists()
     assert main([*args, "--out", str(out), "--resume"]) == 0
     assert json.loads((out / "summary.json").read_text())["complete"] is True
 
