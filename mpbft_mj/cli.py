@@ -133,12 +133,20 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
         stream = FlightGearStream(args.flightgear, scenario, realtime_factor=args.realtime_factor)
     elif args.realtime_factor != 1.0:
         raise ConfigError("--realtime-factor needs --flightgear (runs are not paced otherwise)")
-    out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)  # refused before flying
     try:
+        out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)  # refused before flying
         outcome = run_flight_test(
             scenario, out_dir, plots=not args.no_plots,
             recording=RecordingOptions(spawn=args.spawn, connect=args.connect), flightgear=stream,
         )
+    except KeyboardInterrupt:
+        # Ctrl-C in the instant between creating the folder and starting the run: say so there too
+        from .runner import interrupted_before_flight
+
+        folder = Path(args.out) if args.out else None
+        if folder is not None and folder.is_dir() and not (folder / "metrics.json").exists():
+            interrupted_before_flight(scenario, folder)
+        raise
     finally:
         if stream is not None:
             stream.close()

@@ -73,13 +73,7 @@ def run_flight_test(
     try:
         flight, rec, paths = _prepare(scenario, out_dir, recording, on_sample, flightgear)
     except KeyboardInterrupt as exc:  # before the flight began: say so, in the folder asked for
-        from .sim import _Recorder
-
-        empty = _Recorder().trace(scenario, complete=False, stop_reason="KeyboardInterrupt: before the flight started")
-        paths = {"trace": out_dir / "trace.csv", "metrics": out_dir / "metrics.json"}
-        with deferred_interrupt():
-            write_trace_csv(empty, paths["trace"])  # the header: no sample was flown
-            write_json(incomplete_json(empty), paths["metrics"])
+        empty, paths = interrupted_before_flight(scenario, out_dir)
         return FlightTestOutcome(empty, None, paths, exc)
 
     try:
@@ -115,6 +109,19 @@ def run_flight_test(
                 rec.close()
             raise
     return FlightTestOutcome(trace, result, paths, None)
+
+
+def interrupted_before_flight(scenario: Scenario, out_dir: Path) -> tuple[Trace, dict[str, Path]]:
+    """The result set of a run interrupted before its first sample: the trace header and a
+    metrics.json that says so."""
+    from .sim import _Recorder
+
+    empty = _Recorder().trace(scenario, complete=False, stop_reason="KeyboardInterrupt: before the flight started")
+    paths = {"trace": out_dir / "trace.csv", "metrics": out_dir / "metrics.json"}
+    with deferred_interrupt():
+        write_trace_csv(empty, paths["trace"])  # the header: no sample was flown
+        write_json(incomplete_json(empty), paths["metrics"])
+    return empty, paths
 
 
 def _write_incomplete(trace: Trace, exc: BaseException, out_dir: Path, paths: dict[str, Path],
