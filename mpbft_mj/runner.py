@@ -79,7 +79,11 @@ def run_flight_test(
     try:
         trace = flight.run()
     except (SimulationDiverged, KeyboardInterrupt) as exc:
-        return _write_incomplete(exc.trace, exc, out_dir, paths, rec)  # type: ignore[attr-defined]
+        trace = getattr(exc, "trace", None)
+        if trace is None:  # interrupted while the run was being set up: no sample yet
+            trace = flight.recorder.trace(scenario, complete=False,
+                                          stop_reason=f"{type(exc).__name__}: before the flight started")
+        return _write_incomplete(trace, exc, out_dir, paths, rec)
 
     if scenario.mode == "pitch-step":
         report, figure = format_report, "pitch_plot"

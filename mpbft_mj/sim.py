@@ -268,8 +268,6 @@ class Flight:
             return qpos.item(iz) - reach < 1.0 + 4.0 * period * abs(qvel.item(izv))
 
         contact_off = not flags0 & no_contact and not near_ground()
-        if contact_off:
-            model.opt.disableflags = flags0 | no_contact
         # Mass depletion (Eq. 1's instantaneous mass): over each control period the body carries its
         # mid-period mass, from the thrust last decided (exact for a constant thrust, second order
         # otherwise); the pitch inertia scales with the mass.
@@ -290,10 +288,13 @@ class Flight:
         events = self.events
         wall0 = time.perf_counter()
         warned = MujocoWarnings()
-        mujoco.set_mjcb_passive(passive)
-        mujoco.set_mjcb_control(control)
-        warned.install()
         try:
+            # inside the try: whatever interrupts from here on, the finally puts everything back
+            mujoco.set_mjcb_passive(passive)
+            mujoco.set_mjcb_control(control)
+            warned.install()
+            if contact_off:
+                model.opt.disableflags = flags0 | no_contact
             for k in range(n):
                 self._k = k
                 due[0] = True

@@ -332,3 +332,23 @@ def test_a_full_disk_is_one_line_and_never_hangs(full_disk, capsys, command):
     # no half-written file is left behind: every file is whole or absent
     for p in (full_disk / "o").rglob("*"):
         assert not p.name.endswith(".tmp"), p
+
+
+def test_an_interrupt_while_the_run_is_set_up_still_writes_the_set(tmp_path, monkeypatch):
+    # Ctrl-C before the first sample (the fuzz of signal timings found it: no trace was attached)
+    from mpbft_mj import sim
+    from mpbft_mj.params import Scenario
+    from mpbft_mj.runner import run_flight_test
+
+    def interrupted(self):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(sim.Flight, "_initialise", interrupted)
+    outcome = run_flight_test(Scenario().with_values({"simulation.duration_s": 2.0}), tmp_path)
+    assert isinstance(outcome.error, KeyboardInterrupt)
+    metrics = json.loads((tmp_path / "metrics.json").read_text())
+    assert metrics["complete"] is False and "before the flight started" in metrics["stop_reason"]
+    assert (tmp_path / "trace.csv").read_text().count("\n") == 1 and (tmp_path / "run.rrd").stat().st_size > 0
+    import mujoco
+
+    assert mujoco.get_mjcb_control() is None and mujoco.get_mjcb_passive() is None
