@@ -39,7 +39,6 @@ from collections import deque
 import numpy as np
 from scipy.linalg import expm
 
-from .errors import ConfigError
 from .params import ActuatorConfig, SensorConfig
 
 def servo_matrices(cfg: ActuatorConfig, period_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
@@ -168,11 +167,7 @@ class Sensor:
 
     def __init__(self, cfg: SensorConfig, period_s: float) -> None:
         self.cfg = cfg
-        every = cfg.sample_period_s / period_s if cfg.sample_period_s > 0 else 1.0
-        if abs(every - round(every)) > 1e-6 or round(every) < 1:
-            raise ConfigError(f"sensor.sample_period_s = {cfg.sample_period_s!r} is not a whole multiple of the "
-                              f"control period {period_s!r} s")
-        self.every = int(round(every))
+        self.every = cfg.periods_per_sample(period_s)
         self.dt = self.every * period_s
         self.delay_n = int(round(cfg.delay_s / self.dt))
         self.alpha = -math.expm1(-self.dt / cfg.lag_s) if cfg.lag_s > 0 else 1.0

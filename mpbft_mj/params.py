@@ -750,6 +750,16 @@ class SensorConfig:
             raise ConfigError(f"sensor.enabled = {brief(self.enabled)}: must be true or false")
         _seed("sensor", "seed", self.seed)
 
+    def periods_per_sample(self, control_period_s: float) -> int:
+        """Control periods per sensor sample (1 when ``sample_period_s`` is 0); a ConfigError when
+        the sample period is not a whole multiple of the control period."""
+        every = self.sample_period_s / control_period_s if self.sample_period_s > 0 else 1.0
+        if abs(every - round(every)) > 1e-6 or round(every) < 1:
+            raise ConfigError(f"sensor.sample_period_s = {brief(self.sample_period_s)} is not a whole multiple of "
+                              f"simulation.control_period_s = {brief(control_period_s)}; valid: "
+                              f"{brief(control_period_s)} x 1, 2, 3, ...")
+        return int(round(every))
+
 
 WIND_PROFILES = ("uniform", "power", "log")
 TURBULENCE_INTENSITIES = ("none", "light", "moderate", "severe")
@@ -924,11 +934,8 @@ class Scenario:
             if d.start_s >= self.sim.duration_s:
                 raise ConfigError(f"disturbance {i + 1}: start_s = {brief(d.start_s)} is not before the end of the run "
                                   f"(simulation.duration_s = {brief(self.sim.duration_s)}): it would never act")
-        if self.sensor.enabled and self.sensor.sample_period_s > 0:
-            every = self.sensor.sample_period_s / period
-            if abs(every - round(every)) > 1e-6 * max(every, 1.0) or round(every) < 1:
-                raise ConfigError(f"sensor.sample_period_s = {brief(self.sensor.sample_period_s)} is not a whole multiple of "
-                                  f"simulation.control_period_s = {brief(period)}; valid: {brief(period)} x 1, 2, 3, ...")
+        if self.sensor.enabled:
+            self.sensor.periods_per_sample(period)
         if self.mode != "landing" and self.command.step_time_s + 2.0 * self.sim.control_period_s > self.sim.duration_s + 1e-12:
             raise ConfigError(
                 f"command.step_time_s = {brief(self.command.step_time_s)} leaves no response to score before the end "
