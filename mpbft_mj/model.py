@@ -104,20 +104,16 @@ def _set_geometry(spec: mujoco.MjSpec, vehicle: Vehicle, geometry: Geometry) -> 
         foot.pos = [geometry.leg_span_m * c, geometry.leg_span_m * s, z_foot]
 
 
-def build(scenario: Scenario) -> RocketModel:
-    """Compile the MuJoCo model for ``scenario``.
-
-    Must be called with no Python MuJoCo callback installed (compiling with one installed fails).
-    """
-    vehicle, sim = scenario.vehicle, scenario.sim
+def _vehicle_spec(scenario: Scenario) -> mujoco.MjSpec:
+    """The scene (ground, light) with one rocket, every number set from ``scenario``."""
+    vehicle = scenario.vehicle
     if scenario.geometry.leg_count and scenario.geometry.leg_span_m <= vehicle.radius_m:
         raise ConfigError(
             f"geometry.leg_span_m = {scenario.geometry.leg_span_m!r} must exceed the body radius "
             f"{vehicle.radius_m:.3f} m implied by vehicle.reference_area_m2"
         )
     spec = mujoco.MjSpec.from_file(str(asset_path("scene.xml")))
-    _set_options(spec, sim)
-
+    _set_options(spec, scenario.sim)
     rocket = spec.body("rocket")
     rocket.explicitinertial = True
     rocket.mass = vehicle.mass_kg
@@ -126,24 +122,68 @@ def build(scenario: Scenario) -> RocketModel:
     spec.actuator("tvc").gear[0] = vehicle.control_effectiveness_n_m_rad
     spec.actuator("thrust").gear[0] = 1.0
     _set_geometry(spec, vehicle, scenario.geometry)
+    # Collision filter: the ground (contype 3) meets every vehicle's contact geoms (contype 0,
+    # conaffinity 2); two vehicles' geoms (0 & 2 both ways) never meet, so vehicles flown side by
+    # side in one model cannot touch each other.
+    spec.geom("ground").contype = 3
+    spec.geom("ground").conaffinity = 1
+    for g in spec.geoms:
+        if g.contype or g.conaffinity:
+            if g.name != "ground":
+                g.contype, g.conaffinity = 0, 2
+    return spec
 
+
+#: name prefix of vehicle ``i`` > 0 in a model of several (vehicle 0 keeps the plain names)
+def vehicle_prefix(i: int) -> str:
+    return "" if i == 0 else f"v{i}/"
+
+
+def build(scenario: Scenario) -> RocketModel:
+    """Compile the MuJoCo model for ``scenario`` (one vehicle: :func:`build_many` of one).
+
+    Must be called with no Python MuJoCo callback installed (compiling with one installed fails).
+    """
+    return build_many([scenario])[0]
+
+
+def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]") -> list[RocketModel]:
+    """Compile one model holding a rocket for each scenario, and their indices (each a
+    :class:`RocketModel` on the shared ``model``).
+
+    Every vehicle is its own kinematic tree (its slide and hinge hang from the world), so MuJoCo's
+    arithmetic for one does not depend on the others, and the collision filter keeps them from
+    touching each other; only the ground is shared. Vehicle 0 is the scene's own rocket, the
+    others are attached copies (names prefixed ``v<i>/``). The simulation options (rates,
+    integrator, gravity) are the first scenario's; the caller checks that they agree.
+    """
+    if not scenarios:
+        raise ConfigError("build_many needs at least one scenario")
+    spec = _vehicle_spec(scenarios[0])
+    for i, scenario in enumerate(scenarios[1:], start=1):
+        child = _vehicle_spec(scenario)
+        spec.worldbody.add_frame().attach_body(child.body("rocket"), vehicle_prefix(i), "")
     model = spec.compile()
-    body_id = int(model.body("rocket").id)
-    return RocketModel(
-        model=model,
-        altitude_qpos=int(model.joint("altitude").qposadr[0]),
-        pitch_qpos=int(model.joint("pitch").qposadr[0]),
-        altitude_dof=int(model.joint("altitude").dofadr[0]),
-        pitch_dof=int(model.joint("pitch").dofadr[0]),
-        thrust_actuator=int(model.actuator("thrust").id),
-        tvc_actuator=int(model.actuator("tvc").id),
-        body_id=body_id,
-        nozzle_body_id=int(model.body("nozzle").id),
-        gimbal_offset_m=vehicle.moment_arm_m,
-        bounding_radius_m=_bounding_radius_m(model, body_id),
-        foot_depth_m=_foot_depth_m(model, body_id),
-        geom_ids=tuple(_vehicle_geoms(model, body_id)),
-    )
+    out = []
+    for i, scenario in enumerate(scenarios):
+        p = vehicle_prefix(i)
+        body_id = int(model.body(p + "rocket").id)
+        out.append(RocketModel(
+            model=model,
+            altitude_qpos=int(model.joint(p + "altitude").qposadr[0]),
+            pitch_qpos=int(model.joint(p + "pitch").qposadr[0]),
+            altitude_dof=int(model.joint(p + "altitude").dofadr[0]),
+            pitch_dof=int(model.joint(p + "pitch").dofadr[0]),
+            thrust_actuator=int(model.actuator(p + "thrust").id),
+            tvc_actuator=int(model.actuator(p + "tvc").id),
+            body_id=body_id,
+            nozzle_body_id=int(model.body(p + "nozzle").id),
+            gimbal_offset_m=scenario.vehicle.moment_arm_m,
+            bounding_radius_m=_bounding_radius_m(model, body_id),
+            foot_depth_m=_foot_depth_m(model, body_id),
+            geom_ids=tuple(_vehicle_geoms(model, body_id)),
+        ))
+    return out
 
 
 def _vehicle_geoms(model: mujoco.MjModel, body_id: int) -> dict[int, np.ndarray]:
