@@ -37,7 +37,7 @@ def load_scenario(name_or_path: str) -> Scenario:
 def fly(scenario: Scenario):
     """Fly ``scenario`` once; returns its :class:`~mpbft_mj.trace.Trace` (raises
     :class:`SimulationDiverged`, with the partial trace on ``.trace``, if the flight stops)."""
-    from .sim import fly as _fly
+    from .engine import fly as _fly
 
     return _fly(scenario)
 

@@ -15,7 +15,7 @@ import numpy as np
 
 from .model import RocketModel, build
 from .params import Scenario
-from .sim import Flight
+from .engine import Flight
 
 
 def _plain_loop_s(rocket: RocketModel, scenario: Scenario, steps: int, repeats: int) -> float:
@@ -138,23 +138,46 @@ def _under_load(measure: Any) -> Any:
     return result
 
 
-def bench_campaign(*, runs: int = 500, workers: int = 2, batch_size: int = 250) -> dict[str, Any]:
-    """A Monte Carlo campaign of dispersed 20 s flights (the default campaign file), its aggregate
-    simulated steps per second, beside MuJoCo's own multi-threaded open-loop ``rollout`` of the
-    single-vehicle model with the same number of threads (the ceiling: no controller at all)."""
+#: the campaigns ``mpbft bench`` times: the default (ideal pitch steps), the same with wind,
+#: turbulence, actuator and sensor on, and the dispersed landings
+CAMPAIGNS = {
+    "ideal pitch steps": (None, {}),
+    "pitch steps, wind + devices": (None, {
+        "wind.enabled": True, "wind.speed_m_s": 8.0, "wind.turbulence": "light", "actuator.enabled": True,
+        "actuator.rate_limit_deg_s": 60.0, "actuator.lag_time_constant_s": 0.02, "sensor.enabled": True,
+        "sensor.noise_deg": 0.02, "sensor.sample_period_s": 0.002}),
+    "landings": ("landing-monte-carlo", {}),
+}
+
+
+def bench_campaign(*, runs: int = 500, workers: int = 2, batch_size: int | None = None, kind: str = "ideal pitch steps") -> dict[str, Any]:
+    """A Monte Carlo campaign of ``kind`` (:data:`CAMPAIGNS`), its aggregate simulated vehicle
+    steps per second, beside MuJoCo's own multi-threaded open-loop ``rollout`` of the single-vehicle
+    model and of the engine's batch model with the same number of threads (the ceiling: no
+    controller, no passive forces)."""
     import tempfile
     from pathlib import Path
 
     from mujoco import rollout
 
+    from .assets import scenario_path
     from .campaigns import montecarlo as mc
 
-    camp = mc.load_campaign(None, runs=runs, seed=0, batch_size=batch_size)
-    steps_per_flight = (camp.base.sim.n_samples - 1) * camp.base.sim.substeps
+    name, changes = CAMPAIGNS[kind]
+    camp = mc.load_campaign(None if name is None else scenario_path(name), runs=runs, seed=0, batch_size=batch_size)
+    if changes:
+        camp = dataclasses.replace(camp, base=camp.base.with_values(changes))
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
         mc.run_campaign(camp, Path(tmp), workers=workers, progress=False)
         campaign_s = time.perf_counter() - t0
+    # the steps a flight takes: a landing ends at its own sample (the base landing's count is used)
+    if camp.base.mode == "landing":
+        from .engine import fly
+
+        steps_per_flight = (len(fly(camp.base).t_s) - 1) * camp.base.sim.substeps
+    else:
+        steps_per_flight = (camp.base.sim.n_samples - 1) * camp.base.sim.substeps
     rocket = build(camp.base)
     m = rocket.model
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
@@ -168,26 +191,30 @@ def bench_campaign(*, runs: int = 500, workers: int = 2, batch_size: int = 250) 
     ctrl = np.zeros((nbatch, 1, m.nu))
     ctrl[:, :, rocket.thrust_actuator] = camp.base.vehicle.thrust_n
     t0 = time.perf_counter()
-    rollout.rollout([m] * nbatch, datas, np.tile(state0, (nbatch, 1)), ctrl, nstep=steps_per_flight)
+    n_roll = min(steps_per_flight, 20000)
+    rollout.rollout([m] * nbatch, datas, np.tile(state0, (nbatch, 1)), ctrl, nstep=n_roll)
     rollout_s = time.perf_counter() - t0
-    # The same open-loop rollout of the batch model (batch_size vehicles per MjData), one per thread.
-    from .sim_batch import BatchFlight
+    # The same open-loop rollout of the engine's batch model (batch_size vehicles per MjData, as
+    # the engine flies them: contact off while clear of the ground), one per thread.
+    from .model import build_many
 
-    bm = BatchFlight([camp.base] * batch_size).model
+    bm = build_many([camp.base] * camp.batch_size, visual=False)[0].model
+    bm.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
     bdatas = [mujoco.MjData(bm) for _ in range(workers)]
     bstate = np.zeros(mujoco.mj_stateSize(bm, spec))
     mujoco.mj_getState(bm, bdatas[0], bstate, spec)
     bctrl = np.zeros((workers, 1, bm.nu))
     t0 = time.perf_counter()
-    rollout.rollout([bm] * workers, bdatas, np.tile(bstate, (workers, 1)), bctrl, nstep=steps_per_flight // 4)
+    rollout.rollout([bm] * workers, bdatas, np.tile(bstate, (workers, 1)), bctrl, nstep=n_roll // 4)
     batch_rollout_s = time.perf_counter() - t0
     total = runs * steps_per_flight
     return {
-        "runs": runs, "workers": workers, "steps_per_flight": steps_per_flight, "campaign_wall_s": campaign_s,
+        "kind": kind, "runs": runs, "workers": workers, "batch_size": camp.batch_size,
+        "steps_per_flight": steps_per_flight, "campaign_wall_s": campaign_s,
         "campaign_steps_per_s": total / campaign_s,
         "projected_1000_flights_s": 1000 * steps_per_flight / (total / campaign_s),
-        "rollout_threads": workers, "rollout_steps_per_s": nbatch * steps_per_flight / rollout_s,
-        "batch_rollout_vehicle_steps_per_s": workers * batch_size * (steps_per_flight // 4) / batch_rollout_s,
+        "rollout_threads": workers, "rollout_steps_per_s": nbatch * n_roll / rollout_s,
+        "batch_rollout_vehicle_steps_per_s": workers * camp.batch_size * (n_roll // 4) / batch_rollout_s,
     }
 
 
@@ -205,7 +232,9 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
     results["recording"] = bench_recording(scenario, repeats=repeats)
     results["flightgear"] = bench_flightgear(scenario, timing_s=flightgear_timing_s)
     if campaign_runs > 0:
-        results["campaign"] = bench_campaign(runs=campaign_runs)
+        results["campaigns"] = [bench_campaign(runs=campaign_runs),
+                                bench_campaign(runs=campaign_runs, kind="pitch steps, wind + devices"),
+                                bench_campaign(runs=max(campaign_runs // 5, 20), kind="landings")]
     results["targets"] = {
         "flight_to_plain_ratio_min": 0.25,
         "flight_wall_s_max_20s_at_1khz": 0.25,
@@ -213,7 +242,9 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
         "flightgear_send_to_flight_ratio_max": 0.05,
         "flightgear_rate_hz": "50 +/- 1 %",
         "flightgear_jitter_std_ms_max": 2.0,
-        "campaign_1000_flights_s_max": 60.0,
+        "campaign_1000_flights_s_max": 13.0,
+        "campaign_wind_devices_to_ideal_max": 3.0,
+        "campaign_1000_landings_s_max": 120.0,
     }
     return results
 
@@ -240,19 +271,22 @@ def format_bench(results: dict[str, Any]) -> str:
         f"start-up (imports): {results['startup_import_s']:.2f} s, not included below\n{table}\n"
         f"Rerun recording: {r['recording_write_s'] * 1e3:.0f} ms to write ({r['rrd_bytes'] / 1e6:.1f} MB) "
         f"= {r['recording_to_flight_ratio']:.1%} of that flight's {r['flight_wall_s']:.3f} s simulation\n"
-        + _format_fg(results["flightgear"]) + _format_campaign(results.get("campaign")) +
+        + _format_fg(results["flightgear"]) + "".join(_format_campaign(c) for c in results.get("campaigns", [])) +
         f"targets: flight/plain >= {t['flight_to_plain_ratio_min']:.0%}; a 20 s flight at 1 kHz in "
         f"< {t['flight_wall_s_max_20s_at_1khz']} s (simulation wall time); recording < "
         f"{t['recording_to_flight_ratio_max']:.0%} of the flight; FlightGear packets < "
         f"{t['flightgear_send_to_flight_ratio_max']:.0%} of the flight; stream {t['flightgear_rate_hz']} Hz with jitter "
-        f"< {t['flightgear_jitter_std_ms_max']:g} ms"
+        f"< {t['flightgear_jitter_std_ms_max']:g} ms; 1000 ideal campaign flights < {t['campaign_1000_flights_s_max']:g} s, "
+        f"with wind and devices < {t['campaign_wind_devices_to_ideal_max']:g}x that, 1000 landings < "
+        f"{t['campaign_1000_landings_s_max']:g} s"
     )
 
 
 def _format_campaign(c: dict[str, Any] | None) -> str:
     if not c:
         return ""
-    return (f"Monte Carlo: {c['runs']} dispersed {c['steps_per_flight']}-step flights on {c['workers']} workers in "
+    return (f"Monte Carlo, {c['kind']}: {c['runs']} dispersed {c['steps_per_flight']}-step flights (batches of "
+            f"{c['batch_size']}) on {c['workers']} workers in "
             f"{c['campaign_wall_s']:.1f} s = {c['campaign_steps_per_s']:,.0f} steps/s (1000 flights: "
             f"~{c['projected_1000_flights_s']:.0f} s); MuJoCo rollout, open loop, {c['rollout_threads']} threads: "
             f"{c['rollout_steps_per_s']:,.0f} steps/s of the one-vehicle model, "

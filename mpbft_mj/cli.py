@@ -492,7 +492,7 @@ def cmd_paper(args: argparse.Namespace) -> int:
     from .evaluation import evaluate
     from .paper import format_table2
     from .params import Scenario
-    from .sim import fly
+    from .engine import fly
 
     result = evaluate(fly(Scenario()))
     print("Paper Table 2 (claims) beside this simulation of the paper's own model and gains\n")
@@ -584,8 +584,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local worker processes (default: the cores, at most 2)")
     p.add_argument("--scheduler", metavar="ADDR", help="a Dask distributed scheduler (tcp://host:8786) instead of local workers")
     p.add_argument("--batch-size", type=int, default=None, metavar="B",
-                   help="samples per batch (default 250 side by side for pitch steps; 10 for landings and launches, "
-                        "which fly one by one)")
+                   help="samples flown side by side per batch (default 250 for pitch steps, 100 for landings and "
+                        "launches); the results do not depend on it")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
     p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
     p.add_argument("--resume", action="store_true", help="continue the interrupted campaign in --out")

@@ -26,54 +26,65 @@ The caller supplies the time of every sample; the object has no clock of its own
 from __future__ import annotations
 
 import math
+from typing import Sequence
 
 from .errors import ConfigError
+from .lanes import backend, lane
 from .params import ControllerConfig
 
 
 class PID:
-    """Sampled PID. Call :meth:`update` once per control sample.
+    """Sampled PID over lanes (:mod:`mpbft_mj.lanes`): one vehicle's gains or several vehicles'.
+    Call :meth:`update` once per control sample.
+
+    ``config`` is one :class:`ControllerConfig` (the attributes are then floats) or a sequence of
+    them, one per vehicle (numpy arrays of one value per vehicle); the law is the same source.
 
     Attributes (after an update): ``p_term``, ``i_term``, ``d_term`` (rad), ``output`` (rad,
     clamped) and ``saturated`` (bool).
     """
 
     __slots__ = (
-        "config", "kp", "ki", "kd", "tau_s", "on_measurement", "limit", "integral", "filtered",
+        "config", "xp", "kp", "ki", "kd", "tau_s", "on_measurement", "limit", "integral", "filtered",
         "_t_prev", "_e_prev", "_z_prev", "_dt_cached", "_alpha", "p_term", "i_term", "d_term",
         "output", "saturated", "_sat_sign", "external_saturation",
     )
 
-    def __init__(self, config: ControllerConfig) -> None:
+    def __init__(self, config: "ControllerConfig | Sequence[ControllerConfig]") -> None:
+        configs = [config] if isinstance(config, ControllerConfig) else list(config)
         self.config = config
-        self.kp = config.kp
-        self.ki = config.ki
-        self.kd = config.kd
-        self.tau_s = config.derivative_filter_s
-        self.on_measurement = config.derivative_on == "measurement"
-        self.limit = config.output_limit_rad
+        self.xp = backend(len(configs))
+        self.kp = lane([c.kp for c in configs])
+        self.ki = lane([c.ki for c in configs])
+        self.kd = lane([c.kd for c in configs])
+        self.tau_s = lane([c.derivative_filter_s for c in configs])
+        self.on_measurement = lane([c.derivative_on == "measurement" for c in configs], bool)
+        self.limit = lane([math.inf if c.output_limit_rad is None else c.output_limit_rad for c in configs])
         self.reset()
 
     def reset(self) -> None:
         """Forget all state; the next update is a first sample."""
-        self.integral = 0.0  # S, rad s
-        self.filtered = 0.0  # f, rad
+        zero = 0.0 * self.kp
+        self.integral = zero  # S, rad s
+        self.filtered = zero  # f, rad
         self._t_prev: float | None = None
-        self._e_prev = 0.0
-        self._z_prev = 0.0
+        self._e_prev = zero
+        self._z_prev = zero
         self._dt_cached = -1.0
-        self._alpha = 0.0
-        self.p_term = self.i_term = self.d_term = self.output = 0.0
-        self.saturated = False
-        self._sat_sign = 0
+        self._alpha = zero
+        self.p_term = self.i_term = self.d_term = self.output = zero
+        self.saturated = zero != zero
+        self._sat_sign = zero
         #: set by the caller when a downstream actuator could not follow the last output
         #: (+1 / -1, the direction it fell short in); the next interval is then not integrated
-        self.external_saturation = 0
+        self.external_saturation = zero
 
-    def update(self, t_s: float, measurement_rad: float, setpoint_rad: float) -> float:
-        """Advance to sample time ``t_s`` (s) and return the new output ``u`` (rad)."""
+    def update(self, t_s: float, measurement_rad, setpoint_rad):
+        """Advance to sample time ``t_s`` (s, shared by every lane) and return the new output
+        ``u`` (rad)."""
+        xp = self.xp
         e = setpoint_rad - measurement_rad
-        z = -measurement_rad if self.on_measurement else e
+        z = xp.where(self.on_measurement, -measurement_rad, e)
         if self._t_prev is None:
             self.filtered = z
         else:
@@ -84,12 +95,12 @@ class PID:
                 )
             if dt != self._dt_cached:
                 self._dt_cached = dt
-                self._alpha = -math.expm1(-dt / self.tau_s)
+                self._alpha = -xp.expm1(-dt / self.tau_s)
             # Anti-windup: do not integrate an error that pushed a saturated output further.
-            sat = self._sat_sign or self.external_saturation
-            if not (sat and sat * self._e_prev > 0.0):
-                self.integral += dt * self._e_prev
-            self.filtered += self._alpha * (self._z_prev - self.filtered)
+            sat = xp.where(self._sat_sign != 0.0, self._sat_sign, self.external_saturation)
+            hold = (sat != 0.0) & (sat * self._e_prev > 0.0)
+            self.integral = self.integral + xp.where(hold, 0.0, dt * self._e_prev)
+            self.filtered = self.filtered + self._alpha * (self._z_prev - self.filtered)
         self._t_prev = t_s
         self._e_prev = e
         self._z_prev = z
@@ -98,13 +109,11 @@ class PID:
         i = self.ki * self.integral
         d = self.kd * (z - self.filtered) / self.tau_s
         u = p + i + d
-        sat = 0
-        if self.limit is not None:
-            if u > self.limit:
-                u, sat = self.limit, 1
-            elif u < -self.limit:
-                u, sat = -self.limit, -1
+        limit = self.limit
+        high, low = u > limit, u < -limit
+        sat = xp.where(high, 1.0, xp.where(low, -1.0, 0.0))
+        u = xp.where(high, limit, xp.where(low, -limit, u))
         self._sat_sign = sat
-        self.saturated = bool(sat)
+        self.saturated = sat != 0.0
         self.p_term, self.i_term, self.d_term, self.output = p, i, d, u
         return u

@@ -16,10 +16,14 @@ period (the control period runs 1000 times a simulated second, so allocation sho
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
 
 from .controller import PID
 from .devices import Actuator, Sensor
+from .lanes import backend, clip, lane
 from .params import Scenario
 
 
@@ -77,55 +81,89 @@ class Command:
     d_term_rad: float = 0.0
 
 
-@dataclass
 class FlightComputer:
-    """The built-in flight software for ``scenario``: sensor -> PID -> actuator, and the throttle law.
+    """The built-in flight software: sensor -> PID -> actuator, and the throttle law, for one
+    scenario or for several vehicles at once (one scenario each).
+
+    Every field of :class:`Measurement` and :class:`Command` is a lane (:mod:`mpbft_mj.lanes`): a
+    float for one vehicle, an array of ``N`` for ``N``; vectors are tuples of lanes. The attitude
+    and throttle laws are one source over lanes; the sensor and actuator models, stateful and
+    branchy, are one object per vehicle that has them.
 
     Call :meth:`reset` before a flight and :meth:`step` once per control period, with the sample
-    index ``k`` (time ``k * control_period_s``); simulation time is the only clock.
+    index ``k`` (time ``k * control_period_s``, shared by every vehicle); simulation time is the
+    only clock.
     """
 
-    scenario: Scenario
-    command: Command = field(default_factory=Command)
-
-    def __post_init__(self) -> None:
-        s = self.scenario
-        period = s.sim.control_period_s
-        self.pid = PID(s.controller)
-        self.actuator = Actuator(s.actuator, period) if s.actuator.enabled else None
-        self.sensor = Sensor(s.sensor, period) if s.sensor.enabled else None
-        self._k_step = int(math.ceil(s.command.step_time_s / period - 1e-9))
-        self._ref_before = math.radians(s.command.initial_deg)
-        self._ref_after = math.radians(s.command.initial_deg + s.command.step_deg)
-        eng = s.engine
-        self._throttled = eng.throttle == "vertical-speed"
-        self._landing = s.mode == "landing"
-        self._g = s.sim.gravity_m_s2
+    def __init__(self, scenario: "Scenario | Sequence[Scenario]") -> None:
+        scenarios = [scenario] if isinstance(scenario, Scenario) else list(scenario)
+        self.scenarios = scenarios
+        self.scenario = scenarios[0]
+        n = self.n = len(scenarios)
+        self.xp = backend(n)
+        period = scenarios[0].sim.control_period_s
+        self.pid = PID([s.controller for s in scenarios] if n > 1 else scenarios[0].controller)
+        #: (vehicle index, device) for the vehicles that have one
+        self.actuators = [(i, Actuator(s.actuator, period)) for i, s in enumerate(scenarios) if s.actuator.enabled]
+        self.sensors = [(i, Sensor(s.sensor, period)) for i, s in enumerate(scenarios) if s.sensor.enabled]
+        self.actuator = self.actuators[0][1] if n == 1 and self.actuators else None
+        self.sensor = self.sensors[0][1] if n == 1 and self.sensors else None
+        self._k_step = lane([int(math.ceil(s.command.step_time_s / period - 1e-9)) for s in scenarios], int)
+        self._ref_before = lane([math.radians(s.command.initial_deg) for s in scenarios])
+        self._ref_after = lane([math.radians(s.command.initial_deg + s.command.step_deg) for s in scenarios])
+        self._throttled = lane([s.engine.throttle == "vertical-speed" for s in scenarios], bool)
+        self._any_throttled = any(s.engine.throttle == "vertical-speed" for s in scenarios)
+        self._landing = lane([s.mode == "landing" for s in scenarios], bool)
+        self._thrust_fixed = lane([s.vehicle.thrust_n for s in scenarios])
+        e = [s.engine for s in scenarios]
+        self._g = lane([s.sim.gravity_m_s2 for s in scenarios])
+        self._gain = lane([x.speed_gain_1_s for x in e])
+        self._max_descent = lane([x.max_descent_speed_m_s for x in e])
+        self._touchdown_speed = lane([x.touchdown_speed_m_s for x in e])
+        self._descent_tc = lane([x.descent_time_constant_s for x in e])
+        self._climb = lane([x.climb_rate_m_s for x in e])
+        self._min_thrust = lane([x.min_thrust_n for x in e])
+        self._max_thrust = lane([x.max_thrust_n for x in e])
+        self.command = Command()
 
     def reset(self) -> None:
         self.pid.reset()
-        for device in (self.actuator, self.sensor):
-            if device is not None:
-                device.reset()
+        for _, device in self.actuators + self.sensors:
+            device.reset()
         self.command = Command()
 
-    def reference_rad(self, k: int) -> float:
+    def reference_rad(self, k: int):
         """The commanded pitch at sample ``k``: the step, applied at the first sample at or after
         ``step_time_s``."""
-        return self._ref_after if k >= self._k_step else self._ref_before
+        return self.xp.where(k >= self._k_step, self._ref_after, self._ref_before)
 
     def step(self, k: int, m: Measurement) -> Command:
         """The command for control period ``k`` (starting at ``m.t_s``) from the measurement."""
-        c, pid, actuator, sensor = self.command, self.pid, self.actuator, self.sensor
+        c, pid, xp = self.command, self.pid, self.xp
         t = m.t_s
-        ref = self._ref_after if k >= self._k_step else self._ref_before
-        th_meas = m.theta_rad if sensor is None else sensor.measure(m.theta_rad, m.q_rad_s)[0]
+        ref = xp.where(k >= self._k_step, self._ref_after, self._ref_before)
+        th_meas = m.theta_rad
+        if self.sensors:
+            if self.n == 1:
+                th_meas = self.sensor.measure(m.theta_rad, m.q_rad_s)[0]
+            else:
+                th_meas = np.array(th_meas, dtype=float)
+                th, q = m.theta_rad, m.q_rad_s
+                for i, sensor in self.sensors:
+                    th_meas[i] = sensor.measure(float(th[i]), float(q[i]))[0]
         u = pid.update(t, th_meas, ref)
-        if actuator is None:
-            delta = u
-        else:
-            delta = actuator.update(t, u)
-            pid.external_saturation = actuator.saturated
+        delta = u
+        if self.actuators:
+            if self.n == 1:
+                delta = self.actuator.update(t, u)
+                pid.external_saturation = self.actuator.saturated
+            else:
+                delta = np.array(u, dtype=float)
+                ext = np.zeros(self.n)
+                for i, actuator in self.actuators:
+                    delta[i] = actuator.update(t, float(u[i]))
+                    ext[i] = actuator.saturated
+                pid.external_saturation = ext
         c.thrust_n = self._thrust(m)
         c.gimbal_pitch_rad = delta
         c.u_rad = u
@@ -134,19 +172,17 @@ class FlightComputer:
         c.p_term_rad, c.i_term_rad, c.d_term_rad = pid.p_term, pid.i_term, pid.d_term
         return c
 
-    def _thrust(self, m: Measurement) -> float:
+    def _thrust(self, m: Measurement):
         """The throttle law: the scenario's fixed thrust, or the vertical-speed loop
-        ``T = m (g + k (v_ref - v))`` within the engine's limits (landing profile or climb rate)."""
-        s = self.scenario
-        if not m.engine_available:
-            return 0.0
-        if not self._throttled:
-            return s.vehicle.thrust_n
-        eng = s.engine
+        ``T = m (g + k (v_ref - v))`` within the engine's limits (landing profile or climb rate);
+        0 where the engine is not available."""
+        xp = self.xp
+        if not self._any_throttled:
+            return xp.where(m.engine_available, self._thrust_fixed, 0.0)
         vz = m.velocity_m_s[2]
-        if self._landing:  # the descent profile: slower as the feet near the ground
-            h_feet = max(m.height_feet_m, 0.0)
-            v_ref = -min(eng.max_descent_speed_m_s, eng.touchdown_speed_m_s + h_feet / eng.descent_time_constant_s)
-        else:
-            v_ref = eng.climb_rate_m_s
-        return min(max(m.mass_kg * (self._g + eng.speed_gain_1_s * (v_ref - vz)), eng.min_thrust_n), eng.max_thrust_n)
+        # the descent profile: slower as the feet near the ground
+        h_feet = xp.maximum(m.height_feet_m, 0.0)
+        v_land = -xp.minimum(self._max_descent, self._touchdown_speed + h_feet / self._descent_tc)
+        v_ref = xp.where(self._landing, v_land, self._climb)
+        law = clip(xp, m.mass_kg * (self._g + self._gain * (v_ref - vz)), self._min_thrust, self._max_thrust)
+        return xp.where(m.engine_available, xp.where(self._throttled, law, self._thrust_fixed), 0.0)

@@ -147,7 +147,19 @@ def build(scenario: Scenario) -> RocketModel:
     return build_many([scenario])[0]
 
 
-def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]") -> list[RocketModel]:
+def _strip_to_physics(spec: mujoco.MjSpec) -> None:
+    """Remove what only drawing needs: visual geoms (no mass, no contact), sites and sensors.
+    The dynamics are unchanged (``tests/test_engine.py``: the same vehicle flies bit-identically
+    with and without them); MuJoCo's step costs about a third less. The massless nozzle body
+    stays: without it MuJoCo's composite-inertia sums round differently (1e-17 rad)."""
+    for g in list(spec.geoms):
+        if g.name != "ground" and not (g.contype or g.conaffinity):
+            spec.delete(g)
+    for x in list(spec.sensors) + list(spec.sites):
+        spec.delete(x)
+
+
+def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]", *, visual: bool = True) -> list[RocketModel]:
     """Compile one model holding a rocket for each scenario, and their indices (each a
     :class:`RocketModel` on the shared ``model``).
 
@@ -156,12 +168,18 @@ def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]") -> list[Rocke
     touching each other; only the ground is shared. Vehicle 0 is the scene's own rocket, the
     others are attached copies (names prefixed ``v<i>/``). The simulation options (rates,
     integrator, gravity) are the first scenario's; the caller checks that they agree.
+
+    ``visual=False`` leaves out what only drawing needs (:func:`_strip_to_physics`).
     """
     if not scenarios:
         raise ConfigError("build_many needs at least one scenario")
     spec = _vehicle_spec(scenarios[0])
+    if not visual:
+        _strip_to_physics(spec)
     for i, scenario in enumerate(scenarios[1:], start=1):
         child = _vehicle_spec(scenario)
+        if not visual:
+            _strip_to_physics(child)
         spec.worldbody.add_frame().attach_body(child.body("rocket"), vehicle_prefix(i), "")
     model = spec.compile()
     out = []
@@ -241,6 +259,10 @@ def _set_options(spec: mujoco.MjSpec, sim: SimOptions) -> None:
     spec.option.timestep = sim.physics_dt_s
     spec.option.integrator = _INTEGRATORS[sim.integrator]
     spec.option.gravity = [0.0, 0.0, -sim.gravity_m_s2]
+    # Sparse constraint Jacobians whatever the size: MuJoCo's default ("auto") switches to sparse
+    # at 60 degrees of freedom, i.e. between 29 and 30 vehicles in one model, and the two paths
+    # round the contact forces differently (1e-17); one path keeps N = 1 and N = 200 identical.
+    spec.option.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
 
 
 def pitch_quaternion_wxyz(theta_rad: np.ndarray) -> np.ndarray:

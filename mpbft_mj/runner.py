@@ -23,7 +23,7 @@ from .flighttest import (
 )
 from .model import build
 from .params import Scenario
-from .sim import Flight
+from .engine import Flight
 from .trace import Trace
 
 
@@ -55,13 +55,15 @@ def run_flight_test(
     recording: RecordingOptions = RecordingOptions(),
     on_sample: Callable[[int, float], None] | None = None,
     flightgear: Any = None,
+    flown: Trace | None = None,
 ) -> FlightTestOutcome:
     """Fly ``scenario`` and write every output into ``out_dir`` (which must exist).
 
     ``on_sample(k, t_s)`` is called after each control period (outside the physics), for sinks
     that follow the run as it goes. ``flightgear`` (a
     :class:`~mpbft_mj.telemetry.flightgear.FlightGearStream`) paces the run to wall clock and sends
-    one packet per 20 ms of simulated time.
+    one packet per 20 ms of simulated time. ``flown``: the trace of this scenario already flown
+    (in a batch, by :func:`mpbft_mj.engine.fly_many`): it is scored and written, not flown again.
 
     Order, so that no result is lost and none is half written: everything that can refuse the
     scenario (model build, devices) runs before any file is touched; then the flight; then the
@@ -77,7 +79,14 @@ def run_flight_test(
         return FlightTestOutcome(empty, None, paths, exc)
 
     try:
-        trace = flight.run()
+        if flown is None:
+            trace = flight.run()
+        elif not flown.complete:
+            exc = SimulationDiverged((flown.stop_reason or "stopped").removeprefix("SimulationDiverged: "))
+            exc.trace = flown  # type: ignore[attr-defined]
+            raise exc
+        else:
+            trace = flown
     except (SimulationDiverged, KeyboardInterrupt) as exc:
         trace = getattr(exc, "trace", None)
         if trace is None:  # interrupted while the run was being set up: no sample yet
@@ -118,9 +127,9 @@ def run_flight_test(
 def interrupted_before_flight(scenario: Scenario, out_dir: Path) -> tuple[Trace, dict[str, Path]]:
     """The result set of a run interrupted before its first sample: the trace header and a
     metrics.json that says so."""
-    from .sim import _Recorder
+    from .engine import Recorder
 
-    empty = _Recorder().trace(scenario, complete=False, stop_reason="KeyboardInterrupt: before the flight started")
+    empty = Recorder().trace(scenario, complete=False, stop_reason="KeyboardInterrupt: before the flight started")
     paths = {"trace": out_dir / "trace.csv", "metrics": out_dir / "metrics.json"}
     with deferred_interrupt():
         write_trace_csv(empty, paths["trace"])  # the header: no sample was flown

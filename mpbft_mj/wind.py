@@ -55,6 +55,8 @@ import math
 
 import numpy as np
 
+from .lanes import Scalar
+
 from .params import WindConfig
 
 FT_M = 0.3048
@@ -303,10 +305,21 @@ class Wind:
         return m
 
     def _moment(self, theta: float, vx: float, vz: float, rho: float) -> float:
-        # body x = (cos t, sin t), nose = (-sin t, cos t) in the world (x, z) plane
-        c, s = math.cos(theta), math.sin(theta)
-        vn = vx * c + vz * s
-        va = -vx * s + vz * c
         cfg = self.cfg
-        normal = -self.half_s * rho * vn * (cfg.normal_force_slope_per_rad * abs(va) + cfg.crossflow_drag_coefficient * abs(vn))
-        return cfg.cop_offset_m * normal
+        return normal_force_moment_n_m(Scalar, theta, vx, vz, rho, self.half_s, cfg.normal_force_slope_per_rad,
+                                       cfg.crossflow_drag_coefficient, cfg.cop_offset_m)
+
+
+def normal_force_moment_n_m(xp, theta_rad, vx_m_s, vz_m_s, rho_kg_m3, half_area_m2, slope_per_rad,
+                            crossflow_cd, cop_offset_m):
+    """Pitch moment (N m, nose-up positive) of the normal force at the centre of pressure, for the
+    vehicle's velocity ``(vx, vz)`` through the air (world frame), over lanes (:mod:`mpbft_mj.lanes`).
+
+    The normal force is ``-1/2 rho S v_n (C_N_alpha |v_a| + C_c |v_n|)`` with ``v_n``, ``v_a`` the
+    velocity's components along body x and the nose (linear lift slope plus crossflow drag)."""
+    # body x = (cos t, sin t), nose = (-sin t, cos t) in the world (x, z) plane
+    c, s = xp.cos(theta_rad), xp.sin(theta_rad)
+    vn = vx_m_s * c + vz_m_s * s
+    va = -vx_m_s * s + vz_m_s * c
+    normal = -half_area_m2 * rho_kg_m3 * vn * (slope_per_rad * xp.abs(va) + crossflow_cd * xp.abs(vn))
+    return cop_offset_m * normal

@@ -11,7 +11,7 @@ from __future__ import annotations
 from mpbft_mj import Scenario
 from mpbft_mj.flighttest import evaluate
 from mpbft_mj.paper import format_table2
-from mpbft_mj.sim import fly
+from mpbft_mj.engine import fly
 
 
 def main() -> None:

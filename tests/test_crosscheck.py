@@ -15,7 +15,7 @@ import pytest
 
 from mpbft_mj.flighttest import cross_check, evaluate
 from mpbft_mj.params import Scenario
-from mpbft_mj.sim import fly
+from mpbft_mj.engine import fly
 
 from conftest import scenario_with
 

@@ -11,7 +11,7 @@ import pytest
 from mpbft_mj.devices import Actuator, Sensor
 from mpbft_mj.flighttest import cross_check
 from mpbft_mj.params import ActuatorConfig, SensorConfig
-from mpbft_mj.sim import fly
+from mpbft_mj.engine import fly
 
 from conftest import scenario_with
 

@@ -15,7 +15,7 @@ from mpbft_mj.campaigns import montecarlo as mc
 from mpbft_mj.cli import main
 from mpbft_mj.errors import ConfigError
 from mpbft_mj.params import STANDARD_GRAVITY_M_S2, Scenario
-from mpbft_mj.sim import fly
+from mpbft_mj.engine import fly
 from mpbft_mj.vertical import evaluate_vertical
 
 from conftest import scenario_with

@@ -12,10 +12,10 @@ PKG = Path(__file__).resolve().parent.parent / "mpbft_mj"
 
 # modules of the physics and the control laws, and what they must never import
 # (linear.py is the independent reference; it still holds its own text report, so it is not listed)
-CORE = ("sim", "sim_batch", "model", "controller", "devices", "wind", "atmosphere", "params", "trace", "errors",
+CORE = ("engine", "lanes", "model", "controller", "devices", "wind", "atmosphere", "params", "trace", "errors",
         "assets", "gnc")
 # the flight computer and the laws in it must not know the physics engine: users' software goes there
-NO_MUJOCO = ("gnc", "controller", "devices", "params", "trace", "errors")
+NO_MUJOCO = ("gnc", "lanes", "controller", "devices", "params", "trace", "errors")
 SINKS = ("mpbft_mj.telemetry", "mpbft_mj.plots", "mpbft_mj.flighttest", "mpbft_mj.runner", "mpbft_mj.cli",
          "mpbft_mj.campaigns", "mpbft_mj.vertical", "mpbft_mj.evaluation", "rerun", "matplotlib", "tabulate", "tqdm")
 
@@ -46,5 +46,5 @@ def test_physics_and_laws_import_no_sink(module):
 @pytest.mark.parametrize("module", NO_MUJOCO)
 def test_the_flight_computer_does_not_import_mujoco(module):
     imported = _imports(PKG / f"{module}.py")
-    bad = sorted(i for i in imported if i == "mujoco" or i.startswith("mujoco.") or i in ("mpbft_mj.sim", "mpbft_mj.model"))
+    bad = sorted(i for i in imported if i == "mujoco" or i.startswith("mujoco.") or i in ("mpbft_mj.engine", "mpbft_mj.model"))
     assert not bad, f"mpbft_mj.{module} imports {bad}"

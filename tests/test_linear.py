@@ -8,7 +8,7 @@ import pytest
 
 from mpbft_mj import linear
 from mpbft_mj.params import ControllerConfig, Scenario, Vehicle
-from mpbft_mj.sim import linearize_mujoco
+from mpbft_mj.engine import linearize_mujoco
 
 from conftest import scenario_with
 

@@ -1,5 +1,5 @@
 """Monte Carlo campaigns: determinism across workers and Dask, resume, failures, bad files, and the
-batch engine against the single-vehicle engine and the linear model."""
+every sample against the linear model."""
 
 from __future__ import annotations
 
@@ -10,11 +10,8 @@ import pytest
 
 from mpbft_mj.campaigns import montecarlo as mc
 from mpbft_mj.cli import main
-from mpbft_mj.params import Disturbance
-from mpbft_mj.sim import fly
-from mpbft_mj.sim_batch import BatchFlight
+from mpbft_mj.engine import Engine
 
-from conftest import scenario_with
 
 SHORT = """
 name = "mc-test"
@@ -58,41 +55,16 @@ def short_campaign(tmp_path):
     return f
 
 
-def test_batch_engine_equals_the_single_vehicle_engine():
-    # Same equations over arrays: the traces agree to rounding, and a diverging vehicle is stopped
-    # alone at the same sample.
-    cases = [
-        scenario_with(simulation={"duration_s": 6.0}),
-        scenario_with(simulation={"duration_s": 6.0}, controller={"kp": 20.0, "ki": 4.0, "kd": 6.0, "derivative_on": "measurement"}),
-        scenario_with(simulation={"duration_s": 6.0}, vehicle={"inertia_yy_kg_m2": 5100.0}, initial={"pitch_deg": 2.0}).replace(
-            disturbances=(Disturbance("step", 3.0, 500.0), Disturbance("ramp", 2.0, 300.0, 1.5), Disturbance("pulse", 4.0, -800.0, 0.3))),
-        scenario_with(simulation={"duration_s": 6.0}, controller={"kp": 2000.0}),
-        scenario_with(simulation={"duration_s": 6.0}, controller={"output_limit_rad": 0.2}),
-    ]
-    res = BatchFlight(cases).run()
-    assert res.status == ["ok", "ok", "ok", "diverged", "ok"]
-    for j, s in enumerate(cases):
-        if j == 3:
-            with pytest.raises(Exception) as info:
-                fly(s)
-            assert len(info.value.trace) == res.stopped_at[j]
-            continue
-        tr = fly(s)
-        np.testing.assert_allclose(np.degrees(res.theta_rad[:, j]), tr.theta_deg, atol=1e-9)
-        np.testing.assert_allclose(res.u_rad[:, j], tr.u_rad, atol=1e-9)
-        np.testing.assert_allclose(res.altitude_m[:, j], tr.altitude_m, atol=1e-9)
-
-
 def test_every_sample_of_a_campaign_agrees_with_the_linear_model(short_campaign):
     from mpbft_mj import linear
 
     camp = mc.load_campaign(short_campaign, runs=30, seed=3)
     seeds = camp.seeds()
     scenarios = [mc.apply_values(camp.base, camp.sample_values(i, seeds[i])) for i in range(30)]
-    res = BatchFlight(scenarios).run()
+    traces = Engine(scenarios).run()
     for j, s in enumerate(scenarios):
         lin = linear.response(s, sampled_data=False)
-        err = np.max(np.abs(np.degrees(res.theta_rad[:, j] - lin.theta_rad)))
+        err = np.max(np.abs(np.degrees(traces[j].theta_rad - lin.theta_rad)))
         assert err < 0.05, (j, err)
 
 

@@ -156,7 +156,7 @@ def test_diverged_run_leaves_a_readable_recording(tmp_path):
 
 def test_memory_recording_needs_no_file():
     from mpbft_mj.model import build
-    from mpbft_mj.sim import fly
+    from mpbft_mj.engine import fly
 
     s = scenario_with(simulation={"duration_s": 1.5})
     r = build(s)
@@ -204,6 +204,6 @@ def test_the_simulator_does_not_import_rerun():
     import subprocess
     import sys
 
-    code = "import sys, mpbft_mj.sim, mpbft_mj.flighttest, mpbft_mj.runner; print('rerun' in sys.modules)"
+    code = "import sys, mpbft_mj.engine, mpbft_mj.flighttest, mpbft_mj.runner; print('rerun' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"

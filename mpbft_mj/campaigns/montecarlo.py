@@ -3,7 +3,7 @@
 Random numbers: sample ``i`` draws from ``np.random.default_rng(SeedSequence(seed).spawn(N)[i])``,
 one value per dispersion in the order they are declared, so sample ``i`` is the same whatever the
 worker count, the scheduler or the batch it is flown in. Samples are flown in fixed batches of
-consecutive indices (:mod:`mpbft_mj.sim_batch`), each batch's rows written to ``parts/`` as soon
+consecutive indices (flown side by side by :mod:`mpbft_mj.engine`), each batch's rows written to ``parts/`` as soon
 as it is done; ``--resume`` skips the batches already there, and the final ``results.parquet`` is
 assembled sorted by sample, so an interrupted-and-resumed campaign gives the same bytes.
 """
@@ -174,8 +174,8 @@ class Campaign:
 
 def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: int | None = None) -> Campaign:
     """A campaign file: the base scenario's tables plus ``[[dispersion]]`` entries. The default batch
-    is 250 samples for pitch steps (flown side by side) and 10 for landings and launches (flown one
-    by one, so smaller batches spread over the workers); results do not depend on it."""
+    (samples flown side by side in one model) is 250 for pitch steps and 100 for landings and
+    launches, whose traces are longer; results do not depend on it."""
     from ..assets import scenario_path
 
     path = Path(path) if path is not None else scenario_path("monte-carlo")
@@ -188,7 +188,7 @@ def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: 
         raise ConfigError(f"{path}: [[dispersion]] must be an array of tables, got {brief(raw)}")
     disps = tuple(parse_dispersion(r, base, f"{path}: dispersion {i + 1}") for i, r in enumerate(raw))
     if batch_size is None:
-        batch_size = 250 if base.mode == "pitch-step" else 10
+        batch_size = 250 if base.mode == "pitch-step" else 100
     return Campaign(base, disps, runs, seed, batch_size)
 
 
@@ -237,11 +237,10 @@ def _score_vertical(row: dict[str, Any], trace) -> None:
     row["passed"] = r.passed
 
 
-def _batchable(s: Scenario) -> bool:
-    """The batch engine flies pitch steps at constant thrust and mass, clear of the ground, with the
-    ideal actuator and sensor, in still air."""
-    return (s.mode == "pitch-step" and s.engine.throttle == "fixed" and s.engine.isp_s == 0.0
-            and not s.actuator.enabled and not s.sensor.enabled and not s.wind.enabled)
+#: what the scoring of a sample reads (the engine records only these in a campaign: a batch of 250
+#: full 20 s traces would hold 800 MB)
+SCORED_CHANNELS = ("t_s", "theta_rad", "theta_ref_rad", "u_rad", "altitude_m", "vz_m_s", "thrust_n", "mass_kg")
+PITCH_STEP_CHANNELS = ("t_s", "theta_rad", "u_rad")
 
 
 def _failed(row: dict[str, Any], status: str, error: str) -> dict[str, Any]:
@@ -253,8 +252,7 @@ def _failed(row: dict[str, Any], status: str, error: str) -> dict[str, Any]:
 def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequence[np.random.SeedSequence]) -> list[dict[str, Any]]:
     """Fly samples ``indices`` (their seeds given) and return one row each. Never raises for a
     sample: invalid inputs, divergence and exceptions become rows with a status and an error."""
-    from ..sim import Flight
-    from ..sim_batch import BatchFlight
+    from ..engine import batch_key, fly_many
 
     campaign = campaign_from_json(campaign_json)
     rows: dict[int, dict[str, Any]] = {}
@@ -267,12 +265,21 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
             flyable.append((i, campaign.sample_scenario(i, seed)[1]))
         except MpbftError as exc:
             _failed(row, "invalid", str(exc))
-    singles = [(i, sc) for i, sc in flyable if not _batchable(sc)]
-    flyable = [(i, sc) for i, sc in flyable if _batchable(sc)]
-    for i, scenario in singles:
+    # every sample flies in the one engine, those sharing the simulation options side by side in
+    # one model (a vehicle's trace does not depend on its batch: tests/test_engine.py)
+    flyable.sort(key=lambda item: (repr(batch_key(item[1])), item[0]))
+    try:
+        channels = PITCH_STEP_CHANNELS if all(sc.mode == "pitch-step" for _, sc in flyable) else SCORED_CHANNELS
+        traces = fly_many([sc for _, sc in flyable], batch_size=max(len(flyable), 1), channels=channels)
+    except Exception:  # noqa: BLE001 - isolate the culprit: fly this batch one by one
+        traces = None
+    for j, (i, scenario) in enumerate(flyable):
         row = rows[i]
         try:
-            tr = Flight(scenario).run()
+            tr = traces[j] if traces is not None else fly_many([scenario])[0]
+            if not tr.complete:
+                _failed(row, "diverged", tr.stop_reason or "")
+                continue
             if scenario.mode == "pitch-step":
                 _score(row, scenario, tr.t_s, tr.theta_rad, tr.u_rad)
             else:
@@ -281,27 +288,6 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
         except Exception as exc:  # noqa: BLE001 - a failed sample is a result, not a crash
             kind = "diverged" if type(exc).__name__ == "SimulationDiverged" else "error"
             _failed(row, kind, f"{type(exc).__name__}: {exc}")
-    if flyable:
-        try:
-            res = BatchFlight([s for _, s in flyable]).run()
-        except Exception:  # noqa: BLE001 - isolate the culprit: fly this batch one by one
-            res = None
-        for j, (i, scenario) in enumerate(flyable):
-            row = rows[i]
-            try:
-                if res is None:
-                    tr = Flight(scenario).run()
-                    t, theta, u = tr.t_s, tr.theta_rad, tr.u_rad
-                elif res.status[j] != "ok":
-                    _failed(row, res.status[j], res.reason[j] or "")
-                    continue
-                else:
-                    t, theta, u = res.t_s, res.theta_rad[:, j], res.u_rad[:, j]
-                _score(row, scenario, t, theta, u)
-                row["status"], row["error"] = "ok", None
-            except Exception as exc:  # noqa: BLE001 - a failed sample is a result, not a crash
-                kind = "diverged" if type(exc).__name__ == "SimulationDiverged" else "error"
-                _failed(row, kind, f"{type(exc).__name__}: {exc}")
     return [rows[i] for i in sorted(rows)]
 
 

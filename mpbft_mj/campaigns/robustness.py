@@ -186,15 +186,35 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
     new list by default) as each case ends, so a caller that catches ``KeyboardInterrupt`` still
     holds the cases done; Ctrl-C stops the whole set (the interrupted case keeps its partial
     results and is listed as stopped), it is then raised again."""
+    from ..engine import fly_many
     from ..files import prepare_out_dir
-    from ..sim import fly
 
     check_folders(cases)
     results = [] if into is None else into
-    for case in cases:
+    # The cases fly side by side in the one engine (and the calm twins of the disturbed ones,
+    # for their recovery scores); then each case's results are scored and written in turn.
+    calm_of = [i for i, case in enumerate(cases) if case.scenario.disturbances]
+    flights = [case.scenario for case in cases] + [cases[i].scenario.replace(disturbances=()) for i in calm_of]
+    try:  # a case the engine refuses stops the set here, before any folder is written
+        traces = fly_many(flights)
+    except KeyboardInterrupt as exc:
+        partial = list(getattr(exc, "traces", []))[:len(cases)]
+        for case, trace in zip(cases, partial):  # the cases flown (or being flown) so far, as stopped
+            folder = prepare_out_dir(out_dir / case.slug, overwrite=True)
+            poles = linear.pole_summary(linear.closed_loop_poles(case.scenario))
+            trace.complete = False
+            trace.stop_reason = trace.stop_reason or "KeyboardInterrupt"
+            outcome = run_flight_test(case.scenario, folder, plots=False, recording=RecordingOptions(enabled=recordings),
+                                      flown=trace)
+            results.append(CaseResult(case, None, poles, None, error="KeyboardInterrupt", paths=outcome.paths))
+            break
+        raise
+    calm = {i: traces[len(cases) + j] for j, i in enumerate(calm_of)}
+    for i, case in enumerate(cases):
         folder = prepare_out_dir(out_dir / case.slug, overwrite=True)  # the set's own folder, refused or not above
         poles = linear.pole_summary(linear.closed_loop_poles(case.scenario))
-        outcome = run_flight_test(case.scenario, folder, plots=False, recording=RecordingOptions(enabled=recordings))
+        outcome = run_flight_test(case.scenario, folder, plots=False, recording=RecordingOptions(enabled=recordings),
+                                  flown=traces[i])
         if outcome.result is None:
             results.append(CaseResult(case, None, poles, None, error=str(outcome.error) or type(outcome.error).__name__,
                                       paths=outcome.paths))
@@ -203,8 +223,10 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
             continue
         dist = None
         if case.scenario.disturbances:
-            calm = fly(case.scenario.replace(disturbances=()))
-            dist = disturbance_scores(outcome.result, calm.theta_rad)
+            if not calm[i].complete:  # the calm twin itself stopped: no recovery to score against
+                results.append(CaseResult(case, outcome.result, poles, None, paths=outcome.paths))
+                continue
+            dist = disturbance_scores(outcome.result, calm[i].theta_rad)
         results.append(CaseResult(case, outcome.result, poles, dist, paths=outcome.paths))
     return results
 

@@ -171,15 +171,21 @@ class SweepResult:
 
 def verdicts(scenario: Scenario) -> dict[str, bool]:
     """Fly ``scenario`` in MuJoCo and judge each requirement (a flight that stops early fails all)."""
-    from ..errors import SimulationDiverged
-    from ..sim import fly
+    return verdicts_many([scenario])[0]
 
-    try:
-        tr = fly(scenario)
-    except SimulationDiverged:
-        return {k: False for k in REQUIREMENTS}
-    v = judge(score_trace(scenario, tr.t_s, tr.theta_rad, tr.u_rad), scenario.thresholds).as_dict()
-    return {k: bool(v[k]) for k in REQUIREMENTS}
+
+def verdicts_many(scenarios: list[Scenario]) -> list[dict[str, bool]]:
+    """:func:`verdicts` of several scenarios, flown side by side in the one engine."""
+    from ..engine import fly_many
+
+    out = []
+    for scenario, tr in zip(scenarios, fly_many(scenarios, channels=("t_s", "theta_rad", "u_rad"))):
+        if not tr.complete:
+            out.append({k: False for k in REQUIREMENTS})
+            continue
+        v = judge(score_trace(scenario, tr.t_s, tr.theta_rad, tr.u_rad), scenario.thresholds).as_dict()
+        out.append({k: bool(v[k]) for k in REQUIREMENTS})
+    return out
 
 
 def sweep(base: Scenario, stress: Stress, *, bisections: int = 5,
@@ -188,21 +194,29 @@ def sweep(base: Scenario, stress: Stress, *, bisections: int = 5,
     count = [0]
     cache: dict[float, dict[str, bool]] = {}
 
-    def at(value: float) -> dict[str, bool]:
-        if value not in cache:
+    def fly_levels(values: list[float]) -> None:
+        """Every seed of every level in ``values``, as one batch."""
+        values = [v for v in dict.fromkeys(values) if v not in cache]
+        flights = [stress.apply(base, value, i) for value in values for i in range(stress.seeds)]
+        results = verdicts_many(flights) if flights else []
+        count[0] += len(flights)
+        for j, value in enumerate(values):
             met = {k: True for k in REQUIREMENTS}
-            for i in range(stress.seeds):
-                v = verdicts(stress.apply(base, value, i))
-                count[0] += 1
+            for v in results[j * stress.seeds:(j + 1) * stress.seeds]:
                 met = {k: met[k] and v[k] for k in REQUIREMENTS}
             cache[value] = met
             if progress is not None:
                 progress(f"{stress.name} {stress.label(value)}: "
                          + ", ".join(f"{REQUIREMENT_NAMES[k]} {'ok' if ok else 'FAIL'}" for k, ok in met.items()))
+
+    def at(value: float) -> dict[str, bool]:
+        if value not in cache:
+            fly_levels([value])
         return cache[value]
 
     baseline = verdicts(base)
     count[0] += 1
+    fly_levels(list(stress.grid))  # the whole grid side by side; the bisections one level at a time
     levels = [at(v) for v in stress.grid]
     boundaries = {}
     for req in REQUIREMENTS:

@@ -485,14 +485,14 @@ def loopback_timing(scenario: Scenario, *, seconds: float = 10.5) -> dict[str, f
 
 def stream_live(stream: FlightGearStream, flight) -> Callable[[int, float], None]:
     """An ``on_sample(k, t)`` hook that sends a packet every ``stream.period_s`` of a running
-    :class:`~mpbft_mj.sim.Flight` (after its step, with the newest recorded sample)."""
+    :class:`~mpbft_mj.engine.Flight` (after its step, with the newest recorded sample)."""
     every = max(1, int(round(stream.period_s / flight.scenario.sim.control_period_s)))
 
     def hook(k: int, _t: float) -> None:
         if (k + 1) % every:
             return
         rec = flight.recorder.cols
-        i = len(rec["t_s"]) - 1
+        i = int(flight.recorder.rows[0]) - 1  # the newest complete row
         if i < 0:
             return
         vz = rec["vz_m_s"][i]

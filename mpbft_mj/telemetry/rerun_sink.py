@@ -1,4 +1,4 @@
-"""Rerun recordings of flights: a sink fed from the recorded :class:`~mpbft_mj.sim.Trace`.
+"""Rerun recordings of flights: a sink fed from the recorded :class:`~mpbft_mj.engine.Trace`.
 
 The simulator never imports this module. Everything on the ``sim_time`` timeline (seconds) goes in
 with ``send_columns``; static data (geometry, scenario, metrics, software) is logged once.

@@ -1,0 +1,954 @@
+"""The one engine: MuJoCo flies ``N`` vehicles (one up to a few hundred) in one compiled model,
+the flight computer (:mod:`mpbft_mj.gnc`) decides their commands, and the package's passive forces
+(pitch restoring moment, pitch damping, disturbances, the wind's normal force, drag) act on them.
+
+A single flight is ``N = 1`` through the same code. Every law is written once over lanes
+(:mod:`mpbft_mj.lanes`): Python floats for one vehicle, numpy arrays for many, bit-identical lane
+by lane; each vehicle is its own kinematic tree and the collision filter keeps vehicles apart, so
+a vehicle's trace does not depend on the batch it flew in (MuJoCo solves each contact island on
+its own; ``tests/test_engine.py`` holds ``N = 1`` and ``N = 200`` to bit equality).
+
+Only this module knows time, and the only clock is the count of physics steps. The flight
+computer samples once per control period: the loop raises a flag before the first ``mj_step`` of
+each period and the control callback acts only on the call that finds it raised, i.e. the first
+callback of that step, which (under RK4 as under the one-stage integrators) sees the true state at
+the sample time. The other calls (RK4's later stages, the other physics steps of the period) hold
+the command.
+
+Each vehicle stops on its own: when it leaves the attitude envelope (its trace ends there with the
+reason), when its landing has settled or it tipped over; the others fly on. A stopped vehicle is
+parked (held at rest, unpowered, clear of the ground) until the batch ends. MuJoCo's warnings cannot be
+traced to a vehicle: in a batch of several, a warning flies each vehicle of that batch again alone,
+where it stops only the vehicle it belongs to.
+
+The callbacks are process-global in MuJoCo: they are installed after the model is compiled, guard
+on ``model is self.model``, and are always removed in a ``finally``.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Callable, Sequence
+
+import mujoco
+import numpy as np
+
+from . import atmosphere
+from .errors import ConfigError, SimulationDiverged
+from .gnc import FlightComputer, Measurement
+from .lanes import backend, lane
+from .model import RocketModel, build_many, nozzle_quat_wxyz
+from .params import STANDARD_GRAVITY_M_S2, Scenario
+from .trace import NAMES, Trace, from_columns
+from .wind import Wind, normal_force_moment_n_m
+
+#: simulation options every vehicle of one model shares
+SHARED_SIM = ("duration_s", "physics_dt_s", "control_period_s", "integrator", "linearized", "gravity_m_s2", "drag")
+
+
+#: where a stopped vehicle waits for the rest of its batch, m (clear of the ground, inside the
+#: atmosphere table)
+PARK_ALTITUDE_M = 10_000.0
+
+
+def batch_key(scenario: Scenario) -> tuple:
+    """Scenarios with equal keys can fly in one model."""
+    return tuple(getattr(scenario.sim, f) for f in SHARED_SIM)
+
+
+#: the channels in the order the control callback writes its row
+ROW = ("t_s", "theta_rad", "theta_ref_rad", "q_rad_s", "u_rad", "moment_n_m", "altitude_m", "vz_m_s",
+       "theta_meas_rad", "delta_rad", "nozzle_rad", "p_term_rad", "i_term_rad", "d_term_rad", "thrust_n",
+       "mass_kg", "wind_x_m_s", "wind_z_m_s", "aero_moment_n_m")
+
+
+class Recorder:
+    """Columns written once per control sample, one per :data:`mpbft_mj.trace.NAMES` entry, and
+    the body quaternion, for ``n_vehicles`` vehicles: arrays ``(n_samples,)`` for one vehicle,
+    ``(n_samples, N)`` for several. ``rows[i]`` counts vehicle ``i``'s complete rows."""
+
+    def __init__(self, n_samples: int = 0, n_vehicles: int = 1, channels: Sequence[str] | None = None) -> None:
+        shape = (n_samples,) if n_vehicles == 1 else (n_samples, n_vehicles)
+        self.n_vehicles = n_vehicles
+        #: the recorded channels (all by default); the others read back as NaN
+        self.channels = tuple(NAMES if channels is None else channels)
+        unknown = [c for c in self.channels if c not in NAMES]
+        if unknown:
+            raise ConfigError(f"unknown trace channel(s) {', '.join(unknown)}; valid: {', '.join(NAMES)}")
+        self.cols: dict[str, np.ndarray] = {k: np.zeros(shape) for k in self.channels}
+        self.record_quat = channels is None
+        self.quat = np.zeros(shape + (4,) if n_vehicles == 1 else (n_samples, n_vehicles, 4))
+        self.rows = np.zeros(n_vehicles, dtype=int)
+
+    def trace(self, scenario: Scenario, i: int = 0, *, complete: bool, stop_reason: str | None,
+              start: int = 0) -> Trace:
+        """Vehicle ``i``'s rows ``start:`` recorded so far."""
+        stop = int(self.rows[i])
+        if self.n_vehicles == 1:
+            cols, quat = dict(self.cols), self.quat
+        else:
+            cols = {k: v[:, i] for k, v in self.cols.items()}
+            quat = self.quat[:, i]
+        for name in NAMES:
+            if name not in cols:
+                cols[name] = np.full(stop, np.nan)
+        if not self.record_quat:
+            quat = np.full((stop, 4), np.nan)
+        return from_columns(scenario, cols, quat, complete=complete, stop_reason=stop_reason, start=start,
+                            stop=stop)
+
+
+class Engine:
+    """Fly ``scenarios`` side by side in one model; :meth:`run` returns one :class:`Trace` each.
+
+    Args:
+        scenarios: what to fly; they must share the simulation options of :data:`SHARED_SIM`.
+        rockets: an already compiled model for these scenarios (:func:`mpbft_mj.model.build_many`).
+        on_sample: optional ``f(k, t_s)`` called by the loop after each control period, outside
+            the physics; used by sinks that follow a run as it grows (e.g. a real-time pacer).
+        channels: the trace channels to record (default: all, and the attitude quaternion).
+            Campaigns record only what their scoring reads (a batch of 250 flights of 20 s holds
+            800 MB of full traces); the others read back as NaN. The flight is the same.
+    """
+
+    def __init__(self, scenarios: Sequence[Scenario], *, rockets: Sequence[RocketModel] | None = None,
+                 on_sample: Callable[[int, float], None] | None = None,
+                 channels: Sequence[str] | None = None) -> None:
+        scenarios = list(scenarios)
+        if not scenarios:
+            raise ConfigError("the engine needs at least one scenario")
+        key = batch_key(scenarios[0])
+        for s in scenarios[1:]:
+            if batch_key(s) != key:
+                bad = [f for f, a, b in zip(SHARED_SIM, batch_key(s), key) if a != b]
+                raise ConfigError(f"vehicles flown in one model must share simulation.{', simulation.'.join(bad)}")
+        self.scenarios = scenarios
+        self.n = len(scenarios)
+        # several vehicles fly in a model without the parts only drawing needs (half MuJoCo's cost)
+        self.rockets = list(rockets) if rockets is not None else build_many(scenarios, visual=len(scenarios) == 1)
+        if len(self.rockets) != self.n:
+            raise ConfigError(f"{len(self.rockets)} compiled vehicles for {self.n} scenarios")
+        self.model = self.rockets[0].model
+        self.data = mujoco.MjData(self.model)
+        self.xp = backend(self.n)
+        #: the flight software: sensor, attitude law, actuator and throttle law (mpbft_mj.gnc)
+        self.computer = FlightComputer(scenarios if self.n > 1 else scenarios[0])
+        sim = scenarios[0].sim
+        self.winds = [(i, Wind(s.wind, reference_area_m2=s.vehicle.reference_area_m2, dt_s=sim.physics_dt_s,
+                               n_steps=sim.n_samples * sim.substeps))
+                      for i, s in enumerate(scenarios) if s.wind.enabled]
+        self.on_sample = on_sample
+        self.channels = None if channels is None else tuple(channels)
+        self.recorder = Recorder(0, self.n, self.channels)
+        self._k = 0
+        self.events: list[dict] = [{} for _ in scenarios]
+        self.stop_reason: list[str | None] = [None] * self.n
+
+    # -- the vehicles' indices as lanes ----------------------------------------------------------
+
+    def _index(self, attr: str) -> Any:
+        values = [getattr(r, attr) for r in self.rockets]
+        return values[0] if self.n == 1 else np.array(values)
+
+    def _vehicle_lane(self, f: Callable[[Scenario], Any], dtype: type = float) -> Any:
+        return lane([f(s) for s in self.scenarios], dtype)
+
+    def _initialise(self) -> None:
+        d = self.data
+        mujoco.mj_resetData(self.model, d)
+        for r, s in zip(self.rockets, self.scenarios):
+            d.qpos[r.altitude_qpos] = s.initial.altitude_m
+            d.qvel[r.altitude_dof] = s.initial.vertical_speed_m_s
+            d.qpos[r.pitch_qpos] = math.radians(s.initial.pitch_deg)
+            d.qvel[r.pitch_dof] = math.radians(s.initial.pitch_rate_deg_s)
+            d.ctrl[r.thrust_actuator] = s.vehicle.thrust_n
+            if r.nozzle_body_id >= 0:
+                self.model.body_quat[r.nozzle_body_id] = nozzle_quat_wxyz(0.0)
+        self.computer.reset()
+        for _, wind in self.winds:
+            wind.reset()
+        sim = self.scenarios[0].sim
+        self.recorder = Recorder(sim.n_samples, self.n, self.channels)
+        self._k = 0
+        self.events = [{} for _ in self.scenarios]
+        self.stop_reason = [None] * self.n
+        v = self._vehicle_lane
+        zero = v(lambda s: 0.0)
+        self._thrust = v(lambda s: s.vehicle.thrust_n)  # thrust decided at the last sample, N
+        self._mass = v(lambda s: s.vehicle.mass_kg)  # mass now, kg
+        self._engine_off = v(lambda s: False, bool)
+        self._air_x, self._air_z = zero, zero  # the air's velocity over the current physics step, m/s
+        self._active = v(lambda s: True, bool)
+        self._alive = list(range(self.n))
+        self._stopping: set[int] = set()  # vehicles with a sample to stop at
+        self._step_start = 0.0
+
+    # -- the plant, read and written as lanes ----------------------------------------------------
+
+    def _accessors(self) -> tuple[Callable, ...]:
+        """``read() -> (theta, q, z, vz)`` and the writers of the pitch and altitude passive
+        forces, for one vehicle (scalar ``.item`` reads) or many (gathered arrays)."""
+        d = self.data
+        qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_passive
+        ip, iv, iz, izv = (self._index(a) for a in ("pitch_qpos", "pitch_dof", "altitude_qpos", "altitude_dof"))
+        if self.n == 1:
+            def read() -> tuple[float, float, float, float]:
+                return qpos.item(ip), qvel.item(iv), qpos.item(iz), qvel.item(izv)
+
+            def pitch_force() -> float:
+                return qfrc.item(iv)
+
+            def altitude_force() -> float:
+                return qfrc.item(izv)
+        else:
+            # Each vehicle's slide and hinge follow each other in qpos, qvel and qfrc, so strided
+            # slices are live views into MjData: no gather or scatter in the callbacks.
+            pairs = np.arange(0, 2 * self.n, 2)
+            if not all(np.array_equal(a, pairs) for a in (iz, izv)) or not all(np.array_equal(a, pairs + 1) for a in (ip, iv)):
+                raise RuntimeError("unexpected layout of the vehicles' joints")  # pragma: no cover
+            th_v, z_v, q_v, vz_v = qpos[1::2], qpos[0::2], qvel[1::2], qvel[0::2]
+            fq_v, fz_v = qfrc[1::2], qfrc[0::2]
+
+            def read() -> tuple[np.ndarray, ...]:
+                return th_v.copy(), q_v.copy(), z_v.copy(), vz_v.copy()
+
+            def pitch_force() -> np.ndarray:
+                return fq_v
+
+            def altitude_force() -> np.ndarray:
+                return fz_v
+
+        def set_pitch_force(value: Any) -> None:
+            qfrc[iv] = value
+
+        def set_altitude_force(value: Any) -> None:
+            qfrc[izv] = value
+
+        if self.n > 1:
+            def set_pitch_force(value: Any) -> None:  # noqa: F811
+                fq_v[:] = value
+
+            def set_altitude_force(value: Any) -> None:  # noqa: F811
+                fz_v[:] = value
+
+        return read, pitch_force, set_pitch_force, altitude_force, set_altitude_force
+
+    # -- the laws over lanes -----------------------------------------------------------------------
+
+    def _disturbance_slots(self) -> tuple[list[tuple], list[tuple]]:
+        """The disturbances as slots of lanes ``(start, magnitude, duration, is_pulse)``, jumps
+        (steps, pulses) and ramps apart; vehicles with fewer get empty slots (start far in the
+        future, magnitude 0), which add exactly 0."""
+        jumps = [[x for x in s.disturbances if x.kind != "ramp"] for s in self.scenarios]
+        ramps = [[x for x in s.disturbances if x.kind == "ramp"] for s in self.scenarios]
+
+        def slots(per_vehicle: list[list]) -> list[tuple]:
+            out = []
+            for j in range(max(len(x) for x in per_vehicle)):
+                rows = [x[j] if j < len(x) else None for x in per_vehicle]
+                out.append((
+                    lane([1e300 if r is None else r.start_s for r in rows]),
+                    lane([0.0 if r is None else r.magnitude_n_m for r in rows]),
+                    lane([1.0 if r is None else r.duration_s for r in rows]),
+                    lane([r is not None and r.kind == "pulse" for r in rows], bool),
+                ))
+            return out
+
+        return slots(jumps), slots(ramps)
+
+    def _density(self) -> Callable[[Any], Any]:
+        """``rho(z)`` over lanes: the air density at a CoM height above each vehicle's site, kg/m^3."""
+        offsets = [s.site.elevation_m for s in self.scenarios]
+        if self.n == 1:
+            return atmosphere.density_lookup(offset_m=offsets[0])
+        return atmosphere.density_lanes(np.array(offsets, dtype=float))
+
+    def _make_passive(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+        xp, model, v = self.xp, self.model, self._vehicle_lane
+        read, pitch_force, set_pitch_force, altitude_force, set_altitude_force = self._accessors()
+        arm = v(lambda s: s.vehicle.moment_arm_m)
+        damping = v(lambda s: s.vehicle.pitch_damping_n_m_s_rad)
+        sim = self.scenarios[0].sim
+        linear, drag_on = sim.linearized, sim.drag
+        half_cd_a = v(lambda s: 0.5 * s.vehicle.drag_coefficient * s.vehicle.reference_area_m2)
+        rho = self._density()
+        # Disturbance torque. Steps and pulses are held over each physics step at their value at the
+        # step's start (RK4's last stage sits at t+h: a jump there belongs to the next step); ramps,
+        # continuous, are evaluated at the stage time. 1e-9 s puts an onset on the grid at its step.
+        jumps, ramps = self._disturbance_slots()
+        has_dist = bool(jumps or ramps)
+        held = [None, 0.0]  # (step start the jumps were evaluated at, their torque)
+        aero = self._aero() if self.winds else None
+        sin = xp.sin
+
+        def m_dist(t_stage: float) -> Any:
+            t0 = self._step_start
+            if held[0] != t0:
+                t = t0 + 1e-9
+                total = 0.0
+                for start, mag, dur, pulse in jumps:
+                    total = total + xp.where(t < start, 0.0, xp.where(pulse & (t >= start + dur), 0.0, mag))
+                held[0], held[1] = t0, total
+            ramp = 0.0
+            for start, mag, dur, _ in ramps:
+                ramp = ramp + xp.where(t_stage < start, 0.0, mag * xp.minimum(1.0, (t_stage - start) / dur))
+            return held[1] + ramp
+
+        def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            if m is not model:
+                return
+            th, q, z, vz = read()
+            # Eq. 3-5: restoring moment -T l sin(theta) (T the actual thrust) and damping -C_q q.
+            f = pitch_force() - self._thrust * arm * (th if linear else sin(th)) - damping * q
+            if has_dist:
+                f = f + m_dist(d.time)
+            if aero is not None:  # the wind's normal force at the centre of pressure
+                f = f + aero(th, vz, self._air_x, self._air_z, rho(z))
+            set_pitch_force(f)
+            if drag_on:
+                # Eq. 2, drag opposing the vertical velocity through the air: -1/2 rho V|V| C_D A.
+                w = vz - self._air_z
+                set_altitude_force(altitude_force() - half_cd_a * rho(z) * w * xp.abs(w))
+
+        return passive
+
+    def _aero(self) -> Callable[..., Any]:
+        """The wind's pitch moment over lanes (zero for the vehicles flying in still air)."""
+        xp, v = self.xp, self._vehicle_lane
+        windy = {i for i, _ in self.winds}
+        half_s = lane([0.5 * s.vehicle.reference_area_m2 if i in windy else 0.0 for i, s in enumerate(self.scenarios)])
+        slope = v(lambda s: s.wind.normal_force_slope_per_rad)
+        cross = v(lambda s: s.wind.crossflow_drag_coefficient)
+        cop = v(lambda s: s.wind.cop_offset_m)
+        still = v(lambda s: s.wind.still_air_moment, bool)
+        all_still = all(s.wind.still_air_moment for s in self.scenarios)
+
+        def aero(th: Any, vz: Any, wx: Any, wz: Any, rho: Any) -> Any:
+            m = normal_force_moment_n_m(xp, th, 0.0 - wx, vz - wz, rho, half_s, slope, cross, cop)
+            if all_still:
+                return m
+            return m - xp.where(still, 0.0, normal_force_moment_n_m(xp, th, 0.0, vz, rho, half_s, slope, cross, cop))
+
+        return aero
+
+    def _make_control(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+        """The control callback: on the first call of each control period, sample the plant into
+        the flight computer's :class:`~mpbft_mj.gnc.Measurement`, take its command, apply it and
+        record the row; every other call holds the command (sample-and-hold)."""
+        xp, n, v = self.xp, self.n, self._vehicle_lane
+        model, d = self.model, self.data
+        ctrl, xquat = d.ctrl, d.xquat
+        read = self._accessors()[0]
+        itvc, ithr, ibody = self._index("tvc_actuator"), self._index("thrust_actuator"), self._index("body_id")
+        inozzle = self._index("nozzle_body_id")
+        period = self.scenarios[0].sim.control_period_s
+        k_delta = v(lambda s: s.vehicle.control_effectiveness_n_m_rad)
+        thrust_nominal = v(lambda s: s.vehicle.thrust_n)
+        foot = lane([r.foot_depth_m for r in self.rockets])
+        propellant_floor = v(lambda s: s.vehicle.mass_kg - s.engine.propellant_kg)
+        q_max = v(lambda s: math.radians(s.sim.max_pitch_rate_deg_s))
+        half_pi = 0.5 * math.pi
+        computer = self.computer
+        meas = Measurement()
+        cols = self.recorder.cols
+        col = [(j, cols[name]) for j, name in enumerate(ROW) if name in cols]
+        record_quat = self.recorder.record_quat
+        quat, rows = self.recorder.quat, self.recorder.rows
+        body_quat = model.body_quat
+        limit = v(lambda s: math.radians(s.controller.gimbal_limit_deg))
+        nozzle_now = [0.0 * limit]
+        rho = self._density()
+        aero = self._aero() if self.winds else None
+        zeros3 = 0.0 * limit
+        draw_nozzle = all(r.nozzle_body_id >= 0 for r in self.rockets)
+        if ROW != NAMES:  # the row below is written in the table's order
+            raise RuntimeError("mpbft_mj.trace.NAMES changed: update the engine's row")  # pragma: no cover
+        due = self._due
+
+        def control(mdl: mujoco.MjModel, _d: mujoco.MjData) -> None:
+            if mdl is not model or not due[0]:
+                return
+            due[0] = False
+            k = self._k
+            t = k * period
+            th, q, z, vz = read()
+            inside = (-half_pi < th) & (th < half_pi) & (-q_max < q) & (q < q_max)
+            active = self._active
+            if n == 1:
+                if active and not inside:
+                    self._stop(0, k, t, float(th), float(q))
+                    raise _AllStopped()
+            else:
+                gone = active & ~inside
+                if gone.any():
+                    for i in np.flatnonzero(gone):
+                        self._stop(int(i), k, t, float(th[i]), float(q[i]))
+                    active = self._active
+                    if not active.any():
+                        raise _AllStopped()
+            mass = self._mass
+            meas.t_s, meas.theta_rad, meas.q_rad_s, meas.mass_kg = t, th, q, mass
+            meas.position_m, meas.velocity_m_s, meas.height_feet_m = (zeros3, zeros3, z), (zeros3, zeros3, vz), z - foot
+            meas.engine_available = xp.logical_not(self._engine_off | (mass <= propellant_floor + 1e-9)) & active
+            cmd = computer.step(k, meas)
+            delta, thrust = cmd.gimbal_pitch_rad, cmd.thrust_n
+            if n > 1:  # a stopped vehicle is parked: no command
+                delta = xp.where(active, delta, 0.0)
+            self._thrust = thrust
+            # the gimbal moment scales with the thrust it deflects: k_delta at the nominal thrust
+            ctrl[itvc] = delta * (thrust / thrust_nominal)
+            ctrl[ithr] = thrust
+            # the hinged nozzle follows the delivered angle (as far as it can turn)
+            nozzle = xp.where(delta > limit, limit, xp.where(delta < -limit, -limit, delta))
+            if draw_nozzle:
+                if n == 1:
+                    if nozzle != nozzle_now[0]:
+                        nozzle_now[0] = nozzle
+                        body_quat[inozzle] = nozzle_quat_wxyz(nozzle)
+                else:
+                    half = 0.5 * nozzle
+                    body_quat[inozzle, 0] = np.cos(half)
+                    body_quat[inozzle, 2] = np.sin(half)
+            row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad, k_delta * delta * (thrust / thrust_nominal), z, vz,
+                   cmd.theta_meas_rad, delta, nozzle, cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust,
+                   mass, self._air_x, self._air_z,
+                   0.0 if aero is None else aero(th, vz, self._air_x, self._air_z, rho(z)))
+            for j, c in col:
+                c[k] = row[j]
+            if record_quat:
+                quat[k] = xquat[ibody]
+            if n == 1:
+                rows[0] = k + 1
+            else:
+                rows[active] = k + 1
+
+        return control
+
+    # -- per-vehicle stops -------------------------------------------------------------------------
+
+    def _stop(self, i: int, k: int, t_s: float, theta: float, q: float) -> None:
+        self.stop_reason[i] = (
+            f"SimulationDiverged: pitch {math.degrees(theta):.6g} deg, rate {math.degrees(q):.6g} deg/s at t={t_s:.4f} s: "
+            "the vehicle left the (-90, 90) deg envelope or the state diverged")
+        self._deactivate(i)
+
+    def _deactivate(self, i: int) -> None:
+        self._alive.remove(i)
+        self._stopping.discard(i)
+        if self.n == 1:
+            self._active = False
+        else:
+            self._active[i] = False
+            r = self.rockets[i]
+            self._park.append((r, float(self.data.qpos[r.altitude_qpos])))
+
+    def _hold_parked(self) -> None:
+        """Stopped vehicles are held upright, at rest and unpowered, high above the ground (a
+        landed vehicle left standing would keep MuJoCo solving its contacts for nothing)."""
+        d = self.data
+        for r, _z in self._park:
+            d.qpos[r.altitude_qpos] = PARK_ALTITUDE_M
+            d.qpos[r.pitch_qpos] = 0.0
+            d.qvel[r.altitude_dof] = 0.0
+            d.qvel[r.pitch_dof] = 0.0
+            d.ctrl[r.thrust_actuator] = 0.0
+            d.ctrl[r.tvc_actuator] = 0.0
+
+    # -- the loop --------------------------------------------------------------------------------
+
+    def run(self) -> list[Trace]:
+        """Fly every vehicle; one trace each (``complete`` False and ``stop_reason`` set for a
+        vehicle that stopped early). In a batch of several, a MuJoCo warning flies each vehicle
+        again alone.
+
+        Raises:
+            SimulationDiverged: one vehicle only, on a MuJoCo warning or reset; the exception's
+                ``trace`` attribute holds the samples recorded up to then.
+            KeyboardInterrupt: passed through, with ``traces`` (and, for one vehicle, ``trace``)
+                attached.
+        """
+        try:
+            return self._run()
+        except _MujocoWarned as exc:
+            if self.n == 1:
+                raise exc.error from None
+            return [_fly_alone(s) for s in self.scenarios]
+
+    def _run(self) -> list[Trace]:
+        self._due = [False]  # a list cell: the cheapest flag a closure can read
+        self._park: list[tuple[RocketModel, float]] = []
+        self._initialise()
+        passive = self._make_passive()
+        control = self._make_control()
+        model, d, xp, n_v = self.model, self.data, self.xp, self.n
+        scenarios, rockets = self.scenarios, self.rockets
+        sim = scenarios[0].sim
+        n, sub, period, h = sim.n_samples, sim.substeps, sim.control_period_s, sim.physics_dt_s
+        step, forward = mujoco.mj_step, mujoco.mj_forward
+        on_sample = self.on_sample
+        due = self._due
+        winds = self.winds
+        track_step = any(s.disturbances for s in scenarios) or bool(winds)
+        read = self._accessors()[0]
+        # Contact detection costs about a third of a plain RK4 step; it is switched on only once
+        # some vehicle's bounding sphere can reach the ground within the next control period.
+        reach = lane([r.bounding_radius_m for r in rockets])
+        no_contact = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        flags0 = model.opt.disableflags
+
+        def near_ground() -> bool:
+            _, _, z, vz = read()
+            return bool(xp.any((z - reach < 1.0 + 4.0 * period * xp.abs(vz)) & self._active))
+
+        contact_off = not flags0 & no_contact and not near_ground()
+        # Mass depletion (Eq. 1's instantaneous mass): over each control period the body carries its
+        # mid-period mass, from the thrust last decided (exact for a constant thrust, second order
+        # otherwise); the pitch inertia scales with the mass.
+        v = self._vehicle_lane
+        bodies = self._index("body_id")
+        mass0 = model.body_mass[bodies].copy() if n_v > 1 else float(model.body_mass[bodies])
+        inertia0 = model.body_inertia[bodies].copy()
+        # MuJoCo keeps the diagonal mass of a "simple" body (joints through its CoM) in dof_M0,
+        # computed when compiling: a changing mass must update it too, or qM stays the old one.
+        dofs = np.array([[r.altitude_dof, r.pitch_dof] for r in rockets])
+        if n_v == 1:
+            dofs = dofs[0]
+        m0_diag = model.dof_M0[dofs].copy()
+        isp_g0 = v(lambda s: s.engine.isp_s * STANDARD_GRAVITY_M_S2)
+        burns = any(s.engine.isp_s > 0.0 for s in scenarios)
+        safe_isp_g0 = xp.where(isp_g0 > 0.0, isp_g0, 1.0)
+        floor = v(lambda s: s.vehicle.mass_kg - s.engine.propellant_kg)
+        landing = [s.mode == "landing" for s in scenarios]
+        full_state = mujoco.mjtState.mjSTATE_INTEGRATION
+        before = np.empty(mujoco.mj_stateSize(model, full_state))  # the state at the start of a watched step
+        stop_k: list[int | None] = [None] * n_v
+        events = self.events
+        alive = self._alive  # indices of the vehicles still flying (kept by _deactivate)
+        landers = {i for i in range(n_v) if landing[i]}  # landing vehicles not yet in contact
+        z_index = np.array([r.altitude_qpos for r in rockets])
+        reach_all = np.array([r.bounding_radius_m for r in rockets])
+        wall0 = time.perf_counter()
+        warned = MujocoWarnings()
+        finished = False
+        try:
+            # inside the try: whatever interrupts from here on, the finally puts everything back
+            mujoco.set_mjcb_passive(passive)
+            mujoco.set_mjcb_control(control)
+            warned.install()
+            if contact_off:
+                model.opt.disableflags = flags0 | no_contact
+            for k in range(n):
+                self._k = k
+                due[0] = True
+                # vehicles whose run ends at this sample: it is recorded, then they are parked
+                ends = [i for i in self._stopping if stop_k[i] <= k]
+                if k == n - 1 or (ends and len(ends) == len(alive)):
+                    # the final sample: the air it records is that of the step it would start, as
+                    # for a vehicle whose run ends while others fly on
+                    if winds:
+                        self._step_start = k * sub * h
+                        self._sample_wind(self._step_start)
+                    forward(model, d)  # evaluates the controller at the final state, records it
+                    break
+                if burns:
+                    burning = isp_g0 > 0.0
+                    m_mid = xp.maximum(self._mass - 0.5 * period * self._thrust / safe_isp_g0, floor)
+                    m_mid = xp.where(burning, m_mid, mass0)
+                    model.body_mass[bodies] = m_mid
+                    ratio = m_mid / mass0
+                    if n_v == 1:
+                        model.body_inertia[bodies] = inertia0 * ratio
+                        model.dof_M0[dofs] = m0_diag * ratio
+                    else:
+                        model.body_inertia[bodies] = inertia0 * ratio[:, None]
+                        model.dof_M0[dofs] = m0_diag * ratio[:, None]
+                watching = [] if contact_off else sorted(landers.intersection(alive))
+                if track_step or watching:
+                    for j in range(sub):
+                        t_step = self._step_start = (k * sub + j) * h
+                        if winds:  # the air over this step, from the state at its start
+                            self._sample_wind(t_step)
+                        if watching:
+                            mujoco.mj_getState(model, d, before, full_state)
+                        step(model, d)
+                        if watching:
+                            # only a vehicle whose bounding sphere reaches the ground can touch it
+                            w = np.array(watching)
+                            low = w[d.qpos[z_index[w]] - reach_all[w] <= 0.0].tolist()
+                            touched = [i for i, gap in zip(low, self._contact_gaps_m(low, d.qpos)) if gap <= 0.0] if low else []
+                            if touched:
+                                self._first_contact(before, k, touched)
+                                landers.difference_update(touched)
+                                watching = [i for i in watching if i not in touched]
+                else:
+                    for _ in range(sub):
+                        step(model, d)
+                for i in ends:
+                    self._deactivate(i)
+                expected = (k + 1) * period
+                if abs(d.time - expected) > 0.25 * h:
+                    raise _MujocoWarned(SimulationDiverged(_warning_text(d, expected, warned.first)))
+                if warned.first is not None:  # checked every control period, as dm_control does
+                    raise _MujocoWarned(SimulationDiverged(warned.message(k * period)))
+                if self._park:
+                    self._hold_parked()
+                if burns:
+                    burning = (isp_g0 > 0.0) & (self._mass > floor)
+                    if xp.any(burning):
+                        new = xp.maximum(self._mass - period * self._thrust / safe_isp_g0, floor)
+                        self._mass = xp.where(burning, new, self._mass)
+                        out = burning & self._active & (self._mass <= floor)
+                        for i in (np.flatnonzero(out) if n_v > 1 else [0] * bool(out)):
+                            events[int(i)]["propellant_exhausted_s"] = expected
+                if (not flags0 & no_contact) and contact_off == near_ground():
+                    # on while some flying vehicle can reach the ground within the next period, off
+                    # again once none can (landed vehicles are parked clear of it): detection alone
+                    # costs twice a contact-free step, and without contacts the dynamics are the same
+                    contact_off = not contact_off
+                    model.opt.disableflags = flags0 | no_contact if contact_off else flags0
+                if not contact_off:
+                    for i in [i for i in alive if landing[i] and i not in landers]:  # in contact
+                        stop_k[i] = self._after_touchdown(i, k, expected, stop_k[i])
+                        if stop_k[i] is not None:
+                            self._stopping.add(i)
+                if on_sample is not None:
+                    on_sample(k, expected)
+            if warned.first is not None:  # a warning in the final evaluation
+                raise _MujocoWarned(SimulationDiverged(warned.message((n - 1) * period)))
+            finished = True
+        except _AllStopped:
+            finished = True
+        except _MujocoWarned as exc:
+            exc.error.trace = self._trace(0, f"SimulationDiverged: {exc.error}", wall0)  # type: ignore[attr-defined]
+            raise
+        except BaseException as exc:
+            reason = f"{type(exc).__name__}: {exc}" if str(exc) else type(exc).__name__
+            traces = [self._trace(i, reason, wall0) for i in range(n_v)]
+            exc.traces = traces  # type: ignore[attr-defined]
+            if n_v == 1:
+                exc.trace = traces[0]  # type: ignore[attr-defined]
+            raise
+        finally:
+            warned.remove()
+            mujoco.set_mjcb_control(None)
+            mujoco.set_mjcb_passive(None)
+            model.opt.disableflags = flags0
+            model.body_mass[bodies] = mass0
+            model.body_inertia[bodies] = inertia0
+            model.dof_M0[dofs] = m0_diag
+            for r in rockets:
+                if r.nozzle_body_id >= 0:
+                    model.body_quat[r.nozzle_body_id] = nozzle_quat_wxyz(0.0)
+        assert finished
+        return [self._trace(i, None, wall0) for i in range(n_v)]
+
+    def _trace(self, i: int, reason: str | None, wall0: float) -> Trace:
+        """Vehicle ``i``'s trace: complete unless it stopped early or ``reason`` says why not."""
+        why = self.stop_reason[i] or reason
+        trace = self.recorder.trace(self.scenarios[i], i, complete=why is None, stop_reason=why)
+        trace.wall_time_s = time.perf_counter() - wall0
+        trace.events = dict(self.events[i])
+        return trace
+
+    def snapshot(self, start: int = 0, i: int = 0) -> Trace:
+        """Vehicle ``i``'s rows ``start:`` recorded so far, for sinks that follow a run as it grows."""
+        return self.recorder.trace(self.scenarios[i], i, complete=False, stop_reason="running", start=start)
+
+    def _sample_wind(self, t_s: float) -> None:
+        """The air velocity over the physics step starting at ``t_s``, each windy vehicle's from
+        its own state at the step's start."""
+        d = self.data
+        if self.n == 1:
+            r, wind = self.rockets[0], self.winds[0][1]
+            self._air_x, self._air_z = wind.sample(t_s, d.qpos.item(r.altitude_qpos), d.qvel.item(r.altitude_dof))
+            return
+        ax, az = np.array(self._air_x, dtype=float), np.array(self._air_z, dtype=float)
+        for i, wind in self.winds:
+            r = self.rockets[i]
+            ax[i], az[i] = wind.sample(t_s, d.qpos.item(r.altitude_qpos), d.qvel.item(r.altitude_dof))
+        self._air_x, self._air_z = ax, az
+
+    # -- touchdown ---------------------------------------------------------------------------
+
+    def _contact_pairs(self, i: int) -> tuple[mujoco.MjData, tuple[tuple[int, int], ...]]:
+        """A scratch MjData for kinematics, and vehicle ``i``'s (ground geom, vehicle geom) pairs
+        that can collide."""
+        if not hasattr(self, "_scratch"):
+            self._scratch = mujoco.MjData(self.model)
+            self._pairs: dict[int, tuple] = {}
+        if i not in self._pairs:
+            m = self.model
+            mine = [g for g in self.rockets[i].geom_ids if m.geom_contype[g] or m.geom_conaffinity[g]]
+            ground = [g for g in range(m.ngeom) if m.geom_bodyid[g] == 0 and (m.geom_contype[g] or m.geom_conaffinity[g])]
+            self._pairs[i] = tuple((a, b) for a in ground for b in mine
+                                   if (m.geom_contype[a] & m.geom_conaffinity[b]) or (m.geom_contype[b] & m.geom_conaffinity[a]))
+        return self._scratch, self._pairs[i]
+
+    def _contact_gap_m(self, i: int, qpos: np.ndarray) -> float:
+        """The smallest signed distance between vehicle ``i``'s contact geoms and the ground at the
+        configuration ``qpos``, m (negative: they overlap). Kinematics only, on a scratch MjData."""
+        return self._contact_gaps_m([i], qpos)[0]
+
+    def _contact_gaps_m(self, vehicles: list[int], qpos: np.ndarray) -> list[float]:
+        """:meth:`_contact_gap_m` of several vehicles, from one kinematics pass."""
+        scratch, _ = self._contact_pairs(vehicles[0])
+        scratch.qpos[:] = qpos
+        mujoco.mj_kinematics(self.model, scratch)
+        dist = mujoco.mj_geomDistance
+        return [min((dist(self.model, scratch, a, b, 10.0, None) for a, b in self._contact_pairs(i)[1]), default=10.0)
+                for i in vehicles]
+
+    def _first_contact(self, before: np.ndarray, k: int, touched: list[int]) -> None:
+        """Record, for each vehicle in ``touched``, the state at its moment of first contact within
+        the physics step that just ended.
+
+        The step that crossed the ground may already carry contact forces (RK4's later stages see
+        the feet below the ground), so the state after it is not the impact state. The step is flown
+        again from its start with contact disabled, which gives the free-flight end state; the
+        motion over the step is the cubic Hermite interpolant of the two ends (positions and
+        velocities: fourth-order accurate in the step), and the contact instant is the root of the
+        ground gap along it (bisection to 1e-12 of a step). Then the real state is put back, so the
+        flight itself is unchanged. Vehicles are separate trees: each one's free step is its own.
+        """
+        m, d = self.model, self.data
+        kind = mujoco.mjtState.mjSTATE_INTEGRATION
+        after = np.empty_like(before)
+        mujoco.mj_getState(m, d, after, kind)
+        mujoco.mj_setState(m, d, before, kind)
+        q0, v0, t0 = d.qpos.copy(), d.qvel.copy(), float(d.time)
+        flags = m.opt.disableflags
+        m.opt.disableflags = flags | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        try:
+            mujoco.mj_step(m, d)
+        finally:
+            m.opt.disableflags = flags
+        q1, v1, h = d.qpos.copy(), d.qvel.copy(), float(d.time) - t0
+        mujoco.mj_setState(m, d, after, kind)
+        for i in touched:
+            self._record_contact(i, k, q0, v0, q1, v1, t0, h)
+
+    def _record_contact(self, i: int, k: int, q0: np.ndarray, v0: np.ndarray, q1: np.ndarray, v1: np.ndarray,
+                        t0: float, h: float) -> None:
+        r, s = self.rockets[i], self.scenarios[i]
+
+        def pos(x: float) -> np.ndarray:
+            h00, h10, h01, h11 = 2 * x**3 - 3 * x**2 + 1, x**3 - 2 * x**2 + x, -2 * x**3 + 3 * x**2, x**3 - x**2
+            return h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
+
+        def vel(x: float) -> np.ndarray:
+            d00, d10, d01, d11 = 6 * x**2 - 6 * x, 3 * x**2 - 4 * x + 1, -6 * x**2 + 6 * x, 3 * x**2 - 2 * x
+            return (d00 * q0 + d01 * q1) / h + d10 * v0 + d11 * v1
+
+        lo, hi = 0.0, 1.0
+        if self._contact_gap_m(i, q0) <= 0.0:  # already touching at the start of the step
+            hi = 0.0
+        else:
+            while hi - lo > 1e-12:
+                mid = 0.5 * (lo + hi)
+                if self._contact_gap_m(i, pos(mid)) > 0.0:
+                    lo = mid
+                else:
+                    hi = mid
+        qc, vc = pos(hi), vel(hi)
+        t_c = t0 + hi * h
+        theta, q = float(qc[r.pitch_qpos]), float(vc[r.pitch_dof])
+        isp_g0 = s.engine.isp_s * STANDARD_GRAVITY_M_S2
+        thrust = float(_item(self._thrust, i))
+        burnt = (t_c - k * s.sim.control_period_s) * thrust / isp_g0 if isp_g0 > 0 else 0.0
+        mass = max(float(_item(self._mass, i)) - burnt, s.vehicle.mass_kg - s.engine.propellant_kg)  # at contact
+        self.events[i]["touchdown"] = {
+            "time_s": t_c,
+            "vertical_speed_m_s": float(vc[r.altitude_dof]),
+            # planar model: the CoM does not move sideways; the feet do, by q times their lever arm
+            "lateral_speed_m_s": abs(q) * r.foot_depth_m,
+            "tilt_deg": math.degrees(theta),
+            "tilt_rate_deg_s": math.degrees(q),
+            "mass_kg": mass,
+            "propellant_used_kg": s.vehicle.mass_kg - mass,
+        }
+
+    def _after_touchdown(self, i: int, k: int, t_s: float, stop_k: int | None) -> int | None:
+        """Landing, after each control period: once vehicle ``i``'s first contact is recorded, cut
+        its engine and end its run ``settle_s`` later, or at once if it tips over. Returns the
+        sample to stop it at."""
+        s, td, events = self.scenarios[i], self.scenarios[i].touchdown, self.events[i]
+        if "touchdown" not in events:
+            return stop_k
+        if stop_k is None:
+            if s.engine.cutoff_at_touchdown and "engine_cutoff_s" not in events:
+                if self.n == 1:
+                    self._engine_off = True
+                else:
+                    self._engine_off[i] = True
+                events["engine_cutoff_s"] = t_s
+            return k + 1 + int(round(td.settle_s / s.sim.control_period_s))
+        theta = self.data.qpos.item(self.rockets[i].pitch_qpos)
+        if abs(math.degrees(theta)) > td.tip_over_deg and "tipped_over_s" not in events:
+            events["tipped_over_s"] = t_s
+            events["end"] = "tipped over"
+            return k + 1
+        return stop_k
+
+
+def _is_active(flags: Any, i: int) -> bool:
+    return bool(flags[i]) if isinstance(flags, np.ndarray) else bool(flags)
+
+
+def _item(value: Any, i: int) -> Any:
+    return value[i] if isinstance(value, np.ndarray) else value
+
+
+class _AllStopped(Exception):
+    """Every vehicle has stopped: the loop ends (internal)."""
+
+
+class _MujocoWarned(Exception):
+    """MuJoCo warned or reset the data (internal: carries the SimulationDiverged)."""
+
+    def __init__(self, error: SimulationDiverged) -> None:
+        super().__init__(str(error))
+        self.error = error
+
+
+def _fly_alone(scenario: Scenario) -> Trace:
+    try:
+        return Engine([scenario]).run()[0]
+    except SimulationDiverged as exc:
+        return exc.trace  # type: ignore[attr-defined]
+
+
+_WARNINGS = tuple(
+    (name, int(value)) for name, value in mujoco.mjtWarning.__members__.items() if name != "mjNWARNING"
+)
+
+
+class MujocoWarnings:
+    """Catches MuJoCo's warnings while a flight runs (``mju_user_warning``, process-global like the
+    callbacks: installed by the run loop, always removed in its ``finally``). MuJoCo then neither
+    prints them nor writes ``MUJOCO_LOG.TXT``; the loop checks ``first`` after every control period
+    and stops the flight at the first one (a bad control is zeroed by MuJoCo, a diverged state reset:
+    neither may go on silently)."""
+
+    def __init__(self) -> None:
+        self.first: str | None = None
+        self.count = 0
+        self._previous = None
+
+    def _catch(self, text: str) -> None:  # called from C: must not raise
+        self.count += 1
+        if self.first is None:
+            self.first = " ".join(str(text).split())  # one line
+
+    def install(self) -> None:
+        self._previous = mujoco.get_mju_user_warning()
+        mujoco.set_mju_user_warning(self._catch)
+
+    def remove(self) -> None:
+        mujoco.set_mju_user_warning(self._previous)
+
+    def message(self, t_s: float) -> str:
+        more = f" ({self.count - 1} more after it)" if self.count > 1 else ""
+        return f"MuJoCo warned in the control period from t={t_s:.4f} s: {self.first}{more}; the flight stopped there"
+
+
+def _active_warnings(d: mujoco.MjData) -> list[str]:
+    return [f"{name} ({d.warning[i].number} times)" for name, i in _WARNINGS if d.warning[i].number > 0]
+
+
+def _warning_text(d: mujoco.MjData, expected_time_s: float, first: str | None = None) -> str:
+    what = ", ".join(_active_warnings(d)) or "none recorded"
+    return (
+        f"MuJoCo reset the simulation near t={expected_time_s:.4f} s (time now {d.time:.4f} s): "
+        f"the state diverged; MuJoCo warnings: {what}" + (f" (first: {first})" if first else "")
+    )
+
+
+class Flight(Engine):
+    """One flight of ``scenario`` (the engine with one vehicle).
+
+    Args:
+        scenario: what to fly.
+        rocket: an already compiled model for this scenario (built when omitted).
+        on_sample: as for :class:`Engine`.
+    """
+
+    def __init__(self, scenario: Scenario, *, rocket: RocketModel | None = None,
+                 on_sample: Callable[[int, float], None] | None = None) -> None:
+        super().__init__([scenario], rockets=None if rocket is None else [rocket], on_sample=on_sample)
+        self.scenario = scenario
+        self.rocket = self.rockets[0]
+
+    def run(self) -> Trace:  # type: ignore[override]
+        """Fly the whole scenario and return its trace.
+
+        Raises:
+            SimulationDiverged: on a non-finite or runaway state or a MuJoCo warning; the
+                exception's ``trace`` attribute holds the samples recorded up to then.
+            KeyboardInterrupt: passed through, with ``trace`` attached likewise.
+        """
+        trace = super().run()[0]
+        if not trace.complete:
+            exc = SimulationDiverged(trace.stop_reason.removeprefix("SimulationDiverged: "))
+            exc.trace = trace  # type: ignore[attr-defined]
+            raise exc
+        return trace
+
+
+def fly(scenario: Scenario, *, rocket: RocketModel | None = None) -> Trace:
+    """Fly ``scenario`` once and return the :class:`Trace` (see :class:`Flight`)."""
+    return Flight(scenario, rocket=rocket).run()
+
+
+def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
+             channels: Sequence[str] | None = None) -> list[Trace]:
+    """Fly ``scenarios`` in batches of up to ``batch_size`` per model (consecutive scenarios that
+    share the simulation options); one trace each, in order, whatever the batching (a vehicle's
+    trace does not depend on its batch)."""
+    out: list[Trace] = []
+    i = 0
+    scenarios = list(scenarios)
+    try:
+        while i < len(scenarios):
+            key = batch_key(scenarios[i])
+            j = i + 1
+            while j < len(scenarios) and j - i < batch_size and batch_key(scenarios[j]) == key:
+                j += 1
+            out.extend(Engine(scenarios[i:j], channels=channels).run())
+            i = j
+    except BaseException as exc:  # the traces so far: whole batches, then the interrupted one's
+        exc.traces = out + list(getattr(exc, "traces", []))  # type: ignore[attr-defined]
+        raise
+    return out
+
+
+def linearize_mujoco(scenario: Scenario, *, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+    """Continuous-time ``A`` (2x2) and ``B`` (2x1) of the MuJoCo pitch dynamics about
+    ``theta = q = delta = 0``, by central differences of ``qacc`` from ``mj_forward`` with the
+    package's passive forces installed. Independent of :mod:`mpbft_mj.linear`, so the two can be
+    compared.
+    """
+    flight = Flight(scenario)
+    m, d, r = flight.model, flight.data, flight.rocket
+    flight._initialise()
+    passive = flight._make_passive()
+
+    def pitch_accel(theta: float, q: float, delta: float) -> float:
+        d.qpos[r.pitch_qpos] = theta
+        d.qvel[r.pitch_dof] = q
+        d.ctrl[r.tvc_actuator] = delta
+        mujoco.mj_forward(m, d)
+        return float(d.qacc[r.pitch_dof])
+
+    mujoco.set_mjcb_passive(passive)
+    try:
+        cols = []
+        for i in range(3):
+            plus, minus = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+            plus[i], minus[i] = eps, -eps
+            cols.append((pitch_accel(*plus) - pitch_accel(*minus)) / (2 * eps))
+    finally:
+        mujoco.set_mjcb_passive(None)
+    a = np.array([[0.0, 1.0], [cols[0], cols[1]]])
+    b = np.array([[0.0], [cols[2]]])
+    return a, b
