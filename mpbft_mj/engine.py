@@ -125,8 +125,13 @@ class Engine:
                 raise ConfigError(f"vehicles flown in one model must share simulation.{', simulation.'.join(bad)}")
         self.scenarios = scenarios
         self.n = len(scenarios)
-        # several vehicles fly in a model without the parts only drawing needs (half MuJoCo's cost)
-        self.rockets = list(rockets) if rockets is not None else build_many(scenarios, visual=len(scenarios) == 1)
+        # Several vehicles fly in a model without the parts only drawing needs, and pitch steps
+        # (flown clear of the ground) without the feet too; should a vehicle come within reach of
+        # the ground, the batch is flown again with them (the flight up to there is the same).
+        self._contact_geoms = len(scenarios) == 1 or any(s.mode != "pitch-step" for s in scenarios)
+        self.rockets = list(rockets) if rockets is not None else build_many(
+            scenarios, visual=len(scenarios) == 1, contact=self._contact_geoms)
+        self._contact_geoms = self._contact_geoms or rockets is not None
         if len(self.rockets) != self.n:
             raise ConfigError(f"{len(self.rockets)} compiled vehicles for {self.n} scenarios")
         self.model = self.rockets[0].model
@@ -469,7 +474,14 @@ class Engine:
                 attached.
         """
         try:
-            return self._run()
+            try:
+                return self._run()
+            except _NeedsContact:  # a vehicle can reach the ground: fly the batch with the feet
+                self.rockets = build_many(self.scenarios, visual=self.n == 1, contact=True)
+                self._contact_geoms = True
+                self.model = self.rockets[0].model
+                self.data = mujoco.MjData(self.model)
+                return self._run()
         except _MujocoWarned as exc:
             if self.n == 1:
                 raise exc.error from None
@@ -501,6 +513,11 @@ class Engine:
             _, _, z, vz = read()
             return bool(xp.any((z - reach < 1.0 + 4.0 * period * xp.abs(vz)) & self._active))
 
+        if not self._contact_geoms:
+            if near_ground():
+                raise _NeedsContact()
+            model.opt.disableflags = flags0 | no_contact  # no contact geoms: nothing to detect
+            flags0 = model.opt.disableflags
         contact_off = not flags0 & no_contact and not near_ground()
         # Mass depletion (Eq. 1's instantaneous mass): over each control period the body carries its
         # mid-period mass, from the thrust last decided (exact for a constant thrust, second order
@@ -601,6 +618,8 @@ class Engine:
                         out = burning & self._active & (self._mass <= floor)
                         for i in (np.flatnonzero(out) if n_v > 1 else [0] * bool(out)):
                             events[int(i)]["propellant_exhausted_s"] = expected
+                if not self._contact_geoms and near_ground():
+                    raise _NeedsContact()
                 if (not flags0 & no_contact) and contact_off == near_ground():
                     # on while some flying vehicle can reach the ground within the next period, off
                     # again once none can (landed vehicles are parked clear of it): detection alone
@@ -619,6 +638,8 @@ class Engine:
             finished = True
         except _AllStopped:
             finished = True
+        except _NeedsContact:
+            raise
         except _MujocoWarned as exc:
             exc.error.trace = self._trace(0, f"SimulationDiverged: {exc.error}", wall0)  # type: ignore[attr-defined]
             raise
@@ -801,6 +822,10 @@ def _item(value: Any, i: int) -> Any:
 
 class _AllStopped(Exception):
     """Every vehicle has stopped: the loop ends (internal)."""
+
+
+class _NeedsContact(Exception):
+    """A vehicle of a model without contact geoms came within reach of the ground (internal)."""
 
 
 class _MujocoWarned(Exception):

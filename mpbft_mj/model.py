@@ -9,6 +9,7 @@ Rerun sink, the FlightGear model) read the compiled model's geoms, so there is o
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 
@@ -159,7 +160,8 @@ def _strip_to_physics(spec: mujoco.MjSpec) -> None:
         spec.delete(x)
 
 
-def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]", *, visual: bool = True) -> list[RocketModel]:
+def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]", *, visual: bool = True,
+               contact: bool = True) -> list[RocketModel]:
     """Compile one model holding a rocket for each scenario, and their indices (each a
     :class:`RocketModel` on the shared ``model``).
 
@@ -169,19 +171,35 @@ def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]", *, visual: bo
     others are attached copies (names prefixed ``v<i>/``). The simulation options (rates,
     integrator, gravity) are the first scenario's; the caller checks that they agree.
 
-    ``visual=False`` leaves out what only drawing needs (:func:`_strip_to_physics`).
+    ``visual=False`` leaves out what only drawing needs (:func:`_strip_to_physics`);
+    ``contact=False`` also the contact geoms (the feet: massless, so the flight is the same while
+    clear of the ground; their kinematics are a third of a contact-free step). Such a model's
+    ``bounding_radius_m`` and ``foot_depth_m`` are still those of the whole vehicle, and its
+    ``geom_ids`` are empty: the engine flies it only while no vehicle can reach the ground.
     """
     if not scenarios:
         raise ConfigError("build_many needs at least one scenario")
+
+    def strip(sp: mujoco.MjSpec, child: bool) -> None:
+        if visual:
+            return
+        _strip_to_physics(sp)
+        if child:  # the scene's textures and materials once, not once per vehicle (3 s at 200)
+            for x in list(sp.textures) + list(sp.materials):
+                sp.delete(x)
+        if not contact:
+            for g in list(sp.geoms):
+                if g.name != "ground" and (g.contype or g.conaffinity):
+                    sp.delete(g)
+
     spec = _vehicle_spec(scenarios[0])
-    if not visual:
-        _strip_to_physics(spec)
+    strip(spec, child=False)
     for i, scenario in enumerate(scenarios[1:], start=1):
         child = _vehicle_spec(scenario)
-        if not visual:
-            _strip_to_physics(child)
+        strip(child, child=True)
         spec.worldbody.add_frame().attach_body(child.body("rocket"), vehicle_prefix(i), "")
     model = spec.compile()
+    extents = None if contact else [_extents(s.vehicle, s.geometry) for s in scenarios]
     out = []
     for i, scenario in enumerate(scenarios):
         p = vehicle_prefix(i)
@@ -197,11 +215,20 @@ def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]", *, visual: bo
             body_id=body_id,
             nozzle_body_id=int(model.body(p + "nozzle").id),
             gimbal_offset_m=scenario.vehicle.moment_arm_m,
-            bounding_radius_m=_bounding_radius_m(model, body_id),
-            foot_depth_m=_foot_depth_m(model, body_id),
+            bounding_radius_m=_bounding_radius_m(model, body_id) if extents is None else extents[i][0],
+            foot_depth_m=_foot_depth_m(model, body_id) if extents is None else extents[i][1],
             geom_ids=tuple(_vehicle_geoms(model, body_id)),
         ))
     return out
+
+
+@functools.lru_cache(maxsize=256)
+def _extents(vehicle: Vehicle, geometry: Geometry) -> tuple[float, float]:
+    """``(bounding_radius_m, foot_depth_m)`` of the whole vehicle (its contact geoms included)."""
+    spec = _vehicle_spec(Scenario(vehicle=vehicle, geometry=geometry))
+    model = spec.compile()
+    body = int(model.body("rocket").id)
+    return _bounding_radius_m(model, body), _foot_depth_m(model, body)
 
 
 def _vehicle_geoms(model: mujoco.MjModel, body_id: int) -> dict[int, np.ndarray]:
