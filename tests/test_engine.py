@@ -196,7 +196,7 @@ def test_a_mujoco_warning_in_a_batch_flies_its_vehicles_alone():
 # -- every scenario field: flown identically in a batch, or refused -------------------------------
 
 _WORDS = ("measurement", "Euler", "implicit", "vertical-speed", "power-law", "log", "vertical", "light",
-          "moderate", "stuck", "hardover", "zero", "landing", "launch", "final", "x")
+          "moderate", "stuck", "hardover", "zero", "landing", "launch", "final", "fixed", "x")
 
 
 def _candidates(value):
@@ -205,7 +205,7 @@ def _candidates(value):
     if isinstance(value, int):
         return [value + 1, value - 1]
     if isinstance(value, float):
-        return [value * 1.1, value + 0.1, value * 0.9, value + 0.01]
+        return [value * 1.1, value + 0.1, value * 0.9, value + 0.01, value * 0.5, value * 2.0]
     if value is None:
         return [0.3]
     if isinstance(value, str):
@@ -235,16 +235,19 @@ def test_every_scenario_field_flies_identically_in_a_batch_or_is_refused(section
     base = _walk_base(section)
     key = f"{section}.{name}"
     changed = None
+    refusals = []
     for candidate in _candidates(base.value(key)):
         try:
             s = base.with_values({key: candidate})
             alone = _alone(s)
-        except (ConfigError, mp.SimulationDiverged):
+        except (ConfigError, mp.SimulationDiverged) as exc:
+            refusals.append(str(exc))
             continue
         changed = s
         break
-    if changed is None:
-        pytest.skip(f"no valid change of {key} found from {base.value(key)!r}")
+    if changed is None:  # every change refused: each with a message naming the field
+        assert refusals and all(name in r for r in refusals), (key, refusals)
+        return
     shared = section == "simulation" and name in SHARED_SIM
     if shared:
         with pytest.raises(ConfigError, match=name):
