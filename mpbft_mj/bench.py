@@ -234,7 +234,9 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
     if campaign_runs > 0:
         results["campaigns"] = [bench_campaign(runs=campaign_runs),
                                 bench_campaign(runs=campaign_runs, kind="pitch steps, wind + devices"),
-                                bench_campaign(runs=max(campaign_runs // 5, 20), kind="landings")]
+                                # two batches, so both workers fly (a campaign of 1000 has ten)
+                                bench_campaign(runs=max(campaign_runs // 5, 20), kind="landings",
+                                               batch_size=max(campaign_runs // 10, 10))]
     results["targets"] = {
         "flight_to_plain_ratio_min": 0.25,
         "flight_wall_s_max_20s_at_1khz": 0.25,
