@@ -11,6 +11,7 @@ ground-contact phase, where MuJoCo's solver couples the contact islands by round
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 
@@ -213,9 +214,11 @@ def _candidates(value):
     return []
 
 
+@functools.lru_cache(maxsize=8)
 def _walk_base(section: str):
-    if section in ("engine", "touchdown", "geometry", "initial"):
-        return _landing(**{"simulation.duration_s": 3.0})
+    if section in ("engine", "touchdown", "geometry", "initial"):  # a short landing, still air
+        return _landing(**{"simulation.duration_s": 3.0, "wind.enabled": False, "actuator.enabled": False,
+                           "sensor.enabled": False})
     return _pitch_step(**{
         "simulation.duration_s": 1.2, "command.step_time_s": 0.2, "wind.enabled": True, "wind.speed_m_s": 5.0,
         "wind.gust_amplitude_m_s": 2.0, "wind.gust_start_s": 0.4, "wind.gust_duration_s": 0.5, "wind.turbulence": "light",
@@ -230,9 +233,17 @@ def _walk_base(section: str):
 FIELDS = [(section, f.name) for section, (_attr, klass) in _SECTIONS.items() for f in dataclasses.fields(klass)]
 
 
+@functools.lru_cache(maxsize=8)
+def _walk_base_alone(section: str):
+    return _alone(_walk_base(section))
+
+
 @pytest.mark.parametrize("section, name", FIELDS, ids=[f"{s}.{n}" for s, n in FIELDS])
 def test_every_scenario_field_flies_identically_in_a_batch_or_is_refused(section, name):
-    base = _walk_base(section)
+    # the landing base for the fields a landing exercises, the pitch step with wind and devices on
+    # for the others (so that every device and wind field acts)
+    kind = section if section in ("engine", "touchdown", "geometry", "initial") else "pitch-step"
+    base = _walk_base(kind)
     key = f"{section}.{name}"
     changed = None
     refusals = []
@@ -256,7 +267,7 @@ def test_every_scenario_field_flies_identically_in_a_batch_or_is_refused(section
     else:
         slots = [base, changed] * 4
     batch = Engine(slots).run()
-    base_alone = None if shared else _alone(base)
+    base_alone = None if shared else _walk_base_alone(kind)
     for i, tr in enumerate(batch):
         want = alone if slots[i] is changed else base_alone
         assert not _differences(tr, want), (key, i, _differences(tr, want))
