@@ -37,7 +37,7 @@ import numpy as np
 from . import atmosphere
 from .errors import ConfigError, SimulationDiverged
 from .gnc import FlightComputer, Measurement
-from .lanes import backend, lane
+from .lanes import backend, item, lane
 from .model import RocketModel, build_many, nozzle_quat_wxyz
 from .params import STANDARD_GRAVITY_M_S2, Scenario
 from .trace import NAMES, Trace, from_columns
@@ -78,7 +78,8 @@ class Recorder:
             raise ConfigError(f"unknown trace channel(s) {', '.join(unknown)}; valid: {', '.join(NAMES)}")
         self.cols: dict[str, np.ndarray] = {k: np.zeros(shape) for k in self.channels}
         self.record_quat = channels is None
-        self.quat = np.zeros(shape + (4,) if n_vehicles == 1 else (n_samples, n_vehicles, 4))
+        rows = n_samples if self.record_quat else 0
+        self.quat = np.zeros((rows, 4) if n_vehicles == 1 else (rows, n_vehicles, 4))
         self.rows = np.zeros(n_vehicles, dtype=int)
 
     def trace(self, scenario: Scenario, i: int = 0, *, complete: bool, stop_reason: str | None,
@@ -128,10 +129,10 @@ class Engine:
         # Several vehicles fly in a model without the parts only drawing needs, and pitch steps
         # (flown clear of the ground) without the feet too; should a vehicle come within reach of
         # the ground, the batch is flown again with them (the flight up to there is the same).
-        self._contact_geoms = len(scenarios) == 1 or any(s.mode != "pitch-step" for s in scenarios)
+        feet = len(scenarios) == 1 or any(s.mode != "pitch-step" for s in scenarios)
         self.rockets = list(rockets) if rockets is not None else build_many(
-            scenarios, visual=len(scenarios) == 1, contact=self._contact_geoms)
-        self._contact_geoms = self._contact_geoms or rockets is not None
+            scenarios, visual=len(scenarios) == 1, contact=feet)
+        self._contact_geoms = feet or rockets is not None
         if len(self.rockets) != self.n:
             raise ConfigError(f"{len(self.rockets)} compiled vehicles for {self.n} scenarios")
         self.model = self.rockets[0].model
@@ -168,8 +169,7 @@ class Engine:
             d.qpos[r.pitch_qpos] = math.radians(s.initial.pitch_deg)
             d.qvel[r.pitch_dof] = math.radians(s.initial.pitch_rate_deg_s)
             d.ctrl[r.thrust_actuator] = s.vehicle.thrust_n
-            if r.nozzle_body_id >= 0:
-                self.model.body_quat[r.nozzle_body_id] = nozzle_quat_wxyz(0.0)
+            self.model.body_quat[r.nozzle_body_id] = nozzle_quat_wxyz(0.0)
         self.computer.reset()
         for _, wind in self.winds:
             wind.reset()
@@ -188,6 +188,8 @@ class Engine:
         self._alive = list(range(self.n))
         self._stopping: set[int] = set()  # vehicles with a sample to stop at
         self._step_start = 0.0
+        self._rho = self._density()  # both callbacks use the same lookup
+        self._aero_moment = self._aero() if self.winds else None
 
     # -- the plant, read and written as lanes ----------------------------------------------------
 
@@ -206,6 +208,12 @@ class Engine:
 
             def altitude_force() -> float:
                 return qfrc.item(izv)
+
+            def set_pitch_force(value: float) -> None:
+                qfrc[iv] = value
+
+            def set_altitude_force(value: float) -> None:
+                qfrc[izv] = value
         else:
             # Each vehicle's slide and hinge follow each other in qpos, qvel and qfrc, so strided
             # slices are live views into MjData: no gather or scatter in the callbacks.
@@ -224,17 +232,10 @@ class Engine:
             def altitude_force() -> np.ndarray:
                 return fz_v
 
-        def set_pitch_force(value: Any) -> None:
-            qfrc[iv] = value
-
-        def set_altitude_force(value: Any) -> None:
-            qfrc[izv] = value
-
-        if self.n > 1:
-            def set_pitch_force(value: Any) -> None:  # noqa: F811
+            def set_pitch_force(value: np.ndarray) -> None:
                 fq_v[:] = value
 
-            def set_altitude_force(value: Any) -> None:  # noqa: F811
+            def set_altitude_force(value: np.ndarray) -> None:
                 fz_v[:] = value
 
         return read, pitch_force, set_pitch_force, altitude_force, set_altitude_force
@@ -277,14 +278,14 @@ class Engine:
         sim = self.scenarios[0].sim
         linear, drag_on = sim.linearized, sim.drag
         half_cd_a = v(lambda s: 0.5 * s.vehicle.drag_coefficient * s.vehicle.reference_area_m2)
-        rho = self._density()
+        rho = self._rho
         # Disturbance torque. Steps and pulses are held over each physics step at their value at the
         # step's start (RK4's last stage sits at t+h: a jump there belongs to the next step); ramps,
         # continuous, are evaluated at the stage time. 1e-9 s puts an onset on the grid at its step.
         jumps, ramps = self._disturbance_slots()
         has_dist = bool(jumps or ramps)
         held = [None, 0.0]  # (step start the jumps were evaluated at, their torque)
-        aero = self._aero() if self.winds else None
+        aero = self._aero_moment
         sin = xp.sin
 
         def m_dist(t_stage: float) -> Any:
@@ -363,10 +364,8 @@ class Engine:
         body_quat = model.body_quat
         limit = v(lambda s: math.radians(s.controller.gimbal_limit_deg))
         nozzle_now = [0.0 * limit]
-        rho = self._density()
-        aero = self._aero() if self.winds else None
+        rho, aero = self._rho, self._aero_moment
         zeros3 = 0.0 * limit
-        draw_nozzle = all(r.nozzle_body_id >= 0 for r in self.rockets)
         if ROW != NAMES:  # the row below is written in the table's order
             raise RuntimeError("mpbft_mj.trace.NAMES changed: update the engine's row")  # pragma: no cover
         due = self._due
@@ -406,15 +405,14 @@ class Engine:
             ctrl[ithr] = thrust
             # the hinged nozzle follows the delivered angle (as far as it can turn)
             nozzle = xp.where(delta > limit, limit, xp.where(delta < -limit, -limit, delta))
-            if draw_nozzle:
-                if n == 1:
-                    if nozzle != nozzle_now[0]:
-                        nozzle_now[0] = nozzle
-                        body_quat[inozzle] = nozzle_quat_wxyz(nozzle)
-                else:
-                    half = 0.5 * nozzle
-                    body_quat[inozzle, 0] = np.cos(half)
-                    body_quat[inozzle, 2] = np.sin(half)
+            if n == 1:
+                if nozzle != nozzle_now[0]:
+                    nozzle_now[0] = nozzle
+                    body_quat[inozzle] = nozzle_quat_wxyz(nozzle)
+            else:
+                half = 0.5 * nozzle
+                body_quat[inozzle, 0] = np.cos(half)
+                body_quat[inozzle, 2] = np.sin(half)
             row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad, k_delta * delta * (thrust / thrust_nominal), z, vz,
                    cmd.theta_meas_rad, delta, nozzle, cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust,
                    mass, self._air_x, self._air_z,
@@ -445,14 +443,13 @@ class Engine:
             self._active = False
         else:
             self._active[i] = False
-            r = self.rockets[i]
-            self._park.append((r, float(self.data.qpos[r.altitude_qpos])))
+            self._park.append(self.rockets[i])
 
     def _hold_parked(self) -> None:
         """Stopped vehicles are held upright, at rest and unpowered, high above the ground (a
         landed vehicle left standing would keep MuJoCo solving its contacts for nothing)."""
         d = self.data
-        for r, _z in self._park:
+        for r in self._park:
             d.qpos[r.altitude_qpos] = PARK_ALTITUDE_M
             d.qpos[r.pitch_qpos] = 0.0
             d.qvel[r.altitude_dof] = 0.0
@@ -489,7 +486,7 @@ class Engine:
 
     def _run(self) -> list[Trace]:
         self._due = [False]  # a list cell: the cheapest flag a closure can read
-        self._park: list[tuple[RocketModel, float]] = []
+        self._park: list[RocketModel] = []
         self._initialise()
         passive = self._make_passive()
         control = self._make_control()
@@ -505,7 +502,8 @@ class Engine:
         read = self._accessors()[0]
         # Contact detection costs about a third of a plain RK4 step; it is switched on only once
         # some vehicle's bounding sphere can reach the ground within the next control period.
-        reach = lane([r.bounding_radius_m for r in rockets])
+        reach_all = np.array([r.bounding_radius_m for r in rockets])
+        reach = reach_all if n_v > 1 else float(reach_all[0])
         no_contact = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         flags0 = model.opt.disableflags
 
@@ -544,10 +542,8 @@ class Engine:
         alive = self._alive  # indices of the vehicles still flying (kept by _deactivate)
         landers = {i for i in range(n_v) if landing[i]}  # landing vehicles not yet in contact
         z_index = np.array([r.altitude_qpos for r in rockets])
-        reach_all = np.array([r.bounding_radius_m for r in rockets])
         wall0 = time.perf_counter()
         warned = MujocoWarnings()
-        finished = False
         try:
             # inside the try: whatever interrupts from here on, the finally puts everything back
             mujoco.set_mjcb_passive(passive)
@@ -635,9 +631,8 @@ class Engine:
                     on_sample(k, expected)
             if warned.first is not None:  # a warning in the final evaluation
                 raise _MujocoWarned(SimulationDiverged(warned.message((n - 1) * period)))
-            finished = True
         except _AllStopped:
-            finished = True
+            pass
         except _NeedsContact:
             raise
         except _MujocoWarned as exc:
@@ -659,9 +654,7 @@ class Engine:
             model.body_inertia[bodies] = inertia0
             model.dof_M0[dofs] = m0_diag
             for r in rockets:
-                if r.nozzle_body_id >= 0:
-                    model.body_quat[r.nozzle_body_id] = nozzle_quat_wxyz(0.0)
-        assert finished
+                model.body_quat[r.nozzle_body_id] = nozzle_quat_wxyz(0.0)
         return [self._trace(i, None, wall0) for i in range(n_v)]
 
     def _trace(self, i: int, reason: str | None, wall0: float) -> Trace:
@@ -775,9 +768,9 @@ class Engine:
         t_c = t0 + hi * h
         theta, q = float(qc[r.pitch_qpos]), float(vc[r.pitch_dof])
         isp_g0 = s.engine.isp_s * STANDARD_GRAVITY_M_S2
-        thrust = float(_item(self._thrust, i))
+        thrust = float(item(self._thrust, i))
         burnt = (t_c - k * s.sim.control_period_s) * thrust / isp_g0 if isp_g0 > 0 else 0.0
-        mass = max(float(_item(self._mass, i)) - burnt, s.vehicle.mass_kg - s.engine.propellant_kg)  # at contact
+        mass = max(float(item(self._mass, i)) - burnt, s.vehicle.mass_kg - s.engine.propellant_kg)  # at contact
         self.events[i]["touchdown"] = {
             "time_s": t_c,
             "vertical_speed_m_s": float(vc[r.altitude_dof]),
@@ -810,14 +803,6 @@ class Engine:
             events["end"] = "tipped over"
             return k + 1
         return stop_k
-
-
-def _is_active(flags: Any, i: int) -> bool:
-    return bool(flags[i]) if isinstance(flags, np.ndarray) else bool(flags)
-
-
-def _item(value: Any, i: int) -> Any:
-    return value[i] if isinstance(value, np.ndarray) else value
 
 
 class _AllStopped(Exception):
@@ -914,10 +899,15 @@ class Flight(Engine):
         """
         trace = super().run()[0]
         if not trace.complete:
-            exc = SimulationDiverged(trace.stop_reason.removeprefix("SimulationDiverged: "))
-            exc.trace = trace  # type: ignore[attr-defined]
-            raise exc
+            raise diverged(trace)
         return trace
+
+
+def diverged(trace: Trace) -> SimulationDiverged:
+    """The :class:`SimulationDiverged` of a trace that stopped early, the trace attached."""
+    exc = SimulationDiverged((trace.stop_reason or "stopped").removeprefix("SimulationDiverged: "))
+    exc.trace = trace  # type: ignore[attr-defined]
+    return exc
 
 
 def fly(scenario: Scenario, *, rocket: RocketModel | None = None) -> Trace:

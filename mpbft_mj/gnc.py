@@ -139,9 +139,9 @@ class FlightComputer:
 
     def step(self, k: int, m: Measurement) -> Command:
         """The command for control period ``k`` (starting at ``m.t_s``) from the measurement."""
-        c, pid, xp = self.command, self.pid, self.xp
+        c, pid = self.command, self.pid
         t = m.t_s
-        ref = xp.where(k >= self._k_step, self._ref_after, self._ref_before)
+        ref = self.reference_rad(k)
         th_meas = m.theta_rad
         if self.sensors:
             if self.n == 1:

@@ -25,7 +25,6 @@ import numpy as np
 class Scalar:
     """The backend of one vehicle: lanes are Python floats and bools."""
 
-    n = 1
     sin = staticmethod(math.sin)
     cos = staticmethod(math.cos)
     sqrt = staticmethod(math.sqrt)
@@ -77,13 +76,10 @@ class Array:
     logical_not = staticmethod(np.logical_not)
     any = staticmethod(np.any)
 
-    def __init__(self, n: int) -> None:
-        self.n = n
-
 
 def backend(n: int) -> Any:
     """The backend for ``n`` vehicles."""
-    return Scalar if n == 1 else Array(n)
+    return Scalar if n == 1 else Array
 
 
 def lane(values: Sequence[Any], dtype: type = float) -> Any:

@@ -129,14 +129,13 @@ def _vehicle_spec(scenario: Scenario) -> mujoco.MjSpec:
     spec.geom("ground").contype = 3
     spec.geom("ground").conaffinity = 1
     for g in spec.geoms:
-        if g.contype or g.conaffinity:
-            if g.name != "ground":
-                g.contype, g.conaffinity = 0, 2
+        if g.name != "ground" and (g.contype or g.conaffinity):
+            g.contype, g.conaffinity = 0, 2
     return spec
 
 
-#: name prefix of vehicle ``i`` > 0 in a model of several (vehicle 0 keeps the plain names)
 def vehicle_prefix(i: int) -> str:
+    """Name prefix of vehicle ``i`` in a model of several (vehicle 0 keeps the plain names)."""
     return "" if i == 0 else f"v{i}/"
 
 

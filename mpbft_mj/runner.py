@@ -23,7 +23,7 @@ from .flighttest import (
 )
 from .model import build
 from .params import Scenario
-from .engine import Flight
+from .engine import Flight, diverged
 from .trace import Trace
 
 
@@ -82,9 +82,7 @@ def run_flight_test(
         if flown is None:
             trace = flight.run()
         elif not flown.complete:
-            exc = SimulationDiverged((flown.stop_reason or "stopped").removeprefix("SimulationDiverged: "))
-            exc.trace = flown  # type: ignore[attr-defined]
-            raise exc
+            raise diverged(flown)
         else:
             trace = flown
     except (SimulationDiverged, KeyboardInterrupt) as exc:

@@ -81,7 +81,7 @@ def test_the_two_backends_agree_bit_for_bit():
     # The laws run on floats (one vehicle) and arrays (many): every function they use must give
     # the same bits both ways, or N = 1 and N = 200 could not agree exactly.
     x = np.random.default_rng(0).uniform(-4.0, 4.0, 4000)
-    arr = lanes.Array(len(x))
+    arr = lanes.Array
     for name in ("sin", "cos", "exp", "expm1"):
         batch = getattr(arr, name)(x)
         single = np.array([getattr(lanes.Scalar, name)(float(v)) for v in x])

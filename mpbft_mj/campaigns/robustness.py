@@ -198,8 +198,9 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
     try:  # a case the engine refuses stops the set here, before any folder is written
         traces = fly_many(flights)
     except KeyboardInterrupt as exc:
-        partial = list(getattr(exc, "traces", []))[:len(cases)]
-        for case, trace in zip(cases, partial):  # the cases flown (or being flown) so far, as stopped
+        traces = getattr(exc, "traces", [])
+        if traces:  # the first case keeps what was flown of it, listed as stopped
+            case, trace = cases[0], traces[0]
             folder = prepare_out_dir(out_dir / case.slug, overwrite=True)
             poles = linear.pole_summary(linear.closed_loop_poles(case.scenario))
             trace.complete = False
@@ -207,7 +208,6 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
             outcome = run_flight_test(case.scenario, folder, plots=False, recording=RecordingOptions(enabled=recordings),
                                       flown=trace)
             results.append(CaseResult(case, None, poles, None, error="KeyboardInterrupt", paths=outcome.paths))
-            break
         raise
     calm = {i: traces[len(cases) + j] for j, i in enumerate(calm_of)}
     for i, case in enumerate(cases):
