@@ -45,13 +45,12 @@
       <geom name="body" class="visual" type="cylinder" size="1 1" material="hull"/>
       <geom name="nose" class="visual" type="ellipsoid" size="1 1 1" material="hull"/>
       <geom name="band" class="visual" type="cylinder" size="1 0.1" material="band"/>
-      <!-- The gimbaled nozzle, hinged at the gimbal point about the pitch axis. The package turns
-           it each control period to the angle the actuator model delivers (model.body_quat: a
-           kinematic hinge, so it adds no degree of freedom); it carries no mass of its own, the
-           vehicle's mass and inertia are those of the rocket body above. -->
-      <body name="nozzle" pos="0 0 -1">
-        <geom name="nozzle" class="visual" type="cylinder" size="0.5 0.5" pos="0 0 -0.5" material="nozzle"/>
-      </body>
+      <!-- The gimbaled nozzle, drawn at zero gimbal angle below the gimbal point. It is a geom of
+           the rocket body, not a body of its own: in the paper's model the gimbal acts as a torque
+           (the tvc actuator below) and the nozzle has no mass, so a hinged nozzle body would only
+           cost MuJoCo a second body per vehicle. The sinks turn it about the gimbal point by the
+           delivered angle the trace records (nozzle_rad). -->
+      <geom name="nozzle" class="visual" type="cylinder" size="0.5 0.5" pos="0 0 -1.5" material="nozzle"/>
       <!-- legs and feet are added by model.build() from Geometry.leg_count -->
     </body>
   </worldbody>

@@ -47,7 +47,8 @@ class PID:
     __slots__ = (
         "config", "xp", "kp", "ki", "kd", "tau_s", "on_measurement", "limit", "integral", "filtered",
         "_t_prev", "_e_prev", "_z_prev", "_dt_cached", "_alpha", "p_term", "i_term", "d_term",
-        "output", "saturated", "_sat_sign", "external_saturation",
+        "output", "saturated", "_sat_sign", "external_saturation", "_no_external", "_z_is",
+        "_unlimited", "_zero", "_never",
     )
 
     def __init__(self, config: "ControllerConfig | Sequence[ControllerConfig]") -> None:
@@ -60,6 +61,11 @@ class PID:
         self.tau_s = lane([c.derivative_filter_s for c in configs])
         self.on_measurement = lane([c.derivative_on == "measurement" for c in configs], bool)
         self.limit = lane([math.inf if c.output_limit_rad is None else c.output_limit_rad for c in configs])
+        # Shortcuts that select exactly what the general expressions would (no arithmetic
+        # differs): z is e or -y in every lane, no lane has an output limit.
+        on = [c.derivative_on == "measurement" for c in configs]
+        self._z_is = "measurement" if all(on) else ("error" if not any(on) else "mixed")
+        self._unlimited = all(c.output_limit_rad is None for c in configs)
         self.reset()
 
     def reset(self) -> None:
@@ -77,14 +83,16 @@ class PID:
         self._sat_sign = zero
         #: set by the caller when a downstream actuator could not follow the last output
         #: (+1 / -1, the direction it fell short in); the next interval is then not integrated
-        self.external_saturation = zero
+        self.external_saturation = self._no_external = zero
+        self._zero, self._never = zero, zero != zero
 
     def update(self, t_s: float, measurement_rad, setpoint_rad):
         """Advance to sample time ``t_s`` (s, shared by every lane) and return the new output
         ``u`` (rad)."""
         xp = self.xp
         e = setpoint_rad - measurement_rad
-        z = xp.where(self.on_measurement, -measurement_rad, e)
+        z = e if self._z_is == "error" else (
+            -measurement_rad if self._z_is == "measurement" else xp.where(self.on_measurement, -measurement_rad, e))
         if self._t_prev is None:
             self.filtered = z
         else:
@@ -97,7 +105,8 @@ class PID:
                 self._dt_cached = dt
                 self._alpha = -xp.expm1(-dt / self.tau_s)
             # Anti-windup: do not integrate an error that pushed a saturated output further.
-            sat = xp.where(self._sat_sign != 0.0, self._sat_sign, self.external_saturation)
+            ext = self.external_saturation
+            sat = self._sat_sign if ext is self._no_external else xp.where(self._sat_sign != 0.0, self._sat_sign, ext)
             hold = (sat != 0.0) & (sat * self._e_prev > 0.0)
             self.integral = self.integral + xp.where(hold, 0.0, dt * self._e_prev)
             self.filtered = self.filtered + self._alpha * (self._z_prev - self.filtered)
@@ -109,11 +118,14 @@ class PID:
         i = self.ki * self.integral
         d = self.kd * (z - self.filtered) / self.tau_s
         u = p + i + d
-        limit = self.limit
-        high, low = u > limit, u < -limit
-        sat = xp.where(high, 1.0, xp.where(low, -1.0, 0.0))
-        u = xp.where(high, limit, xp.where(low, -limit, u))
-        self._sat_sign = sat
-        self.saturated = sat != 0.0
+        if self._unlimited:  # no lane can saturate: the clamp below would select u everywhere
+            self._sat_sign, self.saturated = self._zero, self._never
+        else:
+            limit = self.limit
+            high, low = u > limit, u < -limit
+            sat = xp.where(high, 1.0, xp.where(low, -1.0, 0.0))
+            u = xp.where(high, limit, xp.where(low, -limit, u))
+            self._sat_sign = sat
+            self.saturated = sat != 0.0
         self.p_term, self.i_term, self.d_term, self.output = p, i, d, u
         return u

@@ -38,7 +38,7 @@ from . import atmosphere
 from .errors import ConfigError, SimulationDiverged
 from .gnc import FlightComputer, Measurement
 from .lanes import backend, item, lane
-from .model import RocketModel, build_many, nozzle_quat_wxyz
+from .model import RocketModel, build_many
 from .params import STANDARD_GRAVITY_M_S2, Scenario
 from .trace import NAMES, Trace, from_columns
 from .wind import Wind, normal_force_moment_n_m
@@ -169,7 +169,6 @@ class Engine:
             d.qpos[r.pitch_qpos] = math.radians(s.initial.pitch_deg)
             d.qvel[r.pitch_dof] = math.radians(s.initial.pitch_rate_deg_s)
             d.ctrl[r.thrust_actuator] = s.vehicle.thrust_n
-            self.model.body_quat[r.nozzle_body_id] = nozzle_quat_wxyz(0.0)
         self.computer.reset()
         for _, wind in self.winds:
             wind.reset()
@@ -194,14 +193,18 @@ class Engine:
     # -- the plant, read and written as lanes ----------------------------------------------------
 
     def _accessors(self) -> tuple[Callable, ...]:
-        """``read() -> (theta, q, z, vz)`` and the writers of the pitch and altitude passive
-        forces, for one vehicle (scalar ``.item`` reads) or many (gathered arrays)."""
+        """``read() -> (theta, q, z, vz)`` (copies), ``peek()`` (the same as live views into
+        MjData for many vehicles: valid only until the state changes), and the readers and writers
+        of the pitch and altitude passive forces, for one vehicle (scalar ``.item`` reads) or many
+        (strided views)."""
         d = self.data
         qpos, qvel, qfrc = d.qpos, d.qvel, d.qfrc_passive
         ip, iv, iz, izv = (self._index(a) for a in ("pitch_qpos", "pitch_dof", "altitude_qpos", "altitude_dof"))
         if self.n == 1:
             def read() -> tuple[float, float, float, float]:
                 return qpos.item(ip), qvel.item(iv), qpos.item(iz), qvel.item(izv)
+
+            peek = read
 
             def pitch_force() -> float:
                 return qfrc.item(iv)
@@ -226,6 +229,9 @@ class Engine:
             def read() -> tuple[np.ndarray, ...]:
                 return th_v.copy(), q_v.copy(), z_v.copy(), vz_v.copy()
 
+            def peek() -> tuple[np.ndarray, ...]:  # live views: for reading within a callback only
+                return th_v, q_v, z_v, vz_v
+
             def pitch_force() -> np.ndarray:
                 return fq_v
 
@@ -238,7 +244,7 @@ class Engine:
             def set_altitude_force(value: np.ndarray) -> None:
                 fz_v[:] = value
 
-        return read, pitch_force, set_pitch_force, altitude_force, set_altitude_force
+        return read, peek, pitch_force, set_pitch_force, altitude_force, set_altitude_force
 
     # -- the laws over lanes -----------------------------------------------------------------------
 
@@ -272,7 +278,7 @@ class Engine:
 
     def _make_passive(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
         xp, model, v = self.xp, self.model, self._vehicle_lane
-        read, pitch_force, set_pitch_force, altitude_force, set_altitude_force = self._accessors()
+        _, read, pitch_force, set_pitch_force, altitude_force, set_altitude_force = self._accessors()
         arm = v(lambda s: s.vehicle.moment_arm_m)
         damping = v(lambda s: s.vehicle.pitch_damping_n_m_s_rad)
         sim = self.scenarios[0].sim
@@ -287,6 +293,7 @@ class Engine:
         held = [None, 0.0]  # (step start the jumps were evaluated at, their torque)
         aero = self._aero_moment
         sin = xp.sin
+        needs_rho = drag_on or aero is not None
 
         def m_dist(t_stage: float) -> Any:
             t0 = self._step_start
@@ -305,17 +312,18 @@ class Engine:
             if m is not model:
                 return
             th, q, z, vz = read()
+            density = rho(z) if needs_rho else None
             # Eq. 3-5: restoring moment -T l sin(theta) (T the actual thrust) and damping -C_q q.
             f = pitch_force() - self._thrust * arm * (th if linear else sin(th)) - damping * q
             if has_dist:
                 f = f + m_dist(d.time)
             if aero is not None:  # the wind's normal force at the centre of pressure
-                f = f + aero(th, vz, self._air_x, self._air_z, rho(z))
+                f = f + aero(th, vz, self._air_x, self._air_z, density)
             set_pitch_force(f)
             if drag_on:
                 # Eq. 2, drag opposing the vertical velocity through the air: -1/2 rho V|V| C_D A.
                 w = vz - self._air_z
-                set_altitude_force(altitude_force() - half_cd_a * rho(z) * w * xp.abs(w))
+                set_altitude_force(altitude_force() - half_cd_a * density * w * xp.abs(w))
 
         return passive
 
@@ -347,7 +355,6 @@ class Engine:
         ctrl, xquat = d.ctrl, d.xquat
         read = self._accessors()[0]
         itvc, ithr, ibody = self._index("tvc_actuator"), self._index("thrust_actuator"), self._index("body_id")
-        inozzle = self._index("nozzle_body_id")
         period = self.scenarios[0].sim.control_period_s
         k_delta = v(lambda s: s.vehicle.control_effectiveness_n_m_rad)
         thrust_nominal = v(lambda s: s.vehicle.thrust_n)
@@ -361,14 +368,30 @@ class Engine:
         col = [(j, cols[name]) for j, name in enumerate(ROW) if name in cols]
         record_quat = self.recorder.record_quat
         quat, rows = self.recorder.quat, self.recorder.rows
-        body_quat = model.body_quat
         limit = v(lambda s: math.radians(s.controller.gimbal_limit_deg))
-        nozzle_now = [0.0 * limit]
         rho, aero = self._rho, self._aero_moment
         zeros3 = 0.0 * limit
         if ROW != NAMES:  # the row below is written in the table's order
             raise RuntimeError("mpbft_mj.trace.NAMES changed: update the engine's row")  # pragma: no cover
         due = self._due
+        # Several vehicles: the derived channels are computed only when recorded.
+        want = set(cols)
+        need_nozzle = n == 1 or "nozzle_rad" in want
+        need_moment, need_aero = "moment_n_m" in want, "aero_moment_n_m" in want and aero is not None
+        burns = any(s.engine.isp_s > 0.0 for s in self.scenarios)
+        avail = [None]  # engine_available, kept while nothing it depends on changes
+        self._invalidate_available = lambda: avail.__setitem__(0, None)
+        pairs = np.arange(0, 2 * n, 2)
+        if n > 1 and np.array_equal(ithr, pairs) and np.array_equal(itvc, pairs + 1):
+            thr_v, tvc_v = ctrl[0::2], ctrl[1::2]
+
+            def set_ctrl(tvc: np.ndarray, thrust: np.ndarray) -> None:
+                tvc_v[:] = tvc
+                thr_v[:] = thrust
+        else:
+            def set_ctrl(tvc: Any, thrust: Any) -> None:
+                ctrl[itvc] = tvc
+                ctrl[ithr] = thrust
 
         def control(mdl: mujoco.MjModel, _d: mujoco.MjData) -> None:
             if mdl is not model or not due[0]:
@@ -377,7 +400,7 @@ class Engine:
             k = self._k
             t = k * period
             th, q, z, vz = read()
-            inside = (-half_pi < th) & (th < half_pi) & (-q_max < q) & (q < q_max)
+            inside = (xp.abs(th) < half_pi) & (xp.abs(q) < q_max)
             active = self._active
             if n == 1:
                 if active and not inside:
@@ -394,29 +417,29 @@ class Engine:
             mass = self._mass
             meas.t_s, meas.theta_rad, meas.q_rad_s, meas.mass_kg = t, th, q, mass
             meas.position_m, meas.velocity_m_s, meas.height_feet_m = (zeros3, zeros3, z), (zeros3, zeros3, vz), z - foot
-            meas.engine_available = xp.logical_not(self._engine_off | (mass <= propellant_floor + 1e-9)) & active
+            if burns or avail[0] is None:
+                avail[0] = xp.logical_not(self._engine_off | (mass <= propellant_floor + 1e-9)) & active
+            meas.engine_available = avail[0]
             cmd = computer.step(k, meas)
             delta, thrust = cmd.gimbal_pitch_rad, cmd.thrust_n
             if n > 1:  # a stopped vehicle is parked: no command
                 delta = xp.where(active, delta, 0.0)
             self._thrust = thrust
             # the gimbal moment scales with the thrust it deflects: k_delta at the nominal thrust
-            ctrl[itvc] = delta * (thrust / thrust_nominal)
-            ctrl[ithr] = thrust
-            # the hinged nozzle follows the delivered angle (as far as it can turn)
-            nozzle = xp.where(delta > limit, limit, xp.where(delta < -limit, -limit, delta))
+            set_ctrl(delta * (thrust / thrust_nominal), thrust)
+            # the drawn nozzle follows the delivered angle (as far as it can turn)
+            nozzle = xp.where(delta > limit, limit, xp.where(delta < -limit, -limit, delta)) if need_nozzle else None
             if n == 1:
-                if nozzle != nozzle_now[0]:
-                    nozzle_now[0] = nozzle
-                    body_quat[inozzle] = nozzle_quat_wxyz(nozzle)
+                row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad, k_delta * delta * (thrust / thrust_nominal), z, vz,
+                       cmd.theta_meas_rad, delta, nozzle, cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust,
+                       mass, self._air_x, self._air_z,
+                       0.0 if aero is None else aero(th, vz, self._air_x, self._air_z, rho(z)))
             else:
-                half = 0.5 * nozzle
-                body_quat[inozzle, 0] = np.cos(half)
-                body_quat[inozzle, 2] = np.sin(half)
-            row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad, k_delta * delta * (thrust / thrust_nominal), z, vz,
-                   cmd.theta_meas_rad, delta, nozzle, cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust,
-                   mass, self._air_x, self._air_z,
-                   0.0 if aero is None else aero(th, vz, self._air_x, self._air_z, rho(z)))
+                row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad,
+                       k_delta * delta * (thrust / thrust_nominal) if need_moment else None, z, vz,
+                       cmd.theta_meas_rad, delta, nozzle, cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust,
+                       mass, self._air_x, self._air_z,
+                       (aero(th, vz, self._air_x, self._air_z, rho(z)) if need_aero else 0.0))
             for j, c in col:
                 c[k] = row[j]
             if record_quat:
@@ -437,6 +460,7 @@ class Engine:
         self._deactivate(i)
 
     def _deactivate(self, i: int) -> None:
+        self._invalidate_available()
         self._alive.remove(i)
         self._stopping.discard(i)
         if self.n == 1:
@@ -499,7 +523,7 @@ class Engine:
         due = self._due
         winds = self.winds
         track_step = any(s.disturbances for s in scenarios) or bool(winds)
-        read = self._accessors()[0]
+        peek = self._accessors()[1]
         # Contact detection costs about a third of a plain RK4 step; it is switched on only once
         # some vehicle's bounding sphere can reach the ground within the next control period.
         reach_all = np.array([r.bounding_radius_m for r in rockets])
@@ -508,7 +532,7 @@ class Engine:
         flags0 = model.opt.disableflags
 
         def near_ground() -> bool:
-            _, _, z, vz = read()
+            _, _, z, vz = peek()
             return bool(xp.any((z - reach < 1.0 + 4.0 * period * xp.abs(vz)) & self._active))
 
         if not self._contact_geoms:
@@ -542,6 +566,7 @@ class Engine:
         alive = self._alive  # indices of the vehicles still flying (kept by _deactivate)
         landers = {i for i in range(n_v) if landing[i]}  # landing vehicles not yet in contact
         z_index = np.array([r.altitude_qpos for r in rockets])
+        groups: list[Any] = [None, [], []]  # (sizes), landers still flying, landed ones still flying
         wall0 = time.perf_counter()
         warned = MujocoWarnings()
         try:
@@ -576,7 +601,12 @@ class Engine:
                     else:
                         model.body_inertia[bodies] = inertia0 * ratio[:, None]
                         model.dof_M0[dofs] = m0_diag * ratio[:, None]
-                watching = [] if contact_off else sorted(landers.intersection(alive))
+                if not contact_off and groups[0] != (len(alive), len(landers)):
+                    # who can touch down this period, and who is down: both sets only shrink
+                    groups[0] = (len(alive), len(landers))
+                    groups[1] = sorted(landers.intersection(alive))
+                    groups[2] = [i for i in alive if landing[i] and i not in landers]
+                watching = [] if contact_off else groups[1]
                 if track_step or watching:
                     for j in range(sub):
                         t_step = self._step_start = (k * sub + j) * h
@@ -623,7 +653,11 @@ class Engine:
                     contact_off = not contact_off
                     model.opt.disableflags = flags0 | no_contact if contact_off else flags0
                 if not contact_off:
-                    for i in [i for i in alive if landing[i] and i not in landers]:  # in contact
+                    if groups[0] != (len(alive), len(landers)):
+                        groups[0] = (len(alive), len(landers))
+                        groups[1] = sorted(landers.intersection(alive))
+                        groups[2] = [i for i in alive if landing[i] and i not in landers]
+                    for i in groups[2]:  # in contact
                         stop_k[i] = self._after_touchdown(i, k, expected, stop_k[i])
                         if stop_k[i] is not None:
                             self._stopping.add(i)
@@ -653,8 +687,6 @@ class Engine:
             model.body_mass[bodies] = mass0
             model.body_inertia[bodies] = inertia0
             model.dof_M0[dofs] = m0_diag
-            for r in rockets:
-                model.body_quat[r.nozzle_body_id] = nozzle_quat_wxyz(0.0)
         return [self._trace(i, None, wall0) for i in range(n_v)]
 
     def _trace(self, i: int, reason: str | None, wall0: float) -> Trace:
@@ -795,6 +827,7 @@ class Engine:
                     self._engine_off = True
                 else:
                     self._engine_off[i] = True
+                self._invalidate_available()
                 events["engine_cutoff_s"] = t_s
             return k + 1 + int(round(td.settle_s / s.sim.control_period_s))
         theta = self.data.qpos.item(self.rockets[i].pitch_qpos)

@@ -38,7 +38,6 @@ class RocketModel:
         altitude_dof, pitch_dof: indices into ``qvel``/``qfrc_*`` of the same joints.
         thrust_actuator, tvc_actuator: actuator ids (thrust in N; gimbal deflection in rad).
         body_id: id of the rocket body.
-        nozzle_body_id: id of the nozzle body, hinged at the gimbal point (see :func:`nozzle_quat_wxyz`).
         gimbal_offset_m: height of the gimbal point below the centre of mass, m (the moment arm).
         bounding_radius_m: radius of a sphere about the CoM that holds every geom, m. While the
             CoM is higher than this above the ground no contact is possible.
@@ -55,7 +54,6 @@ class RocketModel:
     thrust_actuator: int
     tvc_actuator: int
     body_id: int
-    nozzle_body_id: int
     gimbal_offset_m: float
     bounding_radius_m: float
     foot_depth_m: float
@@ -83,10 +81,9 @@ def _set_geometry(spec: mujoco.MjSpec, vehicle: Vehicle, geometry: Geometry) -> 
     band = spec.geom("band")
     band.size = [r * 1.01, 0.08 * geometry.body_length_m / 2.0, 0.0]
     band.pos = [0.0, 0.0, z_gimbal + 0.8 * geometry.body_length_m]
-    spec.body("nozzle").pos = [0.0, 0.0, z_gimbal]
-    nozzle = spec.geom("nozzle")
+    nozzle = spec.geom("nozzle")  # at zero gimbal angle, hanging from the gimbal point
     nozzle.size = [0.35 * r, geometry.nozzle_length_m / 2.0, 0.0]
-    nozzle.pos = [0.0, 0.0, -geometry.nozzle_length_m / 2.0]
+    nozzle.pos = [0.0, 0.0, z_gimbal - geometry.nozzle_length_m / 2.0]
     spec.site("gimbal").pos = [0.0, 0.0, z_gimbal]
     spec.site("nose").pos = [0.0, 0.0, z_top + geometry.nose_length_m]
 
@@ -150,12 +147,19 @@ def build(scenario: Scenario) -> RocketModel:
 def _strip_to_physics(spec: mujoco.MjSpec) -> None:
     """Remove what only drawing needs: visual geoms (no mass, no contact), sites and sensors.
     The dynamics are unchanged (``tests/test_engine.py``: the same vehicle flies bit-identically
-    with and without them); MuJoCo's step costs about a third less. The massless nozzle body
-    stays: without it MuJoCo's composite-inertia sums round differently (1e-17 rad)."""
+    with and without them); MuJoCo's step costs about a third less."""
     for g in list(spec.geoms):
         if g.name != "ground" and not (g.contype or g.conaffinity):
             spec.delete(g)
     for x in list(spec.sensors) + list(spec.sites):
+        spec.delete(x)
+
+
+def _drop_appearance(spec: mujoco.MjSpec) -> None:
+    """Remove textures and materials (and the geoms' references to them): appearance only."""
+    for g in spec.geoms:
+        g.material = ""
+    for x in list(spec.textures) + list(spec.materials):
         spec.delete(x)
 
 
@@ -184,8 +188,7 @@ def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]", *, visual: bo
             return
         _strip_to_physics(sp)
         if child:  # the scene's textures and materials once, not once per vehicle (3 s at 200)
-            for x in list(sp.textures) + list(sp.materials):
-                sp.delete(x)
+            _drop_appearance(sp)
         if not contact:
             for g in list(sp.geoms):
                 if g.name != "ground" and (g.contype or g.conaffinity):
@@ -212,7 +215,6 @@ def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]", *, visual: bo
             thrust_actuator=int(model.actuator(p + "thrust").id),
             tvc_actuator=int(model.actuator(p + "tvc").id),
             body_id=body_id,
-            nozzle_body_id=int(model.body(p + "nozzle").id),
             gimbal_offset_m=scenario.vehicle.moment_arm_m,
             bounding_radius_m=_bounding_radius_m(model, body_id) if extents is None else extents[i][0],
             foot_depth_m=_foot_depth_m(model, body_id) if extents is None else extents[i][1],
@@ -223,8 +225,11 @@ def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]", *, visual: bo
 
 @functools.lru_cache(maxsize=256)
 def _extents(vehicle: Vehicle, geometry: Geometry) -> tuple[float, float]:
-    """``(bounding_radius_m, foot_depth_m)`` of the whole vehicle (its contact geoms included)."""
+    """``(bounding_radius_m, foot_depth_m)`` of the whole vehicle (its contact geoms included).
+    Compiled without the scene's textures and materials: they are a tenth of the compile time and
+    change no geom (a dispersed campaign compiles one such model per sample)."""
     spec = _vehicle_spec(Scenario(vehicle=vehicle, geometry=geometry))
+    _drop_appearance(spec)
     model = spec.compile()
     body = int(model.body("rocket").id)
     return _bounding_radius_m(model, body), _foot_depth_m(model, body)
@@ -254,8 +259,9 @@ def nozzle_angle_rad(delta_rad, gimbal_limit_rad: float):
 
 
 def nozzle_quat_wxyz(angle_rad: float) -> tuple[float, float, float, float]:
-    """The nozzle body's orientation in the rocket frame: a turn of ``angle`` about +y. A positive
-    angle (nose-up moment) swings the exhaust towards -x, pushing the tail towards +x."""
+    """The drawn nozzle's orientation about the gimbal point, in the rocket frame: a turn of
+    ``angle`` about +y (what the sinks apply to the nozzle geom). A positive angle (nose-up moment)
+    swings the exhaust towards -x, pushing the tail towards +x."""
     half = 0.5 * angle_rad
     return (math.cos(half), 0.0, math.sin(half), 0.0)
 

@@ -1,6 +1,6 @@
 """Wind (issue 7): the Dryden generator against its analytic spectra and intensities, the steady
 profiles and the 1-cos gust against their closed forms, the normal-force moment's sign and size,
-the wind's moment in the loop against the linear model driven by it, the hinged nozzle, and wind
+the wind's moment in the loop against the linear model driven by it, the drawn nozzle, and wind
 off (or on with no wind) = the still-air flight exactly."""
 
 from __future__ import annotations
@@ -177,39 +177,27 @@ def test_turbulent_flight_is_seeded_and_recorded():
     assert a.wind_x_m_s.std() > 0.5 and a.wind_z_m_s.std() > 0.5  # moderate at 1500 m: sigma 3.2 m/s
 
 
-def test_hinged_nozzle_follows_the_delivered_angle():
-    """The MJCF's nozzle body turns about the gimbal point to the delivered angle (clipped to the
-    gimbal limit); its world orientation is the rocket's times that hinge turn."""
+def test_drawn_nozzle_follows_the_delivered_angle():
+    """The trace's nozzle angle is the delivered gimbal angle clipped to the gimbal limit; the
+    sinks turn the MJCF's nozzle geom about the gimbal point by it (model.nozzle_quat_wxyz)."""
     s = scenario_with(simulation={"duration_s": 1.5}, actuator={"enabled": True, "lag_time_constant_s": 0.05})
-    flight = Flight(s)
-    seen = []
-
-    def on_sample(k, t):
-        d, r = flight.data, flight.rocket
-        mujoco.mj_kinematics(flight.model, d)
-        rel = np.empty(4)
-        inv = np.empty(4)
-        mujoco.mju_negQuat(inv, d.xquat[r.body_id])
-        mujoco.mju_mulQuat(rel, inv, d.xquat[r.nozzle_body_id])
-        seen.append(rel.copy())
-
-    flight.on_sample = on_sample
-    tr = flight.run()
+    tr = Flight(s).run()
     limit = math.radians(s.controller.gimbal_limit_deg)
     assert np.abs(tr.delta_rad).max() > limit  # the demand exceeds the limit: clipping is exercised
-    expect = np.array([nozzle_quat_wxyz(a) for a in np.clip(tr.delta_rad[:-1], -limit, limit)])
-    np.testing.assert_allclose(np.array(seen), expect, atol=1e-12)
     np.testing.assert_array_equal(tr.nozzle_rad, np.clip(tr.delta_rad, -limit, limit))
     # with the lag the nozzle trails the command
     k = int(round(1.0 / s.sim.control_period_s)) + 5
     assert abs(tr.nozzle_rad[k]) < abs(tr.u_rad[k])
-    # a positive angle swings the nozzle exit towards -x (the exhaust side of a nose-up moment)
+    # a positive angle swings the nozzle exit towards -x (the exhaust side of a nose-up moment):
+    # the exit point, below the gimbal, turned about +y by the drawn quaternion
     m = build(s).model
-    d = mujoco.MjData(m)
-    m.body_quat[m.body("nozzle").id] = nozzle_quat_wxyz(0.1)
-    mujoco.mj_kinematics(m, d)
-    exit_x = d.geom_xpos[m.geom("nozzle").id][0]
-    assert exit_x < 0
+    g = m.geom("nozzle").id
+    exit_rel = np.array([0.0, 0.0, m.geom_pos[g][2] - m.geom_size[g][1] + s.vehicle.moment_arm_m])
+    assert exit_rel[2] < 0  # the exit hangs below the gimbal point
+    turned = np.empty(3)
+    mujoco.mju_rotVecQuat(turned, exit_rel, np.array(nozzle_quat_wxyz(0.1)))
+    assert turned[0] < 0
+    assert int(m.geom_bodyid[g]) == m.body("rocket").id  # a geom of the rocket, not a body of its own
 
 
 @pytest.mark.parametrize("table, message", [
