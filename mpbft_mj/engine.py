@@ -9,11 +9,11 @@ a vehicle's trace does not depend on the batch it flew in (MuJoCo solves each co
 its own; ``tests/test_engine.py`` holds ``N = 1`` and ``N = 200`` to bit equality).
 
 Only this module knows time, and the only clock is the count of physics steps. The flight
-computer samples once per control period: the loop raises a flag before the first ``mj_step`` of
-each period and the control callback acts only on the call that finds it raised, i.e. the first
-callback of that step, which (under RK4 as under the one-stage integrators) sees the true state at
-the sample time. The other calls (RK4's later stages, the other physics steps of the period) hold
-the command.
+computer is outside the physics: the loop calls it once per control period, before the period's
+first ``mj_step``, with the state at the sample time; its command goes into ``ctrl``, which MuJoCo
+holds over the period's physics steps (every stage of each, under RK4 as under the one-stage
+integrators). The passive forces (which depend on the state at each stage) are MuJoCo's passive
+callback, the only callback installed.
 
 Each vehicle stops on its own: when it leaves the attitude envelope (its trace ends there with the
 reason), when its landing has settled or it tipped over; the others fly on. A stopped vehicle is
@@ -21,8 +21,8 @@ parked (held at rest, unpowered, clear of the ground) until the batch ends. MuJo
 traced to a vehicle: in a batch of several, a warning flies each vehicle of that batch again alone,
 where it stops only the vehicle it belongs to.
 
-The callbacks are process-global in MuJoCo: they are installed after the model is compiled, guard
-on ``model is self.model``, and are always removed in a ``finally``.
+MuJoCo's callbacks are process-global: the passive callback is installed after the model is
+compiled, guards on ``model is self.model``, and is always removed in a ``finally``.
 """
 
 from __future__ import annotations
@@ -180,6 +180,7 @@ class Engine:
         v = self._vehicle_lane
         zero = v(lambda s: 0.0)
         self._thrust = v(lambda s: s.vehicle.thrust_n)  # thrust decided at the last sample, N
+        self._thrust_arm = self._thrust * v(lambda s: s.vehicle.moment_arm_m)  # its T l, N m
         self._mass = v(lambda s: s.vehicle.mass_kg)  # mass now, kg
         self._engine_off = v(lambda s: False, bool)
         self._air_x, self._air_z = zero, zero  # the air's velocity over the current physics step, m/s
@@ -279,7 +280,6 @@ class Engine:
     def _make_passive(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
         xp, model, v = self.xp, self.model, self._vehicle_lane
         _, read, pitch_force, set_pitch_force, altitude_force, set_altitude_force = self._accessors()
-        arm = v(lambda s: s.vehicle.moment_arm_m)
         damping = v(lambda s: s.vehicle.pitch_damping_n_m_s_rad)
         sim = self.scenarios[0].sim
         linear, drag_on = sim.linearized, sim.drag
@@ -294,6 +294,9 @@ class Engine:
         aero = self._aero_moment
         sin = xp.sin
         needs_rho = drag_on or aero is not None
+        quat_due = self._quat_due
+        record_quat, quat, xquat = self.recorder.record_quat, self.recorder.quat, self.data.xquat
+        ibody = self._index("body_id")
 
         def m_dist(t_stage: float) -> Any:
             t0 = self._step_start
@@ -303,27 +306,56 @@ class Engine:
                 for start, mag, dur, pulse in jumps:
                     total = total + xp.where(t < start, 0.0, xp.where(pulse & (t >= start + dur), 0.0, mag))
                 held[0], held[1] = t0, total
+            if not ramps:
+                return held[1]  # (held + 0.0 would be the same bits: the sum starts from +0.0)
             ramp = 0.0
             for start, mag, dur, _ in ramps:
                 ramp = ramp + xp.where(t_stage < start, 0.0, mag * xp.minimum(1.0, (t_stage - start) / dur))
             return held[1] + ramp
 
-        def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-            if m is not model:
-                return
-            th, q, z, vz = read()
+        def forces(th: Any, q: Any, z: Any, vz: Any, f_pitch: Any, f_alt: Any, t_stage: float) -> tuple[Any, Any]:
+            """The passive generalized forces on the pitch hinge and the altitude slide, added to
+            what MuJoCo has there already (``f_pitch``, ``f_alt``)."""
             density = rho(z) if needs_rho else None
             # Eq. 3-5: restoring moment -T l sin(theta) (T the actual thrust) and damping -C_q q.
-            f = pitch_force() - self._thrust * arm * (th if linear else sin(th)) - damping * q
+            f = f_pitch - self._thrust_arm * (th if linear else sin(th)) - damping * q
             if has_dist:
-                f = f + m_dist(d.time)
+                f = f + m_dist(t_stage)
             if aero is not None:  # the wind's normal force at the centre of pressure
                 f = f + aero(th, vz, self._air_x, self._air_z, density)
-            set_pitch_force(f)
             if drag_on:
                 # Eq. 2, drag opposing the vertical velocity through the air: -1/2 rho V|V| C_D A.
                 w = vz - self._air_z
-                set_altitude_force(altitude_force() - half_cd_a * density * w * xp.abs(w))
+                f_alt = f_alt - half_cd_a * density * w * xp.abs(w)
+            return f, f_alt
+
+        if self.n == 1:
+            r = self.rockets[0]
+            ip, iv, iz, izv = r.pitch_qpos, r.pitch_dof, r.altitude_qpos, r.altitude_dof
+            qpos, qvel, qfrc = self.data.qpos, self.data.qvel, self.data.qfrc_passive
+
+            def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+                if m is not model:
+                    return
+                if quat_due[0] is not None:  # the first evaluation at a sample: fresh kinematics
+                    if record_quat:
+                        quat[quat_due[0]] = xquat[ibody]
+                    quat_due[0] = None
+                qfrc[iv], qfrc[izv] = forces(qpos.item(ip), qvel.item(iv), qpos.item(iz), qvel.item(izv),
+                                             qfrc.item(iv), qfrc.item(izv), d.time)
+        else:
+            def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+                if m is not model:
+                    return
+                if quat_due[0] is not None:
+                    if record_quat:
+                        quat[quat_due[0]] = xquat[ibody]
+                    quat_due[0] = None
+                th, q, z, vz = read()
+                f, f_alt = forces(th, q, z, vz, pitch_force(), altitude_force(), d.time)
+                set_pitch_force(f)
+                if drag_on:
+                    set_altitude_force(f_alt)
 
         return passive
 
@@ -346,17 +378,20 @@ class Engine:
 
         return aero
 
-    def _make_control(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
-        """The control callback: on the first call of each control period, sample the plant into
-        the flight computer's :class:`~mpbft_mj.gnc.Measurement`, take its command, apply it and
-        record the row; every other call holds the command (sample-and-hold)."""
+    def _make_control(self) -> Callable[[], None]:
+        """The sample of each control period, called by the loop before the period's first physics
+        step: sample the plant into the flight computer's :class:`~mpbft_mj.gnc.Measurement`,
+        take its command, apply it (MuJoCo holds ``ctrl`` over the period's steps: sample and
+        hold) and record the row. The body quaternion of the row is MuJoCo's own, taken by the
+        passive callback of the step's first evaluation (:meth:`_make_passive`)."""
         xp, n, v = self.xp, self.n, self._vehicle_lane
         model, d = self.model, self.data
-        ctrl, xquat = d.ctrl, d.xquat
+        ctrl = d.ctrl
         read = self._accessors()[0]
-        itvc, ithr, ibody = self._index("tvc_actuator"), self._index("thrust_actuator"), self._index("body_id")
+        itvc, ithr = self._index("tvc_actuator"), self._index("thrust_actuator")
         period = self.scenarios[0].sim.control_period_s
         k_delta = v(lambda s: s.vehicle.control_effectiveness_n_m_rad)
+        arm = v(lambda s: s.vehicle.moment_arm_m)
         thrust_nominal = v(lambda s: s.vehicle.thrust_n)
         foot = lane([r.foot_depth_m for r in self.rockets])
         propellant_floor = v(lambda s: s.vehicle.mass_kg - s.engine.propellant_kg)
@@ -366,14 +401,13 @@ class Engine:
         meas = Measurement()
         cols = self.recorder.cols
         col = [(j, cols[name]) for j, name in enumerate(ROW) if name in cols]
-        record_quat = self.recorder.record_quat
-        quat, rows = self.recorder.quat, self.recorder.rows
+        rows = self.recorder.rows
+        quat_due = self._quat_due
         limit = v(lambda s: math.radians(s.controller.gimbal_limit_deg))
         rho, aero = self._rho, self._aero_moment
         zeros3 = 0.0 * limit
         if ROW != NAMES:  # the row below is written in the table's order
             raise RuntimeError("mpbft_mj.trace.NAMES changed: update the engine's row")  # pragma: no cover
-        due = self._due
         # Several vehicles: the derived channels are computed only when recorded.
         want = set(cols)
         need_nozzle = n == 1 or "nozzle_rad" in want
@@ -393,10 +427,7 @@ class Engine:
                 ctrl[itvc] = tvc
                 ctrl[ithr] = thrust
 
-        def control(mdl: mujoco.MjModel, _d: mujoco.MjData) -> None:
-            if mdl is not model or not due[0]:
-                return
-            due[0] = False
+        def control() -> None:
             k = self._k
             t = k * period
             th, q, z, vz = read()
@@ -425,6 +456,7 @@ class Engine:
             if n > 1:  # a stopped vehicle is parked: no command
                 delta = xp.where(active, delta, 0.0)
             self._thrust = thrust
+            self._thrust_arm = thrust * arm  # T l of the restoring moment, held with the thrust
             # the gimbal moment scales with the thrust it deflects: k_delta at the nominal thrust
             set_ctrl(delta * (thrust / thrust_nominal), thrust)
             # the drawn nozzle follows the delivered angle (as far as it can turn)
@@ -442,8 +474,7 @@ class Engine:
                        (aero(th, vz, self._air_x, self._air_z, rho(z)) if need_aero else 0.0))
             for j, c in col:
                 c[k] = row[j]
-            if record_quat:
-                quat[k] = xquat[ibody]
+            quat_due[0] = k  # the passive callback of the next evaluation records the quaternion
             if n == 1:
                 rows[0] = k + 1
             else:
@@ -509,7 +540,7 @@ class Engine:
             return [_fly_alone(s) for s in self.scenarios]
 
     def _run(self) -> list[Trace]:
-        self._due = [False]  # a list cell: the cheapest flag a closure can read
+        self._quat_due: list[int | None] = [None]  # the sample whose quaternion is still to be taken
         self._park: list[RocketModel] = []
         self._initialise()
         passive = self._make_passive()
@@ -520,7 +551,6 @@ class Engine:
         n, sub, period, h = sim.n_samples, sim.substeps, sim.control_period_s, sim.physics_dt_s
         step, forward = mujoco.mj_step, mujoco.mj_forward
         on_sample = self.on_sample
-        due = self._due
         winds = self.winds
         track_step = any(s.disturbances for s in scenarios) or bool(winds)
         peek = self._accessors()[1]
@@ -572,22 +602,21 @@ class Engine:
         try:
             # inside the try: whatever interrupts from here on, the finally puts everything back
             mujoco.set_mjcb_passive(passive)
-            mujoco.set_mjcb_control(control)
             warned.install()
             if contact_off:
                 model.opt.disableflags = flags0 | no_contact
             for k in range(n):
                 self._k = k
-                due[0] = True
                 # vehicles whose run ends at this sample: it is recorded, then they are parked
                 ends = [i for i in self._stopping if stop_k[i] <= k]
+                if winds:  # the air over the period's first step (the sample records it)
+                    self._step_start = k * sub * h
+                    self._sample_wind(self._step_start)
+                control()  # the flight computer at the sample; its command is held over the period
                 if k == n - 1 or (ends and len(ends) == len(alive)):
-                    # the final sample: the air it records is that of the step it would start, as
-                    # for a vehicle whose run ends while others fly on
-                    if winds:
-                        self._step_start = k * sub * h
-                        self._sample_wind(self._step_start)
-                    forward(model, d)  # evaluates the controller at the final state, records it
+                    # the final sample (its air that of the step it would start, as for a vehicle
+                    # whose run ends while others fly on): evaluated for its quaternion
+                    forward(model, d)
                     break
                 if burns:
                     burning = isp_g0 > 0.0
@@ -610,7 +639,7 @@ class Engine:
                 if track_step or watching:
                     for j in range(sub):
                         t_step = self._step_start = (k * sub + j) * h
-                        if winds:  # the air over this step, from the state at its start
+                        if winds and j:  # the air over this step, from the state at its start
                             self._sample_wind(t_step)
                         if watching:
                             mujoco.mj_getState(model, d, before, full_state)
@@ -681,7 +710,6 @@ class Engine:
             raise
         finally:
             warned.remove()
-            mujoco.set_mjcb_control(None)
             mujoco.set_mjcb_passive(None)
             model.opt.disableflags = flags0
             model.body_mass[bodies] = mass0
