@@ -84,13 +84,21 @@ class Actuator:
         self.half_hyst = 0.5 * math.radians(cfg.hysteresis_width_deg)
         self.bias = math.radians(cfg.bias_deg)
         self.servo = servo_matrices(cfg, period_s)
+        # the same matrices as tuples of floats: the update is a handful of scalar products, which
+        # Python does several times faster than numpy does on arrays of one or two elements
+        if self.servo is not None:
+            ad, bd, cm, dm = self.servo
+            self._ad = tuple(tuple(float(v) for v in row) for row in ad)
+            self._bd = tuple(float(v) for v in bd[:, 0])
+            self._cm = tuple(float(v) for v in cm[0])
+            self._dm = float(dm[0, 0])
         self.reset()
 
     def reset(self) -> None:
         self.queue: deque[float] = deque([0.0] * self.delay_n)
         self.hyst_out = 0.0  # previous output of the hysteresis stage
         self.rate_out = 0.0  # previous output of the rate-limit stage
-        self.x = np.zeros(0 if self.servo is None else self.servo[0].shape[0])
+        self.x: tuple[float, ...] = (0.0,) * (0 if self.servo is None else self.servo[0].shape[0])
         self.delta = 0.0
         self.saturated = 0  # +1 / -1 when the command exceeds what can be delivered
 
@@ -104,9 +112,16 @@ class Actuator:
         return math.copysign(hard, u) if u else hard  # FGActuator: clipmax * sign(input), sign(0) = +1
 
     def _lag(self, c: float) -> float:
-        ad, bd, cm, dm = self.servo
-        out = float(cm[0] @ self.x + dm[0, 0] * c)  # the average over the coming period
-        self.x = ad @ self.x + bd[:, 0] * c
+        x = self.x
+        if len(x) == 1:
+            (x0,) = x
+            out = self._cm[0] * x0 + self._dm * c  # the average over the coming period
+            self.x = (self._ad[0][0] * x0 + self._bd[0] * c,)
+            return out
+        x0, x1 = x
+        (a00, a01), (a10, a11) = self._ad
+        out = (self._cm[0] * x0 + self._cm[1] * x1) + self._dm * c
+        self.x = ((a00 * x0 + a01 * x1) + self._bd[0] * c, (a10 * x0 + a11 * x1) + self._bd[1] * c)
         return out
 
     def _rate_limit(self, c: float) -> float:
@@ -176,6 +191,8 @@ class Sensor:
     def reset(self) -> None:
         cfg = self.cfg
         self.rng = np.random.default_rng(np.random.SeedSequence(cfg.seed))
+        self._block: list[float] = []  # normals drawn ahead, in the stream's order
+        self._next = 0
         self.drift = 0.0
         self.filtered: tuple[float, float] | None = None
         self.queue: deque[tuple[float, float]] = deque()
@@ -188,8 +205,8 @@ class Sensor:
         if self.k % self.every == 0:
             d = math.radians
             if self.k:
-                self.drift += d(cfg.drift_deg_sqrt_s) * math.sqrt(self.dt) * self.rng.standard_normal()
-            n1, n2 = self.rng.standard_normal(2)
+                self.drift += d(cfg.drift_deg_sqrt_s) * math.sqrt(self.dt) * self._normal()
+            n1, n2 = self._normal(), self._normal()
             th = theta_rad + d(cfg.bias_deg) + self.drift + d(cfg.noise_deg) * n1
             q = q_rad_s + d(cfg.rate_bias_deg_s) + d(cfg.rate_noise_deg_s) * n2
             if self.filtered is None:
@@ -205,3 +222,11 @@ class Sensor:
             self.held = out
         self.k += 1
         return self.held
+
+    def _normal(self) -> float:
+        """The stream's next standard normal. Drawn 4096 at a time: numpy's generator gives the
+        same sequence whether its normals are drawn one, two or many per call."""
+        if self._next >= len(self._block):
+            self._block, self._next = self.rng.standard_normal(4096).tolist(), 0
+        self._next += 1
+        return self._block[self._next - 1]

@@ -141,9 +141,17 @@ class Engine:
         #: the flight software: sensor, attitude law, actuator and throttle law (mpbft_mj.gnc)
         self.computer = FlightComputer(scenarios if self.n > 1 else scenarios[0])
         sim = scenarios[0].sim
-        self.winds = [(i, Wind(s.wind, reference_area_m2=s.vehicle.reference_area_m2, dt_s=sim.physics_dt_s,
-                               n_steps=sim.n_samples * sim.substeps))
-                      for i, s in enumerate(scenarios) if s.wind.enabled]
+        #: the windy vehicles' indices, and their wind over lanes (one Wind for all of them)
+        self.windy = [i for i, s in enumerate(scenarios) if s.wind.enabled]
+        one = len(self.windy) == 1  # one windy vehicle: its wind over floats
+        self.wind = None if not self.windy else Wind(
+            scenarios[self.windy[0]].wind if one else [scenarios[i].wind for i in self.windy],
+            reference_area_m2=scenarios[self.windy[0]].vehicle.reference_area_m2 if one else
+            [scenarios[i].vehicle.reference_area_m2 for i in self.windy],
+            dt_s=sim.physics_dt_s, n_steps=sim.n_samples * sim.substeps)
+        self._windy_z = np.array([self.rockets[i].altitude_qpos for i in self.windy], dtype=int)
+        self._windy_vz = np.array([self.rockets[i].altitude_dof for i in self.windy], dtype=int)
+        self._all_windy = len(self.windy) == self.n
         self.on_sample = on_sample
         self.channels = None if channels is None else tuple(channels)
         self.recorder = Recorder(0, self.n, self.channels)
@@ -169,9 +177,10 @@ class Engine:
             d.qpos[r.pitch_qpos] = math.radians(s.initial.pitch_deg)
             d.qvel[r.pitch_dof] = math.radians(s.initial.pitch_rate_deg_s)
             d.ctrl[r.thrust_actuator] = s.vehicle.thrust_n
+        self._quat_due: list[int | None] = [None]  # the sample whose quaternion is still to be taken
         self.computer.reset()
-        for _, wind in self.winds:
-            wind.reset()
+        if self.wind is not None:
+            self.wind.reset()
         sim = self.scenarios[0].sim
         self.recorder = Recorder(sim.n_samples, self.n, self.channels)
         self._k = 0
@@ -189,7 +198,7 @@ class Engine:
         self._stopping: set[int] = set()  # vehicles with a sample to stop at
         self._step_start = 0.0
         self._rho = self._density()  # both callbacks use the same lookup
-        self._aero_moment = self._aero() if self.winds else None
+        self._aero_moment = self._aero() if self.windy else None
 
     # -- the plant, read and written as lanes ----------------------------------------------------
 
@@ -362,7 +371,7 @@ class Engine:
     def _aero(self) -> Callable[..., Any]:
         """The wind's pitch moment over lanes (zero for the vehicles flying in still air)."""
         xp, v = self.xp, self._vehicle_lane
-        windy = {i for i, _ in self.winds}
+        windy = set(self.windy)
         half_s = lane([0.5 * s.vehicle.reference_area_m2 if i in windy else 0.0 for i, s in enumerate(self.scenarios)])
         slope = v(lambda s: s.wind.normal_force_slope_per_rad)
         cross = v(lambda s: s.wind.crossflow_drag_coefficient)
@@ -540,7 +549,6 @@ class Engine:
             return [_fly_alone(s) for s in self.scenarios]
 
     def _run(self) -> list[Trace]:
-        self._quat_due: list[int | None] = [None]  # the sample whose quaternion is still to be taken
         self._park: list[RocketModel] = []
         self._initialise()
         passive = self._make_passive()
@@ -551,8 +559,8 @@ class Engine:
         n, sub, period, h = sim.n_samples, sim.substeps, sim.control_period_s, sim.physics_dt_s
         step, forward = mujoco.mj_step, mujoco.mj_forward
         on_sample = self.on_sample
-        winds = self.winds
-        track_step = any(s.disturbances for s in scenarios) or bool(winds)
+        winds = bool(self.windy)
+        track_step = any(s.disturbances for s in scenarios) or winds
         peek = self._accessors()[1]
         # Contact detection costs about a third of a plain RK4 step; it is switched on only once
         # some vehicle's bounding sphere can reach the ground within the next control period.
@@ -733,14 +741,19 @@ class Engine:
         """The air velocity over the physics step starting at ``t_s``, each windy vehicle's from
         its own state at the step's start."""
         d = self.data
-        if self.n == 1:
-            r, wind = self.rockets[0], self.winds[0][1]
-            self._air_x, self._air_z = wind.sample(t_s, d.qpos.item(r.altitude_qpos), d.qvel.item(r.altitude_dof))
+        if len(self.windy) == 1:
+            r = self.rockets[self.windy[0]]
+            wx, wz = self.wind.sample(t_s, d.qpos.item(r.altitude_qpos), d.qvel.item(r.altitude_dof))
+            if self.n == 1:
+                self._air_x, self._air_z = wx, wz
+                return
+        else:
+            wx, wz = self.wind.sample(t_s, d.qpos[self._windy_z], d.qvel[self._windy_vz])
+        if self._all_windy:
+            self._air_x, self._air_z = wx, wz
             return
         ax, az = np.array(self._air_x, dtype=float), np.array(self._air_z, dtype=float)
-        for i, wind in self.winds:
-            r = self.rockets[i]
-            ax[i], az[i] = wind.sample(t_s, d.qpos.item(r.altitude_qpos), d.qvel.item(r.altitude_dof))
+        ax[self.windy], az[self.windy] = wx, wz
         self._air_x, self._air_z = ax, az
 
     # -- touchdown ---------------------------------------------------------------------------

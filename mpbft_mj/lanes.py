@@ -9,9 +9,10 @@ cheaper than numpy's on one element) and on arrays (one numpy call for all vehic
 
 Both backends give bit-identical results lane by lane: IEEE arithmetic is the same in Python and
 numpy; ``where``/``minimum``/``maximum`` select without arithmetic; ``sin``, ``cos`` and ``sqrt``
-agree (numpy uses the C library here, checked in ``tests/test_engine.py``), and ``exp`` and
-``expm1``, where numpy's own SIMD kernels differ from the C library in the last bit, are evaluated
-by the C library element by element on arrays too.
+agree (numpy uses the C library here, checked in ``tests/test_engine.py``), and ``exp``, ``expm1``,
+``log``, ``power`` and ``hypot``, where numpy's own SIMD kernels may differ from the C library in
+the last bit, are evaluated by the C library element by element on arrays too. ``minimum`` and
+``maximum`` follow numpy's rules on floats as well (NaN wins; of two equal values, the second).
 """
 
 from __future__ import annotations
@@ -36,13 +37,21 @@ class Scalar:
     def where(cond: Any, a: Any, b: Any) -> Any:
         return a if cond else b
 
+    # numpy's rules, signed zeros and NaN included: ``b`` unless ``a`` is strictly beyond it or NaN
     @staticmethod
     def minimum(a: float, b: float) -> float:
-        return a if a <= b else b
+        return a if (a < b or a != a) else b
 
     @staticmethod
     def maximum(a: float, b: float) -> float:
-        return a if a >= b else b
+        return a if (a > b or a != a) else b
+
+    @staticmethod
+    def power(x: float, p: float) -> float:
+        return math.pow(x, p)
+
+    log = staticmethod(math.log)
+    hypot = staticmethod(math.hypot)
 
     @staticmethod
     def logical_not(a: Any) -> bool:
@@ -61,6 +70,14 @@ def _elementwise(f):
     return staticmethod(apply)
 
 
+def _elementwise2(f):
+    def apply(x: Any, y: Any) -> Any:
+        x, y = np.broadcast_arrays(np.asarray(x, dtype=float), np.asarray(y, dtype=float))
+        return np.fromiter(map(f, x.ravel().tolist(), y.ravel().tolist()), dtype=float, count=x.size).reshape(x.shape)
+
+    return staticmethod(apply)
+
+
 class Array:
     """The backend of several vehicles: lanes are numpy arrays of one value per vehicle."""
 
@@ -69,6 +86,9 @@ class Array:
     sqrt = staticmethod(np.sqrt)
     exp = _elementwise(math.exp)  # the C library's, as Scalar's (numpy's kernel differs in the last bit)
     expm1 = _elementwise(math.expm1)
+    log = _elementwise(math.log)  # the C library's too (numpy may use its own SIMD kernels)
+    power = _elementwise2(math.pow)
+    hypot = _elementwise2(math.hypot)
     abs = staticmethod(np.abs)
     where = staticmethod(np.where)
     minimum = staticmethod(np.minimum)

@@ -55,7 +55,9 @@ import math
 
 import numpy as np
 
-from .lanes import Scalar
+from typing import Sequence
+
+from .lanes import Scalar, backend, lane
 
 from .params import WindConfig
 
@@ -84,33 +86,98 @@ _FIG7_SIGMA_FT_S = {
 
 
 # --------------------------------------------------------------------------------------------
-# steady wind and gust
+# Every function below is written over lanes (mpbft_mj.lanes): one vehicle's floats or several
+# vehicles' arrays, the same bits lane by lane, so a windy vehicle flies alike alone and in a batch.
+
+_PROFILES = {"uniform": 0, "power": 1, "log": 2}
+
+
+class _Air:
+    """The wind tables of one or several vehicles as lanes."""
+
+    def __init__(self, cfgs: Sequence[WindConfig]) -> None:
+        self.xp = backend(len(cfgs))
+        self.speed = lane([c.speed_m_s for c in cfgs])
+        self.profile = lane([_PROFILES[c.profile] for c in cfgs], int)
+        self.h_ref = lane([c.reference_height_m for c in cfgs])
+        self.alpha = lane([c.shear_exponent for c in cfgs])
+        self.z0 = lane([c.roughness_length_m for c in cfgs])
+        # ln(h_ref / z0), the log profile's denominator (1 for the other profiles: never used)
+        self.log_ref = lane([math.log(c.reference_height_m / c.roughness_length_m) if c.profile == "log" else 1.0
+                             for c in cfgs])
+        self.gust_a = lane([c.gust_amplitude_m_s for c in cfgs])
+        self.gust_t0 = lane([c.gust_start_s for c in cfgs])
+        self.gust_len = lane([c.gust_duration_s for c in cfgs])
+        self.horizontal = lane([c.gust_axis == "horizontal" for c in cfgs], bool)
+
+
+def _steady(air: _Air, height_m):
+    xp = air.xp
+    w = air.speed
+    power = w * xp.power(xp.maximum(height_m, 0.0) / air.h_ref, air.alpha)
+    above = height_m > air.z0
+    log = w * xp.log(xp.where(above, height_m, air.z0) / air.z0) / air.log_ref  # ln 1 = 0 below z0
+    shaped = xp.where(air.profile == 1, power, xp.where(above, log, 0.0))
+    return xp.where((w == 0.0) | (air.profile == 0), w, shaped)
+
+
+def _gust(air: _Air, t_s):
+    xp = air.xp
+    x = (t_s - air.gust_t0) / air.gust_len
+    off = (air.gust_a == 0.0) | (x < 0.0) | (x > 1.0)
+    return xp.where(off, 0.0, 0.5 * air.gust_a * (1.0 - xp.cos(2.0 * math.pi * x)))
 
 
 def steady_speed_m_s(cfg: WindConfig, height_m: float) -> float:
     """The steady horizontal wind at ``height_m`` above the ground, m/s."""
-    w = cfg.speed_m_s
-    if w == 0.0 or cfg.profile == "uniform":
-        return w
-    if cfg.profile == "power":
-        return w * (max(height_m, 0.0) / cfg.reference_height_m) ** cfg.shear_exponent
-    z0 = cfg.roughness_length_m
-    if height_m <= z0:
-        return 0.0
-    return w * math.log(height_m / z0) / math.log(cfg.reference_height_m / z0)
+    return _steady(_Air([cfg]), height_m)
 
 
 def gust_m_s(cfg: WindConfig, t_s: float) -> float:
     """The discrete 1-cos gust at ``t_s``, m/s (0 outside it)."""
-    a = cfg.gust_amplitude_m_s
-    x = (t_s - cfg.gust_start_s) / cfg.gust_duration_s
-    if a == 0.0 or x < 0.0 or x > 1.0:
-        return 0.0
-    return 0.5 * a * (1.0 - math.cos(2.0 * math.pi * x))
+    return _gust(_Air([cfg]), t_s)
 
 
 # --------------------------------------------------------------------------------------------
 # Dryden turbulence
+
+_FIG7_ALT_ARRAY = np.array(_FIG7_ALT_LIST)
+
+
+def _figure7_lanes(xp, rows, h_ft):
+    """Figure 7's sigma at ``h_ft`` (ft/s), linear between its altitudes, held beyond its ends;
+    ``rows`` is each lane's curve (a tuple, or an array of one row per lane)."""
+    alts = _FIG7_ALT_LIST
+    last = len(alts) - 1
+    if xp is Scalar:
+        i = min(max(bisect.bisect_right(alts, h_ft), 1), last)
+        a0, a1, r0, r1, first, final = alts[i - 1], alts[i], rows[i - 1], rows[i], rows[0], rows[last]
+    else:
+        i = np.clip(np.searchsorted(_FIG7_ALT_ARRAY, h_ft, side="right"), 1, last)
+        lanes_ = np.arange(len(i))
+        a0, a1 = _FIG7_ALT_ARRAY[i - 1], _FIG7_ALT_ARRAY[i]
+        r0, r1, first, final = rows[lanes_, i - 1], rows[lanes_, i], rows[:, 0], rows[:, last]
+    f = (h_ft - a0) / (a1 - a0)
+    return xp.where(h_ft <= alts[0], first, xp.where(h_ft >= alts[last], final, r0 + f * (r1 - r0)))
+
+
+def _scales(xp, w20_ft_s, rows, height_m, scale):
+    """``(sigma_u, sigma_w, L_u, L_w)`` over lanes (see :func:`dryden_scales`)."""
+    h = xp.maximum(height_m / FT_M, 10.0)
+    base = 0.177 + 0.000823 * h
+    s_w_low = 0.1 * w20_ft_s
+    s_u_low = s_w_low / xp.power(base, 0.4)
+    l_u_low = h / xp.power(base, 1.2)
+    sigma_hi = _figure7_lanes(xp, rows, h)
+    f = (h - 1000.0) / 1000.0
+    l_mid = 1000.0 + f * 750.0
+    s_mid = 0.1 * w20_ft_s + f * (sigma_hi - 0.1 * w20_ft_s)
+    low, mid = h <= 1000.0, h <= 2000.0
+    l_u = xp.where(low, l_u_low, xp.where(mid, l_mid, 1750.0))
+    l_w = xp.where(low, h, xp.where(mid, l_mid, 1750.0))
+    s_u = xp.where(low, s_u_low, xp.where(mid, s_mid, sigma_hi))
+    s_w = xp.where(low, s_w_low, xp.where(mid, s_mid, sigma_hi))
+    return scale * s_u * FT_M, scale * s_w * FT_M, l_u * FT_M, l_w * FT_M
 
 
 def dryden_scales(intensity: str, height_m: float, scale: float = 1.0) -> tuple[float, float, float, float]:
@@ -118,34 +185,8 @@ def dryden_scales(intensity: str, height_m: float, scale: float = 1.0) -> tuple[
     ground (module docstring), the intensities multiplied by ``scale``."""
     if intensity == "none":
         return 0.0, 0.0, 1.0, 1.0
-    h = max(height_m / FT_M, 10.0)
-    w20 = W20_KT[intensity] * KT_M_S / FT_M  # ft/s
-    if h <= 1000.0:
-        base = 0.177 + 0.000823 * h
-        l_u, l_w = h / base**1.2, h
-        s_w = 0.1 * w20
-        s_u = s_w / base**0.4
-    elif h <= 2000.0:
-        sigma_hi = _figure7_ft_s(intensity, h)
-        f = (h - 1000.0) / 1000.0
-        l_u = l_w = 1000.0 + f * 750.0
-        s_u = s_w = 0.1 * w20 + f * (sigma_hi - 0.1 * w20)
-    else:
-        l_u = l_w = 1750.0
-        s_u = s_w = _figure7_ft_s(intensity, h)
-    return scale * s_u * FT_M, scale * s_w * FT_M, l_u * FT_M, l_w * FT_M
-
-
-def _figure7_ft_s(intensity: str, h_ft: float) -> float:
-    """Figure 7's sigma at ``h_ft``, linear between its altitudes, held beyond its ends."""
-    alts, sig = _FIG7_ALT_LIST, _FIG7_SIGMA_FT_S[EXCEEDANCE[intensity]]
-    if h_ft <= alts[0]:
-        return sig[0]
-    if h_ft >= alts[-1]:
-        return sig[-1]
-    i = bisect.bisect_right(alts, h_ft)
-    f = (h_ft - alts[i - 1]) / (alts[i] - alts[i - 1])
-    return sig[i - 1] + f * (sig[i] - sig[i - 1])
+    return _scales(Scalar, W20_KT[intensity] * KT_M_S / FT_M, _FIG7_SIGMA_FT_S[EXCEEDANCE[intensity]],
+                   height_m, scale)
 
 
 def psd_u(omega_rad_s: np.ndarray, sigma_m_s: float, length_m: float, airspeed_m_s: float) -> np.ndarray:
@@ -160,31 +201,38 @@ def psd_w(omega_rad_s: np.ndarray, sigma_m_s: float, length_m: float, airspeed_m
     return sigma_m_s**2 * (length_m / (math.pi * airspeed_m_s)) * (1.0 + 3.0 * x * x) / (1.0 + x * x) ** 2
 
 
-def _moments(r: float) -> tuple[float, float, float]:
-    """``I_k = int_0^r s^k e^(-2s) ds`` for k = 0, 1, 2, accurate for small ``r`` too."""
-    if r > 0.5:
-        e = math.exp(-2.0 * r)
-        return 0.5 * (1.0 - e), 0.25 - 0.25 * e * (2.0 * r + 1.0), 0.25 - 0.25 * e * (2.0 * r * r + 2.0 * r + 1.0)
+def _moments(xp, r):
+    """``I_k = int_0^r s^k e^(-2s) ds`` for k = 0, 1, 2 over lanes, accurate for small ``r`` too:
+    the closed form above r = 1/2, below it the power series (summed until its terms fall under
+    1e-18 of the sum, lane by lane; the powers of ``r`` by repeated products)."""
+    large = r > 0.5
+    e = xp.exp(-2.0 * r)
+    closed = (0.5 * (1.0 - e), 0.25 - 0.25 * e * (2.0 * r + 1.0), 0.25 - 0.25 * e * (2.0 * r * r + 2.0 * r + 1.0))
     out = []
+    r_pow = r  # r^(k+1)
     for k in range(3):
-        term, total, j = 1.0, 0.0, 0
-        while True:  # sum_j (-2)^j / j! * r^(k+j+1) / (k+j+1)
-            add = term * r ** (k + j + 1) / (k + j + 1)
-            total += add
+        term, total, j = 1.0, 0.0 * r, 0  # term = (-2)^j / j!, the same in every lane
+        active = xp.logical_not(large)
+        rp = r_pow
+        while xp.any(active):  # sum_j (-2)^j / j! * r^(k+j+1) / (k+j+1)
+            add = term * rp / (k + j + 1)
+            total = xp.where(active, total + add, total)
             j += 1
             term *= -2.0 / j
-            if abs(add) < 1e-18 * abs(total) or j > 60:
-                break
-        out.append(total)
+            rp = rp * r
+            active = active & xp.logical_not((xp.abs(add) < 1e-18 * xp.abs(total)) | (j > 60))
+        out.append(xp.where(large, closed[k], total))
+        r_pow = r_pow * r
     return out[0], out[1], out[2]
 
 
 class DrydenTurbulence:
-    """Seeded Dryden gust velocities ``(u_g, w_g)`` (m/s), advanced one step of ``dt_s`` at a time.
+    """Seeded Dryden gust velocities ``(u_g, w_g)`` (m/s), advanced one step of ``dt_s`` at a time,
+    for one vehicle or, over lanes, for several (each with its own intensity, scale and seed).
 
     Args:
-        intensity: ``light``, ``moderate`` or ``severe``.
-        scale: multiplies the intensities.
+        intensity: ``light``, ``moderate`` or ``severe`` (or a sequence, one per vehicle).
+        scale: multiplies the intensities (a float, or a sequence).
         seed: seed of the noise (numpy PCG64); the same seed gives the same turbulence.
         dt_s: the step, s.
         n_steps: how many steps will be taken (the noise is drawn up front, in one call).
@@ -192,58 +240,79 @@ class DrydenTurbulence:
 
     SQRT3 = math.sqrt(3.0)
 
-    def __init__(self, intensity: str, *, scale: float, seed: int, dt_s: float, n_steps: int) -> None:
+    def __init__(self, intensity: "str | Sequence[str]", *, scale: "float | Sequence[float]",
+                 seed: "int | Sequence[int]", dt_s: float, n_steps: int) -> None:
+        one = isinstance(intensity, str)
+        intensities = [intensity] if one else list(intensity)
+        n = len(intensities)
+        scales = [scale] * n if one else list(scale)  # type: ignore[list-item]
+        seeds = [seed] * n if one else list(seed)  # type: ignore[list-item]
+        self.n, self.xp = n, backend(n)
         self.intensity, self.scale, self.seed, self.dt_s = intensity, scale, seed, dt_s
+        self._scale = lane([float(x) for x in scales])
+        self._seeds = [int(x) for x in seeds]
+        self._w20 = lane([W20_KT[i] * KT_M_S / FT_M for i in intensities])
+        rows = [_FIG7_SIGMA_FT_S[EXCEEDANCE[i]] for i in intensities]
+        self._rows = rows[0] if n == 1 else np.array(rows)
         self.n_steps = n_steps
         self.reset()
 
     def reset(self) -> None:
-        self._rng = rng = np.random.Generator(np.random.PCG64(self.seed))
-        start = rng.standard_normal(3)
-        self._noise = rng.standard_normal((max(self.n_steps, 1), 3)).tolist()
-        self._k = 0
+        self._rngs = [np.random.Generator(np.random.PCG64(s)) for s in self._seeds]
+        starts = [rng.standard_normal(3) for rng in self._rngs]
+        self._draw(max(self.n_steps, 1))
         # the stationary state: z_u ~ N(0, 1); (z1, z2) ~ N(0, [[1/2, 1/4], [1/4, 1/4]])
-        self.z_u = float(start[0])
-        self.z1 = math.sqrt(0.5) * float(start[1])
-        self.z2 = 0.5 * self.z1 + math.sqrt(0.125) * float(start[2])
-        self._cache_key: tuple[float, float] | None = None
-        self._sigmas: tuple[float, float] | None = None  # (sigma_u, sigma_w) of the last step, m/s
+        s0, s1, s2 = (lane([float(x[c]) for x in starts]) for c in range(3))
+        self.z_u = s0
+        self.z1 = math.sqrt(0.5) * s1
+        self.z2 = 0.5 * self.z1 + math.sqrt(0.125) * s2
+        self._cache_key = None
+        self._sigmas = None  # (sigma_u, sigma_w) of the last step, m/s
 
-    def _coefficients(self, r_u: float, r_w: float) -> tuple[float, ...]:
-        a_u = math.exp(-r_u)
-        g_u = math.sqrt(-math.expm1(-2.0 * r_u))
-        e = math.exp(-r_w)
-        i0, i1, i2 = _moments(r_w)
-        l11 = math.sqrt(i0)
+    def _draw(self, steps: int) -> None:
+        """The next ``steps`` x 3 normals of each vehicle's stream, drawn in one call each."""
+        blocks = [rng.standard_normal((steps, 3)) for rng in self._rngs]
+        self._noise = blocks[0].tolist() if self.n == 1 else np.stack(blocks, axis=1)  # (steps, N, 3)
+        self._k = 0
+
+    def _coefficients(self, r_u, r_w) -> tuple:
+        xp = self.xp
+        a_u = xp.exp(-r_u)
+        g_u = xp.sqrt(-xp.expm1(-2.0 * r_u))
+        e = xp.exp(-r_w)
+        i0, i1, i2 = _moments(xp, r_w)
+        l11 = xp.sqrt(i0)
         l21 = i1 / l11
-        l22 = math.sqrt(max(i2 - l21 * l21, 0.0))
+        l22 = xp.sqrt(xp.maximum(i2 - l21 * l21, 0.0))
         return a_u, g_u, e, e * r_w, l11, l21, l22
 
-    def step(self, height_m: float, airspeed_m_s: float) -> tuple[float, float]:
+    def step(self, height_m, airspeed_m_s):
         """Advance one step at ``height_m`` and airspeed ``airspeed_m_s``; returns ``(u_g, w_g)``
         at the new time, m/s. Before the first call :meth:`value` gives the ``t = 0`` value."""
-        s_u, s_w, l_u, l_w = dryden_scales(self.intensity, height_m, self.scale)
-        v = max(airspeed_m_s, MIN_AIRSPEED_M_S)
-        key = (v / l_u, v / l_w)
-        if key != self._cache_key:
-            self._cache_key = key
-            self._c = self._coefficients(self.dt_s * key[0], self.dt_s * key[1])
+        xp = self.xp
+        s_u, s_w, l_u, l_w = _scales(xp, self._w20, self._rows, height_m, self._scale)
+        v = xp.maximum(airspeed_m_s, MIN_AIRSPEED_M_S)
+        r_u, r_w = self.dt_s * (v / l_u), self.dt_s * (v / l_w)
+        if self.n > 1 or (r_u, r_w) != self._cache_key:  # one vehicle: the same air, the same numbers
+            self._cache_key = (r_u, r_w)
+            self._c = self._coefficients(r_u, r_w)
         a_u, g_u, e, er, l11, l21, l22 = self._c
-        if self._k >= len(self._noise):  # more steps than planned: the same stream goes on
-            self._noise, self._k = self._rng.standard_normal((max(self.n_steps, 1024), 3)).tolist(), 0
+        if self._k >= len(self._noise):  # more steps than planned: the same streams go on
+            self._draw(max(self.n_steps, 1024))
         n = self._noise[self._k]
         self._k += 1
-        self.z_u = a_u * self.z_u + g_u * n[0]
-        z1 = e * self.z1 + l11 * n[1]
-        self.z2 = er * self.z1 + e * self.z2 + l21 * n[1] + l22 * n[2]
+        n0, n1, n2 = (n[0], n[1], n[2]) if self.n == 1 else (n[:, 0], n[:, 1], n[:, 2])
+        self.z_u = a_u * self.z_u + g_u * n0
+        z1 = e * self.z1 + l11 * n1
+        self.z2 = er * self.z1 + e * self.z2 + l21 * n1 + l22 * n2
         self.z1 = z1
         self._sigmas = (s_u, s_w)
-        return self.value(height_m)
+        return s_u * self.z_u, s_w * (self.SQRT3 * self.z1 + (1.0 - self.SQRT3) * self.z2)
 
-    def value(self, height_m: float | None = None) -> tuple[float, float]:
+    def value(self, height_m=None):
         """``(u_g, w_g)`` now, m/s (with the intensities of the last step, or of ``height_m``)."""
         if height_m is not None or self._sigmas is None:
-            s_u, s_w, _, _ = dryden_scales(self.intensity, height_m or 0.0, self.scale)
+            s_u, s_w, _, _ = _scales(self.xp, self._w20, self._rows, 0.0 if height_m is None else height_m, self._scale)
         else:
             s_u, s_w = self._sigmas
         return s_u * self.z_u, s_w * (self.SQRT3 * self.z1 + (1.0 - self.SQRT3) * self.z2)
@@ -254,20 +323,35 @@ class DrydenTurbulence:
 
 
 class Wind:
-    """The wind of a :class:`WindConfig` as the flight sees it, one physics step at a time.
+    """The wind of a :class:`WindConfig` (or of several vehicles' configs, over lanes) as the
+    flight sees it, one physics step at a time.
 
     :meth:`sample` gives the air velocity ``(w_x, w_z)`` (m/s, world frame) at the start of a
     step; the loop holds it over the step. :meth:`pitch_moment_n_m` is the aerodynamic moment for
-    a pitch, vertical speed and air density.
+    a pitch, vertical speed and air density (one vehicle).
     """
 
-    def __init__(self, cfg: WindConfig, *, reference_area_m2: float, dt_s: float, n_steps: int) -> None:
-        self.cfg = cfg
-        self.half_s = 0.5 * reference_area_m2
+    def __init__(self, cfg: "WindConfig | Sequence[WindConfig]", *, reference_area_m2: "float | Sequence[float]",
+                 dt_s: float, n_steps: int) -> None:
+        cfgs = [cfg] if isinstance(cfg, WindConfig) else list(cfg)
+        areas = [reference_area_m2] * len(cfgs) if isinstance(reference_area_m2, (int, float)) else list(reference_area_m2)
+        self.cfg = cfgs[0]
+        self.n, self.xp = len(cfgs), backend(len(cfgs))
+        self.half_s = 0.5 * areas[0]
+        self._air = _Air(cfgs)
+        # the vehicles with turbulence (indices into the lanes) and their Dryden lanes
+        self._rough = [i for i, c in enumerate(cfgs) if c.turbulence != "none" and c.turbulence_scale > 0.0]
         self.turbulence = None
-        if cfg.turbulence != "none" and cfg.turbulence_scale > 0.0:
-            self.turbulence = DrydenTurbulence(cfg.turbulence, scale=cfg.turbulence_scale, seed=cfg.seed,
-                                               dt_s=dt_s, n_steps=n_steps)
+        if self._rough:
+            pick = [cfgs[i] for i in self._rough]
+            if self.n == 1:
+                self.turbulence = DrydenTurbulence(pick[0].turbulence, scale=pick[0].turbulence_scale,
+                                                   seed=pick[0].seed, dt_s=dt_s, n_steps=n_steps)
+            else:
+                self.turbulence = DrydenTurbulence([c.turbulence for c in pick], scale=[c.turbulence_scale for c in pick],
+                                                   seed=[c.seed for c in pick], dt_s=dt_s, n_steps=n_steps)
+        self._all_rough = len(self._rough) == self.n
+        self._rough_index = np.array(self._rough, dtype=int)
         self._started = False
 
     def reset(self) -> None:
@@ -275,25 +359,26 @@ class Wind:
             self.turbulence.reset()
         self._started = False
 
-    def sample(self, t_s: float, height_m: float, vertical_speed_m_s: float) -> tuple[float, float]:
+    def sample(self, t_s: float, height_m, vertical_speed_m_s):
         """Air velocity ``(w_x, w_z)`` at the start of the step beginning at ``t_s``, m/s."""
-        cfg = self.cfg
-        wx = mean = steady_speed_m_s(cfg, height_m)
-        wz = 0.0
-        g = gust_m_s(cfg, t_s)
-        if cfg.gust_axis == "horizontal":
-            wx += g
-        else:
-            wz += g
+        air, xp = self._air, self.xp
+        wx = mean = _steady(air, height_m)
+        g = _gust(air, t_s)
+        wx, wz = xp.where(air.horizontal, wx + g, wx), xp.where(air.horizontal, 0.0, 0.0 + g)
         if self.turbulence is not None:
+            pick = (lambda x: x) if self._all_rough else (lambda x: x[self._rough_index])
             if self._started:  # the first step starts from the stationary state drawn at t = 0
                 # Taylor's frozen field moves past at the vehicle's speed relative to the mean wind
-                ug, wg = self.turbulence.step(height_m, math.hypot(mean, vertical_speed_m_s))
+                ug, wg = self.turbulence.step(pick(height_m), xp.hypot(pick(mean), pick(vertical_speed_m_s)))
             else:
                 self._started = True
-                ug, wg = self.turbulence.value(height_m)
-            wx += ug
-            wz += wg
+                ug, wg = self.turbulence.value(pick(height_m))
+            if self._all_rough:
+                wx, wz = wx + ug, wz + wg
+            else:
+                wx, wz = wx.copy(), wz.copy()
+                wx[self._rough_index] += ug
+                wz[self._rough_index] += wg
         return wx, wz
 
     def pitch_moment_n_m(self, theta_rad: float, vz_m_s: float, wx_m_s: float, wz_m_s: float,

@@ -100,6 +100,26 @@ def test_sensor_noise_statistics_seed_and_flat_spectrum():
     assert max(bands) / min(bands) < 1.1
 
 
+def test_sensor_noise_is_the_seeded_stream_drawn_one_at_a_time():
+    # The sensor draws its normals in blocks (speed); the values must be those of drawing each
+    # one when needed: drift (after the first sample), then pitch and rate noise, per sample.
+    cfg = SensorConfig(enabled=True, noise_deg=0.2, rate_noise_deg_s=0.3, drift_deg_sqrt_s=0.1, seed=9)
+    s = Sensor(cfg, T)
+    got = [s.measure(0.0, 0.0) for _ in range(5000)]  # more than one block of 4096 normals
+    rng = np.random.default_rng(np.random.SeedSequence(9))
+    drift, want, f = 0.0, [], None
+    for k in range(5000):
+        if k:
+            drift += math.radians(0.1) * math.sqrt(T) * rng.standard_normal()
+        n1, n2 = rng.standard_normal(2)
+        # the sensor's own arithmetic: true value + bias + drift + noise (true value and biases
+        # 0), then its (here unit-gain) filter step f + 1 (x - f)
+        x = (0.0 + 0.0 + drift + math.radians(0.2) * n1, 0.0 + 0.0 + math.radians(0.3) * n2)
+        f = x if f is None else (f[0] + 1.0 * (x[0] - f[0]), f[1] + 1.0 * (x[1] - f[1]))
+        want.append(f)
+    assert got == want
+
+
 def test_sensor_quantisation_bias_and_sample_rate():
     s = Sensor(SensorConfig(enabled=True, quantisation_deg=0.1, bias_deg=0.03, sample_period_s=0.005), T)
     vals = [s.measure(math.radians(1.234 + 0.001 * k), 0.0)[0] for k in range(20)]

@@ -87,6 +87,17 @@ def test_the_two_backends_agree_bit_for_bit():
         single = np.array([getattr(lanes.Scalar, name)(float(v)) for v in x])
         assert np.array_equal(batch, single), f"lanes.Array.{name} differs from lanes.Scalar.{name}"
     assert np.array_equal(arr.sqrt(np.abs(x)), [lanes.Scalar.sqrt(abs(float(v))) for v in x])
+    pos, y = np.abs(x) + 1e-3, np.random.default_rng(1).uniform(-2.0, 2.0, x.size)
+    assert np.array_equal(arr.log(pos), [lanes.Scalar.log(float(v)) for v in pos])
+    assert np.array_equal(arr.power(pos, y), [lanes.Scalar.power(float(a), float(b)) for a, b in zip(pos, y)])
+    assert np.array_equal(arr.hypot(x, y), [lanes.Scalar.hypot(float(a), float(b)) for a, b in zip(x, y)])
+    # minimum / maximum: numpy's rules on floats, signed zeros and NaN included
+    a = np.array([-0.0, 0.0, np.nan, 1.0, np.nan, 2.0, -3.0])
+    b = np.array([0.0, -0.0, 1.0, np.nan, np.nan, 1.0, 4.0])
+    for f in ("minimum", "maximum"):
+        want = getattr(arr, f)(a, b)
+        got = np.array([getattr(lanes.Scalar, f)(float(u), float(v)) for u, v in zip(a, b)])
+        assert np.array_equal(want, got, equal_nan=True) and np.array_equal(np.signbit(want), np.signbit(got)), f
     c = x > 0.5
     assert np.array_equal(arr.where(c, x, -x), [lanes.Scalar.where(bool(ci), v, -v) for ci, v in zip(c, x)])
     assert np.array_equal(lanes.clip(arr, x, -1.0, 2.0), [lanes.clip(lanes.Scalar, float(v), -1.0, 2.0) for v in x])
@@ -180,6 +191,29 @@ def test_a_dispersed_set_flown_as_one_batch_equals_each_flown_alone(case):
     if case == "windy landing with devices":
         assert sum("touchdown" in tr.events for tr in batch) >= 190  # the contact phase is compared
         assert len({len(tr.t_s) for tr in batch}) > 10  # each run ended at its own sample
+
+
+def test_mixed_winds_in_one_batch_each_fly_as_they_do_alone():
+    # The wind is one object over the windy vehicles' lanes: profiles, gust axes, turbulence
+    # intensities, scales and seeds all differ from lane to lane, some vehicles fly in still air,
+    # one with a gust only; each must fly exactly as it does alone.
+    rng = np.random.default_rng(3)
+    profiles, intensities = ("uniform", "power", "log"), ("none", "light", "moderate", "severe")
+    scenarios = []
+    for i in range(24):
+        values = {"simulation.duration_s": 2.0, "wind.enabled": i % 6 != 5,
+                  "wind.profile": profiles[i % 3], "wind.speed_m_s": float(rng.uniform(-9.0, 12.0)),
+                  "wind.turbulence": intensities[i % 4], "wind.turbulence_scale": float(rng.uniform(0.5, 2.0)),
+                  "wind.seed": int(rng.integers(10_000)), "wind.gust_amplitude_m_s": float(rng.uniform(0.0, 6.0)),
+                  "wind.gust_start_s": float(rng.uniform(0.1, 1.0)), "wind.gust_duration_s": float(rng.uniform(0.2, 1.0)),
+                  "wind.gust_axis": ("horizontal", "vertical")[i % 2],
+                  "initial.altitude_m": float(rng.uniform(5.0, 1500.0))}
+        scenarios.append(mp.load_scenario("pitch-step").with_values(values))
+    batch = Engine(scenarios).run()
+    for i, sc in enumerate(scenarios):
+        alone = _alone(sc)
+        assert not _differences(batch[i], alone), (i, _differences(batch[i], alone))
+    assert sum(float(np.std(tr.wind_z_m_s)) > 0 for tr in batch) >= 12  # turbulence and gusts flew
 
 
 def test_a_mujoco_warning_in_a_batch_flies_its_vehicles_alone():
