@@ -34,12 +34,14 @@ first-order lag, a delay of whole sensor samples, and quantisation, in that orde
 from __future__ import annotations
 
 import math
-from collections import deque
+from typing import Any, Sequence
 
 import numpy as np
 from scipy.linalg import expm
 
+from .lanes import Scalar, backend, lane
 from .params import ActuatorConfig, SensorConfig
+
 
 def servo_matrices(cfg: ActuatorConfig, period_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray] | None:
     """The servo's linear dynamics over one control period with its input held, exactly:
@@ -69,164 +71,305 @@ def servo_matrices(cfg: ActuatorConfig, period_s: float) -> tuple[np.ndarray, np
 #: Hard-over angle without a position limit, rad.
 HARDOVER_DEFAULT_RAD = math.radians(10.0)
 
+_FAILURES = {"none": 0, "zero": 1, "hardover": 2, "stuck": 3}
+
 
 class Actuator:
-    """The servo of :class:`ActuatorConfig`, sampled at ``period_s``. Call :meth:`update` once per
-    control sample with the command (rad); it returns the gimbal angle (rad) for the next period."""
+    """The servo of :class:`ActuatorConfig`, sampled at ``period_s``, for one vehicle or, over
+    lanes (:mod:`mpbft_mj.lanes`), for several (a sequence of configs, one per vehicle). Call
+    :meth:`update` once per control sample with the command (rad); it returns the gimbal angle
+    (rad) for the next period. Each stage acts only in the lanes configured for it; the others
+    pass the value through untouched."""
 
-    def __init__(self, cfg: ActuatorConfig, period_s: float) -> None:
-        self.cfg = cfg
+    def __init__(self, cfg: "ActuatorConfig | Sequence[ActuatorConfig]", period_s: float) -> None:
+        cfgs = [cfg] if isinstance(cfg, ActuatorConfig) else list(cfg)
+        self.cfg = cfgs[0]
+        self.n, xp = len(cfgs), backend(len(cfgs))
+        self.xp = xp
         self.period_s = period_s
-        self.delay_n = int(round(cfg.delay_s / period_s))
-        self.rate = math.radians(cfg.rate_limit_deg_s) * period_s if cfg.rate_limit_deg_s > 0 else math.inf
-        self.limit = math.radians(cfg.position_limit_deg) if cfg.position_limit_deg > 0 else math.inf
-        self.half_dead = 0.5 * math.radians(cfg.deadband_width_deg)
-        self.half_hyst = 0.5 * math.radians(cfg.hysteresis_width_deg)
-        self.bias = math.radians(cfg.bias_deg)
-        self.servo = servo_matrices(cfg, period_s)
-        # the same matrices as tuples of floats: the update is a handful of scalar products, which
-        # Python does several times faster than numpy does on arrays of one or two elements
-        if self.servo is not None:
-            ad, bd, cm, dm = self.servo
-            self._ad = tuple(tuple(float(v) for v in row) for row in ad)
-            self._bd = tuple(float(v) for v in bd[:, 0])
-            self._cm = tuple(float(v) for v in cm[0])
-            self._dm = float(dm[0, 0])
+        delays = [int(round(c.delay_s / period_s)) for c in cfgs]
+        self.delay_n = delays[0] if self.n == 1 else max(delays)
+        self._delays = lane(delays, int)
+        self._has_delay = any(delays)
+        rates = [math.radians(c.rate_limit_deg_s) * period_s if c.rate_limit_deg_s > 0 else math.inf for c in cfgs]
+        self.rate = lane(rates)
+        self._has_rate, self._rate_lanes = any(r != math.inf for r in rates), lane([r != math.inf for r in rates], bool)
+        limits = [math.radians(c.position_limit_deg) if c.position_limit_deg > 0 else math.inf for c in cfgs]
+        self.limit = lane(limits)
+        self._hard = lane([x if math.isfinite(x) else HARDOVER_DEFAULT_RAD for x in limits])
+        self.half_dead = lane([0.5 * math.radians(c.deadband_width_deg) for c in cfgs])
+        self.half_hyst = lane([0.5 * math.radians(c.hysteresis_width_deg) for c in cfgs])
+        self._has_dead = any(c.deadband_width_deg for c in cfgs)
+        self._has_hyst = any(c.hysteresis_width_deg for c in cfgs)
+        self.bias = lane([math.radians(c.bias_deg) for c in cfgs])
+        self._zero = lane([0.0] * self.n)
+        self._failure = lane([_FAILURES[c.failure] for c in cfgs], int)
+        self._failure_time = lane([c.failure_time_s for c in cfgs])
+        self._can_fail = any(c.failure != "none" for c in cfgs)
+        # the servo of each lane (order 0: none, 1: lag, 2: second order), its matrices as lanes
+        servos = [servo_matrices(c, period_s) for c in cfgs]
+        self.servo = servos[0] if self.n == 1 else None
+        self._order = lane([0 if sv is None else sv[0].shape[0] for sv in servos], int)
+        self._orders = {0 if sv is None else sv[0].shape[0] for sv in servos}
+
+        def entry(get: Any) -> Any:
+            return lane([0.0 if sv is None else float(get(sv)) for sv in servos])
+
+        def pick(sv: Any, m: int, i: int, j: int) -> float:
+            a = sv[m]
+            return a[i, j] if a.shape[0] > i and a.shape[1] > j else 0.0
+
+        self._ad = [[entry(lambda sv, i=i, j=j: pick(sv, 0, i, j)) for j in range(2)] for i in range(2)]
+        self._bd = [entry(lambda sv, i=i: pick(sv, 1, i, 0)) for i in range(2)]
+        self._cm = [entry(lambda sv, j=j: pick(sv, 2, 0, j)) for j in range(2)]
+        self._dm = entry(lambda sv: sv[3][0, 0])
         self.reset()
 
     def reset(self) -> None:
-        self.queue: deque[float] = deque([0.0] * self.delay_n)
-        self.hyst_out = 0.0  # previous output of the hysteresis stage
-        self.rate_out = 0.0  # previous output of the rate-limit stage
-        self.x: tuple[float, ...] = (0.0,) * (0 if self.servo is None else self.servo[0].shape[0])
-        self.delta = 0.0
-        self.saturated = 0  # +1 / -1 when the command exceeds what can be delivered
+        zero = self._zero
+        n_hist = self.delay_n + 1
+        self._hist = [0.0] * n_hist if self.n == 1 else np.zeros((n_hist, self.n))  # the delay line
+        self._calls = 0 * self._delays  # updates taken (a stuck lane takes none)
+        self.hyst_out = zero  # previous output of the hysteresis stage
+        self.rate_out = zero  # previous output of the rate-limit stage
+        self.x = (zero, zero)  # the servo's state (second component used by second-order servos)
+        self.delta = zero
+        self.saturated = 0 if self.n == 1 else np.zeros(self.n)  # +1 / -1 when the command exceeds what can be delivered
 
-    # -- the stages, in FGActuator's order -----------------------------------------------------
+    # -- the stages, in FGActuator's order, over lanes ----------------------------------------
 
-    def _fail(self, t_s: float, u: float) -> float:
-        cfg = self.cfg
-        if cfg.failure == "zero":
-            return 0.0
-        hard = self.limit if math.isfinite(self.limit) else HARDOVER_DEFAULT_RAD
-        return math.copysign(hard, u) if u else hard  # FGActuator: clipmax * sign(input), sign(0) = +1
+    def _fail(self, failure: Any, u: Any) -> Any:
+        xp = self.xp
+        hard = xp.where(u != 0.0, _copysign(xp, self._hard, u), self._hard)  # FGActuator: clipmax * sign(input), sign(0) = +1
+        return xp.where(failure == 1, 0.0, xp.where(failure == 2, hard, u))
 
-    def _lag(self, c: float) -> float:
-        x = self.x
-        if len(x) == 1:
-            (x0,) = x
-            out = self._cm[0] * x0 + self._dm * c  # the average over the coming period
-            self.x = (self._ad[0][0] * x0 + self._bd[0] * c,)
-            return out
-        x0, x1 = x
+    def _delay(self, c: Any, moving: Any) -> Any:
+        """The value ``delay`` updates ago (0 before there was one)."""
+        n_hist = self.delay_n + 1
+        if self.n == 1:
+            if not moving:
+                return c
+            self._hist[self._calls % n_hist] = c
+            return self._hist[(self._calls - self._delays) % n_hist]
+        lanes_ = np.arange(self.n)
+        write = self._calls % n_hist
+        hist = self._hist
+        hist[write, lanes_] = np.where(moving, c, hist[write, lanes_])
+        return hist[(self._calls - self._delays) % n_hist, lanes_]
+
+    def _lag(self, c: Any) -> tuple[Any, tuple[Any, Any]]:
+        """The servo's average angle over the coming period, and its next state."""
+        xp = self.xp
+        x0, x1 = self.x
         (a00, a01), (a10, a11) = self._ad
-        out = (self._cm[0] * x0 + self._cm[1] * x1) + self._dm * c
-        self.x = ((a00 * x0 + a01 * x1) + self._bd[0] * c, (a10 * x0 + a11 * x1) + self._bd[1] * c)
-        return out
+        (b0, b1), (c0, c1), dm = self._bd, self._cm, self._dm
+        order = self._order
+        out = c
+        x = (x0, x1)
+        if 1 in self._orders:
+            first = order == 1
+            out = xp.where(first, c0 * x0 + dm * c, out)
+            x = (xp.where(first, a00 * x0 + b0 * c, x[0]), x[1])
+        if 2 in self._orders:
+            second = order == 2
+            out = xp.where(second, (c0 * x0 + c1 * x1) + dm * c, out)
+            x = (xp.where(second, (a00 * x0 + a01 * x1) + b0 * c, x[0]),
+                 xp.where(second, (a10 * x0 + a11 * x1) + b1 * c, x[1]))
+        return out, x
 
-    def _rate_limit(self, c: float) -> float:
+    def _rate_limit(self, c: Any) -> Any:
+        xp = self.xp
         step = c - self.rate_out
-        if abs(step) > self.rate:
-            c = self.rate_out + math.copysign(self.rate, step)
-        self.rate_out = c
-        return c
+        return xp.where(xp.abs(step) > self.rate, self.rate_out + _copysign(xp, self.rate, step), c)
 
-    def _deadband(self, c: float) -> float:
-        if c < -self.half_dead:
-            return c + self.half_dead
-        if c > self.half_dead:
-            return c - self.half_dead
-        return 0.0
+    def _deadband(self, c: Any) -> Any:
+        xp, h = self.xp, self.half_dead
+        return xp.where(c < -h, c + h, xp.where(c > h, c - h, 0.0))
 
-    def _hysteresis(self, c: float) -> float:
-        if c > self.hyst_out:
-            self.hyst_out = max(self.hyst_out, c - self.half_hyst)
-        elif c < self.hyst_out:
-            self.hyst_out = min(self.hyst_out, c + self.half_hyst)
-        return self.hyst_out
+    def _hysteresis(self, c: Any) -> Any:
+        xp, prev, h = self.xp, self.hyst_out, self.half_hyst
+        return xp.where(c > prev, xp.maximum(prev, c - h), xp.where(c < prev, xp.minimum(prev, c + h), prev))
 
-    def _delay(self, c: float) -> float:
-        self.queue.append(c)
-        return self.queue.popleft()
-
-    def update(self, t_s: float, u_rad: float) -> float:
-        cfg = self.cfg
-        failed = cfg.failure != "none" and t_s >= cfg.failure_time_s
-        if failed and cfg.failure == "stuck":
-            self.saturated = 0
-            return self.delta
-        c = self._fail(t_s, u_rad) if failed else u_rad
-        if self.delay_n:
-            c = self._delay(c)
-        if self.servo is not None:
-            c = self._lag(c)
-        cut = 0.0  # what the rate limit and the clip took away, in the command's direction
-        if self.rate != math.inf:
+    def update(self, t_s: float, u_rad: Any) -> Any:
+        xp = self.xp
+        stuck = moving = None
+        c = u_rad
+        if self._can_fail:
+            failed = (self._failure != 0) & (t_s >= self._failure_time)
+            failure = xp.where(failed, self._failure, 0)
+            stuck = failure == 3
+            if self.n == 1 and stuck:
+                self.saturated = 0
+                return self.delta
+            moving = xp.logical_not(stuck)
+            c = self._fail(failure, u_rad)
+        if self._has_delay:
+            c = self._delay(c, True if moving is None else moving)
+        x = self.x
+        if self._orders != {0}:
+            c, x = self._lag(c)
+        cut = self._zero  # what the rate limit and the clip took away, in the command's direction
+        rate_out = self.rate_out
+        if self._has_rate:
             before = c
             c = self._rate_limit(c)
-            cut += before - c
-        if self.half_dead:
-            c = self._deadband(c)
-        if self.half_hyst:
-            c = self._hysteresis(c)
-        c += self.bias
-        clipped = min(max(c, -self.limit), self.limit)
-        cut += c - clipped
-        self.saturated = 0 if abs(cut) <= 1e-15 else (1 if cut > 0 else -1)
+            cut = xp.where(self._rate_lanes, cut + (before - c), cut)
+            rate_out = xp.where(self._rate_lanes, c, rate_out)
+        if self._has_dead:
+            c = xp.where(self.half_dead != 0.0, self._deadband(c), c)
+        hyst_out = self.hyst_out
+        if self._has_hyst:
+            hyst_out = xp.where(self.half_hyst != 0.0, self._hysteresis(c), hyst_out)
+            c = xp.where(self.half_hyst != 0.0, hyst_out, c)
+        c = c + self.bias
+        clipped = xp.minimum(xp.maximum(c, -self.limit), self.limit)
+        cut = cut + (c - clipped)
+        saturated = xp.where(xp.abs(cut) <= 1e-15, 0, xp.where(cut > 0, 1, -1))
+        if stuck is not None and self.n > 1:  # stuck lanes: the previous output, nothing moves
+            keep = stuck
+            clipped = np.where(keep, self.delta, clipped)
+            saturated = np.where(keep, 0, saturated)
+            x = (np.where(keep, self.x[0], x[0]), np.where(keep, self.x[1], x[1]))
+            rate_out = np.where(keep, self.rate_out, rate_out)
+            hyst_out = np.where(keep, self.hyst_out, hyst_out)
+        if self._has_delay:
+            self._calls = self._calls + (1 if moving is None else moving.astype(int) if self.n > 1 else int(moving))
+        self.x, self.rate_out, self.hyst_out = x, rate_out, hyst_out
+        self.saturated = saturated
         self.delta = clipped
         return clipped
 
 
-class Sensor:
-    """The sensor of :class:`SensorConfig`, called at every control sample (period ``period_s``)."""
+def _copysign(xp: Any, magnitude: Any, sign: Any) -> Any:
+    return math.copysign(magnitude, sign) if xp is Scalar else np.copysign(magnitude, sign)
 
-    def __init__(self, cfg: SensorConfig, period_s: float) -> None:
-        self.cfg = cfg
-        self.every = cfg.periods_per_sample(period_s)
-        self.dt = self.every * period_s
-        self.delay_n = int(round(cfg.delay_s / self.dt))
-        self.alpha = -math.expm1(-self.dt / cfg.lag_s) if cfg.lag_s > 0 else 1.0
+
+class Sensor:
+    """The sensor of :class:`SensorConfig`, called at every control sample (period ``period_s``),
+    for one vehicle or, over lanes, for several (a sequence of configs, one per vehicle; each with
+    its own sample period, seed, and delay)."""
+
+    #: normals drawn at a time from each lane's stream (numpy gives the same sequence whether
+    #: they are drawn one, two or many per call)
+    BLOCK = 4096
+
+    def __init__(self, cfg: "SensorConfig | Sequence[SensorConfig]", period_s: float) -> None:
+        cfgs = [cfg] if isinstance(cfg, SensorConfig) else list(cfg)
+        self.cfg = cfgs[0]
+        self.n, self.xp = len(cfgs), backend(len(cfgs))
+        d = math.radians
+        every = [c.periods_per_sample(period_s) for c in cfgs]
+        self.every = lane(every, int)
+        dts = [e * period_s for e in every]
+        self.dt = lane(dts)
+        delays = [int(round(c.delay_s / dt)) for c, dt in zip(cfgs, dts)]
+        self.delay_n = delays[0] if self.n == 1 else max(delays)
+        self._delays = lane(delays, int)
+        self.alpha = lane([-math.expm1(-dt / c.lag_s) if c.lag_s > 0 else 1.0 for c, dt in zip(cfgs, dts)])
+        self._bias = lane([d(c.bias_deg) for c in cfgs])
+        self._rate_bias = lane([d(c.rate_bias_deg_s) for c in cfgs])
+        self._noise = lane([d(c.noise_deg) for c in cfgs])
+        self._rate_noise = lane([d(c.rate_noise_deg_s) for c in cfgs])
+        self._drift_step = lane([d(c.drift_deg_sqrt_s) * math.sqrt(dt) for c, dt in zip(cfgs, dts)])
+        self._quantum = lane([d(c.quantisation_deg) if c.quantisation_deg > 0 else 0.0 for c in cfgs])
+        self._quantised = any(c.quantisation_deg > 0 for c in cfgs)
+        self._seeds = [c.seed for c in cfgs]
         self.reset()
 
     def reset(self) -> None:
-        cfg = self.cfg
-        self.rng = np.random.default_rng(np.random.SeedSequence(cfg.seed))
-        self._block: list[float] = []  # normals drawn ahead, in the stream's order
-        self._next = 0
-        self.drift = 0.0
-        self.filtered: tuple[float, float] | None = None
-        self.queue: deque[tuple[float, float]] = deque()
-        self.held = (0.0, 0.0)
+        self.rngs = [np.random.default_rng(np.random.SeedSequence(s)) for s in self._seeds]
+        self.rng = self.rngs[0]
+        zero = lane([0.0] * self.n)
+        if self.n == 1:
+            self._block, self._next = [], 0
+        else:  # row i: lane i's normals drawn ahead; the first _have[i] are real, _next[i] read
+            self._block = np.empty((self.n, 0))
+            self._next = np.zeros(self.n, dtype=int)
+            self._have = np.zeros(self.n, dtype=int)
+        self.drift = zero
+        self.filtered: Any = None  # (pitch, rate) after the lag; None before the first sample
+        self._samples = 0 * self._delays  # sensor samples taken
+        n_hist = self.delay_n + 1
+        self._hist = [(0.0, 0.0)] * n_hist if self.n == 1 else np.zeros((2, n_hist, self.n))
+        self.held = (zero, zero)
         self.k = 0
 
-    def measure(self, theta_rad: float, q_rad_s: float) -> tuple[float, float]:
+    def _normals(self, count: Any, sampling: Any) -> list:
+        """``count`` (lanes: 2 or 3) next normals of each sampling lane's stream, in its order."""
+        if self.n == 1:
+            if self._next + count > len(self._block):
+                self._block = self._block[self._next:] + self.rng.standard_normal(self.BLOCK).tolist()
+                self._next = 0
+            out = self._block[self._next:self._next + count]
+            self._next += count
+            return out
+        need = sampling & (self._next + 3 > self._have)
+        if need.any():  # each lane keeps its unread normals; the short ones draw their next block
+            rows = []
+            for i in range(self.n):
+                rest = self._block[i, self._next[i]:self._have[i]]
+                rows.append(np.concatenate([rest, self.rngs[i].standard_normal(self.BLOCK)]) if need[i] else rest)
+            self._have = np.array([len(r) for r in rows])
+            self._block = np.zeros((self.n, int(self._have.max())))
+            for i, r in enumerate(rows):
+                self._block[i, :len(r)] = r
+            self._next = np.zeros(self.n, dtype=int)
+        lanes_ = np.arange(self.n)
+        cols = [self._block[lanes_, np.minimum(self._next + j, self._block.shape[1] - 1)] for j in range(3)]
+        self._next = self._next + np.where(sampling, count, 0)
+        return cols
+
+    def measure(self, theta_rad: Any, q_rad_s: Any) -> tuple[Any, Any]:
         """Measured (pitch rad, rate rad/s) for this control sample."""
-        cfg = self.cfg
-        if self.k % self.every == 0:
-            d = math.radians
-            if self.k:
-                self.drift += d(cfg.drift_deg_sqrt_s) * math.sqrt(self.dt) * self._normal()
-            n1, n2 = self._normal(), self._normal()
-            th = theta_rad + d(cfg.bias_deg) + self.drift + d(cfg.noise_deg) * n1
-            q = q_rad_s + d(cfg.rate_bias_deg_s) + d(cfg.rate_noise_deg_s) * n2
-            if self.filtered is None:
-                self.filtered = (th, q)
-            else:
-                f = self.filtered
-                self.filtered = (f[0] + self.alpha * (th - f[0]), f[1] + self.alpha * (q - f[1]))
-            self.queue.append(self.filtered)
-            out = self.queue.popleft() if len(self.queue) > self.delay_n else self.queue[0]
-            if cfg.quantisation_deg > 0:
-                step = d(cfg.quantisation_deg)
+        xp = self.xp
+        sampling = (self.k % self.every) == 0
+        if self.n == 1 and not sampling:
+            self.k += 1
+            return self.held
+        first = self.k == 0
+        if self.n == 1:
+            draws = self._normals(2 if first else 3, True)
+            n0, n1, n2 = (0.0, *draws) if first else draws
+            if not first:
+                self.drift = self.drift + self._drift_step * n0
+        else:
+            count = np.where(self._samples == 0, 2, 3)
+            c0, c1, c2 = self._normals(count, sampling)
+            later = self._samples > 0  # the drift moves from the second sample on
+            n0 = c0
+            n1, n2 = np.where(later, c1, c0), np.where(later, c2, c1)
+            self.drift = np.where(sampling & later, self.drift + self._drift_step * n0, self.drift)
+        th = theta_rad + self._bias + self.drift + self._noise * n1
+        q = q_rad_s + self._rate_bias + self._rate_noise * n2
+        if self.n == 1:
+            f = self.filtered
+            self.filtered = (th, q) if f is None else (f[0] + self.alpha * (th - f[0]), f[1] + self.alpha * (q - f[1]))
+            n_hist = self.delay_n + 1
+            self._hist[self._samples % n_hist] = self.filtered
+            out = self._hist[max(self._samples - self.delay_n, 0) % n_hist]
+            if self._quantised:
+                step = self._quantum
                 out = (step * round(out[0] / step), out[1])
+            self._samples += 1
             self.held = out
+            self.k += 1
+            return self.held
+        f = self.filtered
+        new = (th, q) if f is None else (f[0] + self.alpha * (th - f[0]), f[1] + self.alpha * (q - f[1]))
+        if f is not None:
+            new = (np.where(sampling, new[0], f[0]), np.where(sampling, new[1], f[1]))
+        self.filtered = new
+        n_hist = self.delay_n + 1
+        lanes_ = np.arange(self.n)
+        write = self._samples % n_hist
+        for c in range(2):
+            self._hist[c, write, lanes_] = np.where(sampling, new[c], self._hist[c, write, lanes_])
+        read = np.maximum(self._samples - self._delays, 0) % n_hist
+        out0, out1 = self._hist[0, read, lanes_], self._hist[1, read, lanes_]
+        if self._quantised:
+            step = self._quantum
+            out0 = np.where(step > 0.0, step * np.round(out0 / np.where(step > 0.0, step, 1.0)), out0)
+        self._samples = self._samples + sampling.astype(int)
+        self.held = (np.where(sampling, out0, self.held[0]), np.where(sampling, out1, self.held[1]))
         self.k += 1
         return self.held
-
-    def _normal(self) -> float:
-        """The stream's next standard normal. Drawn 4096 at a time: numpy's generator gives the
-        same sequence whether its normals are drawn one, two or many per call."""
-        if self._next >= len(self._block):
-            self._block, self._next = self.rng.standard_normal(4096).tolist(), 0
-        self._next += 1
-        return self._block[self._next - 1]

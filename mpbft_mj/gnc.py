@@ -103,11 +103,11 @@ class FlightComputer:
         self.xp = backend(n)
         period = scenarios[0].sim.control_period_s
         self.pid = PID([s.controller for s in scenarios] if n > 1 else scenarios[0].controller)
-        #: (vehicle index, device) for the vehicles that have one
-        self.actuators = [(i, Actuator(s.actuator, period)) for i, s in enumerate(scenarios) if s.actuator.enabled]
-        self.sensors = [(i, Sensor(s.sensor, period)) for i, s in enumerate(scenarios) if s.sensor.enabled]
-        self.actuator = self.actuators[0][1] if n == 1 and self.actuators else None
-        self.sensor = self.sensors[0][1] if n == 1 and self.sensors else None
+        #: the vehicles with an actuator / sensor model, and those models over their lanes
+        self.with_actuator = [i for i, s in enumerate(scenarios) if s.actuator.enabled]
+        self.with_sensor = [i for i, s in enumerate(scenarios) if s.sensor.enabled]
+        self.actuator = _device(Actuator, [scenarios[i].actuator for i in self.with_actuator], period)
+        self.sensor = _device(Sensor, [scenarios[i].sensor for i in self.with_sensor], period)
         self._k_step = lane([int(math.ceil(s.command.step_time_s / period - 1e-9)) for s in scenarios], int)
         self._ref_before = lane([math.radians(s.command.initial_deg) for s in scenarios])
         self._ref_after = lane([math.radians(s.command.initial_deg + s.command.step_deg) for s in scenarios])
@@ -128,8 +128,9 @@ class FlightComputer:
 
     def reset(self) -> None:
         self.pid.reset()
-        for _, device in self.actuators + self.sensors:
-            device.reset()
+        for device in (self.actuator, self.sensor):
+            if device is not None:
+                device.reset()
         self.command = Command()
 
     def reference_rad(self, k: int):
@@ -143,27 +144,18 @@ class FlightComputer:
         t = m.t_s
         ref = self.reference_rad(k)
         th_meas = m.theta_rad
-        if self.sensors:
-            if self.n == 1:
-                th_meas = self.sensor.measure(m.theta_rad, m.q_rad_s)[0]
-            else:
-                th_meas = np.array(th_meas, dtype=float)
-                th, q = m.theta_rad, m.q_rad_s
-                for i, sensor in self.sensors:
-                    th_meas[i] = sensor.measure(float(th[i]), float(q[i]))[0]
+        if self.sensor is not None:
+            th_meas = _through(self.sensor.measure, self.with_sensor, self.n, m.theta_rad, m.q_rad_s)[0]
         u = pid.update(t, th_meas, ref)
         delta = u
-        if self.actuators:
-            if self.n == 1:
-                delta = self.actuator.update(t, u)
-                pid.external_saturation = self.actuator.saturated
-            else:
-                delta = np.array(u, dtype=float)
+        if self.actuator is not None:
+            delta = _through(lambda x: self.actuator.update(t, x), self.with_actuator, self.n, u)
+            sat = self.actuator.saturated
+            if self.n > 1 and len(self.with_actuator) < self.n:
                 ext = np.zeros(self.n)
-                for i, actuator in self.actuators:
-                    delta[i] = actuator.update(t, float(u[i]))
-                    ext[i] = actuator.saturated
-                pid.external_saturation = ext
+                ext[self.with_actuator] = sat
+                sat = ext
+            pid.external_saturation = sat
         c.thrust_n = self._thrust(m)
         c.gimbal_pitch_rad = delta
         c.u_rad = u
@@ -186,3 +178,33 @@ class FlightComputer:
         v_ref = xp.where(self._landing, v_land, self._climb)
         law = clip(xp, m.mass_kg * (self._g + self._gain * (v_ref - vz)), self._min_thrust, self._max_thrust)
         return xp.where(m.engine_available, xp.where(self._throttled, law, self._thrust_fixed), 0.0)
+
+
+def _device(kind: type, cfgs: list, period_s: float):
+    """One device model over the lanes of the vehicles that have one (floats for a single one)."""
+    if not cfgs:
+        return None
+    return kind(cfgs[0] if len(cfgs) == 1 else cfgs, period_s)
+
+
+def _through(f, vehicles: list[int], n: int, *lanes_in):
+    """``f`` on the lanes of ``vehicles`` (the others pass through): floats when one vehicle has
+    the device, arrays when several do."""
+    if n == 1:
+        return f(*lanes_in)
+    if len(vehicles) == n:
+        return f(*lanes_in)
+    if len(vehicles) == 1:
+        i = vehicles[0]
+        out = f(*(float(x[i]) for x in lanes_in))
+        outs = out if isinstance(out, tuple) else (out,)
+        full = [np.array(x, dtype=float) for x in lanes_in[:len(outs)]]
+        for arr, v in zip(full, outs):
+            arr[i] = v
+        return tuple(full) if isinstance(out, tuple) else full[0]
+    out = f(*(x[vehicles] for x in lanes_in))
+    outs = out if isinstance(out, tuple) else (out,)
+    full = [np.array(x, dtype=float) for x in lanes_in[:len(outs)]]
+    for arr, v in zip(full, outs):
+        arr[vehicles] = v
+    return tuple(full) if isinstance(out, tuple) else full[0]

@@ -216,6 +216,33 @@ def test_mixed_winds_in_one_batch_each_fly_as_they_do_alone():
     assert sum(float(np.std(tr.wind_z_m_s)) > 0 for tr in batch) >= 12  # turbulence and gusts flew
 
 
+def test_mixed_devices_in_one_batch_each_fly_as_they_do_alone():
+    # The actuator and sensor models are one object each over the lanes of the vehicles that
+    # have them: every stage configured in some lanes and not in others (servo order, delay,
+    # rate limit, deadband, backlash, bias, position limit, each failure mode; sensor rate,
+    # delay, lag, quantisation, drift and noise seeds); each vehicle must fly as it does alone.
+    rng = np.random.default_rng(8)
+    failures = ("none", "zero", "hardover", "stuck")
+    scenarios = []
+    for i in range(24):
+        values = {"simulation.duration_s": 1.5, "actuator.enabled": i % 8 != 7, "sensor.enabled": i % 6 != 5,
+                  "actuator.lag_time_constant_s": (0.0, 0.02, 0.0)[i % 3],
+                  "actuator.natural_frequency_rad_s": (0.0, 0.0, 60.0)[i % 3], "actuator.damping_ratio": 0.7,
+                  "actuator.delay_s": 0.001 * (i % 4), "actuator.rate_limit_deg_s": (0.0, 40.0, 120.0)[i % 3],
+                  "actuator.deadband_width_deg": (0.0, 0.05)[i % 2], "actuator.hysteresis_width_deg": (0.0, 0.04)[(i // 2) % 2],
+                  "actuator.bias_deg": float(rng.uniform(-0.1, 0.1)), "actuator.position_limit_deg": (0.0, 3.0)[(i // 3) % 2],
+                  "actuator.failure": failures[i % 4], "actuator.failure_time_s": float(rng.uniform(0.3, 1.2)),
+                  "sensor.sample_period_s": 0.001 * (1 + i % 3), "sensor.delay_s": 0.002 * (i % 3) * (1 + i % 3),
+                  "sensor.lag_s": (0.0, 0.01)[i % 2], "sensor.quantisation_deg": (0.0, 0.01)[(i // 2) % 2],
+                  "sensor.noise_deg": float(rng.uniform(0.0, 0.1)), "sensor.drift_deg_sqrt_s": (0.0, 0.05)[(i // 3) % 2],
+                  "sensor.seed": int(rng.integers(10_000)), "command.step_time_s": 0.2}
+        scenarios.append(mp.load_scenario("pitch-step").with_values(values))
+    batch = Engine(scenarios).run()
+    for i, sc in enumerate(scenarios):
+        alone = _alone(sc)
+        assert not _differences(batch[i], alone), (i, _differences(batch[i], alone))
+
+
 def test_a_mujoco_warning_in_a_batch_flies_its_vehicles_alone():
     # A vehicle whose command is not finite makes MuJoCo warn; MuJoCo cannot say which vehicle,
     # so the batch is flown again one by one: the culprit stops with the reason, the others are
