@@ -68,6 +68,39 @@ def bench_flight(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
     }
 
 
+def bench_flight_test(scenario: Scenario, *, repeats: int = 2, short_s: float = 2.0) -> dict[str, Any]:
+    """What a user waits for: ``mpbft flight-test``'s whole pipeline (flight, scoring, linear
+    responses, recording, CSV, report, plots) for the scenario's duration and for ``short_s``; the
+    difference is the marginal cost of the extra simulated seconds, as a rate beside the plain
+    ``mj_step`` loop's on the same model."""
+    import tempfile
+    from pathlib import Path
+
+    from .runner import run_flight_test
+
+    def timed(sc: Scenario) -> float:
+        best = float("inf")
+        for _ in range(repeats):
+            with tempfile.TemporaryDirectory() as tmp:
+                t0 = time.perf_counter()
+                outcome = run_flight_test(sc, Path(tmp))
+                best = min(best, time.perf_counter() - t0)
+            if outcome.error is not None:
+                raise outcome.error
+        return best
+
+    long_s = scenario.sim.duration_s
+    short = scenario.replace(sim=dataclasses.replace(scenario.sim, duration_s=short_s))
+    t_long, t_short = timed(scenario), timed(short)
+    steps = round((long_s - short_s) / scenario.sim.physics_dt_s)
+    rocket = build(scenario)
+    plain_s = _plain_loop_s(rocket, scenario, steps, 3)
+    marginal_s = max(t_long - t_short, 1e-9)
+    return {"long_s": long_s, "short_s": short_s, "flight_test_long_wall_s": t_long, "flight_test_short_wall_s": t_short,
+            "marginal_steps_per_s": steps / marginal_s, "plain_steps_per_s": steps / plain_s,
+            "marginal_to_plain_ratio": plain_s / marginal_s}
+
+
 def bench_recording(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
     """Cost of writing a flight's Rerun recording (to a temporary .rrd) against that flight's own
     simulation time, both measured here."""
@@ -229,6 +262,7 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
     if scenario.sim.integrator != "Euler":
         euler = scenario.replace(sim=dataclasses.replace(scenario.sim, integrator="Euler"))
         results["cases"].append(bench_flight(euler, repeats=repeats))
+    results["flight_test"] = bench_flight_test(scenario)
     results["recording"] = bench_recording(scenario, repeats=repeats)
     results["flightgear"] = bench_flightgear(scenario, timing_s=flightgear_timing_s)
     if campaign_runs > 0:
@@ -239,6 +273,7 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
                                                batch_size=max(campaign_runs // 10, 10))]
     results["targets"] = {
         "flight_to_plain_ratio_min": 0.25,
+        "flight_test_marginal_to_plain_ratio_min": 0.25,
         "flight_wall_s_max_20s_at_1khz": 0.25,
         "recording_to_flight_ratio_max": 0.20,
         "flightgear_send_to_flight_ratio_max": 0.05,
@@ -271,10 +306,12 @@ def format_bench(results: dict[str, Any]) -> str:
     r = results["recording"]
     return (
         f"start-up (imports): {results['startup_import_s']:.2f} s, not included below\n{table}\n"
+        + _format_flight_test(results.get("flight_test")) +
         f"Rerun recording: {r['recording_write_s'] * 1e3:.0f} ms to write ({r['rrd_bytes'] / 1e6:.1f} MB) "
         f"= {r['recording_to_flight_ratio']:.1%} of that flight's {r['flight_wall_s']:.3f} s simulation\n"
         + _format_fg(results["flightgear"]) + "".join(_format_campaign(c) for c in results.get("campaigns", [])) +
-        f"targets: flight/plain >= {t['flight_to_plain_ratio_min']:.0%}; a 20 s flight at 1 kHz in "
+        f"targets: flight/plain >= {t['flight_to_plain_ratio_min']:.0%}; flight-test marginal/plain >= "
+        f"{t['flight_test_marginal_to_plain_ratio_min']:.0%}; a 20 s flight at 1 kHz in "
         f"< {t['flight_wall_s_max_20s_at_1khz']} s (simulation wall time); recording < "
         f"{t['recording_to_flight_ratio_max']:.0%} of the flight; FlightGear packets < "
         f"{t['flightgear_send_to_flight_ratio_max']:.0%} of the flight; stream {t['flightgear_rate_hz']} Hz with jitter "
@@ -282,6 +319,14 @@ def format_bench(results: dict[str, Any]) -> str:
         f"with wind and devices < {t['campaign_wind_devices_to_ideal_max']:g}x that, 1000 landings < "
         f"{t['campaign_1000_landings_s_max']:g} s"
     )
+
+
+def _format_flight_test(f: dict[str, Any] | None) -> str:
+    if not f:
+        return ""
+    return (f"mpbft flight-test, whole pipeline: {f['flight_test_long_wall_s']:.2f} s for {f['long_s']:g} s simulated, "
+            f"{f['flight_test_short_wall_s']:.2f} s for {f['short_s']:g} s -> marginal {f['marginal_steps_per_s']:,.0f} "
+            f"steps/s = {f['marginal_to_plain_ratio']:.1%} of the plain loop's {f['plain_steps_per_s']:,.0f}\n")
 
 
 def _format_campaign(c: dict[str, Any] | None) -> str:

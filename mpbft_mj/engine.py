@@ -513,13 +513,16 @@ class Engine:
         """Stopped vehicles are held upright, at rest and unpowered, high above the ground (a
         landed vehicle left standing would keep MuJoCo solving its contacts for nothing)."""
         d = self.data
-        for r in self._park:
-            d.qpos[r.altitude_qpos] = PARK_ALTITUDE_M
-            d.qpos[r.pitch_qpos] = 0.0
-            d.qvel[r.altitude_dof] = 0.0
-            d.qvel[r.pitch_dof] = 0.0
-            d.ctrl[r.thrust_actuator] = 0.0
-            d.ctrl[r.tvc_actuator] = 0.0
+        if len(self._park) != self._parked[0]:  # the index arrays of the parked vehicles
+            rs = self._park
+            self._parked = (len(rs), np.array([r.altitude_qpos for r in rs]), np.array([r.pitch_qpos for r in rs]),
+                            np.array([r.altitude_dof for r in rs] + [r.pitch_dof for r in rs]),
+                            np.array([r.thrust_actuator for r in rs] + [r.tvc_actuator for r in rs]))
+        _, z, pitch, dofs, actuators = self._parked
+        d.qpos[z] = PARK_ALTITUDE_M
+        d.qpos[pitch] = 0.0
+        d.qvel[dofs] = 0.0
+        d.ctrl[actuators] = 0.0
 
     # -- the loop --------------------------------------------------------------------------------
 
@@ -550,6 +553,7 @@ class Engine:
 
     def _run(self) -> list[Trace]:
         self._park: list[RocketModel] = []
+        self._parked: tuple = (0,)
         self._initialise()
         passive = self._make_passive()
         control = self._make_control()
@@ -679,7 +683,7 @@ class Engine:
                         new = xp.maximum(self._mass - period * self._thrust / safe_isp_g0, floor)
                         self._mass = xp.where(burning, new, self._mass)
                         out = burning & self._active & (self._mass <= floor)
-                        for i in (np.flatnonzero(out) if n_v > 1 else [0] * bool(out)):
+                        for i in (np.flatnonzero(out) if n_v > 1 and out.any() else [0] * bool(n_v == 1 and out)):
                             events[int(i)]["propellant_exhausted_s"] = expected
                 if not self._contact_geoms and near_ground():
                     raise _NeedsContact()
