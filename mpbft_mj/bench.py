@@ -197,7 +197,8 @@ def bench_campaign(*, runs: int = 500, workers: int = 2, batch_size: int | None 
     from .campaigns import montecarlo as mc
 
     name, changes = CAMPAIGNS[kind]
-    camp = mc.load_campaign(None if name is None else scenario_path(name), runs=runs, seed=0, batch_size=batch_size)
+    camp = mc.load_campaign(None if name is None else scenario_path(name), runs=runs, seed=0, batch_size=batch_size,
+                            workers=workers)
     if changes:
         camp = dataclasses.replace(camp, base=camp.base.with_values(changes))
     with tempfile.TemporaryDirectory() as tmp:
@@ -252,7 +253,7 @@ def bench_campaign(*, runs: int = 500, workers: int = 2, batch_size: int | None 
 
 
 def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: float = 10.5,
-              campaign_runs: int = 500) -> dict[str, Any]:
+              campaign_runs: int = 1000) -> dict[str, Any]:
     """The flight-test benchmark for the scenario's integrator, and for Euler beside it."""
     t0 = time.perf_counter()
     import mpbft_mj.flighttest  # noqa: F401  (start-up: the imports a flight test needs)
@@ -268,9 +269,9 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
     if campaign_runs > 0:
         results["campaigns"] = [bench_campaign(runs=campaign_runs),
                                 bench_campaign(runs=campaign_runs, kind="pitch steps, wind + devices"),
-                                # two batches, so both workers fly (a campaign of 1000 has ten)
-                                bench_campaign(runs=max(campaign_runs // 5, 20), kind="landings",
-                                               batch_size=max(campaign_runs // 10, 10))]
+                                # a fifth of the landings (each flies ~45 s): two batches of 100, so both
+                                # workers fly as in a campaign of 1000 (ten batches)
+                                bench_campaign(runs=max(campaign_runs // 5, 20), kind="landings")]
     results["targets"] = {
         "flight_to_plain_ratio_min": 0.25,
         "flight_test_marginal_to_plain_ratio_min": 0.25,

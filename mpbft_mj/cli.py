@@ -336,10 +336,11 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
     from .campaigns import montecarlo as mc
     from .files import prepare_out_dir
 
-    campaign = mc.load_campaign(args.config, runs=args.runs, seed=args.seed, batch_size=args.batch_size)
-
     if not 1 <= args.workers <= 256:
         raise ConfigError(f"--workers {args.workers}: must be within 1..256")
+    campaign = mc.load_campaign(args.config, runs=args.runs, seed=args.seed, batch_size=args.batch_size,
+                                workers=None if args.scheduler else args.workers)
+
     if args.rerun_sample is not None:
         return _rerun_sample(args, campaign)
     if args.resume and not args.out:
@@ -506,7 +507,7 @@ def cmd_bench(args: argparse.Namespace) -> int:
     if not 1 <= args.repeats <= 100:
         raise ConfigError(f"--repeats {args.repeats}: must be within 1..100")
     results = run_bench(_load_scenario(args), repeats=args.repeats, flightgear_timing_s=0.0 if args.quick else 10.5,
-                        campaign_runs=0 if args.quick else 500)
+                        campaign_runs=0 if args.quick else 1000)
     print(json.dumps(results, indent=2) if args.json else format_bench(results))
     return EXIT_OK
 
@@ -584,8 +585,8 @@ def build_parser() -> argparse.ArgumentParser:
                    help="local worker processes (default: the cores, at most 2)")
     p.add_argument("--scheduler", metavar="ADDR", help="a Dask distributed scheduler (tcp://host:8786) instead of local workers")
     p.add_argument("--batch-size", type=int, default=None, metavar="B",
-                   help="samples flown side by side per batch (default 250 for pitch steps, 100 for landings and "
-                        "launches); the results do not depend on it")
+                   help="samples flown side by side per batch (default: the runs shared by the workers, at most 500 "
+                        "for pitch steps and 100 for landings and launches); the results do not depend on it")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
     p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
     p.add_argument("--resume", action="store_true", help="continue the interrupted campaign in --out")

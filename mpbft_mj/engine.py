@@ -571,6 +571,9 @@ class Engine:
         reach_all = np.array([r.bounding_radius_m for r in rockets])
         reach = reach_all if n_v > 1 else float(reach_all[0])
         no_contact = int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        # clear of the ground the model has no constraint at all (no limits, no equalities): the
+        # constraint stage is skipped with the contacts (the same accelerations, 3 % less work)
+        free = no_contact | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
         flags0 = model.opt.disableflags
 
         def near_ground() -> bool:
@@ -580,7 +583,7 @@ class Engine:
         if not self._contact_geoms:
             if near_ground():
                 raise _NeedsContact()
-            model.opt.disableflags = flags0 | no_contact  # no contact geoms: nothing to detect
+            model.opt.disableflags = flags0 | free  # no contact geoms: nothing to detect
             flags0 = model.opt.disableflags
         contact_off = not flags0 & no_contact and not near_ground()
         # Mass depletion (Eq. 1's instantaneous mass): over each control period the body carries its
@@ -616,7 +619,7 @@ class Engine:
             mujoco.set_mjcb_passive(passive)
             warned.install()
             if contact_off:
-                model.opt.disableflags = flags0 | no_contact
+                model.opt.disableflags = flags0 | free
             for k in range(n):
                 self._k = k
                 # vehicles whose run ends at this sample: it is recorded, then they are parked
@@ -692,7 +695,7 @@ class Engine:
                     # again once none can (landed vehicles are parked clear of it): detection alone
                     # costs twice a contact-free step, and without contacts the dynamics are the same
                     contact_off = not contact_off
-                    model.opt.disableflags = flags0 | no_contact if contact_off else flags0
+                    model.opt.disableflags = flags0 | free if contact_off else flags0
                 if not contact_off:
                     if groups[0] != (len(alive), len(landers)):
                         groups[0] = (len(alive), len(landers))

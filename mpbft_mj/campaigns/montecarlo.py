@@ -172,10 +172,26 @@ class Campaign:
         return [range(s, min(s + self.batch_size, self.runs)) for s in range(0, self.runs, self.batch_size)]
 
 
-def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: int | None = None) -> Campaign:
+#: the largest default batch: pitch steps (three channels recorded per vehicle) and landings and
+#: launches (eight channels, and longer flights)
+DEFAULT_BATCH = {"pitch-step": 500, "other": 100}
+
+
+def default_batch_size(mode: str, runs: int, workers: int | None) -> int:
+    """Samples flown side by side per batch when not given: the runs shared evenly by the workers
+    (so that every worker flies), at most :data:`DEFAULT_BATCH` (memory). The per-step cost of
+    the laws over arrays hardly grows with the batch, so fewer, larger batches fly faster."""
+    cap = DEFAULT_BATCH["pitch-step" if mode == "pitch-step" else "other"]
+    if workers is None or workers < 1:
+        return cap
+    return max(1, min(cap, -(-runs // workers)))
+
+
+def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: int | None = None,
+                  workers: int | None = None) -> Campaign:
     """A campaign file: the base scenario's tables plus ``[[dispersion]]`` entries. The default batch
-    (samples flown side by side in one model) is 250 for pitch steps and 100 for landings and
-    launches, whose traces are longer; results do not depend on it."""
+    (samples flown side by side in one model) is :func:`default_batch_size`; results do not depend
+    on it."""
     from ..assets import scenario_path
 
     path = Path(path) if path is not None else scenario_path("monte-carlo")
@@ -188,7 +204,7 @@ def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: 
         raise ConfigError(f"{path}: [[dispersion]] must be an array of tables, got {brief(raw)}")
     disps = tuple(parse_dispersion(r, base, f"{path}: dispersion {i + 1}") for i, r in enumerate(raw))
     if batch_size is None:
-        batch_size = 250 if base.mode == "pitch-step" else 100
+        batch_size = default_batch_size(base.mode, runs if isinstance(runs, int) and runs > 0 else 1, workers)
     return Campaign(base, disps, runs, seed, batch_size)
 
 
