@@ -185,6 +185,9 @@ class Engine:
         self.recorder = Recorder(sim.n_samples, self.n, self.channels)
         self._k = 0
         self.events = [{} for _ in self.scenarios]
+        for i, kind, _ in self.computer.laws:
+            if kind == "python":  # the user's class names itself (describe()) in reports
+                self.events[i]["controller"] = self.computer.describe(i)
         self.stop_reason = [None] * self.n
         v = self._vehicle_lane
         zero = v(lambda s: 0.0)
@@ -455,7 +458,7 @@ class Engine:
                     if not active.any():
                         raise _AllStopped()
             mass = self._mass
-            meas.t_s, meas.theta_rad, meas.q_rad_s, meas.mass_kg = t, th, q, mass
+            meas.t_s, meas.theta_rad, meas.q_rad_s, meas.mass_kg, meas.thrust_n = t, th, q, mass, self._thrust
             meas.position_m, meas.velocity_m_s, meas.height_feet_m = (zeros3, zeros3, z), (zeros3, zeros3, vz), z - foot
             if burns or avail[0] is None:
                 avail[0] = xp.logical_not(self._engine_off | (mass <= propellant_floor + 1e-9)) & active

@@ -33,18 +33,25 @@ class CrossCheck:
             effect, not an error): see :func:`linear_model_gaps`.
     """
 
-    max_abs_error_deg: float
-    sampled_data_max_abs_error_deg: float
+    max_abs_error_deg: float | None
+    sampled_data_max_abs_error_deg: float | None
     linearized: bool
     samples: int
     not_modelled: tuple[str, ...] = ()
+    controller: str = "pid"
+    #: why a comparison is missing (None when both were made)
+    missing: str | None = None
 
     def as_dict(self) -> dict[str, Any]:
+        law = "the PID's difference equations" if self.controller == "pid" else "the state-space controller's exact discrete form"
         return {
             "max_abs_error_deg": self.max_abs_error_deg,
             "sampled_data_max_abs_error_deg": self.sampled_data_max_abs_error_deg,
-            "linear_model": "continuous-time closed loop T(s) = Gc Gp / (1 + Gc Gp), Eq. 14",
-            "sampled_data_model": "ZOH plant + the PID's difference equations at the control period",
+            "linear_model": None if self.max_abs_error_deg is None else
+            "continuous-time closed loop T(s) = Gc Gp / (1 + Gc Gp), Eq. 14",
+            "sampled_data_model": None if self.sampled_data_max_abs_error_deg is None else
+            f"ZOH plant + {law} at the control period",
+            "not_compared": self.missing,
             "linearized": self.linearized,
             "samples": self.samples,
             "not_in_linear_model": list(self.not_modelled),
@@ -84,14 +91,24 @@ def linear_model_gaps(scenario: Scenario) -> tuple[str, ...]:
     return tuple(gaps)
 
 
-def cross_check(trace: Trace) -> tuple[CrossCheck, linear.LinearResponse]:
-    """Compare a trace with both linear models; returns the check and the continuous response."""
+def cross_check(trace: Trace) -> tuple[CrossCheck, linear.LinearResponse | None]:
+    """Compare a trace with both linear models of the loop; returns the check and the reference
+    response (the continuous loop's, or the sampled-data one's where no continuous loop is
+    defined; None for a controller without a linear model: a user's Python class)."""
     s = trace.scenario
-    cont = linear.response(s, sampled_data=False, t_s=trace.t_s)
+    kind = s.controller.type
+    if not linear.has_linear_loop(s):
+        why = (f"controller.type = {kind!r}: a nonlinear or external controller has no linear closed-loop model, "
+               "so there is no closed-loop cross-check")
+        return CrossCheck(None, None, s.sim.linearized, len(trace), linear_model_gaps(s), kind, why), None
     disc = linear.response(s, sampled_data=True, t_s=trace.t_s)
-    err_c = float(np.max(np.abs(np.degrees(trace.theta_rad - cont.theta_rad))))
     err_d = float(np.max(np.abs(np.degrees(trace.theta_rad - disc.theta_rad))))
-    return CrossCheck(err_c, err_d, s.sim.linearized, len(trace), linear_model_gaps(s)), cont
+    if not linear.has_continuous_loop(s):
+        why = "the controller is given in discrete time: no continuous-time loop to compare with"
+        return CrossCheck(None, err_d, s.sim.linearized, len(trace), linear_model_gaps(s), kind, why), disc
+    cont = linear.response(s, sampled_data=False, t_s=trace.t_s)
+    err_c = float(np.max(np.abs(np.degrees(trace.theta_rad - cont.theta_rad))))
+    return CrossCheck(err_c, err_d, s.sim.linearized, len(trace), linear_model_gaps(s), kind), cont
 
 
 def score_trace(scenario: Scenario, t_s: np.ndarray, theta_rad: np.ndarray, u_rad: np.ndarray | None) -> StepMetrics:
@@ -113,10 +130,12 @@ class FlightTestResult:
     trace: Trace
     metrics: StepMetrics
     verdict: Verdict
-    linear_metrics: StepMetrics
-    poles: linear.PoleSummary
+    linear_metrics: StepMetrics | None
+    poles: linear.PoleSummary | None
     check: CrossCheck
-    linear_response: linear.LinearResponse
+    linear_response: linear.LinearResponse | None
+    #: the attitude law that flew, one line (mpbft_mj.controllers.describe)
+    controller: str = ""
 
     @property
     def scenario(self) -> Scenario:
@@ -146,16 +165,20 @@ class FlightTestResult:
         v = self.verdict.as_dict()
         out["passed"] = {k: v[k] for k in ("rise_time_s", "settling_time_s", "overshoot_pct",
                                             "steady_state_error_deg", "damping_ratio", "overall")}
-        lm = self.linear_metrics.as_dict()
-        out["linear_model"] = {
-            "metrics": {k: lm[k] for k in METRIC_KEYS},
-            "dominant_pole": _complex(self.poles.dominant_pole),
-            "dominant_damping_ratio": self.poles.dominant_damping_ratio,
-            "dominant_natural_frequency_rad_s": self.poles.dominant_natural_frequency_rad_s,
-            "least_damped_ratio": self.poles.least_damped_ratio,
-            "poles": [_complex(p) for p in self.poles.poles],
-            "stable": self.poles.stable,
-        }
+        out["controller"] = {"type": s.controller.type, "description": self.controller}
+        if self.linear_metrics is None or self.poles is None:
+            out["linear_model"] = None
+        else:
+            lm = self.linear_metrics.as_dict()
+            out["linear_model"] = {
+                "metrics": {k: lm[k] for k in METRIC_KEYS},
+                "dominant_pole": _complex(self.poles.dominant_pole),
+                "dominant_damping_ratio": self.poles.dominant_damping_ratio,
+                "dominant_natural_frequency_rad_s": self.poles.dominant_natural_frequency_rad_s,
+                "least_damped_ratio": self.poles.least_damped_ratio,
+                "poles": [_complex(p) for p in self.poles.poles],
+                "stable": self.poles.stable,
+            }
         out["cross_check"] = self.check.as_dict()
         out["parameters"] = s.to_dict()
         out["wall_time_s"] = self.trace.wall_time_s
@@ -172,10 +195,18 @@ def evaluate(trace: Trace) -> FlightTestResult:
     s = trace.scenario
     metrics = score_trace(s, trace.t_s, trace.theta_rad, trace.u_rad)
     verdict = judge(metrics, s.thresholds, gimbal_limit_rad=math.radians(s.controller.gimbal_limit_deg))
-    check, cont = cross_check(trace)
-    lin_metrics = score_trace(s, cont.t_s, cont.theta_rad, cont.u_rad)
-    poles = linear.pole_summary(linear.closed_loop_poles(s))
-    return FlightTestResult(trace, metrics, verdict, lin_metrics, poles, check, cont)
+    check, ref = cross_check(trace)
+    lin_metrics = None if ref is None else score_trace(s, ref.t_s, ref.theta_rad, ref.u_rad)
+    poles = linear.pole_summary(linear.closed_loop_poles(s)) if linear.has_linear_loop(s) else None
+    return FlightTestResult(trace, metrics, verdict, lin_metrics, poles, check, ref, controller_description(trace))
+
+
+def controller_description(trace: Trace) -> str:
+    """The attitude law that flew the trace, one line (a Python class's own ``describe()`` too,
+    when the flight recorded it)."""
+    from .controllers import describe
+
+    return trace.events.get("controller") or describe(trace.scenario.controller)
 
 
 def software_versions() -> dict[str, str]:
@@ -200,7 +231,8 @@ def _fmt(x: float | None, unit: str = "", digits: int = 4) -> str:
 
 def requirements_table(result: FlightTestResult) -> list[list[str]]:
     """Rows: metric, value, linear model, threshold, verdict."""
-    m, lm, th, v = result.metrics, result.linear_metrics, result.scenario.thresholds, result.verdict
+    m, th, v = result.metrics, result.scenario.thresholds, result.verdict
+    lm = result.linear_metrics if result.linear_metrics is not None else _NoLinear()
     ok = lambda b: "PASS" if b else "FAIL"  # noqa: E731
     rows = [
         ["rise time (10-90 %)", _fmt(m.rise_time_s, " s"), _fmt(lm.rise_time_s, " s"), f"< {th.rise_time_s:g} s", ok(v.rise_time_s)],
@@ -222,7 +254,17 @@ def requirements_table(result: FlightTestResult) -> list[list[str]]:
          f"<= {result.gimbal_limit_rad:.4g} rad ({result.scenario.controller.gimbal_limit_deg:g} deg)",
          "FLAG: exceeds gimbal limit" if result.verdict.gimbal_ok is False else "ok"],
     ]
+    if result.linear_metrics is None:  # no linear model of this controller
+        for row in rows:
+            row[2] = "n/a"
     return rows
+
+
+class _NoLinear:
+    """The linear column of a controller without a linear model: every entry n/a."""
+
+    def __getattr__(self, name: str) -> None:
+        return None
 
 
 def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
@@ -231,9 +273,22 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
     head = ["metric", "MuJoCo", "linear model", "threshold", "verdict"]
     table = tabulate(requirements_table(result), headers=head, tablefmt=fmt)
     p = result.poles
+    if p is None:
+        linear_line = "linear model: none for this controller (no poles, no closed-loop cross-check)"
+    else:
+        linear_line = (f"linear model: dominant pole {p.dominant_pole.real:.4g}{p.dominant_pole.imag:+.4g}j "
+                       f"(zeta {p.dominant_damping_ratio:.3g}, wn {p.dominant_natural_frequency_rad_s:.4g} rad/s); "
+                       f"least damped zeta {p.least_damped_ratio:.3g}; {'stable' if p.stable else 'UNSTABLE'}")
+    c = result.check
+    if c.max_abs_error_deg is None and c.sampled_data_max_abs_error_deg is None:
+        check_line = f"cross-check: {c.missing}"
+    else:
+        check_line = ("cross-check: max |theta_MuJoCo - theta_linear| = "
+                      + ("n/a (continuous-time: " + (c.missing or "") + ")" if c.max_abs_error_deg is None else
+                         f"{c.max_abs_error_deg:.3g} deg (continuous-time, Eq. 14)")
+                      + f"; {c.sampled_data_max_abs_error_deg:.3g} deg (exact sampled-data model)")
     lines = [
-        f"flight test '{s.name}': Kp={s.controller.kp:g} Ki={s.controller.ki:g} Kd={s.controller.kd:g} "
-        f"tau_f={s.controller.derivative_filter_s:g} s (derivative on {s.controller.derivative_on}), "
+        f"flight test '{s.name}': {result.controller or s.controller.type}, "
         f"{s.command.step_deg:g} deg step at t={s.command.step_time_s:g} s, {s.sim.duration_s:g} s, "
         f"physics {1.0 / s.sim.physics_dt_s:g} Hz {s.sim.integrator}, control {1.0 / s.sim.control_period_s:g} Hz"
         + (", linearized" if s.sim.linearized else ""),
@@ -242,11 +297,8 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
         "",
         f"overall: {'PASS' if result.verdict.overall else 'FAIL'} (metrics relative to the {result.metrics.reference}"
         + (" value" if result.metrics.reference == "final" else "") + ")",
-        f"linear model: dominant pole {p.dominant_pole.real:.4g}{p.dominant_pole.imag:+.4g}j "
-        f"(zeta {p.dominant_damping_ratio:.3g}, wn {p.dominant_natural_frequency_rad_s:.4g} rad/s); "
-        f"least damped zeta {p.least_damped_ratio:.3g}; {'stable' if p.stable else 'UNSTABLE'}",
-        f"cross-check: max |theta_MuJoCo - theta_linear| = {result.check.max_abs_error_deg:.3g} deg (continuous-time, Eq. 14); "
-        f"{result.check.sampled_data_max_abs_error_deg:.3g} deg (exact sampled-data model)"
+        linear_line,
+        check_line
         + (f"; not in the linear model, so part of that gap: {', '.join(result.check.not_modelled)}"
            if result.check.not_modelled else ""),
     ]

@@ -16,12 +16,13 @@ period (the control period runs 1000 times a simulated second, so allocation sho
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Sequence
 
 import numpy as np
 
 from .controller import PID
+from .controllers import StateSpaceLaw, describe as describe_law, python_command, python_law
 from .devices import Actuator, Sensor
 from .lanes import backend, clip, lane
 from .params import Scenario
@@ -41,6 +42,8 @@ class Measurement:
         height_feet_m: height of the vehicle's lowest contact point above the pad, m.
         mass_kg: vehicle mass, kg.
         engine_available: False once the engine cannot or may not burn (propellant gone, cut off).
+        thrust_n: the engine thrust decided at the previous sample (what the flight software
+            knows of its engine), N.
     """
 
     t_s: float = 0.0
@@ -53,6 +56,7 @@ class Measurement:
     height_feet_m: float = 0.0
     mass_kg: float = 0.0
     engine_available: bool = True
+    thrust_n: float = 0.0
 
 
 @dataclass(slots=True)
@@ -103,6 +107,14 @@ class FlightComputer:
         self.xp = backend(n)
         period = scenarios[0].sim.control_period_s
         self.pid = PID([s.controller for s in scenarios] if n > 1 else scenarios[0].controller)
+        #: the vehicles flown by another law than the PID, and that law (one object each)
+        self._pid_lanes = np.array([s.controller.type == "pid" for s in scenarios])
+        self.laws: list[tuple[int, str, object]] = []
+        for i, s in enumerate(scenarios):
+            if s.controller.type == "statespace":
+                self.laws.append((i, "statespace", StateSpaceLaw(s.controller, period)))
+            elif s.controller.type == "python":
+                self.laws.append((i, "python", python_law(s.controller)))
         #: the vehicles with an actuator / sensor model, and those models over their lanes
         self.with_actuator = [i for i, s in enumerate(scenarios) if s.actuator.enabled]
         self.with_sensor = [i for i, s in enumerate(scenarios) if s.sensor.enabled]
@@ -128,6 +140,8 @@ class FlightComputer:
 
     def reset(self) -> None:
         self.pid.reset()
+        for _, _, law in self.laws:
+            law.reset()  # type: ignore[attr-defined]
         for device in (self.actuator, self.sensor):
             if device is not None:
                 device.reset()
@@ -143,10 +157,12 @@ class FlightComputer:
         c, pid = self.command, self.pid
         t = m.t_s
         ref = self.reference_rad(k)
-        th_meas = m.theta_rad
+        th_meas, q_meas = m.theta_rad, m.q_rad_s
         if self.sensor is not None:
-            th_meas = _through(self.sensor.measure, self.with_sensor, self.n, m.theta_rad, m.q_rad_s)[0]
+            th_meas, q_meas = _through(self.sensor.measure, self.with_sensor, self.n, m.theta_rad, m.q_rad_s)
         u = pid.update(t, th_meas, ref)
+        if self.laws:
+            u = self._other_laws(t, m, th_meas, q_meas, ref, u)
         delta = u
         if self.actuator is not None:
             delta = _through(lambda x: self.actuator.update(t, x), self.with_actuator, self.n, u)
@@ -162,7 +178,37 @@ class FlightComputer:
         c.theta_ref_rad = ref
         c.theta_meas_rad = th_meas
         c.p_term_rad, c.i_term_rad, c.d_term_rad = pid.p_term, pid.i_term, pid.d_term
+        if self.laws:  # a vehicle flown by another law has no PID terms
+            if self.n == 1:
+                c.p_term_rad = c.i_term_rad = c.d_term_rad = math.nan
+            else:
+                c.p_term_rad, c.i_term_rad, c.d_term_rad = (np.where(self._pid_lanes, x, math.nan) for x in
+                                                            (pid.p_term, pid.i_term, pid.d_term))
         return c
+
+    def _other_laws(self, t: float, m: Measurement, th_meas, q_meas, ref, u_pid):
+        """The command of the vehicles whose law is not the PID (each its own object)."""
+        if self.n == 1:
+            i, kind, law = self.laws[0]
+            if kind == "statespace":
+                return law.step(ref - th_meas)  # type: ignore[attr-defined]
+            return python_command(law, t, replace(m, theta_rad=th_meas, q_rad_s=q_meas), ref)
+        u = np.array(u_pid, dtype=float)
+        for i, kind, law in self.laws:
+            if kind == "statespace":
+                u[i] = law.step(float(ref[i]) - float(th_meas[i]))  # type: ignore[attr-defined]
+            else:
+                u[i] = python_command(law, t, _vehicle_measurement(m, i, float(th_meas[i]), float(q_meas[i])), float(ref[i]))
+        return u
+
+    def describe(self, i: int = 0) -> str:
+        """One line naming vehicle ``i``'s attitude law."""
+        for j, kind, law in self.laws:
+            if j == i and kind == "python":
+                own = getattr(law, "describe", None)
+                return f"{describe_law(self.scenarios[i].controller)}: {own()}" if callable(own) else \
+                    describe_law(self.scenarios[i].controller)
+        return describe_law(self.scenarios[i].controller)
 
     def _thrust(self, m: Measurement):
         """The throttle law: the scenario's fixed thrust, or the vertical-speed loop
@@ -178,6 +224,18 @@ class FlightComputer:
         v_ref = xp.where(self._landing, v_land, self._climb)
         law = clip(xp, m.mass_kg * (self._g + self._gain * (v_ref - vz)), self._min_thrust, self._max_thrust)
         return xp.where(m.engine_available, xp.where(self._throttled, law, self._thrust_fixed), 0.0)
+
+
+def _vehicle_measurement(m: Measurement, i: int, theta_rad: float, q_rad_s: float) -> Measurement:
+    """Vehicle ``i``'s measurement as floats (what a per-vehicle law is given)."""
+    def f(x):
+        return float(x[i]) if isinstance(x, np.ndarray) else x
+
+    return Measurement(t_s=m.t_s, theta_rad=theta_rad, q_rad_s=q_rad_s,
+                       quat_wxyz=tuple(f(x) for x in m.quat_wxyz), omega_body_rad_s=tuple(f(x) for x in m.omega_body_rad_s),
+                       position_m=tuple(f(x) for x in m.position_m), velocity_m_s=tuple(f(x) for x in m.velocity_m_s),
+                       height_feet_m=f(m.height_feet_m), mass_kg=f(m.mass_kg), engine_available=bool(f(m.engine_available)),
+                       thrust_n=f(m.thrust_n))
 
 
 def _device(kind: type, cfgs: list, period_s: float):

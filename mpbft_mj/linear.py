@@ -54,6 +54,38 @@ def controller_tf(ctrl: ControllerConfig, *, ideal: bool = False) -> control.Tra
     return ctrl.kp + ctrl.ki / s + deriv
 
 
+def has_linear_loop(scenario: Scenario) -> bool:
+    """Whether the attitude law has a linear model (the PID and state-space controllers do; a
+    user's Python class does not, so its flight gets no closed-loop cross-check)."""
+    return scenario.controller.type in ("pid", "statespace")
+
+
+def has_continuous_loop(scenario: Scenario) -> bool:
+    """Whether a continuous-time loop is defined (not for a controller given in discrete time)."""
+    c = scenario.controller
+    return c.type == "pid" or (c.type == "statespace" and not c.discrete)
+
+
+def _statespace_controller(ctrl: ControllerConfig, sample_period_s: float | None) -> control.StateSpace:
+    """The state-space controller with inputs ``r, theta`` (its input is ``e = r - theta``) and
+    output ``delta``: continuous, or the discrete matrices the flight uses at ``sample_period_s``."""
+    from .controllers import continuous_matrices, discrete_matrices
+
+    if sample_period_s is None:
+        if ctrl.discrete:
+            raise ValueError("a controller given in discrete time has no continuous-time loop")
+        a, b, c, d = continuous_matrices(ctrl)
+    else:
+        a, b, c, d = discrete_matrices(ctrl, sample_period_s)
+    n = a.shape[0]
+    b2 = np.hstack([b, -b]) if n else np.zeros((0, 2))
+    d2 = np.hstack([d, -d])
+    states = [f"x{i}" for i in range(n)]
+    kw = {} if sample_period_s is None else {"dt": sample_period_s}
+    return control.ss(a, b2, c if n else np.zeros((1, 0)), d2, inputs=["r", "theta"], outputs=["delta"],
+                      states=states, name="controller", **kw)
+
+
 def controller(ctrl: ControllerConfig) -> control.StateSpace:
     """The PID as a state-space system with inputs ``r, theta`` and output ``delta``.
 
@@ -100,15 +132,22 @@ def closed_loop(scenario: Scenario, *, sample_period_s: float | None = None,
     that state's integrator is not a mode of the loop, so poles come from the loop without it.
     """
     p = _response_plant(scenario.vehicle) if for_response else plant(scenario.vehicle)
-    c = controller(scenario.controller)
+    kind = scenario.controller.type
+    if kind not in ("pid", "statespace"):
+        raise ValueError(f"controller.type = {kind!r} has no linear model")
     if sample_period_s is not None:
         p = control.c2d(p, sample_period_s, "zoh")
-        c = control.c2d(c, sample_period_s, "zoh")
+    if kind == "statespace":
+        c = _statespace_controller(scenario.controller, sample_period_s)
+    else:
+        c = controller(scenario.controller)
+        if sample_period_s is not None:
+            c = control.c2d(c, sample_period_s, "zoh")
     systems = [p, c]
     servo_sys = servo(scenario, sample_period_s)
     if servo_sys is not None:  # controller -> servo -> plant
         c = control.ss(c.A, c.B, c.C, c.D, inputs=["r", "theta"], outputs=["u"], states=c.state_labels,
-                       name="pid", dt=c.dt)
+                       name=c.name, dt=c.dt)
         systems = [p, c, servo_sys]
     inputs = ["r", "m_dist", "m_dist_rate"] if for_response else ["r", "m_dist"]
     return control.interconnect(
@@ -271,6 +310,15 @@ def closed_loop_poles(scenario: Scenario) -> np.ndarray:
     takes them from. Without a servo they are the roots of :func:`characteristic_polynomial`
     (the same loop, and a hundred times cheaper than building it); with one, the eigenvalues of
     :func:`closed_loop`, which includes the servo's states."""
+    c = scenario.controller
+    if c.type == "statespace":
+        if c.discrete:  # the sampled-data loop's poles, as continuous-time equivalents ln(z) / T
+            period = scenario.sim.control_period_s
+            z = closed_loop(scenario, sample_period_s=period).poles().astype(complex)
+            return np.log(z) / period
+        return closed_loop(scenario).poles()
+    if c.type != "pid":
+        raise ValueError(f"controller.type = {c.type!r} has no linear model")
     if servo(scenario) is None:
         return np.roots(characteristic_polynomial(scenario.vehicle, scenario.controller, ideal=False))
     return closed_loop(scenario).poles()
@@ -306,7 +354,14 @@ class Margins:
 
 
 def margins(scenario: Scenario) -> Margins:
-    loop = controller_tf(scenario.controller) * plant_tf(scenario.vehicle)
+    if scenario.controller.type == "statespace":
+        c = _statespace_controller(scenario.controller, None)
+        gc = control.ss2tf(control.ss(c.A, c.B[:, :1], c.C, c.D[:, :1]))
+        loop = gc * plant_tf(scenario.vehicle)
+    elif scenario.controller.type == "pid":
+        loop = controller_tf(scenario.controller) * plant_tf(scenario.vehicle)
+    else:
+        raise ValueError(f"controller.type = {scenario.controller.type!r} has no linear model")
     gm, pm, wpc, wgc = control.margin(loop)
 
     def clean(x: float) -> float | None:
@@ -333,9 +388,15 @@ def initial_state(scenario: Scenario) -> np.ndarray:
     th0 = math.radians(scenario.initial.pitch_deg)
     q0 = math.radians(scenario.initial.pitch_rate_deg_s)
     r0 = math.radians(scenario.command.initial_deg)
-    z0 = -th0 if scenario.controller.derivative_on == "measurement" else r0 - th0
     sv = servo(scenario)
-    return np.concatenate([[th0, q0, 0.0, 0.0, z0], np.zeros(0 if sv is None else sv.nstates)])
+    servo_states = np.zeros(0 if sv is None else sv.nstates)
+    if scenario.controller.type == "statespace":  # flown from x = 0
+        from .controllers import continuous_matrices
+
+        n = continuous_matrices(scenario.controller)[0].shape[0]
+        return np.concatenate([[th0, q0, 0.0], np.zeros(n), servo_states])
+    z0 = -th0 if scenario.controller.derivative_on == "measurement" else r0 - th0
+    return np.concatenate([[th0, q0, 0.0, 0.0, z0], servo_states])
 
 
 def disturbance_samples(scenario: Scenario, t_s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

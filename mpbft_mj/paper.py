@@ -53,6 +53,11 @@ def _verdict(claim: float, value: float | None) -> str:
 
 def compare_table2(result: FlightTestResult) -> list[ClaimRow]:
     """Row by row: the paper's claim, the MuJoCo flight, the linear model, a verdict."""
+    if result.linear_metrics is None or result.poles is None:
+        from .errors import ConfigError
+
+        raise ConfigError("the paper comparison is of the paper's PID: controller.type = "
+                          f"{result.scenario.controller.type!r} has no linear model to set beside the claims")
     sim, lin = result.metrics.as_dict(), result.linear_metrics.as_dict()
     rows = []
     for key, (label, claim, unit) in TABLE2_CLAIMS.items():
@@ -125,7 +130,7 @@ def format_table3(results) -> str:
         if claim is None or r.result is None:
             continue
         m = r.result.metrics
-        stab = "stable" if r.poles.stable else "UNSTABLE"
+        stab = "no linear model" if r.poles is None else ("stable" if r.poles.stable else "UNSTABLE")
         if r.disturbance is not None:
             stab += ", recovered" if r.disturbance["recovery_time_s"] is not None else ", not back in the 2 % band"
         rows.append([r.case.name, f"{claim[0]:g} / {f(m.overshoot_pct)}", f"{claim[1]:g} / {f(m.settling_time_s)}",

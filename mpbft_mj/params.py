@@ -135,6 +135,15 @@ def _from_mapping(cls: type, data: Mapping[str, Any], section: str) -> Any:
     return cls(**dict(data))
 
 
+def _plain(value: Any, table: bool = False) -> Any:
+    """A field's value as TOML writes it: tuples as arrays, a pairs field as a table."""
+    if table:
+        return {k: _plain(v) for k, v in value}
+    if isinstance(value, tuple):
+        return [_plain(v) for v in value]
+    return value
+
+
 def read_toml(path: str | Path, what: str) -> dict[str, Any]:
     """The tables of a TOML file; a missing, unreadable or invalid file is a one-line ConfigError
     naming ``what`` it should have been (``"scenario file"``, ``"campaign file"``, ...)."""
@@ -242,6 +251,65 @@ class Geometry:
 # the controller
 
 DERIVATIVE_MODES = ("error", "measurement")
+CONTROLLER_TYPES = ("pid", "statespace", "python")
+#: the largest state-space controller the bench takes, states
+MAX_CONTROLLER_STATES = 32
+
+
+def _matrix(owner: str, name: str, value: Any) -> tuple[tuple[float, ...], ...]:
+    """A matrix as rows of numbers (a TOML array of arrays), every entry a finite number."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)):
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: expected a matrix, an array of rows of numbers")
+    if len(value) > MAX_CONTROLLER_STATES:
+        raise ConfigError(f"{owner}.{name}: {len(value)} rows; at most {MAX_CONTROLLER_STATES}")
+    rows = []
+    for i, row in enumerate(value):
+        if isinstance(row, (str, bytes)) or not isinstance(row, (list, tuple)) or len(row) > MAX_CONTROLLER_STATES:
+            raise ConfigError(f"{owner}.{name} row {i} = {brief(row)}: expected an array of at most "
+                              f"{MAX_CONTROLLER_STATES} numbers")
+        rows.append(tuple(_number(owner, f"{name}[{i}][{j}]", x) for j, x in enumerate(row)))
+    if rows and len({len(r) for r in rows}) != 1:
+        raise ConfigError(f"{owner}.{name}: rows of different lengths {[len(r) for r in rows]}")
+    return tuple(rows)
+
+
+def _vector(owner: str, name: str, value: Any) -> tuple[float, ...]:
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or len(value) > MAX_CONTROLLER_STATES + 1:
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: expected an array of at most "
+                          f"{MAX_CONTROLLER_STATES + 1} numbers")
+    return tuple(_number(owner, f"{name}[{i}]", x) for i, x in enumerate(value))
+
+
+def _class_spec(owner: str, name: str, value: Any) -> str:
+    """``module:Class`` or ``path/to/file.py:Class`` (a path may be long: up to 1000 characters)."""
+    if not isinstance(value, str) or not value.strip() or len(value) > 1000 or not value.isprintable():
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be a printable \"module:Class\" or "
+                          "\"path/to/file.py:Class\" of at most 1000 characters")
+    return value
+
+
+def _parameters(owner: str, name: str, value: Any) -> tuple[tuple[str, Any], ...]:
+    """A table of keyword arguments for a Python controller: names to numbers, strings, booleans
+    or arrays of numbers; kept as sorted pairs (hashable, written back as a table)."""
+    if isinstance(value, tuple) and all(isinstance(p, tuple) and len(p) == 2 for p in value):
+        value = dict(value)
+    if not isinstance(value, Mapping):
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: expected a table of name = value")
+    out = []
+    for key, v in value.items():
+        if not isinstance(key, str) or not key.isidentifier():
+            raise ConfigError(f"{owner}.{name}: key {brief(key)} is not a Python identifier")
+        if isinstance(v, bool):
+            out.append((key, v))
+        elif isinstance(v, (int, float)):
+            out.append((key, _number(owner, f"{name}.{key}", v)))
+        elif isinstance(v, str):
+            out.append((key, _text(owner, f"{name}.{key}", v)))
+        elif isinstance(v, (list, tuple)):
+            out.append((key, _vector(owner, f"{name}.{key}", v)))
+        else:
+            raise ConfigError(f"{owner}.{name}.{key} = {brief(v)}: expected a number, string, boolean or array of numbers")
+    return tuple(sorted(out))
 
 
 @dataclass(frozen=True)
@@ -261,6 +329,18 @@ class ControllerConfig:
         output_limit_rad: optional symmetric clamp of ``u``, rad; when set, integration stops
             while the output is saturated in the direction the error pushes (anti-windup).
         gimbal_limit_deg: the gimbal's mechanical limit, deg; peak demands beyond it are flagged.
+        type: the attitude law that flies: ``"pid"`` (the fields above), ``"statespace"`` (a
+            linear controller from the pitch error to the gimbal command, below) or ``"python"``
+            (a user's class, :mod:`mpbft_mj.controllers`).
+        a, b, c, d: the state-space controller ``x' = A x + B e``, ``u = C x + D e`` (``e`` the
+            pitch error, rad; ``u`` the gimbal command, rad): ``A`` n x n, ``B`` n x 1, ``C``
+            1 x n, ``D`` 1 x 1. Or ``num``/``den``: its transfer function ``U(s)/E(s)``.
+        discrete: the matrices are already discrete at the control period (``x[k+1] = A x[k] +
+            B e[k]``); otherwise they are continuous and flown as their zero-order-hold
+            equivalent at the control period.
+        python_class: ``"module:Class"`` or ``"path/to/file.py:Class"`` (a relative path is
+            taken from the scenario file's folder, then the current one).
+        params: keyword arguments for the Python class (a table).
     """
 
     _section = "controller"
@@ -271,8 +351,27 @@ class ControllerConfig:
     derivative_on: str = "error"
     output_limit_rad: float | None = None
     gimbal_limit_deg: float = 10.0
+    type: str = "pid"
+    a: tuple = ()
+    b: tuple = ()
+    c: tuple = ()
+    d: tuple = ()
+    num: tuple = ()
+    den: tuple = ()
+    discrete: bool = False
+    python_class: str | None = None
+    params: tuple = ()
 
-    _optional = ("output_limit_rad",)
+    _optional = ("output_limit_rad", "python_class")
+    _tables = ("params",)  # written back as TOML tables
+
+    def unused_fields(self) -> tuple[str, ...]:
+        """Fields the chosen law does not read (left out of ``to_dict``, so no report lists PID
+        gains for another law)."""
+        if self.type == "pid":
+            return ("discrete",)
+        return ("kp", "ki", "kd", "derivative_filter_s", "derivative_on", "output_limit_rad") + (
+            ("discrete",) if self.type == "python" else ())
 
     def __post_init__(self) -> None:
         _check_fields(
@@ -285,8 +384,47 @@ class ControllerConfig:
                 "derivative_on": lambda o, n, v: _choice(o, n, v, DERIVATIVE_MODES),
                 "output_limit_rad": _positive,
                 "gimbal_limit_deg": _positive,
+                "type": lambda o, n, v: _choice(o, n, v, CONTROLLER_TYPES),
+                "a": _matrix, "b": _matrix, "c": _matrix, "d": _matrix,
+                "num": _vector, "den": _vector,
+                "discrete": _flag,
+                "python_class": _class_spec,
+                "params": _parameters,
             },
         )
+        matrices = any((self.a, self.b, self.c, self.d))
+        tf = bool(self.num or self.den)
+        if self.type == "statespace":
+            if matrices == tf:
+                raise ConfigError("controller.type = 'statespace' needs either a, b, c, d (a state-space controller) "
+                                  "or num, den (its transfer function), not both")
+            if matrices:
+                n = len(self.a)
+                shapes = {"a": (n, n), "b": (n, 1), "c": (1, n), "d": (1, 1)}
+                for name, (rows, cols) in shapes.items():
+                    m = getattr(self, name)
+                    got = (len(m), len(m[0]) if m else 0)
+                    if got != (rows, cols) and not (rows == 0 and not m):
+                        raise ConfigError(f"controller.{name} is {got[0]} x {got[1]}; valid: {rows} x {cols} (the "
+                                          f"controller has n = {n} states from a; input: the pitch error; output: u)")
+            else:
+                if not self.den or all(x == 0.0 for x in self.den):
+                    raise ConfigError(f"controller.den = {brief(self.den)}: must have a non-zero coefficient")
+                if len(self.num) > len(self.den):
+                    raise ConfigError(f"controller.num has {len(self.num)} coefficients, den {len(self.den)}: the "
+                                      "transfer function must be proper (num no longer than den)")
+                if self.den[0] == 0.0:
+                    raise ConfigError("controller.den: the leading coefficient must not be 0")
+        elif matrices or tf:
+            raise ConfigError(f"controller.a/b/c/d and num/den are for controller.type = 'statespace', not {self.type!r}")
+        if self.type == "python" and self.python_class is None:
+            raise ConfigError("controller.type = 'python' needs controller.python_class = \"module:Class\" or "
+                              "\"path/to/file.py:Class\"")
+        if self.type == "python" and ":" not in self.python_class:
+            raise ConfigError(f"controller.python_class = {brief(self.python_class)}: expected \"module:Class\" or "
+                              "\"path/to/file.py:Class\"")
+        if self.type != "python" and (self.python_class is not None or self.params):
+            raise ConfigError(f"controller.python_class and params are for controller.type = 'python', not {self.type!r}")
 
 
 # --------------------------------------------------------------------------------------------
@@ -967,18 +1105,25 @@ class Scenario:
 
     @classmethod
     def from_toml(cls, path: str | Path) -> "Scenario":
-        """Load a scenario file. Keys missing from the file keep their defaults."""
-        return cls.from_dict(read_toml(path, "scenario file"), source=str(path))
+        """Load a scenario file. Keys missing from the file keep their defaults. A Python
+        controller's relative ``file.py`` path is taken from the file's folder when it is there."""
+        scenario = cls.from_dict(read_toml(path, "scenario file"), source=str(path))
+        return scenario.with_values(_resolved_class(scenario.controller, Path(path).parent))
+
 
     def to_dict(self) -> dict[str, Any]:
         """The TOML-shaped mapping of this scenario (round-trips through :meth:`from_dict`)."""
         out: dict[str, Any] = {"name": self.name, "mode": self.mode}
         for section, (attr, _klass) in _SECTIONS.items():
             obj = getattr(self, attr)
+            tables = getattr(obj, "_tables", ())
+            unused = obj.unused_fields() if hasattr(obj, "unused_fields") else ()
             out[section] = {
-                f.name: getattr(obj, f.name)
+                f.name: _plain(getattr(obj, f.name), f.name in tables)
                 for f in fields(obj)
                 if not f.name.startswith("_") and getattr(obj, f.name) is not None
+                and getattr(obj, f.name) != ()  # empty matrices and tables: absent from the file
+                and f.name not in unused
             }
         if self.disturbances:
             out["disturbance"] = [dataclasses.asdict(d) for d in self.disturbances]
@@ -1059,3 +1204,15 @@ class Scenario:
     def with_gains(self, *, kp: float | None = None, ki: float | None = None, kd: float | None = None) -> "Scenario":
         """A copy with some PID gains changed."""
         return self.with_values({f"controller.{k}": v for k, v in (("kp", kp), ("ki", ki), ("kd", kd)) if v is not None})
+
+
+
+def _resolved_class(ctrl: "ControllerConfig", folder: Path) -> dict[str, str]:
+    spec = ctrl.python_class
+    if not spec or ":" not in spec:
+        return {}
+    where, _, name = spec.rpartition(":")
+    if not where.endswith(".py") or Path(where).is_absolute():
+        return {}
+    candidate = folder / where
+    return {"controller.python_class": f"{candidate.resolve()}:{name}"} if candidate.is_file() else {}

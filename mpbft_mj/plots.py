@@ -28,13 +28,18 @@ def plot_flight(result: "FlightTestResult", out_dir: Path) -> dict[str, Path]:
     ax = fig.add_subplot()
     ax.plot(t, tr.theta_ref_deg, "k--", lw=1.2, label="command")
     ax.plot(t, tr.theta_deg, lw=1.8, label="MuJoCo")
-    ax.plot(lin.t_s, np.degrees(lin.theta_rad), ":", lw=1.5, label="linear model (Eq. 14)")
+    if lin is not None:
+        label = "linear model (Eq. 14)" if result.check.max_abs_error_deg is not None else "linear model (sampled-data)"
+        ax.plot(lin.t_s, np.degrees(lin.theta_rad), ":", lw=1.5, label=label)
     band = s.thresholds.settling_band * abs(s.command.step_deg)
     target = s.command.initial_deg + s.command.step_deg
     ax.axhspan(target - band, target + band, color="tab:green", alpha=0.12, label=f"{s.thresholds.settling_band:.0%} band")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("pitch (deg)")
-    ax.set_title(f"Pitch response: Kp={s.controller.kp:g}, Ki={s.controller.ki:g}, Kd={s.controller.kd:g}")
+    if s.controller.type == "pid":
+        ax.set_title(f"Pitch response: Kp={s.controller.kp:g}, Ki={s.controller.ki:g}, Kd={s.controller.kd:g}")
+    else:
+        ax.set_title(f"Pitch response: {(result.controller or s.controller.type)[:70]}")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     fig.tight_layout()

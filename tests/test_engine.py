@@ -272,6 +272,10 @@ def _candidates(value):
         return [0.3]
     if isinstance(value, str):
         return [w for w in _WORDS if w != value]
+    if value == ():  # a state-space matrix, transfer-function coefficients, a Python law's params:
+        # alone they are refused (they belong to another controller.type); batches mixing laws are
+        # flown by tests/test_controllers.py
+        return [[[0.5]], {"gain": 0.5}]
     return []
 
 

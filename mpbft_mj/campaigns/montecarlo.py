@@ -230,6 +230,9 @@ def _score(row: dict[str, Any], scenario: Scenario, t_s: np.ndarray, theta: np.n
     for key in ("rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_deg", "damping_ratio"):
         row[f"pass:{key}"] = getattr(v, key)
     row["passed"] = v.overall
+    if not linear.has_linear_loop(scenario):  # a user's Python controller: no linear model
+        row["linear_stable"], row["linear_slowest_pole_real"] = None, None
+        return
     poles = linear.closed_loop_poles(scenario)  # the servo too, when the actuator has one
     row["linear_stable"] = bool(np.all(poles.real < 0))
     row["linear_slowest_pole_real"] = float(np.max(poles.real))

@@ -202,7 +202,7 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
         if traces:  # the first case keeps what was flown of it, listed as stopped
             case, trace = cases[0], traces[0]
             folder = prepare_out_dir(out_dir / case.slug, overwrite=True)
-            poles = linear.pole_summary(linear.closed_loop_poles(case.scenario))
+            poles = _poles(case.scenario)
             trace.complete = False
             trace.stop_reason = trace.stop_reason or "KeyboardInterrupt"
             outcome = run_flight_test(case.scenario, folder, plots=False, recording=RecordingOptions(enabled=recordings),
@@ -212,7 +212,7 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
     calm = {i: traces[len(cases) + j] for j, i in enumerate(calm_of)}
     for i, case in enumerate(cases):
         folder = prepare_out_dir(out_dir / case.slug, overwrite=True)  # the set's own folder, refused or not above
-        poles = linear.pole_summary(linear.closed_loop_poles(case.scenario))
+        poles = _poles(case.scenario)
         outcome = run_flight_test(case.scenario, folder, plots=False, recording=RecordingOptions(enabled=recordings),
                                   flown=traces[i])
         if outcome.result is None:
@@ -247,13 +247,18 @@ def fidelity_verdicts(results: list[CaseResult], base_verdicts: Mapping[str, boo
     return out
 
 
+def _poles(scenario):
+    """The linear loop's poles, None for a controller without a linear model."""
+    return linear.pole_summary(linear.closed_loop_poles(scenario)) if linear.has_linear_loop(scenario) else None
+
+
 def to_json(results: list[CaseResult]) -> dict[str, Any]:
     cases = []
     for r in results:
         entry: dict[str, Any] = {
             "name": r.case.name,
-            "linear_poles": [[p.real, p.imag] for p in r.poles.poles],
-            "linear_stable": r.poles.stable,
+            "linear_poles": None if r.poles is None else [[p.real, p.imag] for p in r.poles.poles],
+            "linear_stable": None if r.poles is None else r.poles.stable,
             "error": r.error,
         }
         if r.result is not None:
@@ -273,10 +278,11 @@ def table_rows(results: list[CaseResult]) -> list[list[str]]:
     rows = []
     for r in results:
         if r.result is None:
-            rows.append([r.case.name, "-", "-", "-", "-", "UNSTABLE" if not r.poles.stable else "stopped", "FAIL"])
+            rows.append([r.case.name, "-", "-", "-", "-", "UNSTABLE" if r.poles is not None and not r.poles.stable
+                         else "stopped", "FAIL"])
             continue
         m = r.result.metrics
-        stab = "stable" if r.poles.stable else "UNSTABLE"
+        stab = "no linear model" if r.poles is None else ("stable" if r.poles.stable else "UNSTABLE")
         if r.disturbance is not None:
             rec = r.disturbance["recovery_time_s"]
             stab += ", recovered" if rec is not None else ", not back in band"

@@ -226,6 +226,9 @@ def tune(cases: Sequence[Case], *, cost: str = "itae", margin: float = 0.05, gim
         raise ConfigError("tune searches on the ideal-actuator, ideal-sensor linear model: switch [actuator] and "
                           "[sensor] off in the tuning cases (then fly the result with them on)")
     base = cases[0].scenario.controller
+    if base.type != "pid":
+        raise ConfigError(f"mpbft tune tunes the PID's gains: controller.type = {base.type!r} is not a PID "
+                          "(tune your own controller in its own design code; fly it with robustness and monte-carlo)")
     modes = list(derivative_modes or [base.derivative_on])
     bounds = [(-1.0, 2.5), (-2.0, 2.3), (-2.0, 2.0)] + ([(math.log10(0.005), math.log10(0.5))] if tune_filter else [])
     # The grids do not depend on the gains: coarse ones for the global search, full ones to polish.

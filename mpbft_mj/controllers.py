@@ -1,0 +1,167 @@
+"""The attitude laws the flight computer can fly besides the built-in PID: a linear state-space
+controller, and a user's own Python class. No MuJoCo import (they sit on the flight computer's
+side of the seam, :mod:`mpbft_mj.gnc`).
+
+**A Python controller** is any class with
+
+* ``__init__(self, **params)``: the ``[controller] params`` table as keyword arguments;
+* ``reset(self)``: forget all state (called before each flight);
+* ``step(self, t_s, measurement, reference_rad) -> float``: called once per control period with
+  the sample time (s), the :class:`~mpbft_mj.gnc.Measurement` as the flight software sees it (the
+  sensor model's pitch and pitch rate when one is on; position, velocity, height above the pad and
+  mass as the plant has them) and the commanded pitch (rad); returns the gimbal command ``u`` (rad),
+  which the actuator model then delivers;
+* optionally ``describe(self) -> str``: one line for reports (what law, which gains).
+
+Simulation time is the only clock the class should use. ``[controller] python_class`` names it as
+``"package.module:Class"`` (importable) or ``"path/to/file.py:Class"`` (relative: to the scenario
+file's folder, else the current one); ``scripts/controllers/``
+holds worked examples (an LQR with integral action designed with python-control, and a PID
+gain-scheduled on thrust).
+
+**A state-space controller** (``type = "statespace"``) maps the pitch error ``e = r - theta`` (rad)
+to ``u`` (rad): ``x' = A x + B e``, ``u = C x + D e``, or its transfer function ``num/den``. It is
+flown as its exact discrete form at the control period (zero-order hold of its input, as the PID),
+``x[k+1] = Ad x[k] + Bd e[k]``, ``u[k] = C x[k] + D e[k]``, from ``x = 0``; the same matrices give
+the exact sampled-data linear model of the loop (:func:`mpbft_mj.linear.closed_loop`).
+"""
+
+from __future__ import annotations
+
+import importlib
+import importlib.util
+import math
+import sys
+from functools import lru_cache
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+from scipy.linalg import expm
+
+from .errors import ConfigError, SimulationDiverged
+from .params import ControllerConfig
+
+
+def continuous_matrices(cfg: ControllerConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(A, B, C, D)`` of a state-space controller as given (a transfer function converted to
+    the controllable canonical form)."""
+    if cfg.a:
+        return (np.array(cfg.a, dtype=float), np.array(cfg.b, dtype=float), np.array(cfg.c, dtype=float),
+                np.array(cfg.d, dtype=float))
+    from scipy.signal import tf2ss
+
+    a, b, c, d = tf2ss(np.array(cfg.num, dtype=float), np.array(cfg.den, dtype=float))
+    return np.atleast_2d(a).astype(float), np.atleast_2d(b).astype(float), np.atleast_2d(c).astype(float), \
+        np.atleast_2d(d).astype(float)
+
+
+def discrete_matrices(cfg: ControllerConfig, period_s: float) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(Ad, Bd, C, D)`` flown at ``period_s``: the matrices themselves when ``discrete``, else the
+    zero-order-hold equivalent (``Ad = e^(A T)``, ``Bd = int_0^T e^(A s) ds B``, from one matrix
+    exponential). The flight and the linear model both use this function."""
+    a, b, c, d = continuous_matrices(cfg)
+    if cfg.discrete or a.size == 0:
+        return a, b, c, d
+    n = a.shape[0]
+    big = np.zeros((n + 1, n + 1))
+    big[:n, :n], big[:n, n:] = a, b
+    e = expm(big * period_s)
+    return e[:n, :n], e[:n, n:], c, d
+
+
+def describe(cfg: ControllerConfig, period_s: float | None = None) -> str:
+    """One line naming the attitude law of ``cfg`` (never PID gains for another law)."""
+    if cfg.type == "pid":
+        text = f"PID Kp={cfg.kp:g} Ki={cfg.ki:g} Kd={cfg.kd:g} tau_f={cfg.derivative_filter_s:g} s, derivative on {cfg.derivative_on}"
+        return text + (f", output limit {cfg.output_limit_rad:g} rad" if cfg.output_limit_rad is not None else "")
+    if cfg.type == "statespace":
+        n = len(cfg.a) if cfg.a else max(len(cfg.den) - 1, 0)
+        given = "A, B, C, D" if cfg.a else f"num {list(cfg.num)} / den {list(cfg.den)}"
+        form = "discrete at the control period" if cfg.discrete else "continuous, flown as its ZOH equivalent"
+        return f"state-space controller ({n} states; {given}; {form}; input: pitch error)"
+    return f"Python controller {cfg.python_class}"
+
+
+class StateSpaceLaw:
+    """One vehicle's state-space controller, stepped once per control period."""
+
+    def __init__(self, cfg: ControllerConfig, period_s: float) -> None:
+        self.cfg = cfg
+        ad, bd, c, d = discrete_matrices(cfg, period_s)
+        self._ad, self._bd, self._c, self._d = ad, bd[:, 0] if bd.size else bd.reshape(0), \
+            c[0] if c.size else c.reshape(0), float(d[0, 0])
+        self.reset()
+
+    def reset(self) -> None:
+        self.x = np.zeros(self._ad.shape[0])
+
+    def step(self, error_rad: float) -> float:
+        u = float(self._c @ self.x) + self._d * error_rad if self.x.size else self._d * error_rad
+        if self.x.size:
+            self.x = self._ad @ self.x + self._bd * error_rad
+        return u
+
+    def describe(self) -> str:
+        return describe(self.cfg)
+
+
+def _load_class(spec: str, base_dir: Path | None) -> type:
+    where, _, name = spec.rpartition(":")
+    if not where or not name.isidentifier():
+        raise ConfigError(f"controller.python_class = {spec!r}: expected \"module:Class\" or \"path/to/file.py:Class\"")
+    if where.endswith(".py"):
+        path = Path(where)
+        candidates = [path] if path.is_absolute() else [p for p in ((base_dir / path) if base_dir else None, Path.cwd() / path) if p]
+        found = next((p for p in candidates if p.is_file()), None)
+        if found is None:
+            raise ConfigError(f"controller.python_class = {spec!r}: no file {where!r} "
+                              f"(looked in {', '.join(str(p.parent) for p in candidates)})")
+        mod_name = f"mpbft_user_controller_{abs(hash(str(found.resolve())))}"
+        module = sys.modules.get(mod_name)
+        if module is None:
+            loader = importlib.util.spec_from_file_location(mod_name, found)
+            module = importlib.util.module_from_spec(loader)  # type: ignore[arg-type]
+            sys.modules[mod_name] = module
+            try:
+                loader.loader.exec_module(module)  # type: ignore[union-attr]
+            except Exception as exc:  # noqa: BLE001 - the user's file: report, do not crash
+                del sys.modules[mod_name]
+                raise ConfigError(f"controller.python_class = {spec!r}: importing {str(found)!r} failed: "
+                                  f"{type(exc).__name__}: {exc}") from None
+    else:
+        try:
+            module = importlib.import_module(where)
+        except Exception as exc:  # noqa: BLE001
+            raise ConfigError(f"controller.python_class = {spec!r}: cannot import {where!r}: {type(exc).__name__}: {exc}") from None
+    cls = getattr(module, name, None)
+    if not isinstance(cls, type):
+        raise ConfigError(f"controller.python_class = {spec!r}: {where!r} has no class {name!r}")
+    missing = [m for m in ("reset", "step") if not callable(getattr(cls, m, None))]
+    if missing:
+        raise ConfigError(f"controller.python_class = {spec!r}: the class has no {' or '.join(missing)} method "
+                          "(a controller needs reset() and step(t_s, measurement, reference_rad) -> u_rad)")
+    return cls
+
+
+def python_law(cfg: ControllerConfig) -> Any:
+    """An instance of the user's class with the ``params`` table; one per vehicle."""
+    cls = _load_class(cfg.python_class or "", None)
+    try:
+        return cls(**dict(cfg.params))
+    except Exception as exc:  # noqa: BLE001
+        raise ConfigError(f"controller.python_class = {cfg.python_class!r}: {cls.__name__}(**params) failed: "
+                          f"{type(exc).__name__}: {exc}") from None
+
+
+def python_command(law: Any, t_s: float, measurement: Any, reference_rad: float) -> float:
+    """The user's command, checked: a finite number (anything else stops the flight with a reason)."""
+    u = law.step(t_s, measurement, reference_rad)
+    try:
+        value = float(u)
+    except (TypeError, ValueError):
+        raise SimulationDiverged(f"the Python controller returned {u!r} at t={t_s:.4f} s: expected the gimbal "
+                                 "command in rad (a number)") from None
+    if not math.isfinite(value):
+        raise SimulationDiverged(f"the Python controller returned {value!r} at t={t_s:.4f} s: not a finite number")
+    return value

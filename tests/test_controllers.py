@@ -1,0 +1,189 @@
+"""Users' controllers in the loop (issue 13, in-process part): a Python class and a state-space
+law fly through the flight computer; LTI controllers get the exact sampled-data cross-check,
+nonlinear ones none (and metrics.json says so); reports name the law that flew."""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mpbft_mj as mp
+from mpbft_mj import linear
+from mpbft_mj.cli import main
+from mpbft_mj.controllers import discrete_matrices
+from mpbft_mj.engine import Engine, fly
+from mpbft_mj.errors import ConfigError, SimulationDiverged
+from mpbft_mj.evaluation import evaluate
+
+SCRIPTS = Path(__file__).resolve().parents[1] / "scripts" / "controllers"
+TAU = 0.05
+
+PID_COPY = '''
+import math
+class PIDCopy:
+    """The bench's PID (derivative on error) as a user would write it."""
+    def __init__(self, kp, ki, kd, tau_s, period_s):
+        self.kp, self.ki, self.kd, self.tau, self.T = kp, ki, kd, tau_s, period_s
+        self.alpha = -math.expm1(-period_s / tau_s)
+    def reset(self):
+        self.S, self.f, self.e_prev = 0.0, None, 0.0
+    def step(self, t_s, m, ref):
+        e = ref - m.theta_rad
+        if self.f is None:
+            self.f = e
+        else:
+            self.S = self.S + self.T * self.e_prev
+            self.f = self.f + self.alpha * (self.e_prev - self.f)
+        self.e_prev = e
+        return self.kp * e + self.ki * self.S + self.kd * (e - self.f) / self.tau
+    def describe(self):
+        return "a PID copy"
+class Bad:
+    def reset(self):
+        pass
+    def step(self, t_s, m, ref):
+        return float("nan") if t_s > 0.5 else 0.0
+class NoStep:
+    def reset(self):
+        pass
+'''
+
+
+@pytest.fixture()
+def user_file(tmp_path):
+    f = tmp_path / "mine.py"
+    f.write_text(PID_COPY)
+    return f
+
+
+def _python(s, f, cls="PIDCopy", **params):
+    p = {"kp": 12.5, "ki": 0.08, "kd": 5.2, "tau_s": TAU, "period_s": 0.001} if cls == "PIDCopy" else {}
+    p.update(params)
+    return s.with_values({"controller.type": "python", "controller.python_class": f"{f}:{cls}", "controller.params": p})
+
+
+def _pid_as_statespace(s):
+    # the PID of Eq. 13 with input e: x = [S, f], S' = e, tau f' = e - f, u = Kp e + Ki S + Kd (e - f) / tau
+    c = s.controller
+    return s.with_values({"controller.type": "statespace", "controller.a": [[0.0, 0.0], [0.0, -1.0 / TAU]],
+                          "controller.b": [[1.0], [1.0 / TAU]], "controller.c": [[c.ki, -c.kd / TAU]],
+                          "controller.d": [[c.kp + c.kd / TAU]]})
+
+
+def test_a_python_pid_flies_as_the_built_in_pid(user_file):
+    s = mp.load_scenario("pitch-step")
+    ref, mine = fly(s), fly(_python(s, user_file))
+    # the same difference equations, summed in another order: rounding only
+    assert np.max(np.abs(np.degrees(mine.theta_rad - ref.theta_rad))) < 1e-12
+    assert np.isnan(mine.p_term_rad).all()  # no PID terms recorded for another law
+    # in a batch beside PID and state-space vehicles each flies exactly as alone
+    ss = _pid_as_statespace(s)
+    batch = Engine([s, _python(s, user_file), ss, s]).run()
+    assert np.array_equal(batch[1].theta_rad, mine.theta_rad) and np.array_equal(batch[0].theta_rad, ref.theta_rad)
+    assert np.array_equal(batch[2].theta_rad, fly(ss).theta_rad) and np.array_equal(batch[3].u_rad, ref.u_rad)
+
+
+def test_the_pid_as_a_state_space_law_flies_and_analyses_as_the_pid():
+    s = mp.load_scenario("pitch-step")
+    ss = _pid_as_statespace(s)
+    assert np.max(np.abs(np.degrees(fly(ss).theta_rad - fly(s).theta_rad))) < 1e-10
+    np.testing.assert_allclose(np.sort_complex(linear.closed_loop_poles(ss)), np.sort_complex(linear.closed_loop_poles(s)),
+                               rtol=1e-9)
+    assert linear.margins(ss).phase_margin_deg == pytest.approx(linear.margins(s).phase_margin_deg, rel=1e-9)
+    # its transfer function form is the same law
+    c = s.controller
+    tf = s.with_values({"controller.type": "statespace",
+                        "controller.num": [c.kp * TAU + c.kd, c.kp + c.ki * TAU, c.ki], "controller.den": [TAU, 1.0, 0.0]})
+    assert np.max(np.abs(np.degrees(fly(tf).theta_rad - fly(ss).theta_rad))) < 1e-9
+
+
+@pytest.mark.parametrize("discrete", [False, True])
+def test_a_state_space_law_equals_its_exact_sampled_data_loop(discrete):
+    # A lead-lag controller with integral action (not the PID), linearized plant: MuJoCo against
+    # the exact sampled-data model built from the same discrete matrices. Bound 1e-9 deg: the
+    # RK4 plant against its exact ZOH solution (measured ~1e-11 deg, as for the PID).
+    s = mp.load_scenario("pitch-step").with_values({"simulation.linearized": True, "simulation.duration_s": 6.0})
+    law = s.with_values({"controller.type": "statespace", "controller.a": [[0.0, 0.0], [0.0, -25.0]],
+                         "controller.b": [[1.0], [25.0]], "controller.c": [[0.6, -40.0]], "controller.d": [[52.0]]})
+    if discrete:
+        ad, bd, c, d = discrete_matrices(law.controller, s.sim.control_period_s)
+        law = law.with_values({"controller.a": ad.tolist(), "controller.b": bd.tolist(), "controller.c": c.tolist(),
+                               "controller.d": d.tolist(), "controller.discrete": True})
+    tr = fly(law)
+    r = evaluate(tr)
+    assert r.check.sampled_data_max_abs_error_deg <= 1e-9
+    if discrete:
+        assert r.check.max_abs_error_deg is None and "discrete time" in r.check.missing
+    else:
+        assert 0.0 < r.check.max_abs_error_deg < 0.2  # the continuous loop: the sample-and-hold difference
+    assert r.poles.stable and "state-space controller (2 states" in r.controller
+    assert "Kp=" not in mp.flighttest.format_report(r)
+
+
+def test_a_python_controller_gets_no_cross_check_and_reports_name_it(user_file, tmp_path):
+    f = tmp_path / "s.toml"
+    f.write_text(f'[controller]\ntype = "python"\npython_class = "mine.py:PIDCopy"\n'
+                 f'[controller.params]\nkp = 12.5\nki = 0.08\nkd = 5.2\ntau_s = {TAU}\nperiod_s = 0.001\n'
+                 '[simulation]\nduration_s = 3.0\n')
+    (tmp_path / "mine.py").write_text(PID_COPY)  # relative to the scenario file's folder
+    out = tmp_path / "o"
+    assert main(["flight-test", "--config", str(f), "--out", str(out), "--no-plots"]) == 0
+    m = json.loads((out / "metrics.json").read_text())
+    assert m["controller"]["type"] == "python" and "a PID copy" in m["controller"]["description"]
+    assert m["cross_check"]["max_abs_error_deg"] is None and m["cross_check"]["sampled_data_max_abs_error_deg"] is None
+    assert "no closed-loop cross-check" in m["cross_check"]["not_compared"] and m["linear_model"] is None
+    assert "kp" not in m["parameters"]["controller"]  # no PID gains listed for another law
+
+
+def test_a_python_controller_that_returns_nan_stops_the_flight_with_the_reason(user_file, tmp_path):
+    s = _python(mp.load_scenario("pitch-step").with_values({"simulation.duration_s": 2.0}), user_file, "Bad")
+    with pytest.raises(SimulationDiverged, match="returned nan at t=0.5010 s") as exc:
+        fly(s)
+    assert len(exc.value.trace) == 501  # the samples flown before it are kept
+
+
+@pytest.mark.parametrize("values, message", [
+    ({"controller.type": "python"}, "needs controller.python_class"),
+    ({"controller.type": "python", "controller.python_class": "no_such_module_x:C"}, "cannot import 'no_such_module_x'"),
+    ({"controller.type": "python", "controller.python_class": "math:Nope"}, "has no class 'Nope'"),
+    ({"controller.type": "statespace", "controller.a": [[0.0, 1.0]], "controller.b": [[1.0]], "controller.c": [[1.0]],
+      "controller.d": [[1.0]]}, "controller.a is 1 x 2; valid: 1 x 1"),
+    ({"controller.type": "statespace"}, "needs either a, b, c, d"),
+    ({"controller.type": "statespace", "controller.num": [1.0, 2.0, 3.0], "controller.den": [1.0, 1.0]}, "must be proper"),
+    ({"controller.a": [[1.0]]}, "are for controller.type = 'statespace'"),
+    ({"controller.type": "lqr"}, "controller.type = 'lqr': must be one of pid, statespace, python"),
+    ({"controller.type": "statespace", "controller.a": [["x"]], "controller.b": [[1.0]], "controller.c": [[1.0]],
+      "controller.d": [[1.0]]}, r"controller.a\[0\]\[0\] = 'x': expected a number"),
+])
+def test_bad_controllers_are_one_line_errors(values, message):
+    with pytest.raises(ConfigError, match=message) as exc:
+        fly(mp.load_scenario("pitch-step").with_values(values))
+    assert "\n" not in str(exc.value)
+
+
+def test_a_class_without_step_is_refused_before_flying(user_file, tmp_path, capsys):
+    s = _python(mp.load_scenario("pitch-step"), user_file, "NoStep")
+    with pytest.raises(ConfigError, match="has no step method"):
+        fly(s)
+    code = main(["flight-test", "--set", "controller.type=python", "--set", f"controller.python_class={user_file}:NoStep",
+                 "--out", str(tmp_path / "o")])
+    assert code == 2 and "has no step method" in capsys.readouterr().err
+
+
+def test_the_worked_examples_fly():
+    lqr = evaluate(fly(mp.load_scenario(str(SCRIPTS / "lqr.toml"))))
+    assert lqr.metrics.steady_state_error_deg < 1e-6  # the integrator removes the paper PID's 1.3 deg
+    assert "LQR with integral action" in lqr.controller and lqr.check.missing
+    sched = evaluate(fly(mp.load_scenario(str(SCRIPTS / "scheduled_pid.toml"))))
+    assert "scheduled on thrust" in sched.controller and math.isfinite(sched.metrics.overshoot_pct)
+
+
+def test_tune_refuses_a_law_that_is_not_a_pid(user_file, tmp_path, capsys):
+    f = tmp_path / "t.toml"
+    f.write_text(f'[controller]\ntype = "python"\npython_class = "{user_file}:PIDCopy"\n')
+    code = main(["tune", "--config", str(f), "--out", str(tmp_path / "o")])
+    assert code == 2 and "tunes the PID" in capsys.readouterr().err
