@@ -52,6 +52,15 @@ def _load_scenario(args: argparse.Namespace):
             changes[key] = getattr(args, flag)
     if getattr(args, "linearized", False):
         changes["simulation.linearized"] = True
+    if getattr(args, "sil", None):  # the flight computer over UDP: the external law at that address
+        from .sil import parse_address
+
+        parse_address(args.sil)
+        changes.update({"controller.type": "external", "controller.sil_address": args.sil})
+    if getattr(args, "sil_timeout", None) is not None:
+        if not getattr(args, "sil", None):
+            raise ConfigError("--sil-timeout needs --sil HOST:PORT")
+        changes["controller.sil_timeout_s"] = args.sil_timeout
     changes.update(getattr(args, "set_values", None) or {})  # --set KEY=VALUE, last
     return scenario.with_values(changes, where="command line") if changes else scenario
 
@@ -85,6 +94,14 @@ def _positive_float(text: str) -> float:
     if not (value > 0 and value == value and value != float("inf")):
         raise argparse.ArgumentTypeError(f"{text!r} must be a positive number")
     return value
+
+
+def _add_sil_args(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--sil", metavar="HOST:PORT",
+                   help="fly the flight computer of another process over UDP, in lockstep: the bench listens on "
+                        "HOST:PORT and talks to the sender of the first hello (README: Software in the loop)")
+    p.add_argument("--sil-timeout", type=_positive_float, default=None, metavar="S",
+                   help="with --sil: seconds to wait for each reply (default 5); none ends the flight with the reason")
 
 
 def _add_flightgear_args(p: argparse.ArgumentParser) -> None:
@@ -536,6 +553,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--spawn", action="store_true", help="open the Rerun viewer and stream the flight live")
     p.add_argument("--connect", metavar="ADDR", help="stream live to a running Rerun viewer (HOST:PORT or URL)")
     _add_flightgear_args(p)
+    _add_sil_args(p)
     p.set_defaults(func=cmd_flight_test)
 
     p = sub.add_parser("replay", help="read a flight recording (run.rrd) back")

@@ -32,7 +32,6 @@ import importlib
 import importlib.util
 import math
 import sys
-from functools import lru_cache
 from pathlib import Path
 from typing import Any
 
@@ -80,7 +79,40 @@ def describe(cfg: ControllerConfig, period_s: float | None = None) -> str:
         given = "A, B, C, D" if cfg.a else f"num {list(cfg.num)} / den {list(cfg.den)}"
         form = "discrete at the control period" if cfg.discrete else "continuous, flown as its ZOH equivalent"
         return f"state-space controller ({n} states; {given}; {form}; input: pitch error)"
+    if cfg.type == "external":
+        return f"external flight computer over UDP at {cfg.sil_address} (lockstep)"
     return f"Python controller {cfg.python_class}"
+
+
+class ExternalLaw:
+    """The flight computer in another process (:mod:`mpbft_mj.sil`): each step sends the
+    measurement and waits for the command, so simulated time waits for it (lockstep)."""
+
+    def __init__(self, cfg: ControllerConfig) -> None:
+        from .sil import LockstepLink
+
+        self.cfg = cfg
+        self.link = LockstepLink(cfg.sil_address or "", timeout_s=cfg.sil_timeout_s)
+        self.frame = 0
+        self.thrust_n = math.nan
+
+    def reset(self) -> None:
+        self.frame = 0
+
+    def step(self, t_s: float, m: Any, reference_rad: float) -> float:
+        u, thrust = self.link.exchange(self.frame, {
+            "t_s": t_s, "theta_rad": m.theta_rad, "q_rad_s": m.q_rad_s, "reference_rad": reference_rad,
+            "altitude_m": m.position_m[2], "vz_m_s": m.velocity_m_s[2], "height_feet_m": m.height_feet_m,
+            "mass_kg": m.mass_kg, "thrust_n": m.thrust_n})
+        self.frame += 1
+        self.thrust_n = thrust
+        return u
+
+    def close(self) -> None:
+        self.link.close(self.frame)
+
+    def describe(self) -> str:
+        return describe(self.cfg)
 
 
 class StateSpaceLaw:

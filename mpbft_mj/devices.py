@@ -321,7 +321,6 @@ class Sensor:
 
     def measure(self, theta_rad: Any, q_rad_s: Any) -> tuple[Any, Any]:
         """Measured (pitch rad, rate rad/s) for this control sample."""
-        xp = self.xp
         sampling = (self.k % self.every) == 0
         if self.n == 1 and not sampling:
             self.k += 1

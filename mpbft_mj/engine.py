@@ -397,7 +397,7 @@ class Engine:
         hold) and record the row. The body quaternion of the row is MuJoCo's own, taken by the
         passive callback of the step's first evaluation (:meth:`_make_passive`)."""
         xp, n, v = self.xp, self.n, self._vehicle_lane
-        model, d = self.model, self.data
+        d = self.data
         ctrl = d.ctrl
         read = self._accessors()[0]
         itvc, ithr = self._index("tvc_actuator"), self._index("thrust_actuator")
@@ -540,6 +540,12 @@ class Engine:
             KeyboardInterrupt: passed through, with ``traces`` (and, for one vehicle, ``trace``)
                 attached.
         """
+        try:
+            return self._run_once()
+        finally:
+            self.computer.close()  # an external flight computer is told the flight ended
+
+    def _run_once(self) -> list[Trace]:
         try:
             try:
                 return self._run()
@@ -741,6 +747,9 @@ class Engine:
         trace = self.recorder.trace(self.scenarios[i], i, complete=why is None, stop_reason=why)
         trace.wall_time_s = time.perf_counter() - wall0
         trace.events = dict(self.events[i])
+        link = self.computer.link_stats()
+        if link is not None:  # software in the loop: what happened on the link
+            trace.events["sil_link"] = link
         return trace
 
     def snapshot(self, start: int = 0, i: int = 0) -> Trace:

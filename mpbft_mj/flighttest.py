@@ -166,6 +166,8 @@ class FlightTestResult:
         out["passed"] = {k: v[k] for k in ("rise_time_s", "settling_time_s", "overshoot_pct",
                                             "steady_state_error_deg", "damping_ratio", "overall")}
         out["controller"] = {"type": s.controller.type, "description": self.controller}
+        if "sil_link" in self.trace.events:
+            out["sil_link"] = self.trace.events["sil_link"]
         if self.linear_metrics is None or self.poles is None:
             out["linear_model"] = None
         else:

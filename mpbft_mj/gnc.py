@@ -22,7 +22,8 @@ from typing import Sequence
 import numpy as np
 
 from .controller import PID
-from .controllers import StateSpaceLaw, describe as describe_law, python_command, python_law
+from .controllers import ExternalLaw, StateSpaceLaw, describe as describe_law, python_command, python_law
+from .errors import ConfigError
 from .devices import Actuator, Sensor
 from .lanes import backend, clip, lane
 from .params import Scenario
@@ -115,6 +116,11 @@ class FlightComputer:
                 self.laws.append((i, "statespace", StateSpaceLaw(s.controller, period)))
             elif s.controller.type == "python":
                 self.laws.append((i, "python", python_law(s.controller)))
+            elif s.controller.type == "external":
+                if n > 1:
+                    raise ConfigError("controller.type = 'external' flies one vehicle at a time (one flight computer "
+                                      "per link); campaigns with an external flight computer are not supported yet")
+                self.laws.append((i, "external", ExternalLaw(s.controller)))
         #: the vehicles with an actuator / sensor model, and those models over their lanes
         self.with_actuator = [i for i, s in enumerate(scenarios) if s.actuator.enabled]
         self.with_sensor = [i for i, s in enumerate(scenarios) if s.sensor.enabled]
@@ -173,6 +179,8 @@ class FlightComputer:
                 sat = ext
             pid.external_saturation = sat
         c.thrust_n = self._thrust(m)
+        if self.laws and self.n == 1 and self.laws[0][1] == "external" and math.isfinite(self.laws[0][2].thrust_n):
+            c.thrust_n = self.xp.where(m.engine_available, max(self.laws[0][2].thrust_n, 0.0), 0.0)  # the FC's own thrust
         c.gimbal_pitch_rad = delta
         c.u_rad = u
         c.theta_ref_rad = ref
@@ -192,6 +200,8 @@ class FlightComputer:
             i, kind, law = self.laws[0]
             if kind == "statespace":
                 return law.step(ref - th_meas)  # type: ignore[attr-defined]
+            if kind == "external":
+                return law.step(t, replace(m, theta_rad=th_meas, q_rad_s=q_meas), ref)  # type: ignore[attr-defined]
             return python_command(law, t, replace(m, theta_rad=th_meas, q_rad_s=q_meas), ref)
         u = np.array(u_pid, dtype=float)
         for i, kind, law in self.laws:
@@ -200,6 +210,18 @@ class FlightComputer:
             else:
                 u[i] = python_command(law, t, _vehicle_measurement(m, i, float(th_meas[i]), float(q_meas[i])), float(ref[i]))
         return u
+
+    def close(self) -> None:
+        """End the flight for the laws that hold a resource (an external flight computer's link)."""
+        for _, kind, law in self.laws:
+            if kind == "external":
+                law.close()  # type: ignore[attr-defined]
+
+    def link_stats(self) -> dict | None:
+        for _, kind, law in self.laws:
+            if kind == "external":
+                return law.link.stats.as_dict()  # type: ignore[attr-defined]
+        return None
 
     def describe(self, i: int = 0) -> str:
         """One line naming vehicle ``i``'s attitude law."""

@@ -251,7 +251,7 @@ class Geometry:
 # the controller
 
 DERIVATIVE_MODES = ("error", "measurement")
-CONTROLLER_TYPES = ("pid", "statespace", "python")
+CONTROLLER_TYPES = ("pid", "statespace", "python", "external")
 #: the largest state-space controller the bench takes, states
 MAX_CONTROLLER_STATES = 32
 
@@ -341,6 +341,9 @@ class ControllerConfig:
         python_class: ``"module:Class"`` or ``"path/to/file.py:Class"`` (a relative path is
             taken from the scenario file's folder, then the current one).
         params: keyword arguments for the Python class (a table).
+        sil_address: ``type = "external"``: the ``HOST:PORT`` the bench listens on for the flight
+            computer (software in the loop over UDP, lockstep: :mod:`mpbft_mj.sil`).
+        sil_timeout_s: how long the bench waits for each reply (and for the hello), s.
     """
 
     _section = "controller"
@@ -361,17 +364,20 @@ class ControllerConfig:
     discrete: bool = False
     python_class: str | None = None
     params: tuple = ()
+    sil_address: str | None = None
+    sil_timeout_s: float = 5.0
 
-    _optional = ("output_limit_rad", "python_class")
+    _optional = ("output_limit_rad", "python_class", "sil_address")
     _tables = ("params",)  # written back as TOML tables
 
     def unused_fields(self) -> tuple[str, ...]:
         """Fields the chosen law does not read (left out of ``to_dict``, so no report lists PID
         gains for another law)."""
+        sil = () if self.type == "external" else ("sil_timeout_s",)
         if self.type == "pid":
-            return ("discrete",)
-        return ("kp", "ki", "kd", "derivative_filter_s", "derivative_on", "output_limit_rad") + (
-            ("discrete",) if self.type == "python" else ())
+            return ("discrete",) + sil
+        return ("kp", "ki", "kd", "derivative_filter_s", "derivative_on", "output_limit_rad") + sil + (
+            ("discrete",) if self.type in ("python", "external") else ())
 
     def __post_init__(self) -> None:
         _check_fields(
@@ -390,6 +396,8 @@ class ControllerConfig:
                 "discrete": _flag,
                 "python_class": _class_spec,
                 "params": _parameters,
+                "sil_address": _text,
+                "sil_timeout_s": _positive,
             },
         )
         matrices = any((self.a, self.b, self.c, self.d))
@@ -423,6 +431,12 @@ class ControllerConfig:
         if self.type == "python" and ":" not in self.python_class:
             raise ConfigError(f"controller.python_class = {brief(self.python_class)}: expected \"module:Class\" or "
                               "\"path/to/file.py:Class\"")
+        if self.type == "external" and self.sil_address is None:
+            raise ConfigError("controller.type = 'external' needs controller.sil_address = \"HOST:PORT\" (or --sil HOST:PORT)")
+        if self.type == "external" and self.sil_timeout_s > 3600.0:
+            raise ConfigError(f"controller.sil_timeout_s = {brief(self.sil_timeout_s)}: must be within (0, 3600] s")
+        if self.type != "external" and self.sil_address is not None:
+            raise ConfigError(f"controller.sil_address is for controller.type = 'external', not {self.type!r}")
         if self.type != "python" and (self.python_class is not None or self.params):
             raise ConfigError(f"controller.python_class and params are for controller.type = 'python', not {self.type!r}")
 

@@ -13,9 +13,9 @@ PKG = Path(__file__).resolve().parent.parent / "mpbft_mj"
 # modules of the physics and the control laws, and what they must never import
 # (linear.py is the independent reference; it still holds its own text report, so it is not listed)
 CORE = ("engine", "lanes", "model", "controller", "devices", "wind", "atmosphere", "params", "trace", "errors",
-        "assets", "gnc", "controllers")
+        "assets", "gnc", "controllers", "sil")
 # the flight computer and the laws in it must not know the physics engine: users' software goes there
-NO_MUJOCO = ("gnc", "lanes", "controller", "controllers", "devices", "params", "trace", "errors")
+NO_MUJOCO = ("gnc", "lanes", "controller", "controllers", "devices", "params", "trace", "errors", "sil")
 SINKS = ("mpbft_mj.telemetry", "mpbft_mj.plots", "mpbft_mj.flighttest", "mpbft_mj.runner", "mpbft_mj.cli",
          "mpbft_mj.campaigns", "mpbft_mj.vertical", "mpbft_mj.evaluation", "rerun", "matplotlib", "tabulate", "tqdm")
 

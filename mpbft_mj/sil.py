@@ -1,0 +1,199 @@
+"""Software in the loop: the flight computer as another process, over UDP, in lockstep.
+
+The bench is the vehicle; the flight software (any language) is a UDP peer. The link is declared
+once, here, as two tables of fields (:data:`STATE_FIELDS`, :data:`COMMAND_FIELDS`); the packets
+are fixed little-endian C structs of those fields, versioned by their magic numbers (a new layout
+gets new magics). Every float is an IEEE 754 double, so nothing is quantised on the wire.
+
+Protocol (lockstep: deterministic; simulated time advances only on a reply):
+
+1. The bench binds ``HOST:PORT`` (127.0.0.1 unless told otherwise) and waits for the first valid
+   hello (a command packet with ``flags`` bit 1 set; a client repeats it until the first state
+   packet comes); its sender is the flight computer from then on (as ArduPilot's JSON backend
+   takes the first sender).
+2. Each control period ``k`` the bench sends a state packet with ``frame = k`` (the measurement as
+   the sensor model delivers it, and the commanded pitch) and waits for a command packet with
+   ``frame = k``. Packets that are short, long, of another magic, from another sender, of another
+   frame (stale, duplicate, out of order) or with a non-finite gimbal command are counted and
+   dropped; the bench keeps waiting. No valid reply within the timeout ends the flight with that
+   reason (partial results kept).
+3. At the end the bench sends a state packet with ``flags`` bit 0 set (end of flight) and the
+   client exits.
+
+The command's ``thrust_n`` is NaN to leave the thrust to the bench's throttle law (the reference
+clients do so); ``gimbal_yaw_rad`` and ``roll_torque_n_m`` are for the 6-DOF vehicle (0 here).
+"""
+
+from __future__ import annotations
+
+import math
+import select
+import socket
+import struct
+import time
+from dataclasses import dataclass, field
+
+from .errors import ConfigError, SimulationDiverged
+
+#: state packet, bench -> flight computer: (name, struct code, meaning)
+STATE_FIELDS = (
+    ("magic", "I", "0x4D504253 (bytes 53 42 50 4D), layout version 1"),
+    ("flags", "I", "bit 0: end of flight (no reply expected)"),
+    ("frame", "Q", "control period k, from 0"),
+    ("t_s", "d", "simulation time of the sample, s"),
+    ("theta_rad", "d", "pitch as the sensor model delivers it, rad (nose-up +)"),
+    ("q_rad_s", "d", "pitch rate as the sensor model delivers it, rad/s"),
+    ("reference_rad", "d", "commanded pitch at this sample, rad"),
+    ("altitude_m", "d", "centre-of-mass height above the ground, m"),
+    ("vz_m_s", "d", "vertical speed, m/s (up +)"),
+    ("height_feet_m", "d", "height of the lowest contact point above the pad, m"),
+    ("mass_kg", "d", "vehicle mass, kg"),
+    ("thrust_n", "d", "engine thrust decided at the previous sample, N"),
+)
+#: command packet, flight computer -> bench
+COMMAND_FIELDS = (
+    ("magic", "I", "0x4D504243 (bytes 43 42 50 4D), layout version 1"),
+    ("flags", "I", "bit 1 (value 2): hello (no state answered yet); 0 otherwise"),
+    ("frame", "Q", "the frame of the state packet answered"),
+    ("gimbal_pitch_rad", "d", "gimbal command u, rad (the actuator model delivers it)"),
+    ("gimbal_yaw_rad", "d", "6-DOF only; 0"),
+    ("roll_torque_n_m", "d", "6-DOF only; 0"),
+    ("thrust_n", "d", "NaN: the bench's throttle law decides"),
+)
+STATE_MAGIC = 0x4D504253
+COMMAND_MAGIC = 0x4D504243
+END_OF_FLIGHT = 1
+HELLO = 2
+STATE = struct.Struct("<" + "".join(code for _, code, _ in STATE_FIELDS))
+COMMAND = struct.Struct("<" + "".join(code for _, code, _ in COMMAND_FIELDS))
+
+
+def parse_address(text: str) -> tuple[str, int]:
+    """``HOST:PORT`` -> (host, port); a one-line ConfigError naming the bad value otherwise."""
+    host, sep, port = str(text).rpartition(":")
+    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
+        raise ConfigError(f"--sil {text!r}: expected HOST:PORT, e.g. 127.0.0.1:5600 (port 0..65535)")
+    return host, int(port)
+
+
+@dataclass
+class LinkStats:
+    """What happened on the link (reported in metrics.json)."""
+
+    frames: int = 0
+    rejected: dict[str, int] = field(default_factory=dict)
+    round_trip_s_total: float = 0.0
+    round_trip_s_max: float = 0.0
+
+    def reject(self, why: str) -> None:
+        self.rejected[why] = self.rejected.get(why, 0) + 1
+
+    def as_dict(self) -> dict:
+        mean = self.round_trip_s_total / self.frames if self.frames else None
+        return {"frames": self.frames, "rejected": dict(self.rejected), "round_trip_mean_s": mean,
+                "round_trip_max_s": self.round_trip_s_max if self.frames else None}
+
+
+class LockstepLink:
+    """The bench's end of the link: bind, learn the peer from its hello, then one exchange per
+    control period (:meth:`exchange`)."""
+
+    def __init__(self, address: str, *, timeout_s: float = 5.0) -> None:
+        if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and 0.0 < timeout_s <= 3600.0):
+            raise ConfigError(f"--sil-timeout {timeout_s!r}: must be within (0, 3600] s")
+        self.host, self.port = parse_address(address)
+        self.timeout_s = float(timeout_s)
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        try:
+            self.sock.bind((self.host, self.port))
+        except OSError as exc:
+            self.sock.close()
+            raise ConfigError(f"--sil {address!r}: cannot listen there: {exc.strerror or exc}") from None
+        self.peer: tuple[str, int] | None = None
+        self.stats = LinkStats()
+
+    @property
+    def address(self) -> tuple[str, int]:
+        return self.sock.getsockname()
+
+    def _receive(self, deadline: float, frame: int | None) -> tuple[bytes, tuple] | None:
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                return None
+            ready, _, _ = select.select([self.sock], [], [], left)
+            if not ready:
+                return None
+            data, sender = self.sock.recvfrom(65536)
+            if len(data) != COMMAND.size:
+                self.stats.reject("wrong size")
+                continue
+            fields_ = COMMAND.unpack(data)
+            if fields_[0] != COMMAND_MAGIC:
+                self.stats.reject("wrong magic")
+                continue
+            if self.peer is not None and sender != self.peer:
+                self.stats.reject("other sender")
+                continue
+            hello = bool(fields_[1] & HELLO)
+            if frame is None and not hello:
+                self.stats.reject("not a hello")
+                continue
+            if frame is not None and hello:
+                self.stats.reject("repeated hello")
+                continue
+            if frame is not None and fields_[2] != frame:
+                self.stats.reject("stale or out-of-order frame")
+                continue
+            if frame is not None and not math.isfinite(fields_[3]):
+                self.stats.reject("non-finite command")
+                continue
+            return fields_, sender
+
+    def connect(self) -> None:
+        """Wait for the flight computer's hello (a command packet)."""
+        got = self._receive(time.monotonic() + self.timeout_s, None)
+        if got is None:
+            raise SimulationDiverged(f"SIL: no flight computer said hello on {self.host}:{self.address[1]} within "
+                                     f"{self.timeout_s:g} s")
+        self.peer = got[1]
+
+    def exchange(self, frame: int, values: dict[str, float]) -> tuple[float, float]:
+        """Send state ``frame`` and return the reply's ``(gimbal_pitch_rad, thrust_n)``."""
+        if self.peer is None:
+            self.connect()
+        packet = STATE.pack(STATE_MAGIC, 0, frame, *(float(values[name]) for name, _, _ in STATE_FIELDS[3:]))
+        t0 = time.monotonic()
+        self.sock.sendto(packet, self.peer)
+        got = self._receive(t0 + self.timeout_s, frame)
+        if got is None:
+            raise SimulationDiverged(f"SIL: no reply to frame {frame} within {self.timeout_s:g} s (lockstep timeout)")
+        rtt = time.monotonic() - t0
+        self.stats.frames += 1
+        self.stats.round_trip_s_total += rtt
+        self.stats.round_trip_s_max = max(self.stats.round_trip_s_max, rtt)
+        return got[0][3], got[0][6]
+
+    def close(self, frame: int = 0) -> None:
+        if self.peer is not None:
+            try:
+                self.sock.sendto(STATE.pack(STATE_MAGIC, END_OF_FLIGHT, frame, *([0.0] * (len(STATE_FIELDS) - 3))), self.peer)
+            except OSError:
+                pass
+        self.sock.close()
+
+
+def wire_table_markdown() -> str:
+    """The two packets byte by byte (the README's table is this)."""
+    lines = []
+    for title, fields_, st in (("state (bench -> flight computer)", STATE_FIELDS, STATE),
+                               ("command (flight computer -> bench)", COMMAND_FIELDS, COMMAND)):
+        lines += [f"{title}, {st.size} bytes, little-endian:", "", "| offset | field | type | meaning |", "|---|---|---|---|"]
+        offset = 0
+        for name, code, meaning in fields_:
+            size = struct.calcsize("<" + code)
+            kind = {"I": "uint32", "Q": "uint64", "d": "float64"}[code]
+            lines.append(f"| {offset} | `{name}` | {kind} | {meaning} |")
+            offset += size
+        lines.append("")
+    return "\n".join(lines)

@@ -1,0 +1,70 @@
+"""A reference flight computer over UDP (mpbft_mj.sil's lockstep link): the bench's PID, written
+with nothing but the standard library, as flight software in its own process would be.
+
+    python scripts/sil/pid_client.py HOST:PORT      # the bench's --sil address
+
+It says hello, then answers every state packet with the PID's command for that frame, and exits 0
+when the bench ends the flight. The gains are the paper's (Kp 12.5, Ki 0.08, Kd 5.2, tau_f 0.05 s,
+derivative on error); the difference equations are those of mpbft_mj.controller.PID (the exact
+zero-order-hold form), with the period taken from the packets' sample times.
+"""
+
+from __future__ import annotations
+
+import math
+import socket
+import struct
+import sys
+
+STATE = struct.Struct("<IIQ" + "d" * 9)
+COMMAND = struct.Struct("<IIQdddd")
+STATE_MAGIC, COMMAND_MAGIC, END, HELLO = 0x4D504253, 0x4D504243, 1, 2
+KP, KI, KD, TAU = 12.5, 0.08, 5.2, 0.05
+
+
+def main(argv: list[str]) -> int:
+    if len(argv) != 2 or ":" not in argv[1]:
+        print("usage: pid_client.py HOST:PORT", file=sys.stderr)
+        return 2
+    host, port = argv[1].rsplit(":", 1)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    bench = (host, int(port))
+    hello = COMMAND.pack(COMMAND_MAGIC, HELLO, 0, 0.0, 0.0, 0.0, math.nan)
+    sock.settimeout(0.2)
+    sock.sendto(hello, bench)  # repeated until the first state packet (the bench may start later)
+    integral, filtered, e_prev, t_prev, alpha, dt_cached = 0.0, None, 0.0, None, 0.0, -1.0
+    waited = 0.0
+    while True:
+        try:
+            data, _ = sock.recvfrom(65536)
+        except socket.timeout:
+            waited += sock.gettimeout()
+            if t_prev is None and waited < 60.0:
+                sock.sendto(hello, bench)
+                continue
+            print("pid_client: the bench went quiet", file=sys.stderr)
+            return 1
+        sock.settimeout(60.0)
+        if len(data) != STATE.size:
+            continue
+        magic, flags, frame, t, theta, _q, ref, *_rest = STATE.unpack(data)
+        if magic != STATE_MAGIC:
+            continue
+        if flags & END:
+            return 0
+        e = ref - theta
+        if filtered is None:
+            filtered = e
+        else:
+            dt = t - t_prev
+            if dt != dt_cached:
+                dt_cached, alpha = dt, -math.expm1(-dt / TAU)
+            integral = integral + dt * e_prev
+            filtered = filtered + alpha * (e_prev - filtered)
+        t_prev, e_prev = t, e
+        u = KP * e + KI * integral + KD * (e - filtered) / TAU
+        sock.sendto(COMMAND.pack(COMMAND_MAGIC, 0, frame, u, 0.0, 0.0, math.nan), bench)
+
+
+if __name__ == "__main__":
+    sys.exit(main(sys.argv))

@@ -1,0 +1,167 @@
+"""Software in the loop over UDP (mpbft_mj.sil): the reference flight computers (Python and C, in
+their own processes) fly the bench's PID in lockstep and equal the in-process flight; timeouts end
+the run with the reason and keep the samples; bad packets are counted and dropped, never fatal."""
+
+from __future__ import annotations
+
+import math
+import shutil
+import socket
+import subprocess
+import sys
+import threading
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import mpbft_mj as mp
+from mpbft_mj import sil
+from mpbft_mj.cli import main
+from mpbft_mj.engine import Flight, fly
+from mpbft_mj.errors import ConfigError, SimulationDiverged
+
+ROOT = Path(__file__).resolve().parents[1]
+BASE = {"simulation.duration_s": 3.0}
+
+
+def _external(timeout_s=5.0):
+    return mp.load_scenario("pitch-step").with_values({**BASE, "controller.type": "external",
+                                                       "controller.sil_address": "127.0.0.1:0",
+                                                       "controller.sil_timeout_s": timeout_s})
+
+
+def _flight_and_port(scenario):
+    flight = Flight(scenario)  # binds: the port is known before the client starts
+    link = flight.computer.laws[0][2].link
+    return flight, link.address[1], link
+
+
+@pytest.fixture(scope="module")
+def c_client(tmp_path_factory):
+    cc = shutil.which("cc")
+    if cc is None:
+        pytest.skip("no C compiler (cc) on PATH")
+    exe = tmp_path_factory.mktemp("sil") / "pid_client"
+    subprocess.run([cc, "-O2", "-ffp-contract=off", "-o", str(exe), str(ROOT / "scripts" / "sil" / "pid_client.c"), "-lm"],
+                   check=True)
+    return [str(exe)]
+
+
+PY_CLIENT = [sys.executable, str(ROOT / "scripts" / "sil" / "pid_client.py")]
+
+
+@pytest.mark.parametrize("client", ["python", "c"])
+def test_a_lockstep_flight_with_a_reference_client_equals_the_in_process_pid(client, request):
+    cmd = PY_CLIENT if client == "python" else request.getfixturevalue("c_client")
+    flight, port, link = _flight_and_port(_external())
+    proc = subprocess.Popen([*cmd, f"127.0.0.1:{port}"])
+    try:
+        tr = flight.run()
+    finally:
+        code = proc.wait(timeout=30)
+    ref = fly(mp.load_scenario("pitch-step").with_values(BASE))
+    # double precision on the wire, the same difference equations: bound 1e-9 deg (measured: equal)
+    assert np.max(np.abs(np.degrees(tr.theta_rad - ref.theta_rad))) <= 1e-9
+    assert np.max(np.abs(tr.u_rad - ref.u_rad)) <= 1e-9
+    assert code == 0  # the client exits 0 when the bench ends the flight
+    assert tr.events["sil_link"]["frames"] == len(tr.t_s)
+
+
+def _hostile_client(port, stop):
+    """Says hello, then before each valid reply sends every kind of bad packet."""
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.settimeout(5.0)
+    bench = ("127.0.0.1", port)
+    pack = sil.COMMAND.pack
+    sock.sendto(pack(sil.COMMAND_MAGIC, sil.HELLO, 0, 0.0, 0.0, 0.0, math.nan), bench)
+    while not stop.is_set():
+        try:
+            data, _ = sock.recvfrom(65536)
+        except socket.timeout:
+            return
+        magic, flags, frame, t, theta, q, ref, *_ = sil.STATE.unpack(data)
+        if flags & sil.END_OF_FLIGHT:
+            return
+        sock.sendto(b"short", bench)
+        sock.sendto(b"x" * 4000, bench)
+        sock.sendto(pack(0xDEADBEEF, 0, frame, 0.0, 0.0, 0.0, 0.0), bench)  # wrong magic
+        sock.sendto(pack(sil.COMMAND_MAGIC, 0, frame + 7, 0.0, 0.0, 0.0, 0.0), bench)  # out of order
+        sock.sendto(pack(sil.COMMAND_MAGIC, 0, frame, math.nan, 0.0, 0.0, 0.0), bench)  # non-finite
+        sock.sendto(pack(sil.COMMAND_MAGIC, sil.HELLO, frame, 0.0, 0.0, 0.0, 0.0), bench)  # repeated hello
+        u = 0.5 * (ref - theta) - 0.1 * q
+        sock.sendto(pack(sil.COMMAND_MAGIC, 0, frame, u, 0.0, 0.0, math.nan), bench)
+
+
+def test_bad_packets_are_counted_and_dropped():
+    flight, port, _ = _flight_and_port(_external())
+    stop = threading.Event()
+    th = threading.Thread(target=_hostile_client, args=(port, stop), daemon=True)
+    th.start()
+    try:
+        tr = flight.run()
+    finally:
+        stop.set()
+        th.join(5)
+    rejected = tr.events["sil_link"]["rejected"]
+    n = len(tr.t_s)
+    for why in ("wrong size", "wrong magic", "stale or out-of-order frame", "non-finite command", "repeated hello"):
+        assert rejected.get(why, 0) >= n - 1, (why, rejected)
+    assert tr.complete and math.isfinite(tr.theta_rad[-1])
+
+
+def test_no_reply_ends_the_flight_with_the_reason_and_keeps_the_samples(tmp_path, capsys):
+    flight, port, _ = _flight_and_port(_external(timeout_s=0.3))
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)  # says hello, answers 100 frames, then goes quiet
+    sock.sendto(sil.COMMAND.pack(sil.COMMAND_MAGIC, sil.HELLO, 0, 0.0, 0.0, 0.0, math.nan), ("127.0.0.1", port))
+
+    def answer():
+        for _ in range(100):
+            data, _ = sock.recvfrom(65536)
+            frame = sil.STATE.unpack(data)[2]
+            sock.sendto(sil.COMMAND.pack(sil.COMMAND_MAGIC, 0, frame, 0.0, 0.0, 0.0, math.nan), ("127.0.0.1", port))
+
+    th = threading.Thread(target=answer, daemon=True)
+    th.start()
+    with pytest.raises(SimulationDiverged, match=r"no reply to frame 100 within 0.3 s") as exc:
+        flight.run()
+    assert len(exc.value.trace) == 100
+    # the CLI: exit 1, the reason on one line, partial results written
+    code = main(["flight-test", "--sil", "127.0.0.1:0", "--sil-timeout", "0.3", "--duration", "2",
+                 "--out", str(tmp_path / "o"), "--no-plots"])
+    err = capsys.readouterr().err
+    assert code == 1 and "no flight computer said hello" in err and (tmp_path / "o" / "metrics.json").exists()
+
+
+@pytest.mark.parametrize("argv, message", [
+    (["--sil", "nowhere"], "--sil 'nowhere': expected HOST:PORT"),
+    (["--sil", "127.0.0.1:99999"], "expected HOST:PORT"),
+    (["--sil-timeout", "1"], "--sil-timeout needs --sil"),
+])
+def test_bad_sil_flags_are_one_line_errors(argv, message, tmp_path, capsys):
+    assert main(["flight-test", *argv, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert message in err and err.count("\n") == 1
+
+
+def test_a_port_in_use_is_refused_before_flying(tmp_path, capsys):
+    taken = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    taken.bind(("127.0.0.1", 0))
+    port = taken.getsockname()[1]
+    try:
+        assert main(["flight-test", "--sil", f"127.0.0.1:{port}", "--out", str(tmp_path / "o")]) == 2
+        assert "cannot listen there" in capsys.readouterr().err
+    finally:
+        taken.close()
+
+
+def test_the_readme_documents_the_wire_format_as_declared():
+    assert sil.wire_table_markdown() in (ROOT / "README.md").read_text()
+    assert sil.STATE.size == 16 + 8 * (len(sil.STATE_FIELDS) - 3) and sil.COMMAND.size == 48
+
+
+def test_external_flight_computers_fly_one_vehicle_at_a_time():
+    from mpbft_mj.engine import Engine
+
+    with pytest.raises(ConfigError, match="one vehicle at a time"):
+        Engine([_external(), _external()])
