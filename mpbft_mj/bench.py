@@ -101,6 +101,58 @@ def bench_flight_test(scenario: Scenario, *, repeats: int = 2, short_s: float = 
             "marginal_to_plain_ratio": plain_s / marginal_s}
 
 
+def bench_sil(scenario: Scenario) -> dict[str, Any]:
+    """Software in the loop, lockstep on loopback: a flight of ``scenario`` with the Python
+    reference client (and the C one, when ``cc`` can build it) beside the same flight in-process;
+    round trips per second and the flight-time ratio."""
+    import shutil
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    root = Path(__file__).resolve().parent.parent / "scripts" / "sil"
+    if not (root / "pid_client.py").exists():
+        return {"skipped": "scripts/sil/ is not beside the package (an installed copy): nothing to time"}
+    clients = {"python": [sys.executable, str(root / "pid_client.py")]}
+    tmp = tempfile.mkdtemp()
+    cc = shutil.which("cc")
+    if cc is not None:
+        exe = Path(tmp) / "pid_client"
+        done = subprocess.run([cc, "-O2", "-ffp-contract=off", "-o", str(exe), str(root / "pid_client.c"), "-lm"],
+                              capture_output=True)
+        if done.returncode == 0:
+            clients["c"] = [str(exe)]
+    t_in = Flight(scenario).run().wall_time_s
+    out: dict[str, Any] = {"in_process_flight_s": t_in, "clients": {}}
+    sil_scenario = scenario.with_values({"controller.type": "external", "controller.sil_address": "127.0.0.1:0"})
+    for name, cmd in clients.items():
+        flight = Flight(sil_scenario)
+        port = flight.computer.laws[0][2].link.address[1]
+        proc = subprocess.Popen([*cmd, f"127.0.0.1:{port}"])
+        try:
+            tr = flight.run()
+        finally:
+            proc.wait(timeout=60)
+        link = tr.events["sil_link"]
+        out["clients"][name] = {"flight_s": tr.wall_time_s, "round_trips_per_s": link["frames"] / tr.wall_time_s,
+                                "round_trip_mean_s": link["round_trip_mean_s"], "to_in_process_ratio": tr.wall_time_s / t_in}
+    shutil.rmtree(tmp, ignore_errors=True)
+    return out
+
+
+def _format_sil(r: dict[str, Any] | None) -> str:
+    if not r:
+        return ""
+    if "skipped" in r:
+        return f"software in the loop: {r['skipped']}\n"
+    parts = [f"{name} client {c['flight_s']:.2f} s = {c['to_in_process_ratio']:.1f}x in-process "
+             f"({c['round_trips_per_s']:,.0f} round trips/s, mean round trip {c['round_trip_mean_s'] * 1e6:.0f} us)"
+             for name, c in r["clients"].items()]
+    return (f"software in the loop, lockstep on loopback, one flight: in-process {r['in_process_flight_s']:.2f} s; "
+            + "; ".join(parts) + "\n")
+
+
 def bench_recording(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
     """Cost of writing a flight's Rerun recording (to a temporary .rrd) against that flight's own
     simulation time, both measured here."""
@@ -264,6 +316,7 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
         euler = scenario.replace(sim=dataclasses.replace(scenario.sim, integrator="Euler"))
         results["cases"].append(bench_flight(euler, repeats=repeats))
     results["flight_test"] = bench_flight_test(scenario)
+    results["sil"] = bench_sil(scenario)
     results["recording"] = bench_recording(scenario, repeats=repeats)
     results["flightgear"] = bench_flightgear(scenario, timing_s=flightgear_timing_s)
     if campaign_runs > 0:
@@ -275,6 +328,7 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
     results["targets"] = {
         "flight_to_plain_ratio_min": 0.25,
         "flight_test_marginal_to_plain_ratio_min": 0.25,
+        "sil_c_client_to_in_process_max": 10.0,
         "flight_wall_s_max_20s_at_1khz": 0.25,
         "recording_to_flight_ratio_max": 0.20,
         "flightgear_send_to_flight_ratio_max": 0.05,
@@ -307,7 +361,7 @@ def format_bench(results: dict[str, Any]) -> str:
     r = results["recording"]
     return (
         f"start-up (imports): {results['startup_import_s']:.2f} s, not included below\n{table}\n"
-        + _format_flight_test(results.get("flight_test")) +
+        + _format_flight_test(results.get("flight_test")) + _format_sil(results.get("sil")) +
         f"Rerun recording: {r['recording_write_s'] * 1e3:.0f} ms to write ({r['rrd_bytes'] / 1e6:.1f} MB) "
         f"= {r['recording_to_flight_ratio']:.1%} of that flight's {r['flight_wall_s']:.3f} s simulation\n"
         + _format_fg(results["flightgear"]) + "".join(_format_campaign(c) for c in results.get("campaigns", [])) +
@@ -318,7 +372,8 @@ def format_bench(results: dict[str, Any]) -> str:
         f"{t['flightgear_send_to_flight_ratio_max']:.0%} of the flight; stream {t['flightgear_rate_hz']} Hz with jitter "
         f"< {t['flightgear_jitter_std_ms_max']:g} ms; 1000 ideal campaign flights < {t['campaign_1000_flights_s_max']:g} s, "
         f"with wind and devices < {t['campaign_wind_devices_to_ideal_max']:g}x that, 1000 landings < "
-        f"{t['campaign_1000_landings_s_max']:g} s"
+        f"{t['campaign_1000_landings_s_max']:g} s; a lockstep flight with the C client <= "
+        f"{t['sil_c_client_to_in_process_max']:g}x the in-process flight"
     )
 
 

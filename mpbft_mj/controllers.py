@@ -80,7 +80,8 @@ def describe(cfg: ControllerConfig, period_s: float | None = None) -> str:
         form = "discrete at the control period" if cfg.discrete else "continuous, flown as its ZOH equivalent"
         return f"state-space controller ({n} states; {given}; {form}; input: pitch error)"
     if cfg.type == "external":
-        return f"external flight computer over UDP at {cfg.sil_address} (lockstep)"
+        delay = f", {cfg.sil_delay_frames} frames of injected delay" if cfg.sil_delay_frames else ""
+        return f"external flight computer over UDP at {cfg.sil_address} (lockstep{delay})"
     return f"Python controller {cfg.python_class}"
 
 
@@ -95,9 +96,14 @@ class ExternalLaw:
         self.link = LockstepLink(cfg.sil_address or "", timeout_s=cfg.sil_timeout_s)
         self.frame = 0
         self.thrust_n = math.nan
+        self.reset()
 
     def reset(self) -> None:
+        from collections import deque
+
         self.frame = 0
+        # the injected delay: the replies of the last d frames, oldest first (zeros before)
+        self._late = deque([(0.0, math.nan)] * self.cfg.sil_delay_frames)
 
     def step(self, t_s: float, m: Any, reference_rad: float) -> float:
         u, thrust = self.link.exchange(self.frame, {
@@ -105,6 +111,9 @@ class ExternalLaw:
             "altitude_m": m.position_m[2], "vz_m_s": m.velocity_m_s[2], "height_feet_m": m.height_feet_m,
             "mass_kg": m.mass_kg, "thrust_n": m.thrust_n})
         self.frame += 1
+        if self._late:
+            self._late.append((u, thrust))
+            u, thrust = self._late.popleft()
         self.thrust_n = thrust
         return u
 

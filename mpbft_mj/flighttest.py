@@ -67,7 +67,8 @@ def linear_model_gaps(scenario: Scenario) -> tuple[str, ...]:
     if a.enabled:
         for name, on in (("actuator rate limit", a.rate_limit_deg_s > 0), ("actuator position limit", a.position_limit_deg > 0),
                          ("actuator deadband", a.deadband_width_deg > 0), ("actuator hysteresis", a.hysteresis_width_deg > 0),
-                         ("actuator bias", a.bias_deg != 0), ("actuator delay", a.delay_s > 0),
+                         ("actuator bias", a.bias_deg != 0),
+                         ("actuator delay (in the sampled-data model, not the continuous one)", a.delay_s > 0),
                          ("actuator failure", a.failure != "none")):
             if on:
                 gaps.append(name)

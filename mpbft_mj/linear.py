@@ -143,17 +143,46 @@ def closed_loop(scenario: Scenario, *, sample_period_s: float | None = None,
         c = controller(scenario.controller)
         if sample_period_s is not None:
             c = control.c2d(c, sample_period_s, "zoh")
-    systems = [p, c]
     servo_sys = servo(scenario, sample_period_s)
-    if servo_sys is not None:  # controller -> servo -> plant
-        c = control.ss(c.A, c.B, c.C, c.D, inputs=["r", "theta"], outputs=["u"], states=c.state_labels,
-                       name=c.name, dt=c.dt)
-        systems = [p, c, servo_sys]
+    d = delay_frames(scenario) if sample_period_s is not None else 0
+    # controller -> [delay line] -> [servo] -> plant, the last stage's output named delta
+    sig = "delta" if servo_sys is None and d == 0 else "u"
+    systems = [p, _renamed(c, ["r", "theta"], [sig])]
+    if d:
+        out = "delta" if servo_sys is None else "u_delayed"
+        systems.append(_delay_line(d, sample_period_s, sig, out))
+        sig = out
+    if servo_sys is not None:
+        systems.append(_renamed(servo_sys, [sig], ["delta"]))
     inputs = ["r", "m_dist", "m_dist_rate"] if for_response else ["r", "m_dist"]
     return control.interconnect(
         systems, inplist=inputs, outlist=["theta", "q", "delta"],
         inputs=inputs, outputs=["theta", "q", "delta"], name="closed_loop",
     )
+
+
+def delay_frames(scenario: Scenario) -> int:
+    """Whole control periods of transport delay between the attitude law and the servo (the
+    actuator model's ``delay_s``): exact in the sampled-data loop as a delay line, left out of the
+    continuous one."""
+    a = scenario.actuator
+    return int(round(a.delay_s / scenario.sim.control_period_s)) if a.enabled and a.delay_s > 0 else 0
+
+
+def _delay_line(d: int, period_s: float, inp: str, out: str) -> control.StateSpace:
+    """``y[k] = u[k - d]`` (0 for the first ``d`` samples): a shift register of ``d`` states."""
+    a = np.eye(d, k=-1)
+    b = np.zeros((d, 1))
+    b[0, 0] = 1.0
+    c = np.zeros((1, d))
+    c[0, -1] = 1.0
+    return control.ss(a, b, c, np.zeros((1, 1)), dt=period_s, inputs=[inp], outputs=[out],
+                      states=[f"delay{i + 1}" for i in range(d)], name="delay")
+
+
+def _renamed(sys: control.StateSpace, inputs: list[str], outputs: list[str]) -> control.StateSpace:
+    return control.ss(sys.A, sys.B, sys.C, sys.D, inputs=inputs, outputs=outputs, states=sys.state_labels,
+                      name=sys.name, dt=sys.dt)
 
 
 def servo(scenario: Scenario, sample_period_s: float | None = None) -> control.StateSpace | None:
@@ -382,14 +411,15 @@ def margins(scenario: Scenario) -> Margins:
 # responses on a flight's time grid
 
 
-def initial_state(scenario: Scenario) -> np.ndarray:
+def initial_state(scenario: Scenario, *, sampled: bool = False) -> np.ndarray:
     """Initial state ``[theta, q, m_ramp, integral, filter]`` of the response loop, matching the
     PID's start-up (the filter starts at its first input, so there is no start-up kick)."""
     th0 = math.radians(scenario.initial.pitch_deg)
     q0 = math.radians(scenario.initial.pitch_rate_deg_s)
     r0 = math.radians(scenario.command.initial_deg)
     sv = servo(scenario)
-    servo_states = np.zeros(0 if sv is None else sv.nstates)
+    # the servo's states, after the delay line's (zeros: the actuator starts from rest)
+    servo_states = np.zeros((0 if sv is None else sv.nstates) + (delay_frames(scenario) if sampled else 0))
     if scenario.controller.type == "statespace":  # flown from x = 0
         from .controllers import continuous_matrices
 
@@ -451,7 +481,7 @@ def response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | None =
         loop = control.c2d(closed_loop(scenario, for_response=True), period, "zoh")
     r = reference_samples(scenario, t_s)
     u_in = np.vstack([r, *disturbance_samples(scenario, t_s)])
-    x = _simulate_discrete(loop, u_in, initial_state(scenario))
+    x = _simulate_discrete(loop, u_in, initial_state(scenario, sampled=sampled_data))
     y = loop.C @ x + loop.D @ u_in
     return LinearResponse(t_s=t_s, theta_rad=y[0], q_rad_s=y[1], u_rad=y[2])
 

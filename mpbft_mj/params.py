@@ -344,6 +344,9 @@ class ControllerConfig:
         sil_address: ``type = "external"``: the ``HOST:PORT`` the bench listens on for the flight
             computer (software in the loop over UDP, lockstep: :mod:`mpbft_mj.sil`).
         sil_timeout_s: how long the bench waits for each reply (and for the hello), s.
+        sil_delay_frames: an injected link delay: the command answering frame ``k`` is applied at
+            frame ``k + d`` (0 before the first ``d``), as a slow link or a pipelined flight
+            computer would; the sampled-data linear model with a ``d``-period delay predicts it.
     """
 
     _section = "controller"
@@ -366,6 +369,7 @@ class ControllerConfig:
     params: tuple = ()
     sil_address: str | None = None
     sil_timeout_s: float = 5.0
+    sil_delay_frames: int = 0
 
     _optional = ("output_limit_rad", "python_class", "sil_address")
     _tables = ("params",)  # written back as TOML tables
@@ -373,7 +377,7 @@ class ControllerConfig:
     def unused_fields(self) -> tuple[str, ...]:
         """Fields the chosen law does not read (left out of ``to_dict``, so no report lists PID
         gains for another law)."""
-        sil = () if self.type == "external" else ("sil_timeout_s",)
+        sil = () if self.type == "external" else ("sil_timeout_s", "sil_delay_frames")
         if self.type == "pid":
             return ("discrete",) + sil
         return ("kp", "ki", "kd", "derivative_filter_s", "derivative_on", "output_limit_rad") + sil + (
@@ -431,6 +435,10 @@ class ControllerConfig:
         if self.type == "python" and ":" not in self.python_class:
             raise ConfigError(f"controller.python_class = {brief(self.python_class)}: expected \"module:Class\" or "
                               "\"path/to/file.py:Class\"")
+        if isinstance(self.sil_delay_frames, bool) or not isinstance(self.sil_delay_frames, int) or \
+                not 0 <= self.sil_delay_frames <= 1000:
+            raise ConfigError(f"controller.sil_delay_frames = {brief(self.sil_delay_frames)}: must be an integer "
+                              "within 0..1000")
         if self.type == "external" and self.sil_address is None:
             raise ConfigError("controller.type = 'external' needs controller.sil_address = \"HOST:PORT\" (or --sil HOST:PORT)")
         if self.type == "external" and self.sil_timeout_s > 3600.0:

@@ -204,3 +204,16 @@ high = 0.03
     assert all(r["status"] == "ok" for r in rows)
     assert len({r["itae_deg_s2"] for r in rows}) == 3
     assert again[0]["itae_deg_s2"] == rows[2]["itae_deg_s2"]  # sample i is the same alone or in a batch
+
+
+@pytest.mark.parametrize("lag_s", [0.0, 0.02])
+def test_an_actuator_delay_is_exact_in_the_sampled_data_model(lag_s):
+    # The delay (whole control periods before the servo) is a delay line in the sampled-data
+    # loop: with the linearized plant MuJoCo equals it to integration error (bound 1e-9 deg).
+    from mpbft_mj import linear
+
+    s = scenario_with(simulation={"duration_s": 4.0, "linearized": True},
+                      actuator={"enabled": True, "delay_s": 0.004, "lag_time_constant_s": lag_s})
+    tr = fly(s)
+    model = linear.response(s, sampled_data=True, t_s=tr.t_s)
+    assert np.max(np.abs(np.degrees(tr.theta_rad - model.theta_rad))) <= 1e-9

@@ -165,3 +165,25 @@ def test_external_flight_computers_fly_one_vehicle_at_a_time():
 
     with pytest.raises(ConfigError, match="one vehicle at a time"):
         Engine([_external(), _external()])
+
+
+@pytest.mark.parametrize("d", [1, 3])
+def test_an_injected_delay_of_d_frames_equals_the_sampled_data_model_with_that_delay(d):
+    from mpbft_mj import linear
+
+    lin = {"simulation.linearized": True}
+    flight, port, _ = _flight_and_port(_external().with_values({**lin, "controller.sil_delay_frames": d}))
+    proc = subprocess.Popen([*PY_CLIENT, f"127.0.0.1:{port}"])
+    try:
+        tr = flight.run()
+    finally:
+        proc.wait(timeout=30)
+    # the PID loop with a d-period transport delay before the plant: the actuator model's delay,
+    # which the exact sampled-data model holds as a delay line
+    delayed = mp.load_scenario("pitch-step").with_values({**BASE, **lin, "actuator.enabled": True,
+                                                          "actuator.delay_s": d * 0.001})
+    model = linear.response(delayed, sampled_data=True, t_s=tr.t_s)
+    assert np.max(np.abs(np.degrees(tr.theta_rad - model.theta_rad))) <= 1e-9
+    inproc = fly(delayed)
+    assert np.max(np.abs(np.degrees(tr.theta_rad - inproc.theta_rad))) <= 1e-9
+    assert np.max(np.abs(np.degrees(tr.theta_rad - fly(mp.load_scenario("pitch-step").with_values({**BASE, **lin})).theta_rad))) > 1e-3
