@@ -13,7 +13,7 @@ import numpy as np
 from tabulate import tabulate
 
 from . import files, linear
-from .metrics import METRIC_KEYS, StepMetrics, Verdict, judge, step_metrics
+from .metrics import METRIC_KEYS, StepMetrics, Verdict, judge, step_metrics, tracking_metrics
 from .params import Scenario
 from .trace import Trace
 
@@ -116,6 +116,10 @@ def score_trace(scenario: Scenario, t_s: np.ndarray, theta_rad: np.ndarray, u_ra
     """Metrics of a pitch response for ``scenario``'s command (MuJoCo trace or linear model)."""
     c = scenario.command
     u = None if u_rad is None else np.asarray(u_rad)
+    if c.profile:  # a command profile: scored by its tracking error
+        ref = np.degrees(linear.reference_samples(scenario, t_s))
+        return tracking_metrics(t_s, np.degrees(theta_rad), ref, u_rad=u,
+                                moment_n_m=None if u is None else u * scenario.vehicle.control_effectiveness_n_m_rad)
     return step_metrics(
         t_s, np.degrees(theta_rad),
         step_time_s=c.step_time_s, initial_deg=c.initial_deg, step_deg=c.step_deg,
@@ -236,7 +240,7 @@ def requirements_table(result: FlightTestResult) -> list[list[str]]:
     """Rows: metric, value, linear model, threshold, verdict."""
     m, th, v = result.metrics, result.scenario.thresholds, result.verdict
     lm = result.linear_metrics if result.linear_metrics is not None else _NoLinear()
-    ok = lambda b: "PASS" if b else "FAIL"  # noqa: E731
+    ok = lambda b: "n/a (profile)" if b is None else ("PASS" if b else "FAIL")  # noqa: E731
     rows = [
         ["rise time (10-90 %)", _fmt(m.rise_time_s, " s"), _fmt(lm.rise_time_s, " s"), f"< {th.rise_time_s:g} s", ok(v.rise_time_s)],
         [f"settling time ({th.settling_band:.0%})", _fmt(m.settling_time_s, " s"), _fmt(lm.settling_time_s, " s"),
@@ -260,6 +264,11 @@ def requirements_table(result: FlightTestResult) -> list[list[str]]:
     if result.linear_metrics is None:  # no linear model of this controller
         for row in rows:
             row[2] = "n/a"
+    if m.reference == "profile":  # a step's metrics do not apply to a profile
+        for row in rows:
+            if row[4] == "n/a (profile)" or row[0] in ("peak time", "natural frequency (from overshoot)"):
+                row[1] = row[2] = "n/a"
+        rows[3][0] = "tracking error at the end"
     return rows
 
 
@@ -292,7 +301,8 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
                       + f"; {c.sampled_data_max_abs_error_deg:.3g} deg (exact sampled-data model)")
     lines = [
         f"flight test '{s.name}': {result.controller or s.controller.type}, "
-        f"{s.command.step_deg:g} deg step at t={s.command.step_time_s:g} s, {s.sim.duration_s:g} s, "
+        + (f"command profile of {len(s.command.profile)} points ({s.command.interpolation}), " if s.command.profile else
+           f"{s.command.step_deg:g} deg step at t={s.command.step_time_s:g} s, ") + f"{s.sim.duration_s:g} s, "
         f"physics {1.0 / s.sim.physics_dt_s:g} Hz {s.sim.integrator}, control {1.0 / s.sim.control_period_s:g} Hz"
         + (", linearized" if s.sim.linearized else ""),
         "",

@@ -21,6 +21,7 @@ from typing import Sequence
 
 import numpy as np
 
+from .command import reference_samples_rad
 from .controller import PID
 from .controllers import ExternalLaw, StateSpaceLaw, describe as describe_law, python_command, python_law
 from .errors import ConfigError
@@ -129,6 +130,10 @@ class FlightComputer:
         self._k_step = lane([int(math.ceil(s.command.step_time_s / period - 1e-9)) for s in scenarios], int)
         self._ref_before = lane([math.radians(s.command.initial_deg) for s in scenarios])
         self._ref_after = lane([math.radians(s.command.initial_deg + s.command.step_deg) for s in scenarios])
+        # command profiles: each profiled vehicle's reference at every sample, computed once
+        self._profiles = any(s.command.profile for s in scenarios)
+        self._profile_table = [(i, reference_samples_rad(s.command, np.arange(s.sim.n_samples), period).tolist())
+                               for i, s in enumerate(scenarios) if s.command.profile]
         self._throttled = lane([s.engine.throttle == "vertical-speed" for s in scenarios], bool)
         self._any_throttled = any(s.engine.throttle == "vertical-speed" for s in scenarios)
         self._landing = lane([s.mode == "landing" for s in scenarios], bool)
@@ -155,8 +160,16 @@ class FlightComputer:
 
     def reference_rad(self, k: int):
         """The commanded pitch at sample ``k``: the step, applied at the first sample at or after
-        ``step_time_s``."""
-        return self.xp.where(k >= self._k_step, self._ref_after, self._ref_before)
+        ``step_time_s``, or the profile (:func:`mpbft_mj.command.reference_samples_rad`)."""
+        ref = self.xp.where(k >= self._k_step, self._ref_after, self._ref_before)
+        if not self._profiles:
+            return ref
+        if self.n == 1:
+            return self._profile_table[0][1][k] if k < len(self._profile_table[0][1]) else self._profile_table[0][1][-1]
+        ref = np.array(ref, dtype=float)
+        for i, table in self._profile_table:
+            ref[i] = table[min(k, len(table) - 1)]
+        return ref
 
     def step(self, k: int, m: Measurement) -> Command:
         """The command for control period ``k`` (starting at ``m.t_s``) from the measurement."""

@@ -444,13 +444,14 @@ def disturbance_samples(scenario: Scenario, t_s: np.ndarray) -> tuple[np.ndarray
 
 
 def reference_samples(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
-    """The commanded pitch (rad) on a control-sample grid, with the step at the first sample at or
-    after ``step_time_s`` (as the controller sees it)."""
+    """The commanded pitch (rad) on a control-sample grid, as the controller sees it (a step at
+    the first sample at or after ``step_time_s``, or the profile at the sample times:
+    :func:`mpbft_mj.command.reference_samples_rad`)."""
+    from .command import reference_samples_rad
+
     period = scenario.sim.control_period_s
-    k_step = int(math.ceil(scenario.command.step_time_s / period - 1e-9))
     k = np.rint(np.asarray(t_s) / period).astype(int)
-    r0 = math.radians(scenario.command.initial_deg)
-    return np.where(k >= k_step, r0 + math.radians(scenario.command.step_deg), r0)
+    return reference_samples_rad(scenario.command, k, period)
 
 
 @dataclass(frozen=True)

@@ -173,15 +173,49 @@ def step_metrics(
     )
 
 
+def tracking_metrics(t_s: np.ndarray, theta_deg: np.ndarray, reference_deg: np.ndarray, *,
+                     u_rad: np.ndarray | None = None, moment_n_m: np.ndarray | None = None) -> StepMetrics:
+    """Score the tracking of a command profile (not a step): the error ``e = r - theta`` over the
+    whole run gives IAE and ITAE (from t = 0), the steady-state error is ``|e|`` at the last
+    sample, and the RMS of ``u`` and of the moment are as for a step. Rise, settling, overshoot,
+    peak time and the second-order estimates are not defined for a profile: ``None``, and
+    :func:`judge` does not judge them (``reference = "profile"``)."""
+    t = np.asarray(t_s, dtype=float)
+    y = np.asarray(theta_deg, dtype=float)
+    r = np.asarray(reference_deg, dtype=float)
+    if t.shape != y.shape or t.shape != r.shape or t.ndim != 1 or t.size < 3:
+        raise ValueError(f"t_s, theta_deg and reference_deg must be 1-D of equal length >= 3, got {t.shape}")
+    e = np.abs(r - y)
+    tt = t - t[0]
+    iae = float(np.trapezoid(e, t))
+    itae = float(np.trapezoid(tt * e, t))
+
+    def held_rms(x: np.ndarray | None) -> float | None:
+        if x is None:
+            return None
+        x = np.asarray(x, dtype=float)
+        return float(math.sqrt(np.sum(x[:-1] ** 2 * np.diff(t)) / tt[-1]))
+
+    return StepMetrics(
+        rise_time_s=None, settling_time_s=None, overshoot_pct=None, steady_state_error_deg=float(e[-1]),  # type: ignore[arg-type]
+        peak_time_s=None, damping_ratio=None, natural_frequency_rad_s=None,  # type: ignore[arg-type]
+        iae_deg_s=iae, itae_deg_s2=itae, u_rms_rad=held_rms(u_rad), control_moment_rms_nm=held_rms(moment_n_m),
+        peak_actuator_demand_rad=None if u_rad is None else float(np.max(np.abs(np.asarray(u_rad, dtype=float)))),
+        reference="profile",
+    )
+
+
 @dataclass(frozen=True)
 class Verdict:
-    """Pass/fail of each requirement and overall; ``gimbal_ok`` is reported beside them."""
+    """Pass/fail of each requirement and overall; ``gimbal_ok`` is reported beside them. A
+    requirement that does not apply (a command profile has no rise, settling or overshoot) is
+    ``None`` and does not count in ``overall``."""
 
-    rise_time_s: bool
-    settling_time_s: bool
-    overshoot_pct: bool
+    rise_time_s: bool | None
+    settling_time_s: bool | None
+    overshoot_pct: bool | None
     steady_state_error_deg: bool
-    damping_ratio: bool
+    damping_ratio: bool | None
     overall: bool
     gimbal_ok: bool | None
 
@@ -192,6 +226,11 @@ class Verdict:
 def judge(m: StepMetrics, thresholds: Thresholds, *, gimbal_limit_rad: float | None = None) -> Verdict:
     """Compare metrics with the thresholds. A metric that is ``None`` (never rose, never settled)
     fails; a damping estimate of ``None`` (no overshoot, so ``zeta >= 1``) passes."""
+    if m.reference == "profile":  # tracking a profile: only the final tracking error is a requirement
+        ess = m.steady_state_error_deg < thresholds.steady_state_error_deg
+        gimbal = None if gimbal_limit_rad is None or m.peak_actuator_demand_rad is None else \
+            m.peak_actuator_demand_rad <= gimbal_limit_rad
+        return Verdict(None, None, None, ess, None, ess, gimbal)
     rise = m.rise_time_s is not None and m.rise_time_s < thresholds.rise_time_s
     settle = m.settling_time_s is not None and m.settling_time_s < thresholds.settling_time_s
     over = m.overshoot_pct < thresholds.overshoot_pct

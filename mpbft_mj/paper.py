@@ -121,6 +121,9 @@ TABLE3_CLAIMS: dict[str, tuple[float, float, float, str]] = {
 
 def format_table3(results) -> str:
     """The paper's Table 3 claims beside the robustness set flown here (cases matched by name)."""
+    if any(r.case.scenario.command.profile for r in results):
+        return "The paper's Table 3 is of its 5 deg step: not compared for a command profile."
+
     def f(x: float | None) -> str:
         return "never" if x is None else f"{x:.4g}"
 

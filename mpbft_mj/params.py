@@ -445,6 +445,10 @@ class ControllerConfig:
             raise ConfigError(f"controller.sil_timeout_s = {brief(self.sil_timeout_s)}: must be within (0, 3600] s")
         if self.type != "external" and self.sil_address is not None:
             raise ConfigError(f"controller.sil_address is for controller.type = 'external', not {self.type!r}")
+        if self.type != "pid":  # the PID's fields mean nothing to another law: kept at their defaults, so a
+            # scenario round-trips through to_dict (which leaves them out) and no report shows them
+            for name in ("kp", "ki", "kd", "derivative_filter_s", "derivative_on", "output_limit_rad"):
+                object.__setattr__(self, name, _CONTROLLER_DEFAULTS[name])
         if self.type != "python" and (self.python_class is not None or self.params):
             raise ConfigError(f"controller.python_class and params are for controller.type = 'python', not {self.type!r}")
 
@@ -484,24 +488,63 @@ class InitialState:
             raise ConfigError(f"initial.pitch_deg = {brief(self.pitch_deg)}: must be within (-90, 90)")
 
 
+_CONTROLLER_DEFAULTS = {"kp": 12.5, "ki": 0.08, "kd": 5.2, "derivative_filter_s": 0.05, "derivative_on": "error",
+                        "output_limit_rad": None}
+PROFILE_INTERPOLATIONS = ("linear", "hold")
+#: the most points a command profile takes
+MAX_PROFILE_POINTS = 10_000
+
+
+def _profile(owner: str, name: str, value: Any) -> tuple[tuple[float, float], ...]:
+    """``[[t_s, deg], ...]``: times increasing from >= 0, pitches within (-90, 90) deg."""
+    if isinstance(value, (str, bytes)) or not isinstance(value, (list, tuple)) or len(value) > MAX_PROFILE_POINTS:
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: expected an array of at most {MAX_PROFILE_POINTS} "
+                          "[t_s, deg] points")
+    points = []
+    for i, p in enumerate(value):
+        if isinstance(p, (str, bytes)) or not isinstance(p, (list, tuple)) or len(p) != 2:
+            raise ConfigError(f"{owner}.{name}[{i}] = {brief(p)}: expected a point [t_s, deg]")
+        t, deg = _number(owner, f"{name}[{i}][0]", p[0]), _number(owner, f"{name}[{i}][1]", p[1])
+        if t < 0.0 or (points and t <= points[-1][0]):
+            raise ConfigError(f"{owner}.{name}[{i}]: t_s = {brief(t)} must be >= 0 and after the point before it")
+        if abs(deg) >= 90.0:
+            raise ConfigError(f"{owner}.{name}[{i}]: {brief(deg)} deg must be within (-90, 90)")
+        points.append((t, deg))
+    if len(points) == 1:
+        raise ConfigError(f"{owner}.{name}: one point is not a profile; give at least two, or use the step fields")
+    return tuple(points)
+
+
 @dataclass(frozen=True)
 class PitchCommand:
-    """A pitch step: ``initial_deg`` before ``step_time_s``, ``initial_deg + step_deg`` after.
+    """The commanded pitch: a step (``initial_deg`` before ``step_time_s``, ``initial_deg +
+    step_deg`` after) or, with ``profile``, a table of ``[t_s, deg]`` points.
 
-    The onset is applied at the first control sample at or after ``step_time_s`` (the command is
-    sampled by the controller).
+    The command is sampled by the flight computer at each control sample: a step's onset is
+    applied at the first sample at or after ``step_time_s``; a profile is evaluated at the sample
+    times, ``linear`` between its points (ramps) or held from each point to the next (``hold``:
+    steps), and held beyond its ends. A profile is scored by its tracking error (the step's rise,
+    settling and overshoot do not apply to it).
     """
 
     _section = "command"
     step_deg: float = 5.0
     step_time_s: float = 1.0
     initial_deg: float = 0.0
+    profile: tuple = ()
+    interpolation: str = "linear"
 
     def __post_init__(self) -> None:
         _check_fields(
             self,
-            {"step_deg": _number, "step_time_s": _non_negative, "initial_deg": _number},
+            {"step_deg": _number, "step_time_s": _non_negative, "initial_deg": _number, "profile": _profile,
+             "interpolation": lambda o, n, v: _choice(o, n, v, PROFILE_INTERPOLATIONS)},
         )
+        if not self.profile:  # interpolation means nothing without a profile (and to_dict leaves it out)
+            object.__setattr__(self, "interpolation", "linear")
+
+    def unused_fields(self) -> tuple[str, ...]:
+        return () if self.profile else ("interpolation",)
         if abs(self.initial_deg) >= 90.0 or abs(self.initial_deg + self.step_deg) >= 90.0:
             raise ConfigError(
                 f"command: initial_deg={brief(self.initial_deg)}, step_deg={brief(self.step_deg)}: "

@@ -31,9 +31,10 @@ def plot_flight(result: "FlightTestResult", out_dir: Path) -> dict[str, Path]:
     if lin is not None:
         label = "linear model (Eq. 14)" if result.check.max_abs_error_deg is not None else "linear model (sampled-data)"
         ax.plot(lin.t_s, np.degrees(lin.theta_rad), ":", lw=1.5, label=label)
-    band = s.thresholds.settling_band * abs(s.command.step_deg)
-    target = s.command.initial_deg + s.command.step_deg
-    ax.axhspan(target - band, target + band, color="tab:green", alpha=0.12, label=f"{s.thresholds.settling_band:.0%} band")
+    if not s.command.profile:  # a step's settling band (a profile has none)
+        band = s.thresholds.settling_band * abs(s.command.step_deg)
+        target = s.command.initial_deg + s.command.step_deg
+        ax.axhspan(target - band, target + band, color="tab:green", alpha=0.12, label=f"{s.thresholds.settling_band:.0%} band")
     ax.set_xlabel("time (s)")
     ax.set_ylabel("pitch (deg)")
     if s.controller.type == "pid":

@@ -187,3 +187,46 @@ def test_tune_refuses_a_law_that_is_not_a_pid(user_file, tmp_path, capsys):
     f.write_text(f'[controller]\ntype = "python"\npython_class = "{user_file}:PIDCopy"\n')
     code = main(["tune", "--config", str(f), "--out", str(tmp_path / "o")])
     assert code == 2 and "tunes the PID" in capsys.readouterr().err
+
+
+# -- command profiles ------------------------------------------------------------------------------
+
+PROFILE = [[0.5, 0.0], [1.5, 4.0], [3.0, 4.0], [3.5, -2.0], [5.0, 1.0]]
+
+
+@pytest.mark.parametrize("interpolation", ["linear", "hold"])
+def test_a_command_profile_is_sampled_as_the_linear_model_sees_it(interpolation):
+    s = mp.load_scenario("pitch-step").with_values({"simulation.linearized": True, "simulation.duration_s": 6.0,
+                                                    "command.profile": PROFILE, "command.interpolation": interpolation})
+    tr = fly(s)
+    t = tr.t_s
+    want = np.interp(t, [p[0] for p in PROFILE], [p[1] for p in PROFILE]) if interpolation == "linear" else \
+        np.array([next(d for tt, d in reversed(PROFILE) if tt <= x + 1e-9) if x >= PROFILE[0][0] - 1e-9 else PROFILE[0][1]
+                  for x in t])
+    np.testing.assert_allclose(tr.theta_ref_deg, want, atol=1e-12)
+    r = evaluate(tr)
+    assert r.check.sampled_data_max_abs_error_deg <= 1e-9  # the same reference samples in the model
+    assert r.metrics.reference == "profile" and r.metrics.rise_time_s is None and r.verdict.rise_time_s is None
+    assert r.metrics.steady_state_error_deg == pytest.approx(abs(1.0 - tr.theta_deg[-1]), abs=1e-12)
+    assert r.verdict.overall == (r.metrics.steady_state_error_deg < s.thresholds.steady_state_error_deg)
+    text = mp.flighttest.format_report(r)
+    assert "n/a (profile)" in text and "command profile of 5 points" in text
+
+
+def test_a_python_controller_is_given_the_profile(user_file):
+    s = _python(mp.load_scenario("pitch-step").with_values({"simulation.duration_s": 6.0, "command.profile": PROFILE}),
+                user_file)
+    ref = fly(mp.load_scenario("pitch-step").with_values({"simulation.duration_s": 6.0, "command.profile": PROFILE}))
+    assert np.max(np.abs(np.degrees(fly(s).theta_rad - ref.theta_rad))) < 1e-12
+
+
+@pytest.mark.parametrize("profile, message", [
+    ([[0.0, 1.0]], "one point is not a profile"),
+    ([[0.0, 1.0], [0.0, 2.0]], r"command.profile\[1\]: t_s = 0.0 must be >= 0 and after the point before it"),
+    ([[0.0, 1.0], [1.0, 95.0]], r"command.profile\[1\]: 95.0 deg must be within \(-90, 90\)"),
+    ([[0.0, 1.0, 2.0]], r"command.profile\[0\] = \[0.0, 1.0, 2.0\]: expected a point \[t_s, deg\]"),
+    ("ramp", "expected an array of at most"),
+])
+def test_bad_profiles_are_one_line_errors(profile, message):
+    with pytest.raises(ConfigError, match=message):
+        mp.load_scenario("pitch-step").with_values({"command.profile": profile})

@@ -242,7 +242,7 @@ def fidelity_verdicts(results: list[CaseResult], base_verdicts: Mapping[str, boo
         if r.case.name not in names:
             continue
         v = r.result.verdict.as_dict() if r.result is not None else {k: False for k in REQUIREMENTS}
-        fails = [k for k in REQUIREMENTS if not v[k]]
+        fails = [k for k in REQUIREMENTS if v[k] is False]  # None: does not apply
         out[r.case.name] = {"fails": fails, "newly_failed": [k for k in fails if base_verdicts[k]]}
     return out
 
