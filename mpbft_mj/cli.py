@@ -57,6 +57,10 @@ def _load_scenario(args: argparse.Namespace):
 
         parse_address(args.sil)
         changes.update({"controller.type": "external", "controller.sil_address": args.sil})
+    if getattr(args, "sil_realtime", False):
+        if not getattr(args, "sil", None):
+            raise ConfigError("--sil-realtime needs --sil HOST:PORT")
+        changes["controller.sil_mode"] = "realtime"
     if getattr(args, "sil_timeout", None) is not None:
         if not getattr(args, "sil", None):
             raise ConfigError("--sil-timeout needs --sil HOST:PORT")
@@ -100,6 +104,9 @@ def _add_sil_args(p: argparse.ArgumentParser) -> None:
     p.add_argument("--sil", metavar="HOST:PORT",
                    help="fly the flight computer of another process over UDP, in lockstep: the bench listens on "
                         "HOST:PORT and talks to the sender of the first hello (README: Software in the loop)")
+    p.add_argument("--sil-realtime", action="store_true",
+                   help="with --sil: pace to the wall clock instead of lockstep; a reply that misses its period holds "
+                        "the last command (controller.sil_realtime_factor sets the pace)")
     p.add_argument("--sil-timeout", type=_positive_float, default=None, metavar="S",
                    help="with --sil: seconds to wait for each reply (default 5); none ends the flight with the reason")
 

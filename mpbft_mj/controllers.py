@@ -81,7 +81,8 @@ def describe(cfg: ControllerConfig, period_s: float | None = None) -> str:
         return f"state-space controller ({n} states; {given}; {form}; input: pitch error)"
     if cfg.type == "external":
         delay = f", {cfg.sil_delay_frames} frames of injected delay" if cfg.sil_delay_frames else ""
-        return f"external flight computer over UDP at {cfg.sil_address} (lockstep{delay})"
+        mode = "lockstep" if cfg.sil_mode == "lockstep" else f"real time x{cfg.sil_realtime_factor:g}"
+        return f"external flight computer over UDP at {cfg.sil_address} ({mode}{delay})"
     return f"Python controller {cfg.python_class}"
 
 
@@ -89,27 +90,54 @@ class ExternalLaw:
     """The flight computer in another process (:mod:`mpbft_mj.sil`): each step sends the
     measurement and waits for the command, so simulated time waits for it (lockstep)."""
 
-    def __init__(self, cfg: ControllerConfig) -> None:
+    def __init__(self, cfg: ControllerConfig, period_s: float) -> None:
         from .sil import LockstepLink
 
         self.cfg = cfg
+        self.period_s = period_s
         self.link = LockstepLink(cfg.sil_address or "", timeout_s=cfg.sil_timeout_s)
         self.frame = 0
         self.thrust_n = math.nan
+        self.last_round_trip_s = self.last_status = math.nan
+        self.realtime = cfg.sil_mode == "realtime"
         self.reset()
 
     def reset(self) -> None:
         from collections import deque
 
         self.frame = 0
+        self._u_held, self._thrust_held = 0.0, math.nan
+        self._t0_wall: float | None = None
         # the injected delay: the replies of the last d frames, oldest first (zeros before)
         self._late = deque([(0.0, math.nan)] * self.cfg.sil_delay_frames)
 
     def step(self, t_s: float, m: Any, reference_rad: float) -> float:
-        u, thrust = self.link.exchange(self.frame, {
-            "t_s": t_s, "theta_rad": m.theta_rad, "q_rad_s": m.q_rad_s, "reference_rad": reference_rad,
-            "altitude_m": m.position_m[2], "vz_m_s": m.velocity_m_s[2], "height_feet_m": m.height_feet_m,
-            "mass_kg": m.mass_kg, "thrust_n": m.thrust_n})
+        values = {"t_s": t_s, "theta_rad": m.theta_rad, "q_rad_s": m.q_rad_s, "reference_rad": reference_rad,
+                  "altitude_m": m.position_m[2], "vz_m_s": m.velocity_m_s[2], "height_feet_m": m.height_feet_m,
+                  "mass_kg": m.mass_kg, "thrust_n": m.thrust_n}
+        if self.realtime:
+            import time
+
+            if self.link.peer is None:
+                self.link.connect()
+            if self._t0_wall is None:
+                self._t0_wall = time.monotonic() - t_s / self.cfg.sil_realtime_factor
+            rtf, period = self.cfg.sil_realtime_factor, self.period_s
+            got = self.link.exchange_paced(self.frame, values, self._t0_wall + t_s / rtf,
+                                           self._t0_wall + (t_s + period) / rtf)
+            if got is None:  # no reply in this period: the last command holds
+                u, thrust = self._u_held, self._thrust_held
+                self.last_round_trip_s, self.last_status = math.nan, 2.0
+            else:
+                u, thrust, rtt = got
+                self.last_round_trip_s, self.last_status = rtt, 0.0
+        else:
+            import time
+
+            t0 = time.monotonic()
+            u, thrust = self.link.exchange(self.frame, values)
+            self.last_round_trip_s, self.last_status = time.monotonic() - t0, 0.0
+        self._u_held, self._thrust_held = u, thrust
         self.frame += 1
         if self._late:
             self._late.append((u, thrust))

@@ -60,7 +60,7 @@ def batch_key(scenario: Scenario) -> tuple:
 #: the channels in the order the control callback writes its row
 ROW = ("t_s", "theta_rad", "theta_ref_rad", "q_rad_s", "u_rad", "moment_n_m", "altitude_m", "vz_m_s",
        "theta_meas_rad", "delta_rad", "nozzle_rad", "p_term_rad", "i_term_rad", "d_term_rad", "thrust_n",
-       "mass_kg", "wind_x_m_s", "wind_z_m_s", "aero_moment_n_m")
+       "mass_kg", "wind_x_m_s", "wind_z_m_s", "aero_moment_n_m", "link_round_trip_s", "link_status")
 
 
 class Recorder:
@@ -477,13 +477,15 @@ class Engine:
                 row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad, k_delta * delta * (thrust / thrust_nominal), z, vz,
                        cmd.theta_meas_rad, delta, nozzle, cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust,
                        mass, self._air_x, self._air_z,
-                       0.0 if aero is None else aero(th, vz, self._air_x, self._air_z, rho(z)))
+                       0.0 if aero is None else aero(th, vz, self._air_x, self._air_z, rho(z)),
+                       cmd.link_round_trip_s, cmd.link_status)
             else:
                 row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad,
                        k_delta * delta * (thrust / thrust_nominal) if need_moment else None, z, vz,
                        cmd.theta_meas_rad, delta, nozzle, cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust,
                        mass, self._air_x, self._air_z,
-                       (aero(th, vz, self._air_x, self._air_z, rho(z)) if need_aero else 0.0))
+                       (aero(th, vz, self._air_x, self._air_z, rho(z)) if need_aero else 0.0),
+                       cmd.link_round_trip_s, cmd.link_status)
             for j, c in col:
                 c[k] = row[j]
             quat_due[0] = k  # the passive callback of the next evaluation records the quaternion

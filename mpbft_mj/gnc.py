@@ -72,7 +72,9 @@ class Command:
         thrust_n: engine thrust, N.
         u_rad: the attitude law's output before the actuator, rad.
         theta_ref_rad, theta_meas_rad: the reference and the pitch the software saw, rad.
-        p_term_rad, i_term_rad, d_term_rad: the PID's terms, rad (0 for other laws).
+        p_term_rad, i_term_rad, d_term_rad: the PID's terms, rad (NaN for other laws).
+        link_round_trip_s, link_status: an external flight computer's link at this sample (the
+            round trip, s, and 0 answered in its period / 2 not answered in it); NaN without one.
     """
 
     gimbal_pitch_rad: float = 0.0
@@ -85,6 +87,8 @@ class Command:
     p_term_rad: float = 0.0
     i_term_rad: float = 0.0
     d_term_rad: float = 0.0
+    link_round_trip_s: float = math.nan
+    link_status: float = math.nan
 
 
 class FlightComputer:
@@ -121,7 +125,7 @@ class FlightComputer:
                 if n > 1:
                     raise ConfigError("controller.type = 'external' flies one vehicle at a time (one flight computer "
                                       "per link); campaigns with an external flight computer are not supported yet")
-                self.laws.append((i, "external", ExternalLaw(s.controller)))
+                self.laws.append((i, "external", ExternalLaw(s.controller, period)))
         #: the vehicles with an actuator / sensor model, and those models over their lanes
         self.with_actuator = [i for i, s in enumerate(scenarios) if s.actuator.enabled]
         self.with_sensor = [i for i, s in enumerate(scenarios) if s.sensor.enabled]
@@ -199,6 +203,8 @@ class FlightComputer:
         c.theta_ref_rad = ref
         c.theta_meas_rad = th_meas
         c.p_term_rad, c.i_term_rad, c.d_term_rad = pid.p_term, pid.i_term, pid.d_term
+        if self.laws and self.n == 1 and self.laws[0][1] == "external":
+            c.link_round_trip_s, c.link_status = self.laws[0][2].last_round_trip_s, self.laws[0][2].last_status
         if self.laws:  # a vehicle flown by another law has no PID terms
             if self.n == 1:
                 c.p_term_rad = c.i_term_rad = c.d_term_rad = math.nan

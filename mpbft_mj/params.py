@@ -347,6 +347,10 @@ class ControllerConfig:
         sil_delay_frames: an injected link delay: the command answering frame ``k`` is applied at
             frame ``k + d`` (0 before the first ``d``), as a slow link or a pipelined flight
             computer would; the sampled-data linear model with a ``d``-period delay predicts it.
+        sil_mode: ``"lockstep"`` (simulated time waits for each reply: deterministic) or
+            ``"realtime"`` (paced to the wall clock; a reply that misses its period holds the
+            last command).
+        sil_realtime_factor: real time: simulated seconds per wall-clock second.
     """
 
     _section = "controller"
@@ -370,6 +374,8 @@ class ControllerConfig:
     sil_address: str | None = None
     sil_timeout_s: float = 5.0
     sil_delay_frames: int = 0
+    sil_mode: str = "lockstep"
+    sil_realtime_factor: float = 1.0
 
     _optional = ("output_limit_rad", "python_class", "sil_address")
     _tables = ("params",)  # written back as TOML tables
@@ -377,7 +383,7 @@ class ControllerConfig:
     def unused_fields(self) -> tuple[str, ...]:
         """Fields the chosen law does not read (left out of ``to_dict``, so no report lists PID
         gains for another law)."""
-        sil = () if self.type == "external" else ("sil_timeout_s", "sil_delay_frames")
+        sil = () if self.type == "external" else ("sil_timeout_s", "sil_delay_frames", "sil_mode", "sil_realtime_factor")
         if self.type == "pid":
             return ("discrete",) + sil
         return ("kp", "ki", "kd", "derivative_filter_s", "derivative_on", "output_limit_rad") + sil + (
@@ -402,6 +408,8 @@ class ControllerConfig:
                 "params": _parameters,
                 "sil_address": _text,
                 "sil_timeout_s": _positive,
+                "sil_mode": lambda o, n, v: _choice(o, n, v, ("lockstep", "realtime")),
+                "sil_realtime_factor": _positive,
             },
         )
         matrices = any((self.a, self.b, self.c, self.d))

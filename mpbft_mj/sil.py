@@ -20,6 +20,11 @@ Protocol (lockstep: deterministic; simulated time advances only on a reply):
 3. At the end the bench sends a state packet with ``flags`` bit 0 set (end of flight) and the
    client exits.
 
+Real time (``[controller] sil_mode = "realtime"``): the bench sends frame ``k`` at wall time
+``t0 + k T / factor`` and takes the reply that comes before the next frame is due; when none does,
+the last command is held for that period (the trace's ``link_status`` says 2), and a reply that
+comes after its period is counted late and dropped. Not deterministic: the wall clock decides.
+
 The command's ``thrust_n`` is NaN to leave the thrust to the bench's throttle law (the reference
 clients do so); ``gimbal_yaw_rad`` and ``roll_torque_n_m`` are for the 6-DOF vehicle (0 here).
 """
@@ -88,10 +93,19 @@ class LinkStats:
     def reject(self, why: str) -> None:
         self.rejected[why] = self.rejected.get(why, 0) + 1
 
+    answered: int | None = None  # real time: frames answered in their period
+    late: int = 0  # real time: replies that came after their period (dropped)
+    lost_in_time: int = 0  # real time: frames with no reply in their period (the command was held)
+
     def as_dict(self) -> dict:
-        mean = self.round_trip_s_total / self.frames if self.frames else None
-        return {"frames": self.frames, "rejected": dict(self.rejected), "round_trip_mean_s": mean,
-                "round_trip_max_s": self.round_trip_s_max if self.frames else None}
+        answered = self.frames if self.answered is None else self.answered
+        mean = self.round_trip_s_total / answered if answered else None
+        out = {"frames": self.frames, "rejected": dict(self.rejected), "round_trip_mean_s": mean,
+               "round_trip_max_s": self.round_trip_s_max if answered else None}
+        if self.answered is not None:
+            out.update({"answered_in_time": self.answered, "held_for_no_reply": self.lost_in_time,
+                        "late_replies": self.late})
+        return out
 
 
 class LockstepLink:
@@ -173,6 +187,37 @@ class LockstepLink:
         self.stats.round_trip_s_total += rtt
         self.stats.round_trip_s_max = max(self.stats.round_trip_s_max, rtt)
         return got[0][3], got[0][6]
+
+    def exchange_paced(self, frame: int, values: dict[str, float], send_at: float, deadline: float) -> tuple:
+        """Real time: wait until ``send_at`` (monotonic s), send state ``frame``, and take the reply
+        that comes before ``deadline``. Returns ``(gimbal_pitch_rad, thrust_n, round_trip_s)``, or
+        ``None`` when no reply came in time (the caller holds the last command). Replies to earlier
+        frames that come now are counted as late and dropped."""
+        if self.peer is None:
+            self.connect()
+        if self.stats.answered is None:
+            self.stats.answered = 0  # a real-time link: its summary counts the frames answered in time
+        now = time.monotonic()
+        if send_at > now:
+            time.sleep(send_at - now)
+        packet = STATE.pack(STATE_MAGIC, 0, frame, *(float(values[name]) for name, _, _ in STATE_FIELDS[3:]))
+        t0 = time.monotonic()
+        self.sock.sendto(packet, self.peer)
+        self.stats.frames += 1
+        before = self.stats.rejected.get("stale or out-of-order frame", 0)
+        got = self._receive(max(deadline, t0), frame)
+        late = self.stats.rejected.get("stale or out-of-order frame", 0) - before
+        if late:  # replies to frames already given up on: late, not bad
+            self.stats.rejected["stale or out-of-order frame"] -= late
+            self.stats.late += late
+        if got is None:
+            self.stats.lost_in_time += 1
+            return None
+        rtt = time.monotonic() - t0
+        self.stats.round_trip_s_total += rtt
+        self.stats.round_trip_s_max = max(self.stats.round_trip_s_max, rtt)
+        self.stats.answered = (self.stats.answered or 0) + 1
+        return got[0][3], got[0][6], rtt
 
     def close(self, frame: int = 0) -> None:
         if self.peer is not None:

@@ -67,8 +67,8 @@ CHANNELS: tuple[Channel, ...] = (
             (148, 103, 189), "the pitch the controller saw (the true pitch with the ideal sensor)"),
     Channel("delta_rad", "delta_rad", 1.0, "plots/control/delta_rad", "gimbal angle delivered (rad)", (31, 119, 180),
             "the gimbal angle the actuator delivered (u with the ideal actuator)"),
-    Channel("nozzle_rad", "nozzle_rad", 1.0, "plots/control/nozzle_rad", "nozzle angle in the MJCF (rad)",
-            (44, 160, 44), "the angle the MJCF's hinged nozzle was turned to (delivered angle within the gimbal limit)"),
+    Channel("nozzle_rad", "nozzle_rad", 1.0, "plots/control/nozzle_rad", "nozzle angle drawn (rad)",
+            (44, 160, 44), "the angle the drawn nozzle turns to about the gimbal point (delivered angle within the gimbal limit)"),
     Channel("p_term_rad", "p_term_rad", 1.0, "plots/pid/p_term_rad", "P term (rad)", (44, 160, 44),
             "the PID's proportional term"),
     Channel("i_term_rad", "i_term_rad", 1.0, "plots/pid/i_term_rad", "I term (rad)", (188, 189, 34),
@@ -85,6 +85,12 @@ CHANNELS: tuple[Channel, ...] = (
             "the air's velocity at the vehicle, world z (up)"),
     Channel("aero_moment_n_m", "aero_moment_nm", 1.0, "plots/moment/aero_moment_nm", "wind's aerodynamic moment (N m)",
             (214, 39, 40), "the wind's normal-force moment about the pitch axis (0 in still air)"),
+    Channel("link_round_trip_s", "link_round_trip_s", 1.0, "plots/link/round_trip_s", "SIL round trip (s)",
+            (127, 127, 127), "software in the loop: the wall-clock time from sending the state to the command "
+            "that answered it (NaN without an external flight computer, or when no reply came in time)"),
+    Channel("link_status", "link_status", 1.0, "plots/link/status", "SIL frame status", (214, 39, 40),
+            "software in the loop: 0 answered in its control period, 2 not answered in it (the last command was "
+            "held; a reply that came later is counted late in metrics.json); NaN without an external flight computer"),
 )
 
 BY_NAME: dict[str, Channel] = {c.name: c for c in CHANNELS}

@@ -187,3 +187,34 @@ def test_an_injected_delay_of_d_frames_equals_the_sampled_data_model_with_that_d
     inproc = fly(delayed)
     assert np.max(np.abs(np.degrees(tr.theta_rad - inproc.theta_rad))) <= 1e-9
     assert np.max(np.abs(np.degrees(tr.theta_rad - fly(mp.load_scenario("pitch-step").with_values({**BASE, **lin})).theta_rad))) > 1e-3
+
+
+def test_real_time_holds_the_last_command_when_no_reply_comes():
+    # A flight computer that says hello and then never answers: in real time the flight goes on,
+    # every period holding the last command (0), each frame marked "not answered" (2). Run at
+    # 20x real time so the test takes a moment; nothing here asserts wall-clock figures.
+    s = _external().with_values({"controller.sil_mode": "realtime", "controller.sil_realtime_factor": 20.0,
+                                 "simulation.duration_s": 1.0, "command.step_time_s": 0.5})
+    flight, port, _ = _flight_and_port(s)
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.sendto(sil.COMMAND.pack(sil.COMMAND_MAGIC, sil.HELLO, 0, 0.0, 0.0, 0.0, math.nan), ("127.0.0.1", port))
+    tr = flight.run()
+    assert tr.complete and np.all(tr.u_rad == 0.0)
+    assert np.all(tr.link_status[:-1] == 2.0) and np.all(np.isnan(tr.link_round_trip_s[:-1]))
+    link = tr.events["sil_link"]
+    assert link["answered_in_time"] == 0 and link["held_for_no_reply"] == len(tr.t_s)
+
+
+@pytest.mark.realtime
+def test_real_time_with_the_python_client_mostly_answers_in_time():
+    s = _external().with_values({"controller.sil_mode": "realtime", "simulation.duration_s": 2.0})
+    flight, port, _ = _flight_and_port(s)
+    proc = subprocess.Popen([*PY_CLIENT, f"127.0.0.1:{port}"])
+    try:
+        tr = flight.run()
+    finally:
+        proc.wait(timeout=30)
+    on_time = float(np.mean(tr.link_status == 0.0))
+    print(f"\nreal time, Python client: {on_time:.1%} of frames answered in their 1 ms period, "
+          f"round trip mean {np.nanmean(tr.link_round_trip_s) * 1e6:.0f} us, wall {tr.wall_time_s:.2f} s")
+    assert on_time > 0.9 and 1.9 < tr.wall_time_s < 3.0
