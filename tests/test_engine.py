@@ -57,9 +57,9 @@ def _differences(a, b) -> list[str]:
     rtol = LAUNCH_RTOL if a.scenario.mode == "launch" else CONTACT_RTOL
     for n in NAMES + ("quat_wxyz",):
         x, y = getattr(a, n), getattr(b, n)
-        if not np.array_equal(x[:split], y[:split]):
+        if not np.array_equal(x[:split], y[:split], equal_nan=True):  # NaN: a channel this flight has not
             out.append(f"{n} before contact")
-        elif split < len(x):
+        elif split < len(x) and not np.array_equal(x[split:], y[split:], equal_nan=True):
             scale = float(np.max(np.abs(x))) or 1.0
             err = float(np.max(np.abs(x[split:] - y[split:])))
             if not err <= rtol * scale:
