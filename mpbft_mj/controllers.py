@@ -110,6 +110,12 @@ class ExternalLaw:
         self._t0_wall: float | None = None
         # the injected delay: the replies of the last d frames, oldest first (zeros before)
         self._late = deque([(0.0, math.nan)] * self.cfg.sil_delay_frames)
+        c = self.cfg
+        self._faults = bool(c.sil_loss or c.sil_duplicate or c.sil_jitter_frames)
+        self._rng = np.random.default_rng(np.random.SeedSequence(c.sil_seed))
+        self._pending: list[tuple[int, int, float, float]] = []  # (arrival frame, frame, u, thrust)
+        self._applied = (-1, 0.0, math.nan)  # (frame, u, thrust) of the command in force
+        self.faults = {"lost": 0, "duplicated": 0, "reordered_dropped": 0}
 
     def step(self, t_s: float, m: Any, reference_rad: float) -> float:
         values = {"t_s": t_s, "theta_rad": m.theta_rad, "q_rad_s": m.q_rad_s, "reference_rad": reference_rad,
@@ -131,6 +137,8 @@ class ExternalLaw:
             else:
                 u, thrust, rtt = got
                 self.last_round_trip_s, self.last_status = rtt, 0.0
+        elif self._faults:
+            return self._faulty_step(values)
         else:
             import time
 
@@ -142,6 +150,40 @@ class ExternalLaw:
         if self._late:
             self._late.append((u, thrust))
             u, thrust = self._late.popleft()
+        self.thrust_n = thrust
+        return u
+
+    def _faulty_step(self, values: dict[str, float]) -> float:
+        """Lockstep with seeded faults: three draws per frame, always in the same order (loss,
+        duplicate, jitter), so the same seed gives the same faults whatever happens."""
+        import time
+
+        c, k = self.cfg, self.frame
+        lost = self._rng.random() < c.sil_loss
+        twice = self._rng.random() < c.sil_duplicate
+        jitter = int(self._rng.integers(0, c.sil_jitter_frames + 1))
+        self.last_round_trip_s = math.nan
+        if lost:
+            self.faults["lost"] += 1
+        else:
+            t0 = time.monotonic()
+            u, thrust = self.link.exchange(k, values, copies=2 if twice else 1)
+            self.last_round_trip_s = time.monotonic() - t0
+            self.faults["duplicated"] += twice
+            self._pending.append((k + c.sil_delay_frames + jitter, k, u, thrust))
+        # deliver what has arrived by now, in arrival order; a reply older than the command in
+        # force came out of order and is dropped
+        arrived = sorted(p for p in self._pending if p[0] <= k)
+        self._pending = [p for p in self._pending if p[0] > k]
+        fresh = False
+        for _, frame, u, thrust in arrived:
+            if frame > self._applied[0]:
+                self._applied, fresh = (frame, u, thrust), True
+            else:
+                self.faults["reordered_dropped"] += 1
+        self.last_status = 0.0 if fresh else 2.0
+        self.frame += 1
+        _, u, thrust = self._applied
         self.thrust_n = thrust
         return u
 

@@ -239,7 +239,10 @@ class FlightComputer:
     def link_stats(self) -> dict | None:
         for _, kind, law in self.laws:
             if kind == "external":
-                return law.link.stats.as_dict()  # type: ignore[attr-defined]
+                out = law.link.stats.as_dict()  # type: ignore[attr-defined]
+                if law._faults:  # type: ignore[attr-defined]
+                    out["injected_faults"] = dict(law.faults)  # type: ignore[attr-defined]
+                return out
         return None
 
     def describe(self, i: int = 0) -> str:

@@ -288,6 +288,13 @@ def _class_spec(owner: str, name: str, value: Any) -> str:
     return value
 
 
+def _probability(owner: str, name: str, value: Any) -> float:
+    value = _number(owner, name, value)
+    if not 0.0 <= value < 1.0:
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be a probability within [0, 1)")
+    return value
+
+
 def _parameters(owner: str, name: str, value: Any) -> tuple[tuple[str, Any], ...]:
     """A table of keyword arguments for a Python controller: names to numbers, strings, booleans
     or arrays of numbers; kept as sorted pairs (hashable, written back as a table)."""
@@ -347,6 +354,12 @@ class ControllerConfig:
         sil_delay_frames: an injected link delay: the command answering frame ``k`` is applied at
             frame ``k + d`` (0 before the first ``d``), as a slow link or a pipelined flight
             computer would; the sampled-data linear model with a ``d``-period delay predicts it.
+        sil_loss, sil_duplicate, sil_jitter_frames, sil_seed: seeded link faults in lockstep (the
+            same seed, the same faults): the probability that a state packet is lost (the flight
+            computer never sees that frame; the last command holds), that it is sent twice, and
+            a reply's extra delay drawn uniformly from 0..``sil_jitter_frames`` frames on top of
+            ``sil_delay_frames`` (so replies can arrive out of order: one older than the command
+            applied is dropped).
         sil_mode: ``"lockstep"`` (simulated time waits for each reply: deterministic) or
             ``"realtime"`` (paced to the wall clock; a reply that misses its period holds the
             last command).
@@ -374,6 +387,10 @@ class ControllerConfig:
     sil_address: str | None = None
     sil_timeout_s: float = 5.0
     sil_delay_frames: int = 0
+    sil_loss: float = 0.0
+    sil_duplicate: float = 0.0
+    sil_jitter_frames: int = 0
+    sil_seed: int = 0
     sil_mode: str = "lockstep"
     sil_realtime_factor: float = 1.0
 
@@ -383,7 +400,8 @@ class ControllerConfig:
     def unused_fields(self) -> tuple[str, ...]:
         """Fields the chosen law does not read (left out of ``to_dict``, so no report lists PID
         gains for another law)."""
-        sil = () if self.type == "external" else ("sil_timeout_s", "sil_delay_frames", "sil_mode", "sil_realtime_factor")
+        sil = () if self.type == "external" else ("sil_timeout_s", "sil_delay_frames", "sil_mode", "sil_realtime_factor",
+                                                  "sil_loss", "sil_duplicate", "sil_jitter_frames", "sil_seed")
         if self.type == "pid":
             return ("discrete",) + sil
         return ("kp", "ki", "kd", "derivative_filter_s", "derivative_on", "output_limit_rad") + sil + (
@@ -409,6 +427,7 @@ class ControllerConfig:
                 "sil_address": _text,
                 "sil_timeout_s": _positive,
                 "sil_mode": lambda o, n, v: _choice(o, n, v, ("lockstep", "realtime")),
+                "sil_loss": _probability, "sil_duplicate": _probability, "sil_seed": _seed,
                 "sil_realtime_factor": _positive,
             },
         )
@@ -443,10 +462,13 @@ class ControllerConfig:
         if self.type == "python" and ":" not in self.python_class:
             raise ConfigError(f"controller.python_class = {brief(self.python_class)}: expected \"module:Class\" or "
                               "\"path/to/file.py:Class\"")
-        if isinstance(self.sil_delay_frames, bool) or not isinstance(self.sil_delay_frames, int) or \
-                not 0 <= self.sil_delay_frames <= 1000:
-            raise ConfigError(f"controller.sil_delay_frames = {brief(self.sil_delay_frames)}: must be an integer "
-                              "within 0..1000")
+        for name in ("sil_delay_frames", "sil_jitter_frames"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or not 0 <= v <= 1000:
+                raise ConfigError(f"controller.{name} = {brief(v)}: must be an integer within 0..1000")
+        if self.sil_mode == "realtime" and (self.sil_loss or self.sil_duplicate or self.sil_jitter_frames or self.sil_delay_frames):
+            raise ConfigError("controller.sil_loss/duplicate/jitter_frames/delay_frames are injected in lockstep; in real "
+                              "time the link itself decides (use them with sil_mode = 'lockstep')")
         if self.type == "external" and self.sil_address is None:
             raise ConfigError("controller.type = 'external' needs controller.sil_address = \"HOST:PORT\" (or --sil HOST:PORT)")
         if self.type == "external" and self.sil_timeout_s > 3600.0:

@@ -172,13 +172,15 @@ class LockstepLink:
                                      f"{self.timeout_s:g} s")
         self.peer = got[1]
 
-    def exchange(self, frame: int, values: dict[str, float]) -> tuple[float, float]:
-        """Send state ``frame`` and return the reply's ``(gimbal_pitch_rad, thrust_n)``."""
+    def exchange(self, frame: int, values: dict[str, float], copies: int = 1) -> tuple[float, float]:
+        """Send state ``frame`` (``copies`` times: an injected duplicate) and return the first
+        reply's ``(gimbal_pitch_rad, thrust_n)``."""
         if self.peer is None:
             self.connect()
         packet = STATE.pack(STATE_MAGIC, 0, frame, *(float(values[name]) for name, _, _ in STATE_FIELDS[3:]))
         t0 = time.monotonic()
-        self.sock.sendto(packet, self.peer)
+        for _ in range(copies):
+            self.sock.sendto(packet, self.peer)
         got = self._receive(t0 + self.timeout_s, frame)
         if got is None:
             raise SimulationDiverged(f"SIL: no reply to frame {frame} within {self.timeout_s:g} s (lockstep timeout)")

@@ -218,3 +218,42 @@ def test_real_time_with_the_python_client_mostly_answers_in_time():
     print(f"\nreal time, Python client: {on_time:.1%} of frames answered in their 1 ms period, "
           f"round trip mean {np.nanmean(tr.link_round_trip_s) * 1e6:.0f} us, wall {tr.wall_time_s:.2f} s")
     assert on_time > 0.9 and 1.9 < tr.wall_time_s < 3.0
+
+
+def _fly_with_client(scenario):
+    flight, port, _ = _flight_and_port(scenario)
+    proc = subprocess.Popen([*PY_CLIENT, f"127.0.0.1:{port}"])
+    try:
+        return flight.run()
+    finally:
+        proc.wait(timeout=30)
+
+
+def test_seeded_link_faults_are_reproducible_and_counted():
+    faulty = _external().with_values({"controller.sil_loss": 0.2, "controller.sil_duplicate": 0.1,
+                                      "controller.sil_jitter_frames": 3, "controller.sil_seed": 4})
+    a, b = _fly_with_client(faulty), _fly_with_client(faulty)
+    assert np.array_equal(a.theta_rad, b.theta_rad) and np.array_equal(a.link_status, b.link_status)  # lockstep
+    c = _fly_with_client(faulty.with_values({"controller.sil_seed": 5}))
+    assert not np.array_equal(a.theta_rad, c.theta_rad)
+    f = a.events["sil_link"]["injected_faults"]
+    n = len(a.t_s)
+    assert abs(f["lost"] - 0.2 * n) < 5 * math.sqrt(0.2 * 0.8 * n)
+    assert abs(f["duplicated"] - 0.1 * 0.8 * n) < 5 * math.sqrt(0.08 * n)
+    assert f["reordered_dropped"] > 0  # jitter sends replies out of order
+    assert a.events["sil_link"]["rejected"].get("stale or out-of-order frame", 0) >= f["duplicated"] - 1
+    assert np.mean(a.link_status == 2.0) > 0.2  # held: lost frames and late arrivals
+    # the effect on the metrics, against the clean link
+    clean = mp.evaluate(fly(mp.load_scenario("pitch-step").with_values(BASE)))
+    hurt = mp.evaluate(a)
+    assert hurt.metrics.iae_deg_s != clean.metrics.iae_deg_s
+
+
+@pytest.mark.parametrize("values, message", [
+    ({"controller.sil_loss": 1.0}, r"controller.sil_loss = 1.0: must be a probability within \[0, 1\)"),
+    ({"controller.sil_jitter_frames": -1}, "controller.sil_jitter_frames = -1: must be an integer within 0..1000"),
+    ({"controller.sil_mode": "realtime", "controller.sil_loss": 0.1}, "are injected in lockstep"),
+])
+def test_bad_link_faults_are_one_line_errors(values, message):
+    with pytest.raises(ConfigError, match=message):
+        _external().with_values(values)
