@@ -1,7 +1,21 @@
 """mpbft-mj: a virtual flight-test bench for reusable-rocket attitude control.
 
-MuJoCo flies the MJCF rocket, the PID runs in MuJoCo's control callback, python-control gives the
-analytic linear model the run is cross-checked against, and the run is scored against requirements.
+MuJoCo flies the MJCF rocket; the flight computer (the paper's PID, a state-space law, your own
+Python class, or flight software in another process over UDP) decides the commands between its
+steps; python-control gives the analytic linear model the run is cross-checked against; the run
+is scored against requirements.
+
+In a notebook::
+
+    import mpbft_mj as mp
+    sc = mp.load_scenario("landing")                      # a built-in name or a TOML file
+    sc = sc.with_values({"wind.enabled": True, "wind.speed_m_s": 6})
+    trace = mp.fly(sc)                                    # mpbft_mj.trace.Trace, SI units
+    df = trace.to_pandas()                                # every channel, indexed by t_s
+    result = mp.evaluate(trace)                           # pitch step, landing or launch
+    result.plot()                                         # a matplotlib Figure
+
+``scripts/notebook_api.py`` runs these steps end to end.
 """
 
 from .errors import ConfigError, MpbftError, OutputError, RecordingError, SimulationDiverged

@@ -150,6 +150,16 @@ class FlightTestResult:
     def gimbal_limit_rad(self) -> float:
         return math.radians(self.scenario.controller.gimbal_limit_deg)
 
+    def plot(self, out_dir: "Path | str | None" = None):
+        """The pitch response (a matplotlib Figure: pitch, command, linear model, settling band),
+        which a notebook shows; with ``out_dir``, both figures are written there as
+        ``pitch.png`` and ``error_control.png`` (returns their paths then)."""
+        from .plots import flight_figures, plot_flight
+
+        if out_dir is not None:
+            return plot_flight(self, Path(out_dir))
+        return flight_figures(self)["pitch_plot"]
+
     def to_json(self) -> dict[str, Any]:
         s = self.scenario
         th = s.thresholds

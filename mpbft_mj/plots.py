@@ -20,9 +20,17 @@ def _save(fig: Figure, path: Path) -> None:
 
 def plot_flight(result: "FlightTestResult", out_dir: Path) -> dict[str, Path]:
     """Write ``pitch.png`` (pitch, command, linear model) and ``error_control.png``."""
+    paths = {"pitch_plot": out_dir / "pitch.png", "error_control_plot": out_dir / "error_control.png"}
+    for key, fig in flight_figures(result).items():
+        _save(fig, paths[key])
+    return paths
+
+
+def flight_figures(result: "FlightTestResult") -> dict[str, Figure]:
+    """The pitch response and the tracking error and control signal (matplotlib Figures)."""
     tr, lin, s = result.trace, result.linear_response, result.scenario
     t = tr.t_s
-    paths = {"pitch_plot": out_dir / "pitch.png", "error_control_plot": out_dir / "error_control.png"}
+    figures = {}
 
     fig = Figure(figsize=(8, 4.5))
     ax = fig.add_subplot()
@@ -44,7 +52,7 @@ def plot_flight(result: "FlightTestResult", out_dir: Path) -> dict[str, Path]:
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     fig.tight_layout()
-    _save(fig, paths["pitch_plot"])
+    figures["pitch_plot"] = fig
 
     fig = Figure(figsize=(8, 6))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
@@ -62,5 +70,5 @@ def plot_flight(result: "FlightTestResult", out_dir: Path) -> dict[str, Path]:
     ax2.legend(loc="upper right")
     fig.suptitle("Tracking error and control signal")
     fig.tight_layout()
-    _save(fig, paths["error_control_plot"])
-    return paths
+    figures["error_control_plot"] = fig
+    return figures

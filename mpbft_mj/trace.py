@@ -110,6 +110,18 @@ def _theta_ref_deg(self) -> np.ndarray:
     return self.theta_ref_rad * _DEG
 
 
+def _to_pandas(self) -> Any:
+    """A ``pandas.DataFrame`` of every channel (SI units, the :class:`Trace` names), indexed by
+    ``t_s``, with the body quaternion as ``quat_w`` ... ``quat_z`` (NaN where not recorded)."""
+    import pandas as pd
+
+    data = {c.name: getattr(self, c.name) for c in CHANNELS}
+    q = np.asarray(self.quat_wxyz, dtype=float).reshape(len(self.t_s), 4) if len(self.t_s) else np.zeros((0, 4))
+    for j, axis in enumerate("wxyz"):
+        data[f"quat_{axis}"] = q[:, j]
+    return pd.DataFrame(data, index=pd.Index(np.asarray(self.t_s), name=TIME))
+
+
 def _csv_table(self) -> tuple[list[str], np.ndarray]:
     """Header and ``(n, 1 + len(CHANNELS))`` array of the ``trace.csv`` columns."""
     data = np.column_stack([self.t_s, *(getattr(self, c.name) * c.scale for c in CHANNELS)])
@@ -137,7 +149,7 @@ Trace = dataclasses.make_dataclass(
      ("complete", bool, field(default=True)), ("stop_reason", "str | None", field(default=None)),
      ("wall_time_s", float, field(default=0.0, compare=False)),
      ("events", dict, field(default_factory=dict, compare=False))],
-    namespace={"__len__": _len, "csv_table": _csv_table, "theta_deg": property(_theta_deg),
+    namespace={"__len__": _len, "csv_table": _csv_table, "to_pandas": _to_pandas, "theta_deg": property(_theta_deg),
                "theta_ref_deg": property(_theta_ref_deg), "__doc__": _DOC, "__module__": __name__},
 )
 

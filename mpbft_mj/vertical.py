@@ -38,6 +38,13 @@ class VerticalResult:
     def scenario(self):
         return self.trace.scenario
 
+    def plot(self, out_dir: "Path | str | None" = None):
+        """The flight's figure (a matplotlib Figure, which a notebook shows); with ``out_dir``,
+        also written there as ``flight.png`` (returns its path then)."""
+        if out_dir is not None:
+            return plot_vertical(self, Path(out_dir))["flight_plot"]
+        return vertical_figure(self)
+
     def to_json(self) -> dict[str, Any]:
         s = self.scenario
         out: dict[str, Any] = {
@@ -175,11 +182,18 @@ def format_vertical(r: VerticalResult, *, fmt: str = "simple") -> str:
 
 
 def plot_vertical(r: VerticalResult, out_dir: Path) -> dict[str, Path]:
+    """Write ``flight.png`` (:func:`vertical_figure`)."""
+    path = out_dir / "flight.png"
+    save_figure(vertical_figure(r), path, dpi=100)
+    return {"flight_plot": path}
+
+
+def vertical_figure(r: VerticalResult):
+    """Altitude, vertical speed, thrust and mass, and pitch against time (a matplotlib Figure)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     tr = r.trace
-    path = out_dir / "flight.png"
     fig = Figure(figsize=(9, 9))
     FigureCanvasAgg(fig)
     axes = fig.subplots(4, 1, sharex=True)
@@ -204,5 +218,4 @@ def plot_vertical(r: VerticalResult, out_dir: Path) -> dict[str, Path]:
             ax.axvline(td["time_s"], color="tab:red", ls=":", lw=1)
     fig.suptitle(f"{r.scenario.mode}: " + ("PASS" if r.passed else "FAIL"))
     fig.tight_layout()
-    save_figure(fig, path, dpi=100)
-    return {"flight_plot": path}
+    return fig
