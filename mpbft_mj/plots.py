@@ -60,6 +60,8 @@ def flight_figures(result: "FlightTestResult") -> dict[str, Figure]:
     ax1.set_ylabel("tracking error (deg)")
     ax1.grid(alpha=0.3)
     ax2.plot(t, tr.u_rad, lw=1.2, label="u (gimbal command)")
+    if s.actuator.enabled:  # what the servo delivered, beside what was asked
+        ax2.plot(t, tr.delta_rad, lw=1.0, ls="--", label="delivered gimbal angle")
     lim = result.gimbal_limit_rad
     ax2.axhline(lim, color="tab:red", ls="--", lw=1, label="gimbal limit")
     ax2.axhline(-lim, color="tab:red", ls="--", lw=1)
