@@ -623,6 +623,25 @@ def format_summary(s: dict[str, Any]) -> str:
     return "\n".join(lines)
 
 
+def _histogram_labels(base: Scenario) -> dict[str, tuple[str, float | None, str]]:
+    """Each histogram's axis label (quantity and unit), its requirement (None: reported only)
+    and what a missing value means."""
+    th, td = base.thresholds, base.touchdown
+    return {
+        "overshoot_pct": ("overshoot (%)", th.overshoot_pct, "no value"),
+        "settling_time_s": (f"settling time, {th.settling_band:.0%} band (s)", th.settling_time_s, "never settled"),
+        "steady_state_error_deg": ("steady-state error (deg)", th.steady_state_error_deg, "no value"),
+        "rise_time_s": ("rise time, 10-90 % (s)", th.rise_time_s, "never rose to 90 %"),
+        "itae_deg_s2": ("ITAE (deg s^2)", None, "no value"),
+        "peak_actuator_demand_rad": ("peak gimbal demand (rad)", math.radians(base.controller.gimbal_limit_deg), "no value"),
+        "td_vertical_speed_m_s": ("touchdown vertical speed (m/s, up +)", None, "no touchdown"),
+        "td_lateral_speed_m_s": ("touchdown lateral speed (m/s)", td.max_lateral_speed_m_s, "no touchdown"),
+        "td_tilt_deg": ("touchdown tilt (deg)", None, "no touchdown"),
+        "td_tilt_rate_deg_s": ("touchdown tilt rate (deg/s)", None, "no touchdown"),
+        "propellant_used_kg": ("propellant used (kg)", None, "no value"),
+    }
+
+
 def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> dict[str, Path]:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -636,14 +655,30 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
                 "propellant_used_kg") + tuple(f"in:{d.parameter}" for d in campaign.dispersions[:1])
     fig = Figure(figsize=(12, 7))
     FigureCanvasAgg(fig)
+    labels = _histogram_labels(campaign.base)
     for n, key in enumerate(keys):
         ax = fig.add_subplot(2, 3, n + 1)
         vals = np.array([r.get(key) for r in rows if r.get(key) is not None], dtype=float)
         vals = vals[np.isfinite(vals)]
-        if vals.size:
-            ax.hist(vals, bins=30, color="tab:blue", alpha=0.8)
-        missing = sum(1 for r in rows if r.get(key) is None)
-        ax.set_title(key + (f" ({missing} never/none)" if missing else ""), fontsize=9)
+        label, limit, never = labels.get(key, (key, None, "none"))
+        if vals.size:  # bins over the values and the limit together, so neither is a sliver
+            lo, hi = float(vals.min()), float(vals.max())
+            if limit is not None:
+                lo, hi = min(lo, limit), max(hi, limit)
+            if hi <= lo:
+                lo, hi = lo - 0.5 * (abs(lo) or 1.0), hi + 0.5 * (abs(hi) or 1.0)
+            ax.hist(vals, bins=np.linspace(lo, hi, 41), color="tab:blue", alpha=0.8)
+        if limit is not None:  # the requirement, and how many samples fail it
+            over = int(np.sum(vals >= limit))
+            ax.axvline(limit, color="tab:red", ls="--", lw=1.2, label=f"limit {limit:.4g} ({over} at or beyond)")
+            ax.legend(fontsize=7, loc="upper right")
+        flown = sum(1 for r in rows if r.get("status") == "ok")
+        missing = sum(1 for r in rows if r.get("status") == "ok" and r.get(key) is None)
+        if missing:  # e.g. never settled: a count, not an empty panel
+            ax.text(0.02, 0.95, f"{missing} of {flown} flights: {never}", transform=ax.transAxes, fontsize=8,
+                    va="top", color="tab:red")
+        ax.set_xlabel(label, fontsize=9)
+        ax.set_ylabel("flights", fontsize=9)
         ax.grid(alpha=0.3)
     fig.suptitle(f"Monte Carlo, {len(rows)} flights")
     fig.tight_layout()
