@@ -425,7 +425,8 @@ def _rerun_sample(args: argparse.Namespace, campaign) -> int:
     if not 0 <= k < campaign.runs:
         raise ConfigError(f"--rerun-sample {k}: must be within 0..{campaign.runs - 1} for --runs {campaign.runs}")
     values, scenario = campaign.sample_scenario(k)
-    row = mc.run_batch(campaign.to_json(), [k], [campaign.seeds()[k]])[0]
+    row = {key: v for key, v in mc.run_batch(campaign.to_json(), [k], [campaign.seeds()[k]])[0].items()
+           if not key.startswith("_")}  # the table's columns (not the envelope's pitch history)
     campaign_dir = Path(args.out or "runs/monte-carlo")
     out_dir = prepare_out_dir(campaign_dir / f"sample-{k}", overwrite=True)  # a re-flight replaces its own folder
     write_json(row, out_dir / "row.json")

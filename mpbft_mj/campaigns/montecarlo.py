@@ -270,7 +270,9 @@ def _failed(row: dict[str, Any], status: str, error: str) -> dict[str, Any]:
 
 def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequence[np.random.SeedSequence]) -> list[dict[str, Any]]:
     """Fly samples ``indices`` (their seeds given) and return one row each. Never raises for a
-    sample: invalid inputs, divergence and exceptions become rows with a status and an error."""
+    sample: invalid inputs, divergence and exceptions become rows with a status and an error.
+    A pitch-step row also carries ``_theta_deg``, its pitch history decimated for the envelope
+    plot (keys starting with ``_`` are not table columns)."""
     from ..engine import batch_key, fly_many
 
     campaign = campaign_from_json(campaign_json)
@@ -301,6 +303,7 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
                 continue
             if scenario.mode == "pitch-step":
                 _score(row, scenario, tr.t_s, tr.theta_rad, tr.u_rad)
+                row["_theta_deg"] = np.degrees(tr.theta_rad[::envelope_stride(scenario)]).tolist()  # the envelope's
             else:
                 _score_vertical(row, tr)
             row["status"], row["error"] = "ok", None
@@ -361,8 +364,29 @@ def write_table(table, path: Path) -> None:
 
 
 _PART = "batch-{:05d}.parquet"
+#: each batch's pitch histories, decimated, for the envelope plot (not part of the results table)
+_ENVELOPE = "envelope-{:05d}.npz"
 #: what a campaign writes into its folder (replaced by --overwrite)
-CAMPAIGN_OUTPUTS = (CAMPAIGN_FILE, "results.parquet", "summary.json", "histograms.png", "scatter.png")
+CAMPAIGN_OUTPUTS = (CAMPAIGN_FILE, "results.parquet", "summary.json", "histograms.png", "scatter.png", "envelope.png")
+#: the most points of a flight the envelope keeps
+ENVELOPE_POINTS = 500
+
+
+def envelope_stride(scenario: Scenario) -> int:
+    """Every how many control samples the envelope keeps one (at most :data:`ENVELOPE_POINTS`)."""
+    return max(1, -(-scenario.sim.n_samples // ENVELOPE_POINTS))
+
+
+def _store_envelope(rows: list[dict[str, Any]], path: Path) -> None:
+    keep = [r for r in rows if r.get("_theta_deg") is not None]
+    if not keep:
+        return
+    n = max(len(r["_theta_deg"]) for r in keep)
+    theta = np.full((len(keep), n), np.nan)
+    for j, r in enumerate(keep):
+        theta[j, :len(r["_theta_deg"])] = r["_theta_deg"]
+    with open(path, "wb") as f:
+        np.savez(f, samples=np.array([r["sample"] for r in keep]), theta_deg=theta)
 
 
 def _differences(a: Any, b: Any, where: str = "") -> list[str]:
@@ -493,6 +517,7 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
 
     def store(b: int, rows: list[dict[str, Any]]) -> None:
         write_table(rows_to_table(campaign, rows), out_dir / "parts" / _PART.format(b))
+        _store_envelope(rows, out_dir / "parts" / _ENVELOPE.format(b))
         bar.update(len(rows))
 
     args = [(cj, list(batches[b]), [seeds[i] for i in batches[b]]) for b in todo]
@@ -642,6 +667,49 @@ def _histogram_labels(base: Scenario) -> dict[str, tuple[str, float | None, str]
     }
 
 
+def _envelope_plot(campaign: Campaign, out_dir: Path) -> Path | None:
+    """Pitch against time: the campaign's min-max and 5-95 % bands, the nominal flight over them."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from ..engine import fly
+
+    files = sorted((out_dir / "parts").glob("envelope-*.npz"))
+    if campaign.base.mode != "pitch-step" or not files:
+        return None
+    blocks = []
+    for f in files:
+        with np.load(f) as z:
+            blocks.append(z["theta_deg"])
+    n = max(b.shape[1] for b in blocks)
+    theta = np.vstack([np.pad(b, ((0, 0), (0, n - b.shape[1])), constant_values=np.nan) for b in blocks])
+    stride = envelope_stride(campaign.base)
+    t = np.arange(n) * stride * campaign.base.sim.control_period_s
+    with np.errstate(all="ignore"):
+        lo, hi = np.nanmin(theta, axis=0), np.nanmax(theta, axis=0)
+        p5, p95 = np.nanpercentile(theta, 5, axis=0), np.nanpercentile(theta, 95, axis=0)
+    fig = Figure(figsize=(9, 5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    ax.fill_between(t, lo, hi, color="tab:blue", alpha=0.15, label="min-max")
+    ax.fill_between(t, p5, p95, color="tab:blue", alpha=0.35, label="5-95 %")
+    try:
+        nominal = fly(campaign.base)
+        ax.plot(nominal.t_s, nominal.theta_deg, color="k", lw=1.2, label="nominal (undispersed)")
+        ax.plot(nominal.t_s, nominal.theta_ref_deg, "k--", lw=0.8, label="command")
+    except Exception:  # noqa: BLE001 - a nominal that does not fly is drawn as absent, the bands stay
+        pass
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("pitch (deg)")
+    ax.set_title(f"Pitch envelope of {theta.shape[0]} flights (kept every {stride * campaign.base.sim.control_period_s:g} s)")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    path = out_dir / "envelope.png"
+    save_figure(fig, path, dpi=100)
+    return path
+
+
 def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> dict[str, Path]:
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
@@ -683,6 +751,9 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
     fig.suptitle(f"Monte Carlo, {len(rows)} flights")
     fig.tight_layout()
     save_figure(fig, paths["histograms"], dpi=100)
+    env = _envelope_plot(campaign, out_dir)
+    if env is not None:
+        paths["envelope"] = env
     infl = summary["influence_on_itae"]
     key = summary["key_metric"]
     if infl:
