@@ -155,6 +155,8 @@ class CaseResult:
     disturbance: dict[str, float | None] | None
     error: str | None = None
     paths: dict[str, Path] = field(default_factory=dict)
+    #: the samples flown of a case that stopped early (drawn clipped and flagged in the overlay)
+    partial: Any = None
 
     @property
     def passed(self) -> bool:
@@ -217,6 +219,7 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
                                   flown=traces[i])
         if outcome.result is None:
             results.append(CaseResult(case, None, poles, None, error=str(outcome.error) or type(outcome.error).__name__,
+                                      partial=outcome.trace,
                                       paths=outcome.paths))
             if isinstance(outcome.error, KeyboardInterrupt):
                 raise KeyboardInterrupt
@@ -252,6 +255,26 @@ def _poles(scenario):
     return linear.pole_summary(linear.closed_loop_poles(scenario)) if linear.has_linear_loop(scenario) else None
 
 
+def _linear_label(r: CaseResult) -> str:
+    """The linear model's verdict, with what it leaves out of this case beside it, and a word
+    when the flown vehicle did what the linear model cannot (swung wide to the end of the run)."""
+    from ..flighttest import linear_model_gaps
+
+    if r.poles is None:
+        return "no linear model"
+    text = "stable" if r.poles.stable else "UNSTABLE"
+    gaps = [g.split(" (")[0] for g in linear_model_gaps(r.case.scenario)]
+    if gaps:
+        text += f" without {', '.join(gaps)}"
+    if r.result is not None:
+        tr, s = r.result.trace, r.case.scenario
+        tail = tr.t_s >= tr.t_s[-1] - 0.25 * (tr.t_s[-1] - tr.t_s[0])
+        swing = float(np.ptp(tr.theta_deg[tail])) if tail.any() else 0.0
+        if r.result.metrics.settling_time_s is None and swing > abs(s.command.step_deg or 1.0):
+            text += f"; flown: still swinging {swing:.3g} deg peak to peak at the end"
+    return text
+
+
 def to_json(results: list[CaseResult]) -> dict[str, Any]:
     cases = []
     for r in results:
@@ -282,7 +305,7 @@ def table_rows(results: list[CaseResult]) -> list[list[str]]:
                          else "stopped", "FAIL"])
             continue
         m = r.result.metrics
-        stab = "no linear model" if r.poles is None else ("stable" if r.poles.stable else "UNSTABLE")
+        stab = _linear_label(r)
         if r.disturbance is not None:
             rec = r.disturbance["recovery_time_s"]
             stab += ", recovered" if rec is not None else ", not back in band"
@@ -310,18 +333,45 @@ def format_table(results: list[CaseResult]) -> str:
 
 
 def overlay_plot(results: list[CaseResult], path: Path) -> Path:
+    """Every case's pitch on one axis. The axis is scaled to the command and the cases that stay
+    near it, so one case that diverges or swings wide does not flatten the others: it is drawn
+    clipped, dashed, and flagged where it leaves the axis (and where a diverged one stopped)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
     fig = Figure(figsize=(9, 5))
     FigureCanvasAgg(fig)
     ax = fig.add_subplot()
-    first = next((r for r in results if r.result is not None), None)
-    if first is not None:
-        ax.plot(first.result.trace.t_s, first.result.trace.theta_ref_deg, "k--", lw=1, label="command")
-    for r in results:
-        if r.result is not None:
-            ax.plot(r.result.trace.t_s, r.result.trace.theta_deg, lw=1.4, label=r.case.name)
+    flown = [(r, r.result.trace if r.result is not None else r.partial) for r in results]
+    flown = [(r, tr) for r, tr in flown if tr is not None and len(tr.t_s)]
+    if flown:
+        ref = flown[0][1]
+        ax.plot(ref.t_s, ref.theta_ref_deg, "k--", lw=1, label="command")
+        span = max(float(np.ptp(ref.theta_ref_deg)), 1.0)
+        lo, hi = float(np.min(ref.theta_ref_deg)) - span, float(np.max(ref.theta_ref_deg)) + span
+        # widen to every case that stays within three command spans: those are drawn whole
+        for r, tr in flown:
+            y = tr.theta_deg
+            if r.result is not None and np.all(np.isfinite(y)) and y.min() > lo - 2 * span and y.max() < hi + 2 * span:
+                lo, hi = min(lo, float(y.min())), max(hi, float(y.max()))
+        pad = 0.05 * (hi - lo)
+        lo, hi = lo - pad, hi + pad
+        for r, tr in flown:
+            y = tr.theta_deg
+            outside = ~((y >= lo) & (y <= hi))
+            label = r.case.name
+            style = {"lw": 1.4}
+            if r.result is None:
+                label += f" (stopped at t={tr.t_s[-1]:.2f} s)"
+                style = {"lw": 1.2, "ls": "--"}
+            elif outside.any():
+                label += f" (leaves the axis at t={tr.t_s[np.argmax(outside)]:.2f} s)"
+                style = {"lw": 1.2, "ls": "--"}
+            line, = ax.plot(tr.t_s, np.clip(y, lo, hi), label=label, **style)
+            if outside.any() or r.result is None:
+                k = int(np.argmax(outside)) if outside.any() else len(y) - 1
+                ax.plot([tr.t_s[k]], [float(np.clip(y[k], lo, hi))], "x", color=line.get_color(), ms=9, mew=2)
+        ax.set_ylim(lo, hi)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("pitch (deg)")
     ax.set_title("Robustness set: pitch response of every case (MuJoCo)")
@@ -329,7 +379,7 @@ def overlay_plot(results: list[CaseResult], path: Path) -> Path:
     if ax.get_lines():
         ax.legend(loc="lower right", fontsize=8)
     else:
-        ax.text(0.5, 0.5, "no case flew to a result", transform=ax.transAxes, ha="center")
+        ax.text(0.5, 0.5, "no case flew", transform=ax.transAxes, ha="center")
     fig.tight_layout()
     save_figure(fig, path, dpi=110)
     return path
