@@ -497,12 +497,14 @@ def cmd_tune(args: argparse.Namespace) -> int:
                     "all_cases_pass_in_mujoco": all(tn.passes(r, limit) for r in tuned)})
     del summary["stage"]
     with deferred_interrupt():
+        tn.write_tuned(out_dir, cases, result.gains, tuned, paper)
         write_json(summary, out_dir / "tune.json")
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
         print(tn.format_comparison(tuned, paper, result, gimbal_limit_rad=limit))
-        print(f"\nresults in {out_dir}/: tune.json, tuned/<case>/ (run.rrd, metrics.json, trace.csv)")
+        print(f"\nresults in {out_dir}/: tune.json, tuned.toml (fly it again: mpbft flight-test --config "
+              f"{out_dir}/tuned.toml), tuned_vs_paper.png, tuned/<case>/ (run.rrd, metrics.json, trace.csv)")
     return EXIT_OK
 
 

@@ -1224,6 +1224,12 @@ class Scenario:
             out["disturbance"] = [dataclasses.asdict(d) for d in self.disturbances]
         return out
 
+    def to_toml(self) -> str:
+        """The scenario as a TOML file's text (reads back to an equal scenario)."""
+        import tomli_w
+
+        return tomli_w.dumps(self.to_dict())
+
     def replace(self, **sections: Any) -> "Scenario":
         """A copy with whole sections replaced (validation runs again)."""
         return dataclasses.replace(self, **sections)

@@ -153,3 +153,21 @@ def test_infeasible_requirements_say_which_binds():
 def test_unknown_cost_is_an_error():
     with pytest.raises(ConfigError, match="cost"):
         tn.tune(rb.paper_cases(), cost="ise")
+
+
+def test_tune_writes_its_gains_as_a_scenario_to_fly_again(tmp_path):
+    from mpbft_mj.engine import fly
+    from mpbft_mj.params import Scenario
+
+    cases = [rb.Case(c.name, c.scenario.with_values({"simulation.duration_s": 4.0})) for c in rb.paper_cases()[:1]]
+    result = tn.tune(cases, maxiter=4, popsize=5, polish_evals=0)
+    tuned, paper = [], []
+    tn.verify(cases, result.gains, tmp_path / "tuned", into=tuned)
+    rb.run_cases(cases, tmp_path / "paper", recordings=False, into=paper)
+    paths = tn.write_tuned(tmp_path, cases, result.gains, tuned, paper)
+    again = Scenario.from_toml(paths["toml"])
+    assert (again.controller.kp, again.controller.ki, again.controller.kd) == (result.gains.kp, result.gains.ki, result.gains.kd)
+    assert again.replace(name=cases[0].scenario.name).vehicle == cases[0].scenario.vehicle
+    # flown again from the file, it is the verified flight
+    assert (fly(again).theta_rad == tuned[0].result.trace.theta_rad).all()
+    assert paths["plot"].stat().st_size > 0

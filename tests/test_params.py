@@ -158,3 +158,14 @@ def test_cli_set_changes_any_field(tmp_path, capsys):
     assert (p["controller"]["kp"], p["simulation"]["duration_s"], p["wind"]["turbulence"]) == (20.0, 3.0, "light")
     assert main(["flight-test", "--set", "controller.kpp=1", "--out", str(tmp_path / "p")]) == 2
     assert "has no field 'kpp'" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("name", ["pitch-step", "landing", "launch", "windy-pitch-step"])
+def test_a_scenario_written_as_toml_reads_back_equal(name, tmp_path):
+    import mpbft_mj as mp
+
+    s = mp.load_scenario(name).with_values({"controller.type": "statespace", "controller.num": [1.0, 2.0],
+                                            "controller.den": [1.0, 3.0], "command.profile": [[0.0, 0.0], [2.0, 3.0]]})
+    f = tmp_path / "s.toml"
+    f.write_text(s.to_toml())
+    assert Scenario.from_toml(f) == s

@@ -319,3 +319,43 @@ def format_comparison(tuned_results, paper_results, result: TuneResult, *, gimba
     table = tabulate(rows, headers=["gains", "case", "rise", "settling", "overshoot", "ss error", "zeta",
                                     "peak gimbal", "MuJoCo verdict"])
     return head + "\n\nverified in MuJoCo:\n" + table
+
+
+def write_tuned(out_dir, cases: Sequence[Any], gains: Any, tuned: Sequence[Any], paper: Sequence[Any]) -> dict[str, Any]:
+    """``tuned.toml`` (the first case's scenario with the tuned gains: fly it again with
+    ``mpbft flight-test --config``) and ``tuned_vs_paper.png`` (that case's pitch with the tuned
+    gains and with the paper's, as MuJoCo flew them)."""
+    from pathlib import Path
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from .. import files
+
+    out_dir = Path(out_dir)
+    base = cases[0].scenario
+    scenario = base.replace(name=f"{base.name}-tuned", controller=dataclasses.replace(
+        gains, gimbal_limit_deg=base.controller.gimbal_limit_deg))
+    paths = {"toml": out_dir / "tuned.toml", "plot": out_dir / "tuned_vs_paper.png"}
+    files.write_text(paths["toml"], "# written by mpbft tune: the gains it found, in the first case's scenario\n"
+                     + scenario.to_toml())
+    fig = Figure(figsize=(9, 5))
+    FigureCanvasAgg(fig)
+    ax = fig.add_subplot()
+    for label, results, style in (("tuned gains", tuned, "-"), ("paper's gains", paper, "--")):
+        r = next((x for x in results if x.case.name == cases[0].name), None)
+        trace = None if r is None else (r.result.trace if r.result is not None else r.partial)
+        if trace is not None:
+            ax.plot(trace.t_s, trace.theta_deg, style, lw=1.4, label=f"{label} (MuJoCo)")
+            ref = trace
+    if ax.get_lines():
+        ax.plot(ref.t_s, ref.theta_ref_deg, "k:", lw=1, label="command")
+    ax.set_xlabel("time (s)")
+    ax.set_ylabel("pitch (deg)")
+    ax.set_title(f"{cases[0].name}: Kp={gains.kp:.4g} Ki={gains.ki:.4g} Kd={gains.kd:.4g} "
+                 f"tau_f={gains.derivative_filter_s:.3g} s against the paper's")
+    ax.grid(alpha=0.3)
+    ax.legend(loc="lower right")
+    fig.tight_layout()
+    files.save_figure(fig, paths["plot"], dpi=100)
+    return paths
