@@ -1011,10 +1011,11 @@ def fly(scenario: Scenario, *, rocket: RocketModel | None = None) -> Trace:
 
 
 def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
-             channels: Sequence[str] | None = None) -> list[Trace]:
+             channels: Sequence[str] | None = None, progress: Callable[[int], None] | None = None) -> list[Trace]:
     """Fly ``scenarios`` in batches of up to ``batch_size`` per model (consecutive scenarios that
     share the simulation options); one trace each, in order, whatever the batching (a vehicle's
-    trace does not depend on its batch)."""
+    trace does not depend on its batch). ``progress(n)`` is told of every ``n`` vehicle-samples
+    flown (for a progress bar; the total is the sum of the scenarios' ``n_samples``)."""
     out: list[Trace] = []
     i = 0
     scenarios = list(scenarios)
@@ -1024,7 +1025,17 @@ def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
             j = i + 1
             while j < len(scenarios) and j - i < batch_size and batch_key(scenarios[j]) == key:
                 j += 1
-            out.extend(Engine(scenarios[i:j], channels=channels).run())
+            hook = None
+            if progress is not None:
+                every, width = 250, j - i
+
+                def hook(k: int, _t: float, every: int = every, width: int = width) -> None:
+                    if (k + 1) % every == 0:
+                        progress(every * width)
+            out.extend(Engine(scenarios[i:j], channels=channels, on_sample=hook).run())
+            if progress is not None:  # the rest of the batch (its last samples, runs that ended early)
+                n = scenarios[i].sim.n_samples
+                progress((n - (n - 1) // 250 * 250) * (j - i))
             i = j
     except BaseException as exc:  # the traces so far: whole batches, then the interrupted one's
         exc.traces = out + list(getattr(exc, "traces", []))  # type: ignore[attr-defined]

@@ -167,6 +167,32 @@ def _write_result(result: Any, out_dir: Path, plots: bool) -> dict[str, Path]:
     return paths
 
 
+def _stream_progress(stream: Any, scenario: Scenario) -> Callable[[int, float], None]:
+    """On a terminal: where the flight streams, at what pace, that Ctrl-C stops it (the results
+    are kept), and a bar of simulated time; silent otherwise."""
+    import sys
+
+    from tqdm import tqdm
+
+    on = sys.stderr.isatty()
+    if on:
+        pace = getattr(getattr(stream, "pacer", None), "factor", None)
+        print(f"streaming to FlightGear at {stream.host}:{stream.port}, "
+              + (f"{pace:g}x real time" if pace else "unpaced") + "; Ctrl-C stops the flight (the results so far are kept)",
+              file=sys.stderr)
+    bar = tqdm(total=round(scenario.sim.duration_s, 3), unit="sim s", desc="flight", disable=not on, leave=False,
+               bar_format="{desc}: {n:.1f}/{total:.1f} sim s {bar} {elapsed}")
+    every = max(1, int(round(0.5 / scenario.sim.control_period_s)))
+
+    def hook(k: int, t_s: float) -> None:
+        if k % every == 0:
+            bar.update(round(t_s - bar.n, 3))
+        if k >= scenario.sim.n_samples - 2:
+            bar.close()
+
+    return hook
+
+
 def _prepare(scenario: Scenario, out_dir: Path, recording: RecordingOptions,
              on_sample: Callable[[int, float], None] | None, flightgear: Any) -> tuple[Flight, Any, dict[str, Path]]:
     """The flight and its sinks, built before anything is written (a refused scenario stops here)."""
@@ -186,6 +212,7 @@ def _prepare(scenario: Scenario, out_dir: Path, recording: RecordingOptions,
         from .telemetry.flightgear import stream_live
 
         hooks.append(stream_live(flightgear, flight))
+        hooks.append(_stream_progress(flightgear, scenario))
     if rec is not None and (recording.spawn or recording.connect):
         every = max(1, int(round(recording.live_every_s / scenario.sim.control_period_s)))
 

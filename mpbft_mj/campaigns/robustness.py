@@ -183,11 +183,12 @@ def disturbance_scores(result: FlightTestResult, undisturbed_theta_rad: np.ndarr
 
 
 def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
-              into: list[CaseResult] | None = None) -> list[CaseResult]:
+              into: list[CaseResult] | None = None, progress: bool | None = None) -> list[CaseResult]:
     """Fly every case into ``out_dir/<case>/`` and score it. Results are appended to ``into`` (a
     new list by default) as each case ends, so a caller that catches ``KeyboardInterrupt`` still
-    holds the cases done; Ctrl-C stops the whole set (the interrupted case keeps its partial
-    results and is listed as stopped), it is then raised again."""
+    holds the cases done; Ctrl-C stops the whole set (every case keeps its partial results and is
+    listed as stopped), it is then raised again. ``progress``: a bar on stderr (default: when
+    stderr is a terminal)."""
     from ..engine import fly_many
     from ..files import prepare_out_dir
 
@@ -197,20 +198,29 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
     # for their recovery scores); then each case's results are scored and written in turn.
     calm_of = [i for i, case in enumerate(cases) if case.scenario.disturbances]
     flights = [case.scenario for case in cases] + [cases[i].scenario.replace(disturbances=()) for i in calm_of]
+    import sys
+
+    from tqdm import tqdm
+
+    bar = tqdm(total=sum(f.sim.n_samples for f in flights), unit="sample", unit_scale=True, desc="robustness set",
+               disable=not (progress if progress is not None else sys.stderr.isatty()), leave=False)
     try:  # a case the engine refuses stops the set here, before any folder is written
-        traces = fly_many(flights)
+        traces = fly_many(flights, progress=bar.update)
     except KeyboardInterrupt as exc:
+        bar.close()
         traces = getattr(exc, "traces", [])
-        if traces:  # the first case keeps what was flown of it, listed as stopped
-            case, trace = cases[0], traces[0]
+        # every case keeps what was flown of it (the cases fly side by side), listed as stopped
+        for case, trace in zip(cases, traces):
             folder = prepare_out_dir(out_dir / case.slug, overwrite=True)
-            poles = _poles(case.scenario)
             trace.complete = False
             trace.stop_reason = trace.stop_reason or "KeyboardInterrupt"
             outcome = run_flight_test(case.scenario, folder, plots=False, recording=RecordingOptions(enabled=recordings),
                                       flown=trace)
-            results.append(CaseResult(case, None, poles, None, error="KeyboardInterrupt", paths=outcome.paths))
+            results.append(CaseResult(case, None, _poles(case.scenario), None, error="KeyboardInterrupt",
+                                      paths=outcome.paths, partial=trace))
         raise
+    finally:
+        bar.close()
     calm = {i: traces[len(cases) + j] for j, i in enumerate(calm_of)}
     for i, case in enumerate(cases):
         folder = prepare_out_dir(out_dir / case.slug, overwrite=True)  # the set's own folder, refused or not above
