@@ -511,8 +511,44 @@ def cmd_tune(args: argparse.Namespace) -> int:
 def cmd_linear(args: argparse.Namespace) -> int:
     from .linear import describe, format_description
 
-    desc = describe(_load_scenario(args))
-    print(json.dumps(desc, indent=2) if args.json else format_description(desc))
+    scenario = _load_scenario(args)
+    kind = scenario.controller.type
+    if kind in ("python", "external"):
+        raise ConfigError(f"mpbft linear: controller.type = {kind!r} has no linear model (a nonlinear or external "
+                          "law); the plant's is the same as for the PID: run it without the controller change")
+    if kind == "statespace":  # the PID's transfer functions and Routh tables do not apply: poles and margins do
+        from . import linear
+        from .controllers import describe as describe_law
+
+        poles = linear.pole_summary(linear.closed_loop_poles(scenario))
+        desc = {"controller": describe_law(scenario.controller),
+                "closed_loop_poles": [[z.real, z.imag] for z in poles.poles], "stable": poles.stable}
+        if linear.has_continuous_loop(scenario):
+            m = linear.margins(scenario)
+            desc["margins"] = {"gain_margin_db": m.gain_margin_db, "phase_margin_deg": m.phase_margin_deg,
+                               "gain_crossover_rad_s": m.gain_crossover_rad_s}
+        if args.json:
+            print(json.dumps(desc, indent=2))
+        else:
+            print(f"{desc['controller']}\nclosed-loop poles: " + ", ".join(f"{z.real:.4g}{z.imag:+.4g}j" for z in poles.poles)
+                  + f" ({'stable' if poles.stable else 'UNSTABLE'}; from the exact sampled-data loop as ln(z)/T when "
+                  "the controller is discrete)")
+            if "margins" in desc:
+                mm = desc["margins"]
+                gm = ("infinite (the phase never crosses -180 deg)" if mm["gain_margin_db"] is None else
+                      f"{mm['gain_margin_db']:.3g} dB")
+                print(f"loop margins: gain margin {gm}; phase margin {mm['phase_margin_deg']:.4g} deg at "
+                      f"{mm['gain_crossover_rad_s']:.4g} rad/s")
+    else:
+        desc = describe(scenario)
+        print(json.dumps(desc, indent=2) if args.json else format_description(desc))
+    if args.plots:
+        from .files import prepare_out_dir
+        from .linear_plots import write_linear_plots
+
+        out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)
+        paths = write_linear_plots(scenario, out_dir)
+        print(f"plots in {out_dir}/: {', '.join(p.name for p in paths.values())}", file=sys.stderr if args.json else sys.stdout)
     return EXIT_OK
 
 
@@ -641,6 +677,11 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("linear", help="the analytic linear model: matrices, transfer functions, Routh, poles, margins")
     _add_scenario_args(p)
     p.add_argument("--json", action="store_true")
+    p.add_argument("--plots", action="store_true",
+                   help="also draw bode.png (margins marked), root_locus.png (Kp swept), nyquist.png and step.png "
+                        "(the linear model beside MuJoCo)")
+    p.add_argument("--out", metavar="DIR", help="with --plots: output folder (default runs/<timestamp>/)")
+    p.add_argument("--overwrite", action="store_true", help="replace the plots already in --out")
     p.set_defaults(func=cmd_linear)
 
     p = sub.add_parser("paper", help="the paper's Table 2 claims beside this simulation and the linear model")

@@ -102,3 +102,17 @@ def test_describe_reports_margins_and_both_polynomials():
     mag, phase, _ = control.frequency_response(loop, w)
     i = np.nonzero(np.diff(np.sign(np.asarray(mag).ravel() - 1.0)))[0][-1]
     assert pm == pytest.approx(180 + np.degrees(np.asarray(phase).ravel()[i]), abs=0.05)
+
+
+def test_linear_plots_draws_bode_root_locus_nyquist_and_step(tmp_path, capsys):
+    from mpbft_mj.cli import main
+
+    out = tmp_path / "lp"
+    assert main(["linear", "--plots", "--out", str(out)]) == 0
+    for name in ("bode", "root_locus", "nyquist", "step"):
+        assert (out / f"{name}.png").stat().st_size > 5000
+    text = capsys.readouterr().out
+    assert text.count("gain margin: infinite (the phase never crosses -180 deg)") == 1
+    # a law without a continuous loop: one line, exit 2
+    assert main(["linear", "--plots", "--set", "controller.type=python", "--set", "controller.python_class=math:x",
+                 "--out", str(tmp_path / "o2")]) == 2
