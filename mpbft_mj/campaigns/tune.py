@@ -214,9 +214,15 @@ class TuneResult:
 
 def tune(cases: Sequence[Case], *, cost: str = "itae", margin: float = 0.05, gimbal_limit_rad: float | None = None,
          derivative_modes: Sequence[str] | None = None, tune_filter: bool = False, seed: int = 0,
-         maxiter: int = 50, popsize: int = 10, search_stride: int = 10, polish_evals: int = 60) -> TuneResult:
-    """Search the gains (and optionally the filter and derivative mode); see the module doc."""
+         maxiter: int = 50, popsize: int = 10, search_stride: int = 10, polish_evals: int = 60,
+         progress: bool | None = None) -> TuneResult:
+    """Search the gains (and optionally the filter and derivative mode); see the module doc.
+    ``progress``: a bar of the linear-model evaluations on stderr (default: when stderr is a
+    terminal; the total is the search's most, it may stop sooner)."""
+    import sys
+
     from scipy.optimize import differential_evolution, minimize
+    from tqdm import tqdm
 
     if cost not in COSTS:
         raise ConfigError(f"--cost {cost!r}: must be one of {', '.join(COSTS)}")
@@ -237,6 +243,10 @@ def tune(cases: Sequence[Case], *, cost: str = "itae", margin: float = 0.05, gim
     best: TuneResult | None = None
     by_mode = {}
     count = {"n": 0}
+    ndim = len(bounds)
+    bar = tqdm(total=len(modes) * ((maxiter + 1) * popsize * ndim + polish_evals), unit="eval",
+               desc="tuning on the linear model", leave=False,
+               disable=not (progress if progress is not None else sys.stderr.isatty()))
     for mode in modes:
         def gains_of(x: np.ndarray) -> ControllerConfig:
             kw = {"kp": 10 ** x[0], "ki": 10 ** x[1], "kd": 10 ** x[2], "derivative_on": mode, "output_limit_rad": None}
@@ -246,6 +256,7 @@ def tune(cases: Sequence[Case], *, cost: str = "itae", margin: float = 0.05, gim
 
         def objective(x: np.ndarray, grids: Sequence[Grid]) -> float:
             count["n"] += 1
+            bar.update(1)
             if np.any(x < [b[0] for b in bounds]) or np.any(x > [b[1] for b in bounds]):
                 return 1e12
             ev = evaluate_gains(cases, gains_of(x), cost=cost, margin=margin, gimbal_limit_rad=gimbal_limit_rad,
@@ -268,6 +279,7 @@ def tune(cases: Sequence[Case], *, cost: str = "itae", margin: float = 0.05, gim
         if best is None or (cand.feasible, -cand.evaluation.cost - 1e4 * cand.evaluation.violation) > (
                 best.feasible, -best.evaluation.cost - 1e4 * best.evaluation.violation):
             best = cand
+    bar.close()
     assert best is not None
     best.evaluations = count["n"]
     return best
