@@ -1317,3 +1317,41 @@ def _resolved_class(ctrl: "ControllerConfig", folder: Path) -> dict[str, str]:
         return {}
     candidate = folder / where
     return {"controller.python_class": f"{candidate.resolve()}:{name}"} if candidate.is_file() else {}
+
+
+def reference_toml() -> str:
+    """Every table and key of a scenario file with its default value and the first line of its
+    documentation (``assets/scenarios/all-keys.toml`` is this text; a test keeps them equal).
+    Optional keys without a default are shown commented out."""
+    import re
+
+    import tomli_w
+
+    lines = ["# Every key of a scenario file, at its default, with what it is (generated from",
+             "# mpbft_mj/params.py by mpbft_mj.params.reference_toml(); tests/test_params.py keeps it current).",
+             "# A scenario file needs only the keys it changes: the others keep these values.", "",
+             'name = "nominal-pitch-step"', 'mode = "pitch-step"                 # or "landing", "launch"', ""]
+    for section, (attr, klass) in _SECTIONS.items():
+        docs: dict[str, str] = {}
+        for line in (klass.__doc__ or "").splitlines():
+            m = re.match(r"\s{8}([a-z0-9_, ]+):\s+(.*)", line)
+            if m:
+                for name in m.group(1).split(","):
+                    docs[name.strip()] = m.group(2).strip()
+        lines.append(f"[{section}]")
+        obj = klass()
+        for f in fields(klass):
+            if f.name.startswith("_"):
+                continue
+            value = getattr(obj, f.name)
+            note = docs.get(f.name, "")
+            if value is None or value == ():
+                text = f"# {f.name} = (unset)"
+            else:
+                text = tomli_w.dumps({f.name: _plain(value, f.name in getattr(klass, "_tables", ()))}).strip()
+            lines.append(f"{text:<40s}# {note}" if note else text)
+        lines.append("")
+    lines += ["# [[disturbance]]                     # any number of them: a torque about the pitch axis",
+              '# kind = "step"                       # step, pulse or ramp',
+              "# start_s = 5.0", "# magnitude_n_m = 5.0", "# duration_s = 0.0                   # pulse length or ramp rise time, s", ""]
+    return "\n".join(lines)

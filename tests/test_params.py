@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 import re
 
+import dataclasses
+
 import pytest
 
 from mpbft_mj.assets import scenario_path
@@ -169,3 +171,19 @@ def test_a_scenario_written_as_toml_reads_back_equal(name, tmp_path):
     f = tmp_path / "s.toml"
     f.write_text(s.to_toml())
     assert Scenario.from_toml(f) == s
+
+
+def test_the_reference_file_lists_every_key_at_its_default():
+    import re
+
+    from mpbft_mj.assets import scenario_path
+    from mpbft_mj.params import _SECTIONS, reference_toml
+
+    path = scenario_path("all-keys")
+    text = path.read_text()
+    assert text == reference_toml(), "assets/scenarios/all-keys.toml is stale: regenerate it from params.reference_toml()"
+    assert Scenario.from_toml(path) == Scenario()
+    for section, (_attr, klass) in _SECTIONS.items():
+        for f in dataclasses.fields(klass):
+            if not f.name.startswith("_"):
+                assert re.search(rf"^#? ?{f.name} = ", text, re.M), f"{section}.{f.name} missing"
