@@ -57,7 +57,7 @@ def batch_key(scenario: Scenario) -> tuple:
     return tuple(getattr(scenario.sim, f) for f in SHARED_SIM)
 
 
-#: the channels in the order the control callback writes its row
+#: the channels in the order the control sample writes its row
 ROW = ("t_s", "theta_rad", "theta_ref_rad", "q_rad_s", "u_rad", "moment_n_m", "altitude_m", "vz_m_s",
        "theta_meas_rad", "delta_rad", "nozzle_rad", "p_term_rad", "i_term_rad", "d_term_rad", "thrust_n",
        "mass_kg", "wind_x_m_s", "wind_z_m_s", "aero_moment_n_m", "link_round_trip_s", "link_status")

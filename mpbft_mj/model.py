@@ -252,7 +252,7 @@ def _vehicle_geoms(model: mujoco.MjModel, body_id: int) -> dict[int, np.ndarray]
 
 
 def nozzle_angle_rad(delta_rad, gimbal_limit_rad: float):
-    """The angle the drawn and hinged nozzle turns to for a delivered gimbal angle: ``delta``
+    """The angle the drawn nozzle turns to for a delivered gimbal angle: ``delta``
     clipped to the gimbal's mechanical limit (the ideal actuator may deliver more, as the paper's
     linear moment does; a nozzle cannot turn further)."""
     return np.clip(delta_rad, -gimbal_limit_rad, gimbal_limit_rad)

@@ -254,7 +254,7 @@ class FlightRecording:
         pos[:, 2] = trace.altitude_m[sl]
         rec.send_columns(POSE_ENTITY, indexes=[times], columns=rr.Transform3D.columns(
             translation=pos, quaternion=quat_wxyz_to_xyzw(trace.quat_wxyz[sl])))
-        # The MJCF's hinged nozzle, at the angle the flight turned it to (the delivered gimbal angle,
+        # The MJCF's nozzle, turned about the gimbal point by the angle the trace records (the delivered gimbal angle,
         # as far as the nozzle can turn): a positive angle turns it about +y (model.nozzle_quat_wxyz).
         rec.send_columns(GIMBAL_ENTITY, indexes=[times], columns=rr.Transform3D.columns(
             quaternion=_axis_y_quat_xyzw(trace.nozzle_rad[sl])))
