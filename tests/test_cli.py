@@ -153,3 +153,19 @@ def test_linear_says_an_infinite_gain_margin_once_and_paper_gives_units(capsys):
     assert main(["paper"]) == 0
     out = capsys.readouterr().out
     assert "18.13 %" in out and "1.314 deg" in out and "rad/s" in out and "0.5025 rad" in out
+
+
+def test_the_readme_commands_table_lists_every_option():
+    from pathlib import Path
+
+    from mpbft_mj.cli import build_parser
+
+    readme = (Path(__file__).resolve().parents[1] / "README.md").read_text()
+    rows = [line for line in readme.splitlines() if line.startswith("| `mpbft ")]
+    sub = next(a for a in build_parser()._actions if a.__class__.__name__ == "_SubParsersAction")
+    for name, parser in sub.choices.items():
+        text = " ".join(r for r in rows if r.startswith(f"| `mpbft {name}"))
+        assert text, f"mpbft {name} has no row in the README's commands table"
+        missing = [o for a in parser._actions for o in a.option_strings if o.startswith("--") and o != "--help"
+                   and o not in text]
+        assert not missing, f"mpbft {name}: {missing} not in the README's commands table"
