@@ -1014,8 +1014,9 @@ def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
              channels: Sequence[str] | None = None, progress: Callable[[int], None] | None = None) -> list[Trace]:
     """Fly ``scenarios`` in batches of up to ``batch_size`` per model (consecutive scenarios that
     share the simulation options); one trace each, in order, whatever the batching (a vehicle's
-    trace does not depend on its batch). ``progress(n)`` is told of every ``n`` vehicle-samples
-    flown (for a progress bar; the total is the sum of the scenarios' ``n_samples``)."""
+    trace does not depend on its batch). A scenario flown by an external flight computer flies
+    alone, in its turn (its link serves one vehicle). ``progress(n)`` is told of every ``n``
+    vehicle-samples flown (for a progress bar; the total is the sum of the scenarios' ``n_samples``)."""
     out: list[Trace] = []
     i = 0
     scenarios = list(scenarios)
@@ -1023,8 +1024,15 @@ def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
         while i < len(scenarios):
             key = batch_key(scenarios[i])
             j = i + 1
-            while j < len(scenarios) and j - i < batch_size and batch_key(scenarios[j]) == key:
+            while j < len(scenarios) and j - i < batch_size and batch_key(scenarios[j]) == key \
+                    and scenarios[j].controller.type != "external":
                 j += 1
+            if scenarios[i].controller.type == "external":  # one flight computer per link: alone, in turn
+                out.append(_fly_alone(scenarios[i]))
+                if progress is not None:
+                    progress(scenarios[i].sim.n_samples)
+                i += 1
+                continue
             hook = None
             if progress is not None:
                 every, width = 250, j - i

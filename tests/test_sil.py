@@ -257,3 +257,33 @@ def test_seeded_link_faults_are_reproducible_and_counted():
 def test_bad_link_faults_are_one_line_errors(values, message):
     with pytest.raises(ConfigError, match=message):
         _external().with_values(values)
+
+
+def test_a_robustness_set_flies_its_cases_in_turn_with_one_serving_client(tmp_path):
+    from mpbft_mj.campaigns import robustness as rb
+
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    short = {"simulation.duration_s": 7.0}
+    ext = {**short, "controller.type": "external", "controller.sil_address": f"127.0.0.1:{port}"}
+    cases = [rb.Case(c.name, c.scenario.with_values(ext)) for c in rb.paper_cases()]  # a disturbed one too
+    proc = subprocess.Popen([*PY_CLIENT, f"127.0.0.1:{port}", "--serve"])
+    try:
+        results = rb.run_cases(cases, tmp_path / "sil", recordings=False)
+    finally:
+        proc.kill()
+        proc.wait()
+    inproc = rb.run_cases([rb.Case(c.name, c.scenario.with_values(short)) for c in rb.paper_cases()],
+                          tmp_path / "pid", recordings=False)
+    for a, b in zip(results, inproc):
+        assert a.result is not None, a.error
+        assert np.max(np.abs(a.result.trace.theta_deg - b.result.trace.theta_deg)) <= 1e-9
+        assert a.disturbance == b.disturbance
+    with pytest.raises(ConfigError, match="monte-carlo with an external flight computer"):
+        from mpbft_mj.campaigns import montecarlo as mc
+
+        f = tmp_path / "mc.toml"
+        f.write_text(f'[controller]\ntype = "external"\nsil_address = "127.0.0.1:{port}"\n')
+        mc.load_campaign(f, runs=4, seed=0)

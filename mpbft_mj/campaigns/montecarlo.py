@@ -203,6 +203,9 @@ def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: 
     if not isinstance(raw, list):
         raise ConfigError(f"{path}: [[dispersion]] must be an array of tables, got {brief(raw)}")
     disps = tuple(parse_dispersion(r, base, f"{path}: dispersion {i + 1}") for i, r in enumerate(raw))
+    if base.controller.type == "external":
+        raise ConfigError("monte-carlo with an external flight computer is not supported yet (its samples would "
+                          "need a client per worker); fly robustness sets with it (their cases fly in turn)")
     if batch_size is None:
         batch_size = default_batch_size(base.mode, runs if isinstance(runs, int) and runs > 0 else 1, workers)
     return Campaign(base, disps, runs, seed, batch_size)

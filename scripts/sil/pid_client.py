@@ -1,10 +1,11 @@
 """A reference flight computer over UDP (mpbft_mj.sil's lockstep link): the bench's PID, written
 with nothing but the standard library, as flight software in its own process would be.
 
-    python scripts/sil/pid_client.py HOST:PORT      # the bench's --sil address
+    python scripts/sil/pid_client.py HOST:PORT [--serve]    # the bench's --sil address
 
 It says hello, then answers every state packet with the PID's command for that frame, and exits 0
-when the bench ends the flight. The gains are the paper's (Kp 12.5, Ki 0.08, Kd 5.2, tau_f 0.05 s,
+when the bench ends the flight; with ``--serve`` it says hello again for the next flight instead
+(one client for a robustness set's flights, which fly in turn), until the bench is quiet for 60 s. The gains are the paper's (Kp 12.5, Ki 0.08, Kd 5.2, tau_f 0.05 s,
 derivative on error); the difference equations are those of mpbft_mj.controller.PID (the exact
 zero-order-hold form), with the period taken from the packets' sample times.
 """
@@ -23,12 +24,22 @@ KP, KI, KD, TAU = 12.5, 0.08, 5.2, 0.05
 
 
 def main(argv: list[str]) -> int:
-    if len(argv) != 2 or ":" not in argv[1]:
-        print("usage: pid_client.py HOST:PORT", file=sys.stderr)
+    serve = "--serve" in argv[2:]
+    if len(argv) not in (2, 3) or ":" not in argv[1] or (len(argv) == 3 and not serve):
+        print("usage: pid_client.py HOST:PORT [--serve]", file=sys.stderr)
         return 2
     host, port = argv[1].rsplit(":", 1)
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     bench = (host, int(port))
+    while True:
+        code = fly_one(sock, bench)
+        if code != 0 or not serve:
+            return 0 if serve and code == 1 else code  # serving: the bench gone quiet is the end
+
+
+def fly_one(sock: socket.socket, bench: tuple[str, int]) -> int:
+    """One flight: hello, then the PID until the bench's end-of-flight packet (0), or 1 when the
+    bench goes quiet."""
     hello = COMMAND.pack(COMMAND_MAGIC, HELLO, 0, 0.0, 0.0, 0.0, math.nan)
     sock.settimeout(0.2)
     sock.sendto(hello, bench)  # repeated until the first state packet (the bench may start later)
