@@ -288,6 +288,31 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     from .paper import format_table3
     from .params import Scenario
 
+    if args.set == "link":  # the link-fault cases of an external flight computer
+        if not args.sil:
+            raise ConfigError("--set link flies an external flight computer: give --sil HOST:PORT (and start it there, "
+                              "e.g. python scripts/sil/pid_client.py HOST:PORT --serve)")
+        base = rb.load_set(args.config, cases=False)[0] if args.config else Scenario()
+        cases = rb.link_cases(base, args.sil)
+        out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)
+        results: list = []
+        try:
+            rb.run_cases(cases, out_dir, recordings=not args.no_recordings, into=results)
+        except KeyboardInterrupt:
+            with deferred_interrupt():
+                rb.write_outputs(results, out_dir, extra={"complete": False, "stop_reason": "KeyboardInterrupt"})
+            print(f"mpbft: interrupted; the cases flown are in {out_dir}/", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        with deferred_interrupt():
+            rb.write_outputs(results, out_dir, extra={"complete": True})
+        if args.json:
+            print(json.dumps(rb.to_json(results), indent=2))
+        else:
+            print(rb.format_table(results))
+            print(f"\nresults in {out_dir}/: robustness.json, overlay.png, one folder per case")
+        return EXIT_REQUIREMENTS if args.check and not all(r.passed for r in results) else EXIT_OK
+    if args.sil:
+        raise ConfigError("--sil is for --set link (the other sets fly the scenario's own controller)")
     wants_cases = args.set != "fidelity"
     if args.config:
         base, cases = rb.load_set(args.config, cases=wants_cases)
@@ -627,9 +652,12 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("robustness", help="fly a robustness set: the paper's Table 3 cases and the fidelity cases "
                                           "(servo lag, rate limit, sensor noise, gust), with what each breaks first")
     p.add_argument("--config", metavar="FILE.toml", help="base scenario tables plus [[case]] entries")
-    p.add_argument("--set", choices=("all", "paper", "fidelity"), default="all",
+    p.add_argument("--sil", metavar="HOST:PORT",
+                   help="with --set link: the external flight computer's address (start it with --serve)")
+    p.add_argument("--set", choices=("all", "paper", "fidelity", "link"), default="all",
                    help="paper: the file's cases (default the paper's four); fidelity: the four fidelity cases and their "
-                        "sweeps; all (default): both")
+                        "sweeps; all (default): both; link: an external flight computer (--sil) on a clean link and "
+                        "with each seeded link fault (loss, duplicates, jitter, delay)")
     _add_gain_args(p, "the file, in every case")
     p.add_argument("--no-sweep", action="store_true",
                    help="skip the severity sweeps that find where each requirement breaks (about 3 min of flights)")

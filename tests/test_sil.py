@@ -287,3 +287,29 @@ def test_a_robustness_set_flies_its_cases_in_turn_with_one_serving_client(tmp_pa
         f = tmp_path / "mc.toml"
         f.write_text(f'[controller]\ntype = "external"\nsil_address = "127.0.0.1:{port}"\n')
         mc.load_campaign(f, runs=4, seed=0)
+
+
+def test_the_link_fault_set_shows_each_fault_against_the_clean_link(tmp_path, capsys):
+    probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    probe.bind(("127.0.0.1", 0))
+    port = probe.getsockname()[1]
+    probe.close()
+    f = tmp_path / "base.toml"
+    f.write_text("[simulation]\nduration_s = 4.0\n")
+    proc = subprocess.Popen([*PY_CLIENT, f"127.0.0.1:{port}", "--serve"])
+    try:
+        code = main(["robustness", "--set", "link", "--sil", f"127.0.0.1:{port}", "--config", str(f),
+                     "--no-recordings", "--out", str(tmp_path / "o")])
+    finally:
+        proc.kill()
+        proc.wait()
+    out = capsys.readouterr().out
+    assert code == 0 and "10 % of frames lost" in out and "0-3 frames of jitter" in out
+    import json
+
+    cases = {c["name"]: c for c in json.loads((tmp_path / "o" / "robustness.json").read_text())["cases"]}
+    iae = {k: c["metrics"]["iae_deg_s"] for k, c in cases.items()}
+    assert iae["10 % of frames duplicated"] == iae["clean link"]  # a duplicate changes nothing: it is dropped
+    for k in ("10 % of frames lost", "0-3 frames of jitter", "2 frames of delay"):
+        assert iae[k] != iae["clean link"], k
+    assert main(["robustness", "--set", "link", "--out", str(tmp_path / "o2")]) == 2

@@ -80,6 +80,25 @@ def paper_cases(base: Scenario | None = None) -> list[Case]:
     ]
 
 
+#: the link-fault cases: (name, the [controller] fields set; the seed fixed so each is reproducible)
+LINK_FAULTS = (
+    ("clean link", {}),
+    ("10 % of frames lost", {"controller.sil_loss": 0.10}),
+    ("10 % of frames duplicated", {"controller.sil_duplicate": 0.10}),
+    ("0-3 frames of jitter", {"controller.sil_jitter_frames": 3}),
+    ("2 frames of delay", {"controller.sil_delay_frames": 2}),
+)
+
+
+def link_cases(base: Scenario, address: str, *, seed: int = 1) -> list[Case]:
+    """The link-fault cases for an external flight computer at ``address`` (lockstep, seeded):
+    a clean link, then each fault alone, so the table shows what each does to the metrics."""
+    ext = base.with_values({"controller.type": "external", "controller.sil_address": address,
+                            "controller.sil_seed": seed})
+    return [Case(name, ext.with_values(v).replace(name=re.sub(r"[^A-Za-z0-9]+", "-", name).strip("-")))
+            for name, v in LINK_FAULTS]
+
+
 def fidelity_cases(base: Scenario | None = None) -> list[Case]:
     """The built-in fidelity cases, one per :func:`~mpbft_mj.campaigns.stress.builtin_stresses`
     knob at its nominal value: a 50 ms servo lag, a 60 deg/s gimbal rate limit, 0.05 deg of pitch
