@@ -128,7 +128,7 @@ def bench_sil(scenario: Scenario) -> dict[str, Any]:
     sil_scenario = scenario.with_values({"controller.type": "external", "controller.sil_address": "127.0.0.1:0"})
     for name, cmd in clients.items():
         flight = Flight(sil_scenario)
-        port = flight.computer.laws[0][2].link.address[1]
+        port = flight.computer.external.link.address[1]
         proc = subprocess.Popen([*cmd, f"127.0.0.1:{port}"])
         try:
             tr = flight.run()

@@ -32,6 +32,8 @@ import importlib
 import importlib.util
 import math
 import sys
+import time
+from collections import deque
 from pathlib import Path
 from typing import Any
 
@@ -69,7 +71,7 @@ def discrete_matrices(cfg: ControllerConfig, period_s: float) -> tuple[np.ndarra
     return e[:n, :n], e[:n, n:], c, d
 
 
-def describe(cfg: ControllerConfig, period_s: float | None = None) -> str:
+def describe(cfg: ControllerConfig) -> str:
     """One line naming the attitude law of ``cfg`` (never PID gains for another law)."""
     if cfg.type == "pid":
         text = f"PID Kp={cfg.kp:g} Ki={cfg.ki:g} Kd={cfg.kd:g} tau_f={cfg.derivative_filter_s:g} s, derivative on {cfg.derivative_on}"
@@ -103,15 +105,13 @@ class ExternalLaw:
         self.reset()
 
     def reset(self) -> None:
-        from collections import deque
-
         self.frame = 0
         self._u_held, self._thrust_held = 0.0, math.nan
         self._t0_wall: float | None = None
         # the injected delay: the replies of the last d frames, oldest first (zeros before)
         self._late = deque([(0.0, math.nan)] * self.cfg.sil_delay_frames)
         c = self.cfg
-        self._faults = bool(c.sil_loss or c.sil_duplicate or c.sil_jitter_frames)
+        self.injects_faults = bool(c.sil_loss or c.sil_duplicate or c.sil_jitter_frames)
         self._rng = np.random.default_rng(np.random.SeedSequence(c.sil_seed))
         self._pending: list[tuple[int, int, float, float]] = []  # (arrival frame, frame, u, thrust)
         self._applied = (-1, 0.0, math.nan)  # (frame, u, thrust) of the command in force
@@ -122,8 +122,6 @@ class ExternalLaw:
                   "altitude_m": m.position_m[2], "vz_m_s": m.velocity_m_s[2], "height_feet_m": m.height_feet_m,
                   "mass_kg": m.mass_kg, "thrust_n": m.thrust_n}
         if self.realtime:
-            import time
-
             if self.link.peer is None:
                 self.link.connect()
             if self._t0_wall is None:
@@ -137,11 +135,9 @@ class ExternalLaw:
             else:
                 u, thrust, rtt = got
                 self.last_round_trip_s, self.last_status = rtt, 0.0
-        elif self._faults:
+        elif self.injects_faults:
             return self._faulty_step(values)
         else:
-            import time
-
             t0 = time.monotonic()
             u, thrust = self.link.exchange(self.frame, values)
             self.last_round_trip_s, self.last_status = time.monotonic() - t0, 0.0
@@ -156,8 +152,6 @@ class ExternalLaw:
     def _faulty_step(self, values: dict[str, float]) -> float:
         """Lockstep with seeded faults: three draws per frame, always in the same order (loss,
         duplicate, jitter), so the same seed gives the same faults whatever happens."""
-        import time
-
         c, k = self.cfg, self.frame
         lost = self._rng.random() < c.sil_loss
         twice = self._rng.random() < c.sil_duplicate

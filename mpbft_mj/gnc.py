@@ -96,9 +96,10 @@ class FlightComputer:
     scenario or for several vehicles at once (one scenario each).
 
     Every field of :class:`Measurement` and :class:`Command` is a lane (:mod:`mpbft_mj.lanes`): a
-    float for one vehicle, an array of ``N`` for ``N``; vectors are tuples of lanes. The attitude
-    and throttle laws are one source over lanes; the sensor and actuator models, stateful and
-    branchy, are one object per vehicle that has them.
+    float for one vehicle, an array of ``N`` for ``N``; vectors are tuples of lanes. The PID, the
+    throttle law and the sensor and actuator models are one object each over the lanes of the
+    vehicles they serve; a state-space law, a user's Python class or an external flight computer
+    is one object per vehicle.
 
     Call :meth:`reset` before a flight and :meth:`step` once per control period, with the sample
     index ``k`` (time ``k * control_period_s``, shared by every vehicle); simulation time is the
@@ -126,6 +127,8 @@ class FlightComputer:
                     raise ConfigError("controller.type = 'external' flies one vehicle at a time (one flight computer "
                                       "per link); campaigns with an external flight computer are not supported yet")
                 self.laws.append((i, "external", ExternalLaw(s.controller, period)))
+        #: the external flight computer, when one flies (it flies alone)
+        self.external = next((law for _, kind, law in self.laws if kind == "external"), None)
         #: the vehicles with an actuator / sensor model, and those models over their lanes
         self.with_actuator = [i for i, s in enumerate(scenarios) if s.actuator.enabled]
         self.with_sensor = [i for i, s in enumerate(scenarios) if s.sensor.enabled]
@@ -135,7 +138,6 @@ class FlightComputer:
         self._ref_before = lane([math.radians(s.command.initial_deg) for s in scenarios])
         self._ref_after = lane([math.radians(s.command.initial_deg + s.command.step_deg) for s in scenarios])
         # command profiles: each profiled vehicle's reference at every sample, computed once
-        self._profiles = any(s.command.profile for s in scenarios)
         self._profile_table = [(i, reference_samples_rad(s.command, np.arange(s.sim.n_samples), period).tolist())
                                for i, s in enumerate(scenarios) if s.command.profile]
         self._throttled = lane([s.engine.throttle == "vertical-speed" for s in scenarios], bool)
@@ -166,7 +168,7 @@ class FlightComputer:
         """The commanded pitch at sample ``k``: the step, applied at the first sample at or after
         ``step_time_s``, or the profile (:func:`mpbft_mj.command.reference_samples_rad`)."""
         ref = self.xp.where(k >= self._k_step, self._ref_after, self._ref_before)
-        if not self._profiles:
+        if not self._profile_table:
             return ref
         if self.n == 1:
             return self._profile_table[0][1][k] if k < len(self._profile_table[0][1]) else self._profile_table[0][1][-1]
@@ -196,15 +198,16 @@ class FlightComputer:
                 sat = ext
             pid.external_saturation = sat
         c.thrust_n = self._thrust(m)
-        if self.laws and self.n == 1 and self.laws[0][1] == "external" and math.isfinite(self.laws[0][2].thrust_n):
-            c.thrust_n = self.xp.where(m.engine_available, max(self.laws[0][2].thrust_n, 0.0), 0.0)  # the FC's own thrust
+        ext = self.external
+        if ext is not None and math.isfinite(ext.thrust_n):  # the external flight computer's own thrust
+            c.thrust_n = self.xp.where(m.engine_available, max(ext.thrust_n, 0.0), 0.0)
         c.gimbal_pitch_rad = delta
         c.u_rad = u
         c.theta_ref_rad = ref
         c.theta_meas_rad = th_meas
         c.p_term_rad, c.i_term_rad, c.d_term_rad = pid.p_term, pid.i_term, pid.d_term
-        if self.laws and self.n == 1 and self.laws[0][1] == "external":
-            c.link_round_trip_s, c.link_status = self.laws[0][2].last_round_trip_s, self.laws[0][2].last_status
+        if ext is not None:
+            c.link_round_trip_s, c.link_status = ext.last_round_trip_s, ext.last_status
         if self.laws:  # a vehicle flown by another law has no PID terms
             if self.n == 1:
                 c.p_term_rad = c.i_term_rad = c.d_term_rad = math.nan
@@ -232,18 +235,17 @@ class FlightComputer:
 
     def close(self) -> None:
         """End the flight for the laws that hold a resource (an external flight computer's link)."""
-        for _, kind, law in self.laws:
-            if kind == "external":
-                law.close()  # type: ignore[attr-defined]
+        if self.external is not None:
+            self.external.close()
 
     def link_stats(self) -> dict | None:
-        for _, kind, law in self.laws:
-            if kind == "external":
-                out = law.link.stats.as_dict()  # type: ignore[attr-defined]
-                if law._faults:  # type: ignore[attr-defined]
-                    out["injected_faults"] = dict(law.faults)  # type: ignore[attr-defined]
-                return out
-        return None
+        """What happened on an external flight computer's link (None without one)."""
+        if self.external is None:
+            return None
+        out = self.external.link.stats.as_dict()
+        if self.external.injects_faults:
+            out["injected_faults"] = dict(self.external.faults)
+        return out
 
     def describe(self, i: int = 0) -> str:
         """One line naming vehicle ``i``'s attitude law."""

@@ -382,16 +382,21 @@ class Margins:
     gain_crossover_rad_s: float | None
 
 
-def margins(scenario: Scenario) -> Margins:
+def loop_tf(scenario: Scenario) -> control.TransferFunction:
+    """The continuous loop gain ``L = Gc Gp`` (the PID of Eq. 13, or a continuous state-space
+    controller from the pitch error)."""
     if scenario.controller.type == "statespace":
         c = _statespace_controller(scenario.controller, None)
         gc = control.ss2tf(control.ss(c.A, c.B[:, :1], c.C, c.D[:, :1]))
-        loop = gc * plant_tf(scenario.vehicle)
     elif scenario.controller.type == "pid":
-        loop = controller_tf(scenario.controller) * plant_tf(scenario.vehicle)
+        gc = controller_tf(scenario.controller)
     else:
         raise ValueError(f"controller.type = {scenario.controller.type!r} has no linear model")
-    gm, pm, wpc, wgc = control.margin(loop)
+    return gc * plant_tf(scenario.vehicle)
+
+
+def margins(scenario: Scenario) -> Margins:
+    gm, pm, wpc, wgc = control.margin(loop_tf(scenario))
 
     def clean(x: float) -> float | None:
         x = float(x)

@@ -25,16 +25,6 @@ from .files import save_figure
 from .params import Scenario
 
 
-def _loop(scenario: Scenario) -> control.TransferFunction:
-    c = scenario.controller
-    if c.type == "statespace":
-        sys = linear._statespace_controller(c, None)
-        gc = control.ss2tf(control.ss(sys.A, sys.B[:, :1], sys.C, sys.D[:, :1]))
-    else:
-        gc = linear.controller_tf(c)
-    return gc * linear.plant_tf(scenario.vehicle)
-
-
 def _figure(size=(8, 5)) -> Figure:
     fig = Figure(figsize=size)
     FigureCanvasAgg(fig)
@@ -50,7 +40,7 @@ def write_linear_plots(scenario: Scenario, out_dir: Path) -> dict[str, Path]:
                           "linear loop to draw (a PID or a continuous state-space controller has)")
     out_dir = Path(out_dir)
     paths = {k: out_dir / f"{k}.png" for k in ("bode", "root_locus", "nyquist", "step")}
-    loop = _loop(scenario)
+    loop = linear.loop_tf(scenario)
     m = linear.margins(scenario)
     w = np.logspace(-2, 4, 2000)
     resp = control.frequency_response(loop, w)

@@ -148,12 +148,10 @@ def step_metrics(
         zeta = -ln_mp / math.sqrt(math.pi**2 + ln_mp**2)
         wn = math.pi / (peak_time * math.sqrt(1.0 - zeta**2))
 
+    dt = np.diff(tt)
+
     def held_rms(x: np.ndarray | None) -> float | None:
-        if x is None:
-            return None
-        x = np.asarray(x, dtype=float)[i0:]
-        dt = np.diff(tt)
-        return float(math.sqrt(np.sum(x[:-1] ** 2 * dt) / tt[-1]))
+        return None if x is None else _held_rms(np.asarray(x, dtype=float)[i0:], dt, tt[-1])
 
     peak_demand = None if u_rad is None else float(np.max(np.abs(np.asarray(u_rad, dtype=float))))
     return StepMetrics(
@@ -173,6 +171,12 @@ def step_metrics(
     )
 
 
+def _held_rms(x: np.ndarray, dt_s: np.ndarray, span_s: float) -> float:
+    """RMS over ``span_s`` of a signal held at ``x[i]`` for ``dt_s[i]`` (the last sample starts no
+    interval): exact for a control output held over each period."""
+    return float(math.sqrt(np.sum(x[:-1] ** 2 * dt_s) / span_s))
+
+
 def tracking_metrics(t_s: np.ndarray, theta_deg: np.ndarray, reference_deg: np.ndarray, *,
                      u_rad: np.ndarray | None = None, moment_n_m: np.ndarray | None = None) -> StepMetrics:
     """Score the tracking of a command profile (not a step): the error ``e = r - theta`` over the
@@ -190,11 +194,10 @@ def tracking_metrics(t_s: np.ndarray, theta_deg: np.ndarray, reference_deg: np.n
     iae = float(np.trapezoid(e, t))
     itae = float(np.trapezoid(tt * e, t))
 
+    dt = np.diff(t)
+
     def held_rms(x: np.ndarray | None) -> float | None:
-        if x is None:
-            return None
-        x = np.asarray(x, dtype=float)
-        return float(math.sqrt(np.sum(x[:-1] ** 2 * np.diff(t)) / tt[-1]))
+        return None if x is None else _held_rms(np.asarray(x, dtype=float), dt, tt[-1])
 
     return StepMetrics(
         rise_time_s=None, settling_time_s=None, overshoot_pct=None, steady_state_error_deg=float(e[-1]),  # type: ignore[arg-type]

@@ -80,10 +80,9 @@ def _flag(owner: str, name: str, value: Any) -> bool:
     return value
 
 
-def _text(owner: str, name: str, value: Any) -> str:
-    if not isinstance(value, str) or not value.strip() or len(value) > 200 or not value.isprintable():
-        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be a non-empty printable string of at most 200 "
-                          "characters")
+def _text(owner: str, name: str, value: Any, *, max_len: int = 200, what: str = "a non-empty printable string") -> str:
+    if not isinstance(value, str) or not value.strip() or len(value) > max_len or not value.isprintable():
+        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be {what} of at most {max_len} characters")
     return value
 
 
@@ -282,10 +281,7 @@ def _vector(owner: str, name: str, value: Any) -> tuple[float, ...]:
 
 def _class_spec(owner: str, name: str, value: Any) -> str:
     """``module:Class`` or ``path/to/file.py:Class`` (a path may be long: up to 1000 characters)."""
-    if not isinstance(value, str) or not value.strip() or len(value) > 1000 or not value.isprintable():
-        raise ConfigError(f"{owner}.{name} = {brief(value)}: must be a printable \"module:Class\" or "
-                          "\"path/to/file.py:Class\" of at most 1000 characters")
-    return value
+    return _text(owner, name, value, max_len=1000, what='a printable "module:Class" or "path/to/file.py:Class"')
 
 
 def _probability(owner: str, name: str, value: Any) -> float:
