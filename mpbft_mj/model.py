@@ -295,6 +295,13 @@ def _set_options(spec: mujoco.MjSpec, sim: SimOptions) -> None:
     # at 60 degrees of freedom, i.e. between 29 and 30 vehicles in one model, and the two paths
     # round the contact forces differently (1e-17); one path keeps N = 1 and N = 200 identical.
     spec.option.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
+    # The Newton constraint solver iterates until a step improves nothing (no early stop). Its
+    # stopping test scales the improvement by the whole model's size (1 / (meaninertia * nv)), so
+    # with the default tolerance (1e-8) a vehicle's contact forces depended on how many vehicles
+    # shared the model: launches flown in a batch of 200 drifted 3.4e-8 from the same launch alone.
+    # Converged to rounding, each vehicle's forces are its own (N = 1 and N = 200 agree to 1e-15,
+    # ``tests/test_engine.py``); the nominal landing moves by 1e-8 of its pitch rate after touchdown.
+    spec.option.tolerance = 0.0
 
 
 def pitch_quaternion_wxyz(theta_rad: np.ndarray) -> np.ndarray:

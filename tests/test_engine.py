@@ -29,19 +29,15 @@ LONG = os.environ.get("MPBFT_ENGINE_LONG") == "1"
 
 
 #: After a vehicle's own first ground contact its numbers may differ from its alone flight by
-#: rounding: MuJoCo solves each contact island (one vehicle's feet on the ground) separately, but
-#: its Newton iterations for an island are not bit-independent of the other islands in the same
-#: step (measured: up to 2e-13 of the channel's scale with touchdowns or lift-offs at different
-#: instants; exactly 0 when every vehicle is in the same state, and 0 before a vehicle's own
-#: contact, where it is in no island and MuJoCo takes the unconstrained acceleration). The touchdown record itself
-#: comes from that free flight, so it is exact. This bound is what the issue allows (1e-12 of the
-#: value's scale); without islands (mjDSBL_ISLAND) the coupling is 1e-7, which is why they stay on.
+#: rounding: MuJoCo's Newton solver treats the whole model as one system, so the vehicles' contact
+#: forces are solved together. The engine lets it converge to rounding (``tolerance = 0``, see
+#: ``model._set_options``): with MuJoCo's default tolerance the stopping test depends on the model's
+#: size and launches drifted 3.4e-8 between a batch of 200 and alone; converged, the differences
+#: are rounding of the shared solve (measured up to 4e-16 of the channel's scale; exactly 0 before
+#: a vehicle's own contact, where it is in no constraint and MuJoCo takes the unconstrained
+#: acceleration). The touchdown record itself comes from that free flight, so it is exact. The
+#: bound is what the issue allows (1e-12 of the value's scale).
 CONTACT_RTOL = 1e-12
-#: A launch starts standing on the pad, tilted for a dispersed initial pitch: the rounding coupling
-#: at first contact grows through the lift-off and the pitch-over (measured up to 3.4e-8 of the
-#: scale, on the gimbal near its limit, at 200 vehicles). This is above the issue's 1e-12 and is
-#: reported as such; the bound below is 30x what was measured.
-LAUNCH_RTOL = 1e-6
 
 
 def _differences(a, b) -> list[str]:
@@ -54,7 +50,7 @@ def _differences(a, b) -> list[str]:
         split = 0  # a launch starts standing on the pad: in contact from its first step
     if len(a.t_s) != len(b.t_s):
         return [f"length {len(a.t_s)} != {len(b.t_s)}"]
-    rtol = LAUNCH_RTOL if a.scenario.mode == "launch" else CONTACT_RTOL
+    rtol = CONTACT_RTOL
     for n in NAMES + ("quat_wxyz",):
         x, y = getattr(a, n), getattr(b, n)
         if not np.array_equal(x[:split], y[:split], equal_nan=True):  # NaN: a channel this flight has not
