@@ -10,7 +10,7 @@ from pathlib import Path
 
 from typing import Sequence
 
-from .errors import ConfigError, MpbftError, OutputError, RecordingError
+from .errors import ConfigError, LinkError, MpbftError, OutputError, RecordingError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 EXIT_REQUIREMENTS = 3  # --check: the flight flew, and a requirement failed
@@ -387,23 +387,42 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
 
     if not 1 <= args.workers <= 256:
         raise ConfigError(f"--workers {args.workers}: must be within 1..256")
-    campaign = mc.load_campaign(args.config, runs=args.runs, seed=args.seed, batch_size=args.batch_size,
-                                workers=None if args.scheduler else args.workers)
+    changes: dict = {}
+    if args.sil:  # the flight computer over UDP, one client per worker (ports from PORT up)
+        from .sil import parse_address
 
+        parse_address(args.sil)
+        changes.update({"controller.type": "external", "controller.sil_address": args.sil})
+    for flag in ("sil_timeout", "sil_client"):
+        if getattr(args, flag) is not None and not args.sil:
+            raise ConfigError(f"--{flag.replace('_', '-')} needs --sil HOST:PORT")
+    if args.sil_timeout is not None:
+        changes["controller.sil_timeout_s"] = args.sil_timeout
+    campaign = mc.load_campaign(args.config, runs=args.runs, seed=args.seed, batch_size=args.batch_size,
+                                workers=None if args.scheduler else args.workers, changes=changes)
+    if args.sil_client is not None and campaign.base.controller.type != "external":
+        raise ConfigError("--sil-client starts external flight computers: the campaign's controller.type is "
+                          f"{campaign.base.controller.type!r}")
     if args.rerun_sample is not None:
         return _rerun_sample(args, campaign)
     if args.resume and not args.out:
         raise ConfigError("--resume needs --out DIR (the folder of the campaign to continue)")
     if args.resume and args.overwrite:
         raise ConfigError("give --resume (continue the campaign in --out) or --overwrite (replace it), not both")
+    addresses = mc.sil_addresses(campaign, args.workers)
+    if addresses and args.scheduler:
+        raise ConfigError("--scheduler: an external flight computer flies with local workers (--workers W, one client "
+                          "each on the ports from --sil); a Dask cluster's workers could not reach the clients")
     out_dir = prepare_out_dir(args.out, overwrite=args.overwrite, reuse=args.resume)
     from .files import deferred_interrupt
     from .flighttest import write_json
 
     whole = False
+    clients = _sil_clients(args, addresses, out_dir)
     try:
-        path = mc.run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler, resume=args.resume,
-                               overwrite=args.overwrite, progress=not args.json)
+        with clients:
+            path = mc.run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler,
+                                   resume=args.resume, overwrite=args.overwrite, progress=not args.json)
         import pyarrow.parquet as pq
 
         table = pq.read_table(path)
@@ -412,21 +431,27 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
         with deferred_interrupt():
             write_json({"complete": True, **summary}, out_dir / "summary.json")  # last: the set is whole
             whole = True
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, LinkError) as exc:
         if whole:  # Ctrl-C came as the last file was written: the campaign is complete
             print(f"mpbft: interrupted; the campaign was complete and is in {out_dir}/", file=sys.stderr)
             return EXIT_INTERRUPTED
+        reason = "KeyboardInterrupt" if isinstance(exc, KeyboardInterrupt) else f"LinkError: {exc}"
         with deferred_interrupt():
             kept = [b for b in mc.finished_batches(campaign, out_dir)]
             flights = sum(len(campaign.batches()[b]) for b in kept)
-            hint = f"--resume --out {out_dir} (same --runs, --seed and --config)"
+            same = "--runs, --seed, --config and --sil" if args.sil else "--runs, --seed and --config"
+            hint = f"--resume --out {out_dir} (same {same})"
             (out_dir / "results.parquet").unlink(missing_ok=True)  # only a whole campaign has one
-            write_json({"complete": False, "stop_reason": "KeyboardInterrupt", "runs": campaign.runs,
+            write_json({"complete": False, "stop_reason": reason, "runs": campaign.runs,
                         "flights_done": flights, "batches_done": len(kept), "continue_with": hint},
                        out_dir / "summary.json")
-        print(f"mpbft: interrupted; {flights} of {campaign.runs} flights kept in {out_dir}/parts: continue with {hint}",
-              file=sys.stderr)
-        return EXIT_INTERRUPTED
+        if isinstance(exc, KeyboardInterrupt):
+            print(f"mpbft: interrupted; {flights} of {campaign.runs} flights kept in {out_dir}/parts: continue with "
+                  f"{hint}", file=sys.stderr)
+            return EXIT_INTERRUPTED
+        print(f"mpbft: the campaign stopped: {exc} ({_sil_help(addresses, clients)}); {flights} of {campaign.runs} "
+              f"flights kept in {out_dir}/parts: continue with {hint}", file=sys.stderr)
+        return EXIT_FAILED
     if args.json:
         print(json.dumps(summary, indent=2))
     else:
@@ -435,6 +460,28 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
     if args.check and not all(bool(x) for x in table.column("passed").to_pylist()):
         return EXIT_REQUIREMENTS
     return EXIT_OK
+
+
+def _sil_clients(args: argparse.Namespace, addresses: list[str] | None, log_dir: Path):
+    """The ``--sil-client`` processes (one per address, logs in ``log_dir``), or a context that does
+    nothing."""
+    import contextlib
+
+    if args.sil_client is None or not addresses:
+        return contextlib.nullcontext()
+    from .sil import ClientProcesses
+
+    return ClientProcesses(args.sil_client, addresses, log_dir)
+
+
+def _sil_help(addresses: list[str] | None, clients) -> str:
+    """What a user needs when a campaign's flight computer went silent."""
+    from .sil import ClientProcesses
+
+    if isinstance(clients, ClientProcesses):
+        return f"--sil-client: {clients.describe()}; their output is in sil-client-<j>.log"
+    where = ", ".join(addresses or [])
+    return f"one client per worker, started with --serve, must answer at {where}"
 
 
 def _rerun_sample(args: argparse.Namespace, campaign) -> int:
@@ -450,12 +497,18 @@ def _rerun_sample(args: argparse.Namespace, campaign) -> int:
     if not 0 <= k < campaign.runs:
         raise ConfigError(f"--rerun-sample {k}: must be within 0..{campaign.runs - 1} for --runs {campaign.runs}")
     values, scenario = campaign.sample_scenario(k)
-    row = {key: v for key, v in mc.run_batch(campaign.to_json(), [k], [campaign.seeds()[k]])[0].items()
-           if not key.startswith("_")}  # the table's columns (not the envelope's pitch history)
     campaign_dir = Path(args.out or "runs/monte-carlo")
     out_dir = prepare_out_dir(campaign_dir / f"sample-{k}", overwrite=True)  # a re-flight replaces its own folder
-    write_json(row, out_dir / "row.json")
-    outcome = run_flight_test(scenario.replace(name=f"sample-{k}"), out_dir)
+    addresses = mc.sil_addresses(campaign, 1)  # flown here: the first worker's flight computer
+    clients = _sil_clients(args, addresses, out_dir)
+    with clients:
+        try:
+            row = {key: v for key, v in mc.run_batch(campaign.to_json(), [k], [campaign.seeds()[k]])[0].items()
+                   if not key.startswith("_")}  # the table's columns (not the envelope's pitch history)
+        except LinkError as exc:
+            raise LinkError(f"{exc} ({_sil_help(addresses, clients)})") from None
+        write_json(row, out_dir / "row.json")
+        outcome = run_flight_test(scenario.replace(name=f"sample-{k}"), out_dir)
     print(f"sample {k} of seed {campaign.seed}: " + ", ".join(f"{p} = {v:.6g}" for p, v in values.items()))
     if outcome.result is None:
         print(f"flight stopped: {outcome.error}")
@@ -683,6 +736,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
     p.add_argument("--resume", action="store_true", help="continue the interrupted campaign in --out")
     p.add_argument("--rerun-sample", type=int, metavar="K", help="fly sample K alone, with its recording")
+    p.add_argument("--sil", metavar="HOST:PORT",
+                   help="fly an external flight computer (lockstep): worker j listens on PORT+j, one client each "
+                        "(started with --serve, or by --sil-client)")
+    p.add_argument("--sil-timeout", type=_positive_float, metavar="S",
+                   help="with --sil: seconds to wait for each reply (and the hello); a silent client stops the campaign")
+    p.add_argument("--sil-client", metavar="CMD",
+                   help="with --sil: start one flight computer per worker with this command, {address} replaced by "
+                        "its HOST:PORT (e.g. 'python scripts/sil/pid_client.py {address} --serve'), stop them after")
     p.add_argument("--check", action="store_true",
                    help=f"exit {EXIT_REQUIREMENTS} when a sample fails a requirement (for CI gates)")
     p.add_argument("--json", action="store_true")

@@ -21,6 +21,12 @@ class SimulationDiverged(MpbftError, RuntimeError):
     """
 
 
+class LinkError(SimulationDiverged):
+    """An external flight computer (software in the loop) did not answer: no hello, or no reply
+    to a frame within the lockstep timeout. A flight ends with it (partial results kept); a
+    campaign stops at it, since every later flight would wait for the same silent link."""
+
+
 class OutputError(MpbftError, OSError):
     """Results could not be written where the user asked."""
 

@@ -38,7 +38,7 @@ import struct
 import time
 from dataclasses import dataclass, field
 
-from .errors import ConfigError, SimulationDiverged
+from .errors import ConfigError, LinkError
 
 #: state packet, bench -> flight computer: (name, struct code, meaning)
 STATE_FIELDS = (
@@ -79,6 +79,76 @@ def parse_address(text: str) -> tuple[str, int]:
     if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
         raise ConfigError(f"--sil {text!r}: expected HOST:PORT, e.g. 127.0.0.1:5600 (port 0..65535)")
     return host, int(port)
+
+
+
+def worker_addresses(address: str, workers: int) -> list[str]:
+    """The addresses a campaign's local workers listen on, one flight computer each: worker ``j``
+    (0-based) at ``PORT + j`` on the same host."""
+    host, port = parse_address(address)
+    if port == 0 or port + workers - 1 > 65535:
+        raise ConfigError(f"--sil {address!r}: a campaign needs a fixed port with room for one per worker "
+                          f"(1..{65536 - workers} for {workers} worker(s)), so that each client knows where to connect")
+    return [f"{host}:{port + j}" for j in range(workers)]
+
+
+class ClientProcesses:
+    """``--sil-client CMD``: one flight-computer process per address, started before a campaign and
+    stopped after it. ``{address}`` in ``CMD`` is replaced by the worker's ``HOST:PORT`` (without it
+    the address is appended as the last argument). Each client's output goes to
+    ``log_dir/sil-client-<j>.log``. A context manager; :meth:`describe` says how each one ended."""
+
+    def __init__(self, command: str, addresses: list[str], log_dir) -> None:
+        import shlex
+
+        try:
+            words = shlex.split(command)
+        except ValueError as exc:
+            raise ConfigError(f"--sil-client {command!r}: {exc}") from None
+        if not words:
+            raise ConfigError("--sil-client '': give the command that starts one flight computer, e.g. "
+                              "'python scripts/sil/pid_client.py {address} --serve'")
+        self.commands = [[w.replace("{address}", a) for w in words] if any("{address}" in w for w in words)
+                         else words + [a] for a in addresses]
+        self.log_dir = log_dir
+        self.procs: list = []
+
+    def __enter__(self) -> "ClientProcesses":
+        import subprocess
+        from pathlib import Path
+
+        for j, argv in enumerate(self.commands):
+            log = open(Path(self.log_dir) / f"sil-client-{j}.log", "wb")  # noqa: SIM115 - closed in __exit__
+            try:
+                proc = subprocess.Popen(argv, stdout=log, stderr=subprocess.STDOUT, stdin=subprocess.DEVNULL)
+            except OSError as exc:
+                log.close()
+                self.__exit__(None, None, None)
+                raise ConfigError(f"--sil-client: cannot start {argv[0]!r}: {exc.strerror or exc}") from None
+            self.procs.append((proc, log))
+        return self
+
+    def describe(self) -> str:
+        """How each client stands (for an error message): running, or its exit code."""
+        parts = []
+        for j, (proc, _) in enumerate(self.procs):
+            code = proc.poll()
+            parts.append(f"client {j} " + ("running" if code is None else f"exited with code {code}"))
+        return ", ".join(parts)
+
+    def __exit__(self, *exc) -> None:
+        import subprocess
+
+        for proc, _ in self.procs:
+            if proc.poll() is None:
+                proc.terminate()
+        for proc, log in self.procs:
+            try:
+                proc.wait(timeout=5.0)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+            log.close()
 
 
 @dataclass
@@ -168,7 +238,7 @@ class LockstepLink:
         """Wait for the flight computer's hello (a command packet)."""
         got = self._receive(time.monotonic() + self.timeout_s, None)
         if got is None:
-            raise SimulationDiverged(f"SIL: no flight computer said hello on {self.host}:{self.address[1]} within "
+            raise LinkError(f"SIL: no flight computer said hello on {self.host}:{self.address[1]} within "
                                      f"{self.timeout_s:g} s")
         self.peer = got[1]
 
@@ -183,7 +253,7 @@ class LockstepLink:
             self.sock.sendto(packet, self.peer)
         got = self._receive(t0 + self.timeout_s, frame)
         if got is None:
-            raise SimulationDiverged(f"SIL: no reply to frame {frame} within {self.timeout_s:g} s (lockstep timeout)")
+            raise LinkError(f"SIL: no reply to frame {frame} within {self.timeout_s:g} s (lockstep timeout)")
         rtt = time.monotonic() - t0
         self.stats.frames += 1
         self.stats.round_trip_s_total += rtt

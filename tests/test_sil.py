@@ -281,12 +281,6 @@ def test_a_robustness_set_flies_its_cases_in_turn_with_one_serving_client(tmp_pa
         assert a.result is not None, a.error
         assert np.max(np.abs(a.result.trace.theta_deg - b.result.trace.theta_deg)) <= 1e-9
         assert a.disturbance == b.disturbance
-    with pytest.raises(ConfigError, match="monte-carlo with an external flight computer"):
-        from mpbft_mj.campaigns import montecarlo as mc
-
-        f = tmp_path / "mc.toml"
-        f.write_text(f'[controller]\ntype = "external"\nsil_address = "127.0.0.1:{port}"\n')
-        mc.load_campaign(f, runs=4, seed=0)
 
 
 def test_the_link_fault_set_shows_each_fault_against_the_clean_link(tmp_path, capsys):
@@ -313,3 +307,126 @@ def test_the_link_fault_set_shows_each_fault_against_the_clean_link(tmp_path, ca
     for k in ("10 % of frames lost", "0-3 frames of jitter", "2 frames of delay"):
         assert iae[k] != iae["clean link"], k
     assert main(["robustness", "--set", "link", "--out", str(tmp_path / "o2")]) == 2
+
+
+def _free_ports(n: int) -> int:
+    """A port P such that P .. P+n-1 are free on 127.0.0.1 now (a campaign's workers listen there)."""
+    for _ in range(50):
+        probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        probe.bind(("127.0.0.1", 0))
+        port = probe.getsockname()[1]
+        probe.close()
+        if port + n > 65535:
+            continue
+        socks = []
+        try:
+            for j in range(n):
+                s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+                socks.append(s)
+                s.bind(("127.0.0.1", port + j))
+            return port
+        except OSError:
+            continue
+        finally:
+            for s in socks:
+                s.close()
+    raise RuntimeError("no run of free ports")  # pragma: no cover
+
+
+MC_FILE = """[simulation]
+duration_s = 3.0
+
+[[dispersion]]
+parameter = "vehicle.inertia_yy_kg_m2"
+distribution = "normal"
+mean = 4250.0
+std = 300.0
+
+[[dispersion]]
+parameter = "initial.pitch_deg"
+distribution = "uniform"
+low = -1.0
+high = 1.0
+"""
+
+
+def test_a_monte_carlo_campaign_flies_one_client_per_worker(tmp_path, c_client, capsys):
+    # Each worker flies its samples in turn against its own client (PORT + j), started by
+    # --sil-client. The C client with two workers and the Python client with one give
+    # byte-identical tables, and every score equals the in-process PID's campaign (the clients are
+    # the bench's PID, bit for bit); an external law has no linear model, so those columns are empty.
+    import json
+
+    import pyarrow.parquet as pq
+
+    f = tmp_path / "mc.toml"
+    f.write_text(MC_FILE)
+    common = ["monte-carlo", "--runs", "6", "--seed", "4", "--config", str(f)]
+    port = _free_ports(2)
+    c_cmd = " ".join(c_client) + " {address} --serve"
+    assert main([*common, "--workers", "2", "--sil", f"127.0.0.1:{port}", "--sil-client", c_cmd,
+                 "--out", str(tmp_path / "c2")]) == 0
+    assert sorted(p.name for p in (tmp_path / "c2").glob("sil-client-*.log")) == ["sil-client-0.log", "sil-client-1.log"]
+    py_cmd = f"{sys.executable} {ROOT / 'scripts' / 'sil' / 'pid_client.py'} {{address}} --serve"
+    port1 = _free_ports(1)
+    assert main([*common, "--workers", "1", "--sil", f"127.0.0.1:{port1}", "--sil-client", py_cmd,
+                 "--out", str(tmp_path / "py1")]) == 0
+    assert main([*common, "--workers", "2", "--out", str(tmp_path / "pid")]) == 0
+    c2, py1, pid = (pq.read_table(tmp_path / k / "results.parquet") for k in ("c2", "py1", "pid"))
+    assert c2.equals(py1)
+    for a, b in zip(c2.to_pylist(), pid.to_pylist()):
+        assert a["status"] == "ok", a["error"]
+        assert a["linear_stable"] is None and b["linear_stable"] is True
+        for key in a:
+            if not key.startswith("linear_"):
+                assert a[key] == b[key], key
+    # a sample flown again alone against the client equals its row
+    capsys.readouterr()
+    assert main([*common, "--sil", f"127.0.0.1:{port1}", "--sil-client", py_cmd, "--rerun-sample", "2",
+                 "--out", str(tmp_path / "py1")]) == 0
+    assert "equals its row in" in capsys.readouterr().out
+    row = json.loads((tmp_path / "py1" / "sample-2" / "row.json").read_text())
+    assert row == {k: v for k, v in py1.to_pylist()[2].items()}
+
+
+def test_a_silent_flight_computer_stops_the_campaign_and_keeps_what_flew(tmp_path, capsys):
+    import json
+
+    f = tmp_path / "mc.toml"
+    f.write_text(MC_FILE)
+    port = _free_ports(2)
+    code = main(["monte-carlo", "--runs", "4", "--config", str(f), "--workers", "2", "--sil", f"127.0.0.1:{port}",
+                 "--sil-timeout", "0.3", "--out", str(tmp_path / "o")])
+    err = capsys.readouterr().err
+    assert code == 1, err
+    assert "no flight computer said hello" in err and "one client per worker" in err and "--resume" in err
+    assert len(err.strip().splitlines()) == 1
+    summary = json.loads((tmp_path / "o" / "summary.json").read_text())
+    assert summary["complete"] is False and summary["stop_reason"].startswith("LinkError: ")
+    assert not (tmp_path / "o" / "results.parquet").exists()  # no row says "diverged" for a silent link
+    code = main(["monte-carlo", "--runs", "4", "--config", str(f), "--workers", "1", "--sil", f"127.0.0.1:{port}",
+                 "--sil-timeout", "0.3", "--sil-client", "false", "--out", str(tmp_path / "o2")])
+    err = capsys.readouterr().err
+    assert code == 1 and "client 0 exited with code 1" in err
+
+
+@pytest.mark.parametrize("extra, config, message", [
+    (["--sil-client", "x"], "", "--sil-client needs --sil"),
+    (["--sil-timeout", "1"], "", "--sil-timeout needs --sil"),
+    (["--sil", "127.0.0.1:0"], "", "needs a fixed port"),
+    (["--sil", "127.0.0.1:65535", "--workers", "2"], "", "needs a fixed port"),
+    (["--sil", "127.0.0.1:5600", "--scheduler", "tcp://127.0.0.1:1"], "", "local workers"),
+    (["--sil", "127.0.0.1:5600", "--sil-client", "'unclosed"], "", "--sil-client"),
+    (["--sil", "127.0.0.1:5600"], '[controller]\nsil_mode = "realtime"\n', "lockstep"),
+    (["--sil", "127.0.0.1:5600"], '[[dispersion]]\nparameter = "controller.kp"\ndistribution = "uniform"\n'
+                                  'low = 10.0\nhigh = 14.0\n', "does not use kp"),
+])
+def test_bad_campaign_sil_flags_are_one_line_errors(extra, config, message, tmp_path, capsys):
+    args = ["monte-carlo", "--runs", "2", "--out", str(tmp_path / "o")]
+    if config:
+        f = tmp_path / "c.toml"
+        f.write_text(config)
+        args += ["--config", str(f)]
+    assert main(args + extra) == 2
+    err = capsys.readouterr().err
+    assert message in err and len(err.strip().splitlines()) == 1, err

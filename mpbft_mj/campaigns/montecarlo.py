@@ -19,7 +19,7 @@ from typing import Any, Iterable, Mapping, Sequence
 
 import numpy as np
 
-from ..errors import ConfigError, MpbftError
+from ..errors import ConfigError, LinkError, MpbftError
 from ..files import save_figure, write_json, writing
 from ..metrics import METRIC_KEYS, judge
 from ..params import MAX_SEED, Scenario, brief, read_toml
@@ -111,6 +111,10 @@ def parse_dispersion(raw: Mapping[str, Any], base: Scenario, where: str) -> Disp
         if not norm.cdf(b) - norm.cdf(a) > 1e-12 and not norm.sf(a) - norm.sf(b) > 1e-12:
             raise ConfigError(f"{where}: [low, high] = [{vals['low']!r}, {vals['high']!r}] lies more than 7 std from the "
                               f"mean {vals['mean']!r}: the truncated normal has (numerically) no mass there")
+    section, _, name = param.partition(".")
+    if section == "controller" and name in base.controller.unused_fields():
+        raise ConfigError(f"{where}: parameter = {param!r}: controller.type = {base.controller.type!r} does not use "
+                          f"{name} (the law has its own parameters), so dispersing it would change nothing")
     d = Dispersion(param, dist, **vals)
     apply_values(base, {param: d.mean if d.mean is not None else d.low}, where=where)  # the path must exist
     return d
@@ -188,24 +192,32 @@ def default_batch_size(mode: str, runs: int, workers: int | None) -> int:
 
 
 def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: int | None = None,
-                  workers: int | None = None) -> Campaign:
-    """A campaign file: the base scenario's tables plus ``[[dispersion]]`` entries. The default batch
-    (samples flown side by side in one model) is :func:`default_batch_size`; results do not depend
-    on it."""
+                  workers: int | None = None, changes: Mapping[str, Any] | None = None) -> Campaign:
+    """A campaign file: the base scenario's tables plus ``[[dispersion]]`` entries; ``changes``
+    (:meth:`Scenario.with_values` paths, e.g. from ``--sil``) are applied to the base first. The
+    default batch (samples flown side by side in one model) is :func:`default_batch_size`; results
+    do not depend on it."""
     from ..assets import scenario_path
 
     path = Path(path) if path is not None else scenario_path("monte-carlo")
     data = read_toml(path, "campaign file")
     raw = data.pop("dispersion", [])
     base = Scenario.from_dict(data, source=str(path))
+    if changes:
+        base = base.with_values(changes, where="command line")
     if isinstance(raw, Mapping):
         raw = [raw]
     if not isinstance(raw, list):
         raise ConfigError(f"{path}: [[dispersion]] must be an array of tables, got {brief(raw)}")
     disps = tuple(parse_dispersion(r, base, f"{path}: dispersion {i + 1}") for i, r in enumerate(raw))
     if base.controller.type == "external":
-        raise ConfigError("monte-carlo with an external flight computer is not supported yet (its samples would "
-                          "need a client per worker); fly robustness sets with it (their cases fly in turn)")
+        if not base.controller.sil_address:
+            raise ConfigError(f"{path}: controller.type = 'external' needs controller.sil_address = 'HOST:PORT' "
+                              "(or --sil HOST:PORT): the address the first worker listens on")
+        if base.controller.sil_mode != "lockstep":
+            raise ConfigError(f"{path}: controller.sil_mode = {base.controller.sil_mode!r}: a Monte Carlo campaign "
+                              "flies its external flight computer in lockstep (a real-time flight is not reproducible, "
+                              "so its row could not be flown again); fly real time with flight-test --sil-realtime")
     if batch_size is None:
         batch_size = default_batch_size(base.mode, runs if isinstance(runs, int) and runs > 0 else 1, workers)
     return Campaign(base, disps, runs, seed, batch_size)
@@ -271,22 +283,39 @@ def _failed(row: dict[str, Any], status: str, error: str) -> dict[str, Any]:
     return row
 
 
+#: The address this worker's external flight computer talks to (set per worker process by
+#: :func:`run_campaign`; None: the campaign file's own ``controller.sil_address``).
+_WORKER_SIL_ADDRESS: str | None = None
+
+
+def _claim_address(queue) -> None:
+    """Worker-process initializer: take one flight computer's address off the queue."""
+    global _WORKER_SIL_ADDRESS
+    _WORKER_SIL_ADDRESS = queue.get()
+
+
 def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequence[np.random.SeedSequence]) -> list[dict[str, Any]]:
     """Fly samples ``indices`` (their seeds given) and return one row each. Never raises for a
-    sample: invalid inputs, divergence and exceptions become rows with a status and an error.
-    A pitch-step row also carries ``_theta_deg``, its pitch history decimated for the envelope
-    plot (keys starting with ``_`` are not table columns)."""
+    sample: invalid inputs, divergence and exceptions become rows with a status and an error;
+    only a silent external flight computer (:class:`~mpbft_mj.errors.LinkError`) stops the batch,
+    since every later sample would wait for the same link. A pitch-step row also carries
+    ``_theta_deg``, its pitch history decimated for the envelope plot (keys starting with ``_``
+    are not table columns)."""
     from ..engine import batch_key, fly_many
 
     campaign = campaign_from_json(campaign_json)
     rows: dict[int, dict[str, Any]] = {}
     flyable: list[tuple[int, Scenario]] = []
+    address = _WORKER_SIL_ADDRESS if campaign.base.controller.type == "external" else None
     for i, seed in zip(indices, seeds):
         values = campaign.sample_values(i, seed)
         row = _row(campaign, i, values)
         rows[i] = row
         try:
-            flyable.append((i, campaign.sample_scenario(i, seed)[1]))
+            scenario = campaign.sample_scenario(i, seed)[1]
+            if address is not None:  # this worker's own flight computer
+                scenario = scenario.replace(controller=dataclasses.replace(scenario.controller, sil_address=address))
+            flyable.append((i, scenario))
         except MpbftError as exc:
             _failed(row, "invalid", str(exc))
     # every sample flies in the one engine, those sharing the simulation options side by side in
@@ -295,12 +324,16 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
     try:
         channels = PITCH_STEP_CHANNELS if all(sc.mode == "pitch-step" for _, sc in flyable) else SCORED_CHANNELS
         traces = fly_many([sc for _, sc in flyable], batch_size=max(len(flyable), 1), channels=channels)
+    except LinkError:
+        raise
     except Exception:  # noqa: BLE001 - isolate the culprit: fly this batch one by one
         traces = None
     for j, (i, scenario) in enumerate(flyable):
         row = rows[i]
         try:
             tr = traces[j] if traces is not None else fly_many([scenario])[0]
+            if not tr.complete and (tr.stop_reason or "").startswith("LinkError: "):
+                raise LinkError(tr.stop_reason.removeprefix("LinkError: "))  # the link, not the sample
             if not tr.complete:
                 _failed(row, "diverged", tr.stop_reason or "")
                 continue
@@ -310,6 +343,8 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
             else:
                 _score_vertical(row, tr)
             row["status"], row["error"] = "ok", None
+        except LinkError:
+            raise
         except Exception as exc:  # noqa: BLE001 - a failed sample is a result, not a crash
             kind = "diverged" if type(exc).__name__ == "SimulationDiverged" else "error"
             _failed(row, kind, f"{type(exc).__name__}: {exc}")
@@ -488,12 +523,32 @@ def _same(a: Any, b: Any) -> bool:
     return a == b
 
 
+def sil_addresses(campaign: Campaign, workers: int) -> list[str] | None:
+    """With an external flight computer: the address each local worker listens on, one client
+    each (worker ``j`` at the campaign's port + ``j``); None for in-process laws."""
+    if campaign.base.controller.type != "external":
+        return None
+    from ..sil import worker_addresses
+
+    return worker_addresses(campaign.base.controller.sil_address or "", max(1, workers))
+
+
 def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, scheduler: str | None = None,
                  resume: bool = False, overwrite: bool = False, progress: bool = True) -> Path:
-    """Fly every batch not done yet (locally or on Dask), then assemble ``results.parquet``."""
+    """Fly every batch not done yet (locally or on Dask), then assemble ``results.parquet``.
+
+    With an external flight computer each local worker flies its samples one after another
+    against its own client (:func:`sil_addresses`; clients started with ``--serve``); a client
+    that does not answer stops the campaign with :class:`~mpbft_mj.errors.LinkError`, the
+    finished batches kept for ``resume``."""
+    global _WORKER_SIL_ADDRESS
     import pyarrow.parquet as pq
     from tqdm import tqdm
 
+    addresses = sil_addresses(campaign, workers)
+    if addresses and scheduler:
+        raise ConfigError("--scheduler: an external flight computer flies with local workers (--workers W, one client "
+                          "each on the ports from --sil); a Dask cluster's workers could not reach the clients")
     client = None
     if scheduler:  # connect first: a refused scheduler must leave nothing behind in out_dir
         from dask.distributed import Client
@@ -535,16 +590,31 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
             finally:
                 client.close()
         elif workers <= 1:
-            for b, a in zip(todo, args):
-                store(b, run_batch(*a))
+            _WORKER_SIL_ADDRESS = addresses[0] if addresses else None
+            try:
+                for b, a in zip(todo, args):
+                    store(b, run_batch(*a))
+            finally:
+                _WORKER_SIL_ADDRESS = None
         else:
             from concurrent.futures import ProcessPoolExecutor, as_completed as done_first
             import multiprocessing
 
-            with ProcessPoolExecutor(max_workers=workers, mp_context=multiprocessing.get_context("spawn")) as pool:
+            ctx = multiprocessing.get_context("spawn")
+            extra: dict[str, Any] = {}
+            if addresses:  # each worker process takes one flight computer's address for its life
+                queue = ctx.Queue()
+                for a in addresses:
+                    queue.put(a)
+                extra = {"initializer": _claim_address, "initargs": (queue,)}
+            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, **extra) as pool:
                 futures = {pool.submit(run_batch, *a): b for b, a in zip(todo, args)}
-                for fut in done_first(futures):
-                    store(futures[fut], fut.result())
+                try:
+                    for fut in done_first(futures):
+                        store(futures[fut], fut.result())
+                except BaseException:
+                    pool.shutdown(wait=True, cancel_futures=True)
+                    raise
     finally:
         bar.close()
     import pyarrow as pa
