@@ -1,0 +1,257 @@
+"""The six-degree-of-freedom vehicle (``assets/rocket6.xml``): a free rigid body with a two-axis
+gimbaled nozzle and a roll-torque actuator, compiled from validated parameters.
+
+This is the plant of issue 14's 6-DOF flights. Two gimbal models (:data:`GIMBALS`):
+
+``"thrust-force"``
+    The physical nozzle: a body with mass and inertia hung from the gimbal point by two hinges in
+    series (pitch, then yaw in the pitched frame), each driven by a position servo to the delivered
+    gimbal angle. The thrust is a force of ``ctrl`` newtons along the nozzle's axis at the gimbal
+    point, so the control moment ``T l sin(delta)``, the side force ``T sin(delta)`` and the
+    nozzle's reaction on the body when it slews (tail-wags-dog) come from MuJoCo's geometry.
+``"ideal-torque"``
+    The paper's model: no nozzle body; the thrust acts along the body axis at the gimbal point and
+    the gimbal is a pure torque about the pitch (-y) and yaw (+x) axes, ``k_delta`` N m per rad.
+
+Axes (as the planar model's): body z along the long axis, nose up; pitch is rotation about -y,
+yaw about +x, roll about +z. MuJoCo's free joint carries position (world frame, m), the attitude
+quaternion (w, x, y, z, body to world), linear velocity (world, m/s) and angular velocity (body
+frame, rad/s).
+
+The vehicle's mass properties are those of the whole vehicle (body plus nozzle) at zero gimbal
+angle: the body's own mass and inertia are what remains once the nozzle's are taken out, so the
+total mass and the composite centre of mass are the parameters' whichever gimbal model is built.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, fields
+
+import mujoco
+import numpy as np
+
+from .assets import asset_path
+from .errors import ConfigError
+
+#: The gimbal models (``[simulation] gimbal`` in issue 14's scenario tables).
+GIMBALS = ("ideal-torque", "thrust-force")
+
+_INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+                "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
+
+
+@dataclass(frozen=True)
+class Vehicle6:
+    """Mass properties, geometry and actuator limits of the 6-DOF vehicle.
+
+    Attributes:
+        mass_kg: total mass, nozzle included, kg.
+        inertia_transverse_kg_m2: the whole vehicle's moment of inertia about a transverse axis
+            (pitch or yaw) through its centre of mass, nozzle included at zero gimbal angle, kg m^2.
+        inertia_roll_kg_m2: the whole vehicle's moment of inertia about its long axis, kg m^2.
+        moment_arm_m: distance from the centre of mass down to the gimbal point, m.
+        nozzle_mass_kg: the gimbaled nozzle's mass (thrust-force model), kg.
+        nozzle_cg_below_gimbal_m: how far the nozzle's centre of mass hangs below the gimbal point, m.
+        nozzle_inertia_transverse_kg_m2: the nozzle's inertia about a transverse axis through its
+            own centre of mass, kg m^2.
+        nozzle_inertia_roll_kg_m2: the nozzle's inertia about its own axis, kg m^2.
+        servo_natural_frequency_rad_s: the gimbal position servos' natural frequency with the
+            nozzle's inertia about the gimbal point, rad/s.
+        servo_damping_ratio: the servos' damping ratio, dimensionless.
+        gimbal_limit_rad: each gimbal hinge's travel, +/- rad (a joint limit in MuJoCo).
+        control_effectiveness_n_m_rad: ``k_delta`` of the ideal-torque model, N m per rad.
+        roll_torque_limit_n_m: the roll actuator's limit, +/- N m.
+    """
+
+    mass_kg: float = 2500.0
+    inertia_transverse_kg_m2: float = 4250.0
+    inertia_roll_kg_m2: float = 850.0
+    moment_arm_m: float = 1.8
+    nozzle_mass_kg: float = 60.0
+    nozzle_cg_below_gimbal_m: float = 0.45
+    nozzle_inertia_transverse_kg_m2: float = 4.5
+    nozzle_inertia_roll_kg_m2: float = 2.7
+    servo_natural_frequency_rad_s: float = 60.0
+    servo_damping_ratio: float = 0.8
+    gimbal_limit_rad: float = math.radians(10.0)
+    control_effectiveness_n_m_rad: float = 11500.0
+    roll_torque_limit_n_m: float = 500.0
+
+    def __post_init__(self) -> None:
+        for f in fields(self):
+            v = getattr(self, f.name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not v > 0.0:
+                raise ConfigError(f"vehicle6.{f.name} = {v!r}: must be a finite number > 0")
+        if not self.nozzle_mass_kg < 0.5 * self.mass_kg:
+            raise ConfigError(f"vehicle6.nozzle_mass_kg = {self.nozzle_mass_kg!r}: must be below half of "
+                              f"mass_kg = {self.mass_kg!r}")
+        if not self.gimbal_limit_rad < 0.5 * math.pi:
+            raise ConfigError(f"vehicle6.gimbal_limit_rad = {self.gimbal_limit_rad!r}: must be below pi/2")
+        body = self.body_inertia_kg_m2()
+        if min(body) <= 0.0:
+            raise ConfigError("vehicle6: the nozzle's inertia about the centre of mass exceeds the vehicle's "
+                              f"(inertia_transverse_kg_m2 = {self.inertia_transverse_kg_m2!r}, inertia_roll_kg_m2 = "
+                              f"{self.inertia_roll_kg_m2!r}): the body alone would have none left")
+        t, _, r = body
+        if r >= 2.0 * t:
+            raise ConfigError(f"vehicle6.inertia_roll_kg_m2 = {self.inertia_roll_kg_m2!r}: with the transverse "
+                              "inertia it breaks the triangle inequality of a rigid body (roll < 2 x transverse)")
+
+    # -- the mass properties split between body and nozzle (zero gimbal angle) ----------------
+
+    def nozzle_cg_z_m(self) -> float:
+        """The nozzle's centre of mass in the vehicle's frame (origin at the whole vehicle's CoM), m."""
+        return -self.moment_arm_m - self.nozzle_cg_below_gimbal_m
+
+    def body_mass_kg(self) -> float:
+        return self.mass_kg - self.nozzle_mass_kg
+
+    def body_cg_z_m(self) -> float:
+        """The body's own centre of mass above the whole vehicle's, m (the nozzle hangs below)."""
+        return -self.nozzle_mass_kg * self.nozzle_cg_z_m() / self.body_mass_kg()
+
+    def body_inertia_kg_m2(self) -> tuple[float, float, float]:
+        """The body's own inertia (x, y, z) about its own centre of mass: the whole vehicle's less
+        the nozzle's (parallel-axis theorem both ways), kg m^2."""
+        mn, zn = self.nozzle_mass_kg, self.nozzle_cg_z_m()
+        mb, zb = self.body_mass_kg(), self.body_cg_z_m()
+        t = self.inertia_transverse_kg_m2 - (self.nozzle_inertia_transverse_kg_m2 + mn * zn**2) - mb * zb**2
+        r = self.inertia_roll_kg_m2 - self.nozzle_inertia_roll_kg_m2
+        return t, t, r
+
+    def nozzle_inertia_about_gimbal_kg_m2(self) -> float:
+        """The nozzle's inertia about a gimbal hinge (through the gimbal point), kg m^2."""
+        return self.nozzle_inertia_transverse_kg_m2 + self.nozzle_mass_kg * self.nozzle_cg_below_gimbal_m**2
+
+
+@dataclass(frozen=True)
+class Rocket6Model:
+    """The compiled 6-DOF model and where its parts are.
+
+    ``qpos[qpos_adr:+7]`` is the free joint (position, quaternion), ``qvel[dof_adr:+6]`` its
+    velocities (linear in the world frame, angular in the body frame). With the thrust-force
+    gimbal, ``gimbal_qpos``/``gimbal_dof`` are the (pitch, yaw) hinges; with the ideal torque they
+    are empty. The body's frame origin is the body's own centre of mass (``body_cg_z_m`` above the
+    whole vehicle's), exactly the vehicle's CoM with the ideal torque (no nozzle body)."""
+
+    model: mujoco.MjModel
+    vehicle: Vehicle6
+    gimbal: str
+    body_id: int
+    nozzle_body_id: int | None
+    qpos_adr: int
+    dof_adr: int
+    gimbal_qpos: tuple[int, ...]
+    gimbal_dof: tuple[int, ...]
+    thrust_actuator: int
+    gimbal_actuators: tuple[int, int]  # (pitch, yaw): servo targets (rad) or torques (N m)
+    roll_actuator: int
+    #: the gimbal point in the body's frame, m
+    gimbal_pos_m: tuple[float, float, float]
+
+
+def build6(vehicle: Vehicle6 | None = None, *, gimbal: str = "thrust-force", physics_dt_s: float = 0.001,
+           integrator: str = "rk4", gravity_m_s2: float = 9.80665) -> Rocket6Model:
+    """Compile the 6-DOF vehicle with the chosen gimbal model (:data:`GIMBALS`)."""
+    vehicle = Vehicle6() if vehicle is None else vehicle
+    if gimbal not in GIMBALS:
+        raise ConfigError(f"gimbal = {gimbal!r}: must be one of {', '.join(map(repr, GIMBALS))}")
+    if integrator not in _INTEGRATORS:
+        raise ConfigError(f"integrator = {integrator!r}: must be one of {', '.join(map(repr, _INTEGRATORS))}")
+    if not (isinstance(physics_dt_s, (int, float)) and math.isfinite(physics_dt_s) and 0.0 < physics_dt_s <= 0.1):
+        raise ConfigError(f"physics_dt_s = {physics_dt_s!r}: must be within (0, 0.1] s")
+    if not (isinstance(gravity_m_s2, (int, float)) and math.isfinite(gravity_m_s2) and 0.0 <= gravity_m_s2 <= 100.0):
+        raise ConfigError(f"gravity_m_s2 = {gravity_m_s2!r}: must be within [0, 100] m/s^2")
+    spec = mujoco.MjSpec.from_file(str(asset_path("rocket6.xml")))
+    spec.option.timestep = float(physics_dt_s)
+    spec.option.integrator = _INTEGRATORS[integrator]
+    spec.option.gravity = [0.0, 0.0, -float(gravity_m_s2)]
+    physical = gimbal == "thrust-force"
+    rocket = spec.body("rocket")
+    rocket.explicitinertial = True
+    rocket.ipos = [0.0, 0.0, 0.0]
+    l_arm = vehicle.moment_arm_m
+    if physical:
+        # the body frame sits at the body's own CoM: the gimbal is that much further below it
+        z_gimbal = -l_arm - vehicle.body_cg_z_m()
+        rocket.mass = vehicle.body_mass_kg()
+        rocket.inertia = list(vehicle.body_inertia_kg_m2())
+        nozzle = spec.body("nozzle")
+        nozzle.pos = [0.0, 0.0, z_gimbal]
+        nozzle.explicitinertial = True
+        nozzle.mass = vehicle.nozzle_mass_kg
+        nozzle.ipos = [0.0, 0.0, -vehicle.nozzle_cg_below_gimbal_m]
+        nozzle.inertia = [vehicle.nozzle_inertia_transverse_kg_m2, vehicle.nozzle_inertia_transverse_kg_m2,
+                          vehicle.nozzle_inertia_roll_kg_m2]
+        spec.geom("nozzle").pos = [0.0, 0.0, -vehicle.nozzle_cg_below_gimbal_m]
+        lim = vehicle.gimbal_limit_rad
+        i_g = vehicle.nozzle_inertia_about_gimbal_kg_m2()
+        w, zeta = vehicle.servo_natural_frequency_rad_s, vehicle.servo_damping_ratio
+        for name in ("gimbal_pitch", "gimbal_yaw"):
+            spec.joint(name).range = [-lim, lim]
+            act = spec.actuator(name)
+            # position servo: torque = kp (target - angle) - kv rate, kp = I w^2, kv = 2 zeta w I
+            act.gainprm[0] = i_g * w * w
+            act.biasprm[1] = -i_g * w * w
+            act.biasprm[2] = -2.0 * zeta * w * i_g
+            act.ctrlrange = [-lim, lim]
+            act.ctrllimited = 1
+        for name in ("thrust_body", "torque_pitch", "torque_yaw"):
+            spec.delete(spec.actuator(name))
+    else:
+        z_gimbal = -l_arm
+        rocket.mass = vehicle.mass_kg
+        rocket.inertia = [vehicle.inertia_transverse_kg_m2, vehicle.inertia_transverse_kg_m2,
+                          vehicle.inertia_roll_kg_m2]
+        for name in ("thrust", "gimbal_pitch", "gimbal_yaw"):
+            spec.delete(spec.actuator(name))
+        spec.delete(spec.body("nozzle"))
+    spec.site("gimbal").pos = [0.0, 0.0, z_gimbal]
+    roll = spec.actuator("roll")
+    roll.ctrlrange = [-vehicle.roll_torque_limit_n_m, vehicle.roll_torque_limit_n_m]
+    roll.ctrllimited = 1
+    model = spec.compile()
+    m = model
+
+    def act(name: str) -> int:
+        return int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name))
+
+    jfree = int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "free"))
+    if physical:
+        joints = [int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)) for n in ("gimbal_pitch", "gimbal_yaw")]
+        gq = tuple(int(m.jnt_qposadr[j]) for j in joints)
+        gd = tuple(int(m.jnt_dofadr[j]) for j in joints)
+        nozzle_id = int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "nozzle"))
+        thrust, gimbals = act("thrust"), (act("gimbal_pitch"), act("gimbal_yaw"))
+    else:
+        gq = gd = ()
+        nozzle_id = None
+        thrust, gimbals = act("thrust_body"), (act("torque_pitch"), act("torque_yaw"))
+    return Rocket6Model(model=model, vehicle=vehicle, gimbal=gimbal,
+                        body_id=int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "rocket")),
+                        nozzle_body_id=nozzle_id, qpos_adr=int(m.jnt_qposadr[jfree]), dof_adr=int(m.jnt_dofadr[jfree]),
+                        gimbal_qpos=gq, gimbal_dof=gd, thrust_actuator=thrust, gimbal_actuators=gimbals,
+                        roll_actuator=act("roll"), gimbal_pos_m=(0.0, 0.0, float(z_gimbal)))
+
+
+def whole_vehicle_cg_m(rocket: Rocket6Model, data: mujoco.MjData) -> np.ndarray:
+    """The whole vehicle's centre of mass in the world frame (``mj_forward`` or a step first), m."""
+    return np.array(data.subtree_com[rocket.body_id])
+
+
+def attitude_euler_rad(quat_wxyz: np.ndarray) -> tuple[float, float, float]:
+    """(pitch, yaw, roll) of a body-to-world quaternion, in this package's axes: the rotation
+    ``R = R_pitch(-y) R_yaw(+x) R_roll(+z)`` applied in that order (pitch first, about the world's
+    -y; yaw about the pitched frame's x; roll about the body's long axis). For a vehicle turned in
+    the pitch plane only, pitch is the planar model's ``theta``."""
+    w, x, y, z = (float(v) for v in quat_wxyz)
+    r = np.empty((3, 3))
+    mujoco.mju_quat2Mat(r.reshape(-1), np.array([w, x, y, z]))
+    # R = Ry(-theta) Rx(psi) Rz(phi); its third column is Ry(-theta) Rx(psi) e_z
+    #   = (-sin(theta) cos(psi), -sin(psi), cos(theta) cos(psi))
+    psi = math.asin(max(-1.0, min(1.0, -r[1, 2])))
+    theta = math.atan2(-r[0, 2], r[2, 2])
+    # the second row is (Rx(psi) Rz(phi))'s: (cos(psi) sin(phi), cos(psi) cos(phi), -sin(psi))
+    phi = math.atan2(r[1, 0], r[1, 1])
+    return theta, psi, phi
