@@ -162,6 +162,7 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
         outcome = run_flight_test(
             scenario, out_dir, plots=not args.no_plots,
             recording=RecordingOptions(spawn=args.spawn, connect=args.connect), flightgear=stream,
+            progress=True if args.progress else None,
         )
     except KeyboardInterrupt:
         # Ctrl-C in the instant between creating the folder and starting the run: say so there too
@@ -674,6 +675,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-plots", action="store_true", help="skip the PNG plots")
     p.add_argument("--check", action="store_true",
                    help=f"exit {EXIT_REQUIREMENTS} when a requirement fails (for CI gates; without it a FAIL exits 0)")
+    p.add_argument("--progress", action="store_true",
+                   help="a bar of simulated time on stderr for a long flight even when stderr is not a terminal")
     p.add_argument("--spawn", action="store_true", help="open the Rerun viewer and stream the flight live")
     p.add_argument("--connect", metavar="ADDR", help="stream live to a running Rerun viewer (HOST:PORT or URL)")
     _add_flightgear_args(p)

@@ -56,6 +56,7 @@ def run_flight_test(
     on_sample: Callable[[int, float], None] | None = None,
     flightgear: Any = None,
     flown: Trace | None = None,
+    progress: bool | None = False,
 ) -> FlightTestOutcome:
     """Fly ``scenario`` and write every output into ``out_dir`` (which must exist).
 
@@ -64,6 +65,9 @@ def run_flight_test(
     :class:`~mpbft_mj.telemetry.flightgear.FlightGearStream`) paces the run to wall clock and sends
     one packet per 20 ms of simulated time. ``flown``: the trace of this scenario already flown
     (in a batch, by :func:`mpbft_mj.engine.fly_many`): it is scored and written, not flown again.
+    ``progress``: a bar of simulated time on stderr for a long flight (:data:`LONG_FLIGHT_STEPS`)
+    and for a FlightGear stream: ``None`` on a terminal only, ``True`` always, ``False`` never
+    (the default for callers that show their own progress); a stream's bar follows ``None`` when False.
 
     Order, so that no result is lost and none is half written: everything that can refuse the
     scenario (model build, devices) runs before any file is touched; then the flight; then the
@@ -73,18 +77,22 @@ def run_flight_test(
     ``complete: false`` and why), and the exception is returned in ``error`` (not raised).
     """
     try:
-        flight, rec, paths = _prepare(scenario, out_dir, recording, on_sample, flightgear)
+        flight, rec, paths, bars = _prepare(scenario, out_dir, recording, on_sample, flightgear, progress)
     except KeyboardInterrupt as exc:  # before the flight began: say so, in the folder asked for
         empty, paths = interrupted_before_flight(scenario, out_dir)
         return FlightTestOutcome(empty, None, paths, exc)
 
     try:
-        if flown is None:
-            trace = flight.run()
-        elif not flown.complete:
-            raise diverged(flown)
-        else:
-            trace = flown
+        try:
+            if flown is None:
+                trace = flight.run()
+            elif not flown.complete:
+                raise diverged(flown)
+            else:
+                trace = flown
+        finally:
+            for close in bars:  # a flight that ends early (a landing settled) ends its bar too
+                close()
     except (SimulationDiverged, KeyboardInterrupt) as exc:
         trace = getattr(exc, "trace", None)
         if trace is None:  # interrupted while the run was being set up: no sample yet
@@ -167,15 +175,20 @@ def _write_result(result: Any, out_dir: Path, plots: bool) -> dict[str, Path]:
     return paths
 
 
-def _stream_progress(stream: Any, scenario: Scenario) -> Callable[[int, float], None]:
-    """On a terminal: where the flight streams, at what pace, that Ctrl-C stops it (the results
-    are kept), and a bar of simulated time; silent otherwise."""
+#: a flight of at least this many physics steps shows a progress bar on a terminal (about a
+#: second of flying here; the default 20 s pitch step has 20 000)
+LONG_FLIGHT_STEPS = 40_000
+
+
+def _stream_progress(stream: Any, scenario: Scenario, *, on: bool | None = None) -> Callable[[int, float], None]:
+    """On a terminal (or when ``on``): a bar of simulated time; with a FlightGear ``stream``, first
+    where the flight streams, at what pace, and that Ctrl-C stops it (the results are kept)."""
     import sys
 
     from tqdm import tqdm
 
-    on = sys.stderr.isatty()
-    if on:
+    on = sys.stderr.isatty() if on is None else on
+    if on and stream is not None:
         pace = getattr(getattr(stream, "pacer", None), "factor", None)
         print(f"streaming to FlightGear at {stream.host}:{stream.port}, "
               + (f"{pace:g}x real time" if pace else "unpaced") + "; Ctrl-C stops the flight (the results so far are kept)",
@@ -190,12 +203,15 @@ def _stream_progress(stream: Any, scenario: Scenario) -> Callable[[int, float], 
         if k >= scenario.sim.n_samples - 2:
             bar.close()
 
+    hook.close = bar.close  # type: ignore[attr-defined]
     return hook
 
 
 def _prepare(scenario: Scenario, out_dir: Path, recording: RecordingOptions,
-             on_sample: Callable[[int, float], None] | None, flightgear: Any) -> tuple[Flight, Any, dict[str, Path]]:
-    """The flight and its sinks, built before anything is written (a refused scenario stops here)."""
+             on_sample: Callable[[int, float], None] | None, flightgear: Any,
+             progress: bool | None = None) -> tuple[Flight, Any, dict[str, Path], list[Callable[[], None]]]:
+    """The flight and its sinks, built before anything is written (a refused scenario stops here),
+    and the closers of its progress bars."""
     rocket = build(scenario)
     flight = Flight(scenario, rocket=rocket)  # validates the devices before anything is written
     rec = None
@@ -212,7 +228,10 @@ def _prepare(scenario: Scenario, out_dir: Path, recording: RecordingOptions,
         from .telemetry.flightgear import stream_live
 
         hooks.append(stream_live(flightgear, flight))
-        hooks.append(_stream_progress(flightgear, scenario))
+        hooks.append(_stream_progress(flightgear, scenario, on=None if progress is False else progress))
+    elif progress is not False and scenario.sim.n_samples * scenario.sim.substeps >= LONG_FLIGHT_STEPS:
+        hooks.append(_stream_progress(None, scenario, on=progress))  # a long flight: its simulated time
+    bars = [h.close for h in hooks if hasattr(h, "close")]
     if rec is not None and (recording.spawn or recording.connect):
         every = max(1, int(round(recording.live_every_s / scenario.sim.control_period_s)))
 
@@ -227,4 +246,4 @@ def _prepare(scenario: Scenario, out_dir: Path, recording: RecordingOptions,
                 hook(k, t)
 
         flight.on_sample = all_hooks
-    return flight, rec, paths
+    return flight, rec, paths, bars

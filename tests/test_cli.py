@@ -169,3 +169,17 @@ def test_the_readme_commands_table_lists_every_option():
         missing = [o for a in parser._actions for o in a.option_strings if o.startswith("--") and o != "--help"
                    and o not in text]
         assert not missing, f"mpbft {name}: {missing} not in the README's commands table"
+
+
+def test_a_long_flight_shows_its_simulated_time_when_asked(tmp_path, capsys):
+    # A bar of simulated time on stderr for a flight of LONG_FLIGHT_STEPS or more (on a terminal
+    # by itself; --progress asks for it anywhere); stdout keeps the report alone.
+    from mpbft_mj.runner import LONG_FLIGHT_STEPS
+
+    duration = LONG_FLIGHT_STEPS / 1000.0  # the default 1 kHz physics
+    assert main(["flight-test", "--duration", f"{duration:g}", "--no-plots", "--progress",
+                 "--out", str(tmp_path / "a")]) == 0
+    out, err = capsys.readouterr()
+    assert "sim s" in err and "sim s" not in out
+    assert main(["flight-test", "--duration", f"{duration:g}", "--no-plots", "--out", str(tmp_path / "b")]) == 0
+    assert "sim s" not in capsys.readouterr().err  # not a terminal, not asked: quiet

@@ -217,3 +217,30 @@ def test_campaign_rows_take_their_poles_from_the_loop_with_the_servo(tmp_path):
     with_servo = linear.closed_loop(camp.sample_scenario(0)[1]).poles()
     assert row["linear_slowest_pole_real"] == pytest.approx(float(np.max(with_servo.real)), rel=1e-9)
     assert row["linear_stable"] == bool(np.all(with_servo.real < 0))
+
+
+def test_a_batch_reports_its_progress_and_its_rows_do_not_change(short_campaign):
+    camp = mc.load_campaign(short_campaign, runs=6, seed=2)
+    seeds = camp.seeds()
+    quiet = mc.run_batch(camp.to_json(), list(range(6)), seeds)
+    told: list[int] = []
+    loud = mc.run_batch(camp.to_json(), list(range(6)), seeds, progress=told.append)
+    assert json.dumps(quiet, sort_keys=True) == json.dumps(loud, sort_keys=True)
+    assert len(told) > 1 and sum(told) == 6 * camp.base.sim.n_samples  # every sample of every flight
+
+
+@pytest.mark.parametrize("workers", [1, 2])
+def test_a_campaign_on_a_terminal_shows_progress_within_its_batches(short_campaign, tmp_path, capsys, monkeypatch,
+                                                                     workers):
+    # On a terminal the bar follows the flights inside each batch (the workers report over a
+    # queue); the table is the one flown without it, byte for byte.
+    camp = mc.load_campaign(short_campaign, runs=6, seed=2, batch_size=3)
+    (tmp_path / "a").mkdir()
+    (tmp_path / "b").mkdir()
+    quiet = mc.run_campaign(camp, tmp_path / "a", workers=workers, progress=False).read_bytes()
+    capsys.readouterr()
+    monkeypatch.setattr(type(__import__("sys").stderr), "isatty", lambda self: True, raising=False)
+    loud = mc.run_campaign(camp, tmp_path / "b", workers=workers, progress=True).read_bytes()
+    err = capsys.readouterr().err
+    assert quiet == loud
+    assert "Monte Carlo" in err and "6/6 flights" in err

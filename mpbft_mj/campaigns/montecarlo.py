@@ -10,12 +10,13 @@ assembled sorted by sample, so an interrupted-and-resumed campaign gives the sam
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import math
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any, Iterable, Mapping, Sequence
+from typing import Any, Callable, Iterable, Mapping, Sequence
 
 import numpy as np
 
@@ -294,11 +295,27 @@ def _claim_address(queue) -> None:
     _WORKER_SIL_ADDRESS = queue.get()
 
 
-def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequence[np.random.SeedSequence]) -> list[dict[str, Any]]:
+class _Report:
+    """Where a batch reports its progress: ``target(batch, vehicle_samples)`` in this process, or
+    ``target.put((batch, vehicle_samples))`` on a queue from a worker process (picklable)."""
+
+    def __init__(self, target: Any, batch: int) -> None:
+        self.target, self.batch = target, batch
+
+    def __call__(self, vehicle_samples: int) -> None:
+        if callable(self.target):
+            self.target(self.batch, vehicle_samples)
+        else:
+            self.target.put((self.batch, vehicle_samples))
+
+
+def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequence[np.random.SeedSequence],
+              progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
     """Fly samples ``indices`` (their seeds given) and return one row each. Never raises for a
     sample: invalid inputs, divergence and exceptions become rows with a status and an error;
     only a silent external flight computer (:class:`~mpbft_mj.errors.LinkError`) stops the batch,
-    since every later sample would wait for the same link. A pitch-step row also carries
+    since every later sample would wait for the same link. ``progress(n)`` is told of every ``n``
+    vehicle-samples flown (:func:`mpbft_mj.engine.fly_many`); it changes nothing in the rows. A pitch-step row also carries
     ``_theta_deg``, its pitch history decimated for the envelope plot (keys starting with ``_``
     are not table columns)."""
     from ..engine import batch_key, fly_many
@@ -323,7 +340,8 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
     flyable.sort(key=lambda item: (repr(batch_key(item[1])), item[0]))
     try:
         channels = PITCH_STEP_CHANNELS if all(sc.mode == "pitch-step" for _, sc in flyable) else SCORED_CHANNELS
-        traces = fly_many([sc for _, sc in flyable], batch_size=max(len(flyable), 1), channels=channels)
+        traces = fly_many([sc for _, sc in flyable], batch_size=max(len(flyable), 1), channels=channels,
+                          progress=progress)
     except LinkError:
         raise
     except Exception:  # noqa: BLE001 - isolate the culprit: fly this batch one by one
@@ -571,12 +589,24 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
     import sys
 
     bar = tqdm(total=campaign.runs, initial=sum(len(batches[b]) for b in done), unit="flight",
-               desc="Monte Carlo", disable=not progress or not sys.stderr.isatty(), leave=True)
+               desc="Monte Carlo", disable=not progress or not sys.stderr.isatty(), leave=True,
+               bar_format="{l_bar}{bar}| {n:.0f}/{total} flights [{elapsed}<{remaining}]")
+    # Within a batch the bar follows the flights' simulated time (a batch of 100 landings takes
+    # about a minute): the workers report vehicle-samples flown, counted here as fractions of a
+    # flight; a finished batch is then credited exactly.
+    per_flight = max(1, campaign.base.sim.n_samples)
+    credited: dict[int, float] = {}
+
+    def advance(b: int, vehicle_samples: int) -> None:
+        step = min(vehicle_samples / per_flight, len(batches[b]) - credited.get(b, 0.0))
+        if step > 0.0:
+            credited[b] = credited.get(b, 0.0) + step
+            bar.update(step)
 
     def store(b: int, rows: list[dict[str, Any]]) -> None:
         write_table(rows_to_table(campaign, rows), out_dir / "parts" / _PART.format(b))
         _store_envelope(rows, out_dir / "parts" / _ENVELOPE.format(b))
-        bar.update(len(rows))
+        bar.update(len(rows) - credited.pop(b, 0.0))
 
     args = [(cj, list(batches[b]), [seeds[i] for i in batches[b]]) for b in todo]
     try:
@@ -593,7 +623,7 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
             _WORKER_SIL_ADDRESS = addresses[0] if addresses else None
             try:
                 for b, a in zip(todo, args):
-                    store(b, run_batch(*a))
+                    store(b, run_batch(*a) if bar.disable else run_batch(*a, progress=_Report(advance, b)))
             finally:
                 _WORKER_SIL_ADDRESS = None
         else:
@@ -607,11 +637,25 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
                 for a in addresses:
                     queue.put(a)
                 extra = {"initializer": _claim_address, "initargs": (queue,)}
-            with ProcessPoolExecutor(max_workers=workers, mp_context=ctx, **extra) as pool:
-                futures = {pool.submit(run_batch, *a): b for b, a in zip(todo, args)}
+            manager = None if bar.disable else ctx.Manager()
+            reports = None if manager is None else manager.Queue()  # (batch, vehicle-samples) from the workers
+            with manager if manager is not None else contextlib.nullcontext(), ProcessPoolExecutor(max_workers=workers, mp_context=ctx, **extra) as pool:
+                futures = {(pool.submit(run_batch, *a) if reports is None else
+                            pool.submit(run_batch, *a, progress=_Report(reports, b))): b for b, a in zip(todo, args)}
                 try:
-                    for fut in done_first(futures):
-                        store(futures[fut], fut.result())
+                    if reports is None:
+                        for fut in done_first(futures):
+                            store(futures[fut], fut.result())
+                    else:
+                        from concurrent.futures import FIRST_COMPLETED, wait
+
+                        pending = set(futures)
+                        while pending:
+                            finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
+                            while not reports.empty():
+                                advance(*reports.get_nowait())
+                            for fut in finished:
+                                store(futures[fut], fut.result())
                 except BaseException:
                     pool.shutdown(wait=True, cancel_futures=True)
                     raise
