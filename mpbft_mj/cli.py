@@ -606,9 +606,7 @@ def cmd_linear(args: argparse.Namespace) -> int:
             m = linear.margins(scenario)
             desc["margins"] = {"gain_margin_db": m.gain_margin_db, "phase_margin_deg": m.phase_margin_deg,
                                "gain_crossover_rad_s": m.gain_crossover_rad_s}
-        if args.json:
-            print(json.dumps(desc, indent=2))
-        else:
+        if not args.json:
             print(f"{desc['controller']}\nclosed-loop poles: " + ", ".join(f"{z.real:.4g}{z.imag:+.4g}j" for z in poles.poles)
                   + f" ({'stable' if poles.stable else 'UNSTABLE'}; from the exact sampled-data loop as ln(z)/T when "
                   "the controller is discrete)")
@@ -620,7 +618,16 @@ def cmd_linear(args: argparse.Namespace) -> int:
                       f"{mm['gain_crossover_rad_s']:.4g} rad/s")
     else:
         desc = describe(scenario)
-        print(json.dumps(desc, indent=2) if args.json else format_description(desc))
+        if not args.json:
+            print(format_description(desc))
+    from . import describing
+
+    if describing.applies(scenario):  # what the actuator's limits can sustain (harmonic balance)
+        desc["describing_function"] = describing.to_json(scenario)
+        if not args.json:
+            print(describing.summary(scenario))
+    if args.json:
+        print(json.dumps(desc, indent=2))
     if args.plots:
         from .files import prepare_out_dir
         from .linear_plots import write_linear_plots

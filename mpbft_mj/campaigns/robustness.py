@@ -301,6 +301,11 @@ def _linear_label(r: CaseResult) -> str:
         swing = float(np.ptp(tr.theta_deg[tail])) if tail.any() else 0.0
         if r.result.metrics.settling_time_s is None and swing > abs(s.command.step_deg or 1.0):
             text += f"; flown: still swinging {swing:.3g} deg peak to peak at the end"
+    from .. import describing
+
+    if describing.applies(r.case.scenario):  # what the actuator's limits can sustain
+        cycles = [c for c in describing.limit_cycles(r.case.scenario) if c.stable]
+        text += "; describing function: " + ("; ".join(c.brief() for c in cycles) if cycles else "no limit cycle")
     return text
 
 
@@ -315,6 +320,10 @@ def to_json(results: list[CaseResult]) -> dict[str, Any]:
         }
         if r.result is not None:
             entry["metrics"] = r.result.to_json()
+        from .. import describing
+
+        if describing.applies(r.case.scenario):
+            entry["describing_function"] = describing.to_json(r.case.scenario)
         if r.disturbance is not None:
             entry["disturbance"] = r.disturbance
             entry["recovered"] = r.disturbance["recovery_time_s"] is not None
