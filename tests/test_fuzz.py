@@ -271,7 +271,7 @@ FLAGS = {
     "flight-test": ["--duration", "--kp", "--ki", "--kd", "--integrator", "--scenario", "--config", "--out",
                     "--flightgear", "--realtime-factor", "--connect"],
     "monte-carlo": ["--runs", "--seed", "--batch-size", "--workers", "--rerun-sample", "--config", "--out",
-                    "--scheduler"],
+                    "--scheduler", "--sil", "--sil-timeout", "--sil-client"],
     "linear": ["--kp", "--ki", "--kd", "--scenario", "--config"],
     "replay": ["--csv"],
     "flightgear-command": ["--port", "--telnet-port", "--scenario", "--time-of-day"],
