@@ -304,6 +304,8 @@ def cmd_robustness(args: argparse.Namespace) -> int:
                 rb.write_outputs(results, out_dir, extra={"complete": False, "stop_reason": "KeyboardInterrupt"})
             print(f"mpbft: interrupted; the cases flown are in {out_dir}/", file=sys.stderr)
             return EXIT_INTERRUPTED
+        except LinkError as exc:
+            return _set_stopped_by_link(exc, results, out_dir)
         with deferred_interrupt():
             rb.write_outputs(results, out_dir, extra={"complete": True})
         if args.json:
@@ -335,7 +337,10 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     sweeps: list[st.SweepResult] = []
     paths = None
     try:
-        rb.run_cases(cases, out_dir, recordings=not args.no_recordings, into=results)
+        try:
+            rb.run_cases(cases, out_dir, recordings=not args.no_recordings, into=results)
+        except LinkError as exc:
+            return _set_stopped_by_link(exc, results, out_dir)
         if fidelity:
             calm = st.verdicts(base)
             extra["fidelity_cases"] = rb.fidelity_verdicts(results, calm, {c.name for c in fidelity})
@@ -380,6 +385,20 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     if failed:
         return EXIT_REQUIREMENTS
     return EXIT_OK
+
+
+def _set_stopped_by_link(exc: LinkError, results: list, out_dir: Path) -> int:
+    """A robustness set whose external flight computer went silent: what was flown is written
+    (``complete: false``, the reason), one line says so, exit 1."""
+    from .campaigns import robustness as rb
+    from .files import deferred_interrupt
+
+    with deferred_interrupt():
+        rb.write_outputs(results, out_dir, extra={"complete": False, "stop_reason": f"LinkError: {exc}"})
+    done = sum(r.result is not None for r in results)
+    print(f"mpbft: the set stopped: {exc} (start the flight computer with --serve before the set); {done} case(s) "
+          f"flown before it are in {out_dir}/", file=sys.stderr)
+    return EXIT_FAILED
 
 
 def cmd_monte_carlo(args: argparse.Namespace) -> int:

@@ -35,7 +35,7 @@ import mujoco
 import numpy as np
 
 from . import atmosphere
-from .errors import ConfigError, SimulationDiverged
+from .errors import ConfigError, LinkError, SimulationDiverged
 from .gnc import FlightComputer, Measurement
 from .lanes import backend, item, lane
 from .model import RocketModel, build_many
@@ -1015,7 +1015,8 @@ def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
     """Fly ``scenarios`` in batches of up to ``batch_size`` per model (consecutive scenarios that
     share the simulation options); one trace each, in order, whatever the batching (a vehicle's
     trace does not depend on its batch). A scenario flown by an external flight computer flies
-    alone, in its turn (its link serves one vehicle). ``progress(n)`` is told of every ``n``
+    alone, in its turn (its link serves one vehicle); a :class:`~mpbft_mj.errors.LinkError` (no
+    hello, or no reply in time) stops the list there, the traces so far attached as ``traces``. ``progress(n)`` is told of every ``n``
     vehicle-samples flown (for a progress bar; the total is the sum of the scenarios' ``n_samples``)."""
     out: list[Trace] = []
     i = 0
@@ -1029,6 +1030,9 @@ def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
                 j += 1
             if scenarios[i].controller.type == "external":  # one flight computer per link: alone, in turn
                 out.append(_fly_alone(scenarios[i]))
+                if (out[-1].stop_reason or "").startswith("LinkError: "):
+                    # a silent flight computer: every later flight would wait for the same link
+                    raise LinkError(out[-1].stop_reason.removeprefix("LinkError: "))
                 if progress is not None:
                     progress(scenarios[i].sim.n_samples)
                 i += 1

@@ -82,6 +82,8 @@ def run_flight_test(
         empty, paths = interrupted_before_flight(scenario, out_dir)
         return FlightTestOutcome(empty, None, paths, exc)
 
+    if flown is not None:  # not flown here: an external flight computer's link is not needed
+        flight.computer.close()
     try:
         try:
             if flown is None:

@@ -430,3 +430,29 @@ def test_bad_campaign_sil_flags_are_one_line_errors(extra, config, message, tmp_
     assert main(args + extra) == 2
     err = capsys.readouterr().err
     assert message in err and len(err.strip().splitlines()) == 1, err
+
+
+def test_a_flight_computer_that_goes_silent_stops_a_robustness_set_and_keeps_the_cases_before(tmp_path, capsys):
+    # The client flies one flight and exits (no --serve): the first case is flown and scored as
+    # usual, the second finds no flight computer and stops the set there (exit 1, one line), the
+    # rest are not flown (each would wait for the same silent link); robustness.json says so.
+    import json
+
+    port = _free_ports(1)
+    f = tmp_path / "set.toml"
+    f.write_text(f'[controller]\ntype = "external"\nsil_address = "127.0.0.1:{port}"\nsil_timeout_s = 0.5\n'
+                 '[simulation]\nduration_s = 7.0\n')
+    proc = subprocess.Popen([*PY_CLIENT, f"127.0.0.1:{port}"])
+    try:
+        code = main(["robustness", "--config", str(f), "--set", "paper", "--no-recordings", "--out", str(tmp_path / "o")])
+    finally:
+        proc.kill()
+        proc.wait()
+    err = capsys.readouterr().err
+    assert code == 1 and len(err.strip().splitlines()) == 1 and "no flight computer said hello" in err, err
+    data = json.loads((tmp_path / "o" / "robustness.json").read_text())
+    assert data["complete"] is False and data["stop_reason"].startswith("LinkError: ")
+    first, second = data["cases"][:2]
+    assert first["error"] is None and "metrics" in first  # flown before the link went silent
+    assert second["error"].startswith("LinkError: ")
+    assert len(data["cases"]) == 2

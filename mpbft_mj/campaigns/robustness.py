@@ -26,7 +26,7 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import linear
-from ..errors import ConfigError
+from ..errors import ConfigError, LinkError
 from ..files import save_figure
 from ..flighttest import FlightTestResult, write_json
 from ..metrics import time_into_band
@@ -206,7 +206,9 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
     """Fly every case into ``out_dir/<case>/`` and score it. Results are appended to ``into`` (a
     new list by default) as each case ends, so a caller that catches ``KeyboardInterrupt`` still
     holds the cases done; Ctrl-C stops the whole set (every case keeps its partial results and is
-    listed as stopped), it is then raised again. ``progress``: a bar on stderr (default: when
+    listed as stopped), it is then raised again. A silent external flight computer
+    (:class:`~mpbft_mj.errors.LinkError`) stops the set at its case: the cases flown before it are
+    scored and written as usual, that one as stopped, the rest not flown; then it is raised. ``progress``: a bar on stderr (default: when
     stderr is a terminal)."""
     from ..engine import fly_many
     from ..files import prepare_out_dir
@@ -238,10 +240,14 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
             results.append(CaseResult(case, None, _poles(case.scenario), None, error="KeyboardInterrupt",
                                       paths=outcome.paths, partial=trace))
         raise
+    except LinkError as exc:  # an external flight computer went silent: the cases before it stand
+        traces, silent = list(getattr(exc, "traces", [])), exc
+    else:
+        silent = None
     finally:
         bar.close()
-    calm = {i: traces[len(cases) + j] for j, i in enumerate(calm_of)}
-    for i, case in enumerate(cases):
+    calm = {i: traces[len(cases) + j] for j, i in enumerate(calm_of) if len(cases) + j < len(traces)}
+    for i, case in enumerate(cases[:len(traces)]):
         folder = prepare_out_dir(out_dir / case.slug, overwrite=True)  # the set's own folder, refused or not above
         poles = _poles(case.scenario)
         outcome = run_flight_test(case.scenario, folder, plots=False, recording=RecordingOptions(enabled=recordings),
@@ -255,11 +261,13 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
             continue
         dist = None
         if case.scenario.disturbances:
-            if not calm[i].complete:  # the calm twin itself stopped: no recovery to score against
+            if i not in calm or not calm[i].complete:  # the calm twin stopped or was not flown: nothing to score against
                 results.append(CaseResult(case, outcome.result, poles, None, paths=outcome.paths))
                 continue
             dist = disturbance_scores(outcome.result, calm[i].theta_rad)
         results.append(CaseResult(case, outcome.result, poles, dist, paths=outcome.paths))
+    if silent is not None:
+        raise silent
     return results
 
 
