@@ -11,7 +11,7 @@
     pitched frame). Position servos drive the hinges to the delivered gimbal angles. The thrust is
     a force along the nozzle's axis at the gimbal point (the "thrust" site's z), so the control
     moment, the side force and the nozzle's reaction on the body (tail-wags-dog) all come from
-    MuJoCo's geometry.
+    MuJoCo's geometry. The gimbal's travel is the servos' (their targets are clamped to it).
   * "ideal-torque" (the paper's model): no nozzle body; the thrust acts along the body axis at the
     gimbal point and the gimbal is a pure torque about the pitch and yaw axes (k_delta per rad).
 
@@ -37,8 +37,8 @@
       <geom name="body" type="cylinder" size="1 1" rgba="0.92 0.92 0.94 1"/>
       <body name="nozzle" pos="0 0 -1">
         <inertial pos="0 0 -0.5" mass="1" diaginertia="1 1 1"/>
-        <joint name="gimbal_pitch" type="hinge" axis="0 1 0" range="-0.1 0.1"/>
-        <joint name="gimbal_yaw" type="hinge" axis="-1 0 0" range="-0.1 0.1"/>
+        <joint name="gimbal_pitch" type="hinge" axis="0 1 0"/>
+        <joint name="gimbal_yaw" type="hinge" axis="-1 0 0"/>
         <site name="thrust" pos="0 0 0" size="0.05"/>
         <geom name="nozzle" type="cylinder" size="0.3 0.5" pos="0 0 -0.5" rgba="0.35 0.33 0.32 1"/>
       </body>

@@ -141,6 +141,28 @@ def bench_sil(scenario: Scenario) -> dict[str, Any]:
     return out
 
 
+def bench_six_dof(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
+    """One flight of ``scenario`` as the planar vehicle and as the 6-DOF vehicle with each gimbal
+    model, in one run (the best of ``repeats`` each): wall times and their ratios to the planar."""
+    planar = scenario.replace(sim=dataclasses.replace(scenario.sim, dof=2, gimbal="ideal-torque"))
+    out: dict[str, Any] = {"simulated_s": scenario.sim.duration_s}
+    for key, s in (("planar_s", planar),
+                   ("ideal_torque_s", planar.with_values({"simulation.dof": 6})),
+                   ("thrust_force_s", planar.with_values({"simulation.dof": 6, "simulation.gimbal": "thrust-force"}))):
+        out[key] = min(Flight(s).run().wall_time_s for _ in range(repeats))
+    for key in ("ideal_torque_s", "thrust_force_s"):
+        out[key.replace("_s", "_to_planar")] = out[key] / out["planar_s"]
+    return out
+
+
+def _format_six_dof(r: dict[str, Any] | None) -> str:
+    if not r:
+        return ""
+    return (f"6-DOF vehicle, one {r['simulated_s']:g} s flight: planar {r['planar_s']:.3f} s; ideal torque "
+            f"{r['ideal_torque_s']:.3f} s = {r['ideal_torque_to_planar']:.2f}x; thrust-force gimbal "
+            f"{r['thrust_force_s']:.3f} s = {r['thrust_force_to_planar']:.2f}x the planar\n")
+
+
 def _format_sil(r: dict[str, Any] | None) -> str:
     if not r:
         return ""
@@ -317,6 +339,7 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
         results["cases"].append(bench_flight(euler, repeats=repeats))
     results["flight_test"] = bench_flight_test(scenario)
     results["sil"] = bench_sil(scenario)
+    results["six_dof"] = bench_six_dof(scenario, repeats=repeats) if not _six_dof_unsupported(scenario) else None
     results["recording"] = bench_recording(scenario, repeats=repeats)
     results["flightgear"] = bench_flightgear(scenario, timing_s=flightgear_timing_s)
     if campaign_runs > 0:
@@ -337,8 +360,15 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
         "campaign_1000_flights_s_max": 13.0,
         "campaign_wind_devices_to_ideal_max": 3.0,
         "campaign_1000_landings_s_max": 120.0,
+        "six_dof_flight_to_planar_max": 2.0,
     }
     return results
+
+
+def _six_dof_unsupported(scenario: Scenario) -> list[str]:
+    from .engine6 import unsupported
+
+    return unsupported(scenario)
 
 
 def format_bench(results: dict[str, Any]) -> str:
@@ -361,7 +391,8 @@ def format_bench(results: dict[str, Any]) -> str:
     r = results["recording"]
     return (
         f"start-up (imports): {results['startup_import_s']:.2f} s, not included below\n{table}\n"
-        + _format_flight_test(results.get("flight_test")) + _format_sil(results.get("sil")) +
+        + _format_flight_test(results.get("flight_test")) + _format_sil(results.get("sil"))
+        + _format_six_dof(results.get("six_dof")) +
         f"Rerun recording: {r['recording_write_s'] * 1e3:.0f} ms to write ({r['rrd_bytes'] / 1e6:.1f} MB) "
         f"= {r['recording_to_flight_ratio']:.1%} of that flight's {r['flight_wall_s']:.3f} s simulation\n"
         + _format_fg(results["flightgear"]) + "".join(_format_campaign(c) for c in results.get("campaigns", [])) +
@@ -373,7 +404,8 @@ def format_bench(results: dict[str, Any]) -> str:
         f"< {t['flightgear_jitter_std_ms_max']:g} ms; 1000 ideal campaign flights < {t['campaign_1000_flights_s_max']:g} s, "
         f"with wind and devices < {t['campaign_wind_devices_to_ideal_max']:g}x that, 1000 landings < "
         f"{t['campaign_1000_landings_s_max']:g} s; a lockstep flight with the C client <= "
-        f"{t['sil_c_client_to_in_process_max']:g}x the in-process flight"
+        f"{t['sil_c_client_to_in_process_max']:g}x the in-process flight; a 6-DOF flight <= "
+        f"{t['six_dof_flight_to_planar_max']:g}x the planar one"
     )
 
 

@@ -44,7 +44,8 @@ from .trace import NAMES, Trace, from_columns
 from .wind import Wind, normal_force_moment_n_m
 
 #: simulation options every vehicle of one model shares
-SHARED_SIM = ("duration_s", "physics_dt_s", "control_period_s", "integrator", "linearized", "gravity_m_s2", "drag")
+SHARED_SIM = ("duration_s", "physics_dt_s", "control_period_s", "integrator", "linearized", "gravity_m_s2", "drag",
+              "dof", "gimbal")
 
 
 #: where a stopped vehicle waits for the rest of its batch, m (clear of the ground, inside the
@@ -126,13 +127,7 @@ class Engine:
                 raise ConfigError(f"vehicles flown in one model must share simulation.{', simulation.'.join(bad)}")
         self.scenarios = scenarios
         self.n = len(scenarios)
-        # Several vehicles fly in a model without the parts only drawing needs, and pitch steps
-        # (flown clear of the ground) without the feet too; should a vehicle come within reach of
-        # the ground, the batch is flown again with them (the flight up to there is the same).
-        feet = len(scenarios) == 1 or any(s.mode != "pitch-step" for s in scenarios)
-        self.rockets = list(rockets) if rockets is not None else build_many(
-            scenarios, visual=len(scenarios) == 1, contact=feet)
-        self._contact_geoms = feet or rockets is not None
+        self.rockets, self._contact_geoms = self._build(scenarios, rockets)
         if len(self.rockets) != self.n:
             raise ConfigError(f"{len(self.rockets)} compiled vehicles for {self.n} scenarios")
         self.model = self.rockets[0].model
@@ -159,6 +154,24 @@ class Engine:
         self.events: list[dict] = [{} for _ in scenarios]
         self.stop_reason: list[str | None] = [None] * self.n
 
+    def __new__(cls, scenarios: Any = (), *args: Any, **kwargs: Any) -> "Engine":
+        # A 6-DOF scenario flies the same loop with the 6-DOF plant's laws (mpbft_mj.engine6).
+        first = scenarios if isinstance(scenarios, Scenario) else next(iter(scenarios), None)
+        if cls in (Engine, Flight) and first is not None and first.sim.dof == 6:
+            from .engine6 import SIX_DOF
+
+            cls = SIX_DOF[cls]
+        return super().__new__(cls)
+
+    def _build(self, scenarios: list[Scenario], rockets: Sequence[RocketModel] | None) -> tuple[list, bool]:
+        """The compiled vehicles and whether their contact geoms are in the model. Several vehicles
+        fly in a model without the parts only drawing needs, and pitch steps (flown clear of the
+        ground) without the feet too; should a vehicle come within reach of the ground, the batch
+        is flown again with them (the flight up to there is the same)."""
+        feet = len(scenarios) == 1 or any(s.mode != "pitch-step" for s in scenarios)
+        built = list(rockets) if rockets is not None else build_many(scenarios, visual=len(scenarios) == 1, contact=feet)
+        return built, feet or rockets is not None
+
     # -- the vehicles' indices as lanes ----------------------------------------------------------
 
     def _index(self, attr: str) -> Any:
@@ -168,15 +181,19 @@ class Engine:
     def _vehicle_lane(self, f: Callable[[Scenario], Any], dtype: type = float) -> Any:
         return lane([f(s) for s in self.scenarios], dtype)
 
-    def _initialise(self) -> None:
+    def _initial_state(self) -> None:
+        """Each vehicle's initial state and thrust in the reset MjData."""
         d = self.data
-        mujoco.mj_resetData(self.model, d)
         for r, s in zip(self.rockets, self.scenarios):
             d.qpos[r.altitude_qpos] = s.initial.altitude_m
             d.qvel[r.altitude_dof] = s.initial.vertical_speed_m_s
             d.qpos[r.pitch_qpos] = math.radians(s.initial.pitch_deg)
             d.qvel[r.pitch_dof] = math.radians(s.initial.pitch_rate_deg_s)
             d.ctrl[r.thrust_actuator] = s.vehicle.thrust_n
+
+    def _initialise(self) -> None:
+        mujoco.mj_resetData(self.model, self.data)
+        self._initial_state()
         self._quat_due: list[int | None] = [None]  # the sample whose quaternion is still to be taken
         self.computer.reset()
         if self.wind is not None:

@@ -101,6 +101,10 @@ def cross_check(trace: Trace) -> tuple[CrossCheck, linear.LinearResponse | None]
     if not linear.has_linear_loop(s):
         why = (f"controller.type = {kind!r}: a nonlinear or external controller has no linear closed-loop model, "
                "so there is no closed-loop cross-check")
+        if s.sim.dof == 6 and s.sim.gimbal != "ideal-torque" and kind in ("pid", "statespace"):
+            why = (f"simulation.gimbal = {s.sim.gimbal!r}: the physical nozzle (thrust along it, its servo and its "
+                   "reaction on the body, no restoring moment) is not the paper's linear plant, so there is no "
+                   "closed-loop cross-check")
         return CrossCheck(None, None, s.sim.linearized, len(trace), linear_model_gaps(s), kind, why), None
     disc = linear.response(s, sampled_data=True, t_s=trace.t_s)
     err_d = float(np.max(np.abs(np.degrees(trace.theta_rad - disc.theta_rad))))
@@ -296,7 +300,9 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
     table = tabulate(requirements_table(result), headers=head, tablefmt=fmt)
     p = result.poles
     if p is None:
-        linear_line = "linear model: none for this controller (no poles, no closed-loop cross-check)"
+        linear_line = ("linear model: none for the physical gimbal (no poles, no closed-loop cross-check)"
+                       if s.sim.dof == 6 and s.sim.gimbal != "ideal-torque" else
+                       "linear model: none for this controller (no poles, no closed-loop cross-check)")
     else:
         linear_line = (f"linear model: dominant pole {p.dominant_pole.real:.4g}{p.dominant_pole.imag:+.4g}j "
                        f"(zeta {p.dominant_damping_ratio:.3g}, wn {p.dominant_natural_frequency_rad_s:.4g} rad/s); "
@@ -314,7 +320,8 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
         + (f"command profile of {len(s.command.profile)} points ({s.command.interpolation}), " if s.command.profile else
            f"{s.command.step_deg:g} deg step at t={s.command.step_time_s:g} s, ") + f"{s.sim.duration_s:g} s, "
         f"physics {1.0 / s.sim.physics_dt_s:g} Hz {s.sim.integrator}, control {1.0 / s.sim.control_period_s:g} Hz"
-        + (", linearized" if s.sim.linearized else ""),
+        + (", linearized" if s.sim.linearized else "")
+        + (f", 6-DOF ({s.sim.gimbal} gimbal)" if s.sim.dof == 6 else ""),
         "",
         table,
         "",

@@ -114,6 +114,15 @@ class FlightComputer:
         self.xp = backend(n)
         period = scenarios[0].sim.control_period_s
         self.pid = PID([s.controller for s in scenarios] if n > 1 else scenarios[0].controller)
+        #: 6-DOF: the yaw loop (the pitch gains: an axisymmetric vehicle) and the roll loop (its own
+        #: gains, to a torque, clamped at the roll actuator's limit with the PID's anti-windup)
+        self.six = scenarios[0].sim.dof == 6
+        if self.six:
+            configs = [s.controller for s in scenarios]
+            rolls = [replace(c, kp=c.roll_kp, ki=c.roll_ki, kd=c.roll_kd, output_limit_rad=s.vehicle.roll_torque_limit_n_m)
+                     for c, s in zip(configs, scenarios)]
+            self.yaw_pid = PID(configs if n > 1 else configs[0])
+            self.roll_pid = PID(rolls if n > 1 else rolls[0])
         #: the vehicles flown by another law than the PID, and that law (one object each)
         self._pid_lanes = np.array([s.controller.type == "pid" for s in scenarios])
         self.laws: list[tuple[int, str, object]] = []
@@ -157,6 +166,9 @@ class FlightComputer:
 
     def reset(self) -> None:
         self.pid.reset()
+        if self.six:
+            self.yaw_pid.reset()
+            self.roll_pid.reset()
         for _, _, law in self.laws:
             law.reset()  # type: ignore[attr-defined]
         for device in (self.actuator, self.sensor):
@@ -185,6 +197,11 @@ class FlightComputer:
         th_meas, q_meas = m.theta_rad, m.q_rad_s
         if self.sensor is not None:
             th_meas, q_meas = _through(self.sensor.measure, self.with_sensor, self.n, m.theta_rad, m.q_rad_s)
+        if self.six:  # three axes from the quaternion error (the pitch loop sees ref + its deviation)
+            d_pitch, d_yaw, d_roll = attitude_deviation_rad(self.xp, m.quat_wxyz, ref)
+            th_meas = ref + d_pitch
+            c.gimbal_yaw_rad = self.yaw_pid.update(t, d_yaw, 0.0)
+            c.roll_torque_n_m = self.roll_pid.update(t, d_roll, 0.0)
         u = pid.update(t, th_meas, ref)
         if self.laws:
             u = self._other_laws(t, m, th_meas, q_meas, ref, u)
@@ -270,6 +287,24 @@ class FlightComputer:
         v_ref = xp.where(self._landing, v_land, self._climb)
         law = clip(xp, m.mass_kg * (self._g + self._gain * (v_ref - vz)), self._min_thrust, self._max_thrust)
         return xp.where(m.engine_available, xp.where(self._throttled, law, self._thrust_fixed), 0.0)
+
+
+def attitude_deviation_rad(xp, quat_wxyz, theta_ref_rad):
+    """The attitude's deviation from the reference ``(pitch theta_ref, yaw 0, roll 0)`` as
+    ``(pitch, yaw, roll)`` angles, rad: the rotation vector of ``q_ref^-1 q`` (the shortest
+    rotation from the reference to the attitude, in the reference's axes) on the package's axes
+    (pitch about -y, yaw about +x, roll about +z). In the pitch plane the pitch deviation is
+    ``theta - theta_ref`` and the others 0; at small angles each is that axis' angle error.
+    Over lanes (``xp``): each quaternion component a lane."""
+    w, x, y, z = quat_wxyz
+    a, b = xp.cos(0.5 * theta_ref_rad), xp.sin(0.5 * theta_ref_rad)
+    # q_ref = (a, 0, -b, 0): a rotation about -y by theta_ref; its conjugate times q
+    we, ex, ey, ez = a * w - b * y, a * x + b * z, a * y + b * w, a * z - b * x
+    sign = xp.where(we < 0.0, -1.0, 1.0)  # the shorter way round
+    we, ex, ey, ez = we * sign, ex * sign, ey * sign, ez * sign
+    n = xp.sqrt(ex * ex + ey * ey + ez * ez)
+    k = xp.where(n > 0.0, 2.0 * xp.atan2(n, we) / xp.where(n > 0.0, n, 1.0), 2.0)
+    return -k * ey, k * ex, k * ez
 
 
 def _vehicle_measurement(m: Measurement, i: int, theta_rad: float, q_rad_s: float) -> Measurement:

@@ -52,6 +52,7 @@ class Scalar:
 
     log = staticmethod(math.log)
     hypot = staticmethod(math.hypot)
+    atan2 = staticmethod(math.atan2)
 
     @staticmethod
     def logical_not(a: Any) -> bool:
@@ -89,6 +90,7 @@ class Array:
     log = _elementwise(math.log)  # the C library's too (numpy may use its own SIMD kernels)
     power = _elementwise2(math.pow)
     hypot = _elementwise2(math.hypot)
+    atan2 = _elementwise2(math.atan2)
     abs = staticmethod(np.abs)
     where = staticmethod(np.where)
     minimum = staticmethod(np.minimum)

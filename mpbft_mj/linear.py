@@ -55,8 +55,13 @@ def controller_tf(ctrl: ControllerConfig, *, ideal: bool = False) -> control.Tra
 
 
 def has_linear_loop(scenario: Scenario) -> bool:
-    """Whether the attitude law has a linear model (the PID and state-space controllers do; a
-    user's Python class does not, so its flight gets no closed-loop cross-check)."""
+    """Whether the loop has a linear model here: the PID and state-space controllers do, on the
+    paper's plant (planar, or the 6-DOF vehicle with the ideal gimbal torque, whose pitch loop it
+    is); a user's Python class does not, nor the 6-DOF vehicle's physical thrust-force gimbal (a
+    different plant: no restoring moment, the nozzle's servo and reaction), so those flights get
+    no closed-loop cross-check."""
+    if scenario.sim.dof == 6 and scenario.sim.gimbal != "ideal-torque":
+        return False
     return scenario.controller.type in ("pid", "statespace")
 
 

@@ -60,14 +60,6 @@ class RocketModel:
     geom_ids: tuple[int, ...]
 
 
-def _roll_inertia_kg_m2(vehicle: Vehicle) -> float:
-    """Inertia about the long axis. It does not enter the planar model; it only has to make the
-    inertia tensor physical (MuJoCo checks the triangle inequality), so a solid cylinder's value is
-    used, capped below 2 I_yy."""
-    cylinder = 0.5 * vehicle.mass_kg * vehicle.radius_m**2
-    return min(cylinder, 1.9 * vehicle.inertia_yy_kg_m2)
-
-
 def _set_geometry(spec: mujoco.MjSpec, vehicle: Vehicle, geometry: Geometry) -> None:
     r = vehicle.radius_m
     z_gimbal = -vehicle.moment_arm_m  # the thrust acts at the gimbal point, l below the CoM
@@ -116,7 +108,7 @@ def _vehicle_spec(scenario: Scenario) -> mujoco.MjSpec:
     rocket.explicitinertial = True
     rocket.mass = vehicle.mass_kg
     rocket.ipos = [0.0, 0.0, 0.0]
-    rocket.inertia = [vehicle.inertia_yy_kg_m2, vehicle.inertia_yy_kg_m2, _roll_inertia_kg_m2(vehicle)]
+    rocket.inertia = [vehicle.inertia_yy_kg_m2, vehicle.inertia_yy_kg_m2, vehicle.roll_inertia_kg_m2()]
     spec.actuator("tvc").gear[0] = vehicle.control_effectiveness_n_m_rad
     spec.actuator("thrust").gear[0] = 1.0
     _set_geometry(spec, vehicle, scenario.geometry)

@@ -98,6 +98,21 @@ class Vehicle6:
             raise ConfigError(f"vehicle6.inertia_roll_kg_m2 = {self.inertia_roll_kg_m2!r}: with the transverse "
                               "inertia it breaks the triangle inequality of a rigid body (roll < 2 x transverse)")
 
+    @classmethod
+    def from_scenario(cls, scenario) -> "Vehicle6":
+        """The 6-DOF vehicle of a scenario's ``[vehicle]`` table (and its controller's gimbal limit)."""
+        v = scenario.vehicle
+        return cls(mass_kg=v.mass_kg, inertia_transverse_kg_m2=v.inertia_yy_kg_m2,
+                   inertia_roll_kg_m2=v.roll_inertia_kg_m2(), moment_arm_m=v.moment_arm_m,
+                   nozzle_mass_kg=v.nozzle_mass_kg, nozzle_cg_below_gimbal_m=v.nozzle_cg_below_gimbal_m,
+                   nozzle_inertia_transverse_kg_m2=v.nozzle_inertia_transverse_kg_m2,
+                   nozzle_inertia_roll_kg_m2=v.nozzle_inertia_roll_kg_m2,
+                   servo_natural_frequency_rad_s=v.gimbal_servo_frequency_rad_s,
+                   servo_damping_ratio=v.gimbal_servo_damping_ratio,
+                   gimbal_limit_rad=math.radians(scenario.controller.gimbal_limit_deg),
+                   control_effectiveness_n_m_rad=v.control_effectiveness_n_m_rad,
+                   roll_torque_limit_n_m=v.roll_torque_limit_n_m)
+
     # -- the mass properties split between body and nozzle (zero gimbal angle) ----------------
 
     def nozzle_cg_z_m(self) -> float:
@@ -151,10 +166,7 @@ class Rocket6Model:
     gimbal_pos_m: tuple[float, float, float]
 
 
-def build6(vehicle: Vehicle6 | None = None, *, gimbal: str = "thrust-force", physics_dt_s: float = 0.001,
-           integrator: str = "rk4", gravity_m_s2: float = 9.80665) -> Rocket6Model:
-    """Compile the 6-DOF vehicle with the chosen gimbal model (:data:`GIMBALS`)."""
-    vehicle = Vehicle6() if vehicle is None else vehicle
+def _check_options(gimbal: str, physics_dt_s: float, integrator: str, gravity_m_s2: float) -> None:
     if gimbal not in GIMBALS:
         raise ConfigError(f"gimbal = {gimbal!r}: must be one of {', '.join(map(repr, GIMBALS))}")
     if integrator not in _INTEGRATORS:
@@ -163,10 +175,12 @@ def build6(vehicle: Vehicle6 | None = None, *, gimbal: str = "thrust-force", phy
         raise ConfigError(f"physics_dt_s = {physics_dt_s!r}: must be within (0, 0.1] s")
     if not (isinstance(gravity_m_s2, (int, float)) and math.isfinite(gravity_m_s2) and 0.0 <= gravity_m_s2 <= 100.0):
         raise ConfigError(f"gravity_m_s2 = {gravity_m_s2!r}: must be within [0, 100] m/s^2")
+
+
+def _vehicle_spec(vehicle: Vehicle6, gimbal: str) -> tuple[mujoco.MjSpec, float]:
+    """The vehicle's spec with every number set, the other gimbal model's elements deleted, and
+    the gimbal point's height in the body frame."""
     spec = mujoco.MjSpec.from_file(str(asset_path("rocket6.xml")))
-    spec.option.timestep = float(physics_dt_s)
-    spec.option.integrator = _INTEGRATORS[integrator]
-    spec.option.gravity = [0.0, 0.0, -float(gravity_m_s2)]
     physical = gimbal == "thrust-force"
     rocket = spec.body("rocket")
     rocket.explicitinertial = True
@@ -189,7 +203,11 @@ def build6(vehicle: Vehicle6 | None = None, *, gimbal: str = "thrust-force", phy
         i_g = vehicle.nozzle_inertia_about_gimbal_kg_m2()
         w, zeta = vehicle.servo_natural_frequency_rad_s, vehicle.servo_damping_ratio
         for name in ("gimbal_pitch", "gimbal_yaw"):
-            spec.joint(name).range = [-lim, lim]
+            # The travel is the servo's: its target is clamped to +/- the limit (ctrlrange). No
+            # joint-limit constraint: a constraint would couple the vehicles of a batch through
+            # MuJoCo's one constraint solve (at rounding level), and the servo (damping ratio 0.8
+            # by default) overshoots a target on the limit by under 2 % of the step.
+            spec.joint(name).limited = 0
             act = spec.actuator(name)
             # position servo: torque = kp (target - angle) - kv rate, kp = I w^2, kv = 2 zeta w I
             act.gainprm[0] = i_g * w * w
@@ -211,28 +229,67 @@ def build6(vehicle: Vehicle6 | None = None, *, gimbal: str = "thrust-force", phy
     roll = spec.actuator("roll")
     roll.ctrlrange = [-vehicle.roll_torque_limit_n_m, vehicle.roll_torque_limit_n_m]
     roll.ctrllimited = 1
+    return spec, float(z_gimbal)
+
+
+def build6(vehicle: Vehicle6 | None = None, *, gimbal: str = "thrust-force", physics_dt_s: float = 0.001,
+           integrator: str = "rk4", gravity_m_s2: float = 9.80665) -> Rocket6Model:
+    """Compile the 6-DOF vehicle with the chosen gimbal model (:data:`GIMBALS`)."""
+    return build_many6([Vehicle6() if vehicle is None else vehicle], gimbal=gimbal, physics_dt_s=physics_dt_s,
+                       integrator=integrator, gravity_m_s2=gravity_m_s2)[0]
+
+
+def build_many6(vehicles: list[Vehicle6], *, gimbal: str, physics_dt_s: float, integrator: str,
+                gravity_m_s2: float) -> list[Rocket6Model]:
+    """Compile one model holding a 6-DOF vehicle per entry of ``vehicles`` (each its own
+    kinematic tree hanging from the world by its free joint: MuJoCo's arithmetic for one does not
+    depend on the others; there is no ground and no contact), and their indices. Vehicle 0 keeps
+    the plain names, the others are prefixed ``v<i>/``."""
+    if not vehicles:
+        raise ConfigError("build_many6 needs at least one vehicle")
+    _check_options(gimbal, physics_dt_s, integrator, gravity_m_s2)
+    def options(sp: mujoco.MjSpec) -> None:  # every vehicle's spec the same (attaching compares them)
+        sp.option.timestep = float(physics_dt_s)
+        sp.option.integrator = _INTEGRATORS[integrator]
+        sp.option.gravity = [0.0, 0.0, -float(gravity_m_s2)]
+        sp.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+        # no constraint at all (no contact, no joint limit): nothing couples the vehicles of a batch
+        sp.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+
+    spec, z0 = _vehicle_spec(vehicles[0], gimbal)
+    options(spec)
+    z_gimbals = [z0]
+    for i, v in enumerate(vehicles[1:], start=1):
+        child, z = _vehicle_spec(v, gimbal)
+        options(child)
+        z_gimbals.append(z)
+        spec.worldbody.add_frame().attach_body(child.body("rocket"), f"v{i}/", "")
     model = spec.compile()
     m = model
+    physical = gimbal == "thrust-force"
+    out = []
+    for i, v in enumerate(vehicles):
+        p = "" if i == 0 else f"v{i}/"
 
-    def act(name: str) -> int:
-        return int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_ACTUATOR, name))
+        def act(name: str) -> int:
+            return int(m.actuator(p + name).id)
 
-    jfree = int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, "free"))
-    if physical:
-        joints = [int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, n)) for n in ("gimbal_pitch", "gimbal_yaw")]
-        gq = tuple(int(m.jnt_qposadr[j]) for j in joints)
-        gd = tuple(int(m.jnt_dofadr[j]) for j in joints)
-        nozzle_id = int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "nozzle"))
-        thrust, gimbals = act("thrust"), (act("gimbal_pitch"), act("gimbal_yaw"))
-    else:
-        gq = gd = ()
-        nozzle_id = None
-        thrust, gimbals = act("thrust_body"), (act("torque_pitch"), act("torque_yaw"))
-    return Rocket6Model(model=model, vehicle=vehicle, gimbal=gimbal,
-                        body_id=int(mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, "rocket")),
-                        nozzle_body_id=nozzle_id, qpos_adr=int(m.jnt_qposadr[jfree]), dof_adr=int(m.jnt_dofadr[jfree]),
-                        gimbal_qpos=gq, gimbal_dof=gd, thrust_actuator=thrust, gimbal_actuators=gimbals,
-                        roll_actuator=act("roll"), gimbal_pos_m=(0.0, 0.0, float(z_gimbal)))
+        jfree = m.joint(p + "free")
+        if physical:
+            joints = [m.joint(p + n) for n in ("gimbal_pitch", "gimbal_yaw")]
+            gq = tuple(int(j.qposadr[0]) for j in joints)
+            gd = tuple(int(j.dofadr[0]) for j in joints)
+            nozzle_id = int(m.body(p + "nozzle").id)
+            thrust, gimbals = act("thrust"), (act("gimbal_pitch"), act("gimbal_yaw"))
+        else:
+            gq = gd = ()
+            nozzle_id = None
+            thrust, gimbals = act("thrust_body"), (act("torque_pitch"), act("torque_yaw"))
+        out.append(Rocket6Model(model=model, vehicle=v, gimbal=gimbal, body_id=int(m.body(p + "rocket").id),
+                                nozzle_body_id=nozzle_id, qpos_adr=int(jfree.qposadr[0]), dof_adr=int(jfree.dofadr[0]),
+                                gimbal_qpos=gq, gimbal_dof=gd, thrust_actuator=thrust, gimbal_actuators=gimbals,
+                                roll_actuator=act("roll"), gimbal_pos_m=(0.0, 0.0, z_gimbals[i])))
+    return out
 
 
 def whole_vehicle_cg_m(rocket: Rocket6Model, data: mujoco.MjData) -> np.ndarray:

@@ -179,6 +179,20 @@ class Vehicle:
         control_effectiveness_n_m_rad: ``k_delta``, moment per radian of gimbal deflection, N m/rad.
         reference_area_m2: aerodynamic reference (cross-section) area, m^2.
         drag_coefficient: axial drag coefficient ``C_D``, dimensionless (Eq. 2).
+        inertia_roll_kg_m2: moment of inertia about the long axis, kg m^2 (6-DOF; the planar model
+            only needs it physical). Omitted: a solid cylinder of the body radius, capped below
+            2 ``inertia_yy_kg_m2`` (:meth:`roll_inertia_kg_m2`).
+        nozzle_mass_kg: the gimbaled nozzle of the 6-DOF ``gimbal = "thrust-force"`` model, kg
+            (the mass properties above are the whole vehicle's, nozzle included).
+        nozzle_cg_below_gimbal_m: how far the nozzle's centre of mass hangs below the gimbal point, m.
+        nozzle_inertia_transverse_kg_m2: the nozzle's inertia about a transverse axis through its
+            own centre of mass, kg m^2.
+        nozzle_inertia_roll_kg_m2: the nozzle's inertia about its own axis, kg m^2.
+        gimbal_servo_frequency_rad_s: natural frequency of the position servos that turn that
+            nozzle, with its inertia about the gimbal point, rad/s.
+        gimbal_servo_damping_ratio: those servos' damping ratio.
+        roll_torque_limit_n_m: the 6-DOF roll actuator's limit (reaction-control thrusters lumped
+            into one torque), +/- N m.
     """
 
     _section = "vehicle"
@@ -190,9 +204,30 @@ class Vehicle:
     control_effectiveness_n_m_rad: float = 11500.0
     reference_area_m2: float = 12.6
     drag_coefficient: float = 0.45
+    inertia_roll_kg_m2: float | None = None
+    nozzle_mass_kg: float = 60.0
+    nozzle_cg_below_gimbal_m: float = 0.45
+    nozzle_inertia_transverse_kg_m2: float = 4.5
+    nozzle_inertia_roll_kg_m2: float = 2.7
+    gimbal_servo_frequency_rad_s: float = 60.0
+    gimbal_servo_damping_ratio: float = 0.8
+    roll_torque_limit_n_m: float = 2000.0
+
+    _optional = ("inertia_roll_kg_m2",)
 
     def __post_init__(self) -> None:
         _check_fields(self, {f.name: _positive for f in fields(self)})
+        roll = self.roll_inertia_kg_m2()
+        if roll >= 2.0 * self.inertia_yy_kg_m2:
+            raise ConfigError(f"vehicle.inertia_roll_kg_m2 = {brief(roll)}: must be below 2 x inertia_yy_kg_m2 = "
+                              f"{brief(2.0 * self.inertia_yy_kg_m2)} (a rigid body's triangle inequality)")
+
+    def roll_inertia_kg_m2(self) -> float:
+        """The inertia about the long axis: the field, or a solid cylinder's ``m r^2 / 2`` capped at
+        1.9 ``inertia_yy_kg_m2`` when it is omitted, kg m^2."""
+        if self.inertia_roll_kg_m2 is not None:
+            return self.inertia_roll_kg_m2
+        return min(0.5 * self.mass_kg * self.radius_m**2, 1.9 * self.inertia_yy_kg_m2)
 
     @property
     def restoring_stiffness_n_m_rad(self) -> float:
@@ -360,6 +395,9 @@ class ControllerConfig:
             ``"realtime"`` (paced to the wall clock; a reply that misses its period holds the
             last command).
         sil_realtime_factor: real time: simulated seconds per wall-clock second.
+        roll_kp, roll_ki, roll_kd: the 6-DOF roll loop's PID (the same derivative filter and
+            mode), from the roll error in rad to the roll torque in N m: N m/rad, N m/(rad s),
+            N m s/rad. The yaw loop flies the pitch gains (an axisymmetric vehicle).
     """
 
     _section = "controller"
@@ -389,6 +427,9 @@ class ControllerConfig:
     sil_seed: int = 0
     sil_mode: str = "lockstep"
     sil_realtime_factor: float = 1.0
+    roll_kp: float = 8000.0
+    roll_ki: float = 0.0
+    roll_kd: float = 6000.0
 
     _optional = ("output_limit_rad", "python_class", "sil_address")
     _tables = ("params",)  # written back as TOML tables
@@ -400,7 +441,8 @@ class ControllerConfig:
                                                   "sil_loss", "sil_duplicate", "sil_jitter_frames", "sil_seed")
         if self.type == "pid":
             return ("discrete",) + sil
-        return ("kp", "ki", "kd", "derivative_filter_s", "derivative_on", "output_limit_rad") + sil + (
+        return ("kp", "ki", "kd", "derivative_filter_s", "derivative_on", "output_limit_rad", "roll_kp", "roll_ki",
+                "roll_kd") + sil + (
             ("discrete",) if self.type in ("python", "external") else ())
 
     def __post_init__(self) -> None:
@@ -410,6 +452,9 @@ class ControllerConfig:
                 "kp": _non_negative,
                 "ki": _non_negative,
                 "kd": _non_negative,
+                "roll_kp": _non_negative,
+                "roll_ki": _non_negative,
+                "roll_kd": _non_negative,
                 "derivative_filter_s": _positive,
                 "derivative_on": lambda o, n, v: _choice(o, n, v, DERIVATIVE_MODES),
                 "output_limit_rad": _positive,
@@ -635,6 +680,7 @@ class Disturbance:
 
 
 INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
+GIMBALS = ("ideal-torque", "thrust-force")
 
 
 @dataclass(frozen=True)
@@ -653,6 +699,13 @@ class SimOptions:
         gravity_m_s2: gravitational acceleration, m/s^2 (paper: 9.81).
         drag: apply the aerodynamic drag of Eq. 2 to the vertical motion.
         max_pitch_rate_deg_s: a pitch rate beyond this is treated as divergence, deg/s.
+        dof: the vehicle model: ``2`` (default, the paper's planar model: a vertical slide and a
+            pitch hinge) or ``6`` (a free rigid body with a two-axis gimbal and roll control,
+            :mod:`mpbft_mj.model6`; three-axis attitude control).
+        gimbal: with ``dof = 6``: ``"ideal-torque"`` (the paper's gimbal: a pure torque
+            ``k_delta delta`` and the thrust along the body axis) or ``"thrust-force"`` (a
+            nozzle with mass on two hinges, the thrust a force along its axis at the gimbal
+            point). The planar model has only the ideal torque.
     """
 
     _section = "simulation"
@@ -664,6 +717,8 @@ class SimOptions:
     gravity_m_s2: float = 9.81
     drag: bool = True
     max_pitch_rate_deg_s: float = 1.0e4
+    dof: int = 2
+    gimbal: str = "ideal-torque"
 
     def __post_init__(self) -> None:
         _check_fields(
@@ -675,8 +730,15 @@ class SimOptions:
                 "integrator": lambda o, n, v: _choice(o, n, v, INTEGRATORS),
                 "gravity_m_s2": _non_negative,
                 "max_pitch_rate_deg_s": _positive,
+                "gimbal": lambda o, n, v: _choice(o, n, v, GIMBALS),
             },
         )
+        if isinstance(self.dof, bool) or self.dof not in (2, 6):
+            raise ConfigError(f"simulation.dof = {brief(self.dof)}: must be 2 (the planar model: altitude and pitch) "
+                              "or 6 (a free rigid body with a two-axis gimbal)")
+        if self.dof == 2 and self.gimbal != "ideal-torque":
+            raise ConfigError(f"simulation.gimbal = {brief(self.gimbal)} needs simulation.dof = 6 (the planar model "
+                              "has only the paper's ideal gimbal torque)")
         for name in ("linearized", "drag"):
             if not isinstance(getattr(self, name), bool):
                 raise ConfigError(f"simulation.{name} = {brief(getattr(self, name))}: must be true or false")

@@ -248,3 +248,100 @@ def test_bad_build_options_are_one_line_errors():
                             ({"physics_dt_s": 0.0}, "physics_dt_s"), ({"gravity_m_s2": -1.0}, "gravity")):
         with pytest.raises(ConfigError, match=message):
             build6(**kwargs)
+
+
+# -- 6-DOF flights in the one engine ------------------------------------------------------------
+
+import mpbft_mj as mp  # noqa: E402
+from mpbft_mj.engine import Engine  # noqa: E402
+from mpbft_mj.trace import NAMES  # noqa: E402
+
+
+def _six(gimbal="ideal-torque", **extra):
+    return mp.load_scenario("pitch-step").with_values({"simulation.dof": 6, "simulation.gimbal": gimbal, **extra})
+
+
+def test_the_6dof_vehicle_with_the_ideal_torque_flies_the_planar_models_pitch_step():
+    # Issue 14 (a): in the pitch plane, with the paper's ideal gimbal torque, the free rigid body
+    # is the planar model (the same Eq. 3-5: thrust moment -T l sin(theta), damping, k_delta delta;
+    # the thrust along the body axis moves the vehicle downrange, which no pitch term sees). Bound:
+    # 1e-6 deg (the issue's); measured 3e-14 deg: the free joint integrates a quaternion where the
+    # hinge integrates an angle, and the attitude error is the quaternion's (rounding only).
+    from mpbft_mj.engine import Flight
+    from mpbft_mj.params import Disturbance
+
+    base = mp.load_scenario("pitch-step").with_values({"initial.pitch_deg": 1.5, "initial.pitch_rate_deg_s": -4.0})
+    base = base.replace(disturbances=(Disturbance("step", 6.0, 400.0), Disturbance("pulse", 9.0, -900.0, 0.4),
+                                      Disturbance("ramp", 12.0, 300.0, 1.0)))
+    planar = mp.fly(base)
+    six = Flight(base.with_values({"simulation.dof": 6})).run()
+    assert type(Engine([base.with_values({"simulation.dof": 6})])).__name__ == "Engine6"
+    for name in ("theta_rad", "q_rad_s", "u_rad", "delta_rad", "moment_n_m"):
+        err = np.max(np.abs(getattr(six, name) - getattr(planar, name)))
+        assert err <= math.radians(1e-6) * max(1.0, float(np.max(np.abs(getattr(planar, name))))), (name, err)
+    q = six.quat_wxyz
+    assert np.all(q[:, 1] == 0.0) and np.all(q[:, 3] == 0.0)  # no yaw, no roll: the other loops hold 0 exactly
+
+
+@pytest.mark.parametrize("gimbal", GIMBALS)
+def test_6dof_vehicles_fly_a_batch_exactly_as_each_flies_alone(gimbal):
+    # The 6-DOF laws are over lanes too: a dispersed batch (one vehicle diverging, stopped alone)
+    # gives every vehicle the trace it has alone, bit for bit.
+    rng = np.random.default_rng(4)
+    scenarios = []
+    for i in range(8):
+        values = {"controller.kp": rng.uniform(6.0, 20.0), "vehicle.inertia_yy_kg_m2": rng.normal(4250.0, 200.0),
+                  "initial.pitch_deg": rng.normal(0.0, 1.0), "vehicle.nozzle_mass_kg": rng.uniform(30.0, 90.0),
+                  "controller.roll_kp": rng.uniform(2000.0, 9000.0), "simulation.duration_s": 3.0}
+        if i == 5:  # diverges at 2.68 s with the ideal torque (as the planar model does); stopped alone
+            values.update({"controller.kp": 3000.0, "vehicle.inertia_yy_kg_m2": 4250.0, "initial.pitch_deg": 0.0})
+        scenarios.append(_six(gimbal, **values))
+    batch = Engine(scenarios).run()
+    for i, s in enumerate(scenarios):
+        alone = Engine([s]).run()[0]
+        for name in NAMES + ("quat_wxyz",):
+            assert np.array_equal(getattr(batch[i], name), getattr(alone, name), equal_nan=True), (i, name)
+        assert batch[i].complete == alone.complete and batch[i].stop_reason == alone.stop_reason
+    if gimbal == "ideal-torque":
+        assert not batch[5].complete and sum(t.complete for t in batch) == 7
+
+
+@pytest.mark.parametrize("values, message", [
+    ({"wind.enabled": True}, "wind.enabled"),
+    ({"actuator.enabled": True}, "actuator.enabled"),
+    ({"sensor.enabled": True}, "sensor.enabled"),
+    ({"simulation.linearized": True}, "linearized"),
+    ({"simulation.integrator": "implicit"}, "integrator"),
+    ({"engine.isp_s": 300.0}, "burning or throttled"),
+])
+def test_what_the_6dof_vehicle_does_not_fly_yet_is_refused_in_one_line(values, message, tmp_path, capsys):
+    from mpbft_mj.cli import main
+
+    with pytest.raises(ConfigError, match=message):
+        mp.fly(_six(**values))
+    args = ["flight-test", "--set", "simulation.dof=6", "--out", str(tmp_path / "o")]
+    for k, v in values.items():
+        args += ["--set", f"{k}={'true' if v is True else repr(v).replace(chr(39), chr(34))}"]
+    assert main(args) == 2
+    err = capsys.readouterr().err
+    assert "not flown by the 6-DOF vehicle yet" in err and len(err.strip().splitlines()) == 1
+    with pytest.raises(ConfigError, match="needs simulation.dof = 6"):
+        mp.load_scenario("pitch-step").with_values({"simulation.gimbal": "thrust-force"})
+    with pytest.raises(ConfigError, match="simulation.dof"):
+        mp.load_scenario("pitch-step").with_values({"simulation.dof": 3})
+
+
+def test_a_6dof_flight_test_writes_every_result_and_says_which_model_flew(tmp_path, capsys):
+    # The flight test of a 6-DOF vehicle: the report names it; with the physical gimbal there is
+    # no linear model to cross-check against (the paper's plant is not this one), and it says so.
+    import json
+
+    from mpbft_mj.cli import main
+
+    assert main(["flight-test", "--set", "simulation.dof=6", "--set", 'simulation.gimbal="thrust-force"',
+                 "--duration", "4", "--out", str(tmp_path / "o")]) == 0
+    out = capsys.readouterr().out
+    assert "6-DOF (thrust-force gimbal)" in out and "none for the physical gimbal" in out
+    metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
+    assert metrics["complete"] is True and "thrust-force" in metrics["cross_check"]["not_compared"]
+    assert (tmp_path / "o" / "run.rrd").stat().st_size > 0 and (tmp_path / "o" / "trace.csv").is_file()

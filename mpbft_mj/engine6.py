@@ -1,0 +1,357 @@
+"""The engine's laws for the 6-DOF vehicle (``[simulation] dof = 6``, :mod:`mpbft_mj.model6`).
+
+The loop is :class:`mpbft_mj.engine.Engine`'s, unchanged: the clock, the control sample before
+each period's first ``mj_step``, the passive forces at every stage, the per-vehicle stops,
+MuJoCo's warnings. What differs is the plant's side of the seam, here: reading the free body's
+state into the flight computer's :class:`~mpbft_mj.gnc.Measurement` (attitude quaternion, body
+rates, position and velocity as 3-vectors), applying its :class:`~mpbft_mj.gnc.Command` (gimbal
+pitch and yaw, roll torque, thrust) to the chosen gimbal model, and the passive forces over lanes:
+
+* the paper's thrust moment (Eq. 4) for the ideal-torque gimbal, in three dimensions:
+  ``T l (z_b x z_w)`` (body axis crossed with the vertical, so ``-T l sin(theta)`` about the pitch
+  axis in the pitch plane). The physical thrust-force gimbal has none: its thrust acts along the
+  nozzle at the gimbal point and MuJoCo's geometry gives every moment it makes;
+* the paper's damping ``-C_q`` on the pitch and yaw rates (none in roll);
+* the disturbance torques about the pitch axis;
+* drag opposing the velocity through still air, ``-1/2 rho |v| v C_D A`` at the centre of mass.
+
+What this first 6-DOF step flies: pitch steps, with the built-in three-axis PID (the quaternion
+attitude error, :func:`mpbft_mj.gnc.attitude_deviation_rad`), the ideal actuator and sensor, in
+still air, with a fixed thrust. The rest (landings and launches, wind, actuator and sensor
+models, other laws, yaw and roll steps, the trace's yaw, roll and position channels) is refused
+with a one-line error naming what is not flown yet, never flown silently without it.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Any, Callable, Sequence
+
+import mujoco
+import numpy as np
+
+from .engine import Engine, Flight, ROW
+from .errors import ConfigError
+from .gnc import Measurement
+from .lanes import lane
+from .model6 import Rocket6Model, Vehicle6, build_many6
+from .params import Scenario
+from .trace import NAMES
+
+_INTEGRATOR_NAMES = {"RK4": "rk4", "Euler": "euler", "implicitfast": "implicitfast"}
+
+
+def unsupported(scenario: Scenario) -> list[str]:
+    """What ``scenario`` asks of the 6-DOF vehicle that it does not fly yet (empty: it flies)."""
+    s = scenario
+    out = []
+    if s.mode != "pitch-step":
+        out.append(f"mode = {s.mode!r} (6-DOF flies pitch steps for now)")
+    if s.wind.enabled:
+        out.append("wind.enabled = true")
+    if s.actuator.enabled:
+        out.append("actuator.enabled = true (the ideal actuator only)")
+    if s.sensor.enabled:
+        out.append("sensor.enabled = true (the ideal sensor only)")
+    if s.controller.type != "pid":
+        out.append(f"controller.type = {s.controller.type!r} (the built-in three-axis PID only)")
+    if s.command.profile:
+        out.append("command.profile (a step only)")
+    if s.engine.isp_s > 0.0 or s.engine.throttle != "fixed":
+        out.append("a burning or throttled engine (engine.isp_s = 0 and throttle = 'fixed' only)")
+    if s.sim.linearized:
+        out.append("simulation.linearized = true")
+    if s.sim.integrator not in _INTEGRATOR_NAMES:
+        out.append(f"simulation.integrator = {s.sim.integrator!r} (RK4, Euler or implicitfast)")
+    return out
+
+
+def check_flyable(scenarios: Sequence[Scenario]) -> None:
+    for i, s in enumerate(scenarios):
+        missing = unsupported(s)
+        if missing:
+            which = "" if len(scenarios) == 1 else f" (vehicle {i})"
+            raise ConfigError(f"simulation.dof = 6{which}: not flown by the 6-DOF vehicle yet: {'; '.join(missing)}")
+
+
+class _Handle:
+    """A 6-DOF vehicle's indices under the names the shared loop reads (altitude, the pitch
+    axis' degree of freedom, the body), beside the model's own (:class:`Rocket6Model`)."""
+
+    def __init__(self, r: Rocket6Model, scenario: Scenario) -> None:
+        self.six = r
+        self.model = r.model
+        self.body_id = r.body_id
+        self.altitude_qpos = r.qpos_adr + 2
+        self.altitude_dof = r.dof_adr + 2
+        self.pitch_dof = r.dof_adr + 4  # the body-y rate (pitch is about -y)
+        self.thrust_actuator = r.thrust_actuator
+        g = scenario.geometry
+        # the vehicle's reach from its centre of mass (nose tip, or nozzle exit), m
+        self.bounding_radius_m = max(scenario.vehicle.moment_arm_m + g.nozzle_length_m,
+                                     g.body_length_m - scenario.vehicle.moment_arm_m + g.nose_length_m) + \
+            scenario.vehicle.radius_m
+        self.gimbal_offset_m = scenario.vehicle.moment_arm_m
+
+
+class Engine6(Engine):
+    """:class:`~mpbft_mj.engine.Engine` flying 6-DOF vehicles (see the module)."""
+
+    def _build(self, scenarios: list[Scenario], rockets: Any) -> tuple[list, bool]:
+        # ``rockets`` may be the planar model a caller compiled to draw the vehicle: not flown here
+        check_flyable(scenarios)
+        sim = scenarios[0].sim
+        built = build_many6([Vehicle6.from_scenario(s) for s in scenarios], gimbal=sim.gimbal,
+                            physics_dt_s=sim.physics_dt_s, integrator=_INTEGRATOR_NAMES[sim.integrator],
+                            gravity_m_s2=sim.gravity_m_s2)
+        return [_Handle(r, s) for r, s in zip(built, scenarios)], True  # no ground in the model: no contact
+
+    def _initial_state(self) -> None:
+        d = self.data
+        for h, s in zip(self.rockets, self.scenarios):
+            r = h.six
+            a, v = r.qpos_adr, r.dof_adr
+            d.qpos[a + 2] = s.initial.altitude_m
+            half = 0.5 * math.radians(s.initial.pitch_deg)
+            d.qpos[a + 3:a + 7] = [math.cos(half), 0.0, -math.sin(half), 0.0]  # about -y
+            d.qvel[v + 2] = s.initial.vertical_speed_m_s
+            d.qvel[v + 4] = -math.radians(s.initial.pitch_rate_deg_s)
+            d.ctrl[r.thrust_actuator] = s.vehicle.thrust_n
+
+    # -- the plant as lanes ------------------------------------------------------------------------
+
+    def _lanes(self, base: Callable[[Rocket6Model], int], offset: int) -> Any:
+        idx = [base(h.six) + offset for h in self.rockets]
+        return idx[0] if self.n == 1 else np.array(idx)
+
+    def _state(self) -> Callable[[], tuple]:
+        """``state() -> (quat (w, x, y, z), body rates (x, y, z), position (3), velocity (3))``,
+        each component a lane (copies)."""
+        d = self.data
+        qpos, qvel = d.qpos, d.qvel
+        qi = [self._lanes(lambda r: r.qpos_adr, j) for j in range(7)]
+        vi = [self._lanes(lambda r: r.dof_adr, j) for j in range(6)]
+        if self.n == 1:
+            a, b = qi[0], vi[0]
+
+            def state() -> tuple:
+                p = qpos[a:a + 7].tolist()  # Python floats, the same values as item() gives
+                u = qvel[b:b + 6].tolist()
+                return (p[3], p[4], p[5], p[6]), (u[3], u[4], u[5]), (p[0], p[1], p[2]), (u[0], u[1], u[2])
+        else:
+            def state() -> tuple:
+                return (tuple(qpos[i] for i in qi[3:7]), tuple(qvel[i] for i in vi[3:6]),
+                        tuple(qpos[i] for i in qi[0:3]), tuple(qvel[i] for i in vi[0:3]))
+        return state
+
+    def _accessors(self) -> tuple[Callable, ...]:
+        state = self._state()
+        xp = self.xp
+
+        def read() -> tuple:
+            (w, x, y, z), (_, wy, _), pos, vel = state()
+            return _pitch(xp, w, x, y, z), -wy, pos[2], vel[2]
+
+        return read, read
+
+    # -- the laws over lanes -----------------------------------------------------------------------
+
+    def _make_passive(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+        xp, model, v = self.xp, self.model, self._vehicle_lane
+        state = self._state()
+        damping = v(lambda s: s.vehicle.pitch_damping_n_m_s_rad)
+        sim = self.scenarios[0].sim
+        ideal = sim.gimbal == "ideal-torque"
+        drag_on = sim.drag
+        half_cd_a = v(lambda s: 0.5 * s.vehicle.drag_coefficient * s.vehicle.reference_area_m2)
+        rho = self._rho
+        jumps, ramps = self._disturbance_slots()
+        has_dist = bool(jumps or ramps)
+        held = [None, 0.0]
+        quat_due = self._quat_due
+        record_quat, quat, xquat = self.recorder.record_quat, self.recorder.quat, self.data.xquat
+        ibody = self._index("body_id")
+        qfrc = self.data.qfrc_passive
+        fi = [self._lanes(lambda r: r.dof_adr, j) for j in range(6)]
+
+        def m_dist(t_stage: float) -> Any:  # as the planar engine's: jumps held over a step, ramps at the stage
+            t0 = self._step_start
+            if held[0] != t0:
+                t = t0 + 1e-9
+                total = 0.0
+                for start, mag, dur, pulse in jumps:
+                    total = total + xp.where(t < start, 0.0, xp.where(pulse & (t >= start + dur), 0.0, mag))
+                held[0], held[1] = t0, total
+            if not ramps:
+                return held[1]
+            ramp = 0.0
+            for start, mag, dur, _ in ramps:
+                ramp = ramp + xp.where(t_stage < start, 0.0, mag * xp.minimum(1.0, (t_stage - start) / dur))
+            return held[1] + ramp
+
+        one = self.n == 1
+        first = fi[0]
+
+        def forces(t_stage: float) -> tuple:
+            """``(drag x, y, z or None, torque about +x, torque about +y)`` on the free joint."""
+            (w, x, y, z), (wx, wy, _), pos, vel = state()
+            # body-frame torques: about +x (yaw), +y (minus pitch); none about +z (roll)
+            tx = -damping * wx
+            ty = -damping * wy
+            if ideal:  # Eq. 4 in 3-D: T l (z_b x z_w), z_w in body axes = the rotation's third row
+                tl = self._thrust_arm
+                tx = tx - tl * (2.0 * (y * z + w * x))
+                ty = ty + tl * (2.0 * (x * z - w * y))
+            if has_dist:  # about the pitch axis (-y)
+                ty = ty - m_dist(t_stage)
+            if not drag_on:
+                return None, tx, ty
+            vx, vy, vz = vel  # drag opposing the velocity through still air, world frame
+            k = half_cd_a * rho(pos[2]) * xp.sqrt(vx * vx + vy * vy + vz * vz)
+            return (-k * vx, -k * vy, -k * vz), tx, ty
+
+        def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+            if m is not model:
+                return
+            if quat_due[0] is not None:
+                if record_quat:
+                    quat[quat_due[0]] = xquat[ibody]
+                quat_due[0] = None
+            drag, tx, ty = forces(d.time)
+            if one:  # added to what MuJoCo has there (0 here): the same sums as element by element
+                f = qfrc[first:first + 6].tolist()
+                if drag is not None:
+                    f[0], f[1], f[2] = f[0] + drag[0], f[1] + drag[1], f[2] + drag[2]
+                f[3], f[4] = f[3] + tx, f[4] + ty
+                qfrc[first:first + 6] = f
+            else:
+                if drag is not None:
+                    for j in range(3):
+                        qfrc[fi[j]] = qfrc[fi[j]] + drag[j]
+                qfrc[fi[3]] = qfrc[fi[3]] + tx
+                qfrc[fi[4]] = qfrc[fi[4]] + ty
+
+        return passive
+
+    def _make_control(self) -> Callable[[], None]:
+        xp, n, v = self.xp, self.n, self._vehicle_lane
+        d = self.data
+        ctrl = d.ctrl
+        state = self._state()
+        sim = self.scenarios[0].sim
+        period = sim.control_period_s
+        ideal = sim.gimbal == "ideal-torque"
+        k_delta = v(lambda s: s.vehicle.control_effectiveness_n_m_rad)
+        arm = v(lambda s: s.vehicle.moment_arm_m)
+        thrust_nominal = v(lambda s: s.vehicle.thrust_n)
+        foot = v(lambda s: s.vehicle.moment_arm_m + s.geometry.nozzle_length_m + s.geometry.foot_clearance_m)
+        q_max = v(lambda s: math.radians(s.sim.max_pitch_rate_deg_s))
+        limit = v(lambda s: math.radians(s.controller.gimbal_limit_deg))
+        roll_limit = v(lambda s: s.vehicle.roll_torque_limit_n_m)
+        computer = self.computer
+        meas = Measurement()
+        cols = self.recorder.cols
+        col = [(j, cols[name]) for j, name in enumerate(ROW) if name in cols]
+        rows = self.recorder.rows
+        quat_due = self._quat_due
+        thrust_act = self._lanes(lambda r: r.thrust_actuator, 0)
+        roll_act = self._lanes(lambda r: r.roll_actuator, 0)
+        g_pitch = self._lanes(lambda r: r.gimbal_actuators[0], 0)
+        g_yaw = self._lanes(lambda r: r.gimbal_actuators[1], 0)
+        g_qpos = self._lanes(lambda r: r.gimbal_qpos[0], 0) if not ideal else None
+        l_g = v(lambda s: 0.0) if ideal else lane([-h.six.gimbal_pos_m[2] for h in self.rockets])
+        if ROW != NAMES:
+            raise RuntimeError("mpbft_mj.trace.NAMES changed: update the engine's row")  # pragma: no cover
+        zero = 0.0 * limit
+        avail = xp.logical_not(self._engine_off) & self._active
+        self._invalidate_available = lambda: None  # the engine is available while active (no burn)
+
+        def control() -> None:
+            k = self._k
+            t = k * period
+            (w, x, y, z), (wx, wy, wz), pos, vel = state()
+            th = _pitch(xp, w, x, y, z)
+            q = -wy
+            tilt_cos = 1.0 - 2.0 * (x * x + y * y)  # the body axis' vertical component
+            rate = xp.sqrt(wx * wx + wy * wy + wz * wz)
+            inside = (tilt_cos > 0.0) & (rate < q_max)
+            active = self._active
+            if n == 1:
+                if active and not inside:
+                    self._stop(0, k, t, float(th), float(q))
+                    from .engine import _AllStopped
+
+                    raise _AllStopped()
+            else:
+                gone = active & ~inside
+                if gone.any():
+                    for i in np.flatnonzero(gone):
+                        self._stop(int(i), k, t, float(th[i]), float(q[i]))
+                    active = self._active
+                    if not active.any():
+                        from .engine import _AllStopped
+
+                        raise _AllStopped()
+            meas.t_s, meas.theta_rad, meas.q_rad_s, meas.mass_kg, meas.thrust_n = t, th, q, self._mass, self._thrust
+            meas.quat_wxyz, meas.omega_body_rad_s = (w, x, y, z), (wx, wy, wz)
+            meas.position_m, meas.velocity_m_s, meas.height_feet_m = pos, vel, pos[2] - foot
+            meas.engine_available = avail if n == 1 else (avail & active)
+            cmd = computer.step(k, meas)
+            delta, delta_yaw, thrust = cmd.gimbal_pitch_rad, cmd.gimbal_yaw_rad, cmd.thrust_n
+            roll = xp.minimum(xp.maximum(cmd.roll_torque_n_m, -roll_limit), roll_limit)
+            if n > 1:  # a stopped vehicle is parked: no command
+                delta, delta_yaw, roll = (xp.where(active, c, 0.0) for c in (delta, delta_yaw, roll))
+            self._thrust = thrust
+            self._thrust_arm = thrust * arm
+            scale = thrust / thrust_nominal
+            if ideal:
+                ctrl[g_pitch] = k_delta * delta * scale
+                ctrl[g_yaw] = k_delta * delta_yaw * scale
+                nozzle = xp.where(delta > limit, limit, xp.where(delta < -limit, -limit, delta))
+                moment = k_delta * delta * scale
+            else:  # the servos' targets (MuJoCo clamps them to the travel) and the thrust along the nozzle
+                ctrl[g_pitch] = delta
+                ctrl[g_yaw] = delta_yaw
+                nozzle = d.qpos.item(g_qpos) if n == 1 else d.qpos[g_qpos]
+                moment = thrust * l_g * xp.sin(nozzle)
+            ctrl[thrust_act] = thrust
+            ctrl[roll_act] = roll
+            row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad, moment, pos[2], vel[2], cmd.theta_meas_rad, delta, nozzle,
+                   cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust, self._mass, zero, zero, zero,
+                   cmd.link_round_trip_s, cmd.link_status)
+            for j, c in col:
+                c[k] = row[j]
+            quat_due[0] = k
+            if n == 1:
+                rows[0] = k + 1
+            else:
+                rows[active] = k + 1
+
+        return control
+
+    def _hold_parked(self) -> None:
+        """Stopped vehicles are held upright, at rest and unpowered, where they are."""
+        d = self.data
+        for h in self._park:
+            r = h.six
+            d.qpos[r.qpos_adr + 3:r.qpos_adr + 7] = [1.0, 0.0, 0.0, 0.0]
+            d.qvel[r.dof_adr:r.dof_adr + 6] = 0.0
+            d.ctrl[[r.thrust_actuator, r.roll_actuator, *r.gimbal_actuators]] = 0.0
+            for q in r.gimbal_qpos:
+                d.qpos[q] = 0.0
+            for dof in r.gimbal_dof:
+                d.qvel[dof] = 0.0
+
+
+class Flight6(Flight, Engine6):
+    """One 6-DOF flight (:class:`~mpbft_mj.engine.Flight` with the 6-DOF laws)."""
+
+
+def _pitch(xp: Any, w: Any, x: Any, y: Any, z: Any) -> Any:
+    """Pitch (about -y, the package's first Euler angle, :func:`mpbft_mj.model6.attitude_euler_rad`)
+    of a quaternion over lanes: ``atan2(-R[0, 2], R[2, 2])``."""
+    return xp.atan2(-2.0 * (x * z + w * y), 1.0 - 2.0 * (x * x + y * y))
+
+
+#: the 6-DOF class for each engine class (:meth:`mpbft_mj.engine.Engine.__new__`)
+SIX_DOF = {Engine: Engine6, Flight: Flight6}
