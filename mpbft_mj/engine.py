@@ -40,7 +40,7 @@ from .gnc import FlightComputer, Measurement
 from .lanes import backend, item, lane
 from .model import RocketModel, build_many
 from .params import STANDARD_GRAVITY_M_S2, Scenario
-from .trace import NAMES, Trace, from_columns
+from .trace import NAMES, PLANAR_NAMES, Trace, from_columns
 from .wind import Wind, normal_force_moment_n_m
 
 #: simulation options every vehicle of one model shares
@@ -69,11 +69,12 @@ class Recorder:
     the body quaternion, for ``n_vehicles`` vehicles: arrays ``(n_samples,)`` for one vehicle,
     ``(n_samples, N)`` for several. ``rows[i]`` counts vehicle ``i``'s complete rows."""
 
-    def __init__(self, n_samples: int = 0, n_vehicles: int = 1, channels: Sequence[str] | None = None) -> None:
+    def __init__(self, n_samples: int = 0, n_vehicles: int = 1, channels: Sequence[str] | None = None,
+                 dof: int = 2) -> None:
         shape = (n_samples,) if n_vehicles == 1 else (n_samples, n_vehicles)
         self.n_vehicles = n_vehicles
-        #: the recorded channels (all by default); the others read back as NaN
-        self.channels = tuple(NAMES if channels is None else channels)
+        #: the recorded channels (by default all that the vehicle model ``dof`` has); the others read back as NaN
+        self.channels = tuple((NAMES if dof == 6 else PLANAR_NAMES) if channels is None else channels)
         unknown = [c for c in self.channels if c not in NAMES]
         if unknown:
             raise ConfigError(f"unknown trace channel(s) {', '.join(unknown)}; valid: {', '.join(NAMES)}")
@@ -149,7 +150,7 @@ class Engine:
         self._all_windy = len(self.windy) == self.n
         self.on_sample = on_sample
         self.channels = None if channels is None else tuple(channels)
-        self.recorder = Recorder(0, self.n, self.channels)
+        self.recorder = Recorder(0, self.n, self.channels, dof=scenarios[0].sim.dof)
         self._k = 0
         self.events: list[dict] = [{} for _ in scenarios]
         self.stop_reason: list[str | None] = [None] * self.n
@@ -199,7 +200,7 @@ class Engine:
         if self.wind is not None:
             self.wind.reset()
         sim = self.scenarios[0].sim
-        self.recorder = Recorder(sim.n_samples, self.n, self.channels)
+        self.recorder = Recorder(sim.n_samples, self.n, self.channels, dof=sim.dof)
         self._k = 0
         self.events = [{} for _ in self.scenarios]
         for i, kind, _ in self.computer.laws:
@@ -435,7 +436,7 @@ class Engine:
         limit = v(lambda s: math.radians(s.controller.gimbal_limit_deg))
         rho, aero = self._rho, self._aero_moment
         zeros3 = 0.0 * limit
-        if ROW != NAMES:  # the row below is written in the table's order
+        if ROW != PLANAR_NAMES:  # the row below is written in the table's order
             raise RuntimeError("mpbft_mj.trace.NAMES changed: update the engine's row")  # pragma: no cover
         # Several vehicles: the derived channels are computed only when recorded.
         want = set(cols)

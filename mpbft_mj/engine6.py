@@ -36,7 +36,7 @@ from .gnc import Measurement
 from .lanes import lane
 from .model6 import Rocket6Model, Vehicle6, build_many6
 from .params import Scenario
-from .trace import NAMES
+from .trace import CHANNELS, NAMES
 
 _INTEGRATOR_NAMES = {"RK4": "rk4", "Euler": "euler", "implicitfast": "implicitfast"}
 
@@ -251,7 +251,7 @@ class Engine6(Engine):
         computer = self.computer
         meas = Measurement()
         cols = self.recorder.cols
-        col = [(j, cols[name]) for j, name in enumerate(ROW) if name in cols]
+        col = [(j, cols[name]) for j, name in enumerate(ROW6) if name in cols]
         rows = self.recorder.rows
         quat_due = self._quat_due
         thrust_act = self._lanes(lambda r: r.thrust_actuator, 0)
@@ -260,8 +260,8 @@ class Engine6(Engine):
         g_yaw = self._lanes(lambda r: r.gimbal_actuators[1], 0)
         g_qpos = self._lanes(lambda r: r.gimbal_qpos[0], 0) if not ideal else None
         l_g = v(lambda s: 0.0) if ideal else lane([-h.six.gimbal_pos_m[2] for h in self.rockets])
-        if ROW != NAMES:
-            raise RuntimeError("mpbft_mj.trace.NAMES changed: update the engine's row")  # pragma: no cover
+        if ROW6 != NAMES:
+            raise RuntimeError("mpbft_mj.trace.NAMES changed: update the 6-DOF engine's row")  # pragma: no cover
         zero = 0.0 * limit
         avail = xp.logical_not(self._engine_off) & self._active
         self._invalidate_available = lambda: None  # the engine is available while active (no burn)
@@ -316,9 +316,13 @@ class Engine6(Engine):
                 moment = thrust * l_g * xp.sin(nozzle)
             ctrl[thrust_act] = thrust
             ctrl[roll_act] = roll
+            # yaw and roll: the package's Euler angles (pitch first, then yaw, then roll)
+            psi = xp.asin(xp.minimum(xp.maximum(2.0 * (w * x - y * z), -1.0), 1.0))
+            phi = xp.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z))
             row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad, moment, pos[2], vel[2], cmd.theta_meas_rad, delta, nozzle,
                    cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust, self._mass, zero, zero, zero,
-                   cmd.link_round_trip_s, cmd.link_status)
+                   cmd.link_round_trip_s, cmd.link_status,
+                   psi, zero, phi, zero, wx, wz, delta_yaw, roll, pos[0], pos[1], vel[0], vel[1])
             for j, c in col:
                 c[k] = row[j]
             quat_due[0] = k
@@ -341,6 +345,13 @@ class Engine6(Engine):
                 d.qpos[q] = 0.0
             for dof in r.gimbal_dof:
                 d.qvel[dof] = 0.0
+
+
+#: the row the 6-DOF control sample writes: the planar engine's, then the 6-DOF channels
+ROW6 = ROW + tuple(c.name for c in CHANNELS if c.six_dof)
+if ROW6[len(ROW):] != ("psi_rad", "psi_ref_rad", "phi_rad", "phi_ref_rad", "yaw_rate_rad_s", "roll_rate_rad_s",
+                       "u_yaw_rad", "roll_torque_n_m", "x_m", "y_m", "vx_m_s", "vy_m_s"):
+    raise RuntimeError("mpbft_mj.trace's 6-DOF channels changed: update the 6-DOF engine's row")  # pragma: no cover
 
 
 class Flight6(Flight, Engine6):

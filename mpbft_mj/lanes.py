@@ -53,6 +53,7 @@ class Scalar:
     log = staticmethod(math.log)
     hypot = staticmethod(math.hypot)
     atan2 = staticmethod(math.atan2)
+    asin = staticmethod(math.asin)
 
     @staticmethod
     def logical_not(a: Any) -> bool:
@@ -91,6 +92,7 @@ class Array:
     power = _elementwise2(math.pow)
     hypot = _elementwise2(math.hypot)
     atan2 = _elementwise2(math.atan2)
+    asin = _elementwise(math.asin)
     abs = staticmethod(np.abs)
     where = staticmethod(np.where)
     minimum = staticmethod(np.minimum)

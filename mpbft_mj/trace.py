@@ -34,6 +34,8 @@ class Channel:
         label: the legend of its Rerun series.
         color: RGB of its Rerun series.
         description: what it is, frame and sign.
+        six_dof: recorded for the 6-DOF vehicle only (``[simulation] dof = 6``); a planar flight's
+            trace holds NaN there, and its ``trace.csv`` and recording leave it out.
     """
 
     name: str
@@ -43,6 +45,7 @@ class Channel:
     label: str
     color: tuple[int, int, int]
     description: str
+    six_dof: bool = False
 
 
 #: the sample time column (the Rerun timeline itself, not a series)
@@ -91,11 +94,50 @@ CHANNELS: tuple[Channel, ...] = (
     Channel("link_status", "link_status", 1.0, "plots/link/status", "SIL frame status", (214, 39, 40),
             "software in the loop: 0 answered in its control period, 2 not answered in it (the last command was "
             "held; a reply that came later is counted late in metrics.json); NaN without an external flight computer"),
+    # the 6-DOF vehicle's other axes and horizontal motion (Euler angles: pitch about -y first, then
+    # yaw about the pitched x, then roll about the body's long axis; mpbft_mj.model6.attitude_euler_rad)
+    Channel("psi_rad", "psi_deg", _DEG, "plots/yaw/psi_deg", "yaw (deg)", (31, 119, 180),
+            "yaw, rotation about the pitched body x (nose toward -y positive)", True),
+    Channel("psi_ref_rad", "psi_ref_deg", _DEG, "plots/yaw/psi_ref_deg", "yaw command (deg)", (40, 40, 40),
+            "commanded yaw", True),
+    Channel("phi_rad", "phi_deg", _DEG, "plots/roll/phi_deg", "roll (deg)", (31, 119, 180),
+            "roll, rotation about the body's long axis (+z)", True),
+    Channel("phi_ref_rad", "phi_ref_deg", _DEG, "plots/roll/phi_ref_deg", "roll command (deg)", (40, 40, 40),
+            "commanded roll", True),
+    Channel("yaw_rate_rad_s", "yaw_rate_deg_s", _DEG, "plots/rate/yaw_rate_deg_s", "yaw rate (deg/s)",
+            (255, 127, 14), "body angular rate about +x", True),
+    Channel("roll_rate_rad_s", "roll_rate_deg_s", _DEG, "plots/rate/roll_rate_deg_s", "roll rate (deg/s)",
+            (44, 160, 44), "body angular rate about +z (the long axis)", True),
+    Channel("u_yaw_rad", "u_yaw_rad", 1.0, "plots/control/u_yaw_rad", "u yaw, gimbal command (rad)", (214, 39, 40),
+            "the yaw loop's gimbal command (the gimbal delivers it in yaw)", True),
+    Channel("roll_torque_n_m", "roll_torque_nm", 1.0, "plots/moment/roll_torque_nm", "roll torque (N m)",
+            (188, 189, 34), "the roll actuator's torque about +z, within its limit", True),
+    Channel("x_m", "x_m", 1.0, "plots/position/x_m", "downrange x (m)", (31, 119, 180),
+            "centre of mass downrange (world x) from the start", True),
+    Channel("y_m", "y_m", 1.0, "plots/position/y_m", "crossrange y (m)", (255, 127, 14),
+            "centre of mass crossrange (world y) from the start", True),
+    Channel("vx_m_s", "vx_m_s", 1.0, "plots/velocity/vx_m_s", "downrange speed (m/s)", (31, 119, 180),
+            "velocity, world x", True),
+    Channel("vy_m_s", "vy_m_s", 1.0, "plots/velocity/vy_m_s", "crossrange speed (m/s)", (255, 127, 14),
+            "velocity, world y", True),
 )
 
 BY_NAME: dict[str, Channel] = {c.name: c for c in CHANNELS}
 NAMES: tuple[str, ...] = (TIME, *BY_NAME)
-CSV_HEADER: tuple[str, ...] = (TIME, *(c.csv for c in CHANNELS))
+#: the planar vehicle's channels (every one but the 6-DOF ones), its names and its trace.csv header
+PLANAR_CHANNELS: tuple[Channel, ...] = tuple(c for c in CHANNELS if not c.six_dof)
+PLANAR_NAMES: tuple[str, ...] = (TIME, *(c.name for c in PLANAR_CHANNELS))
+CSV_HEADER: tuple[str, ...] = (TIME, *(c.csv for c in PLANAR_CHANNELS))
+
+
+def channels_for(dof: int) -> tuple[Channel, ...]:
+    """The channels a vehicle model records (``[simulation] dof``)."""
+    return CHANNELS if dof == 6 else PLANAR_CHANNELS
+
+
+def csv_header(dof: int) -> tuple[str, ...]:
+    """``trace.csv``'s header for a vehicle model."""
+    return (TIME, *(c.csv for c in channels_for(dof)))
 
 if len(set(NAMES)) != len(NAMES) or len({c.csv for c in CHANNELS}) != len(CHANNELS) \
         or len({c.entity for c in CHANNELS}) != len(CHANNELS):  # pragma: no cover - a wrong table must never ship
@@ -111,11 +153,11 @@ def _theta_ref_deg(self) -> np.ndarray:
 
 
 def _to_pandas(self) -> Any:
-    """A ``pandas.DataFrame`` of every channel (SI units, the :class:`Trace` names), indexed by
+    """A ``pandas.DataFrame`` of every channel its vehicle model records (SI units, the :class:`Trace` names), indexed by
     ``t_s``, with the body quaternion as ``quat_w`` ... ``quat_z`` (NaN where not recorded)."""
     import pandas as pd
 
-    data = {c.name: getattr(self, c.name) for c in CHANNELS}
+    data = {c.name: getattr(self, c.name) for c in channels_for(self.scenario.sim.dof)}
     q = np.asarray(self.quat_wxyz, dtype=float).reshape(len(self.t_s), 4) if len(self.t_s) else np.zeros((0, 4))
     for j, axis in enumerate("wxyz"):
         data[f"quat_{axis}"] = q[:, j]
@@ -123,9 +165,11 @@ def _to_pandas(self) -> Any:
 
 
 def _csv_table(self) -> tuple[list[str], np.ndarray]:
-    """Header and ``(n, 1 + len(CHANNELS))`` array of the ``trace.csv`` columns."""
-    data = np.column_stack([self.t_s, *(getattr(self, c.name) * c.scale for c in CHANNELS)])
-    return list(CSV_HEADER), data
+    """Header and ``(n, 1 + channels)`` array of the ``trace.csv`` columns (the channels its
+    vehicle model records: :func:`channels_for`)."""
+    dof = self.scenario.sim.dof
+    data = np.column_stack([self.t_s, *(getattr(self, c.name) * c.scale for c in channels_for(dof))])
+    return list(csv_header(dof)), data
 
 
 def _len(self) -> int:

@@ -88,6 +88,8 @@ def test_the_two_backends_agree_bit_for_bit():
     assert np.array_equal(arr.power(pos, y), [lanes.Scalar.power(float(a), float(b)) for a, b in zip(pos, y)])
     assert np.array_equal(arr.hypot(x, y), [lanes.Scalar.hypot(float(a), float(b)) for a, b in zip(x, y)])
     assert np.array_equal(arr.atan2(x, y), [lanes.Scalar.atan2(float(a), float(b)) for a, b in zip(x, y)])
+    unit = np.clip(x / 4.0, -1.0, 1.0)
+    assert np.array_equal(arr.asin(unit), [lanes.Scalar.asin(float(v)) for v in unit])
     # minimum / maximum: numpy's rules on floats, signed zeros and NaN included
     a = np.array([-0.0, 0.0, np.nan, 1.0, np.nan, 2.0, -3.0])
     b = np.array([0.0, -0.0, 1.0, np.nan, np.nan, 1.0, 4.0])

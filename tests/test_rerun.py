@@ -18,7 +18,7 @@ from mpbft_mj.cli import main
 from mpbft_mj.errors import RecordingError
 from mpbft_mj.metrics import METRIC_KEYS
 from mpbft_mj.runner import run_flight_test
-from mpbft_mj.trace import CHANNELS, CSV_HEADER
+from mpbft_mj.trace import CSV_HEADER, PLANAR_CHANNELS
 from mpbft_mj.telemetry import rerun_sink
 from mpbft_mj.telemetry.rerun_replay import read_recording
 
@@ -46,8 +46,9 @@ def test_recorded_series_equal_trace_csv_at_every_sample(flown):
     rec = read_recording(out / "run.rrd")
     rheader, rdata = rec.csv_table()
     assert rheader == header == list(CSV_HEADER)
-    # every recorded channel is in trace.csv, the first eight in the order earlier versions wrote them
-    assert header == ["t_s", *(c.csv for c in CHANNELS)] and len(header) == 1 + len(CHANNELS)
+    # every recorded channel is in trace.csv (a planar flight: all but the 6-DOF ones), the first
+    # eight in the order earlier versions wrote them
+    assert header == ["t_s", *(c.csv for c in PLANAR_CHANNELS)] and len(header) == 1 + len(PLANAR_CHANNELS)
     assert header[:8] == ["t_s", "theta_deg", "theta_ref_deg", "q_deg_s", "u_rad", "moment_nm", "altitude_m", "vz_m_s"]
     assert {"theta_meas_deg", "delta_rad", "nozzle_rad", "wind_x_m_s", "thrust_n", "mass_kg"} <= set(header)
     assert rdata.shape == trace.shape

@@ -40,11 +40,14 @@ def test_trace_to_pandas_has_every_channel_in_si_units():
     import numpy as np
 
     import mpbft_mj as mp
-    from mpbft_mj.trace import CHANNELS
+    from mpbft_mj.trace import CHANNELS, PLANAR_CHANNELS
 
     tr = mp.fly(mp.load_scenario("pitch-step").with_values({"simulation.duration_s": 2.0}))
     df = tr.to_pandas()
-    assert list(df.columns[:len(CHANNELS)]) == [c.name for c in CHANNELS] and df.index.name == "t_s"
+    # the planar vehicle's channels (a 6-DOF trace has every channel: yaw, roll, position too)
+    assert list(df.columns[:len(PLANAR_CHANNELS)]) == [c.name for c in PLANAR_CHANNELS] and df.index.name == "t_s"
+    six = mp.fly(mp.load_scenario("pitch-step").with_values({"simulation.duration_s": 2.0, "simulation.dof": 6}))
+    assert list(six.to_pandas().columns[:len(CHANNELS)]) == [c.name for c in CHANNELS]
     assert np.array_equal(df["theta_rad"].to_numpy(), tr.theta_rad) and np.array_equal(df.index.to_numpy(), tr.t_s)
     assert np.array_equal(df[["quat_w", "quat_x", "quat_y", "quat_z"]].to_numpy(), tr.quat_wxyz)
     fig = mp.evaluate(tr).plot()

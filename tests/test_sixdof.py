@@ -345,3 +345,35 @@ def test_a_6dof_flight_test_writes_every_result_and_says_which_model_flew(tmp_pa
     metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
     assert metrics["complete"] is True and "thrust-force" in metrics["cross_check"]["not_compared"]
     assert (tmp_path / "o" / "run.rrd").stat().st_size > 0 and (tmp_path / "o" / "trace.csv").is_file()
+
+
+def test_a_6dof_trace_records_yaw_roll_and_position_and_its_recording_replays_them(tmp_path):
+    # trace.csv and the Rerun recording of a 6-DOF flight carry its own channels (yaw, roll, their
+    # commands and rates, the yaw gimbal command, the roll torque, horizontal position and speed);
+    # the recording reads back to trace.csv's table; the Euler angles are the quaternion's.
+    import csv
+
+    from mpbft_mj.model6 import attitude_euler_rad
+    from mpbft_mj.runner import run_flight_test
+    from mpbft_mj.telemetry.rerun_replay import read_recording
+    from mpbft_mj.trace import csv_header
+
+    s = _six("thrust-force", **{"simulation.duration_s": 3.0, "initial.pitch_deg": 2.0})
+    outcome = run_flight_test(s, tmp_path, plots=False)
+    assert outcome.error is None
+    with open(tmp_path / "trace.csv", newline="") as fh:
+        rows = list(csv.reader(fh))
+    header, data = rows[0], np.array(rows[1:], dtype=float)
+    assert header == list(csv_header(6)) and {"psi_deg", "phi_deg", "x_m", "y_m", "roll_torque_nm"} <= set(header)
+    rec = read_recording(tmp_path / "run.rrd")
+    rheader, rdata = rec.csv_table()
+    assert rheader == header
+    np.testing.assert_array_equal(rdata[:, 1:], data[:, 1:])  # NaN (no SIL link) equal to NaN
+    tr = outcome.trace
+    angles = np.array([attitude_euler_rad(q) for q in tr.quat_wxyz[::50]])
+    assert np.allclose(angles[:, 0], tr.theta_rad[::50], atol=1e-12)
+    assert np.allclose(angles[:, 1], tr.psi_rad[::50], atol=1e-12)
+    assert np.allclose(angles[:, 2], tr.phi_rad[::50], atol=1e-12)
+    assert abs(tr.x_m[-1]) > 0.1  # the tilted thrust moves it downrange
+    planar = mp.fly(mp.load_scenario("pitch-step").with_values({"simulation.duration_s": 2.0}))
+    assert np.isnan(planar.psi_rad).all() and "psi_deg" not in planar.csv_table()[0]

@@ -13,7 +13,7 @@ import pyarrow as pa
 
 from ..errors import ConfigError, RecordingError
 from ..params import Scenario
-from ..trace import BY_NAME, CHANNELS, CSV_HEADER
+from ..trace import BY_NAME, PLANAR_CHANNELS, channels_for, csv_header
 from .rerun_sink import METRICS_JSON_ENTITY, POSE_ENTITY, SCENARIO_JSON_ENTITY, STATUS_ENTITY, TIMELINE
 
 
@@ -43,11 +43,14 @@ class RecordedFlight:
 
     def csv_table(self) -> tuple[list[str], np.ndarray]:
         """The same header and columns as ``trace.csv``."""
-        return list(CSV_HEADER), np.column_stack([self.t_s, *(self.series[c.entity] for c in CHANNELS)])
+        dof = self.scenario.sim.dof
+        return list(csv_header(dof)), np.column_stack([self.t_s, *(self.series[c.entity] for c in channels_for(dof))])
 
     def channel(self, name: str) -> np.ndarray:
         """A channel in its SI unit (``"theta_rad"``), from its recorded series."""
         c = BY_NAME[name]
+        if c.entity not in self.series:  # a 6-DOF channel of a planar recording
+            return np.full(len(self.t_s), np.nan)
         return self.series[c.entity] / c.scale
 
 
@@ -118,7 +121,7 @@ def read_recording(path: str | Path) -> RecordedFlight:
                 ta = _floats(tr).reshape(-1, 3)
                 poses.append((t_ns, qa, ta))
 
-    needed = [c.entity for c in CHANNELS]
+    needed = [c.entity for c in PLANAR_CHANNELS]  # a 6-DOF recording's own channels are checked below
     missing = [e for e in needed if e not in scalars]
     if SCENARIO_JSON_ENTITY not in texts:
         missing.append(SCENARIO_JSON_ENTITY)
@@ -134,6 +137,12 @@ def read_recording(path: str | Path) -> RecordedFlight:
     except (json.JSONDecodeError, ConfigError) as exc:
         raise RecordingError(f"recording {str(path)!r}: its scenario cannot be read back: {exc}") from None
 
+    if scenario.sim.dof == 6:
+        six = [c.entity for c in channels_for(6) if c.six_dof]
+        absent = [e for e in six if e not in scalars]
+        if absent:
+            raise RecordingError(f"recording {str(path)!r} is a 6-DOF flight without {', '.join(absent[:4])}")
+        needed += six
     t_ref, _ = _merge(scalars[needed[0]])
     series = {}
     for entity in needed:

@@ -54,11 +54,17 @@ def _channel_series(c: trace_schema.Channel) -> Series:
     return Series(c.entity, c.label, c.color, lambda t, c=c: getattr(t, c.name) * c.scale)
 
 
+_TRACKING = Series("plots/error/tracking_error_deg", "tracking error (deg)", (214, 39, 40),
+                   lambda t: (t.theta_ref_rad - t.theta_rad) * _DEG)
+
 #: every channel of :data:`mpbft_mj.trace.CHANNELS`, plus the tracking error (derived, for reading)
-SERIES: tuple[Series, ...] = tuple(_channel_series(c) for c in trace_schema.CHANNELS) + (
-    Series("plots/error/tracking_error_deg", "tracking error (deg)", (214, 39, 40),
-           lambda t: (t.theta_ref_rad - t.theta_rad) * _DEG),
-)
+SERIES: tuple[Series, ...] = tuple(_channel_series(c) for c in trace_schema.CHANNELS) + (_TRACKING,)
+_PLANAR_SERIES: tuple[Series, ...] = tuple(_channel_series(c) for c in trace_schema.PLANAR_CHANNELS) + (_TRACKING,)
+
+
+def series_for(dof: int) -> tuple[Series, ...]:
+    """The series a recording of vehicle model ``dof`` holds (the 6-DOF channels only for it)."""
+    return SERIES if dof == 6 else _PLANAR_SERIES
 
 POSE_ENTITY = "world/rocket"
 GIMBAL_ENTITY = "world/rocket/gimbal"
@@ -84,8 +90,9 @@ def _axis_y_quat_xyzw(angle_rad: np.ndarray) -> np.ndarray:
     return np.stack([z, np.sin(half), z, np.cos(half)], axis=-1)
 
 
-def blueprint() -> rrb.Blueprint:
-    """3D view beside stacked time-series panels, with the metrics and parameters in tabs."""
+def blueprint(dof: int = 2) -> rrb.Blueprint:
+    """3D view beside stacked time-series panels, with the metrics and parameters in tabs (the
+    6-DOF vehicle's yaw, roll and horizontal motion in panels of their own)."""
     plots = [
         rrb.TimeSeriesView(origin="/plots/pitch", name="pitch and command (deg)"),
         rrb.TimeSeriesView(origin="/plots/error", name="tracking error (deg)"),
@@ -99,6 +106,11 @@ def blueprint() -> rrb.Blueprint:
         rrb.TimeSeriesView(origin="/plots/mass", name="mass (kg)"),
         rrb.TimeSeriesView(origin="/plots/wind", name="wind at the vehicle (m/s)"),
     ]
+    if dof == 6:
+        plots[1:1] = [rrb.TimeSeriesView(origin="/plots/yaw", name="yaw and command (deg)"),
+                      rrb.TimeSeriesView(origin="/plots/roll", name="roll and command (deg)")]
+        plots += [rrb.TimeSeriesView(origin="/plots/position", name="horizontal position (m)"),
+                  rrb.TimeSeriesView(origin="/plots/velocity", name="horizontal speed (m/s)")]
     view3d = rrb.Spatial3DView(
         origin="/world",
         name="vehicle",
@@ -190,7 +202,7 @@ class FlightRecording:
 
     def _log_static(self, rec: rr.RecordingStream, scenario: Any) -> None:
         """Series styles, geometry, ground and scenario: once per stream, before any sample."""
-        for s in SERIES:
+        for s in series_for(scenario.sim.dof):
             rec.log(s.entity, rr.SeriesLines(colors=[s.color], names=[s.name], widths=[1.5]), static=True)
         rec.log("world", rr.ViewCoordinates.RIGHT_HAND_Z_UP, static=True)
         rec.log("world/ground", rr.Boxes3D(centers=[[0.0, 0.0, -0.05]], half_sizes=[[150.0, 150.0, 0.05]],
@@ -248,10 +260,12 @@ class FlightRecording:
             return
         sl = slice(start, n)
         times = rr.TimeColumn(TIMELINE, duration=trace.t_s[sl])
-        for s in SERIES:
+        for s in series_for(trace.scenario.sim.dof):
             rec.send_columns(s.entity, indexes=[times], columns=rr.Scalars.columns(scalars=s.values(trace)[sl]))
         pos = np.zeros((n - start, 3))
         pos[:, 2] = trace.altitude_m[sl]
+        if trace.scenario.sim.dof == 6:  # the 3-D trajectory: downrange and crossrange too
+            pos[:, 0], pos[:, 1] = trace.x_m[sl], trace.y_m[sl]
         rec.send_columns(POSE_ENTITY, indexes=[times], columns=rr.Transform3D.columns(
             translation=pos, quaternion=quat_wxyz_to_xyzw(trace.quat_wxyz[sl])))
         # The MJCF's nozzle, turned about the gimbal point by the angle the trace records (the delivered gimbal angle,
@@ -302,11 +316,11 @@ class FlightRecording:
             rec = rr.RecordingStream(APP_ID, recording_id=self.recording_id, send_properties=False)
             if self.path is None:
                 self.memory = rec.memory_recording()
-                rec.send_blueprint(blueprint())
+                rec.send_blueprint(blueprint(trace.scenario.sim.dof))
                 stream = None
             else:
                 stream = rec.binary_stream()
-                rec.send_blueprint(blueprint())
+                rec.send_blueprint(blueprint(trace.scenario.sim.dof))
             self._log_static(rec, trace.scenario)
             self._send(rec, trace, 0)
             self._log_results(rec, trace, *results)
