@@ -15,11 +15,11 @@ pitch and yaw, roll torque, thrust) to the chosen gimbal model, and the passive 
 * the disturbance torques about the pitch axis;
 * drag opposing the velocity through still air, ``-1/2 rho |v| v C_D A`` at the centre of mass.
 
-What this first 6-DOF step flies: pitch steps, with the built-in three-axis PID (the quaternion
-attitude error, :func:`mpbft_mj.gnc.attitude_deviation_rad`), the ideal actuator and sensor, in
-still air, with a fixed thrust. The rest (landings and launches, wind, actuator and sensor
-models, other laws, yaw and roll steps, the trace's yaw, roll and position channels) is refused
-with a one-line error naming what is not flown yet, never flown silently without it.
+What the 6-DOF vehicle flies so far: attitude steps on any axis (``[command] axis``), with the
+built-in three-axis PID (the quaternion attitude error, :func:`mpbft_mj.gnc.attitude_deviation_rad`),
+the ideal actuator and sensor, in still air, with a fixed thrust. The rest (landings and
+launches, wind, actuator and sensor models, other laws) is refused with a one-line error naming
+what is not flown yet, never flown silently without it.
 """
 
 from __future__ import annotations
@@ -322,7 +322,7 @@ class Engine6(Engine):
             row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad, moment, pos[2], vel[2], cmd.theta_meas_rad, delta, nozzle,
                    cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust, self._mass, zero, zero, zero,
                    cmd.link_round_trip_s, cmd.link_status,
-                   psi, zero, phi, zero, wx, wz, delta_yaw, roll, pos[0], pos[1], vel[0], vel[1])
+                   psi, cmd.psi_ref_rad, phi, cmd.phi_ref_rad, wx, wz, delta_yaw, roll, pos[0], pos[1], vel[0], vel[1])
             for j, c in col:
                 c[k] = row[j]
             quat_due[0] = k

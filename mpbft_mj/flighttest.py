@@ -92,12 +92,45 @@ def linear_model_gaps(scenario: Scenario) -> tuple[str, ...]:
     return tuple(gaps)
 
 
+def stepped_axis(trace: Trace) -> tuple[np.ndarray, np.ndarray | None]:
+    """The angle (rad) of the axis the command steps, and its gimbal command (rad; None for the
+    roll axis, whose command is a torque): pitch, or for the 6-DOF vehicle yaw or roll."""
+    axis = trace.scenario.command.axis
+    if axis == "yaw":
+        return trace.psi_rad, trace.u_yaw_rad
+    if axis == "roll":
+        return trace.phi_rad, None
+    return trace.theta_rad, trace.u_rad
+
+
+def _axis_response(s: Scenario, *, sampled_data: bool, t_s: np.ndarray) -> linear.LinearResponse:
+    """The linear model of the stepped axis: the pitch loop (also the 6-DOF yaw loop with the ideal
+    torque: the same plant and gains; from rest, the pitch-axis disturbances and initial state
+    left out), or the roll loop."""
+    axis = s.command.axis
+    if axis == "roll":
+        return linear.roll_response(s, sampled_data=sampled_data, t_s=t_s)
+    if axis == "yaw":
+        s = s.replace(disturbances=()).with_values({"initial.pitch_deg": 0.0, "initial.pitch_rate_deg_s": 0.0})
+    return linear.response(s, sampled_data=sampled_data, t_s=t_s)
+
+
+def cross_coupling_deg(trace: Trace) -> dict[str, float] | None:
+    """6-DOF: the largest excursion of each axis the command does not step, deg (None for planar)."""
+    if trace.scenario.sim.dof != 6:
+        return None
+    axes = {"pitch": trace.theta_rad, "yaw": trace.psi_rad, "roll": trace.phi_rad}
+    return {k: float(np.max(np.abs(np.degrees(v)))) if len(v) else 0.0 for k, v in axes.items()
+            if k != trace.scenario.command.axis}
+
+
 def cross_check(trace: Trace) -> tuple[CrossCheck, linear.LinearResponse | None]:
     """Compare a trace with both linear models of the loop; returns the check and the reference
     response (the continuous loop's, or the sampled-data one's where no continuous loop is
     defined; None for a controller without a linear model: a user's Python class)."""
     s = trace.scenario
     kind = s.controller.type
+    angle, _ = stepped_axis(trace)
     if not linear.has_linear_loop(s):
         why = (f"controller.type = {kind!r}: a nonlinear or external controller has no linear closed-loop model, "
                "so there is no closed-loop cross-check")
@@ -106,13 +139,13 @@ def cross_check(trace: Trace) -> tuple[CrossCheck, linear.LinearResponse | None]
                    "reaction on the body, no restoring moment) is not the paper's linear plant, so there is no "
                    "closed-loop cross-check")
         return CrossCheck(None, None, s.sim.linearized, len(trace), linear_model_gaps(s), kind, why), None
-    disc = linear.response(s, sampled_data=True, t_s=trace.t_s)
-    err_d = float(np.max(np.abs(np.degrees(trace.theta_rad - disc.theta_rad))))
+    disc = _axis_response(s, sampled_data=True, t_s=trace.t_s)
+    err_d = float(np.max(np.abs(np.degrees(angle - disc.theta_rad))))
     if not linear.has_continuous_loop(s):
         why = "the controller is given in discrete time: no continuous-time loop to compare with"
         return CrossCheck(None, err_d, s.sim.linearized, len(trace), linear_model_gaps(s), kind, why), disc
-    cont = linear.response(s, sampled_data=False, t_s=trace.t_s)
-    err_c = float(np.max(np.abs(np.degrees(trace.theta_rad - cont.theta_rad))))
+    cont = _axis_response(s, sampled_data=False, t_s=trace.t_s)
+    err_c = float(np.max(np.abs(np.degrees(angle - cont.theta_rad))))
     return CrossCheck(err_c, err_d, s.sim.linearized, len(trace), linear_model_gaps(s), kind), cont
 
 
@@ -201,6 +234,10 @@ class FlightTestResult:
                 "stable": self.poles.stable,
             }
         out["cross_check"] = self.check.as_dict()
+        coupling = cross_coupling_deg(self.trace)
+        if coupling is not None:  # 6-DOF: the stepped axis and how far the others moved
+            out["axis"] = s.command.axis
+            out["cross_coupling_deg"] = coupling
         out["parameters"] = s.to_dict()
         out["wall_time_s"] = self.trace.wall_time_s
         out["software"] = software_versions()
@@ -214,10 +251,11 @@ def _complex(z: complex) -> list[float]:
 def evaluate(trace: Trace) -> FlightTestResult:
     """Score a (complete) trace and cross-check it against the linear model."""
     s = trace.scenario
-    metrics = score_trace(s, trace.t_s, trace.theta_rad, trace.u_rad)
+    angle, u = stepped_axis(trace)
+    metrics = score_trace(s, trace.t_s, angle, u)
     verdict = judge(metrics, s.thresholds, gimbal_limit_rad=math.radians(s.controller.gimbal_limit_deg))
     check, ref = cross_check(trace)
-    lin_metrics = None if ref is None else score_trace(s, ref.t_s, ref.theta_rad, ref.u_rad)
+    lin_metrics = None if ref is None else score_trace(s, ref.t_s, ref.theta_rad, None if u is None else ref.u_rad)
     poles = linear.pole_summary(linear.closed_loop_poles(s)) if linear.has_linear_loop(s) else None
     return FlightTestResult(trace, metrics, verdict, lin_metrics, poles, check, ref, controller_description(trace))
 
@@ -318,7 +356,8 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
     lines = [
         f"flight test '{s.name}': {result.controller or s.controller.type}, "
         + (f"command profile of {len(s.command.profile)} points ({s.command.interpolation}), " if s.command.profile else
-           f"{s.command.step_deg:g} deg step at t={s.command.step_time_s:g} s, ") + f"{s.sim.duration_s:g} s, "
+           f"{s.command.step_deg:g} deg {'' if s.command.axis == 'pitch' else s.command.axis + ' '}step at "
+           f"t={s.command.step_time_s:g} s, ") + f"{s.sim.duration_s:g} s, "
         f"physics {1.0 / s.sim.physics_dt_s:g} Hz {s.sim.integrator}, control {1.0 / s.sim.control_period_s:g} Hz"
         + (", linearized" if s.sim.linearized else "")
         + (f", 6-DOF ({s.sim.gimbal} gimbal)" if s.sim.dof == 6 else ""),
@@ -328,7 +367,9 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
         f"overall: {'PASS' if result.verdict.overall else 'FAIL'} (metrics relative to the {result.metrics.reference}"
         + (" value" if result.metrics.reference == "final" else "") + ")",
         linear_line,
-        check_line
+        check_line + ("" if cross_coupling_deg(result.trace) is None else
+                      f"\n{s.command.axis} step, cross-coupling: " + ", ".join(
+                          f"max |{k}| {v:.3g} deg" for k, v in cross_coupling_deg(result.trace).items()))
         + (f"; not in the linear model, so part of that gap: {', '.join(result.check.not_modelled)}"
            if result.check.not_modelled else ""),
     ]

@@ -72,6 +72,7 @@ class Command:
         thrust_n: engine thrust, N.
         u_rad: the attitude law's output before the actuator, rad.
         theta_ref_rad, theta_meas_rad: the reference and the pitch the software saw, rad.
+        psi_ref_rad, phi_ref_rad: the yaw and roll references (6-DOF), rad.
         p_term_rad, i_term_rad, d_term_rad: the PID's terms, rad (NaN for other laws).
         link_round_trip_s, link_status: an external flight computer's link at this sample (the
             round trip, s, and 0 answered in its period / 2 not answered in it); NaN without one.
@@ -89,6 +90,8 @@ class Command:
     d_term_rad: float = 0.0
     link_round_trip_s: float = math.nan
     link_status: float = math.nan
+    psi_ref_rad: float = 0.0
+    phi_ref_rad: float = 0.0
 
 
 class FlightComputer:
@@ -123,6 +126,8 @@ class FlightComputer:
                      for c, s in zip(configs, scenarios)]
             self.yaw_pid = PID(configs if n > 1 else configs[0])
             self.roll_pid = PID(rolls if n > 1 else rolls[0])
+            #: which axis each vehicle's command steps (the others are held at 0)
+            self._steps = {a: lane([s.command.axis == a for s in scenarios], bool) for a in ("pitch", "yaw", "roll")}
         #: the vehicles flown by another law than the PID, and that law (one object each)
         self._pid_lanes = np.array([s.controller.type == "pid" for s in scenarios])
         self.laws: list[tuple[int, str, object]] = []
@@ -197,11 +202,15 @@ class FlightComputer:
         th_meas, q_meas = m.theta_rad, m.q_rad_s
         if self.sensor is not None:
             th_meas, q_meas = _through(self.sensor.measure, self.with_sensor, self.n, m.theta_rad, m.q_rad_s)
-        if self.six:  # three axes from the quaternion error (the pitch loop sees ref + its deviation)
-            d_pitch, d_yaw, d_roll = attitude_deviation_rad(self.xp, m.quat_wxyz, ref)
+        if self.six:  # three axes from the quaternion error (each loop sees its reference + its deviation)
+            xp, on = self.xp, self._steps
+            ref_yaw, ref_roll = xp.where(on["yaw"], ref, 0.0), xp.where(on["roll"], ref, 0.0)
+            ref = xp.where(on["pitch"], ref, 0.0)
+            d_pitch, d_yaw, d_roll = attitude_deviation_rad(xp, m.quat_wxyz, ref, ref_yaw, ref_roll)
             th_meas = ref + d_pitch
-            c.gimbal_yaw_rad = self.yaw_pid.update(t, d_yaw, 0.0)
-            c.roll_torque_n_m = self.roll_pid.update(t, d_roll, 0.0)
+            c.gimbal_yaw_rad = self.yaw_pid.update(t, ref_yaw + d_yaw, ref_yaw)
+            c.roll_torque_n_m = self.roll_pid.update(t, ref_roll + d_roll, ref_roll)
+            c.psi_ref_rad, c.phi_ref_rad = ref_yaw, ref_roll
         u = pid.update(t, th_meas, ref)
         if self.laws:
             u = self._other_laws(t, m, th_meas, q_meas, ref, u)
@@ -289,17 +298,33 @@ class FlightComputer:
         return xp.where(m.engine_available, xp.where(self._throttled, law, self._thrust_fixed), 0.0)
 
 
-def attitude_deviation_rad(xp, quat_wxyz, theta_ref_rad):
-    """The attitude's deviation from the reference ``(pitch theta_ref, yaw 0, roll 0)`` as
-    ``(pitch, yaw, roll)`` angles, rad: the rotation vector of ``q_ref^-1 q`` (the shortest
-    rotation from the reference to the attitude, in the reference's axes) on the package's axes
-    (pitch about -y, yaw about +x, roll about +z). In the pitch plane the pitch deviation is
-    ``theta - theta_ref`` and the others 0; at small angles each is that axis' angle error.
-    Over lanes (``xp``): each quaternion component a lane."""
-    w, x, y, z = quat_wxyz
-    a, b = xp.cos(0.5 * theta_ref_rad), xp.sin(0.5 * theta_ref_rad)
-    # q_ref = (a, 0, -b, 0): a rotation about -y by theta_ref; its conjugate times q
-    we, ex, ey, ez = a * w - b * y, a * x + b * z, a * y + b * w, a * z - b * x
+def _qmul(p, q):
+    """The quaternion product ``p q`` (w first), component by component over lanes."""
+    pw, px, py, pz = p
+    qw, qx, qy, qz = q
+    return (pw * qw - px * qx - py * qy - pz * qz, pw * qx + px * qw + py * qz - pz * qy,
+            pw * qy - px * qz + py * qw + pz * qx, pw * qz + px * qy - py * qx + pz * qw)
+
+
+def reference_quat_wxyz(xp, theta_rad, psi_rad=0.0, phi_rad=0.0):
+    """The attitude of pitch ``theta``, yaw ``psi`` and roll ``phi`` (the package's Euler angles:
+    pitch about -y, then yaw about the pitched x, then roll about the body's long axis)."""
+    zero = 0.0 * theta_rad
+    qp = (xp.cos(0.5 * theta_rad), zero, -xp.sin(0.5 * theta_rad), zero)
+    qy = (xp.cos(0.5 * psi_rad), xp.sin(0.5 * psi_rad), zero, zero)
+    qr = (xp.cos(0.5 * phi_rad), zero, zero, xp.sin(0.5 * phi_rad))
+    return _qmul(_qmul(qp, qy), qr)
+
+
+def attitude_deviation_rad(xp, quat_wxyz, theta_ref_rad, psi_ref_rad=0.0, phi_ref_rad=0.0):
+    """The attitude's deviation from the reference ``(pitch, yaw, roll)`` as ``(pitch, yaw,
+    roll)`` angles, rad: the rotation vector of ``q_ref^-1 q`` (the shortest rotation from the
+    reference to the attitude, in the reference's axes) on the package's axes (pitch about -y, yaw
+    about +x, roll about +z). In the pitch plane the pitch deviation is ``theta - theta_ref`` and
+    the others 0; at small angles each is that axis' angle error. Over lanes (``xp``): each
+    quaternion component a lane."""
+    rw, rx, ry, rz = reference_quat_wxyz(xp, theta_ref_rad, psi_ref_rad, phi_ref_rad)
+    we, ex, ey, ez = _qmul((rw, -rx, -ry, -rz), quat_wxyz)
     sign = xp.where(we < 0.0, -1.0, 1.0)  # the shorter way round
     we, ex, ey, ez = we * sign, ex * sign, ey * sign, ez * sign
     n = xp.sqrt(ex * ex + ey * ey + ez * ez)

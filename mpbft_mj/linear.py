@@ -340,11 +340,16 @@ def _zeta_wn(p: complex) -> tuple[float, float]:
 
 def closed_loop_poles(scenario: Scenario) -> np.ndarray:
     """The poles of the continuous closed loop (plant, PID with its derivative filter, and the
-    servo when the actuator model has one): the one place every report, case and campaign row
-    takes them from. Without a servo they are the roots of :func:`characteristic_polynomial`
+    servo when the actuator model has one; a 6-DOF roll step's: the roll loop's): the one place
+    every report, case and campaign row takes them from. Without a servo they are the roots of :func:`characteristic_polynomial`
     (the same loop, and a hundred times cheaper than building it); with one, the eigenvalues of
     :func:`closed_loop`, which includes the servo's states."""
     c = scenario.controller
+    if scenario.sim.dof == 6 and scenario.command.axis == "roll" and c.type == "pid":  # the roll loop's
+        ctrl = roll_controller_config(c)
+        s = control.tf("s")
+        loop = controller_tf(ctrl) / (scenario.vehicle.roll_inertia_kg_m2() * s * s)
+        return np.asarray(control.feedback(loop, 1).poles())
     if c.type == "statespace":
         if c.discrete:  # the sampled-data loop's poles, as continuous-time equivalents ln(z) / T
             period = scenario.sim.control_period_s
@@ -494,6 +499,43 @@ def response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | None =
     u_in = np.vstack([r, *disturbance_samples(scenario, t_s)])
     x = _simulate_discrete(loop, u_in, initial_state(scenario, sampled=sampled_data))
     y = loop.C @ x + loop.D @ u_in
+    return LinearResponse(t_s=t_s, theta_rad=y[0], q_rad_s=y[1], u_rad=y[2])
+
+
+def roll_controller_config(ctrl: ControllerConfig) -> ControllerConfig:
+    """The 6-DOF roll loop's PID as a controller configuration: ``roll_kp/ki/kd`` with the pitch
+    loop's derivative filter and mode (its torque limit is not linear and not in the model)."""
+    import dataclasses
+
+    return dataclasses.replace(ctrl, kp=ctrl.roll_kp, ki=ctrl.roll_ki, kd=ctrl.roll_kd, output_limit_rad=None)
+
+
+def roll_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | None = None) -> LinearResponse:
+    """The 6-DOF roll loop's linear response to a roll command (``command.axis = "roll"``): the
+    roll PID (:func:`roll_controller_config`) on the bare roll inertia, ``I_roll phi'' = torque``
+    (no damping, no restoring moment: the vehicle's own roll dynamics, about its axis of symmetry).
+    ``u_rad`` is the torque, N m. The roll torque limit is not modelled. As :func:`response`:
+    ``sampled_data`` the exact sampled-data loop, otherwise the continuous one."""
+    period = scenario.sim.control_period_s
+    if t_s is None:
+        t_s = np.arange(scenario.sim.n_samples) * period
+    t_s = np.asarray(t_s, dtype=float)
+    i = scenario.vehicle.roll_inertia_kg_m2()
+    p = control.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0 / i]], np.eye(2), np.zeros((2, 1)),
+                   inputs=["delta"], outputs=["theta", "q"], states=["theta", "q"], name="roll")
+    ctrl = roll_controller_config(scenario.controller)
+    k = controller(ctrl)
+    if sampled_data:
+        p, k = control.c2d(p, period, "zoh"), control.c2d(k, period, "zoh")
+    loop = control.interconnect([p, k], inplist=["r"], outlist=["theta", "q", "delta"], inputs=["r"],
+                                outputs=["theta", "q", "delta"], name="roll_loop")
+    if not sampled_data:
+        loop = control.c2d(loop, period, "zoh")
+    r = reference_samples(scenario, t_s)[None, :]
+    r0 = math.radians(scenario.command.initial_deg)
+    z0 = 0.0 if ctrl.derivative_on == "measurement" else r0  # the PID's filter starts at its first input
+    x = _simulate_discrete(loop, r, np.array([0.0, 0.0, 0.0, z0]))
+    y = loop.C @ x + loop.D @ r
     return LinearResponse(t_s=t_s, theta_rad=y[0], q_rad_s=y[1], u_rad=y[2])
 
 

@@ -596,6 +596,10 @@ class PitchCommand:
     times, ``linear`` between its points (ramps) or held from each point to the next (``hold``:
     steps), and held beyond its ends. A profile is scored by its tracking error (the step's rise,
     settling and overshoot do not apply to it).
+
+    ``axis`` (6-DOF): the attitude axis the command steps, ``"pitch"`` (the planar model's only
+    one), ``"yaw"`` or ``"roll"``; the other axes are held at 0 and their excursions reported as the
+    cross-coupling.
     """
 
     _section = "command"
@@ -604,23 +608,25 @@ class PitchCommand:
     initial_deg: float = 0.0
     profile: tuple = ()
     interpolation: str = "linear"
+    axis: str = "pitch"
 
     def __post_init__(self) -> None:
         _check_fields(
             self,
             {"step_deg": _number, "step_time_s": _non_negative, "initial_deg": _number, "profile": _profile,
-             "interpolation": lambda o, n, v: _choice(o, n, v, PROFILE_INTERPOLATIONS)},
+             "interpolation": lambda o, n, v: _choice(o, n, v, PROFILE_INTERPOLATIONS),
+             "axis": lambda o, n, v: _choice(o, n, v, AXES)},
         )
         if not self.profile:  # interpolation means nothing without a profile (and to_dict leaves it out)
             object.__setattr__(self, "interpolation", "linear")
+        if abs(self.initial_deg) >= 90.0 or abs(self.initial_deg + self.step_deg) >= 90.0:
+            raise ConfigError(
+                f"command: initial_deg = {brief(self.initial_deg)}, step_deg = {brief(self.step_deg)}: "
+                "the commanded attitude must stay within (-90, 90) deg"
+            )
 
     def unused_fields(self) -> tuple[str, ...]:
         return () if self.profile else ("interpolation",)
-        if abs(self.initial_deg) >= 90.0 or abs(self.initial_deg + self.step_deg) >= 90.0:
-            raise ConfigError(
-                f"command: initial_deg={brief(self.initial_deg)}, step_deg={brief(self.step_deg)}: "
-                "the commanded pitch must stay within (-90, 90) deg"
-            )
 
 
 DISTURBANCE_KINDS = ("step", "pulse", "ramp")
@@ -681,6 +687,7 @@ class Disturbance:
 
 INTEGRATORS = ("RK4", "Euler", "implicit", "implicitfast")
 GIMBALS = ("ideal-torque", "thrust-force")
+AXES = ("pitch", "yaw", "roll")
 
 
 @dataclass(frozen=True)
@@ -1192,6 +1199,9 @@ class Scenario:
         if self.mode != "pitch-step" and self.engine.throttle != "vertical-speed":
             raise ConfigError(f"mode = {brief(self.mode)} needs [engine] throttle = 'vertical-speed' (got "
                               f"{brief(self.engine.throttle)})")
+        if self.command.axis != "pitch" and self.sim.dof != 6:
+            raise ConfigError(f"command.axis = {brief(self.command.axis)} needs simulation.dof = 6 (the planar model "
+                              "has the pitch axis only)")
         if self.engine.propellant_kg >= self.vehicle.mass_kg:
             raise ConfigError(f"engine.propellant_kg = {brief(self.engine.propellant_kg)} must be below vehicle.mass_kg = "
                               f"{brief(self.vehicle.mass_kg)}")

@@ -377,3 +377,44 @@ def test_a_6dof_trace_records_yaw_roll_and_position_and_its_recording_replays_th
     assert abs(tr.x_m[-1]) > 0.1  # the tilted thrust moves it downrange
     planar = mp.fly(mp.load_scenario("pitch-step").with_values({"simulation.duration_s": 2.0}))
     assert np.isnan(planar.psi_rad).all() and "psi_deg" not in planar.csv_table()[0]
+
+
+def test_yaw_and_roll_steps_match_their_own_linear_models_and_the_coupling_is_reported(tmp_path):
+    # Issue 14 (e). Yaw, with the ideal torque, is the pitch loop's plant and gains (Eq. 4's moment
+    # in 3-D, the damping, k_delta): a 0.5 deg yaw step equals the pitch loop's exact sampled-data
+    # model to 1e-5 deg (the sin(psi) of the thrust moment against the linear psi: measured
+    # 1.4e-6 deg). Roll is the bare roll inertia under the roll PID: the exact sampled-data roll
+    # loop (linear.roll_response) equals it to rounding (bound 1e-9 deg; RK4 integrates a double
+    # integrator under a held torque exactly); the continuous loop differs by the sample-and-hold
+    # (measured 0.0017 deg). The axes not stepped stay at 0 (symmetry: the cross-coupling is 0 and
+    # metrics.json reports it); the roll torque stays inside its limit here, so the model holds.
+    import json
+
+    from mpbft_mj import linear
+    from mpbft_mj.runner import run_flight_test
+
+    base = {"command.step_deg": 0.5, "simulation.duration_s": 6.0}
+    yaw = _six(**base, **{"command.axis": "yaw"})
+    ty = mp.fly(yaw)
+    ry = linear.response(yaw, sampled_data=True, t_s=ty.t_s)
+    assert np.max(np.abs(np.degrees(ty.psi_rad - ry.theta_rad))) < 1e-5
+    roll = _six(**base, **{"command.axis": "roll"})
+    tr = mp.fly(roll)
+    assert np.max(np.abs(tr.roll_torque_n_m)) < roll.vehicle.roll_torque_limit_n_m
+    rr_ = linear.roll_response(roll, sampled_data=True, t_s=tr.t_s)
+    assert np.max(np.abs(np.degrees(tr.phi_rad - rr_.theta_rad))) < 1e-9
+    rc = linear.roll_response(roll, sampled_data=False, t_s=tr.t_s)
+    assert np.max(np.abs(np.degrees(tr.phi_rad - rc.theta_rad))) < 0.005
+    outcome = run_flight_test(roll, tmp_path, plots=False)
+    m = json.loads((tmp_path / "metrics.json").read_text())
+    assert m["axis"] == "roll" and m["cross_coupling_deg"] == {"pitch": 0.0, "yaw": 0.0}
+    assert m["cross_check"]["sampled_data_max_abs_error_deg"] < 1e-9
+    assert outcome.result.metrics.rise_time_s is not None  # scored on the roll axis
+    # with the physical gimbal the Cardan hinges couple the axes at second order: reported, finite
+    t6 = mp.fly(_six("thrust-force", **{"command.step_deg": 5.0, "simulation.duration_s": 4.0, "command.axis": "yaw"}))
+    from mpbft_mj.flighttest import cross_coupling_deg
+
+    c = cross_coupling_deg(t6)
+    assert set(c) == {"pitch", "roll"} and all(np.isfinite(v) for v in c.values())
+    with pytest.raises(ConfigError, match="needs simulation.dof = 6"):
+        mp.load_scenario("pitch-step").with_values({"command.axis": "yaw"})
