@@ -418,3 +418,30 @@ def test_yaw_and_roll_steps_match_their_own_linear_models_and_the_coupling_is_re
     assert set(c) == {"pitch", "roll"} and all(np.isfinite(v) for v in c.values())
     with pytest.raises(ConfigError, match="needs simulation.dof = 6"):
         mp.load_scenario("pitch-step").with_values({"command.axis": "yaw"})
+
+
+def test_a_6dof_monte_carlo_campaign_disperses_the_new_parameters_the_same_with_any_workers(tmp_path):
+    # A campaign of 6-DOF yaw steps with the physical gimbal, dispersing the nozzle, its servo and
+    # the roll gain: scored on the stepped axis, the same table with one worker and with two, and
+    # a sample flown again alone equals its row.
+    import pyarrow.parquet as pq
+
+    from mpbft_mj.campaigns import montecarlo as mc
+
+    f = tmp_path / "mc6.toml"
+    f.write_text('[simulation]\ndof = 6\ngimbal = "thrust-force"\nduration_s = 3.0\n[command]\naxis = "yaw"\n'
+                 '[[dispersion]]\nparameter = "vehicle.nozzle_mass_kg"\ndistribution = "uniform"\nlow = 30.0\nhigh = 90.0\n'
+                 '[[dispersion]]\nparameter = "vehicle.gimbal_servo_frequency_rad_s"\ndistribution = "normal"\n'
+                 'mean = 60.0\nstd = 5.0\n'
+                 '[[dispersion]]\nparameter = "controller.roll_kp"\ndistribution = "uniform"\nlow = 4000.0\nhigh = 9000.0\n')
+    camp = mc.load_campaign(f, runs=6, seed=1, batch_size=3)
+    tables = []
+    for w in (1, 2):
+        (tmp_path / f"w{w}").mkdir()
+        tables.append(pq.read_table(mc.run_campaign(camp, tmp_path / f"w{w}", workers=w, progress=False)))
+    assert tables[0].equals(tables[1])
+    rows = tables[0].to_pylist()
+    assert all(r["status"] == "ok" and r["rise_time_s"] is not None for r in rows)
+    assert all(r["linear_stable"] is None for r in rows)  # the physical gimbal: no linear model
+    again = {k: v for k, v in mc.run_batch(camp.to_json(), [4], [camp.seeds()[4]])[0].items() if not k.startswith("_")}
+    assert again == rows[4]

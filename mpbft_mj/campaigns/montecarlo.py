@@ -276,6 +276,8 @@ def _score_vertical(row: dict[str, Any], trace) -> None:
 #: full 20 s traces would hold 800 MB)
 SCORED_CHANNELS = ("t_s", "theta_rad", "theta_ref_rad", "u_rad", "altitude_m", "vz_m_s", "thrust_n", "mass_kg")
 PITCH_STEP_CHANNELS = ("t_s", "theta_rad", "u_rad")
+#: a 6-DOF vehicle's step may be on its yaw or roll axis (mpbft_mj.flighttest.stepped_axis)
+SIX_DOF_STEP_CHANNELS = PITCH_STEP_CHANNELS + ("psi_rad", "u_yaw_rad", "phi_rad")
 
 
 def _failed(row: dict[str, Any], status: str, error: str) -> dict[str, Any]:
@@ -339,7 +341,8 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
     # one model (a vehicle's trace does not depend on its batch: tests/test_engine.py)
     flyable.sort(key=lambda item: (repr(batch_key(item[1])), item[0]))
     try:
-        channels = PITCH_STEP_CHANNELS if all(sc.mode == "pitch-step" for _, sc in flyable) else SCORED_CHANNELS
+        channels = (SCORED_CHANNELS if not all(sc.mode == "pitch-step" for _, sc in flyable) else
+                    SIX_DOF_STEP_CHANNELS if campaign.base.sim.dof == 6 else PITCH_STEP_CHANNELS)
         traces = fly_many([sc for _, sc in flyable], batch_size=max(len(flyable), 1), channels=channels,
                           progress=progress)
     except LinkError:
@@ -356,8 +359,11 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
                 _failed(row, "diverged", tr.stop_reason or "")
                 continue
             if scenario.mode == "pitch-step":
-                _score(row, scenario, tr.t_s, tr.theta_rad, tr.u_rad)
-                row["_theta_deg"] = np.degrees(tr.theta_rad[::envelope_stride(scenario)]).tolist()  # the envelope's
+                from ..flighttest import stepped_axis
+
+                angle, u = stepped_axis(tr)  # pitch, or a 6-DOF vehicle's yaw or roll
+                _score(row, scenario, tr.t_s, angle, u)
+                row["_theta_deg"] = np.degrees(angle[::envelope_stride(scenario)]).tolist()  # the envelope's
             else:
                 _score_vertical(row, tr)
             row["status"], row["error"] = "ok", None
