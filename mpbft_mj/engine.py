@@ -300,33 +300,17 @@ class Engine:
 
         return slots(jumps), slots(ramps)
 
-    def _density(self) -> Callable[[Any], Any]:
-        """``rho(z)`` over lanes: the air density at a CoM height above each vehicle's site, kg/m^3."""
-        offsets = [s.site.elevation_m for s in self.scenarios]
-        if self.n == 1:
-            return atmosphere.density_lookup(offset_m=offsets[0])
-        return atmosphere.density_lanes(np.array(offsets, dtype=float))
-
-    def _make_passive(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
-        xp, model, v = self.xp, self.model, self._vehicle_lane
-        _, read, pitch_force, set_pitch_force, altitude_force, set_altitude_force = self._accessors()
-        damping = v(lambda s: s.vehicle.pitch_damping_n_m_s_rad)
-        sim = self.scenarios[0].sim
-        linear, drag_on = sim.linearized, sim.drag
-        half_cd_a = v(lambda s: 0.5 * s.vehicle.drag_coefficient * s.vehicle.reference_area_m2)
-        rho = self._rho
-        # Disturbance torque. Steps and pulses are held over each physics step at their value at the
-        # step's start (RK4's last stage sits at t+h: a jump there belongs to the next step); ramps,
-        # continuous, are evaluated at the stage time. 1e-9 s puts an onset on the grid at its step.
+    def _disturbance_law(self) -> Callable[[float], Any] | None:
+        """``m_dist(t_stage)``: the disturbance torque about the pitch axis over lanes, N m (None
+        when no vehicle has one). Steps and pulses are held over each physics step at their value
+        at the step's start (RK4's last stage sits at t+h: a jump there belongs to the next step);
+        ramps, continuous, are evaluated at the stage time. 1e-9 s puts an onset on the grid at its
+        step."""
+        xp = self.xp
         jumps, ramps = self._disturbance_slots()
-        has_dist = bool(jumps or ramps)
+        if not (jumps or ramps):
+            return None
         held = [None, 0.0]  # (step start the jumps were evaluated at, their torque)
-        aero = self._aero_moment
-        sin = xp.sin
-        needs_rho = drag_on or aero is not None
-        quat_due = self._quat_due
-        record_quat, quat, xquat = self.recorder.record_quat, self.recorder.quat, self.data.xquat
-        ibody = self._index("body_id")
 
         def m_dist(t_stage: float) -> Any:
             t0 = self._step_start
@@ -342,6 +326,32 @@ class Engine:
             for start, mag, dur, _ in ramps:
                 ramp = ramp + xp.where(t_stage < start, 0.0, mag * xp.minimum(1.0, (t_stage - start) / dur))
             return held[1] + ramp
+
+        return m_dist
+
+    def _density(self) -> Callable[[Any], Any]:
+        """``rho(z)`` over lanes: the air density at a CoM height above each vehicle's site, kg/m^3."""
+        offsets = [s.site.elevation_m for s in self.scenarios]
+        if self.n == 1:
+            return atmosphere.density_lookup(offset_m=offsets[0])
+        return atmosphere.density_lanes(np.array(offsets, dtype=float))
+
+    def _make_passive(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+        xp, model, v = self.xp, self.model, self._vehicle_lane
+        _, read, pitch_force, set_pitch_force, altitude_force, set_altitude_force = self._accessors()
+        damping = v(lambda s: s.vehicle.pitch_damping_n_m_s_rad)
+        sim = self.scenarios[0].sim
+        linear, drag_on = sim.linearized, sim.drag
+        half_cd_a = v(lambda s: 0.5 * s.vehicle.drag_coefficient * s.vehicle.reference_area_m2)
+        rho = self._rho
+        m_dist = self._disturbance_law()
+        has_dist = m_dist is not None
+        aero = self._aero_moment
+        sin = xp.sin
+        needs_rho = drag_on or aero is not None
+        quat_due = self._quat_due
+        record_quat, quat, xquat = self.recorder.record_quat, self.recorder.quat, self.data.xquat
+        ibody = self._index("body_id")
 
         def forces(th: Any, q: Any, z: Any, vz: Any, f_pitch: Any, f_alt: Any, t_stage: float) -> tuple[Any, Any]:
             """The passive generalized forces on the pitch hinge and the altitude slide, added to

@@ -165,29 +165,13 @@ class Engine6(Engine):
         drag_on = sim.drag
         half_cd_a = v(lambda s: 0.5 * s.vehicle.drag_coefficient * s.vehicle.reference_area_m2)
         rho = self._rho
-        jumps, ramps = self._disturbance_slots()
-        has_dist = bool(jumps or ramps)
-        held = [None, 0.0]
+        m_dist = self._disturbance_law()
+        has_dist = m_dist is not None
         quat_due = self._quat_due
         record_quat, quat, xquat = self.recorder.record_quat, self.recorder.quat, self.data.xquat
         ibody = self._index("body_id")
         qfrc = self.data.qfrc_passive
         fi = [self._lanes(lambda r: r.dof_adr, j) for j in range(6)]
-
-        def m_dist(t_stage: float) -> Any:  # as the planar engine's: jumps held over a step, ramps at the stage
-            t0 = self._step_start
-            if held[0] != t0:
-                t = t0 + 1e-9
-                total = 0.0
-                for start, mag, dur, pulse in jumps:
-                    total = total + xp.where(t < start, 0.0, xp.where(pulse & (t >= start + dur), 0.0, mag))
-                held[0], held[1] = t0, total
-            if not ramps:
-                return held[1]
-            ramp = 0.0
-            for start, mag, dur, _ in ramps:
-                ramp = ramp + xp.where(t_stage < start, 0.0, mag * xp.minimum(1.0, (t_stage - start) / dur))
-            return held[1] + ramp
 
         one = self.n == 1
         first = fi[0]
