@@ -236,7 +236,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         try:
             for sample in samples_from_arrays(
                 flight.t_s, ch("theta_rad"), ch("q_rad_s"), ch("altitude_m"), ch("vz_m_s"), ch("nozzle_rad"),
-                ch("thrust_n"), period_s=stream.period_s,
+                ch("thrust_n"), period_s=stream.period_s, x_m=ch("x_m"), y_m=ch("y_m"),
             ):
                 stream.send(sample)
         except KeyboardInterrupt:

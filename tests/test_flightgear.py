@@ -299,3 +299,25 @@ def test_replay_restreams_a_recording(tmp_path, capsys):
     assert len(got) == 51  # t = 0, 0.02, ..., 1.0 s
     assert "51 packets" in capsys.readouterr().out
     assert got[-1]["theta_rad"] == pytest.approx(np.float32(np.radians(np.loadtxt(tmp_path / "trace.csv", delimiter=",", skiprows=1)[-1, 1])))
+
+
+@pytest.mark.parametrize("heading_deg", [0.0, 90.0, 233.0])
+def test_a_6dof_flights_drift_moves_the_packets_position_along_the_sites_heading(heading_deg):
+    # Downrange x runs along the site's heading, crossrange y to its left (world y): on a sphere of
+    # WGS-84's mean radius, latitude moves by north / R and longitude by east / (R cos(lat)); the
+    # independent decoder reads the packet back. A planar sample (x = y = 0) stays on the pad.
+    s = Scenario().with_values({"site.heading_deg": heading_deg})
+    b = fg.PacketBuilder(s)
+    x, y = 800.0, 300.0
+    d = fdm_v24.fdm_struct.parse(b.packet(_sample(x_m=x, y_m=y)))
+    h = math.radians(heading_deg)
+    north, east = x * math.cos(h) + y * math.sin(h), x * math.sin(h) - y * math.cos(h)
+    lat0, lon0 = math.radians(s.site.latitude_deg), math.radians(s.site.longitude_deg)
+    assert d.lat_rad == pytest.approx(lat0 + north / fg.EARTH_RADIUS_M, abs=1e-12)
+    assert d.lon_rad == pytest.approx(lon0 + east / (fg.EARTH_RADIUS_M * math.cos(lat0)), abs=1e-12)
+    # the distance on the ground is the drift's, whatever the heading
+    dist = math.hypot((d.lat_rad - lat0) * fg.EARTH_RADIUS_M,
+                      (d.lon_rad - lon0) * fg.EARTH_RADIUS_M * math.cos(lat0))
+    assert dist == pytest.approx(math.hypot(x, y), rel=1e-9)
+    pad = fdm_v24.fdm_struct.parse(b.packet(_sample()))
+    assert pad.lat_rad == pytest.approx(lat0, abs=1e-15) and pad.lon_rad == pytest.approx(lon0, abs=1e-15)

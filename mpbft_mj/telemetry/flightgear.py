@@ -122,6 +122,8 @@ class StreamSample:
     az_m_s2: float  # vertical acceleration, up positive
     u_rad: float  # the nozzle's gimbal angle (as the actuator delivered it), rad
     thrust_n: float
+    x_m: float = 0.0  # 6-DOF: downrange from the start (along the site's heading), m
+    y_m: float = 0.0  # 6-DOF: crossrange from the start (to the left of downrange), m
 
 
 def _slot(name: str) -> int:
@@ -150,9 +152,17 @@ class PacketBuilder:
         }.items():
             base[_slot(name)] = value
         self._base = base
+        self.lat0_rad, self.lon0_rad = math.radians(site.latitude_deg), math.radians(site.longitude_deg)
+        self.heading_rad = math.radians(site.heading_deg % 360.0)
         self.limit_rad = math.radians(scenario.controller.gimbal_limit_deg)
         self.g = scenario.sim.gravity_m_s2
         self.rho = density_lookup(offset_m=site.elevation_m)
+
+    def north_east_m(self, x_m: float, y_m: float) -> tuple[float, float]:
+        """A downrange ``x`` (along the site's heading) and crossrange ``y`` (to its left) offset as
+        north and east, m."""
+        c, s = math.cos(self.heading_rad), math.sin(self.heading_rad)
+        return x_m * c + y_m * s, x_m * s - y_m * c
 
     def nozzle_norm(self, angle_rad: float) -> float:
         """The nozzle angle as ``/surface-positions/elevator-pos-norm``: over the gimbal limit, in [-1, 1]
@@ -167,6 +177,10 @@ class PacketBuilder:
         f_up = sample.az_m_s2 + self.g  # specific force (what an accelerometer reads), up
         eas = abs(sample.vz_m_s) * math.sqrt(self.rho(sample.altitude_m) / RHO0_KG_M3)  # ~ CAS at low Mach
         flat = self._base.copy()
+        if sample.x_m or sample.y_m:  # a 6-DOF flight's drift: downrange along the heading, crossrange to its left
+            north, east = self.north_east_m(sample.x_m, sample.y_m)
+            flat[_I_LAT] = self.lat0_rad + north / EARTH_RADIUS_M
+            flat[_I_LON] = self.lon0_rad + east / (EARTH_RADIUS_M * math.cos(self.lat0_rad))
         flat[_I_ALT] = self.elevation_m + sample.altitude_m  # MSL, m
         flat[_I_AGL] = sample.altitude_m
         flat[_I_THETA] = theta
@@ -188,9 +202,14 @@ class PacketBuilder:
 
 
 (_I_ALT, _I_AGL, _I_THETA, _I_THETADOT, _I_VCAS, _I_CLIMB, _I_VDOWN, _I_U, _I_W, _I_AX, _I_AZ, _I_ENG, _I_TIME,
- _I_ELEV) = (_slot(n) for n in (
+ _I_ELEV, _I_LAT, _I_LON) = (_slot(n) for n in (
     "altitude_m", "agl_m", "theta_rad", "thetadot_rad_s", "vcas_kt", "climb_rate_ft_s", "v_down_ft_s",
-    "v_body_u_ft_s", "v_body_w_ft_s", "a_x_pilot_ft_s2", "a_z_pilot_ft_s2", "eng_state", "cur_time_s", "elevator_norm"))
+    "v_body_u_ft_s", "v_body_w_ft_s", "a_x_pilot_ft_s2", "a_z_pilot_ft_s2", "eng_state", "cur_time_s", "elevator_norm",
+    "latitude_rad", "longitude_rad"))
+
+#: the sphere FlightGear's geodetic position is converted on for a flight's few hundred metres of
+#: drift (WGS-84's mean radius; the ellipsoid's flattening moves a 1 km offset by under 4 m), m
+EARTH_RADIUS_M = 6_371_008.8
 
 
 def fields_for(sample: StreamSample, scenario: Scenario, *, wall_time_s: float | None = None) -> dict[str, object]:
@@ -200,8 +219,10 @@ def fields_for(sample: StreamSample, scenario: Scenario, *, wall_time_s: float |
 
 def samples_from_arrays(t_s: np.ndarray, theta_rad: np.ndarray, q_rad_s: np.ndarray, altitude_m: np.ndarray,
                         vz_m_s: np.ndarray, u_rad: np.ndarray, thrust_n: np.ndarray | float,
-                        *, period_s: float = 0.02) -> Iterator[StreamSample]:
-    """One :class:`StreamSample` per ``period_s`` of recorded time (a trace or a recording)."""
+                        *, period_s: float = 0.02, x_m: np.ndarray | None = None,
+                        y_m: np.ndarray | None = None) -> Iterator[StreamSample]:
+    """One :class:`StreamSample` per ``period_s`` of recorded time (a trace or a recording);
+    ``x_m``, ``y_m``: a 6-DOF flight's horizontal position (NaN or absent: 0)."""
     t_s = np.asarray(t_s, dtype=float)
     if len(t_s) < 2:
         return
@@ -209,9 +230,11 @@ def samples_from_arrays(t_s: np.ndarray, theta_rad: np.ndarray, q_rad_s: np.ndar
     every = max(1, int(round(period_s / dt)))
     az = np.gradient(np.asarray(vz_m_s, dtype=float), t_s)
     thrust = np.broadcast_to(np.asarray(thrust_n, dtype=float), t_s.shape)
+    xs = np.zeros_like(t_s) if x_m is None else np.nan_to_num(np.asarray(x_m, dtype=float))
+    ys = np.zeros_like(t_s) if y_m is None else np.nan_to_num(np.asarray(y_m, dtype=float))
     for i in range(0, len(t_s), every):
         yield StreamSample(float(t_s[i]), float(theta_rad[i]), float(q_rad_s[i]), float(altitude_m[i]),
-                           float(vz_m_s[i]), float(az[i]), float(u_rad[i]), float(thrust[i]))
+                           float(vz_m_s[i]), float(az[i]), float(u_rad[i]), float(thrust[i]), float(xs[i]), float(ys[i]))
 
 
 # --------------------------------------------------------------------------------------------
@@ -498,8 +521,10 @@ def stream_live(stream: FlightGearStream, flight) -> Callable[[int, float], None
         vz = rec["vz_m_s"][i]
         dt = flight.scenario.sim.control_period_s
         az = (vz - rec["vz_m_s"][i - 1]) / dt if i > 0 else 0.0
+        six = "x_m" in rec  # a 6-DOF flight: its horizontal drift too
         stream.send(StreamSample(rec["t_s"][i], rec["theta_rad"][i], rec["q_rad_s"][i], rec["altitude_m"][i],
-                                 vz, az, rec["nozzle_rad"][i], rec["thrust_n"][i]))
+                                 vz, az, rec["nozzle_rad"][i], rec["thrust_n"][i],
+                                 rec["x_m"][i] if six else 0.0, rec["y_m"][i] if six else 0.0))
 
     return hook
 
