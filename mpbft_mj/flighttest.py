@@ -89,6 +89,13 @@ def linear_model_gaps(scenario: Scenario) -> tuple[str, ...]:
                 gaps.append(name)
     if scenario.controller.output_limit_rad is not None:
         gaps.append("controller output limit")
+    if scenario.sim.dof == 6:
+        if scenario.sim.gimbal != "ideal-torque" and scenario.command.axis != "roll":
+            gaps.append("gimbal travel (the servo's target is clamped to it) and second-order angle terms")
+            if scenario.sim.drag:
+                gaps.append("drag's moment (it acts at the body's frame origin, off the centre of mass)")
+        if scenario.command.axis == "roll":
+            gaps.append("roll torque limit")
     return tuple(gaps)
 
 
@@ -112,6 +119,8 @@ def _axis_response(s: Scenario, *, sampled_data: bool, t_s: np.ndarray) -> linea
         return linear.roll_response(s, sampled_data=sampled_data, t_s=t_s)
     if axis == "yaw":
         s = s.replace(disturbances=()).with_values({"initial.pitch_deg": 0.0, "initial.pitch_rate_deg_s": 0.0})
+    if s.sim.dof == 6 and s.sim.gimbal != "ideal-torque":  # the physical gimbal's own plant
+        return linear.gimbal_response(s, sampled_data=sampled_data, t_s=t_s)
     return linear.response(s, sampled_data=sampled_data, t_s=t_s)
 
 
@@ -135,9 +144,9 @@ def cross_check(trace: Trace) -> tuple[CrossCheck, linear.LinearResponse | None]
         why = (f"controller.type = {kind!r}: a nonlinear or external controller has no linear closed-loop model, "
                "so there is no closed-loop cross-check")
         if s.sim.dof == 6 and s.sim.gimbal != "ideal-torque" and kind in ("pid", "statespace"):
-            why = (f"simulation.gimbal = {s.sim.gimbal!r}: the physical nozzle (thrust along it, its servo and its "
-                   "reaction on the body, no restoring moment) is not the paper's linear plant, so there is no "
-                   "closed-loop cross-check")
+            why = (f"simulation.gimbal = {s.sim.gimbal!r}: the physical gimbal's linear model (linear.gimbal_plant) "
+                   "takes the PID and the steps and pulses of a disturbance, not this controller or a ramp, so "
+                   "there is no closed-loop cross-check")
         return CrossCheck(None, None, s.sim.linearized, len(trace), linear_model_gaps(s), kind, why), None
     disc = _axis_response(s, sampled_data=True, t_s=trace.t_s)
     err_d = float(np.max(np.abs(np.degrees(angle - disc.theta_rad))))
@@ -338,9 +347,7 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
     table = tabulate(requirements_table(result), headers=head, tablefmt=fmt)
     p = result.poles
     if p is None:
-        linear_line = ("linear model: none for the physical gimbal (no poles, no closed-loop cross-check)"
-                       if s.sim.dof == 6 and s.sim.gimbal != "ideal-torque" else
-                       "linear model: none for this controller (no poles, no closed-loop cross-check)")
+        linear_line = "linear model: none for this controller (no poles, no closed-loop cross-check)"
     else:
         linear_line = (f"linear model: dominant pole {p.dominant_pole.real:.4g}{p.dominant_pole.imag:+.4g}j "
                        f"(zeta {p.dominant_damping_ratio:.3g}, wn {p.dominant_natural_frequency_rad_s:.4g} rad/s); "
@@ -367,12 +374,14 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
         f"overall: {'PASS' if result.verdict.overall else 'FAIL'} (metrics relative to the {result.metrics.reference}"
         + (" value" if result.metrics.reference == "final" else "") + ")",
         linear_line,
-        check_line + ("" if cross_coupling_deg(result.trace) is None else
-                      f"\n{s.command.axis} step, cross-coupling: " + ", ".join(
-                          f"max |{k}| {v:.3g} deg" for k, v in cross_coupling_deg(result.trace).items()))
+        check_line
         + (f"; not in the linear model, so part of that gap: {', '.join(result.check.not_modelled)}"
            if result.check.not_modelled else ""),
     ]
+    coupling = cross_coupling_deg(result.trace)
+    if coupling is not None:
+        lines.append(f"{s.command.axis} step, cross-coupling: "
+                     + ", ".join(f"max |{k}| {v:.3g} deg" for k, v in coupling.items()))
     return ("\n\n" if fmt == "github" else "\n").join(line for line in lines if line or fmt != "github")
 
 

@@ -57,11 +57,12 @@ def controller_tf(ctrl: ControllerConfig, *, ideal: bool = False) -> control.Tra
 def has_linear_loop(scenario: Scenario) -> bool:
     """Whether the loop has a linear model here: the PID and state-space controllers do, on the
     paper's plant (planar, or the 6-DOF vehicle with the ideal gimbal torque, whose pitch loop it
-    is); a user's Python class does not, nor the 6-DOF vehicle's physical thrust-force gimbal (a
-    different plant: no restoring moment, the nozzle's servo and reaction), so those flights get
-    no closed-loop cross-check."""
+    is); the 6-DOF vehicle's physical thrust-force gimbal has its own (:func:`gimbal_plant`, with
+    the PID, without ramp disturbances); a user's Python class has none, so its flights get no
+    closed-loop cross-check."""
     if scenario.sim.dof == 6 and scenario.sim.gimbal != "ideal-torque":
-        return False
+        # the physical gimbal's own linear plant (gimbal_plant), with the PID; no ramp disturbances
+        return scenario.controller.type == "pid" and not any(d.kind == "ramp" for d in scenario.disturbances)
     return scenario.controller.type in ("pid", "statespace")
 
 
@@ -345,6 +346,8 @@ def closed_loop_poles(scenario: Scenario) -> np.ndarray:
     (the same loop, and a hundred times cheaper than building it); with one, the eigenvalues of
     :func:`closed_loop`, which includes the servo's states."""
     c = scenario.controller
+    if scenario.sim.dof == 6 and scenario.sim.gimbal != "ideal-torque" and scenario.command.axis != "roll":
+        return np.asarray(_gimbal_loop(scenario, None).poles())  # the physical gimbal's loop
     if scenario.sim.dof == 6 and scenario.command.axis == "roll" and c.type == "pid":  # the roll loop's
         ctrl = roll_controller_config(c)
         s = control.tf("s")
@@ -498,6 +501,76 @@ def response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | None =
     r = reference_samples(scenario, t_s)
     u_in = np.vstack([r, *disturbance_samples(scenario, t_s)])
     x = _simulate_discrete(loop, u_in, initial_state(scenario, sampled=sampled_data))
+    y = loop.C @ x + loop.D @ u_in
+    return LinearResponse(t_s=t_s, theta_rad=y[0], q_rad_s=y[1], u_rad=y[2])
+
+
+def gimbal_plant(scenario: Scenario) -> control.StateSpace:
+    """The pitch (or, by symmetry, yaw) plant of the 6-DOF vehicle's physical thrust-force gimbal,
+    linearised at small angles about a steady climb at constant thrust ``T``: inputs ``delta``
+    (the servo's target, rad) and ``m_dist`` (a disturbance torque about the pitch axis, N m);
+    outputs ``theta, q``; states ``[theta, q, delta, delta_rate]`` (``delta`` the nozzle's hinge
+    angle).
+
+    Two rigid bodies joined at the gimbal: the body (mass ``m_b``, inertia ``I_b`` about its own
+    centre of mass, the gimbal a distance ``a`` below it) and the nozzle (``m_n``, ``I_n``, its
+    centre of mass ``c`` below the gimbal); ``mu = m_b m_n / m``. Newton-Euler on each, the joint's
+    horizontal reaction eliminated, gives with ``J_b = I_b + mu a^2``, ``J_n = I_n + mu c^2``,
+    ``J_c = mu a c``, ``k = a m_b T / m`` (the thrust's moment about the whole vehicle's centre of
+    mass per radian of hinge angle) and the servo torque ``tau = K (delta_cmd - delta) - D
+    delta'`` (``K = I_g w^2``, ``D = 2 zeta w I_g``, ``I_g`` the nozzle's inertia about the gimbal)::
+
+        (J_b + J_c) theta'' - J_c delta'' = tau - C_q theta' + k delta + m_dist
+        (J_n + J_c) theta'' - J_n delta'' = -tau
+
+    (pitch ``theta`` about -y; gravity exerts no moment on the pair). Left out: terms of second
+    order in the angles (``sin(delta) = delta``, the thrust's vertical part ``T cos(delta) = T``),
+    the drag (applied at the body's frame origin, ``m_n (a + c) / m`` from the centre of mass), and
+    the servo target's clamp at the gimbal's travel (:func:`mpbft_mj.model6.build_many6`)."""
+    from .model6 import Vehicle6
+
+    v6 = Vehicle6.from_scenario(scenario)
+    mb, mn, m = v6.body_mass_kg(), v6.nozzle_mass_kg, v6.mass_kg
+    mu = mb * mn / m
+    a, c = v6.moment_arm_m + v6.body_cg_z_m(), v6.nozzle_cg_below_gimbal_m
+    jb, jn, jc = v6.body_inertia_kg_m2()[1] + mu * a * a, v6.nozzle_inertia_transverse_kg_m2 + mu * c * c, mu * a * c
+    k = a * mb * scenario.vehicle.thrust_n / m
+    ig, w, zeta = v6.nozzle_inertia_about_gimbal_kg_m2(), v6.servo_natural_frequency_rad_s, v6.servo_damping_ratio
+    kk, dd = ig * w * w, 2.0 * zeta * w * ig
+    cq = scenario.vehicle.pitch_damping_n_m_s_rad
+    mass = np.array([[jb + jc, -jc], [jn + jc, -jn]])
+    # right-hand sides over the state [theta, q, delta, delta_rate] and the inputs [delta_cmd, m_dist]
+    rhs_x = np.array([[0.0, -cq, k - kk, -dd], [0.0, 0.0, kk, dd]])
+    rhs_u = np.array([[kk, 1.0], [-kk, 0.0]])
+    ax, au = np.linalg.solve(mass, rhs_x), np.linalg.solve(mass, rhs_u)
+    a_mat = np.array([[0.0, 1.0, 0.0, 0.0], ax[0], [0.0, 0.0, 0.0, 1.0], ax[1]])
+    b_mat = np.array([[0.0, 0.0], au[0], [0.0, 0.0], au[1]])
+    return control.ss(a_mat, b_mat, np.eye(4)[:2], np.zeros((2, 2)), inputs=["delta", "m_dist"],
+                      outputs=["theta", "q"], states=["theta", "q", "nozzle", "nozzle_rate"], name="gimbal_plant")
+
+
+def _gimbal_loop(scenario: Scenario, sample_period_s: float | None) -> control.StateSpace:
+    """The PID on :func:`gimbal_plant`: inputs ``r, m_dist``; outputs ``theta, q, delta``."""
+    p, k = gimbal_plant(scenario), controller(scenario.controller)
+    if sample_period_s is not None:
+        p, k = control.c2d(p, sample_period_s, "zoh"), control.c2d(k, sample_period_s, "zoh")
+    return control.interconnect([p, k], inplist=["r", "m_dist"], outlist=["theta", "q", "delta"],
+                                inputs=["r", "m_dist"], outputs=["theta", "q", "delta"], name="gimbal_loop")
+
+
+def gimbal_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | None = None) -> LinearResponse:
+    """The physical gimbal's linear pitch response to the command (and the steps and pulses of
+    the disturbances; ramps are not in it), as :func:`response`."""
+    period = scenario.sim.control_period_s
+    if t_s is None:
+        t_s = np.arange(scenario.sim.n_samples) * period
+    t_s = np.asarray(t_s, dtype=float)
+    loop = _gimbal_loop(scenario, period) if sampled_data else control.c2d(_gimbal_loop(scenario, None), period, "zoh")
+    r = reference_samples(scenario, t_s)
+    u_in = np.vstack([r, disturbance_samples(scenario, t_s)[0]])
+    th0, q0 = math.radians(scenario.initial.pitch_deg), math.radians(scenario.initial.pitch_rate_deg_s)
+    z0 = -th0 if scenario.controller.derivative_on == "measurement" else math.radians(scenario.command.initial_deg) - th0
+    x = _simulate_discrete(loop, u_in, np.array([th0, q0, 0.0, 0.0, 0.0, z0]))
     y = loop.C @ x + loop.D @ u_in
     return LinearResponse(t_s=t_s, theta_rad=y[0], q_rad_s=y[1], u_rad=y[2])
 

@@ -332,8 +332,9 @@ def test_what_the_6dof_vehicle_does_not_fly_yet_is_refused_in_one_line(values, m
 
 
 def test_a_6dof_flight_test_writes_every_result_and_says_which_model_flew(tmp_path, capsys):
-    # The flight test of a 6-DOF vehicle: the report names it; with the physical gimbal there is
-    # no linear model to cross-check against (the paper's plant is not this one), and it says so.
+    # The flight test of a 6-DOF vehicle: the report names it; the physical gimbal is cross-checked
+    # against its own linear model (linear.gimbal_plant), and the report says what that leaves out:
+    # with the paper's gains the servo's target reaches the gimbal's travel, so the gap is large.
     import json
 
     from mpbft_mj.cli import main
@@ -341,9 +342,9 @@ def test_a_6dof_flight_test_writes_every_result_and_says_which_model_flew(tmp_pa
     assert main(["flight-test", "--set", "simulation.dof=6", "--set", 'simulation.gimbal="thrust-force"',
                  "--duration", "4", "--out", str(tmp_path / "o")]) == 0
     out = capsys.readouterr().out
-    assert "6-DOF (thrust-force gimbal)" in out and "none for the physical gimbal" in out
+    assert "6-DOF (thrust-force gimbal)" in out and "gimbal travel" in out and "cross-coupling" in out
     metrics = json.loads((tmp_path / "o" / "metrics.json").read_text())
-    assert metrics["complete"] is True and "thrust-force" in metrics["cross_check"]["not_compared"]
+    assert metrics["complete"] is True and metrics["cross_check"]["sampled_data_max_abs_error_deg"] > 1.0
     assert (tmp_path / "o" / "run.rrd").stat().st_size > 0 and (tmp_path / "o" / "trace.csv").is_file()
 
 
@@ -442,6 +443,40 @@ def test_a_6dof_monte_carlo_campaign_disperses_the_new_parameters_the_same_with_
     assert tables[0].equals(tables[1])
     rows = tables[0].to_pylist()
     assert all(r["status"] == "ok" and r["rise_time_s"] is not None for r in rows)
-    assert all(r["linear_stable"] is None for r in rows)  # the physical gimbal: no linear model
+    # the physical gimbal's own linear loop (linear.gimbal_plant) is judged for every sample: with the
+    # paper's gains its nozzle-body mode (22 rad/s, damping ratio 0.006 nominally) goes unstable for
+    # some of the dispersed nozzles and servos
+    assert all(isinstance(r["linear_stable"], bool) for r in rows) and any(r["linear_stable"] for r in rows)  # the physical gimbal's own linear loop (linear.gimbal_plant)
     again = {k: v for k, v in mc.run_batch(camp.to_json(), [4], [camp.seeds()[4]])[0].items() if not k.startswith("_")}
     assert again == rows[4]
+
+
+def test_the_physical_gimbal_pitch_response_agrees_with_its_derived_linear_model_within_the_small_angle_bound():
+    # Issue 14 (b). linear.gimbal_plant: the two-body (body and nozzle) pitch plane linearised at
+    # small angles with the thrust along the nozzle, the servo, the damping and the nozzle's
+    # reaction. What it leaves out is of second order in the angles relative to the response: the
+    # largest term is the thrust's cos(delta) ~ 1 - delta^2/2, so |theta_MuJoCo - theta_linear| <=
+    # delta_max^2 / 2 * theta_max (delta the hinge angle). Measured: 0.055 delta_max^2 theta_max at
+    # three step sizes, i.e. the difference scales as the cube of the step (a second-order
+    # relative term, nothing first order left). Gains gentle enough that the servo's target never
+    # reaches the travel (the clamp is not linear), drag off (it acts at the body's frame origin).
+    from mpbft_mj import linear
+
+    ratios = []
+    for step in (0.5, 0.25, 0.125):
+        s = _six("thrust-force", **{"simulation.duration_s": 6.0, "simulation.drag": False, "controller.kp": 2.0,
+                                    "controller.kd": 0.8, "controller.ki": 0.1, "command.step_deg": step})
+        tr = mp.fly(s)
+        assert np.max(np.abs(tr.u_rad)) < math.radians(s.controller.gimbal_limit_deg)
+        lin = linear.gimbal_response(s, sampled_data=True, t_s=tr.t_s)
+        err = np.max(np.abs(tr.theta_rad - lin.theta_rad))
+        d_max, th_max = np.max(np.abs(tr.nozzle_rad)), np.max(np.abs(tr.theta_rad))
+        assert err <= 0.5 * d_max**2 * th_max, (step, err)
+        ratios.append(err / (d_max**2 * th_max))
+    assert max(ratios) / min(ratios) < 1.01  # third order in the step: the model has every first-order term
+    # the flight test cross-checks a physical-gimbal flight against this model and lists what it leaves out
+    s = _six("thrust-force", **{"simulation.duration_s": 4.0, "controller.kp": 2.0, "controller.kd": 0.8,
+                                "controller.ki": 0.1, "command.step_deg": 0.5})
+    r = mp.evaluate(mp.fly(s))
+    assert r.check.sampled_data_max_abs_error_deg < 0.005 and r.poles is not None and r.poles.stable
+    assert any("gimbal travel" in g for g in r.check.not_modelled) and any("drag" in g for g in r.check.not_modelled)
