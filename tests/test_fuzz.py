@@ -92,6 +92,7 @@ def _load(name: str, **tweaks: Any) -> dict[str, Any]:
 BASES = {
     "pitch-step": ("scenario", _load("pitch-step", **{"simulation.duration_s": 3.0})),
     "windy-pitch-step": ("scenario", _load("windy-pitch-step", **{"simulation.duration_s": 3.0})),
+    "six-dof": ("scenario", _load("six-dof", **{"simulation.duration_s": 3.0})),
     "landing": ("scenario", _load("landing")),
     "launch": ("scenario", _load("launch")),
     "monte-carlo": ("campaign", _load("monte-carlo", **{"simulation.duration_s": 6.0})),  # its disturbance is at 5 s

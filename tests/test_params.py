@@ -162,7 +162,7 @@ def test_cli_set_changes_any_field(tmp_path, capsys):
     assert "has no field 'kpp'" in capsys.readouterr().err
 
 
-@pytest.mark.parametrize("name", ["pitch-step", "landing", "launch", "windy-pitch-step"])
+@pytest.mark.parametrize("name", ["pitch-step", "landing", "launch", "windy-pitch-step", "six-dof"])
 def test_a_scenario_written_as_toml_reads_back_equal(name, tmp_path):
     import mpbft_mj as mp
 
