@@ -563,6 +563,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
     if not 0 <= args.seed <= MAX_SEED:
         raise ConfigError(f"--seed {args.seed}: must be within 0..{MAX_SEED}")
     limit = math.radians(args.gimbal_limit_deg) if args.gimbal_limit_deg is not None else None
+    tn.check_cases(cases)  # refused in one line before any folder or work
     out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)
     summary: dict = {"complete": False, "stop_reason": "KeyboardInterrupt", "stage": "searching gains on the linear model"}
     tuned: list = []
@@ -614,7 +615,42 @@ def cmd_linear(args: argparse.Namespace) -> int:
     if kind in ("python", "external"):
         raise ConfigError(f"mpbft linear: controller.type = {kind!r} has no linear model (a nonlinear or external "
                           "law); the plant's is the same as for the PID: run it without the controller change")
-    if kind == "statespace":  # the PID's transfer functions and Routh tables do not apply: poles and margins do
+    six_own = scenario.sim.dof == 6 and (scenario.sim.gimbal != "ideal-torque" or scenario.command.axis == "roll")
+    if six_own:  # a 6-DOF loop with a plant of its own: the physical gimbal's, or the roll loop's
+        import numpy as np
+
+        from . import linear
+        from .controllers import describe as describe_law
+
+        if kind != "pid" or not linear.has_linear_loop(scenario):
+            raise ConfigError("mpbft linear: the 6-DOF vehicle's physical gimbal and roll loop have linear models for "
+                              "the built-in PID only (without ramp disturbances)")
+        if args.plots:
+            raise ConfigError("mpbft linear --plots draws the paper's plant; the 6-DOF vehicle's physical gimbal and "
+                              "roll loop have their poles printed, not these plots yet")
+        if scenario.command.axis == "roll":
+            what = (f"roll loop: the roll PID (Kp {scenario.controller.roll_kp:g}, Ki {scenario.controller.roll_ki:g}, "
+                    f"Kd {scenario.controller.roll_kd:g} N m per rad) on the roll inertia "
+                    f"{scenario.vehicle.roll_inertia_kg_m2():.5g} kg m^2 (linear.roll_response)")
+            plant = None
+        else:
+            what = ("physical thrust-force gimbal: the body and the nozzle linearised at small angles, its servo, the "
+                    "damping and the nozzle's reaction (linear.gimbal_plant), x = [theta, q, delta, delta_rate]")
+            plant = linear.gimbal_plant(scenario)
+        poles = linear.pole_summary(linear.closed_loop_poles(scenario))
+        desc = {"controller": describe_law(scenario.controller), "model": what,
+                "closed_loop_poles": [[z.real, z.imag] for z in poles.poles], "stable": poles.stable}
+        if plant is not None:
+            desc["plant"] = {"A": np.asarray(plant.A).tolist(), "B": np.asarray(plant.B).tolist()}
+        if not args.json:
+            print(f"{desc['controller']}\n{what}")
+            if plant is not None:
+                print("  A = " + "; ".join("[" + ", ".join(f"{v:.6g}" for v in row) + "]" for row in desc["plant"]["A"]))
+                print("  B (delta, m_dist) = " + "; ".join("[" + ", ".join(f"{v:.6g}" for v in row) + "]"
+                                                          for row in desc["plant"]["B"]))
+            print("closed-loop poles: " + ", ".join(f"{z.real:.4g}{z.imag:+.4g}j" for z in poles.poles)
+                  + f" ({'stable' if poles.stable else 'UNSTABLE'}); least damped zeta {poles.least_damped_ratio:.3g}")
+    elif kind == "statespace":  # the PID's transfer functions and Routh tables do not apply: poles and margins do
         from . import linear
         from .controllers import describe as describe_law
 

@@ -480,3 +480,29 @@ def test_the_physical_gimbal_pitch_response_agrees_with_its_derived_linear_model
     r = mp.evaluate(mp.fly(s))
     assert r.check.sampled_data_max_abs_error_deg < 0.005 and r.poles is not None and r.poles.stable
     assert any("gimbal travel" in g for g in r.check.not_modelled) and any("drag" in g for g in r.check.not_modelled)
+
+
+def test_linear_and_tune_describe_or_refuse_the_6dof_plants_that_are_not_the_papers(tmp_path, capsys):
+    # `mpbft linear` prints the physical gimbal's own plant and loop poles (and the roll loop's);
+    # its plots and `mpbft tune` work on the paper's plant, so they refuse those in one line,
+    # before writing anything. The 6-DOF ideal torque is the paper's plant: tune and linear run.
+    import json
+
+    from mpbft_mj import linear
+    from mpbft_mj.cli import main
+
+    assert main(["linear", "--scenario", "six-dof", "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert "gimbal_plant" in d["model"] and d["stable"] is True and len(d["plant"]["A"]) == 4
+    poles = sorted(complex(*p).real for p in d["closed_loop_poles"])
+    assert np.allclose(poles, sorted(linear.closed_loop_poles(mp.load_scenario("six-dof")).real))
+    assert main(["linear", "--scenario", "six-dof", "--set", 'command.axis="roll"', "--json"]) == 0
+    assert "roll loop" in json.loads(capsys.readouterr().out)["model"]
+    assert main(["linear", "--scenario", "six-dof", "--plots", "--out", str(tmp_path / "p")]) == 2
+    err = capsys.readouterr().err
+    assert "--plots" in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "p").exists()
+    f = tmp_path / "set.toml"
+    f.write_text('[simulation]\ndof = 6\ngimbal = "thrust-force"\nduration_s = 12.0\n')
+    assert main(["tune", "--config", str(f), "--out", str(tmp_path / "t")]) == 2
+    err = capsys.readouterr().err
+    assert "paper's linear plant" in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "t").exists()

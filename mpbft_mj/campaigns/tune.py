@@ -212,6 +212,27 @@ class TuneResult:
     by_mode: dict[str, dict[str, Any]]
 
 
+def check_cases(cases) -> None:
+    """What tune cannot search on, refused in one line before any work: no cases, actuator or
+    sensor models, a 6-DOF plant other than the paper's (the physical gimbal, the roll loop), a
+    controller other than the PID."""
+    if not cases:
+        raise ConfigError("tune: no cases")
+    if any(c.scenario.actuator.enabled or c.scenario.sensor.enabled for c in cases):
+        raise ConfigError("tune searches on the ideal-actuator, ideal-sensor linear model: switch [actuator] and "
+                          "[sensor] off in the tuning cases (then fly the result with them on)")
+    own = [c.name for c in cases if c.scenario.sim.dof == 6 and (c.scenario.sim.gimbal != "ideal-torque"
+                                                                  or c.scenario.command.axis == "roll")]
+    if own:
+        raise ConfigError(f"tune searches on the paper's linear plant: case {own[0]!r} flies the 6-DOF vehicle's "
+                          "physical gimbal or roll loop, a different plant (tune the pitch loop with "
+                          "gimbal = 'ideal-torque', or by hand against linear.gimbal_plant)")
+    base = cases[0].scenario.controller
+    if base.type != "pid":
+        raise ConfigError(f"mpbft tune tunes the PID's gains: controller.type = {base.type!r} is not a PID "
+                          "(tune your own controller in its own design code; fly it with robustness and monte-carlo)")
+
+
 def tune(cases: Sequence[Case], *, cost: str = "itae", margin: float = 0.05, gimbal_limit_rad: float | None = None,
          derivative_modes: Sequence[str] | None = None, tune_filter: bool = False, seed: int = 0,
          maxiter: int = 50, popsize: int = 10, search_stride: int = 10, polish_evals: int = 60,
@@ -226,15 +247,8 @@ def tune(cases: Sequence[Case], *, cost: str = "itae", margin: float = 0.05, gim
 
     if cost not in COSTS:
         raise ConfigError(f"--cost {cost!r}: must be one of {', '.join(COSTS)}")
-    if not cases:
-        raise ConfigError("tune: no cases")
-    if any(c.scenario.actuator.enabled or c.scenario.sensor.enabled for c in cases):
-        raise ConfigError("tune searches on the ideal-actuator, ideal-sensor linear model: switch [actuator] and "
-                          "[sensor] off in the tuning cases (then fly the result with them on)")
+    check_cases(cases)
     base = cases[0].scenario.controller
-    if base.type != "pid":
-        raise ConfigError(f"mpbft tune tunes the PID's gains: controller.type = {base.type!r} is not a PID "
-                          "(tune your own controller in its own design code; fly it with robustness and monte-carlo)")
     modes = list(derivative_modes or [base.derivative_on])
     bounds = [(-1.0, 2.5), (-2.0, 2.3), (-2.0, 2.0)] + ([(math.log10(0.005), math.log10(0.5))] if tune_filter else [])
     # The grids do not depend on the gains: coarse ones for the global search, full ones to polish.
