@@ -327,22 +327,32 @@ def bench_campaign(*, runs: int = 500, workers: int = 2, batch_size: int | None 
 
 
 def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: float = 10.5,
-              campaign_runs: int = 1000) -> dict[str, Any]:
-    """The flight-test benchmark for the scenario's integrator, and for Euler beside it."""
+              campaign_runs: int = 1000, say: Any = None) -> dict[str, Any]:
+    """The flight-test benchmark for the scenario's integrator, and for Euler beside it.
+    ``say(text)``: told of each stage as it starts (progress for a terminal)."""
+    say = say or (lambda _text: None)
     t0 = time.perf_counter()
     import mpbft_mj.flighttest  # noqa: F401  (start-up: the imports a flight test needs)
 
     startup_s = time.perf_counter() - t0
+    say(f"bench: flights ({repeats} repeats each)")
     results = {"startup_import_s": startup_s, "cases": [bench_flight(scenario, repeats=repeats)]}
     if scenario.sim.integrator != "Euler":
         euler = scenario.replace(sim=dataclasses.replace(scenario.sim, integrator="Euler"))
         results["cases"].append(bench_flight(euler, repeats=repeats))
+    say("bench: the flight-test pipeline")
     results["flight_test"] = bench_flight_test(scenario)
+    say("bench: software in the loop (both reference clients)")
     results["sil"] = bench_sil(scenario)
+    say("bench: the 6-DOF vehicle")
     results["six_dof"] = bench_six_dof(scenario, repeats=repeats) if not _six_dof_unsupported(scenario) else None
+    say("bench: the Rerun recording")
     results["recording"] = bench_recording(scenario, repeats=repeats)
+    say("bench: the FlightGear stream")
     results["flightgear"] = bench_flightgear(scenario, timing_s=flightgear_timing_s)
     if campaign_runs > 0:
+        say(f"bench: campaigns ({campaign_runs} ideal pitch steps, {campaign_runs} with wind and devices, "
+            f"{max(campaign_runs // 5, 20)} landings: several minutes)")
         results["campaigns"] = [bench_campaign(runs=campaign_runs),
                                 bench_campaign(runs=campaign_runs, kind="pitch steps, wind + devices"),
                                 # a fifth of the landings (each flies ~45 s): two batches of 100, so both

@@ -231,17 +231,23 @@ def cmd_replay(args: argparse.Namespace) -> int:
     if args.flightgear:
         from .telemetry.flightgear import FlightGearStream, samples_from_arrays
 
+        from .runner import _stream_progress
+
         stream = FlightGearStream(args.flightgear, flight.scenario, realtime_factor=args.realtime_factor)
         ch = flight.channel
+        shown = _stream_progress(stream, flight.scenario)  # on a terminal: where, at what pace, simulated time
+        period = flight.scenario.sim.control_period_s
         try:
             for sample in samples_from_arrays(
                 flight.t_s, ch("theta_rad"), ch("q_rad_s"), ch("altitude_m"), ch("vz_m_s"), ch("nozzle_rad"),
                 ch("thrust_n"), period_s=stream.period_s, x_m=ch("x_m"), y_m=ch("y_m"),
             ):
                 stream.send(sample)
+                shown(int(round(sample.t_s / period)), sample.t_s)
         except KeyboardInterrupt:
             print("mpbft: replay interrupted", file=sys.stderr)
         finally:
+            shown.close()  # type: ignore[attr-defined]
             stream.close()
         print(stream.stats.summary())
         did = True
@@ -710,8 +716,9 @@ def cmd_bench(args: argparse.Namespace) -> int:
 
     if not 1 <= args.repeats <= 100:
         raise ConfigError(f"--repeats {args.repeats}: must be within 1..100")
+    say = (lambda text: print(text + " ...", file=sys.stderr, flush=True)) if sys.stderr.isatty() else None
     results = run_bench(_load_scenario(args), repeats=args.repeats, flightgear_timing_s=0.0 if args.quick else 10.5,
-                        campaign_runs=0 if args.quick else 1000)
+                        campaign_runs=0 if args.quick else 1000, say=say)
     print(json.dumps(results, indent=2) if args.json else format_bench(results))
     return EXIT_OK
 

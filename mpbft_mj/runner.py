@@ -197,10 +197,8 @@ def _stream_progress(stream: Any, scenario: Scenario, *, on: bool | None = None)
               file=sys.stderr)
     bar = tqdm(total=round(scenario.sim.duration_s, 3), unit="sim s", desc="flight", disable=not on, leave=False,
                bar_format="{desc}: {n:.1f}/{total:.1f} sim s {bar} {elapsed}")
-    every = max(1, int(round(0.5 / scenario.sim.control_period_s)))
-
     def hook(k: int, t_s: float) -> None:
-        if k % every == 0:
+        if t_s - bar.n >= 0.5:  # twice a simulated second, whatever the hook's own rate
             bar.update(round(t_s - bar.n, 3))
         if k >= scenario.sim.n_samples - 2:
             bar.close()
