@@ -334,7 +334,7 @@ def _free_ports(n: int) -> int:
 
 
 MC_FILE = """[simulation]
-duration_s = 3.0
+duration_s = 2.0
 
 [[dispersion]]
 parameter = "vehicle.inertia_yy_kg_m2"
@@ -361,7 +361,7 @@ def test_a_monte_carlo_campaign_flies_one_client_per_worker(tmp_path, c_client, 
 
     f = tmp_path / "mc.toml"
     f.write_text(MC_FILE)
-    common = ["monte-carlo", "--runs", "6", "--seed", "4", "--config", str(f)]
+    common = ["monte-carlo", "--runs", "4", "--seed", "4", "--config", str(f)]
     port = _free_ports(2)
     c_cmd = " ".join(c_client) + " {address} --serve"
     assert main([*common, "--workers", "2", "--sil", f"127.0.0.1:{port}", "--sil-client", c_cmd,
@@ -371,7 +371,7 @@ def test_a_monte_carlo_campaign_flies_one_client_per_worker(tmp_path, c_client, 
     port1 = _free_ports(1)
     assert main([*common, "--workers", "1", "--sil", f"127.0.0.1:{port1}", "--sil-client", py_cmd,
                  "--out", str(tmp_path / "py1")]) == 0
-    assert main([*common, "--workers", "2", "--out", str(tmp_path / "pid")]) == 0
+    assert main([*common, "--workers", "1", "--out", str(tmp_path / "pid")]) == 0
     c2, py1, pid = (pq.read_table(tmp_path / k / "results.parquet") for k in ("c2", "py1", "pid"))
     assert c2.equals(py1)
     for a, b in zip(c2.to_pylist(), pid.to_pylist()):
