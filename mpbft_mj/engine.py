@@ -157,8 +157,13 @@ class Engine:
 
     def __new__(cls, scenarios: Any = (), *args: Any, **kwargs: Any) -> "Engine":
         # A 6-DOF scenario flies the same loop with the 6-DOF plant's laws (mpbft_mj.engine6).
-        first = scenarios if isinstance(scenarios, Scenario) else next(iter(scenarios), None)
-        if cls in (Engine, Flight) and first is not None and first.sim.dof == 6:
+        if isinstance(scenarios, Scenario):
+            first = scenarios
+        elif isinstance(scenarios, Sequence):
+            first = scenarios[0] if len(scenarios) else None
+        else:  # an iterator could not be looked into without losing its first scenario
+            raise ConfigError(f"the engine takes a list of scenarios, not {type(scenarios).__name__}")
+        if cls in (Engine, Flight) and isinstance(first, Scenario) and first.sim.dof == 6:
             from .engine6 import SIX_DOF
 
             cls = SIX_DOF[cls]

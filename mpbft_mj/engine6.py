@@ -99,6 +99,8 @@ class Engine6(Engine):
 
     def _build(self, scenarios: list[Scenario], rockets: Any) -> tuple[list, bool]:
         # ``rockets`` may be the planar model a caller compiled to draw the vehicle: not flown here
+        if any(s.sim.dof != 6 for s in scenarios):  # (the batch key keeps dof shared; a direct caller may not)
+            raise ConfigError("vehicles flown in one model must share simulation.dof")
         check_flyable(scenarios)
         sim = scenarios[0].sim
         built = build_many6([Vehicle6.from_scenario(s) for s in scenarios], gimbal=sim.gimbal,

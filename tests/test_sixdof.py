@@ -506,3 +506,17 @@ def test_linear_and_tune_describe_or_refuse_the_6dof_plants_that_are_not_the_pap
     assert main(["tune", "--config", str(f), "--out", str(tmp_path / "t")]) == 2
     err = capsys.readouterr().err
     assert "paper's linear plant" in err and len(err.strip().splitlines()) == 1 and not (tmp_path / "t").exists()
+
+
+def test_planar_and_6dof_vehicles_never_share_a_model_and_an_iterator_is_refused():
+    planar, six = mp.load_scenario("pitch-step"), _six()
+    for pair in ([planar, six], [six, planar]):
+        with pytest.raises(ConfigError, match="share simulation.dof"):
+            Engine(pair)
+    with pytest.raises(ConfigError, match="list of scenarios"):
+        Engine(iter([six]))
+    from mpbft_mj.engine import fly_many
+
+    traces = fly_many([planar, six, planar])  # fly_many keeps them in separate models, in order
+    assert [t.scenario.sim.dof for t in traces] == [2, 6, 2]
+    assert np.isnan(traces[0].psi_rad).all() and not np.isnan(traces[1].psi_rad).any()
