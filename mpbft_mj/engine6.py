@@ -40,6 +40,13 @@ from .trace import CHANNELS, NAMES
 
 _INTEGRATOR_NAMES = {"RK4": "rk4", "Euler": "euler", "implicitfast": "implicitfast"}
 
+#: the most 6-DOF vehicles flown in one model: MuJoCo's step costs each vehicle more the more there
+#: are (its site transmissions fill Jacobians as long as the model's degrees of freedom: measured,
+#: RK4 per vehicle-step 5.4 us alone, 3.0 us at 10, 7.2 us at 50, 12 us at 100), while the laws over
+#: arrays cost per batch; 200 pitch steps of 5 s took 41 s in one model, 16 s in batches of 32
+#: (the planar vehicle: 2.1 s). Joint transmissions and the thrust in the passive forces are the fix.
+BATCH_LIMIT = 32
+
 
 def unsupported(scenario: Scenario) -> list[str]:
     """What ``scenario`` asks of the 6-DOF vehicle that it does not fly yet (empty: it flies)."""
