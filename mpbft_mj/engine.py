@@ -476,20 +476,7 @@ class Engine:
             k = self._k
             t = k * period
             th, q, z, vz = read()
-            inside = (xp.abs(th) < half_pi) & (xp.abs(q) < q_max)
-            active = self._active
-            if n == 1:
-                if active and not inside:
-                    self._stop(0, k, t, float(th), float(q))
-                    raise _AllStopped()
-            else:
-                gone = active & ~inside
-                if gone.any():
-                    for i in np.flatnonzero(gone):
-                        self._stop(int(i), k, t, float(th[i]), float(q[i]))
-                    active = self._active
-                    if not active.any():
-                        raise _AllStopped()
+            active = self._stop_outside(k, t, (xp.abs(th) < half_pi) & (xp.abs(q) < q_max), th, q)
             mass = self._mass
             meas.t_s, meas.theta_rad, meas.q_rad_s, meas.mass_kg, meas.thrust_n = t, th, q, mass, self._thrust
             meas.position_m, meas.velocity_m_s, meas.height_feet_m = (zeros3, zeros3, z), (zeros3, zeros3, vz), z - foot
@@ -530,6 +517,25 @@ class Engine:
         return control
 
     # -- per-vehicle stops -------------------------------------------------------------------------
+
+    def _stop_outside(self, k: int, t_s: float, inside: Any, theta: Any, q: Any) -> Any:
+        """Stop every active vehicle not ``inside`` its envelope at sample ``k`` (the lanes of its
+        pitch and rate give the reason); returns the active lane after it, and raises
+        :class:`_AllStopped` when no vehicle is left flying."""
+        active = self._active
+        if self.n == 1:
+            if active and not inside:
+                self._stop(0, k, t_s, float(theta), float(q))
+                raise _AllStopped()
+            return active
+        gone = active & ~inside
+        if gone.any():
+            for i in np.flatnonzero(gone):
+                self._stop(int(i), k, t_s, float(theta[i]), float(q[i]))
+            active = self._active
+            if not active.any():
+                raise _AllStopped()
+        return active
 
     def _stop(self, i: int, k: int, t_s: float, theta: float, q: float) -> None:
         self.stop_reason[i] = (

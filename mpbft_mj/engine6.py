@@ -252,9 +252,7 @@ class Engine6(Engine):
         g_pitch = self._lanes(lambda r: r.gimbal_actuators[0], 0)
         g_yaw = self._lanes(lambda r: r.gimbal_actuators[1], 0)
         g_qpos = self._lanes(lambda r: r.gimbal_qpos[0], 0) if not ideal else None
-        l_g = v(lambda s: 0.0) if ideal else lane([-h.six.gimbal_pos_m[2] for h in self.rockets])
-        if ROW6 != NAMES:
-            raise RuntimeError("mpbft_mj.trace.NAMES changed: update the 6-DOF engine's row")  # pragma: no cover
+        l_g = None if ideal else lane([-h.six.gimbal_pos_m[2] for h in self.rockets])
         zero = 0.0 * limit
         avail = xp.logical_not(self._engine_off) & self._active
         self._invalidate_available = lambda: None  # the engine is available while active (no burn)
@@ -267,24 +265,7 @@ class Engine6(Engine):
             q = -wy
             tilt_cos = 1.0 - 2.0 * (x * x + y * y)  # the body axis' vertical component
             rate = xp.sqrt(wx * wx + wy * wy + wz * wz)
-            inside = (tilt_cos > 0.0) & (rate < q_max)
-            active = self._active
-            if n == 1:
-                if active and not inside:
-                    self._stop(0, k, t, float(th), float(q))
-                    from .engine import _AllStopped
-
-                    raise _AllStopped()
-            else:
-                gone = active & ~inside
-                if gone.any():
-                    for i in np.flatnonzero(gone):
-                        self._stop(int(i), k, t, float(th[i]), float(q[i]))
-                    active = self._active
-                    if not active.any():
-                        from .engine import _AllStopped
-
-                        raise _AllStopped()
+            active = self._stop_outside(k, t, (tilt_cos > 0.0) & (rate < q_max), th, q)
             meas.t_s, meas.theta_rad, meas.q_rad_s, meas.mass_kg, meas.thrust_n = t, th, q, self._mass, self._thrust
             meas.quat_wxyz, meas.omega_body_rad_s = (w, x, y, z), (wx, wy, wz)
             meas.position_m, meas.velocity_m_s, meas.height_feet_m = pos, vel, pos[2] - foot
@@ -345,6 +326,8 @@ ROW6 = ROW + tuple(c.name for c in CHANNELS if c.six_dof)
 if ROW6[len(ROW):] != ("psi_rad", "psi_ref_rad", "phi_rad", "phi_ref_rad", "yaw_rate_rad_s", "roll_rate_rad_s",
                        "u_yaw_rad", "roll_torque_n_m", "x_m", "y_m", "vx_m_s", "vy_m_s"):
     raise RuntimeError("mpbft_mj.trace's 6-DOF channels changed: update the 6-DOF engine's row")  # pragma: no cover
+if ROW6 != NAMES:  # the 6-DOF channels come after every planar one in the table
+    raise RuntimeError("mpbft_mj.trace.NAMES changed: update the 6-DOF engine's row")  # pragma: no cover
 
 
 class Flight6(Flight, Engine6):
