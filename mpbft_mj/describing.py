@@ -93,14 +93,21 @@ def _simulated_table() -> tuple[np.ndarray, np.ndarray]:
 def rate_limit_df(rho: float) -> complex:
     """The rate limiter's describing function at ``rho = R / (A w)`` (interpolated in the table
     of :func:`_rate_table` on magnitude and phase; 1 for ``rho >= 1``)."""
-    if rho >= 1.0:
-        return 1.0 + 0.0j
-    r, n = _rate_table()
-    if rho <= CLOSED_FORM_RHO:
-        return complex(4.0 * rho / math.pi * np.exp(-1j * math.acos(math.pi * rho / 2.0)))
-    mag = np.interp(math.log(rho), np.log(r), np.abs(n))
-    phase = np.interp(math.log(rho), np.log(r), np.unwrap(np.angle(n)))
-    return complex(mag * np.exp(1j * phase))
+    return complex(rate_limit_dfs(np.array([rho], dtype=float))[0])
+
+
+def rate_limit_dfs(rho: np.ndarray) -> np.ndarray:
+    """:func:`rate_limit_df` over an array of ``rho``."""
+    rho = np.asarray(rho, dtype=float)
+    out = np.ones(rho.shape, dtype=complex)
+    small = rho <= CLOSED_FORM_RHO
+    out[small] = 4.0 * rho[small] / math.pi * np.exp(-1j * np.arccos(math.pi * rho[small] / 2.0))
+    mid = ~small & (rho < 1.0)
+    if mid.any():
+        r, n = _rate_table()
+        lr = np.log(rho[mid])
+        out[mid] = np.interp(lr, np.log(r), np.abs(n)) * np.exp(1j * np.interp(lr, np.log(r), np.unwrap(np.angle(n))))
+    return out
 
 
 def saturation_df(limit: float, amplitude: float) -> float:
@@ -184,7 +191,13 @@ def _loop(scenario: Scenario):
 def limit_cycles(scenario: Scenario, *, w_min: float = 0.05, w_max: float = 300.0) -> list[LimitCycle]:
     """Every limit cycle the actuator's rate limit (or, without one, its position limit) can
     sustain in ``scenario``'s loop; empty when none is predicted. Needs a linear loop (the PID or
-    a state-space law) and an enabled actuator with a limit; ``ValueError`` otherwise."""
+    a state-space law) and an enabled actuator with a limit; ``ValueError`` otherwise. Computed
+    once per scenario (reports, JSON and tables ask for the same one)."""
+    return list(_limit_cycles(scenario, w_min, w_max))
+
+
+@functools.lru_cache(maxsize=64)
+def _limit_cycles(scenario: Scenario, w_min: float, w_max: float) -> tuple[LimitCycle, ...]:
     a = scenario.actuator
     if not linear.has_linear_loop(scenario):
         raise ValueError(f"controller.type = {scenario.controller.type!r} has no linear model")
@@ -202,24 +215,23 @@ def limit_cycles(scenario: Scenario, *, w_min: float = 0.05, w_max: float = 300.
         phase_n = np.unwrap(np.angle(n))  # rises monotonically from -90 deg (rho -> 0) to 0 (rho = 1)
         lo_phase = float(phase_n[0])
 
-        def rho_of(w_: float) -> float | None:
-            """The rho at which N has the phase of -1/L(jw) (None outside N's phases)."""
-            ph_t = float(np.angle(-1.0 / loop(np.array([w_]))[0]))
-            if not lo_phase < ph_t < 0.0:
-                return None
-            return float(np.exp(np.interp(ph_t, phase_n, np.log(r))))
+        def balance(ws: np.ndarray, lws: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+            """At each frequency: the rho at which N has the phase of -1/L(jw), and the log of
+            ``|N L|`` there (0 on a limit cycle; NaN where -1/L's phase is outside N's)."""
+            ph = np.angle(-1.0 / lws)
+            rho = np.exp(np.interp(ph, phase_n, np.log(r)))
+            res = np.log(np.abs(rate_limit_dfs(rho))) + np.log(np.abs(lws))
+            return rho, np.where((ph > lo_phase) & (ph < 0.0), res, np.nan)
+
+        def rho_of(w_: float) -> float:
+            x = np.array([w_])
+            return float(balance(x, loop(x))[0][0])
 
         def resid(w_: float) -> float:
-            rho = rho_of(w_)
-            if rho is None:
-                return math.nan
-            return math.log(abs(rate_limit_df(rho))) + math.log(abs(loop(np.array([w_]))[0]))
+            x = np.array([w_])
+            return float(balance(x, loop(x))[1][0])
 
-        ph_all = np.angle(-1.0 / lw)
-        inside_all = (ph_all > lo_phase) & (ph_all < 0.0)
-        rho_all = np.exp(np.interp(ph_all, phase_n, np.log(r)))
-        mag_all = np.exp(np.interp(np.log(rho_all), np.log(r), np.log(np.abs(n))))
-        vals = np.where(inside_all, np.log(mag_all) + np.log(np.abs(lw)), np.nan)  # resid() on the grid
+        vals = balance(w, lw)[1]  # the residual on the grid, to bracket its roots
         roots = []
         for i in range(len(w) - 1):
             u, v = vals[i], vals[i + 1]
@@ -260,7 +272,7 @@ def limit_cycles(scenario: Scenario, *, w_min: float = 0.05, w_max: float = 300.
             amp = _saturation_amplitude(lim, 1.0 / mag)
             out.append(LimitCycle("position", float(w[i]), amp, saturation_df(lim, amp) * amp, 2 * lim,
                                   float(abs(plant(np.array([w[i]]))[0]) * saturation_df(lim, amp) * amp), True))
-    return out
+    return tuple(out)
 
 
 def _saturation_amplitude(limit: float, n: float) -> float:
@@ -280,7 +292,7 @@ def _stable_rate(loop, rate: float, w: float, amp: float) -> bool:
     def loop_gain(a: float) -> float:
         ws = np.geomspace(0.5 * w, 2.0 * w, 801)
         lw = loop(ws)
-        n = np.array([rate_limit_df(rate / (a * x)) for x in ws])
+        n = rate_limit_dfs(rate / (a * ws))
         g = n * lw
         i = int(np.argmin(np.abs(np.angle(-g))))  # where N L points along -1
         return float(abs(g[i]))
