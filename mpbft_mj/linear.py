@@ -491,18 +491,14 @@ def response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | None =
     the 1-sample-hold controller and plant. Output limits and the nonlinear ``sin`` are not modelled.
     """
     period = scenario.sim.control_period_s
-    if t_s is None:
-        t_s = np.arange(scenario.sim.n_samples) * period
-    t_s = np.asarray(t_s, dtype=float)
+    t_s = _sample_times(scenario, t_s)
     if sampled_data:
         loop = closed_loop(scenario, sample_period_s=period, for_response=True)
     else:
         loop = control.c2d(closed_loop(scenario, for_response=True), period, "zoh")
     r = reference_samples(scenario, t_s)
     u_in = np.vstack([r, *disturbance_samples(scenario, t_s)])
-    x = _simulate_discrete(loop, u_in, initial_state(scenario, sampled=sampled_data))
-    y = loop.C @ x + loop.D @ u_in
-    return LinearResponse(t_s=t_s, theta_rad=y[0], q_rad_s=y[1], u_rad=y[2])
+    return _respond(loop, u_in, initial_state(scenario, sampled=sampled_data), t_s)
 
 
 def gimbal_plant(scenario: Scenario) -> control.StateSpace:
@@ -562,17 +558,13 @@ def gimbal_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray |
     """The physical gimbal's linear pitch response to the command (and the steps and pulses of
     the disturbances; ramps are not in it), as :func:`response`."""
     period = scenario.sim.control_period_s
-    if t_s is None:
-        t_s = np.arange(scenario.sim.n_samples) * period
-    t_s = np.asarray(t_s, dtype=float)
+    t_s = _sample_times(scenario, t_s)
     loop = _gimbal_loop(scenario, period) if sampled_data else control.c2d(_gimbal_loop(scenario, None), period, "zoh")
     r = reference_samples(scenario, t_s)
     u_in = np.vstack([r, disturbance_samples(scenario, t_s)[0]])
     th0, q0 = math.radians(scenario.initial.pitch_deg), math.radians(scenario.initial.pitch_rate_deg_s)
     z0 = -th0 if scenario.controller.derivative_on == "measurement" else math.radians(scenario.command.initial_deg) - th0
-    x = _simulate_discrete(loop, u_in, np.array([th0, q0, 0.0, 0.0, 0.0, z0]))
-    y = loop.C @ x + loop.D @ u_in
-    return LinearResponse(t_s=t_s, theta_rad=y[0], q_rad_s=y[1], u_rad=y[2])
+    return _respond(loop, u_in, np.array([th0, q0, 0.0, 0.0, 0.0, z0]), t_s)
 
 
 def roll_controller_config(ctrl: ControllerConfig) -> ControllerConfig:
@@ -590,9 +582,7 @@ def roll_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | N
     ``u_rad`` is the torque, N m. The roll torque limit is not modelled. As :func:`response`:
     ``sampled_data`` the exact sampled-data loop, otherwise the continuous one."""
     period = scenario.sim.control_period_s
-    if t_s is None:
-        t_s = np.arange(scenario.sim.n_samples) * period
-    t_s = np.asarray(t_s, dtype=float)
+    t_s = _sample_times(scenario, t_s)
     i = scenario.vehicle.roll_inertia_kg_m2()
     p = control.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0 / i]], np.eye(2), np.zeros((2, 1)),
                    inputs=["delta"], outputs=["theta", "q"], states=["theta", "q"], name="roll")
@@ -607,8 +597,20 @@ def roll_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | N
     r = reference_samples(scenario, t_s)[None, :]
     r0 = math.radians(scenario.command.initial_deg)
     z0 = 0.0 if ctrl.derivative_on == "measurement" else r0  # the PID's filter starts at its first input
-    x = _simulate_discrete(loop, r, np.array([0.0, 0.0, 0.0, z0]))
-    y = loop.C @ x + loop.D @ r
+    return _respond(loop, r, np.array([0.0, 0.0, 0.0, z0]), t_s)
+
+
+def _sample_times(scenario: Scenario, t_s: np.ndarray | None) -> np.ndarray:
+    """The control-sample grid of the scenario (or the one given), s."""
+    if t_s is None:
+        return np.arange(scenario.sim.n_samples) * scenario.sim.control_period_s
+    return np.asarray(t_s, dtype=float)
+
+
+def _respond(loop: control.StateSpace, u_in: np.ndarray, x0: np.ndarray, t_s: np.ndarray) -> LinearResponse:
+    """A discrete loop with outputs ``theta, q, delta`` driven from ``x0`` by ``u_in``."""
+    x = _simulate_discrete(loop, u_in, x0)
+    y = loop.C @ x + loop.D @ u_in
     return LinearResponse(t_s=t_s, theta_rad=y[0], q_rad_s=y[1], u_rad=y[2])
 
 
