@@ -435,10 +435,7 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
         raise ConfigError("--resume needs --out DIR (the folder of the campaign to continue)")
     if args.resume and args.overwrite:
         raise ConfigError("give --resume (continue the campaign in --out) or --overwrite (replace it), not both")
-    addresses = mc.sil_addresses(campaign, args.workers)
-    if addresses and args.scheduler:
-        raise ConfigError("--scheduler: an external flight computer flies with local workers (--workers W, one client "
-                          "each on the ports from --sil); a Dask cluster's workers could not reach the clients")
+    addresses = mc.sil_addresses(campaign, args.workers, args.scheduler)  # refused before any folder is made
     out_dir = prepare_out_dir(args.out, overwrite=args.overwrite, reuse=args.resume)
     from .files import deferred_interrupt
     from .flighttest import write_json

@@ -553,11 +553,15 @@ def _same(a: Any, b: Any) -> bool:
     return a == b
 
 
-def sil_addresses(campaign: Campaign, workers: int) -> list[str] | None:
+def sil_addresses(campaign: Campaign, workers: int, scheduler: str | None = None) -> list[str] | None:
     """With an external flight computer: the address each local worker listens on, one client
-    each (worker ``j`` at the campaign's port + ``j``); None for in-process laws."""
+    each (worker ``j`` at the campaign's port + ``j``); None for in-process laws. Refused with a
+    Dask ``scheduler`` (its workers could not reach local clients)."""
     if campaign.base.controller.type != "external":
         return None
+    if scheduler:
+        raise ConfigError("--scheduler: an external flight computer flies with local workers (--workers W, one client "
+                          "each on the ports from --sil); a Dask cluster's workers could not reach the clients")
     from ..sil import worker_addresses
 
     return worker_addresses(campaign.base.controller.sil_address or "", max(1, workers))
@@ -575,10 +579,7 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
     import pyarrow.parquet as pq
     from tqdm import tqdm
 
-    addresses = sil_addresses(campaign, workers)
-    if addresses and scheduler:
-        raise ConfigError("--scheduler: an external flight computer flies with local workers (--workers W, one client "
-                          "each on the ports from --sil); a Dask cluster's workers could not reach the clients")
+    addresses = sil_addresses(campaign, workers, scheduler)
     client = None
     if scheduler:  # connect first: a refused scheduler must leave nothing behind in out_dir
         from dask.distributed import Client
