@@ -157,11 +157,14 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
         stream = FlightGearStream(args.flightgear, scenario, realtime_factor=args.realtime_factor)
     elif args.realtime_factor != 1.0:
         raise ConfigError("--realtime-factor needs --flightgear (runs are not paced otherwise)")
+    recording = RecordingOptions(spawn=args.spawn, connect=args.connect)
+    if recording.enabled:  # the Rerun SDK (about 0.3 s of imports) before the folder exists, so that a
+        from .telemetry import rerun_sink  # noqa: F401 - Ctrl-C meanwhile is not lost in an import
     try:
         out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)  # refused before flying
         outcome = run_flight_test(
             scenario, out_dir, plots=not args.no_plots,
-            recording=RecordingOptions(spawn=args.spawn, connect=args.connect), flightgear=stream,
+            recording=recording, flightgear=stream,
             progress=True if args.progress else None,
         )
     except KeyboardInterrupt:
@@ -855,6 +858,24 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    try:
+        return _main(argv)
+    finally:
+        _forget_handled_interrupt()
+
+
+def _forget_handled_interrupt() -> None:
+    """Clear CPython's record of an unhandled Ctrl-C, which is stale once :func:`main` returns.
+
+    CPython (3.11) sets that record whenever a ``KeyboardInterrupt`` leaves code run by
+    ``exec``/``eval`` of a string (a dataclass or named tuple being made during a lazy import does
+    this), even if the interrupt is then caught; at exit it kills the process with SIGINT (status
+    -2, no traceback) instead of the exit code :func:`main` returned. The next string run by
+    ``exec`` resets it."""
+    exec("None")  # noqa: S102 - a constant: nothing but the interpreter's bookkeeping runs
+
+
+def _main(argv: Sequence[str] | None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
     try:

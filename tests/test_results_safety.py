@@ -121,6 +121,43 @@ def test_resume_of_a_damaged_campaign_folder(tmp_path, capsys):
     assert "damaged" in err and "--overwrite" in err
 
 
+def test_a_damaged_or_missing_envelope_is_flown_again_and_overwrite_clears_stale_ones(tmp_path, capsys):
+    """The envelope plot must hold every batch: a part whose envelope file was truncated (a kill
+    while it was written) or lost is flown again on resume; --overwrite removes the old envelopes,
+    so that a smaller campaign never draws a larger one's bands."""
+    f, out = _small_campaign(tmp_path), tmp_path / "mc"
+    args = ["monte-carlo", "--config", str(f), "--runs", "6", "--batch-size", "2", "--workers", "1", "--json"]
+    assert main([*args, "--out", str(out)]) == 0
+    reference = pq.read_table(out / "results.parquet")
+    envelopes = {p.name: p.read_bytes() for p in (out / "parts").glob("envelope-*.npz")}
+    assert sorted(envelopes) == [f"envelope-0000{b}.npz" for b in range(3)]
+    (out / "parts" / "envelope-00001.npz").write_bytes(envelopes["envelope-00001.npz"][:300])
+    (out / "parts" / "envelope-00002.npz").unlink()
+    capsys.readouterr()
+    assert main([*args, "--out", str(out), "--resume"]) == 0
+    assert pq.read_table(out / "results.parquet").equals(reference)
+    assert {p.name: p.read_bytes() for p in (out / "parts").glob("envelope-*.npz")} == envelopes
+    assert (out / "parts" / "envelope-00001.npz.damaged").exists()
+    assert (out / "parts" / "batch-00001.parquet.damaged").exists()
+    assert (out / "parts" / "batch-00002.parquet.damaged").exists()
+    assert main([*args[:4], "2", *args[5:], "--out", str(out), "--overwrite"]) == 0
+    assert sorted(p.name for p in (out / "parts").iterdir()) == ["batch-00000.parquet", "envelope-00000.npz"]
+
+
+def test_an_interrupt_caught_after_it_left_an_exec_still_exits_130(tmp_path):
+    """CPython remembers a KeyboardInterrupt that left code run by exec of a string (dataclasses
+    made during a lazy import) and, unless reset, kills the process with SIGINT at exit (-2) after
+    main() returned 130 and wrote its results. Run as ``python -m`` (as ``python -m mpbft_mj.cli``
+    is): ``-c`` and scripts leave through another exit path that does not look at that record."""
+    (tmp_path / "probe.py").write_text("import sys\nfrom mpbft_mj import cli\n"
+                                       "def interrupted(args):\n    exec('raise KeyboardInterrupt')\n"
+                                       "cli.cmd_paper = interrupted\nsys.exit(cli.main(['paper']))\n")
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(tmp_path)])}
+    done = subprocess.run([sys.executable, "-m", "probe"], cwd=tmp_path, env=env, capture_output=True, text=True,
+                          timeout=120)
+    assert done.returncode == 130 and done.stderr.strip() == "mpbft: interrupted", (done.returncode, done.stderr)
+
+
 def test_a_refused_scheduler_leaves_nothing_behind(tmp_path, capsys):
     f, out = _small_campaign(tmp_path), tmp_path / "mc"
     port = _free_port()
@@ -235,8 +272,9 @@ def test_ctrl_c_during_a_flight_test_leaves_a_consistent_set(tmp_path, delay_s):
 
         rec = read_recording(out / "run.rrd")  # readable, and says the same as metrics.json
         assert bool(rec.status.get("complete")) == metrics["complete"] and len(rec.t_s) == rows
-    else:
-        assert p.returncode == 0 and metrics["complete"]
+    else:  # finished first (exit 0), or Ctrl-C came as the interpreter was shutting down after main()
+        # returned (Python has restored SIGINT's default there: killed by it, the whole set written)
+        assert p.returncode in (0, -signal.SIGINT) and metrics["complete"], (p.returncode, err)
 
 
 @pytest.mark.slow

@@ -21,7 +21,7 @@ from typing import Any, Callable, Iterable, Mapping, Sequence
 import numpy as np
 
 from ..errors import ConfigError, LinkError, MpbftError
-from ..files import save_figure, write_json, writing
+from ..files import deferred_interrupt, save_figure, write_json, writing
 from ..metrics import METRIC_KEYS, judge
 from ..params import MAX_SEED, Scenario, brief, read_toml
 
@@ -446,15 +446,31 @@ def envelope_stride(scenario: Scenario) -> int:
 
 
 def _store_envelope(rows: list[dict[str, Any]], path: Path) -> None:
+    """A batch's decimated pitch histories, written atomically (a batch none of whose samples
+    flew to the end still gets its file, with no rows, so that a missing file means unwritten)."""
     keep = [r for r in rows if r.get("_theta_deg") is not None]
-    if not keep:
-        return
-    n = max(len(r["_theta_deg"]) for r in keep)
+    n = max((len(r["_theta_deg"]) for r in keep), default=0)
     theta = np.full((len(keep), n), np.nan)
     for j, r in enumerate(keep):
         theta[j, :len(r["_theta_deg"])] = r["_theta_deg"]
-    with open(path, "wb") as f:
-        np.savez(f, samples=np.array([r["sample"] for r in keep]), theta_deg=theta)
+    samples = np.array([r["sample"] for r in keep], dtype=np.int64)
+
+    def write(tmp: Path) -> None:
+        with open(tmp, "wb") as f:
+            np.savez(f, samples=samples, theta_deg=theta)
+
+    writing(path, write)
+
+
+def _read_envelope(path: Path) -> np.ndarray | None:
+    """A batch's envelope block (samples x points), or None where the file is missing or damaged."""
+    try:
+        with np.load(path) as z:
+            theta = np.asarray(z["theta_deg"], dtype=float)
+            samples = np.asarray(z["samples"])
+    except Exception:  # noqa: BLE001 - a truncated or foreign file is as good as none
+        return None
+    return theta if theta.ndim == 2 and samples.shape == (theta.shape[0],) else None
 
 
 def _differences(a: Any, b: Any, where: str = "") -> list[str]:
@@ -476,7 +492,9 @@ def prepare(campaign: Campaign, out_dir: Path, *, resume: bool, overwrite: bool 
     """Write (or check, on resume) ``campaign.json``; return the batches already done.
 
     On resume, a part that cannot be read (truncated by a kill, say) is set aside as
-    ``*.parquet.damaged`` and its batch flown again; files that are not parts are left alone."""
+    ``*.parquet.damaged`` and its batch flown again, and so is a step campaign's part whose
+    envelope file is missing or unreadable (the envelope plot must hold every batch); files that
+    are not parts are left alone."""
     import pyarrow.parquet as pq
 
     meta = out_dir / CAMPAIGN_FILE
@@ -499,7 +517,7 @@ def prepare(campaign: Campaign, out_dir: Path, *, resume: bool, overwrite: bool 
             for name in CAMPAIGN_OUTPUTS:
                 (out_dir / name).unlink(missing_ok=True)
             if parts.is_dir():
-                for p in parts.glob("batch-*.parquet*"):
+                for p in [*parts.glob("batch-*.parquet*"), *parts.glob("envelope-*.npz*")]:
                     p.unlink()
         elif meta.exists():
             raise ConfigError(f"{str(out_dir)!r} already holds a campaign: use --resume, --overwrite or another --out")
@@ -518,6 +536,12 @@ def prepare(campaign: Campaign, out_dir: Path, *, resume: bool, overwrite: bool 
             rows = pq.read_table(p).num_rows
         except Exception:  # noqa: BLE001 - any unreadable part is flown again
             rows = -1
+        envelope = parts / _ENVELOPE.format(b)
+        if rows == len(campaign.batches()[b]) and campaign.base.mode == "pitch-step" \
+                and _read_envelope(envelope) is None:
+            rows = -1
+            if envelope.exists():
+                envelope.replace(envelope.with_name(envelope.name + ".damaged"))
         if rows != len(campaign.batches()[b]):
             p.replace(p.with_name(p.name + ".damaged"))
             continue
@@ -617,8 +641,11 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
             bar.update(step)
 
     def store(b: int, rows: list[dict[str, Any]]) -> None:
-        write_table(rows_to_table(campaign, rows), out_dir / "parts" / _PART.format(b))
-        _store_envelope(rows, out_dir / "parts" / _ENVELOPE.format(b))
+        # Ctrl-C held off until both files are whole; the part last: its presence marks the batch done
+        with deferred_interrupt():
+            if campaign.base.mode == "pitch-step":
+                _store_envelope(rows, out_dir / "parts" / _ENVELOPE.format(b))
+            write_table(rows_to_table(campaign, rows), out_dir / "parts" / _PART.format(b))
         bar.update(len(rows) - credited.pop(b, 0.0))
 
     args = [(cj, list(batches[b]), [seeds[i] for i in batches[b]]) for b in todo]
@@ -804,13 +831,13 @@ def _envelope_plot(campaign: Campaign, out_dir: Path) -> Path | None:
 
     from ..engine import fly
 
-    files = sorted((out_dir / "parts").glob("envelope-*.npz"))
-    if campaign.base.mode != "pitch-step" or not files:
+    if campaign.base.mode != "pitch-step":
         return None
-    blocks = []
-    for f in files:
-        with np.load(f) as z:
-            blocks.append(z["theta_deg"])
+    # this campaign's batches only (a stale file of another campaign is never drawn)
+    blocks = [b for b in (_read_envelope(out_dir / "parts" / _ENVELOPE.format(i))
+                          for i in range(len(campaign.batches()))) if b is not None and b.size]
+    if not blocks:
+        return None
     n = max(b.shape[1] for b in blocks)
     theta = np.vstack([np.pad(b, ((0, 0), (0, n - b.shape[1])), constant_values=np.nan) for b in blocks])
     stride = envelope_stride(campaign.base)
