@@ -18,6 +18,13 @@
   A roll-torque actuator (reaction-control thrusters lumped into one torque, with its limit) acts
   in both. Every number here is a placeholder: build6() sets masses, inertias, positions, servo
   gains and limits from the validated parameters.
+
+  Transmissions: the torques act on the free joint's rotational degrees of freedom (body axes), so
+  MuJoCo's cost per vehicle stays the same however many vehicles share a model. The thrust motors
+  are site transmissions (the force follows the nozzle or the body), whose moment arms MuJoCo fills
+  as long as the whole model's degrees of freedom; the engine, which flies many vehicles in one
+  model, builds without them and applies the same force from the same frames in its passive forces
+  (mpbft_mj.engine6); these motors are what that law is tested against.
 -->
 <mujoco model="mpbft_rocket6">
   <compiler angle="radian" autolimits="true"/>
@@ -52,9 +59,9 @@
     <position name="gimbal_yaw" joint="gimbal_yaw" kp="1" kv="1"/>
     <!-- ideal-torque: thrust along the body axis at the gimbal point; gimbal torques in N m -->
     <motor name="thrust_body" site="gimbal" gear="0 0 1 0 0 0"/>
-    <motor name="torque_pitch" site="cg" gear="0 0 0 0 -1 0"/>
-    <motor name="torque_yaw" site="cg" gear="0 0 0 1 0 0"/>
+    <motor name="torque_pitch" joint="free" gear="0 0 0 0 -1 0"/>
+    <motor name="torque_yaw" joint="free" gear="0 0 0 1 0 0"/>
     <!-- both: roll torque about the long axis, N m (its limit is the ctrl range) -->
-    <motor name="roll" site="cg" gear="0 0 0 0 0 1" ctrlrange="-1 1"/>
+    <motor name="roll" joint="free" gear="0 0 0 0 0 1" ctrlrange="-1 1"/>
   </actuator>
 </mujoco>

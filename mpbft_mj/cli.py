@@ -232,7 +232,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
         print(f"opened {flight.path} in the Rerun viewer")
         did = True
     if args.flightgear:
-        from .telemetry.flightgear import FlightGearStream, samples_from_arrays
+        from .telemetry.flightgear import SIX_DOF_CHANNELS, FlightGearStream, samples_from_arrays
 
         from .runner import _stream_progress
 
@@ -243,7 +243,8 @@ def cmd_replay(args: argparse.Namespace) -> int:
         try:
             for sample in samples_from_arrays(
                 flight.t_s, ch("theta_rad"), ch("q_rad_s"), ch("altitude_m"), ch("vz_m_s"), ch("nozzle_rad"),
-                ch("thrust_n"), period_s=stream.period_s, x_m=ch("x_m"), y_m=ch("y_m"),
+                ch("thrust_n"), period_s=stream.period_s,
+                six_dof={c: ch(c) for c in SIX_DOF_CHANNELS.values()} if flight.scenario.sim.dof == 6 else None,
             ):
                 stream.send(sample)
                 shown(int(round(sample.t_s / period)), sample.t_s)

@@ -1064,10 +1064,6 @@ def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
         while i < len(scenarios):
             key = batch_key(scenarios[i])
             limit = batch_size
-            if scenarios[i].sim.dof == 6:  # MuJoCo's step of 6-DOF vehicles costs more per vehicle in big models
-                from .engine6 import BATCH_LIMIT
-
-                limit = min(batch_size, BATCH_LIMIT)
             j = i + 1
             while j < len(scenarios) and j - i < limit and batch_key(scenarios[j]) == key \
                     and scenarios[j].controller.type != "external":

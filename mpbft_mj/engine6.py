@@ -7,6 +7,10 @@ state into the flight computer's :class:`~mpbft_mj.gnc.Measurement` (attitude qu
 rates, position and velocity as 3-vectors), applying its :class:`~mpbft_mj.gnc.Command` (gimbal
 pitch and yaw, roll torque, thrust) to the chosen gimbal model, and the passive forces over lanes:
 
+* the thrust, along the nozzle (the thrust-force gimbal) or the body axis (ideal torque) at the
+  gimbal point, from MuJoCo's frames of the body and the nozzle (:func:`mpbft_mj.model6.thrust_forces`:
+  the force the MJCF's thrust motor gives, without the motor's site transmission, whose cost grows
+  with the number of vehicles in the model);
 * the paper's thrust moment (Eq. 4) for the ideal-torque gimbal, in three dimensions:
   ``T l (z_b x z_w)`` (body axis crossed with the vertical, so ``-T l sin(theta)`` about the pitch
   axis in the pitch plane). The physical thrust-force gimbal has none: its thrust acts along the
@@ -34,18 +38,11 @@ from .engine import Engine, Flight, ROW
 from .errors import ConfigError
 from .gnc import Measurement
 from .lanes import lane
-from .model6 import Rocket6Model, Vehicle6, build_many6
+from .model6 import Rocket6Model, Vehicle6, build_many6, thrust_forces
 from .params import Scenario
 from .trace import CHANNELS, NAMES
 
 _INTEGRATOR_NAMES = {"RK4": "rk4", "Euler": "euler", "implicitfast": "implicitfast"}
-
-#: the most 6-DOF vehicles flown in one model: MuJoCo's step costs each vehicle more the more there
-#: are (its site transmissions fill Jacobians as long as the model's degrees of freedom: measured,
-#: RK4 per vehicle-step 5.4 us alone, 3.0 us at 10, 7.2 us at 50, 12 us at 100), while the laws over
-#: arrays cost per batch; 200 pitch steps of 5 s took 41 s in one model, 16 s in batches of 32
-#: (the planar vehicle: 2.1 s). Joint transmissions and the thrust in the passive forces are the fix.
-BATCH_LIMIT = 32
 
 
 def unsupported(scenario: Scenario) -> list[str]:
@@ -92,7 +89,6 @@ class _Handle:
         self.altitude_qpos = r.qpos_adr + 2
         self.altitude_dof = r.dof_adr + 2
         self.pitch_dof = r.dof_adr + 4  # the body-y rate (pitch is about -y)
-        self.thrust_actuator = r.thrust_actuator
         g = scenario.geometry
         # the vehicle's reach from its centre of mass (nose tip, or nozzle exit), m
         self.bounding_radius_m = max(scenario.vehicle.moment_arm_m + g.nozzle_length_m,
@@ -112,7 +108,7 @@ class Engine6(Engine):
         sim = scenarios[0].sim
         built = build_many6([Vehicle6.from_scenario(s) for s in scenarios], gimbal=sim.gimbal,
                             physics_dt_s=sim.physics_dt_s, integrator=_INTEGRATOR_NAMES[sim.integrator],
-                            gravity_m_s2=sim.gravity_m_s2)
+                            gravity_m_s2=sim.gravity_m_s2, thrust_motor=False)  # the thrust: _make_passive
         return [_Handle(r, s) for r, s in zip(built, scenarios)], True  # no ground in the model: no contact
 
     def _initial_state(self) -> None:
@@ -125,7 +121,6 @@ class Engine6(Engine):
             d.qpos[a + 3:a + 7] = [math.cos(half), 0.0, -math.sin(half), 0.0]  # about -y
             d.qvel[v + 2] = s.initial.vertical_speed_m_s
             d.qvel[v + 4] = -math.radians(s.initial.pitch_rate_deg_s)
-            d.ctrl[r.thrust_actuator] = s.vehicle.thrust_n
 
     # -- the plant as lanes ------------------------------------------------------------------------
 
@@ -184,24 +179,40 @@ class Engine6(Engine):
 
         one = self.n == 1
         first = fi[0]
+        xmat = self.data.xmat
+        inozzle = ibody if ideal else self._lanes(lambda r: r.nozzle_body_id, 0)
+        z_gimbal = lane([h.six.gimbal_pos_m[2] for h in self.rockets])
+
+        def frames() -> tuple:
+            """The body's and the nozzle's rotation matrices (row-major, nine lanes each)."""
+            if one:
+                body = xmat[ibody].tolist()
+                return body, (body if ideal else xmat[inozzle].tolist())
+            body = xmat[ibody].T
+            return body, (body if ideal else xmat[inozzle].T)
 
         def forces(t_stage: float) -> tuple:
-            """``(drag x, y, z or None, torque about +x, torque about +y)`` on the free joint."""
+            """``(force x, y, z, torque about +x, torque about +y)`` on the free joint: the force in
+            the world frame, the torques in the body's."""
             (w, x, y, z), (wx, wy, _), pos, vel = state()
+            body_r, nozzle_r = frames()
+            (fx, fy, fz), moment = thrust_forces(body_r, nozzle_r, self._thrust, z_gimbal)
             # body-frame torques: about +x (yaw), +y (minus pitch); none about +z (roll)
             tx = -damping * wx
             ty = -damping * wy
+            if moment is not None:
+                tx, ty = tx + moment[0], ty + moment[1]
             if ideal:  # Eq. 4 in 3-D: T l (z_b x z_w), z_w in body axes = the rotation's third row
                 tl = self._thrust_arm
                 tx = tx - tl * (2.0 * (y * z + w * x))
                 ty = ty + tl * (2.0 * (x * z - w * y))
             if has_dist:  # about the pitch axis (-y)
                 ty = ty - m_dist(t_stage)
-            if not drag_on:
-                return None, tx, ty
-            vx, vy, vz = vel  # drag opposing the velocity through still air, world frame
-            k = half_cd_a * rho(pos[2]) * xp.sqrt(vx * vx + vy * vy + vz * vz)
-            return (-k * vx, -k * vy, -k * vz), tx, ty
+            if drag_on:  # drag opposing the velocity through still air, world frame
+                vx, vy, vz = vel
+                k = half_cd_a * rho(pos[2]) * xp.sqrt(vx * vx + vy * vy + vz * vz)
+                fx, fy, fz = fx - k * vx, fy - k * vy, fz - k * vz
+            return (fx, fy, fz), tx, ty
 
         def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             if m is not model:
@@ -210,17 +221,15 @@ class Engine6(Engine):
                 if record_quat:
                     quat[quat_due[0]] = xquat[ibody]
                 quat_due[0] = None
-            drag, tx, ty = forces(d.time)
+            force, tx, ty = forces(d.time)
             if one:  # added to what MuJoCo has there (0 here): the same sums as element by element
                 f = qfrc[first:first + 6].tolist()
-                if drag is not None:
-                    f[0], f[1], f[2] = f[0] + drag[0], f[1] + drag[1], f[2] + drag[2]
+                f[0], f[1], f[2] = f[0] + force[0], f[1] + force[1], f[2] + force[2]
                 f[3], f[4] = f[3] + tx, f[4] + ty
                 qfrc[first:first + 6] = f
             else:
-                if drag is not None:
-                    for j in range(3):
-                        qfrc[fi[j]] = qfrc[fi[j]] + drag[j]
+                for j in range(3):
+                    qfrc[fi[j]] = qfrc[fi[j]] + force[j]
                 qfrc[fi[3]] = qfrc[fi[3]] + tx
                 qfrc[fi[4]] = qfrc[fi[4]] + ty
 
@@ -247,7 +256,6 @@ class Engine6(Engine):
         col = [(j, cols[name]) for j, name in enumerate(ROW6) if name in cols]
         rows = self.recorder.rows
         quat_due = self._quat_due
-        thrust_act = self._lanes(lambda r: r.thrust_actuator, 0)
         roll_act = self._lanes(lambda r: r.roll_actuator, 0)
         g_pitch = self._lanes(lambda r: r.gimbal_actuators[0], 0)
         g_yaw = self._lanes(lambda r: r.gimbal_actuators[1], 0)
@@ -273,8 +281,8 @@ class Engine6(Engine):
             cmd = computer.step(k, meas)
             delta, delta_yaw, thrust = cmd.gimbal_pitch_rad, cmd.gimbal_yaw_rad, cmd.thrust_n
             roll = xp.minimum(xp.maximum(cmd.roll_torque_n_m, -roll_limit), roll_limit)
-            if n > 1:  # a stopped vehicle is parked: no command
-                delta, delta_yaw, roll = (xp.where(active, c, 0.0) for c in (delta, delta_yaw, roll))
+            if n > 1:  # a stopped vehicle is parked: no command, no thrust
+                delta, delta_yaw, roll, thrust = (xp.where(active, c, 0.0) for c in (delta, delta_yaw, roll, thrust))
             self._thrust = thrust
             self._thrust_arm = thrust * arm
             scale = thrust / thrust_nominal
@@ -288,7 +296,6 @@ class Engine6(Engine):
                 ctrl[g_yaw] = delta_yaw
                 nozzle = d.qpos.item(g_qpos) if n == 1 else d.qpos[g_qpos]
                 moment = thrust * l_g * xp.sin(nozzle)
-            ctrl[thrust_act] = thrust
             ctrl[roll_act] = roll
             # yaw and roll: the package's Euler angles (pitch first, then yaw, then roll)
             psi = xp.asin(xp.minimum(xp.maximum(2.0 * (w * x - y * z), -1.0), 1.0))
@@ -314,7 +321,7 @@ class Engine6(Engine):
             r = h.six
             d.qpos[r.qpos_adr + 3:r.qpos_adr + 7] = [1.0, 0.0, 0.0, 0.0]
             d.qvel[r.dof_adr:r.dof_adr + 6] = 0.0
-            d.ctrl[[r.thrust_actuator, r.roll_actuator, *r.gimbal_actuators]] = 0.0
+            d.ctrl[[r.roll_actuator, *r.gimbal_actuators]] = 0.0
             for q in r.gimbal_qpos:
                 d.qpos[q] = 0.0
             for dof in r.gimbal_dof:

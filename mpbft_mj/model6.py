@@ -27,6 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -159,7 +160,9 @@ class Rocket6Model:
     dof_adr: int
     gimbal_qpos: tuple[int, ...]
     gimbal_dof: tuple[int, ...]
-    thrust_actuator: int
+    #: the thrust motor (ctrl in N), or None where built without it (``thrust_motor=False``: the
+    #: caller applies the thrust itself, as the engine does)
+    thrust_actuator: int | None
     gimbal_actuators: tuple[int, int]  # (pitch, yaw): servo targets (rad) or torques (N m)
     roll_actuator: int
     #: the gimbal point in the body's frame, m
@@ -177,9 +180,9 @@ def _check_options(gimbal: str, physics_dt_s: float, integrator: str, gravity_m_
         raise ConfigError(f"gravity_m_s2 = {gravity_m_s2!r}: must be within [0, 100] m/s^2")
 
 
-def _vehicle_spec(vehicle: Vehicle6, gimbal: str) -> tuple[mujoco.MjSpec, float]:
-    """The vehicle's spec with every number set, the other gimbal model's elements deleted, and
-    the gimbal point's height in the body frame."""
+def _vehicle_spec(vehicle: Vehicle6, gimbal: str, thrust_motor: bool = True) -> tuple[mujoco.MjSpec, float]:
+    """The vehicle's spec with every number set, the other gimbal model's elements deleted (and
+    the thrust motor, without ``thrust_motor``), and the gimbal point's height in the body frame."""
     spec = mujoco.MjSpec.from_file(str(asset_path("rocket6.xml")))
     physical = gimbal == "thrust-force"
     rocket = spec.body("rocket")
@@ -226,6 +229,8 @@ def _vehicle_spec(vehicle: Vehicle6, gimbal: str) -> tuple[mujoco.MjSpec, float]
             spec.delete(spec.actuator(name))
         spec.delete(spec.body("nozzle"))
     spec.site("gimbal").pos = [0.0, 0.0, z_gimbal]
+    if not thrust_motor:
+        spec.delete(spec.actuator("thrust" if physical else "thrust_body"))
     roll = spec.actuator("roll")
     roll.ctrlrange = [-vehicle.roll_torque_limit_n_m, vehicle.roll_torque_limit_n_m]
     roll.ctrllimited = 1
@@ -233,18 +238,19 @@ def _vehicle_spec(vehicle: Vehicle6, gimbal: str) -> tuple[mujoco.MjSpec, float]
 
 
 def build6(vehicle: Vehicle6 | None = None, *, gimbal: str = "thrust-force", physics_dt_s: float = 0.001,
-           integrator: str = "rk4", gravity_m_s2: float = 9.80665) -> Rocket6Model:
+           integrator: str = "rk4", gravity_m_s2: float = 9.80665, thrust_motor: bool = True) -> Rocket6Model:
     """Compile the 6-DOF vehicle with the chosen gimbal model (:data:`GIMBALS`)."""
     return build_many6([Vehicle6() if vehicle is None else vehicle], gimbal=gimbal, physics_dt_s=physics_dt_s,
-                       integrator=integrator, gravity_m_s2=gravity_m_s2)[0]
+                       integrator=integrator, gravity_m_s2=gravity_m_s2, thrust_motor=thrust_motor)[0]
 
 
 def build_many6(vehicles: list[Vehicle6], *, gimbal: str, physics_dt_s: float, integrator: str,
-                gravity_m_s2: float) -> list[Rocket6Model]:
+                gravity_m_s2: float, thrust_motor: bool = True) -> list[Rocket6Model]:
     """Compile one model holding a 6-DOF vehicle per entry of ``vehicles`` (each its own
     kinematic tree hanging from the world by its free joint: MuJoCo's arithmetic for one does not
     depend on the others; there is no ground and no contact), and their indices. Vehicle 0 keeps
-    the plain names, the others are prefixed ``v<i>/``."""
+    the plain names, the others are prefixed ``v<i>/``. ``thrust_motor=False`` leaves the thrust
+    motors out (see ``assets/rocket6.xml``: the caller applies the thrust, :func:`thrust_forces`)."""
     if not vehicles:
         raise ConfigError("build_many6 needs at least one vehicle")
     _check_options(gimbal, physics_dt_s, integrator, gravity_m_s2)
@@ -256,11 +262,11 @@ def build_many6(vehicles: list[Vehicle6], *, gimbal: str, physics_dt_s: float, i
         # no constraint at all (no contact, no joint limit): nothing couples the vehicles of a batch
         sp.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
 
-    spec, z0 = _vehicle_spec(vehicles[0], gimbal)
+    spec, z0 = _vehicle_spec(vehicles[0], gimbal, thrust_motor)
     options(spec)
     z_gimbals = [z0]
     for i, v in enumerate(vehicles[1:], start=1):
-        child, z = _vehicle_spec(v, gimbal)
+        child, z = _vehicle_spec(v, gimbal, thrust_motor)
         options(child)
         z_gimbals.append(z)
         spec.worldbody.add_frame().attach_body(child.body("rocket"), f"v{i}/", "")
@@ -280,16 +286,34 @@ def build_many6(vehicles: list[Vehicle6], *, gimbal: str, physics_dt_s: float, i
             gq = tuple(int(j.qposadr[0]) for j in joints)
             gd = tuple(int(j.dofadr[0]) for j in joints)
             nozzle_id = int(m.body(p + "nozzle").id)
-            thrust, gimbals = act("thrust"), (act("gimbal_pitch"), act("gimbal_yaw"))
+            thrust, gimbals = act("thrust") if thrust_motor else None, (act("gimbal_pitch"), act("gimbal_yaw"))
         else:
             gq = gd = ()
             nozzle_id = None
-            thrust, gimbals = act("thrust_body"), (act("torque_pitch"), act("torque_yaw"))
+            thrust, gimbals = act("thrust_body") if thrust_motor else None, (act("torque_pitch"), act("torque_yaw"))
         out.append(Rocket6Model(model=model, vehicle=v, gimbal=gimbal, body_id=int(m.body(p + "rocket").id),
                                 nozzle_body_id=nozzle_id, qpos_adr=int(jfree.qposadr[0]), dof_adr=int(jfree.dofadr[0]),
                                 gimbal_qpos=gq, gimbal_dof=gd, thrust_actuator=thrust, gimbal_actuators=gimbals,
                                 roll_actuator=act("roll"), gimbal_pos_m=(0.0, 0.0, z_gimbals[i])))
     return out
+
+
+def thrust_forces(body_r: Any, nozzle_r: Any, thrust_n: Any, gimbal_z_m: Any) -> tuple[tuple, tuple | None]:
+    """The thrust's generalised force on the free joint, as the thrust motor's site transmission
+    gives it: ``((force x, y, z in the world frame), (torque about the body's x, y) or None)``.
+
+    The thrust ``T`` acts along the nozzle frame's z axis at the gimbal point ``(0, 0, gimbal_z_m)``
+    of the body frame, which lies on both gimbal hinges (so they feel none of it). ``body_r``,
+    ``nozzle_r``: the frames' rotation matrices, row-major (MuJoCo's ``xmat``), nine numbers or nine
+    lanes; with the ideal torque pass the body's for both (the thrust along the body axis: its line
+    passes through the origin, no moment). The torque in body axes is
+    ``(0, 0, z_g) x (R^T F) = (-z_g (R^T F)_y, z_g (R^T F)_x, 0)``."""
+    fx, fy, fz = thrust_n * nozzle_r[2], thrust_n * nozzle_r[5], thrust_n * nozzle_r[8]
+    if nozzle_r is body_r:
+        return (fx, fy, fz), None
+    bx = body_r[0] * fx + body_r[3] * fy + body_r[6] * fz
+    by = body_r[1] * fx + body_r[4] * fy + body_r[7] * fz
+    return (fx, fy, fz), (-gimbal_z_m * by, gimbal_z_m * bx)
 
 
 def whole_vehicle_cg_m(rocket: Rocket6Model, data: mujoco.MjData) -> np.ndarray:

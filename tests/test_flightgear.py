@@ -321,3 +321,102 @@ def test_a_6dof_flights_drift_moves_the_packets_position_along_the_sites_heading
     assert dist == pytest.approx(math.hypot(x, y), rel=1e-9)
     pad = fdm_v24.fdm_struct.parse(b.packet(_sample()))
     assert pad.lat_rad == pytest.approx(lat0, abs=1e-15) and pad.lon_rad == pytest.approx(lon0, abs=1e-15)
+
+
+# -- a 6-DOF flight's attitude: heading and roll --------------------------------------------------
+
+
+def _sim_rotation(theta, psi, phi):
+    """The package's body-to-world rotation R = Ry(-theta) Rx(psi) Rz(phi), by scipy (intrinsic)."""
+    from scipy.spatial.transform import Rotation
+
+    return Rotation.from_euler("YXZ", [-theta, psi, phi])
+
+
+def _sim_to_ned(v, heading_rad):
+    """A vector in the simulation's world axes (x downrange, y left, z up) in NED."""
+    x, y, z = v
+    return np.array([x * math.cos(heading_rad) + y * math.sin(heading_rad),
+                     x * math.sin(heading_rad) - y * math.cos(heading_rad), -z])
+
+
+@pytest.mark.parametrize("heading_deg", [0.0, 90.0, 233.0])
+@pytest.mark.parametrize("angles_deg", [(4.2, 0.0, 0.0), (10.0, -7.0, 25.0), (-30.0, 12.0, -140.0), (3.0, 45.0, 80.0)])
+def test_a_6dof_attitude_decodes_to_the_same_body_axes_in_ned(heading_deg, angles_deg):
+    """Independent of the packet's matrix algebra: scipy turns the decoded phi, theta, psi (FlightGear's
+    Z-Y-X Euler angles of x forward, y right, z down) into body axes in NED, and the simulation's
+    attitude into its axes in NED; FlightGear's body x is the vehicle's x, its z the vehicle's down
+    axis (-z). The body velocity and the specific force decode back to the NED vectors sent."""
+    from scipy.spatial.transform import Rotation
+
+    theta, psi, phi = (math.radians(a) for a in angles_deg)
+    h = math.radians(heading_deg)
+    s = Scenario().with_values({"site.heading_deg": heading_deg})
+    smp = _sample(theta_rad=theta, psi_rad=psi, phi_rad=phi, vx_m_s=12.0, vy_m_s=-5.0, ax_m_s2=0.7, ay_m_s2=-0.3)
+    d = fdm_v24.fdm_struct.parse(fg.PacketBuilder(s).packet(smp))
+    fg_axes = Rotation.from_euler("ZYX", [d.psi_rad, d.theta_rad, d.phi_rad]).as_matrix()  # body -> NED
+    sim_axes = _sim_rotation(theta, psi, phi).as_matrix()  # body -> sim world
+    tol = 2e-6  # the packet's float32 angles
+    assert fg_axes[:, 0] == pytest.approx(_sim_to_ned(sim_axes[:, 0], h), abs=tol)
+    assert fg_axes[:, 2] == pytest.approx(_sim_to_ned(-sim_axes[:, 2], h), abs=tol)
+    v_ned = _sim_to_ned((12.0, -5.0, smp.vz_m_s), h)
+    assert [d.v_north_ft_per_s, d.v_east_ft_per_s, d.v_down_ft_per_s] == pytest.approx(v_ned * FT, rel=1e-6)
+    body_v = np.array([d.v_body_u, d.v_body_v, d.v_body_w])
+    assert fg_axes @ body_v == pytest.approx(v_ned * FT, abs=1e-4)
+    f = np.array([d.A_X_pilot_ft_per_s_per_s, d.A_Y_pilot_ft_per_s_per_s, d.A_Z_pilot_ft_per_s_per_s])
+    a_ned = _sim_to_ned((0.7, -0.3, smp.az_m_s2), h) - np.array([0.0, 0.0, s.sim.gravity_m_s2])
+    assert fg_axes @ f == pytest.approx(a_ned * FT, abs=1e-4)
+
+
+def test_a_6dof_sample_in_the_pitch_plane_sends_the_planar_packet():
+    s = Scenario().with_values({"site.heading_deg": 233.0})
+    b = fg.PacketBuilder(s)
+    planar = fdm_v24.fdm_struct.parse(b.packet(_sample()))
+    six = fdm_v24.fdm_struct.parse(b.packet(_sample(x_m=1e-9)))  # through the 6-DOF path, in the plane
+    for name in ("phi_rad", "theta_rad", "psi_rad", "phidot_rad_per_s", "thetadot_rad_per_s", "psidot_rad_per_s",
+                 "v_body_u", "v_body_v", "v_body_w", "A_X_pilot_ft_per_s_per_s", "A_Z_pilot_ft_per_s_per_s",
+                 "v_down_ft_per_s", "vcas", "elevator", "rudder"):
+        assert getattr(six, name) == pytest.approx(getattr(planar, name), abs=1e-6), name
+
+
+def test_the_euler_rates_sent_are_the_rates_of_the_euler_angles_sent():
+    """Z-Y-X kinematics against a finite difference: the attitude turned for a short time at the
+    body rates (in the simulation's body axes), both ends sent, their angles differenced."""
+    from scipy.spatial.transform import Rotation
+
+    s = Scenario().with_values({"site.heading_deg": 40.0})
+    b = fg.PacketBuilder(s)
+    theta, psi, phi = math.radians(15.0), math.radians(-8.0), math.radians(50.0)
+    wx, wy, wz = 0.3, -0.2, 0.5  # body rates about the simulation's body x, y, z
+    dt = 1e-6
+    r0 = _sim_rotation(theta, psi, phi)
+    r1 = r0 * Rotation.from_rotvec(np.array([wx, wy, wz]) * dt)
+
+    def euler_of(r):
+        m = r.as_matrix()  # the package's (pitch, yaw, roll) of R = Ry(-theta) Rx(psi) Rz(phi)
+        return math.atan2(-m[0, 2], m[2, 2]), math.asin(-m[1, 2]), math.atan2(m[1, 0], m[1, 1])
+
+    def fg_angles(r, rates=(0.0, 0.0, 0.0)):
+        th, ps, ph = euler_of(r)
+        smp = _sample(theta_rad=th, psi_rad=ps, phi_rad=ph, q_rad_s=-rates[1], yaw_rate_rad_s=rates[0],
+                      roll_rate_rad_s=rates[2])
+        m = b.body_to_ned(th, ps, ph)  # in float64: the packet's float32 angles are too coarse to difference
+        angles = np.array([math.atan2(m[2, 1], m[2, 2]), math.asin(-m[2, 0]), math.atan2(m[1, 0], m[0, 0])])
+        return angles, fdm_v24.fdm_struct.parse(b.packet(smp))
+
+    a0, d = fg_angles(r0, (wx, wy, wz))
+    a1, _ = fg_angles(r1)
+    rates = (a1 - a0) / dt
+    assert [d.phidot_rad_per_s, d.thetadot_rad_per_s, d.psidot_rad_per_s] == pytest.approx(rates, abs=2e-5)
+    assert abs(d.phi_rad - a0[0]) < 1e-6 and abs(d.theta_rad - a0[1]) < 1e-6
+
+
+def test_a_6dof_yaw_gimbal_is_sent_as_the_rudder_and_the_model_turns_the_nozzle_by_it(tmp_path):
+    s = Scenario()
+    d = fdm_v24.fdm_struct.parse(fg.PacketBuilder(s).packet(_sample(u_yaw_rad=math.radians(2.0))))
+    assert d.rudder == pytest.approx(2.0 / s.controller.gimbal_limit_deg, rel=1e-6)
+    from mpbft_mj.model import build
+    from mpbft_mj.telemetry.fg_model import model_xml
+
+    xml = model_xml(s, build(s))
+    assert "surface-positions/rudder-pos-norm" in xml and "surface-positions/elevator-pos-norm" in xml

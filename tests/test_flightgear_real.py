@@ -141,3 +141,35 @@ def test_flightgear_turns_the_nozzle_we_send(flightgear, tmp_path):
     assert matched >= 10 and moving >= 3, (matched, moving)  # ... and FlightGear turns it as sent
     print(f"\nreal FlightGear nozzle: {matched} readings of elevator-pos-norm matched a sent packet, "
           f"{moving} strictly inside the limit")
+
+
+def test_flightgear_shows_a_6dof_flights_roll_pitch_and_heading(flightgear, tmp_path):
+    """Issue 14, item 6: a 6-DOF roll step of 30 deg from a 3 deg pitch, streamed with its whole
+    attitude. FlightGear's /orientation/roll-deg, pitch-deg and heading-deg each equal the phi,
+    theta, psi of one packet sent in the 3 s before the reading (0.01 deg: the packet's float32;
+    heading modulo 360), and its heading turns by the vehicle's roll about the long axis."""
+    s0, fgh, props, port, log = flightgear
+    s = scenario_with(s0, simulation={"duration_s": 15.0, "dof": 6}, command={"axis": "roll", "step_deg": 30.0,
+                                                                             "step_time_s": 2.0},
+                      initial={"pitch_deg": 3.0})
+    outcome, stream, readings = _fly_and_poll(
+        s, port, tmp_path, lambda: [float(x) for x in props.get_many(
+            "/orientation/roll-deg", "/orientation/pitch-deg", "/orientation/heading-deg")], 0.25)
+    assert outcome.error is None
+    sent = np.array(stream.sent_log)  # ..., [2] theta, [5] phi, [6] psi as sent
+    first = sent[0, 0]
+    matched, turned = 0, 0
+    for t_ask, t_answer, (roll_deg, pitch_deg, heading_deg) in readings:
+        if t_ask < first + 3.0:
+            continue
+        window = sent[(sent[:, 0] <= t_answer) & (sent[:, 0] >= t_ask - 3.0)]
+        d_heading = (np.degrees(window[:, 6]) - heading_deg + 180.0) % 360.0 - 180.0
+        ok = (np.abs(np.degrees(window[:, 5]) - roll_deg) <= 0.01) & \
+            (np.abs(np.degrees(window[:, 2]) - pitch_deg) <= 0.01) & (np.abs(d_heading) <= 0.01)
+        assert ok.any(), (f"FlightGear shows roll {roll_deg}, pitch {pitch_deg}, heading {heading_deg} deg: "
+                          "no packet sent in the last 3 s says that")
+        matched += 1
+        turned += abs((heading_deg - s.site.heading_deg + 180.0) % 360.0 - 180.0) > 10.0
+    assert matched >= 10 and turned >= 3, (matched, turned)
+    print(f"\nreal FlightGear 6-DOF: {matched} readings of roll, pitch and heading matched a sent packet, "
+          f"{turned} with the heading turned by the roll")

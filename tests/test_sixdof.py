@@ -520,3 +520,103 @@ def test_planar_and_6dof_vehicles_never_share_a_model_and_an_iterator_is_refused
     traces = fly_many([planar, six, planar])  # fly_many keeps them in separate models, in order
     assert [t.scenario.sim.dof for t in traces] == [2, 6, 2]
     assert np.isnan(traces[0].psi_rad).all() and not np.isnan(traces[1].psi_rad).any()
+
+
+def test_flightgear_sees_a_6dof_flights_heading_and_roll_live_and_in_replay(tmp_path):
+    # Issue 14, item 6: a yaw step with a roll step beside it, streamed live and then replayed from
+    # its recording; both send the same attitude (float32), and FlightGear's heading and roll follow
+    # the flight's attitude. FlightGear's body axes are the vehicle's turned by C = diag(1, -1, -1), and
+    # its aircraft stands along the vehicle's long axis, so its x (forward) is the vehicle's horizontal x:
+    # the package's yaw (a turn about that x: a sideways lean) is FlightGear's roll, phi = +psi, and the
+    # package's roll (about the long axis, z up) turns FlightGear's heading the other way, psi = heading
+    # - phi (C turns z up into z down); to second order in the angles, which are small here.
+    import socket
+
+    from mpbft_mj.cli import main
+    from mpbft_mj.runner import run_flight_test
+    from mpbft_mj.telemetry import flightgear as fg
+
+    s = _six(**{"command.axis": "yaw", "command.step_deg": 2.0, "simulation.duration_s": 3.0,
+                "command.step_time_s": 0.5, "initial.pitch_deg": 1.0, "site.heading_deg": 90.0})
+
+    def receiver():
+        rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        rx.bind(("127.0.0.1", 0))
+        rx.settimeout(0.3)
+        return rx, rx.getsockname()[1]
+
+    def drain(rx):
+        got = []
+        while True:
+            try:
+                got.append(fg.decode(rx.recv(1024)))
+            except socket.timeout:
+                break
+        rx.close()
+        return got
+
+    rx, port = receiver()
+    stream = fg.FlightGearStream(f"127.0.0.1:{port}", s, realtime_factor=None)
+    (tmp_path / "live").mkdir()
+    outcome = run_flight_test(s, tmp_path / "live", plots=False, flightgear=stream)
+    stream.close()
+    live = drain(rx)
+    tr = outcome.trace
+    assert len(live) == 150
+    psi_end, phi_end = tr.psi_rad[-1], tr.phi_rad[-1]
+    assert math.degrees(psi_end) > 1.0  # the yaw step was flown
+    last = live[-1]
+    assert last["phi_rad"] == pytest.approx(psi_end, abs=1e-3)
+    assert last["psi_rad"] == pytest.approx(math.radians(90.0) - phi_end, abs=1e-3)
+    assert last["theta_rad"] == pytest.approx(tr.theta_rad[-1], abs=2e-3)
+    rx, port = receiver()
+    assert main(["replay", str(tmp_path / "live" / "run.rrd"), "--flightgear", f"127.0.0.1:{port}",
+                 "--realtime-factor", "50"]) == 0
+    replayed = drain(rx)
+    # Both against the packets of the trace's own rows: live sends the newest row after every 20 ms
+    # (rows 19, 39, ...), the replay one row per 20 ms from t = 0 (rows 0, 20, ...).
+    ch = {c: getattr(tr, c) for c in fg.SIX_DOF_CHANNELS.values()}
+    every_row = list(fg.samples_from_arrays(tr.t_s, tr.theta_rad, tr.q_rad_s, tr.altitude_m, tr.vz_m_s,
+                                            tr.nozzle_rad, tr.thrust_n, period_s=1e-9, six_dof=ch))
+    builder = fg.PacketBuilder(s)
+    assert len(replayed) == 151
+    for got, rows in ((live, range(19, len(tr.t_s), 20)), (replayed, range(0, len(tr.t_s), 20))):
+        for packet, i in zip(got, rows, strict=True):
+            want = fg.decode(builder.packet(every_row[i]))
+            for name in ("phi_rad", "theta_rad", "psi_rad", "latitude_rad", "longitude_rad", "rudder_norm",
+                         "v_body_v_ft_s", "phidot_rad_s", "psidot_rad_s"):
+                assert packet[name] == pytest.approx(want[name], abs=1e-6), (name, i)
+
+
+@pytest.mark.parametrize("gimbal", GIMBALS)
+def test_the_engines_thrust_is_the_thrust_motors_force(gimbal):
+    # The engine builds without the thrust motors (their site transmissions cost each vehicle as
+    # much as the model has degrees of freedom) and applies model6.thrust_forces from the body's
+    # and the nozzle's frames. Against the MJCF's own motor (MuJoCo's site transmission), at
+    # tumbled attitudes and deflected nozzles: the same generalised force to rounding, and none on
+    # the gimbal hinges.
+    from mpbft_mj.model6 import thrust_forces
+
+    rng = np.random.default_rng(3)
+    with_motor = build6(gimbal=gimbal)
+    m = with_motor.model
+    d = mujoco.MjData(m)
+    thrust = 27000.0
+    for _ in range(5):
+        q = rng.normal(size=4)
+        d.qpos[with_motor.qpos_adr + 3:with_motor.qpos_adr + 7] = q / np.linalg.norm(q)
+        for a in with_motor.gimbal_qpos:
+            d.qpos[a] = rng.uniform(-0.15, 0.15)
+            d.ctrl[with_motor.gimbal_actuators[with_motor.gimbal_qpos.index(a)]] = d.qpos[a]  # servos at rest
+        d.ctrl[with_motor.thrust_actuator] = thrust
+        mujoco.mj_forward(m, d)
+        body = d.xmat[with_motor.body_id].tolist()
+        nozzle = body if gimbal == "ideal-torque" else d.xmat[with_motor.nozzle_body_id].tolist()
+        force, moment = thrust_forces(body, nozzle, thrust, with_motor.gimbal_pos_m[2])
+        want = d.qfrc_actuator[with_motor.dof_adr:with_motor.dof_adr + 6]
+        assert np.allclose(force, want[:3], rtol=0, atol=1e-10 * thrust)
+        got_moment = [0.0, 0.0] if moment is None else moment
+        assert np.allclose([*got_moment, 0.0], want[3:], rtol=0, atol=1e-10 * thrust)
+        assert np.allclose(d.qfrc_actuator[list(with_motor.gimbal_dof)], 0.0, atol=1e-9)
+    without = build6(gimbal=gimbal, thrust_motor=False)
+    assert without.thrust_actuator is None and without.model.nu == m.nu - 1

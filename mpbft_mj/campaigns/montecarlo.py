@@ -182,16 +182,12 @@ class Campaign:
 DEFAULT_BATCH = {"pitch-step": 500, "other": 100}
 
 
-def default_batch_size(mode: str, runs: int, workers: int | None, dof: int = 2) -> int:
+def default_batch_size(mode: str, runs: int, workers: int | None) -> int:
     """Samples flown side by side per batch when not given: the runs shared evenly by the workers
     (so that every worker flies), at most :data:`DEFAULT_BATCH` (memory). The per-step cost of
-    the laws over arrays hardly grows with the batch, so fewer, larger batches fly faster; the
-    6-DOF vehicle's MuJoCo step grows with the batch (:data:`mpbft_mj.engine6.BATCH_LIMIT`)."""
+    the laws over arrays hardly grows with the batch, nor does MuJoCo's per vehicle (planar or
+    6-DOF), so fewer, larger batches fly faster."""
     cap = DEFAULT_BATCH["pitch-step" if mode == "pitch-step" else "other"]
-    if dof == 6:
-        from ..engine6 import BATCH_LIMIT
-
-        cap = min(cap, BATCH_LIMIT)
     if workers is None or workers < 1:
         return cap
     return max(1, min(cap, -(-runs // workers)))
@@ -225,8 +221,7 @@ def load_campaign(path: str | Path | None, *, runs: int, seed: int, batch_size: 
                               "flies its external flight computer in lockstep (a real-time flight is not reproducible, "
                               "so its row could not be flown again); fly real time with flight-test --sil-realtime")
     if batch_size is None:
-        batch_size = default_batch_size(base.mode, runs if isinstance(runs, int) and runs > 0 else 1, workers,
-                                        base.sim.dof)
+        batch_size = default_batch_size(base.mode, runs if isinstance(runs, int) and runs > 0 else 1, workers)
     return Campaign(base, disps, runs, seed, batch_size)
 
 

@@ -3,7 +3,8 @@
 Writes ``<dir>/mpbft-rocket/``: ``mpbft-rocket-set.xml`` (null flight model, views), and
 ``Models/mpbft-rocket.xml`` + ``Models/mpbft-rocket.ac`` (an AC3D mesh of every vehicle geom, the
 nozzle a separate object turned about the gimbal point by ``/surface-positions/elevator-pos-norm``,
-which the stream fills with the gimbal command normalised to the gimbal limit).
+which the stream fills with the gimbal command normalised to the gimbal limit, and, for a 6-DOF
+flight's yaw gimbal, by ``/surface-positions/rudder-pos-norm``).
 
 Frames: MuJoCo body (x downrange, y left, z up) -> FlightGear model (x aft, y right, z up) is
 ``(X, Y, Z) = (-x, -y, z)``, a rotation by 180 deg about z. AC3D files are y-up and FlightGear turns
@@ -149,6 +150,24 @@ def model_xml(scenario: Scenario, rocket: RocketModel) -> str:
     <axis>
       <x>0</x>
       <y>-1</y>
+      <z>0</z>
+    </axis>
+  </animation>
+  <!-- A 6-DOF flight's yaw gimbal, sent as the rudder: a positive command (a moment about the body's
+       +x) swings the exhaust to the vehicle's right (-y in the body, +y in FlightGear's model frame). -->
+  <animation>
+    <type>rotate</type>
+    <object-name>nozzle</object-name>
+    <property>surface-positions/rudder-pos-norm</property>
+    <factor>{limit:g}</factor>
+    <center>
+      <x-m>0</x-m>
+      <y-m>0</y-m>
+      <z-m>{gimbal_z:.4f}</z-m>
+    </center>
+    <axis>
+      <x>1</x>
+      <y>0</y>
       <z>0</z>
     </axis>
   </animation>

@@ -9,6 +9,14 @@ Frames: FlightGear's body frame is x forward, y right, z down, with Euler angles
 ``theta = 0`` is the vehicle vertical, as in the simulation, and the simulation's pitch (positive
 nose-up, about the vehicle's right) is FlightGear's theta with the same sign. ``psi`` is the site's
 heading: the direction of the simulation's x (downrange) axis.
+
+A 6-DOF flight's attitude in full: the simulation's axes (x downrange, y to its left, z up) are
+FlightGear's heading frame (x along the heading, y right, z down) turned half a turn about x,
+``C = diag(1, -1, -1)``, for the world and for the body alike; so FlightGear's body-to-NED matrix is
+``Rz(heading) C R C`` with ``R`` the simulation's body-to-world rotation, and phi, theta, psi are its
+Z-Y-X Euler angles. Body velocity and specific force are that matrix's transpose applied to the NED
+vectors; the Euler rates come from the body rates ``(p, q, r) = C omega`` by the Z-Y-X kinematics.
+In the pitch plane all of this reduces to the planar packet (phi = 0, psi = heading).
 """
 
 from __future__ import annotations
@@ -62,6 +70,10 @@ PACKET = struct.Struct(">" + "".join(f"{n}{c}" if n > 1 else c for _, c, n in FI
 PACKET_SIZE = 408
 if PACKET.size != PACKET_SIZE:  # pragma: no cover - a wrong table must never ship
     raise ImportError(f"FGNetFDM v24 layout is {PACKET.size} bytes, expected {PACKET_SIZE}")
+
+#: phi, theta, psi: three float32 in a row, read back from each packet sent (the stream's log)
+_EULER = struct.Struct(">3f")
+_EULER_OFFSET = struct.calcsize(">" + "".join(f"{n}{c}" for _, c, n in FIELDS[:FIELDS.index(("phi_rad", "f", 1))]))
 
 _SLOTS: dict[str, tuple[int, int]] = {}
 _pos = 0
@@ -124,6 +136,21 @@ class StreamSample:
     thrust_n: float
     x_m: float = 0.0  # 6-DOF: downrange from the start (along the site's heading), m
     y_m: float = 0.0  # 6-DOF: crossrange from the start (to the left of downrange), m
+    psi_rad: float = 0.0  # 6-DOF: yaw, the package's second Euler angle (mpbft_mj.model6.attitude_euler_rad)
+    phi_rad: float = 0.0  # 6-DOF: roll, the package's third Euler angle
+    yaw_rate_rad_s: float = 0.0  # 6-DOF: body rate about the body x axis
+    roll_rate_rad_s: float = 0.0  # 6-DOF: body rate about the long (z) axis
+    vx_m_s: float = 0.0  # 6-DOF: downrange velocity
+    vy_m_s: float = 0.0  # 6-DOF: crossrange velocity
+    ax_m_s2: float = 0.0  # 6-DOF: downrange acceleration
+    ay_m_s2: float = 0.0  # 6-DOF: crossrange acceleration
+    u_yaw_rad: float = 0.0  # 6-DOF: the nozzle's yaw gimbal angle, rad
+
+    @property
+    def six_dof(self) -> bool:
+        """Whether anything off the pitch plane is set (then the packet carries the whole attitude)."""
+        return any((self.x_m, self.y_m, self.psi_rad, self.phi_rad, self.yaw_rate_rad_s, self.roll_rate_rad_s,
+                    self.vx_m_s, self.vy_m_s, self.ax_m_s2, self.ay_m_s2, self.u_yaw_rad))
 
 
 def _slot(name: str) -> int:
@@ -193,6 +220,8 @@ class PacketBuilder:
         flat[_I_W] = cos_t * v_down * FT_PER_M
         flat[_I_AX] = sin_t * f_up * FT_PER_M
         flat[_I_AZ] = -cos_t * f_up * FT_PER_M
+        if sample.six_dof:
+            self._attitude_3d(sample, flat)
         flat[_I_ENG] = ENGINE_RUNNING if sample.thrust_n > 0 else ENGINE_OFF
         flat[_I_TIME] = int(wall_time_s if wall_time_s is not None else time.time())
         # The gimbal deflection normalised to the gimbal's limit: the aircraft model turns the
@@ -201,6 +230,51 @@ class PacketBuilder:
         return PACKET.pack(*flat)
 
 
+    def body_to_ned(self, theta_rad: float, psi_rad: float, phi_rad: float) -> np.ndarray:
+        """FlightGear's body-to-NED matrix of the package's (pitch, yaw, roll): ``Rz(heading) C R C``
+        (see the module)."""
+        ct, st = math.cos(theta_rad), math.sin(theta_rad)
+        cp, sp = math.cos(psi_rad), math.sin(psi_rad)
+        cf, sf = math.cos(phi_rad), math.sin(phi_rad)
+        ry = np.array([[ct, 0.0, -st], [0.0, 1.0, 0.0], [st, 0.0, ct]])  # about y by -theta
+        rx = np.array([[1.0, 0.0, 0.0], [0.0, cp, -sp], [0.0, sp, cp]])
+        rz = np.array([[cf, -sf, 0.0], [sf, cf, 0.0], [0.0, 0.0, 1.0]])
+        c = np.diag([1.0, -1.0, -1.0])
+        ch, sh = math.cos(self.heading_rad), math.sin(self.heading_rad)
+        heading = np.array([[ch, -sh, 0.0], [sh, ch, 0.0], [0.0, 0.0, 1.0]])
+        return heading @ c @ (ry @ rx @ rz) @ c
+
+    def _attitude_3d(self, sample: StreamSample, flat: list) -> None:
+        """A 6-DOF sample's Euler angles and rates, NED and body velocity and specific force."""
+        m = self.body_to_ned(sample.theta_rad, sample.psi_rad, sample.phi_rad)
+        theta = math.asin(max(-1.0, min(1.0, -m[2, 0])))
+        phi = math.atan2(m[2, 1], m[2, 2])
+        psi = math.atan2(m[1, 0], m[0, 0]) % (2.0 * math.pi)
+        north, east = self.north_east_m(sample.vx_m_s, sample.vy_m_s)
+        v_ned = np.array([north, east, -sample.vz_m_s])
+        a_north, a_east = self.north_east_m(sample.ax_m_s2, sample.ay_m_s2)
+        f_ned = np.array([a_north, a_east, -sample.az_m_s2 - self.g])  # specific force: a - g
+        u, v, w = m.T @ v_ned
+        fx, fy, fz = m.T @ f_ned
+        p, q, r = sample.yaw_rate_rad_s, sample.q_rad_s, -sample.roll_rate_rad_s  # C omega
+        cf, sf, ct = math.cos(phi), math.sin(phi), math.cos(theta)
+        turn = q * sf + r * cf
+        flat[_I_PHI], flat[_I_THETA], flat[_I_PSI] = phi, theta, psi
+        flat[_I_PHIDOT] = p + turn * math.tan(theta)
+        flat[_I_THETADOT] = q * cf - r * sf
+        flat[_I_PSIDOT] = turn / ct if abs(ct) > 1e-9 else 0.0
+        flat[_I_VNORTH], flat[_I_VEAST] = north * FT_PER_M, east * FT_PER_M
+        flat[_I_U], flat[_I_V], flat[_I_W] = u * FT_PER_M, v * FT_PER_M, w * FT_PER_M
+        flat[_I_AX], flat[_I_AY], flat[_I_AZ] = fx * FT_PER_M, fy * FT_PER_M, fz * FT_PER_M
+        speed = math.sqrt(north * north + east * east + sample.vz_m_s ** 2)
+        flat[_I_VCAS] = speed * math.sqrt(self.rho(sample.altitude_m) / RHO0_KG_M3) * KT_PER_M_S
+        # the yaw axis' nozzle deflection: the aircraft model's rudder (the pitch axis' is its elevator)
+        flat[_I_RUDDER] = self.nozzle_norm(sample.u_yaw_rad)
+
+
+(_I_PHI, _I_PSI, _I_PHIDOT, _I_PSIDOT, _I_VNORTH, _I_VEAST, _I_V, _I_AY, _I_RUDDER) = (_slot(n) for n in (
+    "phi_rad", "psi_rad", "phidot_rad_s", "psidot_rad_s", "v_north_ft_s", "v_east_ft_s", "v_body_v_ft_s",
+    "a_y_pilot_ft_s2", "rudder_norm"))
 (_I_ALT, _I_AGL, _I_THETA, _I_THETADOT, _I_VCAS, _I_CLIMB, _I_VDOWN, _I_U, _I_W, _I_AX, _I_AZ, _I_ENG, _I_TIME,
  _I_ELEV, _I_LAT, _I_LON) = (_slot(n) for n in (
     "altitude_m", "agl_m", "theta_rad", "thetadot_rad_s", "vcas_kt", "climb_rate_ft_s", "v_down_ft_s",
@@ -219,10 +293,11 @@ def fields_for(sample: StreamSample, scenario: Scenario, *, wall_time_s: float |
 
 def samples_from_arrays(t_s: np.ndarray, theta_rad: np.ndarray, q_rad_s: np.ndarray, altitude_m: np.ndarray,
                         vz_m_s: np.ndarray, u_rad: np.ndarray, thrust_n: np.ndarray | float,
-                        *, period_s: float = 0.02, x_m: np.ndarray | None = None,
-                        y_m: np.ndarray | None = None) -> Iterator[StreamSample]:
+                        *, period_s: float = 0.02, six_dof: dict[str, np.ndarray] | None = None,
+                        ) -> Iterator[StreamSample]:
     """One :class:`StreamSample` per ``period_s`` of recorded time (a trace or a recording);
-    ``x_m``, ``y_m``: a 6-DOF flight's horizontal position (NaN or absent: 0)."""
+    ``six_dof``: a 6-DOF flight's channels by trace name (:data:`SIX_DOF_CHANNELS`; NaN or absent: 0),
+    the horizontal accelerations differentiated from its velocities as the vertical one is."""
     t_s = np.asarray(t_s, dtype=float)
     if len(t_s) < 2:
         return
@@ -230,11 +305,25 @@ def samples_from_arrays(t_s: np.ndarray, theta_rad: np.ndarray, q_rad_s: np.ndar
     every = max(1, int(round(period_s / dt)))
     az = np.gradient(np.asarray(vz_m_s, dtype=float), t_s)
     thrust = np.broadcast_to(np.asarray(thrust_n, dtype=float), t_s.shape)
-    xs = np.zeros_like(t_s) if x_m is None else np.nan_to_num(np.asarray(x_m, dtype=float))
-    ys = np.zeros_like(t_s) if y_m is None else np.nan_to_num(np.asarray(y_m, dtype=float))
+    extra: dict[str, np.ndarray] = {}
+    if six_dof:
+        for field_name, channel in SIX_DOF_CHANNELS.items():
+            values = six_dof.get(channel)
+            if values is not None:
+                extra[field_name] = np.nan_to_num(np.asarray(values, dtype=float))
+        for a, v in (("ax_m_s2", "vx_m_s"), ("ay_m_s2", "vy_m_s")):
+            if v in extra:
+                extra[a] = np.gradient(extra[v], t_s)
     for i in range(0, len(t_s), every):
         yield StreamSample(float(t_s[i]), float(theta_rad[i]), float(q_rad_s[i]), float(altitude_m[i]),
-                           float(vz_m_s[i]), float(az[i]), float(u_rad[i]), float(thrust[i]), float(xs[i]), float(ys[i]))
+                           float(vz_m_s[i]), float(az[i]), float(u_rad[i]), float(thrust[i]),
+                           **{k: float(v[i]) for k, v in extra.items()})
+
+
+#: a 6-DOF sample's fields and the trace channels they come from
+SIX_DOF_CHANNELS = {"x_m": "x_m", "y_m": "y_m", "psi_rad": "psi_rad", "phi_rad": "phi_rad",
+                    "yaw_rate_rad_s": "yaw_rate_rad_s", "roll_rate_rad_s": "roll_rate_rad_s",
+                    "vx_m_s": "vx_m_s", "vy_m_s": "vy_m_s", "u_yaw_rad": "u_yaw_rad"}
 
 
 # --------------------------------------------------------------------------------------------
@@ -399,8 +488,9 @@ class FlightGearStream:
         self.builder = PacketBuilder(scenario)
         self.stats = StreamStats()
         #: (wall time, sim time, theta_rad as sent in float32, altitude MSL m, elevator-pos-norm as
-        #: sent in float32, i.e. the nozzle angle over the gimbal limit), one per packet
-        self.sent_log: list[tuple[float, float, float, float, float]] = []
+        #: sent in float32, i.e. the nozzle angle over the gimbal limit, phi_rad and psi_rad as sent),
+        #: one per packet
+        self.sent_log: list[tuple[float, float, float, float, float, float, float]] = []
 
     def send(self, sample: StreamSample) -> None:
         with self.pacer:
@@ -424,8 +514,9 @@ class FlightGearStream:
             st.last_deadline_error_s = now - deadline
             if now - deadline > st.late_threshold_s:
                 st.late_packets += 1
-        self.sent_log.append((now, sample.t_s, float(np.float32(sample.theta_rad)), self.builder.elevation_m + sample.altitude_m,
-                              float(np.float32(self.builder.nozzle_norm(sample.u_rad)))))
+        phi, theta, psi = _EULER.unpack_from(packet, _EULER_OFFSET)
+        self.sent_log.append((now, sample.t_s, theta, self.builder.elevation_m + sample.altitude_m,
+                              float(np.float32(self.builder.nozzle_norm(sample.u_rad))), phi, psi))
 
     def close(self) -> None:
         self.sock.close()
@@ -521,10 +612,13 @@ def stream_live(stream: FlightGearStream, flight) -> Callable[[int, float], None
         vz = rec["vz_m_s"][i]
         dt = flight.scenario.sim.control_period_s
         az = (vz - rec["vz_m_s"][i - 1]) / dt if i > 0 else 0.0
-        six = "x_m" in rec  # a 6-DOF flight: its horizontal drift too
+        extra = {}
+        if "x_m" in rec:  # a 6-DOF flight: its whole attitude, drift and horizontal motion too
+            extra = {f: float(rec[c][i]) for f, c in SIX_DOF_CHANNELS.items()}
+            for a, v in (("ax_m_s2", "vx_m_s"), ("ay_m_s2", "vy_m_s")):
+                extra[a] = (rec[v][i] - rec[v][i - 1]) / dt if i > 0 else 0.0
         stream.send(StreamSample(rec["t_s"][i], rec["theta_rad"][i], rec["q_rad_s"][i], rec["altitude_m"][i],
-                                 vz, az, rec["nozzle_rad"][i], rec["thrust_n"][i],
-                                 rec["x_m"][i] if six else 0.0, rec["y_m"][i] if six else 0.0))
+                                 vz, az, rec["nozzle_rad"][i], rec["thrust_n"][i], **extra))
 
     return hook
 

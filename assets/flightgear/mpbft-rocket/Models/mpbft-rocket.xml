@@ -21,4 +21,22 @@
       <z>0</z>
     </axis>
   </animation>
+  <!-- A 6-DOF flight's yaw gimbal, sent as the rudder: a positive command (a moment about the body's
+       +x) swings the exhaust to the vehicle's right (-y in the body, +y in FlightGear's model frame). -->
+  <animation>
+    <type>rotate</type>
+    <object-name>nozzle</object-name>
+    <property>surface-positions/rudder-pos-norm</property>
+    <factor>10</factor>
+    <center>
+      <x-m>0</x-m>
+      <y-m>0</y-m>
+      <z-m>-1.8000</z-m>
+    </center>
+    <axis>
+      <x>1</x>
+      <y>0</y>
+      <z>0</z>
+    </axis>
+  </animation>
 </PropertyList>
