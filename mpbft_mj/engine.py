@@ -144,7 +144,7 @@ class Engine:
             scenarios[self.windy[0]].wind if one else [scenarios[i].wind for i in self.windy],
             reference_area_m2=scenarios[self.windy[0]].vehicle.reference_area_m2 if one else
             [scenarios[i].vehicle.reference_area_m2 for i in self.windy],
-            dt_s=sim.physics_dt_s, n_steps=sim.n_samples * sim.substeps)
+            dt_s=sim.physics_dt_s, n_steps=sim.n_samples * sim.substeps, lateral=sim.dof == 6)
         self._windy_z = np.array([self.rockets[i].altitude_qpos for i in self.windy], dtype=int)
         self._windy_vz = np.array([self.rockets[i].altitude_dof for i in self.windy], dtype=int)
         self._all_windy = len(self.windy) == self.n
@@ -219,6 +219,7 @@ class Engine:
         self._mass = v(lambda s: s.vehicle.mass_kg)  # mass now, kg
         self._engine_off = v(lambda s: False, bool)
         self._air_x, self._air_z = zero, zero  # the air's velocity over the current physics step, m/s
+        self._air_y = zero  # (crossrange: the 6-DOF vehicle's)
         self._active = v(lambda s: True, bool)
         self._alive = list(range(self.n))
         self._stopping: set[int] = set()  # vehicles with a sample to stop at

@@ -17,12 +17,19 @@ pitch and yaw, roll torque, thrust) to the chosen gimbal model, and the passive 
   nozzle at the gimbal point and MuJoCo's geometry gives every moment it makes;
 * the paper's damping ``-C_q`` on the pitch and yaw rates (none in roll);
 * the disturbance torques about the pitch axis;
-* drag opposing the velocity through still air, ``-1/2 rho |v| v C_D A`` at the centre of mass.
+* the axial drag along the long axis, ``-1/2 rho v_a |v_a| C_D A`` with ``v_a`` the velocity
+  through the air along the body's z (Eq. 2's drag, which the planar model applies vertically), at
+  the centre of mass;
+* with ``[wind]``: the air's velocity in three dimensions (:meth:`mpbft_mj.wind.Wind.sample3`:
+  the steady wind towards ``direction_deg``, the gust, Dryden ``u``, ``v``, ``w``) and the normal
+  force of the crossflow (:func:`mpbft_mj.wind.normal_force_body_n`, angle of attack and sideslip
+  together) at the centre of pressure, as a force and its moment (by default what the wind
+  changes, ``N(v - w) - N(v)``, as the planar model's moment).
 
 What the 6-DOF vehicle flies so far: attitude steps on any axis (``[command] axis``), with the
 built-in three-axis PID (the quaternion attitude error, :func:`mpbft_mj.gnc.attitude_deviation_rad`),
 the ideal actuator and sensor, in still air, with a fixed thrust. The rest (landings and
-launches, wind, actuator and sensor models, other laws) is refused with a one-line error naming
+launches, actuator and sensor models, other laws) is refused with a one-line error naming
 what is not flown yet, never flown silently without it.
 """
 
@@ -40,6 +47,7 @@ from .gnc import Measurement
 from .lanes import lane
 from .model6 import Rocket6Model, Vehicle6, build_many6, thrust_forces
 from .params import Scenario
+from .wind import normal_force_body_n
 from .trace import CHANNELS, NAMES
 
 _INTEGRATOR_NAMES = {"RK4": "rk4", "Euler": "euler", "implicitfast": "implicitfast"}
@@ -51,8 +59,6 @@ def unsupported(scenario: Scenario) -> list[str]:
     out = []
     if s.mode != "pitch-step":
         out.append(f"mode = {s.mode!r} (6-DOF flies pitch steps for now)")
-    if s.wind.enabled:
-        out.append("wind.enabled = true")
     if s.actuator.enabled:
         out.append("actuator.enabled = true (the ideal actuator only)")
     if s.sensor.enabled:
@@ -182,6 +188,8 @@ class Engine6(Engine):
         xmat = self.data.xmat
         inozzle = ibody if ideal else self._lanes(lambda r: r.nozzle_body_id, 0)
         z_gimbal = lane([h.six.gimbal_pos_m[2] for h in self.rockets])
+        aero = self._normal_force()
+        needs_rho = drag_on or aero is not None
 
         def frames() -> tuple:
             """The body's and the nozzle's rotation matrices (row-major, nine lanes each)."""
@@ -208,10 +216,19 @@ class Engine6(Engine):
                 ty = ty + tl * (2.0 * (x * z - w * y))
             if has_dist:  # about the pitch axis (-y)
                 ty = ty - m_dist(t_stage)
-            if drag_on:  # drag opposing the velocity through still air, world frame
-                vx, vy, vz = vel
-                k = half_cd_a * rho(pos[2]) * xp.sqrt(vx * vx + vy * vy + vz * vz)
-                fx, fy, fz = fx - k * vx, fy - k * vy, fz - k * vz
+            if needs_rho:
+                density = rho(pos[2])
+                vx, vy, vz = vel[0] - self._air_x, vel[1] - self._air_y, vel[2] - self._air_z  # through the air
+                if drag_on:  # axial drag, along the long axis
+                    va = body_r[2] * vx + body_r[5] * vy + body_r[8] * vz
+                    k = -half_cd_a * density * va * xp.abs(va)
+                    fx, fy, fz = fx + k * body_r[2], fy + k * body_r[5], fz + k * body_r[8]
+                if aero is not None:  # the crossflow's normal force at the centre of pressure
+                    (nx, ny), cop = aero(body_r, vel, (vx, vy, vz), density)
+                    fx = fx + nx * body_r[0] + ny * body_r[1]
+                    fy = fy + nx * body_r[3] + ny * body_r[4]
+                    fz = fz + nx * body_r[6] + ny * body_r[7]
+                    tx, ty = tx + cop * ny, ty - cop * nx  # (0, 0, -cop) x (nx, ny, 0)
             return (fx, fy, fz), tx, ty
 
         def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
@@ -234,6 +251,52 @@ class Engine6(Engine):
                 qfrc[fi[4]] = qfrc[fi[4]] + ty
 
         return passive
+
+    def _normal_force(self) -> Callable[..., Any] | None:
+        """``aero(body_r, velocity, velocity through the air, rho) -> ((N_x, N_y) body axes, cop)``
+        over lanes, or None in still air: the normal force applied (by default what the wind
+        changes, as :meth:`mpbft_mj.engine.Engine._aero`), zero for the vehicles in still air."""
+        if not self.windy:
+            return None
+        xp, v = self.xp, self._vehicle_lane
+        windy = set(self.windy)
+        half_s = lane([0.5 * s.vehicle.reference_area_m2 if i in windy else 0.0 for i, s in enumerate(self.scenarios)])
+        slope = v(lambda s: s.wind.normal_force_slope_per_rad)
+        cross = v(lambda s: s.wind.crossflow_drag_coefficient)
+        cop = v(lambda s: s.wind.cop_offset_m)
+        still = v(lambda s: s.wind.still_air_moment, bool)
+        all_still = all(s.wind.still_air_moment for s in self.scenarios)
+
+        def aero(body_r: Any, vel: tuple, rel: tuple, rho: Any) -> tuple:
+            nx, ny = normal_force_body_n(xp, body_r, *rel, rho, half_s, slope, cross)
+            if not all_still:
+                ox, oy = normal_force_body_n(xp, body_r, *vel, rho, half_s, slope, cross)
+                nx, ny = nx - xp.where(still, 0.0, ox), ny - xp.where(still, 0.0, oy)
+            return (nx, ny), cop
+
+        return aero
+
+    def _sample_wind(self, t_s: float) -> None:
+        """The air velocity in three dimensions over the physics step starting at ``t_s``, each
+        windy vehicle's from its own state (height and velocity) at the step's start."""
+        d = self.data
+        if len(self.windy) == 1:
+            r = self.rockets[self.windy[0]].six
+            u = d.qvel[r.dof_adr:r.dof_adr + 3].tolist()
+            wx, wy, wz = self.wind.sample3(t_s, d.qpos.item(r.qpos_adr + 2), (u[0], u[1], u[2]))
+            if self.n == 1:
+                self._air_x, self._air_y, self._air_z = wx, wy, wz
+                return
+        else:
+            vx = [self.rockets[i].six.dof_adr for i in self.windy]
+            wx, wy, wz = self.wind.sample3(t_s, d.qpos[self._windy_z], (d.qvel[vx], d.qvel[[j + 1 for j in vx]],
+                                                                        d.qvel[self._windy_vz]))
+        if self._all_windy:
+            self._air_x, self._air_y, self._air_z = wx, wy, wz
+            return
+        ax, ay, az = (np.array(a, dtype=float) for a in (self._air_x, self._air_y, self._air_z))
+        ax[self.windy], ay[self.windy], az[self.windy] = wx, wy, wz
+        self._air_x, self._air_y, self._air_z = ax, ay, az
 
     def _make_control(self) -> Callable[[], None]:
         xp, n, v = self.xp, self.n, self._vehicle_lane
@@ -262,6 +325,8 @@ class Engine6(Engine):
         g_qpos = self._lanes(lambda r: r.gimbal_qpos[0], 0) if not ideal else None
         l_g = None if ideal else lane([-h.six.gimbal_pos_m[2] for h in self.rockets])
         zero = 0.0 * limit
+        aero = self._normal_force()
+        rho = self._rho
         avail = xp.logical_not(self._engine_off) & self._active
         self._invalidate_available = lambda: None  # the engine is available while active (no burn)
 
@@ -300,10 +365,16 @@ class Engine6(Engine):
             # yaw and roll: the package's Euler angles (pitch first, then yaw, then roll)
             psi = xp.asin(xp.minimum(xp.maximum(2.0 * (w * x - y * z), -1.0), 1.0))
             phi = xp.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z))
+            aero_moment = zero
+            if aero is not None:  # the normal force's pitch moment (about -y) at the sample
+                air = (vel[0] - self._air_x, vel[1] - self._air_y, vel[2] - self._air_z)
+                (nx, _), cop = aero(_rotation(w, x, y, z), vel, air, rho(pos[2]))
+                aero_moment = cop * nx
             row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad, moment, pos[2], vel[2], cmd.theta_meas_rad, delta, nozzle,
-                   cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust, self._mass, zero, zero, zero,
-                   cmd.link_round_trip_s, cmd.link_status,
-                   psi, cmd.psi_ref_rad, phi, cmd.phi_ref_rad, wx, wz, delta_yaw, roll, pos[0], pos[1], vel[0], vel[1])
+                   cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust, self._mass, self._air_x + zero,
+                   self._air_z + zero, aero_moment, cmd.link_round_trip_s, cmd.link_status,
+                   psi, cmd.psi_ref_rad, phi, cmd.phi_ref_rad, wx, wz, delta_yaw, roll, pos[0], pos[1], vel[0], vel[1],
+                   self._air_y + zero)
             for j, c in col:
                 c[k] = row[j]
             quat_due[0] = k
@@ -331,7 +402,7 @@ class Engine6(Engine):
 #: the row the 6-DOF control sample writes: the planar engine's, then the 6-DOF channels
 ROW6 = ROW + tuple(c.name for c in CHANNELS if c.six_dof)
 if ROW6[len(ROW):] != ("psi_rad", "psi_ref_rad", "phi_rad", "phi_ref_rad", "yaw_rate_rad_s", "roll_rate_rad_s",
-                       "u_yaw_rad", "roll_torque_n_m", "x_m", "y_m", "vx_m_s", "vy_m_s"):
+                       "u_yaw_rad", "roll_torque_n_m", "x_m", "y_m", "vx_m_s", "vy_m_s", "wind_y_m_s"):
     raise RuntimeError("mpbft_mj.trace's 6-DOF channels changed: update the 6-DOF engine's row")  # pragma: no cover
 if ROW6 != NAMES:  # the 6-DOF channels come after every planar one in the table
     raise RuntimeError("mpbft_mj.trace.NAMES changed: update the 6-DOF engine's row")  # pragma: no cover
@@ -339,6 +410,15 @@ if ROW6 != NAMES:  # the 6-DOF channels come after every planar one in the table
 
 class Flight6(Flight, Engine6):
     """One 6-DOF flight (:class:`~mpbft_mj.engine.Flight` with the 6-DOF laws)."""
+
+
+def _rotation(w: Any, x: Any, y: Any, z: Any) -> tuple:
+    """The rotation matrix of a unit quaternion, row-major, nine lanes (MuJoCo's ``mju_quat2Mat``
+    formula; for a record between steps, where MuJoCo's ``xmat`` is a stage's, not the state's)."""
+    ww, xx, yy, zz = w * w, x * x, y * y, z * z
+    return (ww + xx - yy - zz, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+            2.0 * (x * y + w * z), ww - xx + yy - zz, 2.0 * (y * z - w * x),
+            2.0 * (x * z - w * y), 2.0 * (y * z + w * x), ww - xx - yy + zz)
 
 
 def _pitch(xp: Any, w: Any, x: Any, y: Any, z: Any) -> Any:

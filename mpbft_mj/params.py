@@ -1077,6 +1077,10 @@ class WindConfig:
     Attributes:
         enabled: use the model (false: still air, the paper's case).
         speed_m_s: steady horizontal wind at ``reference_height_m``, m/s (+ towards +x).
+        direction_deg: with ``simulation.dof = 6``: the direction the horizontal wind blows
+            towards, from downrange (+x) towards crossrange (+y, to the left of downrange), deg; 0
+            (the planar model's only value) blows downrange, 90 crossrange. The horizontal gust and
+            the turbulence's ``u`` are along it, its lateral ``v`` across it.
         reference_height_m: height above the ground where ``speed_m_s`` holds, m.
         profile: ``uniform`` (the same at every height), ``power`` (``(h/h_ref)^shear_exponent``)
             or ``log`` (``ln(h/z0)/ln(h_ref/z0)``, the neutral surface layer).
@@ -1103,6 +1107,7 @@ class WindConfig:
 
     enabled: bool = False
     speed_m_s: float = 0.0
+    direction_deg: float = 0.0
     reference_height_m: float = 10.0
     profile: str = "uniform"
     shear_exponent: float = 1.0 / 7.0
@@ -1121,7 +1126,7 @@ class WindConfig:
 
     def __post_init__(self) -> None:
         _check_fields(self, {
-            "speed_m_s": _number, "reference_height_m": _positive,
+            "speed_m_s": _number, "direction_deg": _number, "reference_height_m": _positive,
             "profile": lambda o, n, v: _choice(o, n, v, WIND_PROFILES),
             "shear_exponent": _non_negative, "roughness_length_m": _positive,
             "gust_amplitude_m_s": _number, "gust_start_s": _non_negative, "gust_duration_s": _positive,
@@ -1199,6 +1204,9 @@ class Scenario:
         if self.mode != "pitch-step" and self.engine.throttle != "vertical-speed":
             raise ConfigError(f"mode = {brief(self.mode)} needs [engine] throttle = 'vertical-speed' (got "
                               f"{brief(self.engine.throttle)})")
+        if self.wind.direction_deg != 0.0 and self.sim.dof != 6:
+            raise ConfigError(f"wind.direction_deg = {brief(self.wind.direction_deg)} needs simulation.dof = 6 (the "
+                              "planar model's wind blows along x only: 0, or a negative speed_m_s for -x)")
         if self.command.axis != "pitch" and self.sim.dof != 6:
             raise ConfigError(f"command.axis = {brief(self.command.axis)} needs simulation.dof = 6 (the planar model "
                               "has the pitch axis only)")

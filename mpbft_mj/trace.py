@@ -120,6 +120,8 @@ CHANNELS: tuple[Channel, ...] = (
             "velocity, world x", True),
     Channel("vy_m_s", "vy_m_s", 1.0, "plots/velocity/vy_m_s", "crossrange speed (m/s)", (255, 127, 14),
             "velocity, world y", True),
+    Channel("wind_y_m_s", "wind_y_m_s", 1.0, "plots/wind/wind_y_m_s", "wind, crossrange (m/s, +y)", (44, 160, 44),
+            "the air's velocity at the vehicle, world y (crossrange)", True),
 )
 
 BY_NAME: dict[str, Channel] = {c.name: c for c in CHANNELS}

@@ -5,7 +5,8 @@ Off by default (``[wind] enabled = false``): the flight is then exactly the stil
 
 **Steady wind** ``W(h)`` at the centre of mass's height ``h`` above the ground: ``uniform``,
 ``power`` (``W_ref (h/h_ref)^alpha``) or ``log`` (``W_ref ln(h/z0) / ln(h_ref/z0)``, zero below
-``z0``), horizontal along the world x axis.
+``z0``), horizontal along the world x axis; for the 6-DOF vehicle towards ``direction_deg`` from it
+(towards +y, crossrange, at 90 deg), the horizontal gust and ``u`` along the same direction.
 
 **Discrete gust**: the 1-cos shape of MIL-F-8785C 3.7.4, written in time:
 ``v(t) = A/2 (1 - cos(2 pi (t - t0) / duration))`` for ``t0 <= t <= t0 + duration``.
@@ -28,8 +29,11 @@ vehicle at its airspeed ``V`` relative to the mean wind):
 ``Phi_w(w) = sigma_w^2 (L_w / (pi V)) (1 + 3 (L_w w / V)^2) / (1 + (L_w w / V)^2)^2``
 
 The longitudinal component ``u`` is the horizontal one (along the mean wind, as MIL-F-8785C puts it
-at low altitude), ``w`` the vertical one; the lateral ``v`` is out of the pitch plane and not
-modelled. Each is a unit-variance shaping filter with time constant ``T = L / V`` scaled by its
+at low altitude), ``w`` the vertical one. The lateral ``v`` (horizontal, across the mean wind) is
+out of the pitch plane: the 6-DOF vehicle flies it (``Wind(..., lateral=True)``), with MIL-F-8785C's
+``L_v = L_u``, ``sigma_v = sigma_u`` and the spectrum of ``w``'s form,
+``Phi_v(w) = sigma_v^2 (L_v / (pi V)) (1 + 3 (L_v w / V)^2) / (1 + (L_v w / V)^2)^2``, from its own
+noise stream (so ``u`` and ``w`` are the planar flight's for the same seed). Each is a unit-variance shaping filter with time constant ``T = L / V`` scaled by its
 intensity; the filters are advanced by their exact discrete equivalents (the zero-order-hold
 transition matrix and the integrated noise covariance), so the sampled sequence has the continuous
 process's variance and autocorrelation at any step, and the state is drawn from the stationary
@@ -109,6 +113,9 @@ class _Air:
         self.gust_t0 = lane([c.gust_start_s for c in cfgs])
         self.gust_len = lane([c.gust_duration_s for c in cfgs])
         self.horizontal = lane([c.gust_axis == "horizontal" for c in cfgs], bool)
+        # the horizontal wind's direction in the world x-y plane (the 6-DOF vehicle's)
+        self.cos_dir = lane([math.cos(math.radians(c.direction_deg)) for c in cfgs])
+        self.sin_dir = lane([math.sin(math.radians(c.direction_deg)) for c in cfgs])
 
 
 def _steady(air: _Air, height_m):
@@ -236,12 +243,15 @@ class DrydenTurbulence:
         seed: seed of the noise (numpy PCG64); the same seed gives the same turbulence.
         dt_s: the step, s.
         n_steps: how many steps will be taken (the noise is drawn up front, in one call).
+        lateral: also the lateral ``v_g`` (then :meth:`step` and :meth:`value` return
+            ``(u_g, v_g, w_g)``), from a stream of its own (the seed's first spawned child), so
+            that ``u_g`` and ``w_g`` do not depend on it.
     """
 
     SQRT3 = math.sqrt(3.0)
 
     def __init__(self, intensity: "str | Sequence[str]", *, scale: "float | Sequence[float]",
-                 seed: "int | Sequence[int]", dt_s: float, n_steps: int) -> None:
+                 seed: "int | Sequence[int]", dt_s: float, n_steps: int, lateral: bool = False) -> None:
         one = isinstance(intensity, str)
         intensities = [intensity] if one else list(intensity)
         n = len(intensities)
@@ -255,40 +265,65 @@ class DrydenTurbulence:
         rows = [_FIG7_SIGMA_FT_S[EXCEEDANCE[i]] for i in intensities]
         self._rows = rows[0] if n == 1 else np.array(rows)
         self.n_steps = n_steps
+        self.lateral = bool(lateral)
         self.reset()
 
     def reset(self) -> None:
         self._rngs = [np.random.Generator(np.random.PCG64(s)) for s in self._seeds]
         starts = [rng.standard_normal(3) for rng in self._rngs]
-        self._draw(max(self.n_steps, 1))
         # the stationary state: z_u ~ N(0, 1); (z1, z2) ~ N(0, [[1/2, 1/4], [1/4, 1/4]])
         s0, s1, s2 = (lane([float(x[c]) for x in starts]) for c in range(3))
         self.z_u = s0
-        self.z1 = math.sqrt(0.5) * s1
-        self.z2 = 0.5 * self.z1 + math.sqrt(0.125) * s2
+        self.z1, self.z2 = self._stationary_pair(s1, s2)
+        if self.lateral:
+            self._rngs_v = [np.random.Generator(np.random.PCG64(np.random.SeedSequence(s).spawn(1)[0]))
+                            for s in self._seeds]
+            starts_v = [rng.standard_normal(2) for rng in self._rngs_v]
+            self.y1, self.y2 = self._stationary_pair(*(lane([float(x[c]) for x in starts_v]) for c in range(2)))
+        self._draw(max(self.n_steps, 1))
         self._cache_key = None
         self._sigmas = None  # (sigma_u, sigma_w) of the last step, m/s
 
+    @staticmethod
+    def _stationary_pair(a, b) -> tuple:
+        """The stationary state of a ``w``-form filter from two unit normals."""
+        z1 = math.sqrt(0.5) * a
+        return z1, 0.5 * z1 + math.sqrt(0.125) * b
+
     def _draw(self, steps: int) -> None:
-        """The next ``steps`` x 3 normals of each vehicle's stream, drawn in one call each."""
+        """The next ``steps`` x 3 normals of each vehicle's stream (and x 2 of its lateral stream),
+        drawn in one call each."""
         blocks = [rng.standard_normal((steps, 3)) for rng in self._rngs]
         self._noise = blocks[0].tolist() if self.n == 1 else np.stack(blocks, axis=1)  # (steps, N, 3)
+        if self.lateral:
+            blocks = [rng.standard_normal((steps, 2)) for rng in self._rngs_v]
+            self._noise_v = blocks[0].tolist() if self.n == 1 else np.stack(blocks, axis=1)  # (steps, N, 2)
         self._k = 0
+
+    def _w_form(self, r) -> tuple:
+        """The exact discrete step of a ``w``-form filter at ``r = dt V / L``: its transition
+        (``e``, ``e r``) and the Cholesky factor of the integrated noise covariance."""
+        xp = self.xp
+        e = xp.exp(-r)
+        i0, i1, i2 = _moments(xp, r)
+        l11 = xp.sqrt(i0)
+        l21 = i1 / l11
+        l22 = xp.sqrt(xp.maximum(i2 - l21 * l21, 0.0))
+        return e, e * r, l11, l21, l22
 
     def _coefficients(self, r_u, r_w) -> tuple:
         xp = self.xp
         a_u = xp.exp(-r_u)
         g_u = xp.sqrt(-xp.expm1(-2.0 * r_u))
-        e = xp.exp(-r_w)
-        i0, i1, i2 = _moments(xp, r_w)
-        l11 = xp.sqrt(i0)
-        l21 = i1 / l11
-        l22 = xp.sqrt(xp.maximum(i2 - l21 * l21, 0.0))
-        return a_u, g_u, e, e * r_w, l11, l21, l22
+        return (a_u, g_u, *self._w_form(r_w))
+
+    def _output(self, sigma, z1, z2):
+        return sigma * (self.SQRT3 * z1 + (1.0 - self.SQRT3) * z2)
 
     def step(self, height_m, airspeed_m_s):
         """Advance one step at ``height_m`` and airspeed ``airspeed_m_s``; returns ``(u_g, w_g)``
-        at the new time, m/s. Before the first call :meth:`value` gives the ``t = 0`` value."""
+        (``(u_g, v_g, w_g)`` with ``lateral``) at the new time, m/s. Before the first call
+        :meth:`value` gives the ``t = 0`` value."""
         xp = self.xp
         s_u, s_w, l_u, l_w = _scales(xp, self._w20, self._rows, height_m, self._scale)
         v = xp.maximum(airspeed_m_s, MIN_AIRSPEED_M_S)
@@ -296,26 +331,40 @@ class DrydenTurbulence:
         if self.n > 1 or (r_u, r_w) != self._cache_key:  # one vehicle: the same air, the same numbers
             self._cache_key = (r_u, r_w)
             self._c = self._coefficients(r_u, r_w)
+            if self.lateral:  # L_v = L_u
+                self._c_v = self._w_form(r_u)
         a_u, g_u, e, er, l11, l21, l22 = self._c
         if self._k >= len(self._noise):  # more steps than planned: the same streams go on
             self._draw(max(self.n_steps, 1024))
         n = self._noise[self._k]
-        self._k += 1
         n0, n1, n2 = (n[0], n[1], n[2]) if self.n == 1 else (n[:, 0], n[:, 1], n[:, 2])
         self.z_u = a_u * self.z_u + g_u * n0
         z1 = e * self.z1 + l11 * n1
         self.z2 = er * self.z1 + e * self.z2 + l21 * n1 + l22 * n2
         self.z1 = z1
         self._sigmas = (s_u, s_w)
-        return s_u * self.z_u, s_w * (self.SQRT3 * self.z1 + (1.0 - self.SQRT3) * self.z2)
+        if self.lateral:
+            nv = self._noise_v[self._k]
+            m1, m2 = (nv[0], nv[1]) if self.n == 1 else (nv[:, 0], nv[:, 1])
+            e, er, l11, l21, l22 = self._c_v
+            y1 = e * self.y1 + l11 * m1
+            self.y2 = er * self.y1 + e * self.y2 + l21 * m1 + l22 * m2
+            self.y1 = y1
+        self._k += 1
+        return self._values(s_u, s_w)
+
+    def _values(self, s_u, s_w) -> tuple:
+        u, w = s_u * self.z_u, self._output(s_w, self.z1, self.z2)
+        return (u, self._output(s_u, self.y1, self.y2), w) if self.lateral else (u, w)  # sigma_v = sigma_u
 
     def value(self, height_m=None):
-        """``(u_g, w_g)`` now, m/s (with the intensities of the last step, or of ``height_m``)."""
+        """``(u_g, w_g)`` (``(u_g, v_g, w_g)`` with ``lateral``) now, m/s (with the intensities
+        of the last step, or of ``height_m``)."""
         if height_m is not None or self._sigmas is None:
             s_u, s_w, _, _ = _scales(self.xp, self._w20, self._rows, 0.0 if height_m is None else height_m, self._scale)
         else:
             s_u, s_w = self._sigmas
-        return s_u * self.z_u, s_w * (self.SQRT3 * self.z1 + (1.0 - self.SQRT3) * self.z2)
+        return self._values(s_u, s_w)
 
 
 # --------------------------------------------------------------------------------------------
@@ -332,7 +381,7 @@ class Wind:
     """
 
     def __init__(self, cfg: "WindConfig | Sequence[WindConfig]", *, reference_area_m2: "float | Sequence[float]",
-                 dt_s: float, n_steps: int) -> None:
+                 dt_s: float, n_steps: int, lateral: bool = False) -> None:
         cfgs = [cfg] if isinstance(cfg, WindConfig) else list(cfg)
         areas = [reference_area_m2] * len(cfgs) if isinstance(reference_area_m2, (int, float)) else list(reference_area_m2)
         self.cfg = cfgs[0]
@@ -346,10 +395,12 @@ class Wind:
             pick = [cfgs[i] for i in self._rough]
             if self.n == 1:
                 self.turbulence = DrydenTurbulence(pick[0].turbulence, scale=pick[0].turbulence_scale,
-                                                   seed=pick[0].seed, dt_s=dt_s, n_steps=n_steps)
+                                                   seed=pick[0].seed, dt_s=dt_s, n_steps=n_steps, lateral=lateral)
             else:
                 self.turbulence = DrydenTurbulence([c.turbulence for c in pick], scale=[c.turbulence_scale for c in pick],
-                                                   seed=[c.seed for c in pick], dt_s=dt_s, n_steps=n_steps)
+                                                   seed=[c.seed for c in pick], dt_s=dt_s, n_steps=n_steps,
+                                                   lateral=lateral)
+        self.lateral = lateral
         self._all_rough = len(self._rough) == self.n
         self._rough_index = np.array(self._rough, dtype=int)
         self._started = False
@@ -359,6 +410,15 @@ class Wind:
             self.turbulence.reset()
         self._started = False
 
+    def _pick(self, x):
+        """The turbulent vehicles' lanes of ``x`` (all of them; one vehicle's float where only
+        one of several is turbulent, as its Dryden lanes are then floats)."""
+        if self._all_rough:
+            return x
+        if len(self._rough) == 1:
+            return float(x[self._rough[0]])
+        return x[self._rough_index]
+
     def sample(self, t_s: float, height_m, vertical_speed_m_s):
         """Air velocity ``(w_x, w_z)`` at the start of the step beginning at ``t_s``, m/s."""
         air, xp = self._air, self.xp
@@ -366,7 +426,7 @@ class Wind:
         g = _gust(air, t_s)
         wx, wz = xp.where(air.horizontal, wx + g, wx), xp.where(air.horizontal, 0.0, 0.0 + g)
         if self.turbulence is not None:
-            pick = (lambda x: x) if self._all_rough else (lambda x: x[self._rough_index])
+            pick = self._pick
             if self._started:  # the first step starts from the stationary state drawn at t = 0
                 # Taylor's frozen field moves past at the vehicle's speed relative to the mean wind
                 ug, wg = self.turbulence.step(pick(height_m), xp.hypot(pick(mean), pick(vertical_speed_m_s)))
@@ -380,6 +440,36 @@ class Wind:
                 wx[self._rough_index] += ug
                 wz[self._rough_index] += wg
         return wx, wz
+
+    def sample3(self, t_s: float, height_m, velocity_m_s: tuple):
+        """The 6-DOF vehicle's air velocity ``(w_x, w_y, w_z)`` (world frame) at the start of the
+        step beginning at ``t_s``, m/s, for a vehicle at ``height_m`` moving at ``velocity_m_s``
+        (world x, y, z): the steady wind and the horizontal gust towards ``direction_deg``, the
+        turbulence's ``u`` along it and ``v`` across it (to its left), ``w`` and a vertical gust up.
+        Needs ``lateral=True``."""
+        air, xp = self._air, self.xp
+        c, s = air.cos_dir, air.sin_dir
+        mean = _steady(air, height_m)
+        g = _gust(air, t_s)
+        along, wz = xp.where(air.horizontal, mean + g, mean), xp.where(air.horizontal, 0.0, 0.0 + g)
+        across = 0.0 * along
+        if self.turbulence is not None:
+            pick = self._pick
+            if self._started:
+                vx, vy, vz = velocity_m_s  # the frozen field moves past at the speed relative to the mean wind
+                rel = xp.sqrt((vx - mean * c) ** 2 + (vy - mean * s) ** 2 + vz * vz)
+                ug, vg, wg = self.turbulence.step(pick(height_m), pick(rel))
+            else:
+                self._started = True
+                ug, vg, wg = self.turbulence.value(pick(height_m))
+            if self._all_rough:
+                along, across, wz = along + ug, across + vg, wz + wg
+            else:
+                along, across, wz = along.copy(), across.copy(), wz.copy()
+                along[self._rough_index] += ug
+                across[self._rough_index] += vg
+                wz[self._rough_index] += wg
+        return along * c - across * s, along * s + across * c, wz
 
     def pitch_moment_n_m(self, theta_rad: float, vz_m_s: float, wx_m_s: float, wz_m_s: float,
                          rho_kg_m3: float) -> float:
@@ -408,3 +498,17 @@ def normal_force_moment_n_m(xp, theta_rad, vx_m_s, vz_m_s, rho_kg_m3, half_area_
     va = -vx_m_s * s + vz_m_s * c
     normal = -half_area_m2 * rho_kg_m3 * vn * (slope_per_rad * xp.abs(va) + crossflow_cd * xp.abs(vn))
     return cop_offset_m * normal
+
+
+def normal_force_body_n(xp, body_r, vx_m_s, vy_m_s, vz_m_s, rho_kg_m3, half_area_m2, slope_per_rad, crossflow_cd):
+    """The 6-DOF vehicle's normal force in its body axes ``(N_x, N_y)``, N, for its velocity through
+    the air ``(vx, vy, vz)`` (world frame), over lanes: :func:`normal_force_moment_n_m`'s force in
+    three dimensions. The crossflow is the velocity's part normal to the long axis (body z),
+    ``v_n = (v_x, v_y)`` in body axes, and the force opposes it,
+    ``-1/2 rho S v_n (C_N_alpha |v_a| + C_c |v_n|)``, which in the pitch plane is the planar force.
+    ``body_r``: the body's rotation matrix, row-major (MuJoCo's ``xmat``), nine lanes."""
+    bx = body_r[0] * vx_m_s + body_r[3] * vy_m_s + body_r[6] * vz_m_s  # (R^T v): body axes
+    by = body_r[1] * vx_m_s + body_r[4] * vy_m_s + body_r[7] * vz_m_s
+    bz = body_r[2] * vx_m_s + body_r[5] * vy_m_s + body_r[8] * vz_m_s
+    k = -half_area_m2 * rho_kg_m3 * (slope_per_rad * xp.abs(bz) + crossflow_cd * xp.sqrt(bx * bx + by * by))
+    return k * bx, k * by

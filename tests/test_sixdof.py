@@ -285,8 +285,8 @@ def test_the_6dof_vehicle_with_the_ideal_torque_flies_the_planar_models_pitch_st
 
 @pytest.mark.parametrize("gimbal", GIMBALS)
 def test_6dof_vehicles_fly_a_batch_exactly_as_each_flies_alone(gimbal):
-    # The 6-DOF laws are over lanes too: a dispersed batch (one vehicle diverging, stopped alone)
-    # gives every vehicle the trace it has alone, bit for bit.
+    # The 6-DOF laws are over lanes too: a dispersed batch (one vehicle diverging, stopped alone;
+    # three in 3-D wind) gives every vehicle the trace it has alone, bit for bit.
     rng = np.random.default_rng(4)
     scenarios = []
     for i in range(8):
@@ -295,6 +295,10 @@ def test_6dof_vehicles_fly_a_batch_exactly_as_each_flies_alone(gimbal):
                   "controller.roll_kp": rng.uniform(2000.0, 9000.0), "simulation.duration_s": 3.0}
         if i == 5:  # diverges at 2.68 s with the ideal torque (as the planar model does); stopped alone
             values.update({"controller.kp": 3000.0, "vehicle.inertia_yy_kg_m2": 4250.0, "initial.pitch_deg": 0.0})
+        if i in (1, 2, 6):  # three in wind of their own (the others in still air), one of them turbulent
+            values.update({"wind.enabled": True, "wind.speed_m_s": rng.uniform(-8.0, 8.0),
+                           "wind.direction_deg": rng.uniform(0.0, 360.0),
+                           "wind.turbulence": "moderate" if i == 2 else "none", "wind.seed": i})
         scenarios.append(_six(gimbal, **values))
     batch = Engine(scenarios).run()
     for i, s in enumerate(scenarios):
@@ -307,7 +311,6 @@ def test_6dof_vehicles_fly_a_batch_exactly_as_each_flies_alone(gimbal):
 
 
 @pytest.mark.parametrize("values, message", [
-    ({"wind.enabled": True}, "wind.enabled"),
     ({"actuator.enabled": True}, "actuator.enabled"),
     ({"sensor.enabled": True}, "sensor.enabled"),
     ({"simulation.linearized": True}, "linearized"),
@@ -620,3 +623,36 @@ def test_the_engines_thrust_is_the_thrust_motors_force(gimbal):
         assert np.allclose(d.qfrc_actuator[list(with_motor.gimbal_dof)], 0.0, atol=1e-9)
     without = build6(gimbal=gimbal, thrust_motor=False)
     assert without.thrust_actuator is None and without.model.nu == m.nu - 1
+
+
+def test_a_crosswind_flight_is_the_downrange_one_turned_a_quarter_turn():
+    # Issue 14, item 3. The vehicle is axisymmetric and, with the ideal torque, so is its control
+    # (yaw flies the pitch gains and torque): a flight with the wind towards 90 deg (crossrange)
+    # and a yaw step is the flight with the wind downrange and a pitch step, turned by Rz(90 deg):
+    # the same trajectory turned ((x, y) -> (-y, x)) and the attitude conjugated. Steady wind, a
+    # gust and Dryden turbulence (u along the wind, v across it, w), the normal force of the
+    # crossflow at the centre of pressure. Measured: 2e-14 m and 3e-16 rad (rounding); bounds 1e-9.
+    from scipy.spatial.transform import Rotation
+
+    wind = {"simulation.duration_s": 6.0, "wind.enabled": True, "wind.speed_m_s": 7.0, "wind.turbulence": "moderate",
+            "wind.seed": 4, "wind.gust_amplitude_m_s": 3.0, "wind.gust_start_s": 2.0, "command.step_deg": 2.0}
+    a = mp.fly(_six(**wind))
+    b = mp.fly(_six(**wind, **{"wind.direction_deg": 90.0, "command.axis": "yaw"}))
+    assert a.complete and b.complete
+    assert np.max(np.abs(b.x_m + a.y_m)) < 1e-9 and np.max(np.abs(b.y_m - a.x_m)) < 1e-9
+    assert np.max(np.abs(b.wind_x_m_s + a.wind_y_m_s)) < 1e-9 and np.max(np.abs(b.wind_y_m_s - a.wind_x_m_s)) < 1e-9
+    qa = Rotation.from_quat(np.asarray(a.quat_wxyz)[:, [1, 2, 3, 0]])
+    qb = Rotation.from_quat(np.asarray(b.quat_wxyz)[:, [1, 2, 3, 0]])
+    rz = Rotation.from_euler("z", 90.0, degrees=True)
+    assert np.max(((rz * qa * rz.inv()).inv() * qb).magnitude()) < 1e-9
+    # the wind does something: it blows the vehicle downwind and the lateral turbulence yaws it
+    assert a.x_m[-1] > 5.0 and np.max(np.abs(np.degrees(a.psi_rad))) > 0.01
+    assert np.max(np.abs(a.aero_moment_n_m)) > 100.0
+
+
+def test_6dof_wind_on_without_any_wind_is_the_still_air_flight_exactly():
+    # N(v - 0) - N(v) = 0 and the drag's velocity through the air is the velocity: bit for bit
+    still = mp.fly(_six("thrust-force", **{"simulation.duration_s": 3.0}))
+    calm = mp.fly(_six("thrust-force", **{"simulation.duration_s": 3.0, "wind.enabled": True}))
+    for name in NAMES + ("quat_wxyz",):
+        assert np.array_equal(getattr(still, name), getattr(calm, name), equal_nan=True), name

@@ -240,3 +240,80 @@ high = 1.5
     assert len({r["itae_deg_s2"] for r in rows}) == 3
     assert again[0]["itae_deg_s2"] == rows[1]["itae_deg_s2"]  # sample i is the same alone or in a batch
     assert len({r["in:wind.speed_m_s"] for r in rows}) == 3
+
+
+def test_lateral_dryden_v_has_the_w_form_spectrum_with_l_u_and_leaves_u_and_w_alone():
+    """The 6-DOF vehicle's lateral component: MIL-F-8785C's Phi_v (the w form) with L_v = L_u and
+    sigma_v = sigma_u, from a stream of its own, so that u and w are bit for bit the planar ones.
+    2^19 steps of 5 ms at 15 m, 40 m/s: ~1100 correlation times of v (L_u/V = 2.3 s); the variance
+    scatters by ~sqrt(2/1100) = 4 %, 3 sigma 13 %; the PSD in log bands as the test above (12 %)."""
+    dt, n = 0.005, 2**19
+    plain = DrydenTurbulence("moderate", scale=1.0, seed=5, dt_s=dt, n_steps=n)
+    three = DrydenTurbulence("moderate", scale=1.0, seed=5, dt_s=dt, n_steps=n, lateral=True)
+    uw = np.array([plain.step(15.0, 40.0) for _ in range(n)])
+    uvw = np.array([three.step(15.0, 40.0) for _ in range(n)])
+    np.testing.assert_array_equal(uvw[:, [0, 2]], uw)
+    s_u, _, l_u, _ = dryden_scales("moderate", 15.0)
+    v = uvw[:, 1]
+    assert v.std() == pytest.approx(s_u, rel=0.13) and abs(v.mean()) < 0.12 * s_u
+    assert abs(np.corrcoef(v, uw[:, 0])[0, 1]) < 0.05 and abs(np.corrcoef(v, uw[:, 1])[0, 1]) < 0.05
+    f, p_v = welch(v, fs=1 / dt, nperseg=2**14)
+    omega = 2 * np.pi * f
+    for lo, hi in zip([0.03, 0.1, 0.3, 1.0], [0.1, 0.3, 1.0, 3.0]):
+        m = (f >= lo) & (f < hi)
+        ratio = (p_v[m] / (2 * np.pi)).mean() / psd_w(omega[m], s_u, l_u, 40.0).mean()
+        assert ratio == pytest.approx(1.0, abs=0.12), (lo, hi, ratio)
+
+
+def test_the_3d_wind_blows_towards_its_direction_and_the_planar_model_refuses_one():
+    from mpbft_mj.wind import Wind
+
+    cfg = WindConfig(enabled=True, speed_m_s=6.0, direction_deg=30.0, gust_amplitude_m_s=2.0, gust_start_s=0.0,
+                     gust_duration_s=2.0)
+    w = Wind(cfg, reference_area_m2=1.0, dt_s=0.01, n_steps=10, lateral=True)
+    wx, wy, wz = w.sample3(1.0, 50.0, (0.0, 0.0, 0.0))  # the gust at its peak: 6 + 2 m/s along 30 deg
+    assert (wx, wy, wz) == pytest.approx((8.0 * math.cos(math.radians(30)), 8.0 * math.sin(math.radians(30)), 0.0))
+    with pytest.raises(ConfigError, match="wind.direction_deg = 30.0 needs simulation.dof = 6"):
+        Scenario().with_values({"wind.enabled": True, "wind.direction_deg": 30.0})
+
+
+def test_the_3d_normal_force_is_the_planar_one_in_the_pitch_plane_and_turns_with_the_body():
+    """normal_force_body_n against normal_force_moment_n_m (the planar force, moment / cop) for
+    velocities in the pitch plane, and its axial symmetry: rolling the body and the crossflow
+    together turns the force with them and keeps its size."""
+    from scipy.spatial.transform import Rotation
+
+    from mpbft_mj.lanes import Scalar
+    from mpbft_mj.wind import normal_force_body_n, normal_force_moment_n_m
+
+    rng = np.random.default_rng(1)
+    for _ in range(20):
+        th = rng.uniform(-0.5, 0.5)
+        vx, vz = rng.normal(scale=20.0, size=2)
+        r = Rotation.from_euler("y", -th).as_matrix().reshape(-1).tolist()  # the package's pitch
+        nx, ny = normal_force_body_n(Scalar, r, vx, 0.0, vz, 1.1, 0.6, 2.0, 1.2)
+        planar = normal_force_moment_n_m(Scalar, th, vx, vz, 1.1, 0.6, 2.0, 1.2, 1.0)
+        assert nx == pytest.approx(planar, rel=1e-12, abs=1e-12) and ny == 0.0
+        roll = rng.uniform(-np.pi, np.pi)
+        rolled = (Rotation.from_euler("y", -th) * Rotation.from_euler("z", roll)).as_matrix()
+        nx2, ny2 = normal_force_body_n(Scalar, rolled.reshape(-1).tolist(), vx, 0.0, vz, 1.1, 0.6, 2.0, 1.2)
+        # the same force in the world, seen from the rolled body axes
+        assert np.hypot(nx2, ny2) == pytest.approx(abs(nx), rel=1e-12, abs=1e-12)
+        world = rolled @ np.array([nx2, ny2, 0.0])
+        plain = Rotation.from_euler("y", -th).as_matrix() @ np.array([nx, 0.0, 0.0])
+        assert world == pytest.approx(plain, abs=1e-9)
+
+
+def test_a_batch_with_one_turbulent_vehicle_among_windy_ones_flies_each_as_alone():
+    # Found with the 6-DOF wind: two windy vehicles of which only one turbulent made the Dryden
+    # lanes floats while the wind's were arrays (a TypeError in the batch). Each flies as alone.
+    from mpbft_mj.engine import fly_many
+    from mpbft_mj.trace import PLANAR_NAMES
+
+    b = Scenario().with_values({"simulation.duration_s": 2.0})
+    ss = [b.with_values({"wind.enabled": True, "wind.speed_m_s": 3.0}),
+          b.with_values({"wind.enabled": True, "wind.turbulence": "light", "wind.seed": 2}), b]
+    for tr, s in zip(fly_many(ss), ss):
+        alone = fly(s)
+        for name in PLANAR_NAMES:
+            assert np.array_equal(getattr(tr, name), getattr(alone, name), equal_nan=True), name
