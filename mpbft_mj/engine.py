@@ -169,14 +169,41 @@ class Engine:
             cls = SIX_DOF[cls]
         return super().__new__(cls)
 
-    def _build(self, scenarios: list[Scenario], rockets: Sequence[RocketModel] | None) -> tuple[list, bool]:
+    def _build(self, scenarios: list[Scenario], rockets: Sequence[RocketModel] | None,
+               contact: bool | None = None) -> tuple[list, bool]:
         """The compiled vehicles and whether their contact geoms are in the model. Several vehicles
         fly in a model without the parts only drawing needs, and pitch steps (flown clear of the
         ground) without the feet too; should a vehicle come within reach of the ground, the batch
-        is flown again with them (the flight up to there is the same)."""
-        feet = len(scenarios) == 1 or any(s.mode != "pitch-step" for s in scenarios)
+        is flown again with them (``contact=True``: the flight up to there is the same)."""
+        feet = (len(scenarios) == 1 or any(s.mode != "pitch-step" for s in scenarios)) if contact is None else contact
         built = list(rockets) if rockets is not None else build_many(scenarios, visual=len(scenarios) == 1, contact=feet)
         return built, feet or rockets is not None
+
+    def _mass_dofs(self, r: Any) -> tuple[int, ...]:
+        """The degrees of freedom whose diagonal mass (``dof_M0``) scales with a burning vehicle's mass."""
+        return (r.altitude_dof, r.pitch_dof)
+
+    def _body_mass_kg(self, vehicle_mass_kg: Any) -> Any:
+        """The mass of the body that burns, for the vehicle's whole mass (the planar model's body is
+        the whole vehicle)."""
+        return vehicle_mass_kg
+
+    def _tilt_deg(self, i: int) -> float:
+        """Vehicle ``i``'s tilt from the vertical now, deg (the tip-over check after touchdown)."""
+        return abs(math.degrees(self.data.qpos.item(self.rockets[i].pitch_qpos)))
+
+    def _touchdown_state(self, i: int, qc: np.ndarray, vc: np.ndarray) -> dict[str, float]:
+        """The touchdown record's state at the contact instant (``qc``, ``vc``: the model's
+        positions and velocities then)."""
+        r = self.rockets[i]
+        theta, q = float(qc[r.pitch_qpos]), float(vc[r.pitch_dof])
+        return {
+            "vertical_speed_m_s": float(vc[r.altitude_dof]),
+            # planar model: the CoM does not move sideways; the feet do, by q times their lever arm
+            "lateral_speed_m_s": abs(q) * r.foot_depth_m,
+            "tilt_deg": math.degrees(theta),
+            "tilt_rate_deg_s": math.degrees(q),
+        }
 
     # -- the vehicles' indices as lanes ----------------------------------------------------------
 
@@ -592,8 +619,7 @@ class Engine:
             try:
                 return self._run()
             except _NeedsContact:  # a vehicle can reach the ground: fly the batch with the feet
-                self.rockets = build_many(self.scenarios, visual=self.n == 1, contact=True)
-                self._contact_geoms = True
+                self.rockets, self._contact_geoms = self._build(self.scenarios, None, contact=True)
                 self.model = self.rockets[0].model
                 self.data = mujoco.MjData(self.model)
                 return self._run()
@@ -646,7 +672,7 @@ class Engine:
         inertia0 = model.body_inertia[bodies].copy()
         # MuJoCo keeps the diagonal mass of a "simple" body (joints through its CoM) in dof_M0,
         # computed when compiling: a changing mass must update it too, or qM stays the old one.
-        dofs = np.array([[r.altitude_dof, r.pitch_dof] for r in rockets])
+        dofs = np.array([self._mass_dofs(r) for r in rockets])
         if n_v == 1:
             dofs = dofs[0]
         m0_diag = model.dof_M0[dofs].copy()
@@ -687,7 +713,7 @@ class Engine:
                 if burns:
                     burning = isp_g0 > 0.0
                     m_mid = xp.maximum(self._mass - 0.5 * period * self._thrust / safe_isp_g0, floor)
-                    m_mid = xp.where(burning, m_mid, mass0)
+                    m_mid = xp.where(burning, self._body_mass_kg(m_mid), mass0)
                     model.body_mass[bodies] = m_mid
                     ratio = m_mid / mass0
                     if n_v == 1:
@@ -876,10 +902,11 @@ class Engine:
         for i in touched:
             self._record_contact(i, k, q0, v0, q1, v1, t0, h)
 
-    def _record_contact(self, i: int, k: int, q0: np.ndarray, v0: np.ndarray, q1: np.ndarray, v1: np.ndarray,
-                        t0: float, h: float) -> None:
-        r, s = self.rockets[i], self.scenarios[i]
-
+    def _hermite(self, q0: np.ndarray, v0: np.ndarray, q1: np.ndarray, v1: np.ndarray,
+                 h: float) -> tuple[Callable[[float], np.ndarray], Callable[[float], np.ndarray]]:
+        """``pos(x)``, ``vel(x)``: the cubic Hermite interpolant of a step of length ``h`` from
+        ``(q0, v0)`` to ``(q1, v1)``, at the fraction ``x`` of it (the planar model's positions are
+        its velocities' integrals, coordinate by coordinate)."""
         def pos(x: float) -> np.ndarray:
             h00, h10, h01, h11 = 2 * x**3 - 3 * x**2 + 1, x**3 - 2 * x**2 + x, -2 * x**3 + 3 * x**2, x**3 - x**2
             return h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
@@ -888,6 +915,12 @@ class Engine:
             d00, d10, d01, d11 = 6 * x**2 - 6 * x, 3 * x**2 - 4 * x + 1, -6 * x**2 + 6 * x, 3 * x**2 - 2 * x
             return (d00 * q0 + d01 * q1) / h + d10 * v0 + d11 * v1
 
+        return pos, vel
+
+    def _record_contact(self, i: int, k: int, q0: np.ndarray, v0: np.ndarray, q1: np.ndarray, v1: np.ndarray,
+                        t0: float, h: float) -> None:
+        s = self.scenarios[i]
+        pos, vel = self._hermite(q0, v0, q1, v1, h)
         lo, hi = 0.0, 1.0
         if self._contact_gap_m(i, q0) <= 0.0:  # already touching at the start of the step
             hi = 0.0
@@ -900,18 +933,13 @@ class Engine:
                     hi = mid
         qc, vc = pos(hi), vel(hi)
         t_c = t0 + hi * h
-        theta, q = float(qc[r.pitch_qpos]), float(vc[r.pitch_dof])
         isp_g0 = s.engine.isp_s * STANDARD_GRAVITY_M_S2
         thrust = float(item(self._thrust, i))
         burnt = (t_c - k * s.sim.control_period_s) * thrust / isp_g0 if isp_g0 > 0 else 0.0
         mass = max(float(item(self._mass, i)) - burnt, s.vehicle.mass_kg - s.engine.propellant_kg)  # at contact
         self.events[i]["touchdown"] = {
             "time_s": t_c,
-            "vertical_speed_m_s": float(vc[r.altitude_dof]),
-            # planar model: the CoM does not move sideways; the feet do, by q times their lever arm
-            "lateral_speed_m_s": abs(q) * r.foot_depth_m,
-            "tilt_deg": math.degrees(theta),
-            "tilt_rate_deg_s": math.degrees(q),
+            **self._touchdown_state(i, qc, vc),
             "mass_kg": mass,
             "propellant_used_kg": s.vehicle.mass_kg - mass,
         }
@@ -932,8 +960,7 @@ class Engine:
                 self._invalidate_available()
                 events["engine_cutoff_s"] = t_s
             return k + 1 + int(round(td.settle_s / s.sim.control_period_s))
-        theta = self.data.qpos.item(self.rockets[i].pitch_qpos)
-        if abs(math.degrees(theta)) > td.tip_over_deg and "tipped_over_s" not in events:
+        if self._tilt_deg(i) > td.tip_over_deg and "tipped_over_s" not in events:
             events["tipped_over_s"] = t_s
             events["end"] = "tipped over"
             return k + 1

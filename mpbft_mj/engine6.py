@@ -26,11 +26,17 @@ pitch and yaw, roll torque, thrust) to the chosen gimbal model, and the passive 
   together) at the centre of pressure, as a force and its moment (by default what the wind
   changes, ``N(v - w) - N(v)``, as the planar model's moment).
 
-What the 6-DOF vehicle flies so far: attitude steps on any axis (``[command] axis``), with the
-built-in three-axis PID (the quaternion attitude error, :func:`mpbft_mj.gnc.attitude_deviation_rad`),
-the ideal actuator and sensor, in still air, with a fixed thrust. The rest (landings and
-launches, actuator and sensor models, other laws) is refused with a one-line error naming
-what is not flown yet, never flown silently without it.
+What the 6-DOF vehicle flies so far: attitude steps on any axis (``[command] axis``) and
+landings on a pad (the ground and the legs' feet in the model, the throttle law and the burning
+engine, touchdown scored where the feet come down), with the built-in three-axis PID (the
+quaternion attitude error, :func:`mpbft_mj.gnc.attitude_deviation_rad`), the ideal actuator and
+sensor, in still air or wind. The rest (launches, actuator and sensor models, other laws) is
+refused with a one-line error naming what is not flown yet, never flown silently without it.
+
+The crossflow's normal force and the axial drag act at the vehicle's centre of mass (the body's
+frame origin with the ideal torque; with the physical gimbal the body is the vehicle less its
+nozzle, so its origin is the body's own centre of mass, a little above, and the moment of the
+offset is added), the part of the normal force the wind changes at the centre of pressure.
 """
 
 from __future__ import annotations
@@ -41,11 +47,11 @@ from typing import Any, Callable, Sequence
 import mujoco
 import numpy as np
 
-from .engine import Engine, Flight, ROW
+from .engine import PARK_ALTITUDE_M, Engine, Flight, ROW
 from .errors import ConfigError
 from .gnc import Measurement
 from .lanes import lane
-from .model6 import Rocket6Model, Vehicle6, build_many6, thrust_forces
+from .model6 import Legs6, Rocket6Model, Vehicle6, build_many6, thrust_forces
 from .params import Scenario
 from .wind import normal_force_body_n
 from .trace import CHANNELS, NAMES
@@ -57,8 +63,8 @@ def unsupported(scenario: Scenario) -> list[str]:
     """What ``scenario`` asks of the 6-DOF vehicle that it does not fly yet (empty: it flies)."""
     s = scenario
     out = []
-    if s.mode != "pitch-step":
-        out.append(f"mode = {s.mode!r} (6-DOF flies pitch steps for now)")
+    if s.mode not in ("pitch-step", "landing"):
+        out.append(f"mode = {s.mode!r} (6-DOF flies pitch steps and landings for now)")
     if s.actuator.enabled:
         out.append("actuator.enabled = true (the ideal actuator only)")
     if s.sensor.enabled:
@@ -67,8 +73,6 @@ def unsupported(scenario: Scenario) -> list[str]:
         out.append(f"controller.type = {s.controller.type!r} (the built-in three-axis PID only)")
     if s.command.profile:
         out.append("command.profile (a step only)")
-    if s.engine.isp_s > 0.0 or s.engine.throttle != "fixed":
-        out.append("a burning or throttled engine (engine.isp_s = 0 and throttle = 'fixed' only)")
     if s.sim.linearized:
         out.append("simulation.linearized = true")
     if s.sim.integrator not in _INTEGRATOR_NAMES:
@@ -96,26 +100,104 @@ class _Handle:
         self.altitude_dof = r.dof_adr + 2
         self.pitch_dof = r.dof_adr + 4  # the body-y rate (pitch is about -y)
         g = scenario.geometry
-        # the vehicle's reach from its centre of mass (nose tip, or nozzle exit), m
-        self.bounding_radius_m = max(scenario.vehicle.moment_arm_m + g.nozzle_length_m,
-                                     g.body_length_m - scenario.vehicle.moment_arm_m + g.nose_length_m) + \
-            scenario.vehicle.radius_m
+        z_gimbal = r.gimbal_pos_m[2]
+        # the feet's centre on the axis, in the body's frame, and the depth of their lowest point
+        legs = g.leg_count > 0
+        self.feet_z_m = z_gimbal - g.nozzle_length_m - (g.foot_clearance_m if legs else 0.0)
+        self.foot_depth_m = -self.feet_z_m + (Legs6.foot_radius_m if legs else 0.0)
+        self.geom_ids = r.geom_ids
+        # the vehicle's reach from its frame's origin (nose tip, nozzle exit or a foot), m
+        top = g.body_length_m - scenario.vehicle.moment_arm_m + g.nose_length_m + abs(z_gimbal + scenario.vehicle.moment_arm_m)
+        feet = math.hypot(g.leg_span_m, self.foot_depth_m) if g.leg_count else self.foot_depth_m
+        self.bounding_radius_m = max(top, feet, -z_gimbal + g.nozzle_length_m) + scenario.vehicle.radius_m
         self.gimbal_offset_m = scenario.vehicle.moment_arm_m
 
 
 class Engine6(Engine):
     """:class:`~mpbft_mj.engine.Engine` flying 6-DOF vehicles (see the module)."""
 
-    def _build(self, scenarios: list[Scenario], rockets: Any) -> tuple[list, bool]:
+    def _build(self, scenarios: list[Scenario], rockets: Any, contact: bool | None = None) -> tuple[list, bool]:
+        """The 6-DOF vehicles, with the ground and their feet for landings (``contact``: always, or
+        never; by default for any landing), else without (a pitch step is flown clear of the
+        ground; should a vehicle come within reach of it, the flight is flown again with them)."""
         # ``rockets`` may be the planar model a caller compiled to draw the vehicle: not flown here
         if any(s.sim.dof != 6 for s in scenarios):  # (the batch key keeps dof shared; a direct caller may not)
             raise ConfigError("vehicles flown in one model must share simulation.dof")
         check_flyable(scenarios)
+        if contact is None:
+            contact = any(s.mode != "pitch-step" for s in scenarios)
+        if contact:
+            legless = [i for i, s in enumerate(scenarios) if s.geometry.leg_count < 3]
+            if legless:
+                raise ConfigError(f"geometry.leg_count = {scenarios[legless[0]].geometry.leg_count}: a 6-DOF vehicle "
+                                  "that reaches the ground needs at least 3 legs to stand on")
         sim = scenarios[0].sim
         built = build_many6([Vehicle6.from_scenario(s) for s in scenarios], gimbal=sim.gimbal,
                             physics_dt_s=sim.physics_dt_s, integrator=_INTEGRATOR_NAMES[sim.integrator],
-                            gravity_m_s2=sim.gravity_m_s2, thrust_motor=False)  # the thrust: _make_passive
-        return [_Handle(r, s) for r, s in zip(built, scenarios)], True  # no ground in the model: no contact
+                            gravity_m_s2=sim.gravity_m_s2, thrust_motor=False,  # the thrust: _make_passive
+                            legs=[Legs6.from_scenario(s) for s in scenarios] if contact else None)
+        return [_Handle(r, s) for r, s in zip(built, scenarios)], contact
+
+    def _mass_dofs(self, r: Any) -> tuple[int, ...]:
+        return tuple(range(r.six.dof_adr, r.six.dof_adr + 6))  # the free joint's
+
+    def _body_mass_kg(self, vehicle_mass_kg: Any) -> Any:
+        # with the physical gimbal the nozzle is a body of its own, its mass fixed
+        if not hasattr(self, "_nozzle_mass"):
+            self._nozzle_mass = self._vehicle_lane(
+                lambda s: s.vehicle.nozzle_mass_kg if s.sim.gimbal == "thrust-force" else 0.0)
+        return vehicle_mass_kg - self._nozzle_mass
+
+    def _tilt_deg(self, i: int) -> float:
+        a = self.rockets[i].six.qpos_adr
+        _, x, y, _ = self.data.qpos[a + 3:a + 7].tolist()
+        return math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y)))))
+
+    def _hermite(self, q0: np.ndarray, v0: np.ndarray, q1: np.ndarray, v1: np.ndarray,
+                 h: float) -> tuple[Callable[[float], np.ndarray], Callable[[float], np.ndarray]]:
+        """The step's Hermite interpolant in the tangent space at ``q0`` (the free joint's
+        quaternion is not its velocity's integral coordinate by coordinate): the step's
+        displacement ``D`` (``mj_differentiatePos``), the displacement at ``x`` interpolated as the
+        planar positions are from 0 to ``D``, and the position there by ``mj_integratePos``."""
+        m = self.model
+        disp = np.empty(m.nv)
+        mujoco.mj_differentiatePos(m, disp, 1.0, q0, q1)
+
+        def pos(x: float) -> np.ndarray:
+            h10, h01, h11 = x**3 - 2 * x**2 + x, -2 * x**3 + 3 * x**2, x**3 - x**2
+            q = q0.copy()
+            mujoco.mj_integratePos(m, q, h10 * h * v0 + h01 * disp + h11 * h * v1, 1.0)
+            return q
+
+        def vel(x: float) -> np.ndarray:
+            d10, d01, d11 = 3 * x**2 - 4 * x + 1, -6 * x**2 + 6 * x, 3 * x**2 - 2 * x
+            return d01 * disp / h + d10 * v0 + d11 * v1
+
+        return pos, vel
+
+    def _touchdown_state(self, i: int, qc: np.ndarray, vc: np.ndarray) -> dict[str, float]:
+        """The 6-DOF touchdown: the feet's centre (on the axis, at the feet's height) moving at
+        ``v + R (omega x r)``; the tilt of the long axis from the vertical and its rate (the
+        transverse body rate); where the feet's centre is, and its distance from the pad."""
+        h, s = self.rockets[i], self.scenarios[i]
+        r = h.six
+        a, b = r.qpos_adr, r.dof_adr
+        w, x, y, z = (float(c) for c in qc[a + 3:a + 7])
+        rot = np.array(_rotation(w, x, y, z)).reshape(3, 3)
+        omega = np.asarray(vc[b + 3:b + 6], dtype=float)
+        foot = np.array([0.0, 0.0, h.feet_z_m])
+        v_feet = np.asarray(vc[b:b + 3], dtype=float) + rot @ np.cross(omega, foot)
+        p_feet = np.asarray(qc[a:a + 3], dtype=float) + rot @ foot
+        td = s.touchdown
+        return {
+            "vertical_speed_m_s": float(vc[b + 2]),
+            "lateral_speed_m_s": float(math.hypot(v_feet[0], v_feet[1])),
+            "tilt_deg": math.degrees(math.acos(max(-1.0, min(1.0, float(rot[2, 2]))))),
+            "tilt_rate_deg_s": math.degrees(math.hypot(omega[0], omega[1])),
+            "position_error_m": float(math.hypot(p_feet[0] - td.pad_x_m, p_feet[1] - td.pad_y_m)),
+            "x_m": float(p_feet[0]),
+            "y_m": float(p_feet[1]),
+        }
 
     def _initial_state(self) -> None:
         d = self.data
@@ -149,9 +231,11 @@ class Engine6(Engine):
                 u = qvel[b:b + 6].tolist()
                 return (p[3], p[4], p[5], p[6]), (u[3], u[4], u[5]), (p[0], p[1], p[2]), (u[0], u[1], u[2])
         else:
+            q_all, v_all = np.stack(qi), np.stack(vi)  # (7, N) and (6, N): one gather each
+
             def state() -> tuple:
-                return (tuple(qpos[i] for i in qi[3:7]), tuple(qvel[i] for i in vi[3:6]),
-                        tuple(qpos[i] for i in qi[0:3]), tuple(qvel[i] for i in vi[0:3]))
+                p, u = qpos[q_all], qvel[v_all]
+                return (p[3], p[4], p[5], p[6]), (u[3], u[4], u[5]), (p[0], p[1], p[2]), (u[0], u[1], u[2])
         return state
 
     def _accessors(self) -> tuple[Callable, ...]:
@@ -185,11 +269,13 @@ class Engine6(Engine):
 
         one = self.n == 1
         first = fi[0]
+        f_all = None if one else np.stack(fi[:5])  # (5, N)
         xmat = self.data.xmat
         inozzle = ibody if ideal else self._lanes(lambda r: r.nozzle_body_id, 0)
         z_gimbal = lane([h.six.gimbal_pos_m[2] for h in self.rockets])
         aero = self._normal_force()
-        needs_rho = drag_on or aero is not None
+        # the vehicle's centre of mass below the body's frame origin (0 with the ideal torque), m
+        c0 = lane([-h.six.gimbal_pos_m[2] - s.vehicle.moment_arm_m for h, s in zip(self.rockets, self.scenarios)])
 
         def frames() -> tuple:
             """The body's and the nozzle's rotation matrices (row-major, nine lanes each)."""
@@ -216,19 +302,21 @@ class Engine6(Engine):
                 ty = ty + tl * (2.0 * (x * z - w * y))
             if has_dist:  # about the pitch axis (-y)
                 ty = ty - m_dist(t_stage)
-            if needs_rho:
-                density = rho(pos[2])
-                vx, vy, vz = vel[0] - self._air_x, vel[1] - self._air_y, vel[2] - self._air_z  # through the air
-                if drag_on:  # axial drag, along the long axis
-                    va = body_r[2] * vx + body_r[5] * vy + body_r[8] * vz
-                    k = -half_cd_a * density * va * xp.abs(va)
-                    fx, fy, fz = fx + k * body_r[2], fy + k * body_r[5], fz + k * body_r[8]
-                if aero is not None:  # the crossflow's normal force at the centre of pressure
-                    (nx, ny), cop = aero(body_r, vel, (vx, vy, vz), density)
-                    fx = fx + nx * body_r[0] + ny * body_r[1]
-                    fy = fy + nx * body_r[3] + ny * body_r[4]
-                    fz = fz + nx * body_r[6] + ny * body_r[7]
-                    tx, ty = tx + cop * ny, ty - cop * nx  # (0, 0, -cop) x (nx, ny, 0)
+            density = rho(pos[2])
+            vx, vy, vz = vel[0] - self._air_x, vel[1] - self._air_y, vel[2] - self._air_z  # through the air
+            if drag_on:  # axial drag, along the long axis
+                va = body_r[2] * vx + body_r[5] * vy + body_r[8] * vz
+                k = -half_cd_a * density * va * xp.abs(va)
+                fx, fy, fz = fx + k * body_r[2], fy + k * body_r[5], fz + k * body_r[8]
+            (nx, ny), (mx, my), cop = aero(body_r, vel, (vx, vy, vz), density)  # the crossflow's normal force
+            fx = fx + nx * body_r[0] + ny * body_r[1]
+            fy = fy + nx * body_r[3] + ny * body_r[4]
+            fz = fz + nx * body_r[6] + ny * body_r[7]
+            # all of it at the vehicle's centre of mass (c0 below the body's frame origin: the physical
+            # gimbal's body is the vehicle less its nozzle), its part (mx, my) at the centre of
+            # pressure cop below that: (0, 0, -z) x (f_x, f_y, 0) = (z f_y, -z f_x, 0)
+            tx = tx + c0 * ny + cop * my
+            ty = ty - c0 * nx - cop * mx
             return (fx, fy, fz), tx, ty
 
         def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
@@ -244,35 +332,46 @@ class Engine6(Engine):
                 f[0], f[1], f[2] = f[0] + force[0], f[1] + force[1], f[2] + force[2]
                 f[3], f[4] = f[3] + tx, f[4] + ty
                 qfrc[first:first + 6] = f
-            else:
-                for j in range(3):
-                    qfrc[fi[j]] = qfrc[fi[j]] + force[j]
-                qfrc[fi[3]] = qfrc[fi[3]] + tx
-                qfrc[fi[4]] = qfrc[fi[4]] + ty
+            else:  # one gather and one scatter (each vehicle's indices are its own)
+                qfrc[f_all] = qfrc[f_all] + np.stack((force[0], force[1], force[2], tx, ty))
 
         return passive
 
-    def _normal_force(self) -> Callable[..., Any] | None:
-        """``aero(body_r, velocity, velocity through the air, rho) -> ((N_x, N_y) body axes, cop)``
-        over lanes, or None in still air: the normal force applied (by default what the wind
-        changes, as :meth:`mpbft_mj.engine.Engine._aero`), zero for the vehicles in still air."""
-        if not self.windy:
-            return None
+    def _normal_force(self) -> Callable[..., Any]:
+        """``aero(body_r, velocity, velocity through the air, rho) -> ((N_x, N_y), (M_x, M_y), cop)``
+        over lanes: the normal force of the crossflow (body axes), applied as a force, and the part
+        of it that acts at the centre of pressure ``cop`` below the centre of mass.
+
+        The vehicle's own crossflow through still air, ``N(v)``, is drag on its sideways motion
+        (with ``simulation.drag``, as the axial drag), but the paper's plant has no static
+        aerodynamic moment: so it acts at the centre of mass, and of the wind only what it changes,
+        ``N(v - w) - N(v)``, acts at the centre of pressure (the planar model's moment).
+        ``still_air_moment = true`` puts all of ``N(v - w)`` at the centre of pressure. Wind enabled
+        with no wind is the still-air flight."""
         xp, v = self.xp, self._vehicle_lane
-        windy = set(self.windy)
-        half_s = lane([0.5 * s.vehicle.reference_area_m2 if i in windy else 0.0 for i, s in enumerate(self.scenarios)])
+        windy = v(lambda s: s.wind.enabled, bool)
+        any_windy = bool(self.windy)
+        drag = v(lambda s: s.sim.drag, bool)
+        any_drag = any(s.sim.drag for s in self.scenarios)
+        half_s = v(lambda s: 0.5 * s.vehicle.reference_area_m2)
         slope = v(lambda s: s.wind.normal_force_slope_per_rad)
         cross = v(lambda s: s.wind.crossflow_drag_coefficient)
         cop = v(lambda s: s.wind.cop_offset_m)
-        still = v(lambda s: s.wind.still_air_moment, bool)
-        all_still = all(s.wind.still_air_moment for s in self.scenarios)
+        at_cop = v(lambda s: s.wind.enabled and s.wind.still_air_moment, bool)
+        zero = 0.0 * half_s
 
         def aero(body_r: Any, vel: tuple, rel: tuple, rho: Any) -> tuple:
-            nx, ny = normal_force_body_n(xp, body_r, *rel, rho, half_s, slope, cross)
-            if not all_still:
+            if any_drag or any_windy:
                 ox, oy = normal_force_body_n(xp, body_r, *vel, rho, half_s, slope, cross)
-                nx, ny = nx - xp.where(still, 0.0, ox), ny - xp.where(still, 0.0, oy)
-            return (nx, ny), cop
+            if not any_windy:
+                return ((xp.where(drag, ox, 0.0), xp.where(drag, oy, 0.0)) if any_drag else (zero, zero)), \
+                    (zero, zero), cop
+            nx, ny = normal_force_body_n(xp, body_r, *rel, rho, half_s, slope, cross)
+            wx, wy = xp.where(at_cop, nx, nx - ox), xp.where(at_cop, ny, ny - oy)  # at the centre of pressure
+            own = drag & xp.logical_not(at_cop)
+            sx, sy = xp.where(own, ox, 0.0), xp.where(own, oy, 0.0)  # at the centre of mass
+            mx, my = xp.where(windy, wx, 0.0), xp.where(windy, wy, 0.0)
+            return (mx + sx, my + sy), (mx, my), cop
 
         return aero
 
@@ -309,7 +408,9 @@ class Engine6(Engine):
         k_delta = v(lambda s: s.vehicle.control_effectiveness_n_m_rad)
         arm = v(lambda s: s.vehicle.moment_arm_m)
         thrust_nominal = v(lambda s: s.vehicle.thrust_n)
-        foot = v(lambda s: s.vehicle.moment_arm_m + s.geometry.nozzle_length_m + s.geometry.foot_clearance_m)
+        foot = lane([h.foot_depth_m for h in self.rockets])
+        propellant_floor = v(lambda s: s.vehicle.mass_kg - s.engine.propellant_kg)
+        burns = any(s.engine.isp_s > 0.0 for s in self.scenarios)
         q_max = v(lambda s: math.radians(s.sim.max_pitch_rate_deg_s))
         limit = v(lambda s: math.radians(s.controller.gimbal_limit_deg))
         roll_limit = v(lambda s: s.vehicle.roll_torque_limit_n_m)
@@ -327,8 +428,8 @@ class Engine6(Engine):
         zero = 0.0 * limit
         aero = self._normal_force()
         rho = self._rho
-        avail = xp.logical_not(self._engine_off) & self._active
-        self._invalidate_available = lambda: None  # the engine is available while active (no burn)
+        avail = [None]  # engine_available, kept while nothing it depends on changes
+        self._invalidate_available = lambda: avail.__setitem__(0, None)
 
         def control() -> None:
             k = self._k
@@ -342,7 +443,9 @@ class Engine6(Engine):
             meas.t_s, meas.theta_rad, meas.q_rad_s, meas.mass_kg, meas.thrust_n = t, th, q, self._mass, self._thrust
             meas.quat_wxyz, meas.omega_body_rad_s = (w, x, y, z), (wx, wy, wz)
             meas.position_m, meas.velocity_m_s, meas.height_feet_m = pos, vel, pos[2] - foot
-            meas.engine_available = avail if n == 1 else (avail & active)
+            if burns or avail[0] is None:
+                avail[0] = xp.logical_not(self._engine_off | (self._mass <= propellant_floor + 1e-9)) & active
+            meas.engine_available = avail[0]
             cmd = computer.step(k, meas)
             delta, delta_yaw, thrust = cmd.gimbal_pitch_rad, cmd.gimbal_yaw_rad, cmd.thrust_n
             roll = xp.minimum(xp.maximum(cmd.roll_torque_n_m, -roll_limit), roll_limit)
@@ -366,10 +469,10 @@ class Engine6(Engine):
             psi = xp.asin(xp.minimum(xp.maximum(2.0 * (w * x - y * z), -1.0), 1.0))
             phi = xp.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z))
             aero_moment = zero
-            if aero is not None:  # the normal force's pitch moment (about -y) at the sample
+            if self.windy:  # the normal force's pitch moment (about -y) at the sample
                 air = (vel[0] - self._air_x, vel[1] - self._air_y, vel[2] - self._air_z)
-                (nx, _), cop = aero(_rotation(w, x, y, z), vel, air, rho(pos[2]))
-                aero_moment = cop * nx
+                _, (mx, _), cop = aero(_rotation(w, x, y, z), vel, air, rho(pos[2]))
+                aero_moment = cop * mx
             row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad, moment, pos[2], vel[2], cmd.theta_meas_rad, delta, nozzle,
                    cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust, self._mass, self._air_x + zero,
                    self._air_z + zero, aero_moment, cmd.link_round_trip_s, cmd.link_status,
@@ -386,10 +489,12 @@ class Engine6(Engine):
         return control
 
     def _hold_parked(self) -> None:
-        """Stopped vehicles are held upright, at rest and unpowered, where they are."""
+        """Stopped vehicles are held upright, at rest and unpowered, high above the ground (as the
+        planar engine's: a landed vehicle left standing would keep MuJoCo solving its contacts)."""
         d = self.data
         for h in self._park:
             r = h.six
+            d.qpos[r.qpos_adr + 2] = PARK_ALTITUDE_M
             d.qpos[r.qpos_adr + 3:r.qpos_adr + 7] = [1.0, 0.0, 0.0, 0.0]
             d.qvel[r.dof_adr:r.dof_adr + 6] = 0.0
             d.ctrl[[r.roll_actuator, *r.gimbal_actuators]] = 0.0

@@ -93,7 +93,7 @@ def linear_model_gaps(scenario: Scenario) -> tuple[str, ...]:
         if scenario.sim.gimbal != "ideal-torque" and scenario.command.axis != "roll":
             gaps.append("gimbal travel (the servo's target is clamped to it) and second-order angle terms")
             if scenario.sim.drag:
-                gaps.append("drag's moment (it acts at the body's frame origin, off the centre of mass)")
+                gaps.append("the crossflow drag on the sideways drift (its moment about the nozzle's hinge)")
         if scenario.command.axis == "roll":
             gaps.append("roll torque limit")
     return tuple(gaps)

@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, fields
-from typing import Any
+from typing import Any, Sequence
 
 import mujoco
 import numpy as np
@@ -142,6 +142,38 @@ class Vehicle6:
 
 
 @dataclass(frozen=True)
+class Legs6:
+    """The landing legs' contact feet, for a model with the ground (landings).
+
+    Attributes:
+        count: number of feet (>= 3), evenly around the long axis (the first at half a spacing
+            from +x, as the planar model's).
+        span_m: radial distance of the feet from the axis, m.
+        depth_below_gimbal_m: how far the feet's centres are below the gimbal point, m (the
+            nozzle's length and the feet's clearance below its exit).
+        foot_radius_m: the feet's contact spheres' radius, m.
+    """
+
+    count: int = 4
+    span_m: float = 3.4
+    depth_below_gimbal_m: float = 1.2
+    foot_radius_m: float = 0.15
+
+    def __post_init__(self) -> None:
+        if isinstance(self.count, bool) or not isinstance(self.count, int) or self.count < 3:
+            raise ConfigError(f"legs6.count = {self.count!r}: a vehicle standing on the ground needs at least 3 feet")
+        for name in ("span_m", "depth_below_gimbal_m", "foot_radius_m"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not v > 0.0:
+                raise ConfigError(f"legs6.{name} = {v!r}: must be a finite number > 0")
+
+    @classmethod
+    def from_scenario(cls, scenario) -> "Legs6":
+        g = scenario.geometry
+        return cls(count=g.leg_count, span_m=g.leg_span_m, depth_below_gimbal_m=g.nozzle_length_m + g.foot_clearance_m)
+
+
+@dataclass(frozen=True)
 class Rocket6Model:
     """The compiled 6-DOF model and where its parts are.
 
@@ -167,6 +199,11 @@ class Rocket6Model:
     roll_actuator: int
     #: the gimbal point in the body's frame, m
     gimbal_pos_m: tuple[float, float, float]
+    #: the feet's centres in the body's frame (empty: built without the ground), m
+    feet_pos_m: tuple[tuple[float, float, float], ...] = ()
+    #: the feet's geoms (the contact geoms) and their radius, m
+    geom_ids: tuple[int, ...] = ()
+    foot_radius_m: float = 0.0
 
 
 def _check_options(gimbal: str, physics_dt_s: float, integrator: str, gravity_m_s2: float) -> None:
@@ -244,31 +281,71 @@ def build6(vehicle: Vehicle6 | None = None, *, gimbal: str = "thrust-force", phy
                        integrator=integrator, gravity_m_s2=gravity_m_s2, thrust_motor=thrust_motor)[0]
 
 
+def _add_feet(spec: mujoco.MjSpec, legs: Legs6, z_gimbal: float) -> tuple[tuple[float, float, float], ...]:
+    """The contact feet on the body (spheres, the planar model's friction), and their centres."""
+    rocket = spec.body("rocket")
+    z = z_gimbal - legs.depth_below_gimbal_m
+    out = []
+    for i in range(legs.count):
+        phi = 2.0 * math.pi * (i + 0.5) / legs.count
+        pos = (legs.span_m * math.cos(phi), legs.span_m * math.sin(phi), z)
+        foot = rocket.add_geom(name=f"foot{i}")
+        foot.type = mujoco.mjtGeom.mjGEOM_SPHERE
+        foot.size = [legs.foot_radius_m, 0.0, 0.0]
+        foot.pos = list(pos)
+        foot.contype, foot.conaffinity = 0, 2  # meets the ground (3, 1), never another vehicle's feet
+        foot.friction = [0.8, 0.01, 0.001]
+        foot.density = 0.0
+        out.append(pos)
+    return tuple(out)
+
+
 def build_many6(vehicles: list[Vehicle6], *, gimbal: str, physics_dt_s: float, integrator: str,
-                gravity_m_s2: float, thrust_motor: bool = True) -> list[Rocket6Model]:
+                gravity_m_s2: float, thrust_motor: bool = True,
+                legs: "Sequence[Legs6] | None" = None) -> list[Rocket6Model]:
     """Compile one model holding a 6-DOF vehicle per entry of ``vehicles`` (each its own
     kinematic tree hanging from the world by its free joint: MuJoCo's arithmetic for one does not
-    depend on the others; there is no ground and no contact), and their indices. Vehicle 0 keeps
-    the plain names, the others are prefixed ``v<i>/``. ``thrust_motor=False`` leaves the thrust
-    motors out (see ``assets/rocket6.xml``: the caller applies the thrust, :func:`thrust_forces`)."""
+    depend on the others), and their indices. Vehicle 0 keeps the plain names, the others are
+    prefixed ``v<i>/``. ``thrust_motor=False`` leaves the thrust motors out (see
+    ``assets/rocket6.xml``: the caller applies the thrust, :func:`thrust_forces`).
+
+    Without ``legs`` there is no ground, no contact and no constraint at all (nothing couples the
+    vehicles of a batch). With ``legs`` (one per vehicle) the model has the ground plane at height 0
+    and each vehicle its contact feet; the constraint solver then runs to convergence (tolerance 0)
+    on sparse Jacobians, as the planar model's (:func:`mpbft_mj.model._set_options`), so that a
+    vehicle's contact forces do not depend on the others in the model beyond rounding."""
     if not vehicles:
         raise ConfigError("build_many6 needs at least one vehicle")
+    if legs is not None and len(legs) != len(vehicles):
+        raise ConfigError(f"build_many6: {len(legs)} sets of legs for {len(vehicles)} vehicles")
     _check_options(gimbal, physics_dt_s, integrator, gravity_m_s2)
+
     def options(sp: mujoco.MjSpec) -> None:  # every vehicle's spec the same (attaching compares them)
         sp.option.timestep = float(physics_dt_s)
         sp.option.integrator = _INTEGRATORS[integrator]
         sp.option.gravity = [0.0, 0.0, -float(gravity_m_s2)]
-        sp.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-        # no constraint at all (no contact, no joint limit): nothing couples the vehicles of a batch
-        sp.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        if legs is None:
+            sp.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+            sp.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
+        else:
+            sp.option.jacobian = mujoco.mjtJacobian.mjJAC_SPARSE
+            sp.option.tolerance = 0.0
 
     spec, z0 = _vehicle_spec(vehicles[0], gimbal, thrust_motor)
     options(spec)
     z_gimbals = [z0]
+    feet = [_add_feet(spec, legs[0], z0)] if legs is not None else [()]
+    if legs is not None:
+        ground = spec.worldbody.add_geom(name="ground")
+        ground.type = mujoco.mjtGeom.mjGEOM_PLANE
+        ground.size = [0.0, 0.0, 1.0]
+        ground.contype, ground.conaffinity = 3, 1
+        ground.friction = [0.8, 0.01, 0.001]
     for i, v in enumerate(vehicles[1:], start=1):
         child, z = _vehicle_spec(v, gimbal, thrust_motor)
         options(child)
         z_gimbals.append(z)
+        feet.append(_add_feet(child, legs[i], z) if legs is not None else ())
         spec.worldbody.add_frame().attach_body(child.body("rocket"), f"v{i}/", "")
     model = spec.compile()
     m = model
@@ -294,7 +371,10 @@ def build_many6(vehicles: list[Vehicle6], *, gimbal: str, physics_dt_s: float, i
         out.append(Rocket6Model(model=model, vehicle=v, gimbal=gimbal, body_id=int(m.body(p + "rocket").id),
                                 nozzle_body_id=nozzle_id, qpos_adr=int(jfree.qposadr[0]), dof_adr=int(jfree.dofadr[0]),
                                 gimbal_qpos=gq, gimbal_dof=gd, thrust_actuator=thrust, gimbal_actuators=gimbals,
-                                roll_actuator=act("roll"), gimbal_pos_m=(0.0, 0.0, z_gimbals[i])))
+                                roll_actuator=act("roll"), gimbal_pos_m=(0.0, 0.0, z_gimbals[i]),
+                                feet_pos_m=feet[i],
+                                geom_ids=tuple(int(m.geom(f"{p}foot{j}").id) for j in range(len(feet[i]))),
+                                foot_radius_m=legs[i].foot_radius_m if legs is not None else 0.0))
     return out
 
 

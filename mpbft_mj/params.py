@@ -932,6 +932,10 @@ class TouchdownLimits:
         max_tilt_rate_deg_s: |pitch rate| at contact, deg/s.
         settle_s: how long the run goes on after contact to see the vehicle settle or tip, s.
         tip_over_deg: a |pitch| beyond this after contact is a tip-over, deg.
+        max_position_error_m: with ``simulation.dof = 6``: the largest horizontal distance of the
+            feet's centre from the pad at contact, m (the planar model does not move sideways).
+        pad_x_m, pad_y_m: with ``simulation.dof = 6``: the pad's centre, downrange and crossrange
+            from the point below the vehicle's start, m.
     """
 
     _section = "touchdown"
@@ -942,9 +946,12 @@ class TouchdownLimits:
     max_tilt_rate_deg_s: float = 10.0
     settle_s: float = 3.0
     tip_over_deg: float = 20.0
+    max_position_error_m: float = 10.0
+    pad_x_m: float = 0.0
+    pad_y_m: float = 0.0
 
     def __post_init__(self) -> None:
-        _check_fields(self, {f.name: _positive for f in fields(self)})
+        _check_fields(self, {f.name: _number if f.name.startswith("pad_") else _positive for f in fields(self)})
 
 
 FAILURES = ("none", "zero", "hardover", "stuck")
@@ -1204,6 +1211,10 @@ class Scenario:
         if self.mode != "pitch-step" and self.engine.throttle != "vertical-speed":
             raise ConfigError(f"mode = {brief(self.mode)} needs [engine] throttle = 'vertical-speed' (got "
                               f"{brief(self.engine.throttle)})")
+        if (self.touchdown.pad_x_m, self.touchdown.pad_y_m) != (0.0, 0.0) and self.sim.dof != 6:
+            raise ConfigError(f"touchdown.pad_x_m, pad_y_m = {brief(self.touchdown.pad_x_m)}, "
+                              f"{brief(self.touchdown.pad_y_m)} need simulation.dof = 6 (the planar model lands "
+                              "where it starts: 0, 0)")
         if self.wind.direction_deg != 0.0 and self.sim.dof != 6:
             raise ConfigError(f"wind.direction_deg = {brief(self.wind.direction_deg)} needs simulation.dof = 6 (the "
                               "planar model's wind blows along x only: 0, or a negative speed_m_s for -x)")

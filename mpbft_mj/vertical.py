@@ -100,6 +100,8 @@ def score_landing(tr: Trace) -> tuple[bool, tuple[str, ...], dict[str, Any] | No
             "tilt": abs(td["tilt_deg"]) <= lim.max_tilt_deg,
             "tilt_rate": abs(td["tilt_rate_deg_s"]) <= lim.max_tilt_rate_deg_s,
         }
+        if "position_error_m" in td:  # a 6-DOF vehicle: where it came down
+            checks["position"] = td["position_error_m"] <= lim.max_position_error_m
         if not checks["vertical_speed"]:
             reasons.append(f"hit too hard: {abs(td['vertical_speed_m_s']):.3g} m/s > {lim.max_vertical_speed_m_s:g} m/s")
         if not checks["lateral_speed"]:
@@ -108,6 +110,8 @@ def score_landing(tr: Trace) -> tuple[bool, tuple[str, ...], dict[str, Any] | No
             reasons.append(f"tilted {td['tilt_deg']:.3g} deg at contact (limit {lim.max_tilt_deg:g} deg)")
         if not checks["tilt_rate"]:
             reasons.append(f"tilting at {td['tilt_rate_deg_s']:.3g} deg/s at contact (limit {lim.max_tilt_rate_deg_s:g})")
+        if not checks.get("position", True):
+            reasons.append(f"came down {td['position_error_m']:.3g} m from the pad (limit {lim.max_position_error_m:g} m)")
     if "tipped_over_s" in ev:
         checks["upright"] = False
         reasons.append(f"tipped over at t={ev['tipped_over_s']:.2f} s (|pitch| > {lim.tip_over_deg:g} deg)")
@@ -163,6 +167,8 @@ def format_vertical(r: VerticalResult, *, fmt: str = "simple") -> str:
                 ["lateral speed of the feet", f"{td['lateral_speed_m_s']:.3g} m/s", f"<= {lim.max_lateral_speed_m_s:g} m/s", ok("lateral_speed")],
                 ["tilt", f"{td['tilt_deg']:.3g} deg", f"<= {lim.max_tilt_deg:g} deg", ok("tilt")],
                 ["tilt rate", f"{td['tilt_rate_deg_s']:.3g} deg/s", f"<= {lim.max_tilt_rate_deg_s:g} deg/s", ok("tilt_rate")],
+                *([["distance from the pad", f"{td['position_error_m']:.3g} m", f"<= {lim.max_position_error_m:g} m",
+                    ok("position")]] if "position_error_m" in td else []),
                 ["propellant used", f"{td['propellant_used_kg']:.1f} kg", f"<= {s.engine.propellant_kg:g} kg", ok("propellant")],
                 ["stays upright", "yes" if r.checks.get("upright") else "no", f"|pitch| < {lim.tip_over_deg:g} deg", ok("upright")],
             ]

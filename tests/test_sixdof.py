@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 
 from mpbft_mj.errors import ConfigError
-from mpbft_mj.model6 import GIMBALS, Vehicle6, attitude_euler_rad, build6, whole_vehicle_cg_m
+from mpbft_mj.model6 import GIMBALS, Legs6, Vehicle6, attitude_euler_rad, build6, whole_vehicle_cg_m
 
 V = Vehicle6()
 
@@ -315,7 +315,7 @@ def test_6dof_vehicles_fly_a_batch_exactly_as_each_flies_alone(gimbal):
     ({"sensor.enabled": True}, "sensor.enabled"),
     ({"simulation.linearized": True}, "linearized"),
     ({"simulation.integrator": "implicit"}, "integrator"),
-    ({"engine.isp_s": 300.0}, "burning or throttled"),
+    ({"command.profile": [[0.0, 0.0], [1.0, 2.0]]}, "command.profile"),
 ])
 def test_what_the_6dof_vehicle_does_not_fly_yet_is_refused_in_one_line(values, message, tmp_path, capsys):
     from mpbft_mj.cli import main
@@ -656,3 +656,129 @@ def test_6dof_wind_on_without_any_wind_is_the_still_air_flight_exactly():
     calm = mp.fly(_six("thrust-force", **{"simulation.duration_s": 3.0, "wind.enabled": True}))
     for name in NAMES + ("quat_wxyz",):
         assert np.array_equal(getattr(still, name), getattr(calm, name), equal_nan=True), name
+
+
+# -- landing on a pad (issue 14, item 4) --------------------------------------------------------
+
+
+def _landing6(gimbal="ideal-torque", **extra):
+    return mp.load_scenario("landing").with_values({"simulation.dof": 6, "simulation.gimbal": gimbal, **extra})
+
+
+def test_a_6dof_engine_off_impact_tilted_and_drifting_is_scored_at_first_contact_against_the_closed_form():
+    # No propellant, no drag, a constant tilt and rates of zero, moving sideways: free fall (a
+    # parabola, gravity only) until the lowest foot touches the ground. The lowest foot is at
+    # depth D = -z_f cos(tilt) + span sin(tilt) below the body's origin (the foot on the downhill
+    # side, for 4 feet at 45 deg from the tilt plane: span / sqrt 2 along it), reached at
+    # h(t) = D + r; the touchdown's time, sink rate, horizontal position and tilt from it. The
+    # Hermite interpolant in the tangent space of a parabola (and a rigid attitude) is exact: only
+    # rounding and the 1e-12 bisection are left.
+    s = _landing6(**{"engine.propellant_kg": 0.0, "initial.altitude_m": 60.0, "initial.vertical_speed_m_s": -30.0,
+                     "initial.pitch_deg": 4.0, "simulation.drag": False, "simulation.duration_s": 10.0})
+    tr = mp.fly(s)
+    td = tr.events["touchdown"]
+    from mpbft_mj.engine import Engine
+
+    h = Engine([s]).rockets[0]
+    tilt = math.radians(4.0)
+    span = s.geometry.leg_span_m * math.cos(math.pi / 4)  # the feet at 45, 135, ... deg from +x
+    depth = -h.feet_z_m * math.cos(tilt) + span * math.sin(tilt) + Legs6().foot_radius_m
+    g, v0, h0 = s.sim.gravity_m_s2, s.initial.vertical_speed_m_s, s.initial.altitude_m
+    t_closed = (-v0 - math.sqrt(v0**2 + 2 * g * (h0 - depth))) / -g
+    assert td["time_s"] == pytest.approx(t_closed, abs=1e-6)
+    assert td["vertical_speed_m_s"] == pytest.approx(v0 - g * t_closed, abs=1e-6)
+    assert td["tilt_deg"] == pytest.approx(4.0, abs=1e-9) and td["tilt_rate_deg_s"] == pytest.approx(0.0, abs=1e-9)
+    # the feet's centre, on the axis at the feet's height, is where it started: no sideways motion yet
+    assert td["x_m"] == pytest.approx(h.feet_z_m * -math.sin(tilt), abs=1e-9)
+    assert td["position_error_m"] == pytest.approx(abs(td["x_m"]), abs=1e-12)
+
+
+def test_a_6dof_landing_in_the_pitch_plane_is_the_planar_landing_but_for_the_tilted_thrust():
+    # The paper's landing flown by the free body (ideal torque) and by the planar model. They are
+    # not the same plant: the planar model keeps all of the thrust vertical and has no sideways
+    # motion; the free body's thrust is along its tilted axis (3 deg at the start: 0.14 % less
+    # vertical thrust, and a sideways push that the crossflow drag damps) and its drag axial.
+    # The throttle law closes the vertical gap: measured 2.3e-4 deg of pitch and 4 mm of height
+    # until touchdown, 7e-5 s and 3e-8 m/s at touchdown; the bounds are ten times those.
+    planar = mp.fly(mp.load_scenario("landing"))
+    six = mp.fly(_landing6())
+    k = int(44.0 / planar.scenario.sim.control_period_s)
+    assert np.degrees(np.max(np.abs(six.theta_rad[:k] - planar.theta_rad[:k]))) < 2.5e-3
+    assert np.max(np.abs(six.altitude_m[:k] - planar.altitude_m[:k])) < 0.04
+    a, b = six.events["touchdown"], planar.events["touchdown"]
+    assert a["time_s"] == pytest.approx(b["time_s"], abs=1e-3)
+    assert a["vertical_speed_m_s"] == pytest.approx(b["vertical_speed_m_s"], abs=1e-6)
+    assert abs(a["tilt_deg"]) == pytest.approx(abs(b["tilt_deg"]), abs=1e-4)
+    assert six.events["end"] == planar.events["end"] if "end" in planar.events else "end" not in six.events
+
+
+def test_a_6dof_landing_is_scored_against_the_pad_and_its_report_says_so(tmp_path, capsys):
+    # A steady crosswind (towards +y) blows the descending vehicle crossrange; the touchdown is
+    # scored at the feet's centre against the pad, and passes when the pad is where it came down.
+    import json
+
+    from mpbft_mj.cli import main
+    from mpbft_mj.evaluation import evaluate
+
+    windy = {"wind.enabled": True, "wind.speed_m_s": 2.0, "wind.direction_deg": 90.0}
+    tr = mp.fly(_landing6(**windy))
+    td = tr.events["touchdown"]
+    assert td["y_m"] > 20.0 and abs(td["x_m"]) < 0.2 * td["y_m"]  # downwind
+    assert td["position_error_m"] == pytest.approx(math.hypot(td["x_m"], td["y_m"]), rel=1e-12)
+    r = evaluate(tr)
+    assert not r.passed and r.checks["position"] is False and any("from the pad" in x for x in r.reasons)
+    moved = _landing6(**windy, **{"touchdown.pad_x_m": td["x_m"], "touchdown.pad_y_m": td["y_m"] - 3.0})
+    r2 = evaluate(mp.fly(moved))
+    assert r2.checks["position"] and r2.touchdown["position_error_m"] == pytest.approx(3.0, abs=1e-9)
+    out = tmp_path / "o"
+    args = ["flight-test", "--scenario", "landing", "--set", "simulation.dof=6", "--set", "wind.enabled=true",
+            "--set", "wind.speed_m_s=2.0", "--set", "wind.direction_deg=90.0", "--out", str(out), "--no-plots"]
+    assert main(args) in (0, 3)
+    report = capsys.readouterr().out
+    assert "distance from the pad" in report
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["touchdown"]["position_error_m"] == pytest.approx(td["position_error_m"], rel=1e-12)
+    with pytest.raises(ConfigError, match="touchdown.pad_x_m"):
+        mp.load_scenario("landing").with_values({"touchdown.pad_x_m": 5.0})
+
+
+def test_6dof_landings_fly_a_batch_as_each_flies_alone():
+    # Contact couples the vehicles of a batch through MuJoCo's one constraint solve; converged to
+    # rounding (tolerance 0, sparse Jacobians: model6.build_many6), each vehicle's landing is its
+    # own: measured 3e-14 of each channel's scale, bound 1e-12 (the planar engine's).
+    from mpbft_mj.engine import fly_many
+
+    rng = np.random.default_rng(8)
+    ss = [_landing6(gimbal, **{"initial.pitch_deg": float(rng.normal(0.0, 2.0)), "initial.altitude_m": 300.0,
+                               "initial.vertical_speed_m_s": -25.0, "simulation.duration_s": 30.0,
+                               "wind.enabled": bool(i % 2), "wind.speed_m_s": 3.0,
+                               "wind.direction_deg": float(rng.uniform(0.0, 360.0))})
+          for i, gimbal in enumerate(["ideal-torque"] * 3)]
+    batch = fly_many(ss)
+    for tr, s in zip(batch, ss):
+        alone = mp.fly(s)
+        assert "touchdown" in tr.events and tr.complete
+        for name in NAMES[1:]:
+            a, b = np.asarray(getattr(tr, name)), np.asarray(getattr(alone, name))
+            scale = max(1.0, float(np.nanmax(np.abs(b)))) if np.isfinite(b).any() else 1.0
+            assert np.nanmax(np.abs(a - b), initial=0.0) <= 1e-12 * scale, name
+        for key, value in alone.events["touchdown"].items():
+            assert tr.events["touchdown"][key] == pytest.approx(value, rel=1e-12, abs=1e-12), key
+
+
+def test_a_6dof_landing_campaign_scores_the_distance_from_the_pad(tmp_path):
+    import pyarrow.parquet as pq
+
+    from mpbft_mj.cli import main
+
+    f = tmp_path / "mc.toml"
+    f.write_text('mode = "landing"\n[simulation]\ndof = 6\nduration_s = 30.0\n[initial]\naltitude_m = 300.0\n'
+                 'vertical_speed_m_s = -25.0\npitch_deg = 2.0\n[command]\nstep_deg = 0.0\n[engine]\n'
+                 'throttle = "vertical-speed"\nisp_s = 280.0\npropellant_kg = 700.0\n[wind]\nenabled = true\n'
+                 '[[dispersion]]\nparameter = "wind.direction_deg"\ndistribution = "uniform"\nlow = 0.0\nhigh = 360.0\n'
+                 '[[dispersion]]\nparameter = "wind.speed_m_s"\ndistribution = "uniform"\nlow = 0.0\nhigh = 4.0\n')
+    out = tmp_path / "mc"
+    assert main(["monte-carlo", "--config", str(f), "--runs", "4", "--workers", "1", "--json", "--out", str(out)]) in (0, 3)
+    rows = pq.read_table(out / "results.parquet").to_pylist()
+    assert len(rows) == 4 and all(r["td_position_error_m"] is not None for r in rows)
+    assert max(r["td_position_error_m"] for r in rows) > 1.0  # the wind blows them off the pad

@@ -265,6 +265,8 @@ def _score_vertical(row: dict[str, Any], trace) -> None:
     row["td_lateral_speed_m_s"] = td.get("lateral_speed_m_s")
     row["td_tilt_deg"] = td.get("tilt_deg")
     row["td_tilt_rate_deg_s"] = td.get("tilt_rate_deg_s")
+    if trace.scenario.sim.dof == 6:  # where it came down
+        row["td_position_error_m"] = td.get("position_error_m")
     row["propellant_used_kg"] = r.flight["propellant_used_kg"]
     row["outcome"] = "; ".join(r.reasons) if r.reasons else "ok"
     if r.pitch_metrics is not None:
@@ -401,6 +403,8 @@ def _schema(campaign: Campaign):
     if campaign.base.mode != "pitch-step":
         fields += [pa.field(k, pa.float64()) for k in ("td_vertical_speed_m_s", "td_lateral_speed_m_s", "td_tilt_deg",
                                                        "td_tilt_rate_deg_s", "propellant_used_kg")]
+        if campaign.base.sim.dof == 6:
+            fields += [pa.field("td_position_error_m", pa.float64())]
         fields += [pa.field("outcome", pa.string())]
     return pa.schema(fields)
 
@@ -724,8 +728,10 @@ def summarise(campaign: Campaign, table) -> dict[str, Any]:
     keys = METRIC_KEYS + ("peak_actuator_demand_rad",)
     if campaign.base.mode == "landing":  # the touchdown is what a landing is scored on
         keys = ("td_vertical_speed_m_s", "td_lateral_speed_m_s", "td_tilt_deg", "td_tilt_rate_deg_s", "propellant_used_kg")
+        if campaign.base.sim.dof == 6:
+            keys += ("td_position_error_m",)
     for key in keys:
-        vals = np.array([r[key] for r in rows if r[key] is not None], dtype=float)
+        vals = np.array([r.get(key) for r in rows if r.get(key) is not None], dtype=float)
         pct[key] = {"n": int(vals.size), "missing": n - int(vals.size)}
         if vals.size:
             for p in (5, 50, 95, 99):
@@ -815,6 +821,7 @@ def _histogram_labels(base: Scenario) -> dict[str, tuple[str, float | None, str]
         "td_lateral_speed_m_s": ("touchdown lateral speed (m/s)", td.max_lateral_speed_m_s, "no touchdown"),
         "td_tilt_deg": ("touchdown tilt (deg)", None, "no touchdown"),
         "td_tilt_rate_deg_s": ("touchdown tilt rate (deg/s)", None, "no touchdown"),
+        "td_position_error_m": ("touchdown distance from the pad (m)", td.max_position_error_m, "no touchdown"),
         "propellant_used_kg": ("propellant used (kg)", None, "no value"),
     }
 
