@@ -254,6 +254,7 @@ CAMPAIGNS = {
         "actuator.rate_limit_deg_s": 60.0, "actuator.lag_time_constant_s": 0.02, "sensor.enabled": True,
         "sensor.noise_deg": 0.02, "sensor.sample_period_s": 0.002}),
     "landings": ("landing-monte-carlo", {}),
+    "6-DOF landings": ("landing-monte-carlo", {"simulation.dof": 6}),
 }
 
 
@@ -286,6 +287,15 @@ def bench_campaign(*, runs: int = 500, workers: int = 2, batch_size: int | None 
         steps_per_flight = (len(fly(camp.base).t_s) - 1) * camp.base.sim.substeps
     else:
         steps_per_flight = (camp.base.sim.n_samples - 1) * camp.base.sim.substeps
+    total = runs * steps_per_flight
+    result = {
+        "kind": kind, "runs": runs, "workers": workers, "batch_size": camp.batch_size,
+        "steps_per_flight": steps_per_flight, "campaign_wall_s": campaign_s,
+        "campaign_steps_per_s": total / campaign_s,
+        "projected_1000_flights_s": 1000 * steps_per_flight / (total / campaign_s),
+    }
+    if camp.base.sim.dof == 6:  # the rollout ceilings below are the planar model's
+        return result
     rocket = build(camp.base)
     m = rocket.model
     m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
@@ -315,15 +325,8 @@ def bench_campaign(*, runs: int = 500, workers: int = 2, batch_size: int | None 
     t0 = time.perf_counter()
     rollout.rollout([bm] * workers, bdatas, np.tile(bstate, (workers, 1)), bctrl, nstep=n_roll // 4)
     batch_rollout_s = time.perf_counter() - t0
-    total = runs * steps_per_flight
-    return {
-        "kind": kind, "runs": runs, "workers": workers, "batch_size": camp.batch_size,
-        "steps_per_flight": steps_per_flight, "campaign_wall_s": campaign_s,
-        "campaign_steps_per_s": total / campaign_s,
-        "projected_1000_flights_s": 1000 * steps_per_flight / (total / campaign_s),
-        "rollout_threads": workers, "rollout_steps_per_s": nbatch * n_roll / rollout_s,
-        "batch_rollout_vehicle_steps_per_s": workers * camp.batch_size * (n_roll // 4) / batch_rollout_s,
-    }
+    return {**result, "rollout_threads": workers, "rollout_steps_per_s": nbatch * n_roll / rollout_s,
+            "batch_rollout_vehicle_steps_per_s": workers * camp.batch_size * (n_roll // 4) / batch_rollout_s}
 
 
 def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: float = 10.5,
@@ -351,13 +354,15 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
     say("bench: the FlightGear stream")
     results["flightgear"] = bench_flightgear(scenario, timing_s=flightgear_timing_s)
     if campaign_runs > 0:
+        landings = max(campaign_runs // 5, 20)
         say(f"bench: campaigns ({campaign_runs} ideal pitch steps, {campaign_runs} with wind and devices, "
-            f"{max(campaign_runs // 5, 20)} landings: several minutes)")
+            f"{landings} landings, planar and 6-DOF: several minutes)")
         results["campaigns"] = [bench_campaign(runs=campaign_runs),
                                 bench_campaign(runs=campaign_runs, kind="pitch steps, wind + devices"),
                                 # a fifth of the landings (each flies ~45 s): two batches of 100, so both
                                 # workers fly as in a campaign of 1000 (ten batches)
-                                bench_campaign(runs=max(campaign_runs // 5, 20), kind="landings")]
+                                bench_campaign(runs=landings, kind="landings"),
+                                bench_campaign(runs=landings, kind="6-DOF landings")]
     results["targets"] = {
         "flight_to_plain_ratio_min": 0.25,
         "flight_test_marginal_to_plain_ratio_min": 0.25,
@@ -371,6 +376,7 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
         "campaign_wind_devices_to_ideal_max": 3.0,
         "campaign_1000_landings_s_max": 120.0,
         "six_dof_flight_to_planar_max": 2.0,
+        "six_dof_landings_to_planar_max": 2.0,
     }
     return results
 
@@ -415,8 +421,19 @@ def format_bench(results: dict[str, Any]) -> str:
         f"with wind and devices < {t['campaign_wind_devices_to_ideal_max']:g}x that, 1000 landings < "
         f"{t['campaign_1000_landings_s_max']:g} s; a lockstep flight with the C client <= "
         f"{t['sil_c_client_to_in_process_max']:g}x the in-process flight; a 6-DOF flight <= "
-        f"{t['six_dof_flight_to_planar_max']:g}x the planar one"
+        f"{t['six_dof_flight_to_planar_max']:g}x the planar one, 6-DOF landings <= "
+        f"{t['six_dof_landings_to_planar_max']:g}x the planar ones" + _six_dof_landing_ratio(results.get("campaigns", []))
     )
+
+
+def _six_dof_landing_ratio(campaigns: list[dict[str, Any]]) -> str:
+    """The 6-DOF landing campaign's wall time over the planar one's (same runs, same run)."""
+    by_kind = {c["kind"]: c for c in campaigns if c}
+    if "landings" not in by_kind or "6-DOF landings" not in by_kind:
+        return ""
+    a, b = by_kind["6-DOF landings"], by_kind["landings"]
+    return f"\n6-DOF landings / planar landings (campaign wall time, {a['runs']} each): " \
+           f"{a['campaign_wall_s'] / b['campaign_wall_s']:.2f}x"
 
 
 def _format_flight_test(f: dict[str, Any] | None) -> str:
@@ -430,6 +447,10 @@ def _format_flight_test(f: dict[str, Any] | None) -> str:
 def _format_campaign(c: dict[str, Any] | None) -> str:
     if not c:
         return ""
+    if "rollout_steps_per_s" not in c:  # the 6-DOF vehicle's: no rollout ceiling of its own
+        return (f"Monte Carlo, {c['kind']}: {c['runs']} dispersed {c['steps_per_flight']}-step flights (batches of "
+                f"{c['batch_size']}) on {c['workers']} workers in {c['campaign_wall_s']:.1f} s = "
+                f"{c['campaign_steps_per_s']:,.0f} steps/s (1000 flights: ~{c['projected_1000_flights_s']:.0f} s)\n")
     return (f"Monte Carlo, {c['kind']}: {c['runs']} dispersed {c['steps_per_flight']}-step flights (batches of "
             f"{c['batch_size']}) on {c['workers']} workers in "
             f"{c['campaign_wall_s']:.1f} s = {c['campaign_steps_per_s']:,.0f} steps/s (1000 flights: "

@@ -26,7 +26,7 @@ pitch and yaw, roll torque, thrust) to the chosen gimbal model, and the passive 
   together) at the centre of pressure, as a force and its moment (by default what the wind
   changes, ``N(v - w) - N(v)``, as the planar model's moment).
 
-What the 6-DOF vehicle flies so far: attitude steps on any axis (``[command] axis``) and
+What the 6-DOF vehicle flies so far: attitude steps and profiles on any axis (``[command] axis``) and
 landings on a pad (the ground and the legs' feet in the model, the throttle law and the burning
 engine, touchdown scored where the feet come down), with the built-in three-axis PID (the
 quaternion attitude error, :func:`mpbft_mj.gnc.attitude_deviation_rad`), the ideal actuator and
@@ -53,7 +53,7 @@ from .gnc import Measurement
 from .lanes import lane
 from .model6 import Legs6, Rocket6Model, Vehicle6, build_many6, thrust_forces
 from .params import Scenario
-from .wind import normal_force_body_n
+from .wind import normal_force_of_body_velocity, to_body
 from .trace import CHANNELS, NAMES
 
 _INTEGRATOR_NAMES = {"RK4": "rk4", "Euler": "euler", "implicitfast": "implicitfast"}
@@ -63,16 +63,14 @@ def unsupported(scenario: Scenario) -> list[str]:
     """What ``scenario`` asks of the 6-DOF vehicle that it does not fly yet (empty: it flies)."""
     s = scenario
     out = []
-    if s.mode not in ("pitch-step", "landing"):
-        out.append(f"mode = {s.mode!r} (6-DOF flies pitch steps and landings for now)")
+    if s.mode not in ("pitch-step", "landing", "launch"):
+        out.append(f"mode = {s.mode!r}")
     if s.actuator.enabled:
         out.append("actuator.enabled = true (the ideal actuator only)")
     if s.sensor.enabled:
         out.append("sensor.enabled = true (the ideal sensor only)")
     if s.controller.type != "pid":
         out.append(f"controller.type = {s.controller.type!r} (the built-in three-axis PID only)")
-    if s.command.profile:
-        out.append("command.profile (a step only)")
     if s.sim.linearized:
         out.append("simulation.linearized = true")
     if s.sim.integrator not in _INTEGRATOR_NAMES:
@@ -204,8 +202,14 @@ class Engine6(Engine):
         for h, s in zip(self.rockets, self.scenarios):
             r = h.six
             a, v = r.qpos_adr, r.dof_adr
-            d.qpos[a + 2] = s.initial.altitude_m
-            half = 0.5 * math.radians(s.initial.pitch_deg)
+            # the vehicle's centre of mass at the initial altitude: the body's frame origin is c0 above
+            # it along the long axis (c0 = 0 with the ideal torque)
+            theta = math.radians(s.initial.pitch_deg)
+            c0 = -r.gimbal_pos_m[2] - s.vehicle.moment_arm_m
+            if c0:
+                d.qpos[a] = -c0 * math.sin(theta)  # the long axis leans towards -x for a positive pitch
+            d.qpos[a + 2] = s.initial.altitude_m + c0 * math.cos(theta)
+            half = 0.5 * theta
             d.qpos[a + 3:a + 7] = [math.cos(half), 0.0, -math.sin(half), 0.0]  # about -y
             d.qvel[v + 2] = s.initial.vertical_speed_m_s
             d.qvel[v + 4] = -math.radians(s.initial.pitch_rate_deg_s)
@@ -274,8 +278,10 @@ class Engine6(Engine):
         inozzle = ibody if ideal else self._lanes(lambda r: r.nozzle_body_id, 0)
         z_gimbal = lane([h.six.gimbal_pos_m[2] for h in self.rockets])
         aero = self._normal_force()
+        windy = bool(self.windy)
+        zero = 0.0 * damping
         # the vehicle's centre of mass below the body's frame origin (0 with the ideal torque), m
-        c0 = lane([-h.six.gimbal_pos_m[2] - s.vehicle.moment_arm_m for h, s in zip(self.rockets, self.scenarios)])
+        c0 = lane([-h.six.gimbal_pos_m[2] - s.vehicle.moment_arm_m for h, s in zip(self.rockets, self.scenarios, strict=True)])
 
         def frames() -> tuple:
             """The body's and the nozzle's rotation matrices (row-major, nine lanes each)."""
@@ -290,12 +296,9 @@ class Engine6(Engine):
             the world frame, the torques in the body's."""
             (w, x, y, z), (wx, wy, _), pos, vel = state()
             body_r, nozzle_r = frames()
-            (fx, fy, fz), moment = thrust_forces(body_r, nozzle_r, self._thrust, z_gimbal)
             # body-frame torques: about +x (yaw), +y (minus pitch); none about +z (roll)
             tx = -damping * wx
             ty = -damping * wy
-            if moment is not None:
-                tx, ty = tx + moment[0], ty + moment[1]
             if ideal:  # Eq. 4 in 3-D: T l (z_b x z_w), z_w in body axes = the rotation's third row
                 tl = self._thrust_arm
                 tx = tx - tl * (2.0 * (y * z + w * x))
@@ -303,21 +306,32 @@ class Engine6(Engine):
             if has_dist:  # about the pitch axis (-y)
                 ty = ty - m_dist(t_stage)
             density = rho(pos[2])
-            vx, vy, vz = vel[0] - self._air_x, vel[1] - self._air_y, vel[2] - self._air_z  # through the air
-            if drag_on:  # axial drag, along the long axis
-                va = body_r[2] * vx + body_r[5] * vy + body_r[8] * vz
-                k = -half_cd_a * density * va * xp.abs(va)
-                fx, fy, fz = fx + k * body_r[2], fy + k * body_r[5], fz + k * body_r[8]
-            (nx, ny), (mx, my), cop = aero(body_r, vel, (vx, vy, vz), density)  # the crossflow's normal force
-            fx = fx + nx * body_r[0] + ny * body_r[1]
-            fy = fy + nx * body_r[3] + ny * body_r[4]
-            fz = fz + nx * body_r[6] + ny * body_r[7]
-            # all of it at the vehicle's centre of mass (c0 below the body's frame origin: the physical
-            # gimbal's body is the vehicle less its nozzle), its part (mx, my) at the centre of
-            # pressure cop below that: (0, 0, -z) x (f_x, f_y, 0) = (z f_y, -z f_x, 0)
-            tx = tx + c0 * ny + cop * my
-            ty = ty - c0 * nx - cop * mx
-            return (fx, fy, fz), tx, ty
+            if windy:  # the velocity through the air, in body axes (and the vehicle's own, for the wind's part)
+                rel = to_body(body_r, vel[0] - self._air_x, vel[1] - self._air_y, vel[2] - self._air_z)
+                own = to_body(body_r, *vel)
+            else:
+                rel = own = to_body(body_r, *vel)
+            (nx, ny), moment, cop = aero(rel, own, density)  # the crossflow's normal force (body x, y)
+            # along the long axis: the axial drag, and with the ideal torque the thrust
+            nz = -half_cd_a * density * rel[2] * xp.abs(rel[2]) if drag_on else zero
+            if ideal:
+                nz = nz + self._thrust
+            else:  # the thrust along the nozzle, at the gimbal point
+                (fx, fy, fz), (ux, uy) = thrust_forces(body_r, nozzle_r, self._thrust, z_gimbal)
+                tx, ty = tx + ux, ty + uy
+                # all of the normal force at the vehicle's centre of mass, c0 below the body's frame origin
+                # (the physical gimbal's body is the vehicle less its nozzle): (0, 0, -c0) x (nx, ny, 0)
+                tx, ty = tx + c0 * ny, ty - c0 * nx
+            # the body-axis force in the world frame, R (nx, ny, nz)
+            gx = body_r[0] * nx + body_r[1] * ny + body_r[2] * nz
+            gy = body_r[3] * nx + body_r[4] * ny + body_r[5] * nz
+            gz = body_r[6] * nx + body_r[7] * ny + body_r[8] * nz
+            if not ideal:
+                gx, gy, gz = gx + fx, gy + fy, gz + fz
+            if windy:  # the part the wind changes, at the centre of pressure cop below the centre of mass
+                mx, my = moment
+                tx, ty = tx + cop * my, ty - cop * mx
+            return (gx, gy, gz), tx, ty
 
         def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             if m is not model:
@@ -338,9 +352,10 @@ class Engine6(Engine):
         return passive
 
     def _normal_force(self) -> Callable[..., Any]:
-        """``aero(body_r, velocity, velocity through the air, rho) -> ((N_x, N_y), (M_x, M_y), cop)``
-        over lanes: the normal force of the crossflow (body axes), applied as a force, and the part
-        of it that acts at the centre of pressure ``cop`` below the centre of mass.
+        """``aero(through the air, own velocity, rho) -> ((N_x, N_y), (M_x, M_y), cop)`` over
+        lanes, both velocities in body axes: the normal force of the crossflow (body axes), applied
+        as a force, and the part of it that acts at the centre of pressure ``cop`` below the centre
+        of mass.
 
         The vehicle's own crossflow through still air, ``N(v)``, is drag on its sideways motion
         (with ``simulation.drag``, as the axial drag), but the paper's plant has no static
@@ -351,27 +366,28 @@ class Engine6(Engine):
         xp, v = self.xp, self._vehicle_lane
         windy = v(lambda s: s.wind.enabled, bool)
         any_windy = bool(self.windy)
-        drag = v(lambda s: s.sim.drag, bool)
-        any_drag = any(s.sim.drag for s in self.scenarios)
+        drag = self.scenarios[0].sim.drag  # shared by a batch (the simulation options)
         half_s = v(lambda s: 0.5 * s.vehicle.reference_area_m2)
         slope = v(lambda s: s.wind.normal_force_slope_per_rad)
         cross = v(lambda s: s.wind.crossflow_drag_coefficient)
         cop = v(lambda s: s.wind.cop_offset_m)
         at_cop = v(lambda s: s.wind.enabled and s.wind.still_air_moment, bool)
+        own_at_cg = xp.logical_not(at_cop)
         zero = 0.0 * half_s
+        nothing = ((zero, zero), (zero, zero), cop)
 
-        def aero(body_r: Any, vel: tuple, rel: tuple, rho: Any) -> tuple:
-            if any_drag or any_windy:
-                ox, oy = normal_force_body_n(xp, body_r, *vel, rho, half_s, slope, cross)
+        def aero(rel: tuple, own: tuple, rho: Any) -> tuple:
             if not any_windy:
-                return ((xp.where(drag, ox, 0.0), xp.where(drag, oy, 0.0)) if any_drag else (zero, zero)), \
-                    (zero, zero), cop
-            nx, ny = normal_force_body_n(xp, body_r, *rel, rho, half_s, slope, cross)
+                if not drag:
+                    return nothing
+                return normal_force_of_body_velocity(xp, *own, rho, half_s, slope, cross), (zero, zero), cop
+            ox, oy = normal_force_of_body_velocity(xp, *own, rho, half_s, slope, cross)
+            nx, ny = normal_force_of_body_velocity(xp, *rel, rho, half_s, slope, cross)
             wx, wy = xp.where(at_cop, nx, nx - ox), xp.where(at_cop, ny, ny - oy)  # at the centre of pressure
-            own = drag & xp.logical_not(at_cop)
-            sx, sy = xp.where(own, ox, 0.0), xp.where(own, oy, 0.0)  # at the centre of mass
             mx, my = xp.where(windy, wx, 0.0), xp.where(windy, wy, 0.0)
-            return (mx + sx, my + sy), (mx, my), cop
+            if drag:  # the vehicle's own crossflow at the centre of mass
+                return (mx + xp.where(own_at_cg, ox, 0.0), my + xp.where(own_at_cg, oy, 0.0)), (mx, my), cop
+            return (mx, my), (mx, my), cop
 
         return aero
 
@@ -409,6 +425,9 @@ class Engine6(Engine):
         arm = v(lambda s: s.vehicle.moment_arm_m)
         thrust_nominal = v(lambda s: s.vehicle.thrust_n)
         foot = lane([h.foot_depth_m for h in self.rockets])
+        # the vehicle's centre of mass below the body's frame origin (the physical gimbal's), m
+        c0 = lane([-h.six.gimbal_pos_m[2] - s.vehicle.moment_arm_m for h, s in zip(self.rockets, self.scenarios, strict=True)])
+        offset = sim.gimbal == "thrust-force"
         propellant_floor = v(lambda s: s.vehicle.mass_kg - s.engine.propellant_kg)
         burns = any(s.engine.isp_s > 0.0 for s in self.scenarios)
         q_max = v(lambda s: math.radians(s.sim.max_pitch_rate_deg_s))
@@ -442,7 +461,11 @@ class Engine6(Engine):
             active = self._stop_outside(k, t, (tilt_cos > 0.0) & (rate < q_max), th, q)
             meas.t_s, meas.theta_rad, meas.q_rad_s, meas.mass_kg, meas.thrust_n = t, th, q, self._mass, self._thrust
             meas.quat_wxyz, meas.omega_body_rad_s = (w, x, y, z), (wx, wy, wz)
-            meas.position_m, meas.velocity_m_s, meas.height_feet_m = pos, vel, pos[2] - foot
+            if offset:  # the vehicle's centre of mass, c0 below the body's origin along the long axis
+                com = (pos[0] - c0 * 2.0 * (x * z + w * y), pos[1] - c0 * 2.0 * (y * z - w * x), pos[2] - c0 * tilt_cos)
+            else:
+                com = pos
+            meas.position_m, meas.velocity_m_s, meas.height_feet_m = com, vel, pos[2] - foot
             if burns or avail[0] is None:
                 avail[0] = xp.logical_not(self._engine_off | (self._mass <= propellant_floor + 1e-9)) & active
             meas.engine_available = avail[0]
@@ -470,13 +493,14 @@ class Engine6(Engine):
             phi = xp.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z))
             aero_moment = zero
             if self.windy:  # the normal force's pitch moment (about -y) at the sample
-                air = (vel[0] - self._air_x, vel[1] - self._air_y, vel[2] - self._air_z)
-                _, (mx, _), cop = aero(_rotation(w, x, y, z), vel, air, rho(pos[2]))
+                r = _rotation(w, x, y, z)
+                air = to_body(r, vel[0] - self._air_x, vel[1] - self._air_y, vel[2] - self._air_z)
+                _, (mx, _), cop = aero(air, to_body(r, *vel), rho(pos[2]))
                 aero_moment = cop * mx
-            row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad, moment, pos[2], vel[2], cmd.theta_meas_rad, delta, nozzle,
+            row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad, moment, com[2], vel[2], cmd.theta_meas_rad, delta, nozzle,
                    cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust, self._mass, self._air_x + zero,
                    self._air_z + zero, aero_moment, cmd.link_round_trip_s, cmd.link_status,
-                   psi, cmd.psi_ref_rad, phi, cmd.phi_ref_rad, wx, wz, delta_yaw, roll, pos[0], pos[1], vel[0], vel[1],
+                   psi, cmd.psi_ref_rad, phi, cmd.phi_ref_rad, wx, wz, delta_yaw, roll, com[0], com[1], vel[0], vel[1],
                    self._air_y + zero)
             for j, c in col:
                 c[k] = row[j]

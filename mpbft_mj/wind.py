@@ -507,8 +507,17 @@ def normal_force_body_n(xp, body_r, vx_m_s, vy_m_s, vz_m_s, rho_kg_m3, half_area
     ``v_n = (v_x, v_y)`` in body axes, and the force opposes it,
     ``-1/2 rho S v_n (C_N_alpha |v_a| + C_c |v_n|)``, which in the pitch plane is the planar force.
     ``body_r``: the body's rotation matrix, row-major (MuJoCo's ``xmat``), nine lanes."""
-    bx = body_r[0] * vx_m_s + body_r[3] * vy_m_s + body_r[6] * vz_m_s  # (R^T v): body axes
-    by = body_r[1] * vx_m_s + body_r[4] * vy_m_s + body_r[7] * vz_m_s
-    bz = body_r[2] * vx_m_s + body_r[5] * vy_m_s + body_r[8] * vz_m_s
+    return normal_force_of_body_velocity(xp, *to_body(body_r, vx_m_s, vy_m_s, vz_m_s), rho_kg_m3, half_area_m2,
+                                         slope_per_rad, crossflow_cd)
+
+
+def to_body(body_r, vx, vy, vz) -> tuple:
+    """A world vector in body axes, ``R^T v``, over lanes (``body_r`` row-major, nine lanes)."""
+    return (body_r[0] * vx + body_r[3] * vy + body_r[6] * vz, body_r[1] * vx + body_r[4] * vy + body_r[7] * vz,
+            body_r[2] * vx + body_r[5] * vy + body_r[8] * vz)
+
+
+def normal_force_of_body_velocity(xp, bx, by, bz, rho_kg_m3, half_area_m2, slope_per_rad, crossflow_cd) -> tuple:
+    """:func:`normal_force_body_n` of the velocity through the air already in body axes."""
     k = -half_area_m2 * rho_kg_m3 * (slope_per_rad * xp.abs(bz) + crossflow_cd * xp.sqrt(bx * bx + by * by))
     return k * bx, k * by

@@ -315,7 +315,6 @@ def test_6dof_vehicles_fly_a_batch_exactly_as_each_flies_alone(gimbal):
     ({"sensor.enabled": True}, "sensor.enabled"),
     ({"simulation.linearized": True}, "linearized"),
     ({"simulation.integrator": "implicit"}, "integrator"),
-    ({"command.profile": [[0.0, 0.0], [1.0, 2.0]]}, "command.profile"),
 ])
 def test_what_the_6dof_vehicle_does_not_fly_yet_is_refused_in_one_line(values, message, tmp_path, capsys):
     from mpbft_mj.cli import main
@@ -698,8 +697,8 @@ def test_a_6dof_landing_in_the_pitch_plane_is_the_planar_landing_but_for_the_til
     # not the same plant: the planar model keeps all of the thrust vertical and has no sideways
     # motion; the free body's thrust is along its tilted axis (3 deg at the start: 0.14 % less
     # vertical thrust, and a sideways push that the crossflow drag damps) and its drag axial.
-    # The throttle law closes the vertical gap: measured 2.3e-4 deg of pitch and 4 mm of height
-    # until touchdown, 7e-5 s and 3e-8 m/s at touchdown; the bounds are ten times those.
+    # The throttle law closes the vertical gap: measured 1.7e-4 deg of pitch and 3 mm of height
+    # until touchdown, 5e-5 s and 1.4e-8 m/s at touchdown; the bounds are about ten times those.
     planar = mp.fly(mp.load_scenario("landing"))
     six = mp.fly(_landing6())
     k = int(44.0 / planar.scenario.sim.control_period_s)
@@ -782,3 +781,39 @@ def test_a_6dof_landing_campaign_scores_the_distance_from_the_pad(tmp_path):
     rows = pq.read_table(out / "results.parquet").to_pylist()
     assert len(rows) == 4 and all(r["td_position_error_m"] is not None for r in rows)
     assert max(r["td_position_error_m"] for r in rows) > 1.0  # the wind blows them off the pad
+
+
+def test_a_command_profile_flies_the_stepped_axis_as_the_planar_model_flies_pitch():
+    # The flight computer's reference (step or profile) drives the stepped axis: with the ideal
+    # torque a pitch profile is the planar model's flight (measured 6e-15 deg), and a yaw profile
+    # is the same flight about the yaw axis (the pitch loop's plant and gains). Bound 1e-9 deg.
+    base = mp.load_scenario("pitch-step").with_values({
+        "simulation.duration_s": 8.0, "command.profile": [[0.0, 0.0], [1.0, 0.0], [3.0, 2.0], [6.0, 1.0]]})
+    planar = mp.fly(base)
+    pitch = mp.fly(base.with_values({"simulation.dof": 6}))
+    yaw = mp.fly(base.with_values({"simulation.dof": 6, "command.axis": "yaw"}))
+    assert np.degrees(np.max(np.abs(pitch.theta_rad - planar.theta_rad))) < 1e-9
+    assert np.degrees(np.max(np.abs(yaw.psi_rad - planar.theta_rad))) < 1e-9
+    assert np.array_equal(yaw.psi_ref_rad, planar.theta_ref_rad) and np.all(yaw.theta_ref_rad == 0.0)
+
+
+def test_a_6dof_launch_stands_on_its_feet_lifts_off_and_pitches_over_downrange():
+    # Issue 14, item 4: the launch from the pad, its pitch programme the command (a step here, or a
+    # profile). With the ideal torque, until the pitch-over the free body on its feet is the planar
+    # launch exactly (measured 0: vertical thrust, no tilt); after it the tilted thrust carries the
+    # vehicle downrange (-x for a positive pitch), which the planar model cannot. The physical
+    # gimbal's vehicle stands with its centre of mass at the same height (its body's origin is
+    # above it) and lifts off too.
+    from mpbft_mj.evaluation import evaluate
+
+    launch = mp.load_scenario("launch")
+    planar = mp.fly(launch)
+    six = mp.fly(launch.with_values({"simulation.dof": 6}))
+    k = int(7.9 / launch.sim.control_period_s)
+    assert np.max(np.abs(six.altitude_m[:k] - planar.altitude_m[:k])) < 1e-9
+    assert np.max(np.abs(six.theta_rad[:k] - planar.theta_rad[:k])) < 1e-12
+    assert six.complete and six.x_m[-1] < -10.0 and abs(six.y_m[-1]) < 1e-9
+    assert evaluate(six).flight["lift_off_s"] is not None
+    physical = mp.fly(launch.with_values({"simulation.dof": 6, "simulation.gimbal": "thrust-force"}))
+    assert physical.complete and physical.altitude_m[0] == pytest.approx(launch.initial.altitude_m, abs=1e-12)
+    assert physical.altitude_m[-1] > 500.0 and evaluate(physical).flight["lift_off_s"] is not None
