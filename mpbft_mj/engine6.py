@@ -100,6 +100,9 @@ class _Handle:
         g = scenario.geometry
         z_gimbal = r.gimbal_pos_m[2]
         # the feet's centre on the axis, in the body's frame, and the depth of their lowest point
+        #: the vehicle's centre of mass below the body's frame origin (0 with the ideal torque; the
+        #: physical gimbal's body is the vehicle less its nozzle, its origin the body's own CoM), m
+        self.com_below_origin_m = -z_gimbal - scenario.vehicle.moment_arm_m
         legs = g.leg_count > 0
         self.feet_z_m = z_gimbal - g.nozzle_length_m - (g.foot_clearance_m if legs else 0.0)
         self.foot_depth_m = -self.feet_z_m + (Legs6.foot_radius_m if legs else 0.0)
@@ -205,7 +208,7 @@ class Engine6(Engine):
             # the vehicle's centre of mass at the initial altitude: the body's frame origin is c0 above
             # it along the long axis (c0 = 0 with the ideal torque)
             theta = math.radians(s.initial.pitch_deg)
-            c0 = -r.gimbal_pos_m[2] - s.vehicle.moment_arm_m
+            c0 = h.com_below_origin_m
             if c0:
                 d.qpos[a] = -c0 * math.sin(theta)  # the long axis leans towards -x for a positive pitch
             d.qpos[a + 2] = s.initial.altitude_m + c0 * math.cos(theta)
@@ -281,7 +284,7 @@ class Engine6(Engine):
         windy = bool(self.windy)
         zero = 0.0 * damping
         # the vehicle's centre of mass below the body's frame origin (0 with the ideal torque), m
-        c0 = lane([-h.six.gimbal_pos_m[2] - s.vehicle.moment_arm_m for h, s in zip(self.rockets, self.scenarios, strict=True)])
+        c0 = lane([h.com_below_origin_m for h in self.rockets])
 
         def frames() -> tuple:
             """The body's and the nozzle's rotation matrices (row-major, nine lanes each)."""
@@ -426,7 +429,7 @@ class Engine6(Engine):
         thrust_nominal = v(lambda s: s.vehicle.thrust_n)
         foot = lane([h.foot_depth_m for h in self.rockets])
         # the vehicle's centre of mass below the body's frame origin (the physical gimbal's), m
-        c0 = lane([-h.six.gimbal_pos_m[2] - s.vehicle.moment_arm_m for h, s in zip(self.rockets, self.scenarios, strict=True)])
+        c0 = lane([h.com_below_origin_m for h in self.rockets])
         offset = sim.gimbal == "thrust-force"
         propellant_floor = v(lambda s: s.vehicle.mass_kg - s.engine.propellant_kg)
         burns = any(s.engine.isp_s > 0.0 for s in self.scenarios)
