@@ -29,9 +29,10 @@ pitch and yaw, roll torque, thrust) to the chosen gimbal model, and the passive 
 What the 6-DOF vehicle flies so far: attitude steps and profiles on any axis (``[command] axis``) and
 landings on a pad (the ground and the legs' feet in the model, the throttle law and the burning
 engine, touchdown scored where the feet come down), with the built-in three-axis PID (the
-quaternion attitude error, :func:`mpbft_mj.gnc.attitude_deviation_rad`), the ideal actuator and
-sensor, in still air or wind. The rest (launches, actuator and sensor models, other laws) is
-refused with a one-line error naming what is not flown yet, never flown silently without it.
+quaternion attitude error, :func:`mpbft_mj.gnc.attitude_deviation_rad`), the actuator model on
+both gimbal axes, the ideal sensor, in still air or wind; launches too. The rest (the sensor model,
+other laws) is refused with a one-line error naming what is not flown yet, never flown silently
+without it.
 
 The crossflow's normal force and the axial drag act at the vehicle's centre of mass (the body's
 frame origin with the ideal torque; with the physical gimbal the body is the vehicle less its
@@ -65,8 +66,6 @@ def unsupported(scenario: Scenario) -> list[str]:
     out = []
     if s.mode not in ("pitch-step", "landing", "launch"):
         out.append(f"mode = {s.mode!r}")
-    if s.actuator.enabled:
-        out.append("actuator.enabled = true (the ideal actuator only)")
     if s.sensor.enabled:
         out.append("sensor.enabled = true (the ideal sensor only)")
     if s.controller.type != "pid":
@@ -503,8 +502,8 @@ class Engine6(Engine):
             row = (t, th, cmd.theta_ref_rad, q, cmd.u_rad, moment, com[2], vel[2], cmd.theta_meas_rad, delta, nozzle,
                    cmd.p_term_rad, cmd.i_term_rad, cmd.d_term_rad, thrust, self._mass, self._air_x + zero,
                    self._air_z + zero, aero_moment, cmd.link_round_trip_s, cmd.link_status,
-                   psi, cmd.psi_ref_rad, phi, cmd.phi_ref_rad, wx, wz, delta_yaw, roll, com[0], com[1], vel[0], vel[1],
-                   self._air_y + zero)
+                   psi, cmd.psi_ref_rad, phi, cmd.phi_ref_rad, wx, wz, cmd.u_yaw_rad, roll, com[0], com[1], vel[0],
+                   vel[1], self._air_y + zero, delta_yaw)
             for j, c in col:
                 c[k] = row[j]
             quat_due[0] = k
@@ -534,7 +533,7 @@ class Engine6(Engine):
 #: the row the 6-DOF control sample writes: the planar engine's, then the 6-DOF channels
 ROW6 = ROW + tuple(c.name for c in CHANNELS if c.six_dof)
 if ROW6[len(ROW):] != ("psi_rad", "psi_ref_rad", "phi_rad", "phi_ref_rad", "yaw_rate_rad_s", "roll_rate_rad_s",
-                       "u_yaw_rad", "roll_torque_n_m", "x_m", "y_m", "vx_m_s", "vy_m_s", "wind_y_m_s"):
+                       "u_yaw_rad", "roll_torque_n_m", "x_m", "y_m", "vx_m_s", "vy_m_s", "wind_y_m_s", "delta_yaw_rad"):
     raise RuntimeError("mpbft_mj.trace's 6-DOF channels changed: update the 6-DOF engine's row")  # pragma: no cover
 if ROW6 != NAMES:  # the 6-DOF channels come after every planar one in the table
     raise RuntimeError("mpbft_mj.trace.NAMES changed: update the 6-DOF engine's row")  # pragma: no cover

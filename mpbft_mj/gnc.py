@@ -17,7 +17,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, replace
-from typing import Sequence
+from typing import Any, Sequence
 
 import numpy as np
 
@@ -71,6 +71,7 @@ class Command:
         roll_torque_n_m: roll control torque, N m (0 for the planar vehicle).
         thrust_n: engine thrust, N.
         u_rad: the attitude law's output before the actuator, rad.
+        u_yaw_rad: the yaw loop's output before the actuator (6-DOF), rad.
         theta_ref_rad, theta_meas_rad: the reference and the pitch the software saw, rad.
         psi_ref_rad, phi_ref_rad: the yaw and roll references (6-DOF), rad.
         p_term_rad, i_term_rad, d_term_rad: the PID's terms, rad (NaN for other laws).
@@ -92,6 +93,7 @@ class Command:
     link_status: float = math.nan
     psi_ref_rad: float = 0.0
     phi_ref_rad: float = 0.0
+    u_yaw_rad: float = 0.0
 
 
 class FlightComputer:
@@ -147,6 +149,9 @@ class FlightComputer:
         self.with_actuator = [i for i, s in enumerate(scenarios) if s.actuator.enabled]
         self.with_sensor = [i for i, s in enumerate(scenarios) if s.sensor.enabled]
         self.actuator = _device(Actuator, [scenarios[i].actuator for i in self.with_actuator], period)
+        #: 6-DOF: the yaw gimbal's servo, the same model as the pitch one's (a unit of its own)
+        self.actuator_yaw = _device(Actuator, [scenarios[i].actuator for i in self.with_actuator], period) \
+            if self.six else None
         self.sensor = _device(Sensor, [scenarios[i].sensor for i in self.with_sensor], period)
         self._k_step = lane([int(math.ceil(s.command.step_time_s / period - 1e-9)) for s in scenarios], int)
         self._ref_before = lane([math.radians(s.command.initial_deg) for s in scenarios])
@@ -176,7 +181,7 @@ class FlightComputer:
             self.roll_pid.reset()
         for _, _, law in self.laws:
             law.reset()  # type: ignore[attr-defined]
-        for device in (self.actuator, self.sensor):
+        for device in (self.actuator, self.actuator_yaw, self.sensor):
             if device is not None:
                 device.reset()
         self.command = Command()
@@ -194,6 +199,16 @@ class FlightComputer:
             ref[i] = table[min(k, len(table) - 1)]
         return ref
 
+    def _saturation(self, actuator: Any) -> Any:
+        """An actuator's saturation over every vehicle's lane (0 where a vehicle has no actuator
+        model), for its PID's anti-windup."""
+        sat = actuator.saturated
+        if self.n > 1 and len(self.with_actuator) < self.n:
+            ext = np.zeros(self.n)
+            ext[self.with_actuator] = sat
+            sat = ext
+        return sat
+
     def step(self, k: int, m: Measurement) -> Command:
         """The command for control period ``k`` (starting at ``m.t_s``) from the measurement."""
         c, pid = self.command, self.pid
@@ -208,7 +223,10 @@ class FlightComputer:
             ref = xp.where(on["pitch"], ref, 0.0)
             d_pitch, d_yaw, d_roll = attitude_deviation_rad(xp, m.quat_wxyz, ref, ref_yaw, ref_roll)
             th_meas = ref + d_pitch
-            c.gimbal_yaw_rad = self.yaw_pid.update(t, ref_yaw + d_yaw, ref_yaw)
+            c.u_yaw_rad = c.gimbal_yaw_rad = u_yaw = self.yaw_pid.update(t, ref_yaw + d_yaw, ref_yaw)
+            if self.actuator_yaw is not None:  # the yaw gimbal through its servo, as the pitch one below
+                c.gimbal_yaw_rad = _through(lambda x: self.actuator_yaw.update(t, x), self.with_actuator, self.n, u_yaw)
+                self.yaw_pid.external_saturation = self._saturation(self.actuator_yaw)
             c.roll_torque_n_m = self.roll_pid.update(t, ref_roll + d_roll, ref_roll)
             c.psi_ref_rad, c.phi_ref_rad = ref_yaw, ref_roll
         u = pid.update(t, th_meas, ref)
@@ -217,12 +235,7 @@ class FlightComputer:
         delta = u
         if self.actuator is not None:
             delta = _through(lambda x: self.actuator.update(t, x), self.with_actuator, self.n, u)
-            sat = self.actuator.saturated
-            if self.n > 1 and len(self.with_actuator) < self.n:
-                ext = np.zeros(self.n)
-                ext[self.with_actuator] = sat
-                sat = ext
-            pid.external_saturation = sat
+            pid.external_saturation = self._saturation(self.actuator)
         c.thrust_n = self._thrust(m)
         ext = self.external
         if ext is not None and math.isfinite(ext.thrust_n):  # the external flight computer's own thrust

@@ -149,22 +149,28 @@ def closed_loop(scenario: Scenario, *, sample_period_s: float | None = None,
         c = controller(scenario.controller)
         if sample_period_s is not None:
             c = control.c2d(c, sample_period_s, "zoh")
+    systems = [p, *_law_to_plant(scenario, c, sample_period_s)]
+    inputs = ["r", "m_dist", "m_dist_rate"] if for_response else ["r", "m_dist"]
+    return control.interconnect(
+        systems, inplist=inputs, outlist=["theta", "q", "delta"],
+        inputs=inputs, outputs=["theta", "q", "delta"], name="closed_loop",
+    )
+
+
+def _law_to_plant(scenario: Scenario, c: control.StateSpace, sample_period_s: float | None) -> list:
+    """The attitude law ``c`` (inputs ``r, theta``) and the actuator model after it: controller ->
+    [delay line] -> [servo] -> the plant's input, the last stage's output named ``delta``."""
     servo_sys = servo(scenario, sample_period_s)
     d = delay_frames(scenario) if sample_period_s is not None else 0
-    # controller -> [delay line] -> [servo] -> plant, the last stage's output named delta
     sig = "delta" if servo_sys is None and d == 0 else "u"
-    systems = [p, _renamed(c, ["r", "theta"], [sig])]
+    systems = [_renamed(c, ["r", "theta"], [sig])]
     if d:
         out = "delta" if servo_sys is None else "u_delayed"
         systems.append(_delay_line(d, sample_period_s, sig, out))
         sig = out
     if servo_sys is not None:
         systems.append(_renamed(servo_sys, [sig], ["delta"]))
-    inputs = ["r", "m_dist", "m_dist_rate"] if for_response else ["r", "m_dist"]
-    return control.interconnect(
-        systems, inplist=inputs, outlist=["theta", "q", "delta"],
-        inputs=inputs, outputs=["theta", "q", "delta"], name="closed_loop",
-    )
+    return systems
 
 
 def delay_frames(scenario: Scenario) -> int:
@@ -546,12 +552,15 @@ def gimbal_plant(scenario: Scenario) -> control.StateSpace:
 
 
 def _gimbal_loop(scenario: Scenario, sample_period_s: float | None) -> control.StateSpace:
-    """The PID on :func:`gimbal_plant`: inputs ``r, m_dist``; outputs ``theta, q, delta``."""
+    """The PID on :func:`gimbal_plant`, through the actuator model's linear part (its delay and
+    servo, as :func:`closed_loop`'s): inputs ``r, m_dist``; outputs ``theta, q, delta``; states the
+    plant's four, the PID's two, then the delay's and the servo's."""
     p, k = gimbal_plant(scenario), controller(scenario.controller)
     if sample_period_s is not None:
         p, k = control.c2d(p, sample_period_s, "zoh"), control.c2d(k, sample_period_s, "zoh")
-    return control.interconnect([p, k], inplist=["r", "m_dist"], outlist=["theta", "q", "delta"],
-                                inputs=["r", "m_dist"], outputs=["theta", "q", "delta"], name="gimbal_loop")
+    return control.interconnect([p, *_law_to_plant(scenario, k, sample_period_s)], inplist=["r", "m_dist"],
+                                outlist=["theta", "q", "delta"], inputs=["r", "m_dist"],
+                                outputs=["theta", "q", "delta"], name="gimbal_loop")
 
 
 def gimbal_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | None = None) -> LinearResponse:
@@ -564,7 +573,9 @@ def gimbal_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray |
     u_in = np.vstack([r, disturbance_samples(scenario, t_s)[0]])
     th0, q0 = math.radians(scenario.initial.pitch_deg), math.radians(scenario.initial.pitch_rate_deg_s)
     z0 = -th0 if scenario.controller.derivative_on == "measurement" else math.radians(scenario.command.initial_deg) - th0
-    return _respond(loop, u_in, np.array([th0, q0, 0.0, 0.0, 0.0, z0]), t_s)
+    x0 = np.zeros(loop.nstates)  # the plant's [theta, q, nozzle, rate], the PID's [integral, filter], the actuator's
+    x0[[0, 1, 5]] = th0, q0, z0
+    return _respond(loop, u_in, x0, t_s)
 
 
 def roll_controller_config(ctrl: ControllerConfig) -> ControllerConfig:

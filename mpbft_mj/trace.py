@@ -109,7 +109,7 @@ CHANNELS: tuple[Channel, ...] = (
     Channel("roll_rate_rad_s", "roll_rate_deg_s", _DEG, "plots/rate/roll_rate_deg_s", "roll rate (deg/s)",
             (44, 160, 44), "body angular rate about +z (the long axis)", True),
     Channel("u_yaw_rad", "u_yaw_rad", 1.0, "plots/control/u_yaw_rad", "u yaw, gimbal command (rad)", (214, 39, 40),
-            "the yaw loop's gimbal command (the gimbal delivers it in yaw)", True),
+            "the yaw loop's gimbal command, before the actuator model", True),
     Channel("roll_torque_n_m", "roll_torque_nm", 1.0, "plots/moment/roll_torque_nm", "roll torque (N m)",
             (188, 189, 34), "the roll actuator's torque about +z, within its limit", True),
     Channel("x_m", "x_m", 1.0, "plots/position/x_m", "downrange x (m)", (31, 119, 180),
@@ -122,6 +122,8 @@ CHANNELS: tuple[Channel, ...] = (
             "velocity, world y", True),
     Channel("wind_y_m_s", "wind_y_m_s", 1.0, "plots/wind/wind_y_m_s", "wind, crossrange (m/s, +y)", (44, 160, 44),
             "the air's velocity at the vehicle, world y (crossrange)", True),
+    Channel("delta_yaw_rad", "delta_yaw_rad", 1.0, "plots/control/delta_yaw_rad", "yaw gimbal angle delivered (rad)",
+            (148, 103, 189), "the yaw gimbal angle the actuator model delivers (u_yaw_rad without one)", True),
 )
 
 BY_NAME: dict[str, Channel] = {c.name: c for c in CHANNELS}

@@ -295,6 +295,9 @@ def test_6dof_vehicles_fly_a_batch_exactly_as_each_flies_alone(gimbal):
                   "controller.roll_kp": rng.uniform(2000.0, 9000.0), "simulation.duration_s": 3.0}
         if i == 5:  # diverges at 2.68 s with the ideal torque (as the planar model does); stopped alone
             values.update({"controller.kp": 3000.0, "vehicle.inertia_yy_kg_m2": 4250.0, "initial.pitch_deg": 0.0})
+        if i in (3, 7):  # two with an actuator model (a lag and a rate limit) on both gimbal axes
+            values.update({"actuator.enabled": True, "actuator.lag_time_constant_s": rng.uniform(0.01, 0.05),
+                           "actuator.rate_limit_deg_s": 30.0})
         if i in (1, 2, 6):  # three in wind of their own (the others in still air), one of them turbulent
             values.update({"wind.enabled": True, "wind.speed_m_s": rng.uniform(-8.0, 8.0),
                            "wind.direction_deg": rng.uniform(0.0, 360.0),
@@ -311,7 +314,6 @@ def test_6dof_vehicles_fly_a_batch_exactly_as_each_flies_alone(gimbal):
 
 
 @pytest.mark.parametrize("values, message", [
-    ({"actuator.enabled": True}, "actuator.enabled"),
     ({"sensor.enabled": True}, "sensor.enabled"),
     ({"simulation.linearized": True}, "linearized"),
     ({"simulation.integrator": "implicit"}, "integrator"),
@@ -817,3 +819,47 @@ def test_a_6dof_launch_stands_on_its_feet_lifts_off_and_pitches_over_downrange()
     physical = mp.fly(launch.with_values({"simulation.dof": 6, "simulation.gimbal": "thrust-force"}))
     assert physical.complete and physical.altitude_m[0] == pytest.approx(launch.initial.altitude_m, abs=1e-12)
     assert physical.altitude_m[-1] > 500.0 and evaluate(physical).flight["lift_off_s"] is not None
+
+
+def test_both_gimbal_axes_fly_through_the_actuator_model():
+    # Each gimbal axis has a servo of its own with the [actuator] model (lag, rate limit, delay
+    # here). With the ideal torque a pitch step is the planar flight with the same actuator, and a
+    # yaw step the same flight about yaw (measured 7e-14 deg; bound 1e-9); the yaw gimbal's
+    # command and its delivered angle are recorded apart. With the physical gimbal the delivered
+    # angle is the MuJoCo servo's target: the nozzle follows it, behind the actuator's lag.
+    base = mp.load_scenario("pitch-step").with_values({
+        "simulation.duration_s": 6.0, "actuator.enabled": True, "actuator.lag_time_constant_s": 0.05,
+        "actuator.rate_limit_deg_s": 20.0, "actuator.delay_s": 0.01})
+    planar = mp.fly(base)
+    pitch = mp.fly(base.with_values({"simulation.dof": 6}))
+    yaw = mp.fly(base.with_values({"simulation.dof": 6, "command.axis": "yaw"}))
+    assert np.degrees(np.max(np.abs(pitch.theta_rad - planar.theta_rad))) < 1e-9
+    assert np.degrees(np.max(np.abs(yaw.psi_rad - planar.theta_rad))) < 1e-9
+    assert np.max(np.abs(yaw.delta_yaw_rad - planar.delta_rad)) < 1e-9
+    assert np.max(np.abs(yaw.u_yaw_rad - planar.u_rad)) < 1e-9
+    assert np.max(np.abs(yaw.u_yaw_rad - yaw.delta_yaw_rad)) > 1e-3  # the actuator is in the loop
+    s = mp.load_scenario("six-dof").with_values({"actuator.enabled": True, "actuator.lag_time_constant_s": 0.05,
+                                                 "actuator.rate_limit_deg_s": 20.0})
+    tr = mp.fly(s)
+    assert tr.complete and abs(math.degrees(tr.theta_rad[-1]) - 0.5) < 0.05
+    lag = np.max(np.abs(tr.delta_rad - tr.u_rad))
+    follow = np.max(np.abs(tr.nozzle_rad - tr.delta_rad))
+    assert lag > 1e-3 and follow < 0.5 * lag
+
+
+def test_the_physical_gimbal_linear_model_carries_the_actuator_model_too():
+    # gimbal_response through the actuator's delay and servo (the planar closed loop's chain): a
+    # lag of 50 ms and a delay of 4 ms, drag off: the flight stays within the small-angle bound
+    # of the test above (measured 7e-6 deg of a 0.5 deg step); without the actuator in the model
+    # the gap would be the lag's whole effect (0.07 deg).
+    from mpbft_mj import linear
+
+    s = _six("thrust-force", **{"simulation.duration_s": 6.0, "simulation.drag": False, "controller.kp": 2.0,
+                                "controller.kd": 0.8, "controller.ki": 0.1, "command.step_deg": 0.5,
+                                "actuator.enabled": True, "actuator.lag_time_constant_s": 0.05, "actuator.delay_s": 0.004})
+    tr = mp.fly(s)
+    lin = linear.gimbal_response(s, sampled_data=True, t_s=tr.t_s)
+    d_max, th_max = np.max(np.abs(tr.nozzle_rad)), np.max(np.abs(tr.theta_rad))
+    assert np.max(np.abs(tr.theta_rad - lin.theta_rad)) <= 0.5 * d_max**2 * th_max
+    bare = linear.gimbal_response(s.with_values({"actuator.enabled": False}), sampled_data=True, t_s=tr.t_s)
+    assert np.degrees(np.max(np.abs(tr.theta_rad - bare.theta_rad))) > 0.01
