@@ -253,8 +253,11 @@ class Sensor:
     #: they are drawn one, two or many per call)
     BLOCK = 4096
 
-    def __init__(self, cfg: "SensorConfig | Sequence[SensorConfig]", period_s: float) -> None:
+    def __init__(self, cfg: "SensorConfig | Sequence[SensorConfig]", period_s: float, *, stream: int = 0) -> None:
+        """``stream``: which of the seed's independent noise streams (0, the pitch axis', is the
+        seed's own; the 6-DOF vehicle's yaw and roll axes measure with streams 1 and 2)."""
         cfgs = [cfg] if isinstance(cfg, SensorConfig) else list(cfg)
+        self.stream = int(stream)
         self.cfg = cfgs[0]
         self.n, self.xp = len(cfgs), backend(len(cfgs))
         d = math.radians
@@ -277,7 +280,8 @@ class Sensor:
         self.reset()
 
     def reset(self) -> None:
-        self.rngs = [np.random.default_rng(np.random.SeedSequence(s)) for s in self._seeds]
+        self.rngs = [np.random.default_rng(np.random.SeedSequence(s) if not self.stream else
+                                           np.random.SeedSequence(s, spawn_key=(self.stream,))) for s in self._seeds]
         self.rng = self.rngs[0]
         zero = lane([0.0] * self.n)
         if self.n == 1:

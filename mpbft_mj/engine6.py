@@ -30,9 +30,8 @@ What the 6-DOF vehicle flies so far: attitude steps and profiles on any axis (``
 landings on a pad (the ground and the legs' feet in the model, the throttle law and the burning
 engine, touchdown scored where the feet come down), with the built-in three-axis PID (the
 quaternion attitude error, :func:`mpbft_mj.gnc.attitude_deviation_rad`), the actuator model on
-both gimbal axes, the ideal sensor, in still air or wind; launches too. The rest (the sensor model,
-other laws) is refused with a one-line error naming what is not flown yet, never flown silently
-without it.
+both gimbal axes and the sensor model on all three, in still air or wind; launches too. Other laws
+are refused with a one-line error naming what is not flown yet, never flown silently without it.
 
 The crossflow's normal force and the axial drag act at the vehicle's centre of mass (the body's
 frame origin with the ideal torque; with the physical gimbal the body is the vehicle less its
@@ -66,8 +65,6 @@ def unsupported(scenario: Scenario) -> list[str]:
     out = []
     if s.mode not in ("pitch-step", "landing", "launch"):
         out.append(f"mode = {s.mode!r}")
-    if s.sensor.enabled:
-        out.append("sensor.enabled = true (the ideal sensor only)")
     if s.controller.type != "pid":
         out.append(f"controller.type = {s.controller.type!r} (the built-in three-axis PID only)")
     if s.sim.linearized:

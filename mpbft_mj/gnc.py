@@ -153,6 +153,11 @@ class FlightComputer:
         self.actuator_yaw = _device(Actuator, [scenarios[i].actuator for i in self.with_actuator], period) \
             if self.six else None
         self.sensor = _device(Sensor, [scenarios[i].sensor for i in self.with_sensor], period)
+        #: 6-DOF: the yaw and roll axes' sensors, the same model with noise streams of their own
+        sensed = [scenarios[i].sensor for i in self.with_sensor]
+        self.sensor_yaw, self.sensor_roll = (
+            (None, None) if not (self.six and sensed) else
+            tuple(Sensor(sensed[0] if len(sensed) == 1 else sensed, period, stream=j) for j in (1, 2)))
         self._k_step = lane([int(math.ceil(s.command.step_time_s / period - 1e-9)) for s in scenarios], int)
         self._ref_before = lane([math.radians(s.command.initial_deg) for s in scenarios])
         self._ref_after = lane([math.radians(s.command.initial_deg + s.command.step_deg) for s in scenarios])
@@ -181,7 +186,7 @@ class FlightComputer:
             self.roll_pid.reset()
         for _, _, law in self.laws:
             law.reset()  # type: ignore[attr-defined]
-        for device in (self.actuator, self.actuator_yaw, self.sensor):
+        for device in (self.actuator, self.actuator_yaw, self.sensor, self.sensor_yaw, self.sensor_roll):
             if device is not None:
                 device.reset()
         self.command = Command()
@@ -215,19 +220,24 @@ class FlightComputer:
         t = m.t_s
         ref = self.reference_rad(k)
         th_meas, q_meas = m.theta_rad, m.q_rad_s
-        if self.sensor is not None:
+        if self.sensor is not None and not self.six:
             th_meas, q_meas = _through(self.sensor.measure, self.with_sensor, self.n, m.theta_rad, m.q_rad_s)
         if self.six:  # three axes from the quaternion error (each loop sees its reference + its deviation)
             xp, on = self.xp, self._steps
             ref_yaw, ref_roll = xp.where(on["yaw"], ref, 0.0), xp.where(on["roll"], ref, 0.0)
             ref = xp.where(on["pitch"], ref, 0.0)
             d_pitch, d_yaw, d_roll = attitude_deviation_rad(xp, m.quat_wxyz, ref, ref_yaw, ref_roll)
-            th_meas = ref + d_pitch
-            c.u_yaw_rad = c.gimbal_yaw_rad = u_yaw = self.yaw_pid.update(t, ref_yaw + d_yaw, ref_yaw)
+            th_meas, yaw_meas, roll_meas = ref + d_pitch, ref_yaw + d_yaw, ref_roll + d_roll
+            if self.sensor is not None:  # each axis' attitude (reference + deviation) and body rate measured
+                wx, wy, wz = m.omega_body_rad_s
+                th_meas, q_meas = _through(self.sensor.measure, self.with_sensor, self.n, th_meas, m.q_rad_s)
+                yaw_meas, _ = _through(self.sensor_yaw.measure, self.with_sensor, self.n, yaw_meas, wx)
+                roll_meas, _ = _through(self.sensor_roll.measure, self.with_sensor, self.n, roll_meas, wz)
+            c.u_yaw_rad = c.gimbal_yaw_rad = u_yaw = self.yaw_pid.update(t, yaw_meas, ref_yaw)
             if self.actuator_yaw is not None:  # the yaw gimbal through its servo, as the pitch one below
                 c.gimbal_yaw_rad = _through(lambda x: self.actuator_yaw.update(t, x), self.with_actuator, self.n, u_yaw)
                 self.yaw_pid.external_saturation = self._saturation(self.actuator_yaw)
-            c.roll_torque_n_m = self.roll_pid.update(t, ref_roll + d_roll, ref_roll)
+            c.roll_torque_n_m = self.roll_pid.update(t, roll_meas, ref_roll)
             c.psi_ref_rad, c.phi_ref_rad = ref_yaw, ref_roll
         u = pid.update(t, th_meas, ref)
         if self.laws:

@@ -295,6 +295,9 @@ def test_6dof_vehicles_fly_a_batch_exactly_as_each_flies_alone(gimbal):
                   "controller.roll_kp": rng.uniform(2000.0, 9000.0), "simulation.duration_s": 3.0}
         if i == 5:  # diverges at 2.68 s with the ideal torque (as the planar model does); stopped alone
             values.update({"controller.kp": 3000.0, "vehicle.inertia_yy_kg_m2": 4250.0, "initial.pitch_deg": 0.0})
+        if i in (4, 7):  # two with a noisy, delayed sensor on all three axes
+            values.update({"sensor.enabled": True, "sensor.noise_deg": 0.02, "sensor.delay_s": 0.004,
+                           "sensor.seed": i})
         if i in (3, 7):  # two with an actuator model (a lag and a rate limit) on both gimbal axes
             values.update({"actuator.enabled": True, "actuator.lag_time_constant_s": rng.uniform(0.01, 0.05),
                            "actuator.rate_limit_deg_s": 30.0})
@@ -314,7 +317,6 @@ def test_6dof_vehicles_fly_a_batch_exactly_as_each_flies_alone(gimbal):
 
 
 @pytest.mark.parametrize("values, message", [
-    ({"sensor.enabled": True}, "sensor.enabled"),
     ({"simulation.linearized": True}, "linearized"),
     ({"simulation.integrator": "implicit"}, "integrator"),
 ])
@@ -863,3 +865,32 @@ def test_the_physical_gimbal_linear_model_carries_the_actuator_model_too():
     assert np.max(np.abs(tr.theta_rad - lin.theta_rad)) <= 0.5 * d_max**2 * th_max
     bare = linear.gimbal_response(s.with_values({"actuator.enabled": False}), sampled_data=True, t_s=tr.t_s)
     assert np.degrees(np.max(np.abs(tr.theta_rad - bare.theta_rad))) > 0.01
+
+
+def test_all_three_axes_are_measured_through_the_sensor_model():
+    # The sensor model measures each axis' attitude (its reference plus the quaternion error's
+    # deviation) and body rate. Without noise or bias (a lag, a sample period and a delay) the
+    # other axes stay at 0 and a pitch or a yaw step is the planar flight with that sensor
+    # (measured 3e-14 deg; bound 1e-9). Noise comes from a stream of its own per axis (the seed's
+    # spawned children for yaw and roll): the axes' measurement errors are uncorrelated, and the
+    # pitch axis' is the planar sensor's for the same seed.
+    base = mp.load_scenario("pitch-step").with_values({
+        "simulation.duration_s": 6.0, "sensor.enabled": True, "sensor.delay_s": 0.005,
+        "sensor.sample_period_s": 0.002, "sensor.lag_s": 0.01})
+    planar = mp.fly(base)
+    pitch = mp.fly(base.with_values({"simulation.dof": 6}))
+    yaw = mp.fly(base.with_values({"simulation.dof": 6, "command.axis": "yaw"}))
+    assert np.degrees(np.max(np.abs(pitch.theta_rad - planar.theta_rad))) < 1e-9
+    assert np.degrees(np.max(np.abs(yaw.psi_rad - planar.theta_rad))) < 1e-9
+    assert np.all(pitch.phi_rad == 0.0) and np.all(pitch.psi_rad == 0.0)
+    from mpbft_mj.devices import Sensor
+    from mpbft_mj.params import SensorConfig
+
+    cfg = SensorConfig(enabled=True, noise_deg=1.0, seed=11)
+    axes = [Sensor(cfg, 0.001, stream=j) for j in (0, 1, 2)]
+    errors = np.array([[a.measure(0.0, 0.0)[0] for a in axes] for _ in range(20000)])
+    assert np.max(np.abs(np.corrcoef(errors.T) - np.eye(3))) < 0.03  # 3 sigma of 1/sqrt(20000) is 0.02
+    plain = Sensor(cfg, 0.001)
+    assert [plain.measure(0.0, 0.0)[0] for _ in range(5)] == list(errors[:5, 0])
+    noisy = mp.fly(base.with_values({"simulation.dof": 6, "sensor.noise_deg": 0.05, "sensor.seed": 3}))
+    assert np.max(np.abs(np.degrees(noisy.psi_rad))) > 1e-3 and np.max(np.abs(np.degrees(noisy.phi_rad))) > 1e-3
