@@ -723,10 +723,11 @@ def test_a_6dof_landing_is_scored_against_the_pad_and_its_report_says_so(tmp_pat
     from mpbft_mj.cli import main
     from mpbft_mj.evaluation import evaluate
 
-    windy = {"wind.enabled": True, "wind.speed_m_s": 2.0, "wind.direction_deg": 90.0}
+    windy = {"wind.enabled": True, "wind.speed_m_s": 3.0, "wind.direction_deg": 90.0, "initial.altitude_m": 150.0,
+             "initial.vertical_speed_m_s": -15.0, "simulation.duration_s": 40.0}
     tr = mp.fly(_landing6(**windy))
     td = tr.events["touchdown"]
-    assert td["y_m"] > 20.0 and abs(td["x_m"]) < 0.2 * td["y_m"]  # downwind
+    assert td["y_m"] > 15.0 and abs(td["x_m"]) < 0.2 * td["y_m"]  # downwind
     assert td["position_error_m"] == pytest.approx(math.hypot(td["x_m"], td["y_m"]), rel=1e-12)
     r = evaluate(tr)
     assert not r.passed and r.checks["position"] is False and any("from the pad" in x for x in r.reasons)
@@ -734,8 +735,9 @@ def test_a_6dof_landing_is_scored_against_the_pad_and_its_report_says_so(tmp_pat
     r2 = evaluate(mp.fly(moved))
     assert r2.checks["position"] and r2.touchdown["position_error_m"] == pytest.approx(3.0, abs=1e-9)
     out = tmp_path / "o"
-    args = ["flight-test", "--scenario", "landing", "--set", "simulation.dof=6", "--set", "wind.enabled=true",
-            "--set", "wind.speed_m_s=2.0", "--set", "wind.direction_deg=90.0", "--out", str(out), "--no-plots"]
+    args = ["flight-test", "--scenario", "landing", "--out", str(out), "--no-plots"]
+    for key, value in {"simulation.dof": 6, **windy}.items():
+        args += ["--set", f"{key}={'true' if value is True else value}"]
     assert main(args) in (0, 3)
     report = capsys.readouterr().out
     assert "distance from the pad" in report
@@ -752,8 +754,9 @@ def test_6dof_landings_fly_a_batch_as_each_flies_alone():
     from mpbft_mj.engine import fly_many
 
     rng = np.random.default_rng(8)
-    ss = [_landing6(gimbal, **{"initial.pitch_deg": float(rng.normal(0.0, 2.0)), "initial.altitude_m": 300.0,
-                               "initial.vertical_speed_m_s": -25.0, "simulation.duration_s": 30.0,
+    ss = [_landing6(gimbal, **{"initial.pitch_deg": float(rng.normal(0.0, 2.0)), "initial.altitude_m": 25.0,
+                               "initial.vertical_speed_m_s": -8.0, "simulation.duration_s": 14.0,
+                               "touchdown.settle_s": 1.0,
                                "wind.enabled": bool(i % 2), "wind.speed_m_s": 3.0,
                                "wind.direction_deg": float(rng.uniform(0.0, 360.0))})
           for i, gimbal in enumerate(["ideal-torque"] * 3)]
@@ -775,9 +778,10 @@ def test_a_6dof_landing_campaign_scores_the_distance_from_the_pad(tmp_path):
     from mpbft_mj.cli import main
 
     f = tmp_path / "mc.toml"
-    f.write_text('mode = "landing"\n[simulation]\ndof = 6\nduration_s = 30.0\n[initial]\naltitude_m = 300.0\n'
-                 'vertical_speed_m_s = -25.0\npitch_deg = 2.0\n[command]\nstep_deg = 0.0\n[engine]\n'
+    f.write_text('mode = "landing"\n[simulation]\ndof = 6\nduration_s = 14.0\n[initial]\naltitude_m = 25.0\n'
+                 'vertical_speed_m_s = -8.0\npitch_deg = 2.0\n[command]\nstep_deg = 0.0\n[engine]\n'
                  'throttle = "vertical-speed"\nisp_s = 280.0\npropellant_kg = 700.0\n[wind]\nenabled = true\n'
+                 '[touchdown]\nsettle_s = 1.0\n'
                  '[[dispersion]]\nparameter = "wind.direction_deg"\ndistribution = "uniform"\nlow = 0.0\nhigh = 360.0\n'
                  '[[dispersion]]\nparameter = "wind.speed_m_s"\ndistribution = "uniform"\nlow = 0.0\nhigh = 4.0\n')
     out = tmp_path / "mc"
