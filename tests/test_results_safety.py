@@ -158,7 +158,10 @@ def test_an_interrupt_caught_after_it_left_an_exec_still_exits_130(tmp_path):
     assert done.returncode == 130 and done.stderr.strip() == "mpbft: interrupted", (done.returncode, done.stderr)
 
 
-def test_a_refused_scheduler_leaves_nothing_behind(tmp_path, capsys):
+def test_a_refused_scheduler_leaves_nothing_behind(tmp_path, capsys, monkeypatch):
+    from mpbft_mj.campaigns import montecarlo
+
+    monkeypatch.setattr(montecarlo, "SCHEDULER_TIMEOUT_S", 2.0)  # nothing listens: the retries end sooner
     f, out = _small_campaign(tmp_path), tmp_path / "mc"
     port = _free_port()
     err = one_line_error(capsys, main(["monte-carlo", "--config", str(f), "--runs", "2", "--out", str(out),

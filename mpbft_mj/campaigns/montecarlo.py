@@ -177,6 +177,9 @@ class Campaign:
         return [range(s, min(s + self.batch_size, self.runs)) for s in range(0, self.runs, self.batch_size)]
 
 
+#: how long a campaign tries to reach a Dask scheduler (Dask retries a refused connection until then), s
+SCHEDULER_TIMEOUT_S = 20.0
+
 #: the largest default batch: pitch steps (three channels recorded per vehicle) and landings and
 #: launches (eight channels, and longer flights)
 DEFAULT_BATCH = {"pitch-step": 500, "other": 100}
@@ -608,7 +611,7 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
         from dask.distributed import Client
 
         try:
-            client = Client(scheduler, timeout=20)
+            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
         except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, ValueError, a bad address...
             raise ConfigError(f"--scheduler {scheduler!r}: cannot connect to a Dask scheduler "
                               f"({' '.join(str(exc).split()) or type(exc).__name__})") from None
