@@ -194,7 +194,12 @@ def _free_port() -> int:
 @pytest.mark.parametrize("kind", ["pitch-step", "devices-and-wind", "landing"])
 def test_rerun_sample_equals_its_campaign_row_exactly(tmp_path, capsys, kind):
     if kind == "landing":
+        # the dispersed landing campaign from a fifth of its height (the same laws, a fifth of the time)
         text = scenario_path("landing-monte-carlo").read_text()
+        for a, b in (("altitude_m = 1500.0", "altitude_m = 300.0"), ("low = 1000.0", "low = 200.0"),
+                     ("high = 2000.0", "high = 400.0"), ("mean = -60.0", "mean = -30.0")):
+            assert a in text, a
+            text = text.replace(a, b)
     else:
         text = (("[sensor]\nenabled = true\nnoise_deg = 0.05\n[actuator]\nenabled = true\nlag_time_constant_s = 0.02\n"
                  "[wind]\nenabled = true\nturbulence = \"light\"\n") if kind == "devices-and-wind" else "")
