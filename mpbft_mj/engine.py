@@ -183,6 +183,23 @@ class Engine:
         """The degrees of freedom whose diagonal mass (``dof_M0``) scales with a burning vehicle's mass."""
         return (r.altitude_dof, r.pitch_dof)
 
+    def _engine_available(self) -> Callable[[Any], Any]:
+        """``available(active)``: the lanes whose engine can fire (not cut off, propellant left,
+        the vehicle flying), kept while nothing it depends on changes (a burning engine's mass
+        changes every period; :meth:`_invalidate_available` forgets it on a cut-off or a stop)."""
+        xp = self.xp
+        floor = self._vehicle_lane(lambda s: s.vehicle.mass_kg - s.engine.propellant_kg)
+        burns = any(s.engine.isp_s > 0.0 for s in self.scenarios)
+        cache = [None]
+        self._invalidate_available = lambda: cache.__setitem__(0, None)
+
+        def available(active: Any) -> Any:
+            if burns or cache[0] is None:
+                cache[0] = xp.logical_not(self._engine_off | (self._mass <= floor + 1e-9)) & active
+            return cache[0]
+
+        return available
+
     def _body_mass_kg(self, vehicle_mass_kg: Any) -> Any:
         """The mass of the body that burns, for the vehicle's whole mass (the planar model's body is
         the whole vehicle)."""
@@ -467,7 +484,6 @@ class Engine:
         arm = v(lambda s: s.vehicle.moment_arm_m)
         thrust_nominal = v(lambda s: s.vehicle.thrust_n)
         foot = lane([r.foot_depth_m for r in self.rockets])
-        propellant_floor = v(lambda s: s.vehicle.mass_kg - s.engine.propellant_kg)
         q_max = v(lambda s: math.radians(s.sim.max_pitch_rate_deg_s))
         half_pi = 0.5 * math.pi
         computer = self.computer
@@ -485,9 +501,7 @@ class Engine:
         want = set(cols)
         need_nozzle = n == 1 or "nozzle_rad" in want
         need_moment, need_aero = "moment_n_m" in want, "aero_moment_n_m" in want and aero is not None
-        burns = any(s.engine.isp_s > 0.0 for s in self.scenarios)
-        avail = [None]  # engine_available, kept while nothing it depends on changes
-        self._invalidate_available = lambda: avail.__setitem__(0, None)
+        available = self._engine_available()
         pairs = np.arange(0, 2 * n, 2)
         if n > 1 and np.array_equal(ithr, pairs) and np.array_equal(itvc, pairs + 1):
             thr_v, tvc_v = ctrl[0::2], ctrl[1::2]
@@ -508,9 +522,7 @@ class Engine:
             mass = self._mass
             meas.t_s, meas.theta_rad, meas.q_rad_s, meas.mass_kg, meas.thrust_n = t, th, q, mass, self._thrust
             meas.position_m, meas.velocity_m_s, meas.height_feet_m = (zeros3, zeros3, z), (zeros3, zeros3, vz), z - foot
-            if burns or avail[0] is None:
-                avail[0] = xp.logical_not(self._engine_off | (mass <= propellant_floor + 1e-9)) & active
-            meas.engine_available = avail[0]
+            meas.engine_available = available(active)
             cmd = computer.step(k, meas)
             delta, thrust = cmd.gimbal_pitch_rad, cmd.thrust_n
             if n > 1:  # a stopped vehicle is parked: no command
@@ -824,24 +836,29 @@ class Engine:
         """Vehicle ``i``'s rows ``start:`` recorded so far, for sinks that follow a run as it grows."""
         return self.recorder.trace(self.scenarios[i], i, complete=False, stop_reason="running", start=start)
 
+    #: the air's velocity components the engine holds over a physics step (its attributes)
+    _AIR = ("_air_x", "_air_z")
+
     def _sample_wind(self, t_s: float) -> None:
         """The air velocity over the physics step starting at ``t_s``, each windy vehicle's from
-        its own state at the step's start."""
+        its own state at the step's start (:meth:`_wind_values`), into the lanes of :data:`_AIR`."""
+        values = self._wind_values(t_s)
+        if self._all_windy:
+            for name, value in zip(self._AIR, values):
+                setattr(self, name, value)
+            return
+        for name, value in zip(self._AIR, values):
+            lanes = np.array(getattr(self, name), dtype=float)
+            lanes[self.windy] = value
+            setattr(self, name, lanes)
+
+    def _wind_values(self, t_s: float) -> tuple:
+        """The windy vehicles' air velocity ``(w_x, w_z)`` (floats for one windy vehicle)."""
         d = self.data
         if len(self.windy) == 1:
             r = self.rockets[self.windy[0]]
-            wx, wz = self.wind.sample(t_s, d.qpos.item(r.altitude_qpos), d.qvel.item(r.altitude_dof))
-            if self.n == 1:
-                self._air_x, self._air_z = wx, wz
-                return
-        else:
-            wx, wz = self.wind.sample(t_s, d.qpos[self._windy_z], d.qvel[self._windy_vz])
-        if self._all_windy:
-            self._air_x, self._air_z = wx, wz
-            return
-        ax, az = np.array(self._air_x, dtype=float), np.array(self._air_z, dtype=float)
-        ax[self.windy], az[self.windy] = wx, wz
-        self._air_x, self._air_z = ax, az
+            return self.wind.sample(t_s, d.qpos.item(r.altitude_qpos), d.qvel.item(r.altitude_dof))
+        return self.wind.sample(t_s, d.qpos[self._windy_z], d.qvel[self._windy_vz])
 
     # -- touchdown ---------------------------------------------------------------------------
 

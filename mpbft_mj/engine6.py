@@ -41,6 +41,7 @@ offset is added), the part of the normal force the wind changes at the centre of
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Callable, Sequence
 
@@ -95,10 +96,10 @@ class _Handle:
         self.pitch_dof = r.dof_adr + 4  # the body-y rate (pitch is about -y)
         g = scenario.geometry
         z_gimbal = r.gimbal_pos_m[2]
-        # the feet's centre on the axis, in the body's frame, and the depth of their lowest point
         #: the vehicle's centre of mass below the body's frame origin (0 with the ideal torque; the
         #: physical gimbal's body is the vehicle less its nozzle, its origin the body's own CoM), m
         self.com_below_origin_m = -z_gimbal - scenario.vehicle.moment_arm_m
+        # the feet's centre on the axis, in the body's frame, and the depth of their lowest point
         legs = g.leg_count > 0
         self.feet_z_m = z_gimbal - g.nozzle_length_m - (g.foot_clearance_m if legs else 0.0)
         self.foot_depth_m = -self.feet_z_m + (Legs6.foot_radius_m if legs else 0.0)
@@ -138,17 +139,19 @@ class Engine6(Engine):
     def _mass_dofs(self, r: Any) -> tuple[int, ...]:
         return tuple(range(r.six.dof_adr, r.six.dof_adr + 6))  # the free joint's
 
+    @functools.cached_property
+    def _nozzle_mass(self) -> Any:
+        """The physical gimbal's nozzle mass over lanes (0 with the ideal torque), kg."""
+        return self._vehicle_lane(lambda s: s.vehicle.nozzle_mass_kg if s.sim.gimbal == "thrust-force" else 0.0)
+
     def _body_mass_kg(self, vehicle_mass_kg: Any) -> Any:
         # with the physical gimbal the nozzle is a body of its own, its mass fixed
-        if not hasattr(self, "_nozzle_mass"):
-            self._nozzle_mass = self._vehicle_lane(
-                lambda s: s.vehicle.nozzle_mass_kg if s.sim.gimbal == "thrust-force" else 0.0)
         return vehicle_mass_kg - self._nozzle_mass
 
     def _tilt_deg(self, i: int) -> float:
         a = self.rockets[i].six.qpos_adr
         _, x, y, _ = self.data.qpos[a + 3:a + 7].tolist()
-        return math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y)))))
+        return _tilt_deg(x, y)
 
     def _hermite(self, q0: np.ndarray, v0: np.ndarray, q1: np.ndarray, v1: np.ndarray,
                  h: float) -> tuple[Callable[[float], np.ndarray], Callable[[float], np.ndarray]]:
@@ -189,7 +192,7 @@ class Engine6(Engine):
         return {
             "vertical_speed_m_s": float(vc[b + 2]),
             "lateral_speed_m_s": float(math.hypot(v_feet[0], v_feet[1])),
-            "tilt_deg": math.degrees(math.acos(max(-1.0, min(1.0, float(rot[2, 2]))))),
+            "tilt_deg": _tilt_deg(x, y),
             "tilt_rate_deg_s": math.degrees(math.hypot(omega[0], omega[1])),
             "position_error_m": float(math.hypot(p_feet[0] - td.pad_x_m, p_feet[1] - td.pad_y_m)),
             "x_m": float(p_feet[0]),
@@ -390,27 +393,19 @@ class Engine6(Engine):
 
         return aero
 
-    def _sample_wind(self, t_s: float) -> None:
-        """The air velocity in three dimensions over the physics step starting at ``t_s``, each
-        windy vehicle's from its own state (height and velocity) at the step's start."""
+    _AIR = ("_air_x", "_air_y", "_air_z")
+
+    def _wind_values(self, t_s: float) -> tuple:
+        """The windy vehicles' air velocity in three dimensions, each from its own height and
+        velocity at the step's start."""
         d = self.data
         if len(self.windy) == 1:
             r = self.rockets[self.windy[0]].six
             u = d.qvel[r.dof_adr:r.dof_adr + 3].tolist()
-            wx, wy, wz = self.wind.sample3(t_s, d.qpos.item(r.qpos_adr + 2), (u[0], u[1], u[2]))
-            if self.n == 1:
-                self._air_x, self._air_y, self._air_z = wx, wy, wz
-                return
-        else:
-            vx = [self.rockets[i].six.dof_adr for i in self.windy]
-            wx, wy, wz = self.wind.sample3(t_s, d.qpos[self._windy_z], (d.qvel[vx], d.qvel[[j + 1 for j in vx]],
-                                                                        d.qvel[self._windy_vz]))
-        if self._all_windy:
-            self._air_x, self._air_y, self._air_z = wx, wy, wz
-            return
-        ax, ay, az = (np.array(a, dtype=float) for a in (self._air_x, self._air_y, self._air_z))
-        ax[self.windy], ay[self.windy], az[self.windy] = wx, wy, wz
-        self._air_x, self._air_y, self._air_z = ax, ay, az
+            return self.wind.sample3(t_s, d.qpos.item(r.qpos_adr + 2), (u[0], u[1], u[2]))
+        vx = [self.rockets[i].six.dof_adr for i in self.windy]
+        return self.wind.sample3(t_s, d.qpos[self._windy_z], (d.qvel[vx], d.qvel[[j + 1 for j in vx]],
+                                                              d.qvel[self._windy_vz]))
 
     def _make_control(self) -> Callable[[], None]:
         xp, n, v = self.xp, self.n, self._vehicle_lane
@@ -427,8 +422,6 @@ class Engine6(Engine):
         # the vehicle's centre of mass below the body's frame origin (the physical gimbal's), m
         c0 = lane([h.com_below_origin_m for h in self.rockets])
         offset = sim.gimbal == "thrust-force"
-        propellant_floor = v(lambda s: s.vehicle.mass_kg - s.engine.propellant_kg)
-        burns = any(s.engine.isp_s > 0.0 for s in self.scenarios)
         q_max = v(lambda s: math.radians(s.sim.max_pitch_rate_deg_s))
         limit = v(lambda s: math.radians(s.controller.gimbal_limit_deg))
         roll_limit = v(lambda s: s.vehicle.roll_torque_limit_n_m)
@@ -446,8 +439,7 @@ class Engine6(Engine):
         zero = 0.0 * limit
         aero = self._normal_force()
         rho = self._rho
-        avail = [None]  # engine_available, kept while nothing it depends on changes
-        self._invalidate_available = lambda: avail.__setitem__(0, None)
+        available = self._engine_available()
 
         def control() -> None:
             k = self._k
@@ -465,9 +457,7 @@ class Engine6(Engine):
             else:
                 com = pos
             meas.position_m, meas.velocity_m_s, meas.height_feet_m = com, vel, pos[2] - foot
-            if burns or avail[0] is None:
-                avail[0] = xp.logical_not(self._engine_off | (self._mass <= propellant_floor + 1e-9)) & active
-            meas.engine_available = avail[0]
+            meas.engine_available = available(active)
             cmd = computer.step(k, meas)
             delta, delta_yaw, thrust = cmd.gimbal_pitch_rad, cmd.gimbal_yaw_rad, cmd.thrust_n
             roll = xp.minimum(xp.maximum(cmd.roll_torque_n_m, -roll_limit), roll_limit)
@@ -538,6 +528,12 @@ if ROW6 != NAMES:  # the 6-DOF channels come after every planar one in the table
 
 class Flight6(Flight, Engine6):
     """One 6-DOF flight (:class:`~mpbft_mj.engine.Flight` with the 6-DOF laws)."""
+
+
+def _tilt_deg(x: float, y: float) -> float:
+    """The long axis' tilt from the vertical of a unit quaternion ``(w, x, y, z)``, deg (its
+    vertical component is ``1 - 2 (x^2 + y^2)``)."""
+    return math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (x * x + y * y)))))
 
 
 def _rotation(w: Any, x: Any, y: Any, z: Any) -> tuple:

@@ -59,7 +59,7 @@ import math
 
 import numpy as np
 
-from typing import Sequence
+from typing import Any, Callable, Sequence
 
 from .lanes import Scalar, backend, lane
 
@@ -421,25 +421,10 @@ class Wind:
 
     def sample(self, t_s: float, height_m, vertical_speed_m_s):
         """Air velocity ``(w_x, w_z)`` at the start of the step beginning at ``t_s``, m/s."""
-        air, xp = self._air, self.xp
-        wx = mean = _steady(air, height_m)
-        g = _gust(air, t_s)
-        wx, wz = xp.where(air.horizontal, wx + g, wx), xp.where(air.horizontal, 0.0, 0.0 + g)
-        if self.turbulence is not None:
-            pick = self._pick
-            if self._started:  # the first step starts from the stationary state drawn at t = 0
-                # Taylor's frozen field moves past at the vehicle's speed relative to the mean wind
-                ug, wg = self.turbulence.step(pick(height_m), xp.hypot(pick(mean), pick(vertical_speed_m_s)))
-            else:
-                self._started = True
-                ug, wg = self.turbulence.value(pick(height_m))
-            if self._all_rough:
-                wx, wz = wx + ug, wz + wg
-            else:
-                wx, wz = wx.copy(), wz.copy()
-                wx[self._rough_index] += ug
-                wz[self._rough_index] += wg
-        return wx, wz
+        xp = self.xp
+        # Taylor's frozen field moves past at the vehicle's speed relative to the mean wind
+        along, _, up = self._air_velocity(t_s, height_m, lambda mean: xp.hypot(mean, vertical_speed_m_s))
+        return along, up
 
     def sample3(self, t_s: float, height_m, velocity_m_s: tuple):
         """The 6-DOF vehicle's air velocity ``(w_x, w_y, w_z)`` (world frame) at the start of the
@@ -447,29 +432,45 @@ class Wind:
         (world x, y, z): the steady wind and the horizontal gust towards ``direction_deg``, the
         turbulence's ``u`` along it and ``v`` across it (to its left), ``w`` and a vertical gust up.
         Needs ``lateral=True``."""
+        xp = self.xp
+        c, s = self._air.cos_dir, self._air.sin_dir
+        vx, vy, vz = velocity_m_s
+
+        def airspeed(mean):  # the frozen field moves past at the speed relative to the mean wind
+            return xp.sqrt((vx - mean * c) ** 2 + (vy - mean * s) ** 2 + vz * vz)
+
+        along, across, up = self._air_velocity(t_s, height_m, airspeed)
+        return along * c - across * s, along * s + across * c, up
+
+    def _air_velocity(self, t_s: float, height_m, airspeed: Callable[[Any], Any]) -> tuple:
+        """``(along, across, up)``: the air's velocity along the mean wind's direction, across it
+        (None without ``lateral``) and up, m/s; ``airspeed(mean wind)`` is the vehicle's speed
+        through the frozen turbulence field."""
         air, xp = self._air, self.xp
-        c, s = air.cos_dir, air.sin_dir
         mean = _steady(air, height_m)
         g = _gust(air, t_s)
-        along, wz = xp.where(air.horizontal, mean + g, mean), xp.where(air.horizontal, 0.0, 0.0 + g)
-        across = 0.0 * along
+        along, up = xp.where(air.horizontal, mean + g, mean), xp.where(air.horizontal, 0.0, 0.0 + g)
+        across = 0.0 * along if self.lateral else None
         if self.turbulence is not None:
             pick = self._pick
-            if self._started:
-                vx, vy, vz = velocity_m_s  # the frozen field moves past at the speed relative to the mean wind
-                rel = xp.sqrt((vx - mean * c) ** 2 + (vy - mean * s) ** 2 + vz * vz)
-                ug, vg, wg = self.turbulence.step(pick(height_m), pick(rel))
+            if self._started:  # the first step starts from the stationary state drawn at t = 0
+                gusts = self.turbulence.step(pick(height_m), pick(airspeed(mean)))
             else:
                 self._started = True
-                ug, vg, wg = self.turbulence.value(pick(height_m))
+                gusts = self.turbulence.value(pick(height_m))
+            ug, wg = gusts[0], gusts[-1]  # (u, w) or (u, v, w)
             if self._all_rough:
-                along, across, wz = along + ug, across + vg, wz + wg
+                along, up = along + ug, up + wg
+                if self.lateral:
+                    across = across + gusts[1]
             else:
-                along, across, wz = along.copy(), across.copy(), wz.copy()
+                along, up = along.copy(), up.copy()
                 along[self._rough_index] += ug
-                across[self._rough_index] += vg
-                wz[self._rough_index] += wg
-        return along * c - across * s, along * s + across * c, wz
+                up[self._rough_index] += wg
+                if self.lateral:
+                    across = across.copy()
+                    across[self._rough_index] += gusts[1]
+        return along, across, up
 
     def pitch_moment_n_m(self, theta_rad: float, vz_m_s: float, wx_m_s: float, wz_m_s: float,
                          rho_kg_m3: float) -> float:

@@ -137,42 +137,33 @@ def model_xml(scenario: Scenario, rocket: RocketModel) -> str:
   <!-- The nozzle turns about the gimbal point ({gimbal_z:.3f} m below the CoM) by the gimbal command,
        sent normalised to the {limit:g} deg gimbal limit. A positive command (nose-up moment) swings
        the exhaust aft (+x in FlightGear's model frame). -->
-  <animation>
-    <type>rotate</type>
-    <object-name>nozzle</object-name>
-    <property>surface-positions/elevator-pos-norm</property>
-    <factor>{limit:g}</factor>
-    <center>
-      <x-m>0</x-m>
-      <y-m>0</y-m>
-      <z-m>{gimbal_z:.4f}</z-m>
-    </center>
-    <axis>
-      <x>0</x>
-      <y>-1</y>
-      <z>0</z>
-    </axis>
-  </animation>
+{_nozzle_rotation("elevator-pos-norm", (0, -1, 0), limit, gimbal_z)}
   <!-- A 6-DOF flight's yaw gimbal, sent as the rudder: a positive command (a moment about the body's
        +x) swings the exhaust to the vehicle's right (-y in the body, +y in FlightGear's model frame). -->
-  <animation>
+{_nozzle_rotation("rudder-pos-norm", (1, 0, 0), limit, gimbal_z)}
+</PropertyList>
+"""
+
+
+def _nozzle_rotation(prop: str, axis: tuple[int, int, int], limit_deg: float, gimbal_z: float) -> str:
+    """A ``rotate`` animation of the nozzle about the gimbal point by ``/surface-positions/<prop>``
+    (the normalised command, times the gimbal limit)."""
+    return f"""  <animation>
     <type>rotate</type>
     <object-name>nozzle</object-name>
-    <property>surface-positions/rudder-pos-norm</property>
-    <factor>{limit:g}</factor>
+    <property>surface-positions/{prop}</property>
+    <factor>{limit_deg:g}</factor>
     <center>
       <x-m>0</x-m>
       <y-m>0</y-m>
       <z-m>{gimbal_z:.4f}</z-m>
     </center>
     <axis>
-      <x>1</x>
-      <y>0</y>
-      <z>0</z>
+      <x>{axis[0]}</x>
+      <y>{axis[1]}</y>
+      <z>{axis[2]}</z>
     </axis>
-  </animation>
-</PropertyList>
-"""
+  </animation>"""
 
 
 def set_xml(scenario: Scenario, rocket: RocketModel) -> str:
