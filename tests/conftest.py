@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import dataclasses
+import socket
 
 import mujoco
 import pytest
@@ -20,6 +21,28 @@ def scenario_with(base: Scenario | None = None, **sections) -> Scenario:
         name = attr.get(name, name)
         changes[name] = dataclasses.replace(getattr(s, name), **fields)
     return s.replace(**changes)
+
+
+def udp_receiver(timeout_s: float = 0.3):
+    """A UDP socket on a free loopback port, and the port (a stand-in FlightGear)."""
+    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    rx.bind(("127.0.0.1", 0))
+    rx.settimeout(timeout_s)
+    return rx, rx.getsockname()[1]
+
+
+def drain_packets(rx) -> list[dict]:
+    """Every FlightGear packet queued on ``rx``, decoded; closes it."""
+    from mpbft_mj.telemetry.flightgear import decode
+
+    got = []
+    while True:
+        try:
+            got.append(decode(rx.recv(1024)))
+        except socket.timeout:
+            break
+    rx.close()
+    return got
 
 
 @pytest.fixture(autouse=True)

@@ -15,7 +15,7 @@ from mpbft_mj.errors import ConfigError
 from mpbft_mj.params import Scenario
 from mpbft_mj.telemetry import flightgear as fg
 
-from conftest import scenario_with
+from conftest import drain_packets, scenario_with, udp_receiver
 
 fdm_v24 = pytest.importorskip("flightgear_python.fdm_v24", reason="flightgear-python (test extra) not installed")
 
@@ -89,37 +89,17 @@ def test_own_decoder_round_trips_and_rejects_other_sizes():
         fg.encode({"theta": 1.0})
 
 
-def _receiver(timeout_s: float = 0.3):
-    """A UDP socket on a free loopback port."""
-    rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-    rx.bind(("127.0.0.1", 0))
-    rx.settimeout(timeout_s)
-    return rx, rx.getsockname()[1]
-
-
-def _drain(rx) -> list[dict]:
-    """Every packet queued on ``rx``, decoded; closes it."""
-    got = []
-    while True:
-        try:
-            got.append(fg.decode(rx.recv(1024)))
-        except socket.timeout:
-            break
-    rx.close()
-    return got
-
-
 def test_packet_fields_follow_the_flight(tmp_path):
     # A 2 s flight streamed unpaced to a loopback receiver: one packet per 20 ms of simulated time,
     # each saying what the trace says at that sample.
     from mpbft_mj.runner import run_flight_test
 
-    rx, port = _receiver()
+    rx, port = udp_receiver()
     s = scenario_with(simulation={"duration_s": 2.0})
     stream = fg.FlightGearStream(f"127.0.0.1:{port}", s, realtime_factor=None)
     outcome = run_flight_test(s, tmp_path, plots=False, flightgear=stream)
     stream.close()
-    packets = _drain(rx)
+    packets = drain_packets(rx)
     assert len(packets) == stream.stats.packets_sent == 100
     tr = outcome.trace
     for j, p in enumerate(packets):
@@ -293,9 +273,9 @@ def test_replay_restreams_a_recording(tmp_path, capsys):
 
     s = scenario_with(simulation={"duration_s": 1.0}, command={"step_time_s": 0.5})
     run_flight_test(s, tmp_path, plots=False)
-    rx, port = _receiver()
+    rx, port = udp_receiver()
     assert main(["replay", str(tmp_path / "run.rrd"), "--flightgear", f"127.0.0.1:{port}", "--realtime-factor", "20"]) == 0
-    got = _drain(rx)
+    got = drain_packets(rx)
     assert len(got) == 51  # t = 0, 0.02, ..., 1.0 s
     assert "51 packets" in capsys.readouterr().out
     assert got[-1]["theta_rad"] == pytest.approx(np.float32(np.radians(np.loadtxt(tmp_path / "trace.csv", delimiter=",", skiprows=1)[-1, 1])))

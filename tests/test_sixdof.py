@@ -536,7 +536,7 @@ def test_flightgear_sees_a_6dof_flights_heading_and_roll_live_and_in_replay(tmp_
     # the package's yaw (a turn about that x: a sideways lean) is FlightGear's roll, phi = +psi, and the
     # package's roll (about the long axis, z up) turns FlightGear's heading the other way, psi = heading
     # - phi (C turns z up into z down); to second order in the angles, which are small here.
-    import socket
+    from conftest import drain_packets, udp_receiver
 
     from mpbft_mj.cli import main
     from mpbft_mj.runner import run_flight_test
@@ -545,28 +545,12 @@ def test_flightgear_sees_a_6dof_flights_heading_and_roll_live_and_in_replay(tmp_
     s = _six(**{"command.axis": "yaw", "command.step_deg": 2.0, "simulation.duration_s": 3.0,
                 "command.step_time_s": 0.5, "initial.pitch_deg": 1.0, "site.heading_deg": 90.0})
 
-    def receiver():
-        rx = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
-        rx.bind(("127.0.0.1", 0))
-        rx.settimeout(0.3)
-        return rx, rx.getsockname()[1]
-
-    def drain(rx):
-        got = []
-        while True:
-            try:
-                got.append(fg.decode(rx.recv(1024)))
-            except socket.timeout:
-                break
-        rx.close()
-        return got
-
-    rx, port = receiver()
+    rx, port = udp_receiver()
     stream = fg.FlightGearStream(f"127.0.0.1:{port}", s, realtime_factor=None)
     (tmp_path / "live").mkdir()
     outcome = run_flight_test(s, tmp_path / "live", plots=False, flightgear=stream)
     stream.close()
-    live = drain(rx)
+    live = drain_packets(rx)
     tr = outcome.trace
     assert len(live) == 150
     psi_end, phi_end = tr.psi_rad[-1], tr.phi_rad[-1]
@@ -575,10 +559,10 @@ def test_flightgear_sees_a_6dof_flights_heading_and_roll_live_and_in_replay(tmp_
     assert last["phi_rad"] == pytest.approx(psi_end, abs=1e-3)
     assert last["psi_rad"] == pytest.approx(math.radians(90.0) - phi_end, abs=1e-3)
     assert last["theta_rad"] == pytest.approx(tr.theta_rad[-1], abs=2e-3)
-    rx, port = receiver()
+    rx, port = udp_receiver()
     assert main(["replay", str(tmp_path / "live" / "run.rrd"), "--flightgear", f"127.0.0.1:{port}",
                  "--realtime-factor", "50"]) == 0
-    replayed = drain(rx)
+    replayed = drain_packets(rx)
     # Both against the packets of the trace's own rows: live sends the newest row after every 20 ms
     # (rows 19, 39, ...), the replay one row per 20 ms from t = 0 (rows 0, 20, ...).
     ch = {c: getattr(tr, c) for c in fg.SIX_DOF_CHANNELS.values()}
@@ -797,11 +781,7 @@ def test_a_command_profile_flies_the_stepped_axis_as_the_planar_model_flies_pitc
     # is the same flight about the yaw axis (the pitch loop's plant and gains). Bound 1e-9 deg.
     base = mp.load_scenario("pitch-step").with_values({
         "simulation.duration_s": 8.0, "command.profile": [[0.0, 0.0], [1.0, 0.0], [3.0, 2.0], [6.0, 1.0]]})
-    planar = mp.fly(base)
-    pitch = mp.fly(base.with_values({"simulation.dof": 6}))
-    yaw = mp.fly(base.with_values({"simulation.dof": 6, "command.axis": "yaw"}))
-    assert np.degrees(np.max(np.abs(pitch.theta_rad - planar.theta_rad))) < 1e-9
-    assert np.degrees(np.max(np.abs(yaw.psi_rad - planar.theta_rad))) < 1e-9
+    planar, pitch, yaw = _pitch_and_yaw_fly_the_planar_flight(base)
     assert np.array_equal(yaw.psi_ref_rad, planar.theta_ref_rad) and np.all(yaw.theta_ref_rad == 0.0)
 
 
@@ -836,11 +816,7 @@ def test_both_gimbal_axes_fly_through_the_actuator_model():
     base = mp.load_scenario("pitch-step").with_values({
         "simulation.duration_s": 6.0, "actuator.enabled": True, "actuator.lag_time_constant_s": 0.05,
         "actuator.rate_limit_deg_s": 20.0, "actuator.delay_s": 0.01})
-    planar = mp.fly(base)
-    pitch = mp.fly(base.with_values({"simulation.dof": 6}))
-    yaw = mp.fly(base.with_values({"simulation.dof": 6, "command.axis": "yaw"}))
-    assert np.degrees(np.max(np.abs(pitch.theta_rad - planar.theta_rad))) < 1e-9
-    assert np.degrees(np.max(np.abs(yaw.psi_rad - planar.theta_rad))) < 1e-9
+    planar, pitch, yaw = _pitch_and_yaw_fly_the_planar_flight(base)
     assert np.max(np.abs(yaw.delta_yaw_rad - planar.delta_rad)) < 1e-9
     assert np.max(np.abs(yaw.u_yaw_rad - planar.u_rad)) < 1e-9
     assert np.max(np.abs(yaw.u_yaw_rad - yaw.delta_yaw_rad)) > 1e-3  # the actuator is in the loop
@@ -881,11 +857,7 @@ def test_all_three_axes_are_measured_through_the_sensor_model():
     base = mp.load_scenario("pitch-step").with_values({
         "simulation.duration_s": 6.0, "sensor.enabled": True, "sensor.delay_s": 0.005,
         "sensor.sample_period_s": 0.002, "sensor.lag_s": 0.01})
-    planar = mp.fly(base)
-    pitch = mp.fly(base.with_values({"simulation.dof": 6}))
-    yaw = mp.fly(base.with_values({"simulation.dof": 6, "command.axis": "yaw"}))
-    assert np.degrees(np.max(np.abs(pitch.theta_rad - planar.theta_rad))) < 1e-9
-    assert np.degrees(np.max(np.abs(yaw.psi_rad - planar.theta_rad))) < 1e-9
+    planar, pitch, yaw = _pitch_and_yaw_fly_the_planar_flight(base)
     assert np.all(pitch.phi_rad == 0.0) and np.all(pitch.psi_rad == 0.0)
     from mpbft_mj.devices import Sensor
     from mpbft_mj.params import SensorConfig
@@ -898,3 +870,14 @@ def test_all_three_axes_are_measured_through_the_sensor_model():
     assert [plain.measure(0.0, 0.0)[0] for _ in range(5)] == list(errors[:5, 0])
     noisy = mp.fly(base.with_values({"simulation.dof": 6, "sensor.noise_deg": 0.05, "sensor.seed": 3}))
     assert np.max(np.abs(np.degrees(noisy.psi_rad))) > 1e-3 and np.max(np.abs(np.degrees(noisy.phi_rad))) > 1e-3
+
+
+def _pitch_and_yaw_fly_the_planar_flight(base):
+    """``base`` flown by the planar model, and by the 6-DOF vehicle (ideal torque) stepped in pitch
+    and in yaw; both of the latter are the planar flight on their axis to 1e-9 deg."""
+    planar = mp.fly(base)
+    pitch = mp.fly(base.with_values({"simulation.dof": 6}))
+    yaw = mp.fly(base.with_values({"simulation.dof": 6, "command.axis": "yaw"}))
+    assert np.degrees(np.max(np.abs(pitch.theta_rad - planar.theta_rad))) < 1e-9
+    assert np.degrees(np.max(np.abs(yaw.psi_rad - planar.theta_rad))) < 1e-9
+    return planar, pitch, yaw
