@@ -129,3 +129,13 @@ class PID:
             self.saturated = sat != 0.0
         self.p_term, self.i_term, self.d_term, self.output = p, i, d, u
         return u
+
+
+def roll_config(ctrl: ControllerConfig, torque_limit_n_m: float | None = None) -> ControllerConfig:
+    """The 6-DOF roll loop's PID as a configuration of its own: ``roll_kp``, ``roll_ki``,
+    ``roll_kd`` (N m per rad) with the pitch loop's derivative filter and mode, its output clamped at
+    ``torque_limit_n_m`` (the roll actuator's limit; None: unclamped, as the linear model has it).
+    Whatever law flies pitch and yaw (the roll PID holds roll under a state-space law too)."""
+    return ControllerConfig(kp=ctrl.roll_kp, ki=ctrl.roll_ki, kd=ctrl.roll_kd,
+                            derivative_filter_s=ctrl.derivative_filter_s, derivative_on=ctrl.derivative_on,
+                            output_limit_rad=torque_limit_n_m)

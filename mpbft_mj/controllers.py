@@ -13,6 +13,18 @@ side of the seam, :mod:`mpbft_mj.gnc`).
   which the actuator model then delivers;
 * optionally ``describe(self) -> str``: one line for reports (what law, which gains).
 
+**For the 6-DOF vehicle** (``[simulation] dof = 6``) the same class flies all three axes: ``step``
+is given an :class:`AttitudeReference` (``theta_rad``, ``psi_rad``, ``phi_rad``: the commanded
+pitch, yaw and roll) instead of the pitch alone, and returns the three commands, an
+:class:`AttitudeCommand` or any sequence ``(u_pitch_rad, u_yaw_rad, roll_torque_n_m)`` (or a
+mapping with those keys): the pitch and yaw gimbal commands (rad; each through its servo when the
+actuator model is on) and the roll torque (N m, clamped at ``vehicle.roll_torque_limit_n_m``). Its
+measurement's ``theta_rad``, ``psi_rad`` and ``phi_rad`` are the angles the built-in PID sees (each
+axis' reference plus that axis' part of the attitude's deviation from the reference attitude,
+sensor model applied; at small angles the package's Euler angles) and ``omega_body_rad_s`` the body
+rates (``-omega_y`` is the pitch rate ``q_rad_s``); ``quat_wxyz``, position and velocity are the
+plant's.
+
 Simulation time is the only clock the class should use. ``[controller] python_class`` names it as
 ``"package.module:Class"`` (importable) or ``"path/to/file.py:Class"`` (relative: to the scenario
 file's folder, else the current one); ``scripts/controllers/``
@@ -23,7 +35,10 @@ gain-scheduled on thrust).
 to ``u`` (rad): ``x' = A x + B e``, ``u = C x + D e``, or its transfer function ``num/den``. It is
 flown as its exact discrete form at the control period (zero-order hold of its input, as the PID),
 ``x[k+1] = Ad x[k] + Bd e[k]``, ``u[k] = C x[k] + D e[k]``, from ``x = 0``; the same matrices give
-the exact sampled-data linear model of the loop (:func:`mpbft_mj.linear.closed_loop`).
+the exact sampled-data linear model of the loop (:func:`mpbft_mj.linear.closed_loop`). On the
+6-DOF vehicle the same law flies pitch and yaw (each its own state, on its own error: an
+axisymmetric vehicle, as the built-in PID's yaw loop has the pitch gains), and the roll PID
+(``roll_kp``, ``roll_ki``, ``roll_kd``) holds roll.
 """
 
 from __future__ import annotations
@@ -35,13 +50,31 @@ import sys
 import time
 from collections import deque
 from pathlib import Path
-from typing import Any
+from typing import Any, NamedTuple
 
 import numpy as np
 from scipy.linalg import expm
 
 from .errors import ConfigError, SimulationDiverged
 from .params import ControllerConfig
+
+
+class AttitudeReference(NamedTuple):
+    """The 6-DOF vehicle's commanded attitude at a sample (what a Python controller's ``step`` is
+    given as its reference): pitch (about -y), yaw (about x) and roll (about the long axis), rad."""
+
+    theta_rad: float
+    psi_rad: float
+    phi_rad: float
+
+
+class AttitudeCommand(NamedTuple):
+    """A 6-DOF law's command at a sample: the pitch and yaw gimbal commands (rad, before the
+    actuator model) and the roll torque (N m)."""
+
+    u_pitch_rad: float
+    u_yaw_rad: float
+    roll_torque_n_m: float
 
 
 def continuous_matrices(cfg: ControllerConfig) -> tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
@@ -90,37 +123,56 @@ def describe(cfg: ControllerConfig) -> str:
 
 class ExternalLaw:
     """The flight computer in another process (:mod:`mpbft_mj.sil`): each step sends the
-    measurement and waits for the command, so simulated time waits for it (lockstep)."""
+    measurement and waits for the command, so simulated time waits for it (lockstep). For the
+    6-DOF vehicle (``six_dof``) it sends the 6-DOF state layout and flies the reply's three axes."""
 
-    def __init__(self, cfg: ControllerConfig, period_s: float) -> None:
+    def __init__(self, cfg: ControllerConfig, period_s: float, six_dof: bool = False) -> None:
         from .sil import LockstepLink
 
         self.cfg = cfg
         self.period_s = period_s
-        self.link = LockstepLink(cfg.sil_address or "", timeout_s=cfg.sil_timeout_s)
+        self.six_dof = six_dof
+        self.link = LockstepLink(cfg.sil_address or "", timeout_s=cfg.sil_timeout_s, six_dof=six_dof)
         self.frame = 0
         self.thrust_n = math.nan
         self.last_round_trip_s = self.last_status = math.nan
         self.realtime = cfg.sil_mode == "realtime"
         self.reset()
 
+    #: the command before any reply: no gimbal, no roll torque, the bench's thrust
+    _NONE = (0.0, 0.0, 0.0, math.nan)
+
     def reset(self) -> None:
         self.frame = 0
-        self._u_held, self._thrust_held = 0.0, math.nan
+        self._held = self._NONE
         self._t0_wall: float | None = None
         # the injected delay: the replies of the last d frames, oldest first (zeros before)
-        self._late = deque([(0.0, math.nan)] * self.cfg.sil_delay_frames)
+        self._late = deque([self._NONE] * self.cfg.sil_delay_frames)
         c = self.cfg
         self.injects_faults = bool(c.sil_loss or c.sil_duplicate or c.sil_jitter_frames)
         self._rng = np.random.default_rng(np.random.SeedSequence(c.sil_seed))
-        self._pending: list[tuple[int, int, float, float]] = []  # (arrival frame, frame, u, thrust)
-        self._applied = (-1, 0.0, math.nan)  # (frame, u, thrust) of the command in force
+        self._pending: list[tuple] = []  # (arrival frame, frame, reply)
+        self._applied: tuple = (-1, self._NONE)  # (frame, reply) of the command in force
         self.faults = {"lost": 0, "duplicated": 0, "reordered_dropped": 0}
 
-    def step(self, t_s: float, m: Any, reference_rad: float) -> float:
-        values = {"t_s": t_s, "theta_rad": m.theta_rad, "q_rad_s": m.q_rad_s, "reference_rad": reference_rad,
-                  "altitude_m": m.position_m[2], "vz_m_s": m.velocity_m_s[2], "height_feet_m": m.height_feet_m,
+    def _values(self, t_s: float, m: Any, reference: Any) -> dict[str, float]:
+        pos, vel = m.position_m, m.velocity_m_s
+        values = {"t_s": t_s, "theta_rad": m.theta_rad, "q_rad_s": m.q_rad_s,
+                  "reference_rad": reference[0] if self.six_dof else reference,
+                  "altitude_m": pos[2], "vz_m_s": vel[2], "height_feet_m": m.height_feet_m,
                   "mass_kg": m.mass_kg, "thrust_n": m.thrust_n}
+        if self.six_dof:
+            (qw, qx, qy, qz), (wx, wy, wz) = m.quat_wxyz, m.omega_body_rad_s
+            values.update(psi_rad=m.psi_rad, phi_rad=m.phi_rad, psi_ref_rad=reference[1], phi_ref_rad=reference[2],
+                          quat_w=qw, quat_x=qx, quat_y=qy, quat_z=qz, omega_x_rad_s=wx, omega_y_rad_s=wy,
+                          omega_z_rad_s=wz, x_m=pos[0], y_m=pos[1], vx_m_s=vel[0], vy_m_s=vel[1])
+        return values
+
+    def step(self, t_s: float, m: Any, reference: Any) -> Any:
+        """The command for this sample: the gimbal command ``u`` (rad) for the planar vehicle; an
+        :class:`AttitudeCommand` for the 6-DOF one (``reference`` its :class:`AttitudeReference`).
+        The reply's thrust (NaN: the bench's) is left in :attr:`thrust_n`."""
+        values = self._values(t_s, m, reference)
         if self.realtime:
             if self.link.peer is None:
                 self.link.connect()
@@ -130,26 +182,29 @@ class ExternalLaw:
             got = self.link.exchange_paced(self.frame, values, self._t0_wall + t_s / rtf,
                                            self._t0_wall + (t_s + period) / rtf)
             if got is None:  # no reply in this period: the last command holds
-                u, thrust = self._u_held, self._thrust_held
+                reply = self._held
                 self.last_round_trip_s, self.last_status = math.nan, 2.0
             else:
-                u, thrust, rtt = got
-                self.last_round_trip_s, self.last_status = rtt, 0.0
+                reply = tuple(got[:4])
+                self.last_round_trip_s, self.last_status = got[4], 0.0
         elif self.injects_faults:
-            return self._faulty_step(values)
+            return self._command(self._faulty_step(values))
         else:
             t0 = time.monotonic()
-            u, thrust = self.link.exchange(self.frame, values)
+            reply = tuple(self.link.exchange(self.frame, values))
             self.last_round_trip_s, self.last_status = time.monotonic() - t0, 0.0
-        self._u_held, self._thrust_held = u, thrust
+        self._held = reply
         self.frame += 1
         if self._late:
-            self._late.append((u, thrust))
-            u, thrust = self._late.popleft()
-        self.thrust_n = thrust
-        return u
+            self._late.append(reply)
+            reply = self._late.popleft()
+        return self._command(reply)
 
-    def _faulty_step(self, values: dict[str, float]) -> float:
+    def _command(self, reply: tuple) -> Any:
+        self.thrust_n = reply[3]
+        return AttitudeCommand(*reply[:3]) if self.six_dof else reply[0]
+
+    def _faulty_step(self, values: dict[str, float]) -> tuple:
         """Lockstep with seeded faults: three draws per frame, always in the same order (loss,
         duplicate, jitter), so the same seed gives the same faults whatever happens."""
         c, k = self.cfg, self.frame
@@ -161,25 +216,23 @@ class ExternalLaw:
             self.faults["lost"] += 1
         else:
             t0 = time.monotonic()
-            u, thrust = self.link.exchange(k, values, copies=2 if twice else 1)
+            reply = tuple(self.link.exchange(k, values, copies=2 if twice else 1))
             self.last_round_trip_s = time.monotonic() - t0
             self.faults["duplicated"] += twice
-            self._pending.append((k + c.sil_delay_frames + jitter, k, u, thrust))
+            self._pending.append((k + c.sil_delay_frames + jitter, k, reply))
         # deliver what has arrived by now, in arrival order; a reply older than the command in
         # force came out of order and is dropped
-        arrived = sorted(p for p in self._pending if p[0] <= k)
+        arrived = sorted((p for p in self._pending if p[0] <= k), key=lambda p: p[:2])
         self._pending = [p for p in self._pending if p[0] > k]
         fresh = False
-        for _, frame, u, thrust in arrived:
+        for _, frame, reply in arrived:
             if frame > self._applied[0]:
-                self._applied, fresh = (frame, u, thrust), True
+                self._applied, fresh = (frame, reply), True
             else:
                 self.faults["reordered_dropped"] += 1
         self.last_status = 0.0 if fresh else 2.0
         self.frame += 1
-        _, u, thrust = self._applied
-        self.thrust_n = thrust
-        return u
+        return self._applied[1]
 
     def close(self) -> None:
         self.link.close(self.frame)
@@ -270,3 +323,34 @@ def python_command(law: Any, t_s: float, measurement: Any, reference_rad: float)
     if not math.isfinite(value):
         raise SimulationDiverged(f"the Python controller returned {value!r} at t={t_s:.4f} s: not a finite number")
     return value
+
+
+_COMMAND_KEYS = AttitudeCommand._fields
+
+
+def python_command3(law: Any, t_s: float, measurement: Any, reference: AttitudeReference) -> AttitudeCommand:
+    """The 6-DOF user's three commands, checked: ``(u_pitch_rad, u_yaw_rad, roll_torque_n_m)`` as
+    a sequence or a mapping of finite numbers (anything else stops the flight with a reason)."""
+    out = law.step(t_s, measurement, reference)
+    expected = ("expected (u_pitch_rad, u_yaw_rad, roll_torque_n_m) for the 6-DOF vehicle: a sequence of three "
+                "numbers, a mapping with those keys, or mpbft_mj.controllers.AttitudeCommand")
+    try:
+        if isinstance(out, dict):
+            missing = [k for k in _COMMAND_KEYS if k not in out]
+            if missing:
+                raise SimulationDiverged(f"the Python controller returned a mapping without {', '.join(missing)} at "
+                                         f"t={t_s:.4f} s: {expected}")
+            values = tuple(float(out[k]) for k in _COMMAND_KEYS)
+        elif isinstance(out, (str, bytes)):
+            raise TypeError(out)
+        else:
+            values = tuple(float(v) for v in out)
+    except (TypeError, ValueError):
+        raise SimulationDiverged(f"the Python controller returned {out!r} at t={t_s:.4f} s: {expected}") from None
+    if len(values) != 3:
+        raise SimulationDiverged(f"the Python controller returned {len(values)} values at t={t_s:.4f} s: {expected}")
+    bad = [k for k, v in zip(_COMMAND_KEYS, values, strict=True) if not math.isfinite(v)]
+    if bad:
+        raise SimulationDiverged(f"the Python controller returned {bad[0]} = {values[_COMMAND_KEYS.index(bad[0])]!r} at "
+                                 f"t={t_s:.4f} s: not a finite number")
+    return AttitudeCommand(*values)

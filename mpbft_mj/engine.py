@@ -255,6 +255,9 @@ class Engine:
         for i, kind, _ in self.computer.laws:
             if kind == "python":  # the user's class names itself (describe()) in reports
                 self.events[i]["controller"] = self.computer.describe(i)
+        if self.computer.six:  # the 6-DOF vehicle's loops: each law and the axes it flies
+            for i in range(self.n):
+                self.events[i]["controller"] = self.computer.describe(i)
         self.stop_reason = [None] * self.n
         v = self._vehicle_lane
         zero = v(lambda s: 0.0)

@@ -66,8 +66,6 @@ def unsupported(scenario: Scenario) -> list[str]:
     out = []
     if s.mode not in ("pitch-step", "landing", "launch"):
         out.append(f"mode = {s.mode!r}")
-    if s.controller.type != "pid":
-        out.append(f"controller.type = {s.controller.type!r} (the built-in three-axis PID only)")
     if s.sim.linearized:
         out.append("simulation.linearized = true")
     if s.sim.integrator not in _INTEGRATOR_NAMES:

@@ -22,8 +22,9 @@ from typing import Any, Sequence
 import numpy as np
 
 from .command import reference_samples_rad
-from .controller import PID
-from .controllers import ExternalLaw, StateSpaceLaw, describe as describe_law, python_command, python_law
+from .controller import PID, roll_config
+from .controllers import (AttitudeReference, ExternalLaw, StateSpaceLaw, describe as describe_law, python_command,
+                          python_command3, python_law)
 from .errors import ConfigError
 from .devices import Actuator, Sensor
 from .lanes import backend, clip, lane
@@ -37,8 +38,13 @@ class Measurement:
     Attributes:
         t_s: sample time, s.
         theta_rad, q_rad_s: pitch (nose-up +, about body y) and pitch rate.
+        psi_rad, phi_rad: 6-DOF: yaw (about body x) and roll (about the long axis), rad (0 for
+            the planar vehicle). As a user's law is given them (with ``theta_rad``): the angles the
+            built-in PID sees, each axis' reference plus that axis' part of the attitude's
+            deviation from the reference attitude, sensor model applied.
         quat_wxyz: body orientation, w first (the planar vehicle: a rotation about y).
-        omega_body_rad_s: body angular rates (p, q, r), rad/s.
+        omega_body_rad_s: body angular rates about x, y, z, rad/s (a user's 6-DOF law: as the
+            sensor model delivers them; ``-omega_y`` is the pitch rate).
         position_m: CoM position (x downrange, y left, z up above the ground), m.
         velocity_m_s: CoM velocity, m/s.
         height_feet_m: height of the vehicle's lowest contact point above the pad, m.
@@ -59,6 +65,8 @@ class Measurement:
     mass_kg: float = 0.0
     engine_available: bool = True
     thrust_n: float = 0.0
+    psi_rad: float = 0.0
+    phi_rad: float = 0.0
 
 
 @dataclass(slots=True)
@@ -124,8 +132,7 @@ class FlightComputer:
         self.six = scenarios[0].sim.dof == 6
         if self.six:
             configs = [s.controller for s in scenarios]
-            rolls = [replace(c, kp=c.roll_kp, ki=c.roll_ki, kd=c.roll_kd, output_limit_rad=s.vehicle.roll_torque_limit_n_m)
-                     for c, s in zip(configs, scenarios)]
+            rolls = [roll_config(c, s.vehicle.roll_torque_limit_n_m) for c, s in zip(configs, scenarios)]
             self.yaw_pid = PID(configs if n > 1 else configs[0])
             self.roll_pid = PID(rolls if n > 1 else rolls[0])
             #: which axis each vehicle's command steps (the others are held at 0)
@@ -134,15 +141,16 @@ class FlightComputer:
         self._pid_lanes = np.array([s.controller.type == "pid" for s in scenarios])
         self.laws: list[tuple[int, str, object]] = []
         for i, s in enumerate(scenarios):
-            if s.controller.type == "statespace":
-                self.laws.append((i, "statespace", StateSpaceLaw(s.controller, period)))
+            if s.controller.type == "statespace":  # (6-DOF: the law on pitch and on yaw, each its own state)
+                law = StateSpaceLaw(s.controller, period)
+                self.laws.append((i, "statespace", (law, StateSpaceLaw(s.controller, period)) if self.six else law))
             elif s.controller.type == "python":
                 self.laws.append((i, "python", python_law(s.controller)))
             elif s.controller.type == "external":
                 if n > 1:
                     raise ConfigError("controller.type = 'external' flies one vehicle at a time (one flight computer "
                                       "per link); campaigns with an external flight computer are not supported yet")
-                self.laws.append((i, "external", ExternalLaw(s.controller, period)))
+                self.laws.append((i, "external", ExternalLaw(s.controller, period, six_dof=self.six)))
         #: the external flight computer, when one flies (it flies alone)
         self.external = next((law for _, kind, law in self.laws if kind == "external"), None)
         #: the vehicles with an actuator / sensor model, and those models over their lanes
@@ -185,7 +193,8 @@ class FlightComputer:
             self.yaw_pid.reset()
             self.roll_pid.reset()
         for _, _, law in self.laws:
-            law.reset()  # type: ignore[attr-defined]
+            for one in (law if isinstance(law, tuple) else (law,)):
+                one.reset()  # type: ignore[attr-defined]
         for device in (self.actuator, self.actuator_yaw, self.sensor, self.sensor_yaw, self.sensor_roll):
             if device is not None:
                 device.reset()
@@ -228,20 +237,28 @@ class FlightComputer:
             ref = xp.where(on["pitch"], ref, 0.0)
             d_pitch, d_yaw, d_roll = attitude_deviation_rad(xp, m.quat_wxyz, ref, ref_yaw, ref_roll)
             th_meas, yaw_meas, roll_meas = ref + d_pitch, ref_yaw + d_yaw, ref_roll + d_roll
+            wx_meas, _, wz_meas = m.omega_body_rad_s
             if self.sensor is not None:  # each axis' attitude (reference + deviation) and body rate measured
-                wx, wy, wz = m.omega_body_rad_s
                 th_meas, q_meas = _through(self.sensor.measure, self.with_sensor, self.n, th_meas, m.q_rad_s)
-                yaw_meas, _ = _through(self.sensor_yaw.measure, self.with_sensor, self.n, yaw_meas, wx)
-                roll_meas, _ = _through(self.sensor_roll.measure, self.with_sensor, self.n, roll_meas, wz)
-            c.u_yaw_rad = c.gimbal_yaw_rad = u_yaw = self.yaw_pid.update(t, yaw_meas, ref_yaw)
+                yaw_meas, wx_meas = _through(self.sensor_yaw.measure, self.with_sensor, self.n, yaw_meas, wx_meas)
+                roll_meas, wz_meas = _through(self.sensor_roll.measure, self.with_sensor, self.n, roll_meas, wz_meas)
+            u_yaw = self.yaw_pid.update(t, yaw_meas, ref_yaw)
+            roll_torque = self.roll_pid.update(t, roll_meas, ref_roll)
+            u = pid.update(t, th_meas, ref)
+            if self.laws:
+                seen = replace(m, theta_rad=th_meas, q_rad_s=q_meas, psi_rad=yaw_meas, phi_rad=roll_meas,
+                               omega_body_rad_s=(wx_meas, -q_meas, wz_meas))
+                u, u_yaw, roll_torque = self._other_laws6(t, seen, (ref, ref_yaw, ref_roll), (u, u_yaw, roll_torque))
+            c.u_yaw_rad = c.gimbal_yaw_rad = u_yaw
             if self.actuator_yaw is not None:  # the yaw gimbal through its servo, as the pitch one below
                 c.gimbal_yaw_rad = _through(lambda x: self.actuator_yaw.update(t, x), self.with_actuator, self.n, u_yaw)
                 self.yaw_pid.external_saturation = self._saturation(self.actuator_yaw)
-            c.roll_torque_n_m = self.roll_pid.update(t, roll_meas, ref_roll)
+            c.roll_torque_n_m = roll_torque
             c.psi_ref_rad, c.phi_ref_rad = ref_yaw, ref_roll
-        u = pid.update(t, th_meas, ref)
-        if self.laws:
-            u = self._other_laws(t, m, th_meas, q_meas, ref, u)
+        else:
+            u = pid.update(t, th_meas, ref)
+            if self.laws:
+                u = self._other_laws(t, m, th_meas, q_meas, ref, u)
         delta = u
         if self.actuator is not None:
             delta = _through(lambda x: self.actuator.update(t, x), self.with_actuator, self.n, u)
@@ -282,6 +299,32 @@ class FlightComputer:
                 u[i] = python_command(law, t, _vehicle_measurement(m, i, float(th_meas[i]), float(q_meas[i])), float(ref[i]))
         return u
 
+    def _other_laws6(self, t: float, seen: Measurement, refs: tuple, pid_out: tuple) -> tuple:
+        """6-DOF: the three commands ``(u_pitch, u_yaw, roll_torque)`` of the vehicles whose law is
+        not the PID (``seen``: the measurement as the flight software sees it; ``refs``: the three
+        references): a state-space law on pitch and on yaw (roll: the roll PID's), a Python class
+        or an external flight computer on all three."""
+        if self.n == 1:
+            _, kind, law = self.laws[0]
+            return self._law6(kind, law, t, seen, AttitudeReference(*refs), pid_out)
+        out = tuple(np.array(x, dtype=float) for x in pid_out)
+        for i, kind, law in self.laws:
+            one = _vehicle_measurement(seen, i)
+            cmd = self._law6(kind, law, t, one, AttitudeReference(*(float(r[i]) for r in refs)),
+                             tuple(float(x[i]) for x in pid_out))
+            for arr, v in zip(out, cmd, strict=True):
+                arr[i] = v
+        return out
+
+    @staticmethod
+    def _law6(kind: str, law: Any, t: float, seen: Measurement, ref: AttitudeReference, pid_out: tuple) -> tuple:
+        if kind == "statespace":
+            pitch, yaw = law
+            return (pitch.step(ref.theta_rad - seen.theta_rad), yaw.step(ref.psi_rad - seen.psi_rad), pid_out[2])
+        if kind == "external":
+            return tuple(law.step(t, seen, ref))
+        return tuple(python_command3(law, t, seen, ref))
+
     def close(self) -> None:
         """End the flight for the laws that hold a resource (an external flight computer's link)."""
         if self.external is not None:
@@ -298,6 +341,10 @@ class FlightComputer:
 
     def describe(self, i: int = 0) -> str:
         """One line naming vehicle ``i``'s attitude law."""
+        c = self.scenarios[i].controller
+        if self.six and c.type in ("pid", "statespace"):  # the law on pitch and yaw, and the roll PID
+            roll = f"roll: PID Kp={c.roll_kp:g} Ki={c.roll_ki:g} Kd={c.roll_kd:g} N m per rad"
+            return f"{describe_law(c)}, on pitch and on yaw; {roll}"
         for j, kind, law in self.laws:
             if j == i and kind == "python":
                 own = getattr(law, "describe", None)
@@ -355,16 +402,19 @@ def attitude_deviation_rad(xp, quat_wxyz, theta_ref_rad, psi_ref_rad=0.0, phi_re
     return -k * ey, k * ex, k * ez
 
 
-def _vehicle_measurement(m: Measurement, i: int, theta_rad: float, q_rad_s: float) -> Measurement:
-    """Vehicle ``i``'s measurement as floats (what a per-vehicle law is given)."""
+def _vehicle_measurement(m: Measurement, i: int, theta_rad: float | None = None,
+                         q_rad_s: float | None = None) -> Measurement:
+    """Vehicle ``i``'s measurement as floats (what a per-vehicle law is given), with its pitch and
+    pitch rate replaced where given."""
     def f(x):
         return float(x[i]) if isinstance(x, np.ndarray) else x
 
-    return Measurement(t_s=m.t_s, theta_rad=theta_rad, q_rad_s=q_rad_s,
+    return Measurement(t_s=m.t_s, theta_rad=f(m.theta_rad) if theta_rad is None else theta_rad,
+                       q_rad_s=f(m.q_rad_s) if q_rad_s is None else q_rad_s,
                        quat_wxyz=tuple(f(x) for x in m.quat_wxyz), omega_body_rad_s=tuple(f(x) for x in m.omega_body_rad_s),
                        position_m=tuple(f(x) for x in m.position_m), velocity_m_s=tuple(f(x) for x in m.velocity_m_s),
                        height_feet_m=f(m.height_feet_m), mass_kg=f(m.mass_kg), engine_available=bool(f(m.engine_available)),
-                       thrust_n=f(m.thrust_n))
+                       thrust_n=f(m.thrust_n), psi_rad=f(m.psi_rad), phi_rad=f(m.phi_rad))
 
 
 def _device(kind: type, cfgs: list, period_s: float):

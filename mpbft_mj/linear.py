@@ -12,6 +12,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
+from .controller import roll_config
 from .params import ControllerConfig, Scenario, Vehicle
 
 
@@ -354,8 +355,8 @@ def closed_loop_poles(scenario: Scenario) -> np.ndarray:
     c = scenario.controller
     if scenario.sim.dof == 6 and scenario.sim.gimbal != "ideal-torque" and scenario.command.axis != "roll":
         return np.asarray(_gimbal_loop(scenario, None).poles())  # the physical gimbal's loop
-    if scenario.sim.dof == 6 and scenario.command.axis == "roll" and c.type == "pid":  # the roll loop's
-        ctrl = roll_controller_config(c)
+    if scenario.sim.dof == 6 and scenario.command.axis == "roll" and c.type in ("pid", "statespace"):  # the roll PID's
+        ctrl = roll_config(c)
         s = control.tf("s")
         loop = controller_tf(ctrl) / (scenario.vehicle.roll_inertia_kg_m2() * s * s)
         return np.asarray(control.feedback(loop, 1).poles())
@@ -578,17 +579,9 @@ def gimbal_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray |
     return _respond(loop, u_in, x0, t_s)
 
 
-def roll_controller_config(ctrl: ControllerConfig) -> ControllerConfig:
-    """The 6-DOF roll loop's PID as a controller configuration: ``roll_kp/ki/kd`` with the pitch
-    loop's derivative filter and mode (its torque limit is not linear and not in the model)."""
-    import dataclasses
-
-    return dataclasses.replace(ctrl, kp=ctrl.roll_kp, ki=ctrl.roll_ki, kd=ctrl.roll_kd, output_limit_rad=None)
-
-
 def roll_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | None = None) -> LinearResponse:
     """The 6-DOF roll loop's linear response to a roll command (``command.axis = "roll"``): the
-    roll PID (:func:`roll_controller_config`) on the bare roll inertia, ``I_roll phi'' = torque``
+    roll PID (:func:`mpbft_mj.controller.roll_config`) on the bare roll inertia, ``I_roll phi'' = torque``
     (no damping, no restoring moment: the vehicle's own roll dynamics, about its axis of symmetry).
     ``u_rad`` is the torque, N m. The roll torque limit is not modelled. As :func:`response`:
     ``sampled_data`` the exact sampled-data loop, otherwise the continuous one."""
@@ -597,7 +590,7 @@ def roll_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | N
     i = scenario.vehicle.roll_inertia_kg_m2()
     p = control.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0 / i]], np.eye(2), np.zeros((2, 1)),
                    inputs=["delta"], outputs=["theta", "q"], states=["theta", "q"], name="roll")
-    ctrl = roll_controller_config(scenario.controller)
+    ctrl = roll_config(scenario.controller)
     k = controller(ctrl)
     if sampled_data:
         p, k = control.c2d(p, period, "zoh"), control.c2d(k, period, "zoh")

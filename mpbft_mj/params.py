@@ -397,7 +397,10 @@ class ControllerConfig:
         sil_realtime_factor: real time: simulated seconds per wall-clock second.
         roll_kp, roll_ki, roll_kd: the 6-DOF roll loop's PID (the same derivative filter and
             mode), from the roll error in rad to the roll torque in N m: N m/rad, N m/(rad s),
-            N m s/rad. The yaw loop flies the pitch gains (an axisymmetric vehicle).
+            N m s/rad. The yaw loop flies the pitch gains (an axisymmetric vehicle). Under a
+            state-space law (which flies pitch and yaw) the roll PID still holds roll, with the
+            default derivative filter; a Python class or an external flight computer decides roll
+            itself.
     """
 
     _section = "controller"
@@ -441,8 +444,9 @@ class ControllerConfig:
                                                   "sil_loss", "sil_duplicate", "sil_jitter_frames", "sil_seed")
         if self.type == "pid":
             return ("discrete",) + sil
-        return ("kp", "ki", "kd", "derivative_filter_s", "derivative_on", "output_limit_rad", "roll_kp", "roll_ki",
-                "roll_kd") + sil + (
+        # a state-space law flies pitch and yaw; the 6-DOF vehicle's roll PID (roll_kp, ...) holds roll
+        roll = ("roll_kp", "roll_ki", "roll_kd") if self.type != "statespace" else ()
+        return ("kp", "ki", "kd", "derivative_filter_s", "derivative_on", "output_limit_rad") + roll + sil + (
             ("discrete",) if self.type in ("python", "external") else ())
 
     def __post_init__(self) -> None:

@@ -26,7 +26,13 @@ the last command is held for that period (the trace's ``link_status`` says 2), a
 comes after its period is counted late and dropped. Not deterministic: the wall clock decides.
 
 The command's ``thrust_n`` is NaN to leave the thrust to the bench's throttle law (the reference
-clients do so); ``gimbal_yaw_rad`` and ``roll_torque_n_m`` are for the 6-DOF vehicle (0 here).
+clients do so); ``gimbal_yaw_rad`` and ``roll_torque_n_m`` are for the 6-DOF vehicle (ignored for
+the planar one).
+
+The 6-DOF vehicle (``[simulation] dof = 6``) sends its own state layout (:data:`STATE6_FIELDS`,
+magic ``0x4D505336``): the planar packet's fields in the same places, then yaw and roll with their
+references, the attitude quaternion, the body rates and the horizontal position and velocity. The
+command packet is the same; its three attitude fields are all flown (a non-finite one is rejected).
 """
 
 from __future__ import annotations
@@ -55,21 +61,46 @@ STATE_FIELDS = (
     ("mass_kg", "d", "vehicle mass, kg"),
     ("thrust_n", "d", "engine thrust decided at the previous sample, N"),
 )
+#: 6-DOF state packet: the planar one's fields at the same offsets (its own magic), then the rest
+#: of the 6-DOF measurement. The angles are those the built-in PID sees: each axis' reference plus
+#: that axis' part of the attitude's deviation from the reference attitude (sensor model applied);
+#: at small angles, the package's Euler angles (pitch about -y, then yaw about x, roll about z).
+STATE6_FIELDS = (
+    ("magic", "I", "0x4D505336 (bytes 36 53 50 4D), 6-DOF layout version 1"),
+) + STATE_FIELDS[1:] + (
+    ("psi_rad", "d", "yaw as the sensor model delivers it, rad (about body x)"),
+    ("phi_rad", "d", "roll as the sensor model delivers it, rad (about the long axis, body z)"),
+    ("psi_ref_rad", "d", "commanded yaw at this sample, rad"),
+    ("phi_ref_rad", "d", "commanded roll at this sample, rad"),
+    ("quat_w", "d", "attitude quaternion, body to world (x downrange, y left, z up), w first"),
+    ("quat_x", "d", "attitude quaternion x"),
+    ("quat_y", "d", "attitude quaternion y"),
+    ("quat_z", "d", "attitude quaternion z"),
+    ("omega_x_rad_s", "d", "body rate about x (the yaw rate) as the sensor model delivers it, rad/s"),
+    ("omega_y_rad_s", "d", "body rate about y (minus the pitch rate), rad/s"),
+    ("omega_z_rad_s", "d", "body rate about z (the roll rate), rad/s"),
+    ("x_m", "d", "centre-of-mass downrange position, m"),
+    ("y_m", "d", "centre-of-mass crossrange position, m (left +)"),
+    ("vx_m_s", "d", "downrange velocity, m/s"),
+    ("vy_m_s", "d", "crossrange velocity, m/s"),
+)
 #: command packet, flight computer -> bench
 COMMAND_FIELDS = (
     ("magic", "I", "0x4D504243 (bytes 43 42 50 4D), layout version 1"),
     ("flags", "I", "bit 1 (value 2): hello (no state answered yet); 0 otherwise"),
     ("frame", "Q", "the frame of the state packet answered"),
     ("gimbal_pitch_rad", "d", "gimbal command u, rad (the actuator model delivers it)"),
-    ("gimbal_yaw_rad", "d", "6-DOF only; 0"),
-    ("roll_torque_n_m", "d", "6-DOF only; 0"),
+    ("gimbal_yaw_rad", "d", "6-DOF: yaw gimbal command, rad (the actuator model delivers it); ignored planar"),
+    ("roll_torque_n_m", "d", "6-DOF: roll torque, N m (clamped at the roll actuator's limit); ignored planar"),
     ("thrust_n", "d", "NaN: the bench's throttle law decides"),
 )
 STATE_MAGIC = 0x4D504253
+STATE6_MAGIC = 0x4D505336
 COMMAND_MAGIC = 0x4D504243
 END_OF_FLIGHT = 1
 HELLO = 2
 STATE = struct.Struct("<" + "".join(code for _, code, _ in STATE_FIELDS))
+STATE6 = struct.Struct("<" + "".join(code for _, code, _ in STATE6_FIELDS))
 COMMAND = struct.Struct("<" + "".join(code for _, code, _ in COMMAND_FIELDS))
 
 
@@ -182,7 +213,7 @@ class LockstepLink:
     """The bench's end of the link: bind, learn the peer from its hello, then one exchange per
     control period (:meth:`exchange`)."""
 
-    def __init__(self, address: str, *, timeout_s: float = 5.0) -> None:
+    def __init__(self, address: str, *, timeout_s: float = 5.0, six_dof: bool = False) -> None:
         if not (isinstance(timeout_s, (int, float)) and math.isfinite(timeout_s) and 0.0 < timeout_s <= 3600.0):
             raise ConfigError(f"--sil-timeout {timeout_s!r}: must be within (0, 3600] s")
         self.host, self.port = parse_address(address)
@@ -195,6 +226,10 @@ class LockstepLink:
             raise ConfigError(f"--sil {address!r}: cannot listen there: {exc.strerror or exc}") from None
         self.peer: tuple[str, int] | None = None
         self.stats = LinkStats()
+        #: the state layout sent: the planar one, or the 6-DOF one (whose replies fly all three axes)
+        self.six_dof = bool(six_dof)
+        self._fields, self._struct, self._magic = ((STATE6_FIELDS, STATE6, STATE6_MAGIC) if six_dof
+                                                   else (STATE_FIELDS, STATE, STATE_MAGIC))
 
     @property
     def address(self) -> tuple[str, int]:
@@ -229,7 +264,7 @@ class LockstepLink:
             if frame is not None and fields_[2] != frame:
                 self.stats.reject("stale or out-of-order frame")
                 continue
-            if frame is not None and not math.isfinite(fields_[3]):
+            if frame is not None and not all(math.isfinite(v) for v in fields_[3:6 if self.six_dof else 4]):
                 self.stats.reject("non-finite command")
                 continue
             return fields_, sender
@@ -242,12 +277,15 @@ class LockstepLink:
                                      f"{self.timeout_s:g} s")
         self.peer = got[1]
 
-    def exchange(self, frame: int, values: dict[str, float], copies: int = 1) -> tuple[float, float]:
+    def _packet(self, frame: int, values: dict[str, float], flags: int = 0) -> bytes:
+        return self._struct.pack(self._magic, flags, frame, *(float(values[name]) for name, _, _ in self._fields[3:]))
+
+    def exchange(self, frame: int, values: dict[str, float], copies: int = 1) -> tuple[float, float, float, float]:
         """Send state ``frame`` (``copies`` times: an injected duplicate) and return the first
-        reply's ``(gimbal_pitch_rad, thrust_n)``."""
+        reply's ``(gimbal_pitch_rad, gimbal_yaw_rad, roll_torque_n_m, thrust_n)``."""
         if self.peer is None:
             self.connect()
-        packet = STATE.pack(STATE_MAGIC, 0, frame, *(float(values[name]) for name, _, _ in STATE_FIELDS[3:]))
+        packet = self._packet(frame, values)
         t0 = time.monotonic()
         for _ in range(copies):
             self.sock.sendto(packet, self.peer)
@@ -258,11 +296,12 @@ class LockstepLink:
         self.stats.frames += 1
         self.stats.round_trip_s_total += rtt
         self.stats.round_trip_s_max = max(self.stats.round_trip_s_max, rtt)
-        return got[0][3], got[0][6]
+        return got[0][3:7]
 
     def exchange_paced(self, frame: int, values: dict[str, float], send_at: float, deadline: float) -> tuple:
         """Real time: wait until ``send_at`` (monotonic s), send state ``frame``, and take the reply
-        that comes before ``deadline``. Returns ``(gimbal_pitch_rad, thrust_n, round_trip_s)``, or
+        that comes before ``deadline``. Returns ``(gimbal_pitch_rad, gimbal_yaw_rad, roll_torque_n_m,
+        thrust_n, round_trip_s)``, or
         ``None`` when no reply came in time (the caller holds the last command). Replies to earlier
         frames that come now are counted as late and dropped."""
         if self.peer is None:
@@ -272,7 +311,7 @@ class LockstepLink:
         now = time.monotonic()
         if send_at > now:
             time.sleep(send_at - now)
-        packet = STATE.pack(STATE_MAGIC, 0, frame, *(float(values[name]) for name, _, _ in STATE_FIELDS[3:]))
+        packet = self._packet(frame, values)
         t0 = time.monotonic()
         self.sock.sendto(packet, self.peer)
         self.stats.frames += 1
@@ -289,12 +328,13 @@ class LockstepLink:
         self.stats.round_trip_s_total += rtt
         self.stats.round_trip_s_max = max(self.stats.round_trip_s_max, rtt)
         self.stats.answered = (self.stats.answered or 0) + 1
-        return got[0][3], got[0][6], rtt
+        return (*got[0][3:7], rtt)
 
     def close(self, frame: int = 0) -> None:
         if self.peer is not None:
             try:
-                self.sock.sendto(STATE.pack(STATE_MAGIC, END_OF_FLIGHT, frame, *([0.0] * (len(STATE_FIELDS) - 3))), self.peer)
+                self.sock.sendto(self._struct.pack(self._magic, END_OF_FLIGHT, frame, *([0.0] * (len(self._fields) - 3))),
+                                 self.peer)
             except OSError:
                 pass
         self.sock.close()
@@ -304,6 +344,7 @@ def wire_table_markdown() -> str:
     """The two packets byte by byte (the README's table is this)."""
     lines = []
     for title, fields_, st in (("state (bench -> flight computer)", STATE_FIELDS, STATE),
+                               ("6-DOF state (bench -> flight computer, `[simulation] dof = 6`)", STATE6_FIELDS, STATE6),
                                ("command (flight computer -> bench)", COMMAND_FIELDS, COMMAND)):
         lines += [f"{title}, {st.size} bytes, little-endian:", "", "| offset | field | type | meaning |", "|---|---|---|---|"]
         offset = 0

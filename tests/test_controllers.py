@@ -230,3 +230,140 @@ def test_a_python_controller_is_given_the_profile(user_file):
 def test_bad_profiles_are_one_line_errors(profile, message):
     with pytest.raises(ConfigError, match=message):
         mp.load_scenario("pitch-step").with_values({"command.profile": profile})
+
+
+# -- the 6-DOF vehicle: every law on three axes (issue 14, item 2) ----------------------------------
+
+PID3_COPY = PID_COPY + '''
+class PID3Copy:
+    """The bench's three-axis PID as a user would write it: pitch and yaw with the pitch gains,
+    roll to a torque with the roll gains (the bench clamps the torque)."""
+    def __init__(self, kp, ki, kd, roll_kp, roll_ki, roll_kd, tau_s, period_s):
+        self.axes = [PIDCopy(kp, ki, kd, tau_s, period_s), PIDCopy(kp, ki, kd, tau_s, period_s),
+                     PIDCopy(roll_kp, roll_ki, roll_kd, tau_s, period_s)]
+    def reset(self):
+        for a in self.axes:
+            a.reset()
+    def step(self, t_s, m, ref):
+        class M:  # each axis' PIDCopy reads theta_rad: hand it that axis' angle
+            pass
+        out = []
+        for a, angle, r in zip(self.axes, (m.theta_rad, m.psi_rad, m.phi_rad), ref, strict=True):
+            one = M()
+            one.theta_rad = angle
+            out.append(a.step(t_s, one, r))
+        return {"u_pitch_rad": out[0], "u_yaw_rad": out[1], "roll_torque_n_m": out[2]}
+class One:
+    def reset(self):
+        pass
+    def step(self, t_s, m, ref):
+        return 0.0
+class Two:
+    def reset(self):
+        pass
+    def step(self, t_s, m, ref):
+        return (0.0, 0.0)
+class NoRoll:
+    def reset(self):
+        pass
+    def step(self, t_s, m, ref):
+        return {"u_pitch_rad": 0.0, "u_yaw_rad": 0.0}
+class Late:
+    def reset(self):
+        pass
+    def step(self, t_s, m, ref):
+        return (0.0, float("inf") if t_s > 0.2 else 0.0, 0.0)
+class Text:
+    def reset(self):
+        pass
+    def step(self, t_s, m, ref):
+        return "123"
+'''
+
+AXES6 = [("pitch", 5.0), ("yaw", 5.0), ("roll", 10.0)]  # the roll step saturates the roll torque at first
+
+
+def _six_axis(axis, step, **values):
+    return mp.load_scenario("pitch-step").with_values({"simulation.dof": 6, "simulation.duration_s": 3.0,
+                                                       "command.axis": axis, "command.step_deg": step, **values})
+
+
+@pytest.fixture()
+def user_file3(tmp_path):
+    f = tmp_path / "mine3.py"
+    f.write_text(PID3_COPY)
+    return f
+
+
+def _python3(s, f, cls="PID3Copy"):
+    c = s.controller
+    p = {"kp": c.kp, "ki": c.ki, "kd": c.kd, "roll_kp": c.roll_kp, "roll_ki": c.roll_ki, "roll_kd": c.roll_kd,
+         "tau_s": TAU, "period_s": 0.001} if cls == "PID3Copy" else {}
+    return s.with_values({"controller.type": "python", "controller.python_class": f"{f}:{cls}", "controller.params": p})
+
+
+@pytest.mark.parametrize("axis, step", AXES6)
+def test_every_law_flies_the_6dof_vehicle_on_each_axis_as_the_built_in_pid(axis, step, user_file3):
+    # The three-axis PID written by a user (a Python class) and the PID as a state-space law (on
+    # pitch and yaw; the roll PID holds roll) against the built-in flight computer. The same
+    # difference equations summed in another order: rounding only (bound 1e-12 deg; measured
+    # 0 to 3e-14 deg). Each also flies bit for bit as alone in a batch with the others.
+    s = _six_axis(axis, step, **({"vehicle.roll_torque_limit_n_m": 1500.0} if axis == "roll" else {}))
+    ref = fly(s)
+    mine, ss = _python3(s, user_file3), _pid_as_statespace(s)
+    flown = {"python": fly(mine), "statespace": fly(ss)}
+    for kind, tr in flown.items():
+        for ch in ("theta_rad", "psi_rad", "phi_rad", "roll_torque_n_m", "u_yaw_rad"):
+            err = np.max(np.abs(getattr(tr, ch) - getattr(ref, ch)))
+            assert err < 1e-12 * max(1.0, np.max(np.abs(getattr(ref, ch)))), (kind, ch, err)
+    if axis == "roll":  # the torque limit was reached: the clamp is the bench's, whatever the law
+        assert np.max(np.abs(flown["python"].roll_torque_n_m)) == 1500.0
+    batch = Engine([s, mine, ss]).run()
+    assert np.array_equal(batch[0].phi_rad, ref.phi_rad) and np.array_equal(batch[1].psi_rad, flown["python"].psi_rad)
+    assert np.array_equal(batch[2].theta_rad, flown["statespace"].theta_rad)
+    assert "on pitch and on yaw; roll: PID Kp=8000" in evaluate(flown["statespace"]).controller
+
+
+def test_a_6dof_state_space_law_is_cross_checked_and_keeps_its_roll_gains():
+    # pitch and yaw: the exact sampled-data loop of the same matrices (as the PID's, 0.0014 deg on
+    # the nonlinear vehicle); roll: the roll PID's own loop, with the gains the scenario gave
+    for axis in ("yaw", "roll"):
+        s = _six_axis(axis, 0.5, **{"controller.roll_kp": 4000.0, "controller.roll_kd": 3000.0})
+        ss, pid = evaluate(fly(_pid_as_statespace(s))), evaluate(fly(s))
+        assert ss.check.sampled_data_max_abs_error_deg == pytest.approx(pid.check.sampled_data_max_abs_error_deg, rel=1e-9)
+        assert ss.check.sampled_data_max_abs_error_deg < (1e-8 if axis == "roll" else 1e-2)
+        np.testing.assert_allclose(np.sort_complex(ss.poles.poles), np.sort_complex(pid.poles.poles), rtol=1e-9)
+    law = _pid_as_statespace(_six_axis("roll", 1.0, **{"controller.roll_kp": 4000.0}))
+    again = mp.Scenario.from_dict(law.to_dict())  # a written scenario flies the same roll loop
+    assert again.controller.roll_kp == 4000.0 and "roll_kp" in law.to_dict()["controller"]
+
+
+def test_the_quaternion_pd_example_flies_both_vehicles_alike():
+    # scripts/controllers/quaternion_pd.py from the plant's quaternion and body rates: in the pitch
+    # plane (ideal torque) the 6-DOF flight is the planar flight of the same law (the free body's
+    # rounding: bound 1e-9 deg, measured 1e-14), and a yaw step is that pitch step turned about the
+    # long axis (the vehicle is axisymmetric: 4e-16 deg), with no motion on the other axes
+    s = mp.load_scenario("pitch-step").with_values({
+        "simulation.duration_s": 4.0, "controller.type": "python",
+        "controller.python_class": f"{SCRIPTS / 'quaternion_pd.py'}:QuaternionPD"})
+    planar, pitch = fly(s), fly(s.with_values({"simulation.dof": 6}))
+    yaw = fly(s.with_values({"simulation.dof": 6, "command.axis": "yaw"}))
+    assert np.max(np.abs(np.degrees(pitch.theta_rad - planar.theta_rad))) < 1e-9
+    assert np.max(np.abs(np.degrees(yaw.psi_rad - pitch.theta_rad))) < 1e-12
+    assert np.max(np.abs(yaw.theta_rad)) == 0.0 and np.max(np.abs(yaw.phi_rad)) == 0.0
+    r = evaluate(fly(mp.load_scenario(str(SCRIPTS / "quaternion_pd.toml"))))
+    assert "quaternion-feedback PD" in r.controller and r.verdict.overall
+    assert mp.flighttest.cross_coupling_deg(r.trace) == {"pitch": 0.0, "roll": 0.0}
+
+
+@pytest.mark.parametrize("cls, message", [
+    ("One", r"returned 0.0 at t=0.0000 s: expected \(u_pitch_rad, u_yaw_rad, roll_torque_n_m\)"),
+    ("Two", "returned 2 values at t=0.0000 s"),
+    ("NoRoll", "a mapping without roll_torque_n_m at t=0.0000 s"),
+    ("Late", "returned u_yaw_rad = inf at t=0.2010 s: not a finite number"),
+    ("Text", "returned '123' at t=0.0000 s"),
+])
+def test_a_6dof_python_law_that_returns_the_wrong_command_stops_with_the_reason(cls, message, user_file3):
+    with pytest.raises(SimulationDiverged, match=message) as exc:
+        fly(_python3(_six_axis("pitch", 5.0), user_file3, cls))
+    assert "\n" not in str(exc.value)

@@ -68,6 +68,80 @@ def test_a_lockstep_flight_with_a_reference_client_equals_the_in_process_pid(cli
     assert tr.events["sil_link"]["frames"] == len(tr.t_s)
 
 
+@pytest.mark.parametrize("client", ["python", "c"])
+def test_a_6dof_lockstep_flight_flies_all_three_axes_as_the_in_process_pid(client, request):
+    # The 6-DOF state layout (its own magic) out, the command's three attitude fields back: the
+    # reference clients' three PIDs against the built-in flight computer's, for a step on each
+    # axis (the roll step saturates the roll torque, which the bench clamps). Doubles on the wire,
+    # the same difference equations: equal (bound 1e-9 deg as above; measured 0).
+    cmd = PY_CLIENT if client == "python" else request.getfixturevalue("c_client")
+    for axis, step in (("pitch", 5.0), ("yaw", 5.0), ("roll", 10.0)):
+        six = {"simulation.dof": 6, "command.axis": axis, "command.step_deg": step, "simulation.duration_s": 1.5}
+        flight, port, link = _flight_and_port(_external().with_values(six))
+        assert link.six_dof
+        proc = subprocess.Popen([*cmd, f"127.0.0.1:{port}"])
+        try:
+            tr = flight.run()
+        finally:
+            code = proc.wait(timeout=30)
+        ref = fly(mp.load_scenario("pitch-step").with_values({**BASE, **six}))
+        for ch in ("theta_rad", "psi_rad", "phi_rad"):
+            assert np.max(np.abs(np.degrees(getattr(tr, ch) - getattr(ref, ch)))) <= 1e-9, (axis, ch)
+        assert np.max(np.abs(tr.roll_torque_n_m - ref.roll_torque_n_m)) <= 1e-6  # N m
+        assert np.max(np.abs(tr.u_yaw_rad - ref.u_yaw_rad)) <= 1e-9
+        assert code == 0 and tr.events["sil_link"]["frames"] == len(tr.t_s)
+
+
+def test_the_6dof_state_packet_carries_the_measurement_and_rejects_a_non_finite_yaw_or_roll():
+    six = _external().with_values({"simulation.dof": 6, "command.axis": "yaw", "simulation.duration_s": 0.05,
+                                   "command.step_time_s": 0.02, "initial.pitch_deg": 2.0})
+    flight, port, _ = _flight_and_port(six)
+    got = []
+
+    def client():
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.settimeout(5.0)
+        bench = ("127.0.0.1", port)
+        pack = sil.COMMAND.pack
+        sock.sendto(pack(sil.COMMAND_MAGIC, sil.HELLO, 0, 0.0, 0.0, 0.0, math.nan), bench)
+        while True:
+            data, _ = sock.recvfrom(65536)
+            fields = dict(zip([n for n, _, _ in sil.STATE6_FIELDS], sil.STATE6.unpack(data)))
+            if fields["flags"] & sil.END_OF_FLIGHT:
+                return
+            got.append(fields)
+            frame = fields["frame"]
+            sock.sendto(pack(sil.COMMAND_MAGIC, 0, frame, 0.0, math.nan, 0.0, math.nan), bench)  # dropped
+            sock.sendto(pack(sil.COMMAND_MAGIC, 0, frame, 0.0, 0.0, math.inf, math.nan), bench)  # dropped
+            sock.sendto(pack(sil.COMMAND_MAGIC, 0, frame, 0.0, 0.0, 0.0, math.nan), bench)
+
+    th = threading.Thread(target=client, daemon=True)
+    th.start()
+    tr = flight.run()
+    th.join(5)
+    assert len(got) == len(tr.t_s) == 51 and tr.events["sil_link"]["rejected"]["non-finite command"] == 2 * 51
+    first, last = got[0], got[-1]
+    assert first["magic"] == sil.STATE6_MAGIC and len(sil.STATE6_FIELDS) == 27 and sil.STATE6.size == 208
+    # the planar fields at their planar offsets; the quaternion is the plant's (2 deg nose-up: about -y)
+    assert sil.STATE6_FIELDS[:12][1:] == sil.STATE_FIELDS[1:]
+    assert first["theta_rad"] == pytest.approx(math.radians(2.0), abs=1e-12)
+    assert (first["quat_w"], first["quat_y"]) == pytest.approx((math.cos(math.radians(1.0)), -math.sin(math.radians(1.0))))
+    assert first["psi_ref_rad"] == 0.0 and last["psi_ref_rad"] == pytest.approx(math.radians(six.command.step_deg))
+    np.testing.assert_allclose([g["x_m"] for g in got], tr.x_m, atol=1e-12)
+    np.testing.assert_allclose([g["omega_x_rad_s"] for g in got], tr.yaw_rate_rad_s, atol=1e-12)
+    # the angles are the PID's view: each reference plus that axis' part of the rotation vector of
+    # q_ref^-1 q (checked with scipy's rotations; after the yaw step it is not the Euler roll)
+    from scipy.spatial.transform import Rotation
+
+    for g in got:
+        r_ref = (Rotation.from_rotvec([0.0, -g["reference_rad"], 0.0]) * Rotation.from_rotvec([g["psi_ref_rad"], 0.0, 0.0])
+                 * Rotation.from_rotvec([0.0, 0.0, g["phi_ref_rad"]]))
+        rv = (r_ref.inv() * Rotation.from_quat([g["quat_x"], g["quat_y"], g["quat_z"], g["quat_w"]])).as_rotvec()
+        assert (g["theta_rad"], g["psi_rad"], g["phi_rad"]) == pytest.approx(
+            (g["reference_rad"] - rv[1], g["psi_ref_rad"] + rv[0], g["phi_ref_rad"] + rv[2]), abs=1e-12)
+    assert abs(got[-1]["phi_rad"]) > 1e-4  # pitched 2 deg and yawed 5: the error has a roll part
+
+
 def _hostile_client(port, stop):
     """Says hello, then before each valid reply sends every kind of bad packet."""
     sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
@@ -158,6 +232,7 @@ def test_a_port_in_use_is_refused_before_flying(tmp_path, capsys):
 def test_the_readme_documents_the_wire_format_as_declared():
     assert sil.wire_table_markdown() in (ROOT / "README.md").read_text()
     assert sil.STATE.size == 16 + 8 * (len(sil.STATE_FIELDS) - 3) and sil.COMMAND.size == 48
+    assert sil.STATE6.size == 16 + 8 * (len(sil.STATE6_FIELDS) - 3)
 
 
 def test_external_flight_computers_fly_one_vehicle_at_a_time():

@@ -11,6 +11,9 @@
  * bench is quiet for 60 s. The packets are the little-endian structs of mpbft_mj/sil.py (read and
  * written field by field with memcpy, so the host's struct padding does not matter). The gains are
  * the paper's; the difference equations are those of mpbft_mj.controller.PID (exact ZOH form).
+ * A 6-DOF bench sends the longer 6-DOF state packet (its own magic): the client then flies three
+ * such PIDs, pitch and yaw with the paper's gains, roll to a torque with the roll gains (Kp 8000,
+ * Ki 0, Kd 6000 N m per rad), as the bench's built-in flight computer does.
  * Needs only the C library (and libm for expm1).
  */
 #include <arpa/inet.h>
@@ -24,17 +27,33 @@
 #include <unistd.h>
 
 #define STATE_MAGIC 0x4D504253u
+#define STATE6_MAGIC 0x4D505336u
 #define COMMAND_MAGIC 0x4D504243u
 #define STATE_SIZE (4 + 4 + 8 + 9 * 8)
+#define STATE6_SIZE (4 + 4 + 8 + 24 * 8)
 #define COMMAND_SIZE (4 + 4 + 8 + 4 * 8)
 
 static const double KP = 12.5, KI = 0.08, KD = 5.2, TAU = 0.05;
+static const double ROLL_KP = 8000.0, ROLL_KI = 0.0, ROLL_KD = 6000.0;
 
-static void put_command(unsigned char *p, uint32_t flags, uint64_t frame, double u) {
+/* One axis' PID with its derivative filter (the first update only sets the filter). */
+typedef struct { double kp, ki, kd, integral, filtered, e_prev; } axis_t;
+
+static double axis_update(axis_t *a, double e, int first, double dt, double alpha) {
+    if (first) a->filtered = e;
+    else {
+        a->integral = a->integral + dt * a->e_prev;
+        a->filtered = a->filtered + alpha * (a->e_prev - a->filtered);
+    }
+    a->e_prev = e;
+    return a->kp * e + a->ki * a->integral + a->kd * (e - a->filtered) / TAU;
+}
+
+static void put_command(unsigned char *p, uint32_t flags, uint64_t frame, double u, double u_yaw, double torque) {
     uint32_t magic = COMMAND_MAGIC;
-    double zero = 0.0, thrust = NAN;
+    double thrust = NAN;
     memcpy(p, &magic, 4); memcpy(p + 4, &flags, 4); memcpy(p + 8, &frame, 8);
-    memcpy(p + 16, &u, 8); memcpy(p + 24, &zero, 8); memcpy(p + 32, &zero, 8); memcpy(p + 40, &thrust, 8);
+    memcpy(p + 16, &u, 8); memcpy(p + 24, &u_yaw, 8); memcpy(p + 32, &torque, 8); memcpy(p + 40, &thrust, 8);
 }
 
 /* One flight: hello (repeated every 200 ms until the first state packet, for up to 60 s), then
@@ -44,9 +63,10 @@ static int fly_one(int fd, const struct sockaddr_in *bench) {
     unsigned char out[COMMAND_SIZE], hello[COMMAND_SIZE], in[512];
     struct timeval hello_tv = {0, 200000}, tv = {60, 0};
     setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &hello_tv, sizeof hello_tv);
-    put_command(hello, 2u, 0, 0.0); /* flags bit 1: hello */
+    put_command(hello, 2u, 0, 0.0, 0.0, 0.0); /* flags bit 1: hello */
     sendto(fd, hello, COMMAND_SIZE, 0, (const struct sockaddr *)bench, sizeof *bench);
-    double integral = 0.0, filtered = 0.0, e_prev = 0.0, t_prev = 0.0, alpha = 0.0, dt_cached = -1.0;
+    axis_t pitch = {KP, KI, KD, 0, 0, 0}, yaw = {KP, KI, KD, 0, 0, 0}, roll = {ROLL_KP, ROLL_KI, ROLL_KD, 0, 0, 0};
+    double t_prev = 0.0, alpha = 0.0, dt_cached = -1.0;
     int first = 1, tries = 0;
     for (;;) {
         ssize_t n = recv(fd, in, sizeof in, 0);
@@ -56,23 +76,24 @@ static int fly_one(int fd, const struct sockaddr_in *bench) {
         }
         if (n < 0) { fprintf(stderr, "pid_client: the bench went quiet\n"); return 1; }
         setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
-        if (n != STATE_SIZE) continue;
-        uint32_t magic, flags; uint64_t frame; double t, theta, ref;
+        if (n != STATE_SIZE && n != STATE6_SIZE) continue;
+        int six = n == STATE6_SIZE;
+        uint32_t magic, flags; uint64_t frame; double t, theta, ref, psi = 0, phi = 0, psi_ref = 0, phi_ref = 0;
         memcpy(&magic, in, 4); memcpy(&flags, in + 4, 4); memcpy(&frame, in + 8, 8);
         memcpy(&t, in + 16, 8); memcpy(&theta, in + 24, 8); memcpy(&ref, in + 40, 8);
-        if (magic != STATE_MAGIC) continue;
+        if (magic != (six ? STATE6_MAGIC : STATE_MAGIC)) continue;
         if (flags & 1u) return 0;
-        double e = ref - theta;
-        if (first) { filtered = e; first = 0; }
-        else {
-            double dt = t - t_prev;
-            if (dt != dt_cached) { dt_cached = dt; alpha = -expm1(-dt / TAU); }
-            integral = integral + dt * e_prev;
-            filtered = filtered + alpha * (e_prev - filtered);
+        if (six) { /* after the planar fields (9 doubles from offset 16): psi, phi, psi_ref, phi_ref */
+            memcpy(&psi, in + 88, 8); memcpy(&phi, in + 96, 8); memcpy(&psi_ref, in + 104, 8); memcpy(&phi_ref, in + 112, 8);
         }
-        t_prev = t; e_prev = e;
-        double u = KP * e + KI * integral + KD * (e - filtered) / TAU;
-        put_command(out, 0u, frame, u);
+        double dt = first ? 0.0 : t - t_prev;
+        if (!first && dt != dt_cached) { dt_cached = dt; alpha = -expm1(-dt / TAU); }
+        t_prev = t;
+        double u = axis_update(&pitch, ref - theta, first, dt, alpha);
+        double u_yaw = six ? axis_update(&yaw, psi_ref - psi, first, dt, alpha) : 0.0;
+        double torque = six ? axis_update(&roll, phi_ref - phi, first, dt, alpha) : 0.0;
+        first = 0;
+        put_command(out, 0u, frame, u, u_yaw, torque);
         sendto(fd, out, COMMAND_SIZE, 0, (const struct sockaddr *)bench, sizeof *bench);
     }
 }

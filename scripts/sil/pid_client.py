@@ -8,6 +8,11 @@ when the bench ends the flight; with ``--serve`` it says hello again for the nex
 (one client for a robustness set's flights, which fly in turn), until the bench is quiet for 60 s. The gains are the paper's (Kp 12.5, Ki 0.08, Kd 5.2, tau_f 0.05 s,
 derivative on error); the difference equations are those of mpbft_mj.controller.PID (the exact
 zero-order-hold form), with the period taken from the packets' sample times.
+
+A 6-DOF bench (``[simulation] dof = 6``) sends the longer 6-DOF state packet (its own magic); the
+client then flies three such PIDs, as the bench's built-in flight computer does: pitch and yaw
+with the gains above (an axisymmetric vehicle), roll to a torque with the roll gains (Kp 8000,
+Ki 0, Kd 6000 N m per rad; the bench clamps the torque at its roll actuator's limit).
 """
 
 from __future__ import annotations
@@ -18,9 +23,28 @@ import struct
 import sys
 
 STATE = struct.Struct("<IIQ" + "d" * 9)
+STATE6 = struct.Struct("<IIQ" + "d" * 24)  # the planar fields, then psi, phi, their references, ...
 COMMAND = struct.Struct("<IIQdddd")
-STATE_MAGIC, COMMAND_MAGIC, END, HELLO = 0x4D504253, 0x4D504243, 1, 2
+STATE_MAGIC, STATE6_MAGIC, COMMAND_MAGIC, END, HELLO = 0x4D504253, 0x4D505336, 0x4D504243, 1, 2
 KP, KI, KD, TAU = 12.5, 0.08, 5.2, 0.05
+ROLL_KP, ROLL_KI, ROLL_KD = 8000.0, 0.0, 6000.0
+
+
+class Axis:
+    """One axis' PID with its derivative filter (the exact zero-order-hold form)."""
+
+    def __init__(self, kp: float, ki: float, kd: float) -> None:
+        self.kp, self.ki, self.kd = kp, ki, kd
+        self.integral, self.filtered, self.e_prev = 0.0, None, 0.0
+
+    def update(self, e: float, dt: float, alpha: float) -> float:
+        if self.filtered is None:
+            self.filtered = e
+        else:
+            self.integral = self.integral + dt * self.e_prev
+            self.filtered = self.filtered + alpha * (self.e_prev - self.filtered)
+        self.e_prev = e
+        return self.kp * e + self.ki * self.integral + self.kd * (e - self.filtered) / TAU
 
 
 def main(argv: list[str]) -> int:
@@ -43,7 +67,8 @@ def fly_one(sock: socket.socket, bench: tuple[str, int]) -> int:
     hello = COMMAND.pack(COMMAND_MAGIC, HELLO, 0, 0.0, 0.0, 0.0, math.nan)
     sock.settimeout(0.2)
     sock.sendto(hello, bench)  # repeated until the first state packet (the bench may start later)
-    integral, filtered, e_prev, t_prev, alpha, dt_cached = 0.0, None, 0.0, None, 0.0, -1.0
+    pitch, yaw, roll = Axis(KP, KI, KD), Axis(KP, KI, KD), Axis(ROLL_KP, ROLL_KI, ROLL_KD)
+    t_prev, alpha, dt_cached = None, 0.0, -1.0
     waited = 0.0
     while True:
         try:
@@ -56,25 +81,29 @@ def fly_one(sock: socket.socket, bench: tuple[str, int]) -> int:
             print("pid_client: the bench went quiet", file=sys.stderr)
             return 1
         sock.settimeout(60.0)
-        if len(data) != STATE.size:
-            continue
-        magic, flags, frame, t, theta, _q, ref, *_rest = STATE.unpack(data)
-        if magic != STATE_MAGIC:
+        if len(data) == STATE.size:
+            magic, flags, frame, t, theta, _q, ref, *_rest = STATE.unpack(data)
+            six = False
+            if magic != STATE_MAGIC:
+                continue
+        elif len(data) == STATE6.size:
+            magic, flags, frame, t, theta, _q, ref, *_rest = fields = STATE6.unpack(data)
+            psi, phi, psi_ref, phi_ref = fields[12:16]
+            six = True
+            if magic != STATE6_MAGIC:
+                continue
+        else:
             continue
         if flags & END:
             return 0
-        e = ref - theta
-        if filtered is None:
-            filtered = e
-        else:
-            dt = t - t_prev
-            if dt != dt_cached:
-                dt_cached, alpha = dt, -math.expm1(-dt / TAU)
-            integral = integral + dt * e_prev
-            filtered = filtered + alpha * (e_prev - filtered)
-        t_prev, e_prev = t, e
-        u = KP * e + KI * integral + KD * (e - filtered) / TAU
-        sock.sendto(COMMAND.pack(COMMAND_MAGIC, 0, frame, u, 0.0, 0.0, math.nan), bench)
+        dt = 0.0 if t_prev is None else t - t_prev
+        if t_prev is not None and dt != dt_cached:
+            dt_cached, alpha = dt, -math.expm1(-dt / TAU)
+        t_prev = t
+        u = pitch.update(ref - theta, dt, alpha)
+        u_yaw = yaw.update(psi_ref - psi, dt, alpha) if six else 0.0
+        torque = roll.update(phi_ref - phi, dt, alpha) if six else 0.0
+        sock.sendto(COMMAND.pack(COMMAND_MAGIC, 0, frame, u, u_yaw, torque, math.nan), bench)
 
 
 if __name__ == "__main__":
