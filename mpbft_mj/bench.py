@@ -143,13 +143,16 @@ def bench_sil(scenario: Scenario) -> dict[str, Any]:
 
 def bench_six_dof(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
     """One flight of ``scenario`` as the planar vehicle and as the 6-DOF vehicle with each gimbal
-    model, in one run (the best of ``repeats`` each): wall times and their ratios to the planar."""
+    model, in one run (the best of ``repeats`` each, the three flown in turn so that a machine
+    whose speed drifts slows all three alike): wall times and their ratios to the planar."""
     planar = scenario.replace(sim=dataclasses.replace(scenario.sim, dof=2, gimbal="ideal-torque"))
     out: dict[str, Any] = {"simulated_s": scenario.sim.duration_s}
-    for key, s in (("planar_s", planar),
-                   ("ideal_torque_s", planar.with_values({"simulation.dof": 6})),
-                   ("thrust_force_s", planar.with_values({"simulation.dof": 6, "simulation.gimbal": "thrust-force"}))):
-        out[key] = min(Flight(s).run().wall_time_s for _ in range(repeats))
+    kinds = (("planar_s", planar), ("ideal_torque_s", planar.with_values({"simulation.dof": 6})),
+             ("thrust_force_s", planar.with_values({"simulation.dof": 6, "simulation.gimbal": "thrust-force"})))
+    for _ in range(repeats):
+        for key, s in kinds:
+            wall = Flight(s).run().wall_time_s
+            out[key] = min(out.get(key, wall), wall)
     for key in ("ideal_torque_s", "thrust_force_s"):
         out[key.replace("_s", "_to_planar")] = out[key] / out["planar_s"]
     return out

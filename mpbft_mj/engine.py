@@ -78,7 +78,13 @@ class Recorder:
         unknown = [c for c in self.channels if c not in NAMES]
         if unknown:
             raise ConfigError(f"unknown trace channel(s) {', '.join(unknown)}; valid: {', '.join(NAMES)}")
-        self.cols: dict[str, np.ndarray] = {k: np.zeros(shape) for k in self.channels}
+        #: one vehicle recording every channel of its model: one row of a table per sample (the
+        #: columns are its views), written in one assignment where the channels are in the table's order
+        self.table = np.zeros((n_samples, len(self.channels))) if n_vehicles == 1 and channels is None else None
+        if self.table is not None:
+            self.cols: dict[str, np.ndarray] = {k: self.table[:, j] for j, k in enumerate(self.channels)}
+        else:
+            self.cols = {k: np.zeros(shape) for k in self.channels}
         self.record_quat = channels is None
         rows = n_samples if self.record_quat else 0
         self.quat = np.zeros((rows, 4) if n_vehicles == 1 else (rows, n_vehicles, 4))
@@ -493,6 +499,7 @@ class Engine:
         meas = Measurement()
         cols = self.recorder.cols
         col = [(j, cols[name]) for j, name in enumerate(ROW) if name in cols]
+        table = self.recorder.table if self.recorder.channels == ROW else None  # the row is the table's
         rows = self.recorder.rows
         quat_due = self._quat_due
         limit = v(lambda s: math.radians(s.controller.gimbal_limit_deg))
@@ -549,8 +556,11 @@ class Engine:
                        mass, self._air_x, self._air_z,
                        (aero(th, vz, self._air_x, self._air_z, rho(z)) if need_aero else 0.0),
                        cmd.link_round_trip_s, cmd.link_status)
-            for j, c in col:
-                c[k] = row[j]
+            if table is not None:
+                table[k] = row
+            else:
+                for j, c in col:
+                    c[k] = row[j]
             quat_due[0] = k  # the passive callback of the next evaluation records the quaternion
             if n == 1:
                 rows[0] = k + 1

@@ -250,7 +250,15 @@ class Engine6(Engine):
             (w, x, y, z), (_, wy, _), pos, vel = state()
             return _pitch(xp, w, x, y, z), -wy, pos[2], vel[2]
 
-        return read, read
+        if self.n > 1:
+            return read, read
+        d, h = self.data, self.rockets[0].six
+        qpos, qvel, iz, ivz = d.qpos, d.qvel, h.qpos_adr + 2, h.dof_adr + 2
+
+        def peek() -> tuple:  # the loop's look at the height alone (each period): two reads
+            return None, None, qpos.item(iz), qvel.item(ivz)
+
+        return read, peek
 
     # -- the laws over lanes -----------------------------------------------------------------------
 
@@ -333,6 +341,9 @@ class Engine6(Engine):
                 tx, ty = tx + cop * my, ty - cop * mx
             return (gx, gy, gz), tx, ty
 
+        if one:
+            return self._passive_one(forces)
+
         def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
             if m is not model:
                 return
@@ -348,6 +359,89 @@ class Engine6(Engine):
                 qfrc[first:first + 6] = f
             else:  # one gather and one scatter (each vehicle's indices are its own)
                 qfrc[f_all] = qfrc[f_all] + np.stack((force[0], force[1], force[2], tx, ty))
+
+        return passive
+
+    def _passive_one(self, forces: Callable[[float], tuple]) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+        """One vehicle's passive forces: ``forces``' laws written out over Python floats in one
+        function (the physics calls it at every RK4 stage, so each call and look-up shows), the
+        same arithmetic in the same order, so the same bits. ``forces`` flies what this does not
+        write out (a disturbance, wind)."""
+        model, d, sc = self.model, self.data, self.scenarios[0]
+        sim, veh = sc.sim, sc.vehicle
+        ideal, drag_on = sim.gimbal == "ideal-torque", sim.drag
+        if self._disturbance_law() is not None or self.windy:
+            fused = None
+        else:
+            fused = True
+        quat_due = self._quat_due
+        record_quat, quat, xquat = self.recorder.record_quat, self.recorder.quat, d.xquat
+        h = self.rockets[0]
+        ibody = h.body_id
+        inozzle = ibody if ideal else h.six.nozzle_body_id
+        a, first = h.six.qpos_adr, h.six.dof_adr
+        qpos, qvel, qfrc, xmat = d.qpos, d.qvel, d.qfrc_passive, d.xmat
+        damping = float(veh.pitch_damping_n_m_s_rad)
+        half_cd_a = float(0.5 * veh.drag_coefficient * veh.reference_area_m2)
+        half_s = float(0.5 * veh.reference_area_m2)
+        slope, cross = float(sc.wind.normal_force_slope_per_rad), float(sc.wind.crossflow_drag_coefficient)
+        z_g = float(h.six.gimbal_pos_m[2])
+        c0 = float(h.com_below_origin_m)
+        rho = self._rho
+        sqrt = math.sqrt
+        this = self
+
+        def passive(m: mujoco.MjModel, dd: mujoco.MjData) -> None:
+            if m is not model:
+                return
+            if quat_due[0] is not None:
+                if record_quat:
+                    quat[quat_due[0]] = xquat[ibody]
+                quat_due[0] = None
+            if fused is None:
+                (gx, gy, gz), tx, ty = forces(dd.time)
+            else:
+                p = qpos[a:a + 7].tolist()
+                u = qvel[first:first + 6].tolist()
+                w, x, y, z = p[3], p[4], p[5], p[6]
+                vx, vy, vz = u[0], u[1], u[2]
+                r0, r1, r2, r3, r4, r5, r6, r7, r8 = xmat[ibody].tolist()
+                tx = -damping * u[3]
+                ty = -damping * u[4]
+                if ideal:
+                    tl = this._thrust_arm
+                    tx = tx - tl * (2.0 * (y * z + w * x))
+                    ty = ty + tl * (2.0 * (x * z - w * y))
+                density = rho(p[2])
+                bx = r0 * vx + r3 * vy + r6 * vz
+                by = r1 * vx + r4 * vy + r7 * vz
+                bz = r2 * vx + r5 * vy + r8 * vz
+                if drag_on:  # the vehicle's own crossflow (still air) at the centre of mass, the axial drag
+                    k = -half_s * density * (slope * abs(bz) + cross * sqrt(bx * bx + by * by))
+                    nx, ny = k * bx, k * by
+                    nz = -half_cd_a * density * bz * abs(bz)
+                else:
+                    nx = ny = nz = 0.0
+                thrust = this._thrust
+                if ideal:
+                    nz = nz + thrust
+                else:  # the thrust along the nozzle at the gimbal point; the normal force at the CoM
+                    n_r = xmat[inozzle].tolist()
+                    fx, fy, fz = thrust * n_r[2], thrust * n_r[5], thrust * n_r[8]
+                    ax = r0 * fx + r3 * fy + r6 * fz
+                    ay = r1 * fx + r4 * fy + r7 * fz
+                    tx, ty = tx + -z_g * ay, ty + z_g * ax
+                    tx, ty = tx + c0 * ny, ty - c0 * nx
+                gx = r0 * nx + r1 * ny + r2 * nz
+                gy = r3 * nx + r4 * ny + r5 * nz
+                gz = r6 * nx + r7 * ny + r8 * nz
+                if not ideal:
+                    gx, gy, gz = gx + fx, gy + fy, gz + fz
+            # added to what MuJoCo has there (0 here): the same sums as element by element
+            f = qfrc[first:first + 6].tolist()
+            f[0], f[1], f[2] = f[0] + gx, f[1] + gy, f[2] + gz
+            f[3], f[4] = f[3] + tx, f[4] + ty
+            qfrc[first:first + 6] = f
 
         return passive
 
@@ -427,6 +521,7 @@ class Engine6(Engine):
         meas = Measurement()
         cols = self.recorder.cols
         col = [(j, cols[name]) for j, name in enumerate(ROW6) if name in cols]
+        table = self.recorder.table if self.recorder.channels == ROW6 else None  # the row is the table's
         rows = self.recorder.rows
         quat_due = self._quat_due
         roll_act = self._lanes(lambda r: r.roll_actuator, 0)
@@ -489,8 +584,11 @@ class Engine6(Engine):
                    self._air_z + zero, aero_moment, cmd.link_round_trip_s, cmd.link_status,
                    psi, cmd.psi_ref_rad, phi, cmd.phi_ref_rad, wx, wz, cmd.u_yaw_rad, roll, com[0], com[1], vel[0],
                    vel[1], self._air_y + zero, delta_yaw)
-            for j, c in col:
-                c[k] = row[j]
+            if table is not None:
+                table[k] = row
+            else:
+                for j, c in col:
+                    c[k] = row[j]
             quat_due[0] = k
             if n == 1:
                 rows[0] = k + 1

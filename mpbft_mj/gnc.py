@@ -186,6 +186,8 @@ class FlightComputer:
         self._min_thrust = lane([x.min_thrust_n for x in e])
         self._max_thrust = lane([x.max_thrust_n for x in e])
         self.command = Command()
+        self._ref_key: tuple | None = None  # (one vehicle) the references of the cached quaternion
+        self._ref_quat: tuple = ()
 
     def reset(self) -> None:
         self.pid.reset()
@@ -235,7 +237,14 @@ class FlightComputer:
             xp, on = self.xp, self._steps
             ref_yaw, ref_roll = xp.where(on["yaw"], ref, 0.0), xp.where(on["roll"], ref, 0.0)
             ref = xp.where(on["pitch"], ref, 0.0)
-            d_pitch, d_yaw, d_roll = attitude_deviation_rad(xp, m.quat_wxyz, ref, ref_yaw, ref_roll)
+            if self.n == 1:  # the reference attitude's quaternion: recomputed only when a reference moves
+                key = (ref, ref_yaw, ref_roll)
+                if key != self._ref_key:
+                    self._ref_key, self._ref_quat = key, reference_quat_wxyz(xp, ref, ref_yaw, ref_roll)
+                rq = self._ref_quat
+            else:
+                rq = reference_quat_wxyz(xp, ref, ref_yaw, ref_roll)
+            d_pitch, d_yaw, d_roll = quaternion_deviation_rad(xp, m.quat_wxyz, rq)
             th_meas, yaw_meas, roll_meas = ref + d_pitch, ref_yaw + d_yaw, ref_roll + d_roll
             wx_meas, _, wz_meas = m.omega_body_rad_s
             if self.sensor is not None:  # each axis' attitude (reference + deviation) and body rate measured
@@ -393,7 +402,12 @@ def attitude_deviation_rad(xp, quat_wxyz, theta_ref_rad, psi_ref_rad=0.0, phi_re
     about +x, roll about +z). In the pitch plane the pitch deviation is ``theta - theta_ref`` and
     the others 0; at small angles each is that axis' angle error. Over lanes (``xp``): each
     quaternion component a lane."""
-    rw, rx, ry, rz = reference_quat_wxyz(xp, theta_ref_rad, psi_ref_rad, phi_ref_rad)
+    return quaternion_deviation_rad(xp, quat_wxyz, reference_quat_wxyz(xp, theta_ref_rad, psi_ref_rad, phi_ref_rad))
+
+
+def quaternion_deviation_rad(xp, quat_wxyz, ref_quat_wxyz):
+    """:func:`attitude_deviation_rad` from the reference attitude's quaternion."""
+    rw, rx, ry, rz = ref_quat_wxyz
     we, ex, ey, ez = _qmul((rw, -rx, -ry, -rz), quat_wxyz)
     sign = xp.where(we < 0.0, -1.0, 1.0)  # the shorter way round
     we, ex, ey, ez = we * sign, ex * sign, ey * sign, ez * sign
