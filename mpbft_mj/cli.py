@@ -629,9 +629,10 @@ def cmd_linear(args: argparse.Namespace) -> int:
         from . import linear
         from .controllers import describe as describe_law
 
-        if kind != "pid" or not linear.has_linear_loop(scenario):
-            raise ConfigError("mpbft linear: the 6-DOF vehicle's physical gimbal and roll loop have linear models for "
-                              "the built-in PID only (without ramp disturbances)")
+        # the roll loop is the roll PID's under a state-space law too; the physical gimbal's, the PID's only
+        if not linear.has_linear_loop(scenario) or (kind != "pid" and scenario.command.axis != "roll"):
+            raise ConfigError("mpbft linear: the 6-DOF vehicle's physical gimbal has a linear model for the built-in "
+                              "PID only (without ramp disturbances); the roll loop for the PID or a state-space law")
         if args.plots:
             raise ConfigError("mpbft linear --plots draws the paper's plant; the 6-DOF vehicle's physical gimbal and "
                               "roll loop have their poles printed, not these plots yet")

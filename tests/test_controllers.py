@@ -338,6 +338,22 @@ def test_a_6dof_state_space_law_is_cross_checked_and_keeps_its_roll_gains():
     assert again.controller.roll_kp == 4000.0 and "roll_kp" in law.to_dict()["controller"]
 
 
+def test_mpbft_linear_prints_a_6dof_state_space_laws_roll_loop_and_refuses_its_physical_gimbal(tmp_path, capsys):
+    # the roll loop under a state-space law is the roll PID's; the physical gimbal's linear model is the PID's only
+    law = _pid_as_statespace(_six_axis("roll", 1.0, **{"controller.roll_kp": 4000.0}))
+    f = tmp_path / "roll.toml"
+    f.write_text(law.to_toml())
+    assert main(["linear", "--config", str(f), "--json"]) == 0
+    d = json.loads(capsys.readouterr().out)
+    assert "roll loop" in d["model"]
+    poles = sorted(complex(*p).real for p in d["closed_loop_poles"])
+    assert np.allclose(poles, sorted(linear.closed_loop_poles(law).real))
+    f.write_text(law.with_values({"command.axis": "pitch", "simulation.gimbal": "thrust-force"}).to_toml())
+    assert main(["linear", "--config", str(f)]) == 2
+    err = capsys.readouterr().err
+    assert "built-in PID only" in err and len(err.strip().splitlines()) == 1
+
+
 def test_the_quaternion_pd_example_flies_both_vehicles_alike():
     # scripts/controllers/quaternion_pd.py from the plant's quaternion and body rates: in the pitch
     # plane (ideal torque) the 6-DOF flight is the planar flight of the same law (the free body's
