@@ -390,6 +390,9 @@ class Engine6(Engine):
         rho = self._rho
         sqrt = math.sqrt
         this = self
+        # views of MuJoCo's arrays, made once (each is read or written at every RK4 stage)
+        pos_v, vel_v, body_v = qpos[a:a + 7], qvel[first:first + 6], xmat[ibody]
+        axis_v, frc_v = xmat[inozzle, 2::3], qfrc[first:first + 6]  # the nozzle's axis in the world
 
         def passive(m: mujoco.MjModel, dd: mujoco.MjData) -> None:
             if m is not model:
@@ -401,18 +404,16 @@ class Engine6(Engine):
             if fused is None:
                 (gx, gy, gz), tx, ty = forces(dd.time)
             else:
-                p = qpos[a:a + 7].tolist()
-                u = qvel[first:first + 6].tolist()
-                w, x, y, z = p[3], p[4], p[5], p[6]
-                vx, vy, vz = u[0], u[1], u[2]
-                r0, r1, r2, r3, r4, r5, r6, r7, r8 = xmat[ibody].tolist()
-                tx = -damping * u[3]
-                ty = -damping * u[4]
+                _, _, pz, w, x, y, z = pos_v.tolist()
+                vx, vy, vz, u3, u4, _ = vel_v.tolist()
+                r0, r1, r2, r3, r4, r5, r6, r7, r8 = body_v.tolist()
+                tx = -damping * u3
+                ty = -damping * u4
                 if ideal:
                     tl = this._thrust_arm
                     tx = tx - tl * (2.0 * (y * z + w * x))
                     ty = ty + tl * (2.0 * (x * z - w * y))
-                density = rho(p[2])
+                density = rho(pz)
                 bx = r0 * vx + r3 * vy + r6 * vz
                 by = r1 * vx + r4 * vy + r7 * vz
                 bz = r2 * vx + r5 * vy + r8 * vz
@@ -426,8 +427,8 @@ class Engine6(Engine):
                 if ideal:
                     nz = nz + thrust
                 else:  # the thrust along the nozzle at the gimbal point; the normal force at the CoM
-                    n_r = xmat[inozzle].tolist()
-                    fx, fy, fz = thrust * n_r[2], thrust * n_r[5], thrust * n_r[8]
+                    n2, n5, n8 = axis_v.tolist()
+                    fx, fy, fz = thrust * n2, thrust * n5, thrust * n8
                     ax = r0 * fx + r3 * fy + r6 * fz
                     ay = r1 * fx + r4 * fy + r7 * fz
                     tx, ty = tx + -z_g * ay, ty + z_g * ax
@@ -438,10 +439,10 @@ class Engine6(Engine):
                 if not ideal:
                     gx, gy, gz = gx + fx, gy + fy, gz + fz
             # added to what MuJoCo has there (0 here): the same sums as element by element
-            f = qfrc[first:first + 6].tolist()
+            f = frc_v.tolist()
             f[0], f[1], f[2] = f[0] + gx, f[1] + gy, f[2] + gz
             f[3], f[4] = f[3] + tx, f[4] + ty
-            qfrc[first:first + 6] = f
+            frc_v[:] = f
 
         return passive
 
