@@ -250,10 +250,17 @@ class Engine6(Engine):
             (w, x, y, z), (_, wy, _), pos, vel = state()
             return _pitch(xp, w, x, y, z), -wy, pos[2], vel[2]
 
-        if self.n > 1:
-            return read, read
-        d, h = self.data, self.rockets[0].six
-        qpos, qvel, iz, ivz = d.qpos, d.qvel, h.qpos_adr + 2, h.dof_adr + 2
+        d = self.data
+        qpos, qvel = d.qpos, d.qvel
+        if self.n > 1:  # the loop's look at the heights alone (each period): two gathers, no pitch
+            iz, ivz = self._lanes(lambda r: r.qpos_adr, 2), self._lanes(lambda r: r.dof_adr, 2)
+
+            def peek_many() -> tuple:
+                return None, None, qpos[iz], qvel[ivz]
+
+            return read, peek_many
+        h = self.rockets[0].six
+        iz, ivz = h.qpos_adr + 2, h.dof_adr + 2
 
         def peek() -> tuple:  # the loop's look at the height alone (each period): two reads
             return None, None, qpos.item(iz), qvel.item(ivz)
@@ -282,6 +289,7 @@ class Engine6(Engine):
         one = self.n == 1
         first = fi[0]
         f_all = None if one else np.stack(fi[:5])  # (5, N)
+        buf = None if one else np.empty(f_all.shape)  # the five forces' lanes, filled at each evaluation
         xmat = self.data.xmat
         inozzle = ibody if ideal else self._lanes(lambda r: r.nozzle_body_id, 0)
         z_gimbal = lane([h.six.gimbal_pos_m[2] for h in self.rockets])
@@ -358,7 +366,8 @@ class Engine6(Engine):
                 f[3], f[4] = f[3] + tx, f[4] + ty
                 qfrc[first:first + 6] = f
             else:  # one gather and one scatter (each vehicle's indices are its own)
-                qfrc[f_all] = qfrc[f_all] + np.stack((force[0], force[1], force[2], tx, ty))
+                buf[0], buf[1], buf[2], buf[3], buf[4] = force[0], force[1], force[2], tx, ty
+                qfrc[f_all] = qfrc[f_all] + buf
 
         return passive
 
@@ -602,16 +611,20 @@ class Engine6(Engine):
         """Stopped vehicles are held upright, at rest and unpowered, high above the ground (as the
         planar engine's: a landed vehicle left standing would keep MuJoCo solving its contacts)."""
         d = self.data
-        for h in self._park:
-            r = h.six
-            d.qpos[r.qpos_adr + 2] = PARK_ALTITUDE_M
-            d.qpos[r.qpos_adr + 3:r.qpos_adr + 7] = [1.0, 0.0, 0.0, 0.0]
-            d.qvel[r.dof_adr:r.dof_adr + 6] = 0.0
-            d.ctrl[[r.roll_actuator, *r.gimbal_actuators]] = 0.0
-            for q in r.gimbal_qpos:
-                d.qpos[q] = 0.0
-            for dof in r.gimbal_dof:
-                d.qvel[dof] = 0.0
+        if len(self._park) != self._parked[0]:  # the index arrays of the parked vehicles
+            six = [h.six for h in self._park]
+            self._parked = (len(six), np.array([r.qpos_adr + 2 for r in six]),
+                            np.array([[r.qpos_adr + 3 + j for j in range(4)] for r in six]),
+                            np.array([r.dof_adr + j for r in six for j in range(6)] + [g for r in six for g in r.gimbal_dof]),
+                            np.array([g for r in six for g in r.gimbal_qpos], dtype=int),
+                            np.array([a for r in six for a in (r.roll_actuator, *r.gimbal_actuators)]))
+        _, z, quat, dofs, hinges, actuators = self._parked
+        d.qpos[z] = PARK_ALTITUDE_M
+        d.qpos[quat] = (1.0, 0.0, 0.0, 0.0)
+        d.qvel[dofs] = 0.0
+        d.ctrl[actuators] = 0.0
+        if len(hinges):
+            d.qpos[hinges] = 0.0
 
 
 #: the row the 6-DOF control sample writes: the planar engine's, then the 6-DOF channels

@@ -237,13 +237,15 @@ class FlightComputer:
             xp, on = self.xp, self._steps
             ref_yaw, ref_roll = xp.where(on["yaw"], ref, 0.0), xp.where(on["roll"], ref, 0.0)
             ref = xp.where(on["pitch"], ref, 0.0)
-            if self.n == 1:  # the reference attitude's quaternion: recomputed only when a reference moves
+            # the reference attitude's quaternion: recomputed only when a reference moves (several
+            # vehicles without a profile: each holds its reference before and after its own step)
+            if self.n == 1:
                 key = (ref, ref_yaw, ref_roll)
-                if key != self._ref_key:
-                    self._ref_key, self._ref_quat = key, reference_quat_wxyz(xp, ref, ref_yaw, ref_roll)
-                rq = self._ref_quat
             else:
-                rq = reference_quat_wxyz(xp, ref, ref_yaw, ref_roll)
+                key = None if self._profile_table else (k >= self._k_step).tobytes()
+            if key is None or key != self._ref_key:
+                self._ref_key, self._ref_quat = key, reference_quat_wxyz(xp, ref, ref_yaw, ref_roll)
+            rq = self._ref_quat
             d_pitch, d_yaw, d_roll = quaternion_deviation_rad(xp, m.quat_wxyz, rq)
             th_meas, yaw_meas, roll_meas = ref + d_pitch, ref_yaw + d_yaw, ref_roll + d_roll
             wx_meas, _, wz_meas = m.omega_body_rad_s
