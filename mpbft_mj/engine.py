@@ -395,6 +395,20 @@ class Engine:
             return atmosphere.density_lookup(offset_m=offsets[0])
         return atmosphere.density_lanes(np.array(offsets, dtype=float))
 
+    def _quat_taker(self) -> Callable[[], None]:
+        """``take()``: the body quaternion of the sample just recorded (``_quat_due``), from
+        MuJoCo's kinematics of the sampled state, which the passive callback's first evaluation
+        after the sample sees; called once per control period."""
+        quat_due, xquat, ibody = self._quat_due, self.data.xquat, self._index("body_id")
+        record, quat = self.recorder.record_quat, self.recorder.quat
+
+        def take() -> None:
+            if record:
+                quat[quat_due[0]] = xquat[ibody]
+            quat_due[0] = None
+
+        return take
+
     def _make_passive(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
         xp, model, v = self.xp, self.model, self._vehicle_lane
         _, read, pitch_force, set_pitch_force, altitude_force, set_altitude_force = self._accessors()
@@ -408,9 +422,7 @@ class Engine:
         aero = self._aero_moment
         sin = xp.sin
         needs_rho = drag_on or aero is not None
-        quat_due = self._quat_due
-        record_quat, quat, xquat = self.recorder.record_quat, self.recorder.quat, self.data.xquat
-        ibody = self._index("body_id")
+        quat_due, take_quat = self._quat_due, self._quat_taker()
 
         def forces(th: Any, q: Any, z: Any, vz: Any, f_pitch: Any, f_alt: Any, t_stage: float) -> tuple[Any, Any]:
             """The passive generalized forces on the pitch hinge and the altitude slide, added to
@@ -437,9 +449,7 @@ class Engine:
                 if m is not model:
                     return
                 if quat_due[0] is not None:  # the first evaluation at a sample: fresh kinematics
-                    if record_quat:
-                        quat[quat_due[0]] = xquat[ibody]
-                    quat_due[0] = None
+                    take_quat()
                 qfrc[iv], qfrc[izv] = forces(qpos.item(ip), qvel.item(iv), qpos.item(iz), qvel.item(izv),
                                              qfrc.item(iv), qfrc.item(izv), d.time)
         else:
@@ -447,9 +457,7 @@ class Engine:
                 if m is not model:
                     return
                 if quat_due[0] is not None:
-                    if record_quat:
-                        quat[quat_due[0]] = xquat[ibody]
-                    quat_due[0] = None
+                    take_quat()
                 th, q, z, vz = read()
                 f, f_alt = forces(th, q, z, vz, pitch_force(), altitude_force(), d.time)
                 set_pitch_force(f)

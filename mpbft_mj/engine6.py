@@ -280,8 +280,7 @@ class Engine6(Engine):
         rho = self._rho
         m_dist = self._disturbance_law()
         has_dist = m_dist is not None
-        quat_due = self._quat_due
-        record_quat, quat, xquat = self.recorder.record_quat, self.recorder.quat, self.data.xquat
+        quat_due, take_quat = self._quat_due, self._quat_taker()
         ibody = self._index("body_id")
         qfrc = self.data.qfrc_passive
         fi = [self._lanes(lambda r: r.dof_adr, j) for j in range(6)]
@@ -356,9 +355,7 @@ class Engine6(Engine):
             if m is not model:
                 return
             if quat_due[0] is not None:
-                if record_quat:
-                    quat[quat_due[0]] = xquat[ibody]
-                quat_due[0] = None
+                take_quat()
             force, tx, ty = forces(d.time)
             if one:  # added to what MuJoCo has there (0 here): the same sums as element by element
                 f = qfrc[first:first + 6].tolist()
@@ -383,8 +380,7 @@ class Engine6(Engine):
             fused = None
         else:
             fused = True
-        quat_due = self._quat_due
-        record_quat, quat, xquat = self.recorder.record_quat, self.recorder.quat, d.xquat
+        quat_due, take_quat = self._quat_due, self._quat_taker()
         h = self.rockets[0]
         ibody = h.body_id
         inozzle = ibody if ideal else h.six.nozzle_body_id
@@ -407,9 +403,7 @@ class Engine6(Engine):
             if m is not model:
                 return
             if quat_due[0] is not None:
-                if record_quat:
-                    quat[quat_due[0]] = xquat[ibody]
-                quat_due[0] = None
+                take_quat()
             if fused is None:
                 (gx, gy, gz), tx, ty = forces(dd.time)
             else:
