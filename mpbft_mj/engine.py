@@ -616,18 +616,22 @@ class Engine:
 
     def _hold_parked(self) -> None:
         """Stopped vehicles are held upright, at rest and unpowered, high above the ground (a
-        landed vehicle left standing would keep MuJoCo solving its contacts for nothing)."""
+        landed vehicle left standing would keep MuJoCo solving its contacts for nothing): one
+        assignment per target of :meth:`_park_targets`, whose index arrays are made again only
+        when another vehicle stops."""
+        if len(self._park) != self._parked[0]:
+            self._parked = (len(self._park), self._park_targets(self._park))
+        for array, index, value in self._parked[1]:
+            array[index] = value
+
+    def _park_targets(self, rockets: list) -> tuple[tuple[np.ndarray, np.ndarray, Any], ...]:
+        """``(MjData array, indices, value)`` that hold the parked ``rockets``: the slide at the
+        parking height, the hinge upright, both at rest, thrust and gimbal off."""
         d = self.data
-        if len(self._park) != self._parked[0]:  # the index arrays of the parked vehicles
-            rs = self._park
-            self._parked = (len(rs), np.array([r.altitude_qpos for r in rs]), np.array([r.pitch_qpos for r in rs]),
-                            np.array([r.altitude_dof for r in rs] + [r.pitch_dof for r in rs]),
-                            np.array([r.thrust_actuator for r in rs] + [r.tvc_actuator for r in rs]))
-        _, z, pitch, dofs, actuators = self._parked
-        d.qpos[z] = PARK_ALTITUDE_M
-        d.qpos[pitch] = 0.0
-        d.qvel[dofs] = 0.0
-        d.ctrl[actuators] = 0.0
+        return ((d.qpos, np.array([r.altitude_qpos for r in rockets]), PARK_ALTITUDE_M),
+                (d.qpos, np.array([r.pitch_qpos for r in rockets]), 0.0),
+                (d.qvel, np.array([r.altitude_dof for r in rockets] + [r.pitch_dof for r in rockets]), 0.0),
+                (d.ctrl, np.array([r.thrust_actuator for r in rockets] + [r.tvc_actuator for r in rockets]), 0.0))
 
     # -- the loop --------------------------------------------------------------------------------
 

@@ -601,24 +601,16 @@ class Engine6(Engine):
 
         return control
 
-    def _hold_parked(self) -> None:
-        """Stopped vehicles are held upright, at rest and unpowered, high above the ground (as the
-        planar engine's: a landed vehicle left standing would keep MuJoCo solving its contacts)."""
-        d = self.data
-        if len(self._park) != self._parked[0]:  # the index arrays of the parked vehicles
-            six = [h.six for h in self._park]
-            self._parked = (len(six), np.array([r.qpos_adr + 2 for r in six]),
-                            np.array([[r.qpos_adr + 3 + j for j in range(4)] for r in six]),
-                            np.array([r.dof_adr + j for r in six for j in range(6)] + [g for r in six for g in r.gimbal_dof]),
-                            np.array([g for r in six for g in r.gimbal_qpos], dtype=int),
-                            np.array([a for r in six for a in (r.roll_actuator, *r.gimbal_actuators)]))
-        _, z, quat, dofs, hinges, actuators = self._parked
-        d.qpos[z] = PARK_ALTITUDE_M
-        d.qpos[quat] = (1.0, 0.0, 0.0, 0.0)
-        d.qvel[dofs] = 0.0
-        d.ctrl[actuators] = 0.0
-        if len(hinges):
-            d.qpos[hinges] = 0.0
+    def _park_targets(self, rockets: list) -> tuple[tuple[np.ndarray, np.ndarray, Any], ...]:
+        """The parked 6-DOF vehicles' targets (:meth:`Engine._hold_parked`): the body at the
+        parking height, upright (the unit quaternion) and at rest, the nozzle's hinges centred
+        and at rest, roll torque and gimbal commands off (their thrust is already 0)."""
+        d, six = self.data, [h.six for h in rockets]
+        return ((d.qpos, np.array([r.qpos_adr + 2 for r in six]), PARK_ALTITUDE_M),
+                (d.qpos, np.array([[r.qpos_adr + 3 + j for j in range(4)] for r in six]), (1.0, 0.0, 0.0, 0.0)),
+                (d.qpos, np.array([g for r in six for g in r.gimbal_qpos], dtype=int), 0.0),
+                (d.qvel, np.array([r.dof_adr + j for r in six for j in range(6)] + [g for r in six for g in r.gimbal_dof]), 0.0),
+                (d.ctrl, np.array([a for r in six for a in (r.roll_actuator, *r.gimbal_actuators)]), 0.0))
 
 
 #: the row the 6-DOF control sample writes: the planar engine's, then the 6-DOF channels
