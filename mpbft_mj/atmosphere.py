@@ -84,9 +84,11 @@ def density_lanes(offsets_m: np.ndarray, *, step_m: float = 10.0) -> Callable[[n
     inv_step = 1.0 / float(step_m)
     offsets = np.asarray(offsets_m, dtype=float)
     top = float(last + 1)
+    # every site at sea level: h + 0.0 is h (a -0.0 becomes +0.0, which both clamp to rho[0])
+    at_sea_level = not offsets.any()
 
     def rho(altitude_m: np.ndarray) -> np.ndarray:
-        x = np.fmin(np.fmax((altitude_m + offsets) * inv_step, 0.0), top)
+        x = np.fmin(np.fmax((altitude_m if at_sea_level else altitude_m + offsets) * inv_step, 0.0), top)
         i = x.astype(int)
         return table[i] + slope[i] * (x - i)
 

@@ -26,7 +26,7 @@ The caller supplies the time of every sample; the object has no clock of its own
 from __future__ import annotations
 
 import math
-from typing import Sequence
+from typing import Any, Sequence
 
 from .errors import ConfigError
 from .lanes import backend, lane
@@ -46,7 +46,7 @@ class PID:
 
     __slots__ = (
         "config", "xp", "kp", "ki", "kd", "tau_s", "on_measurement", "limit", "integral", "filtered",
-        "_t_prev", "_e_prev", "_z_prev", "_dt_cached", "_alpha", "p_term", "i_term", "d_term",
+        "_t_prev", "_e_prev", "_z_prev", "_alphas", "p_term", "i_term", "d_term",
         "output", "saturated", "_sat_sign", "external_saturation", "_no_external", "_z_is",
         "_unlimited", "_zero", "_never",
     )
@@ -66,6 +66,9 @@ class PID:
         on = [c.derivative_on == "measurement" for c in configs]
         self._z_is = "measurement" if all(on) else ("error" if not any(on) else "mixed")
         self._unlimited = all(c.output_limit_rad is None for c in configs)
+        #: the filter's ``alpha`` lane by interval ``dt`` (the sample times ``k * period`` differ by
+        #: a few distinct floats, so ``alpha`` is computed a few times a flight, not once per sample)
+        self._alphas: dict[float, Any] = {}
         self.reset()
 
     def reset(self) -> None:
@@ -76,8 +79,6 @@ class PID:
         self._t_prev: float | None = None
         self._e_prev = zero
         self._z_prev = zero
-        self._dt_cached = -1.0
-        self._alpha = zero
         self.p_term = self.i_term = self.d_term = self.output = zero
         self.saturated = zero != zero
         self._sat_sign = zero
@@ -101,15 +102,17 @@ class PID:
                 raise ConfigError(
                     f"PID.update: time {t_s!r} s is not after the previous sample {self._t_prev!r} s"
                 )
-            if dt != self._dt_cached:
-                self._dt_cached = dt
-                self._alpha = -xp.expm1(-dt / self.tau_s)
+            alpha = self._alphas.get(dt)
+            if alpha is None:
+                if len(self._alphas) > 64:  # irregular sample times: keep the cache small
+                    self._alphas.clear()
+                alpha = self._alphas[dt] = -xp.expm1(-dt / self.tau_s)
             # Anti-windup: do not integrate an error that pushed a saturated output further.
             ext = self.external_saturation
             sat = self._sat_sign if ext is self._no_external else xp.where(self._sat_sign != 0.0, self._sat_sign, ext)
             hold = (sat != 0.0) & (sat * self._e_prev > 0.0)
             self.integral = self.integral + xp.where(hold, 0.0, dt * self._e_prev)
-            self.filtered = self.filtered + self._alpha * (self._z_prev - self.filtered)
+            self.filtered = self.filtered + alpha * (self._z_prev - self.filtered)
         self._t_prev = t_s
         self._e_prev = e
         self._z_prev = z

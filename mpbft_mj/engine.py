@@ -27,6 +27,7 @@ compiled, guards on ``model is self.model``, and is always removed in a ``finall
 
 from __future__ import annotations
 
+import bisect
 import math
 import time
 from typing import Any, Callable, Sequence
@@ -89,6 +90,18 @@ class Recorder:
         rows = n_samples if self.record_quat else 0
         self.quat = np.zeros((rows, 4) if n_vehicles == 1 else (rows, n_vehicles, 4))
         self.rows = np.zeros(n_vehicles, dtype=int)
+        self._nan: dict[tuple[int, int], np.ndarray] = {}
+
+    def _unrecorded(self, stop: int, width: int) -> np.ndarray:
+        """The NaN column (``width`` 1) or quaternion rows (4) of a channel not recorded, ``stop``
+        rows: one read-only array shared by every trace and channel (a batch's traces would
+        otherwise allocate one per channel and vehicle, a second of page faults at 250 x 20,000)."""
+        out = self._nan.get((stop, width))
+        if out is None:
+            out = np.full(stop if width == 1 else (stop, width), np.nan)
+            out.flags.writeable = False
+            self._nan[(stop, width)] = out
+        return out
 
     def trace(self, scenario: Scenario, i: int = 0, *, complete: bool, stop_reason: str | None,
               start: int = 0) -> Trace:
@@ -101,9 +114,9 @@ class Recorder:
             quat = self.quat[:, i]
         for name in NAMES:
             if name not in cols:
-                cols[name] = np.full(stop, np.nan)
+                cols[name] = self._unrecorded(stop, 1)
         if not self.record_quat:
-            quat = np.full((stop, 4), np.nan)
+            quat = self._unrecorded(stop, 4)
         return from_columns(scenario, cols, quat, complete=complete, stop_reason=stop_reason, start=start,
                             stop=stop)
 
@@ -369,16 +382,24 @@ class Engine:
         jumps, ramps = self._disturbance_slots()
         if not (jumps or ramps):
             return None
-        held = [None, 0.0]  # (step start the jumps were evaluated at, their torque)
+        # The jumps' torque is piecewise constant in t: every comparison below keeps its outcome
+        # while no onset and no pulse end lies in (t_then, t_now]: counting the onsets and ends at
+        # or before t (two bisections) tells when it must be evaluated again (the same bits).
+        onsets = sorted(float(x) for start, _, _, _ in jumps for x in np.atleast_1d(start))
+        ends = sorted(float(x) for start, _, dur, _ in jumps for x in np.atleast_1d(start + dur))
+        held = [None, 0.0, None]  # (step start the jumps were evaluated at, their torque, outcomes)
 
         def m_dist(t_stage: float) -> Any:
             t0 = self._step_start
             if held[0] != t0:
                 t = t0 + 1e-9
-                total = 0.0
-                for start, mag, dur, pulse in jumps:
-                    total = total + xp.where(t < start, 0.0, xp.where(pulse & (t >= start + dur), 0.0, mag))
-                held[0], held[1] = t0, total
+                outcomes = (bisect.bisect_right(onsets, t), bisect.bisect_right(ends, t))
+                if outcomes != held[2]:
+                    total = 0.0
+                    for start, mag, dur, pulse in jumps:
+                        total = total + xp.where(t < start, 0.0, xp.where(pulse & (t >= start + dur), 0.0, mag))
+                    held[1], held[2] = total, outcomes
+                held[0] = t0
             if not ramps:
                 return held[1]  # (held + 0.0 would be the same bits: the sum starts from +0.0)
             ramp = 0.0
@@ -411,7 +432,8 @@ class Engine:
 
     def _make_passive(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
         xp, model, v = self.xp, self.model, self._vehicle_lane
-        _, read, pitch_force, set_pitch_force, altitude_force, set_altitude_force = self._accessors()
+        # the state's live views (forces() reads them all before the callback writes qfrc_passive)
+        _, peek, pitch_force, set_pitch_force, altitude_force, set_altitude_force = self._accessors()
         damping = v(lambda s: s.vehicle.pitch_damping_n_m_s_rad)
         sim = self.scenarios[0].sim
         linear, drag_on = sim.linearized, sim.drag
@@ -422,6 +444,7 @@ class Engine:
         aero = self._aero_moment
         sin = xp.sin
         needs_rho = drag_on or aero is not None
+        still_air = not self.windy  # the air's velocity stays the zero lane: v - 0.0 is v, bit for bit
         quat_due, take_quat = self._quat_due, self._quat_taker()
 
         def forces(th: Any, q: Any, z: Any, vz: Any, f_pitch: Any, f_alt: Any, t_stage: float) -> tuple[Any, Any]:
@@ -436,7 +459,7 @@ class Engine:
                 f = f + aero(th, vz, self._air_x, self._air_z, density)
             if drag_on:
                 # Eq. 2, drag opposing the vertical velocity through the air: -1/2 rho V|V| C_D A.
-                w = vz - self._air_z
+                w = vz if still_air else vz - self._air_z
                 f_alt = f_alt - half_cd_a * density * w * xp.abs(w)
             return f, f_alt
 
@@ -458,7 +481,7 @@ class Engine:
                     return
                 if quat_due[0] is not None:
                     take_quat()
-                th, q, z, vz = read()
+                th, q, z, vz = peek()
                 f, f_alt = forces(th, q, z, vz, pitch_force(), altitude_force(), d.time)
                 set_pitch_force(f)
                 if drag_on:

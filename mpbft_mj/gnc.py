@@ -15,6 +15,7 @@ period (the control period runs 1000 times a simulated second, so allocation sho
 
 from __future__ import annotations
 
+import bisect
 import math
 from dataclasses import dataclass, replace
 from typing import Any, Sequence
@@ -169,6 +170,10 @@ class FlightComputer:
         self._k_step = lane([int(math.ceil(s.command.step_time_s / period - 1e-9)) for s in scenarios], int)
         self._ref_before = lane([math.radians(s.command.initial_deg) for s in scenarios])
         self._ref_after = lane([math.radians(s.command.initial_deg + s.command.step_deg) for s in scenarios])
+        # several vehicles: the steps' samples in order; how many lie at or before k says which
+        # vehicles have stepped (k >= k_step lane by lane), so the step lane is recomputed only then
+        self._k_sorted = sorted(int(x) for x in np.atleast_1d(self._k_step))
+        self._stepped: tuple[int, Any] = (-1, None)  # (steps at or before the sample, the step lane)
         # command profiles: each profiled vehicle's reference at every sample, computed once
         self._profile_table = [(i, reference_samples_rad(s.command, np.arange(s.sim.n_samples), period).tolist())
                                for i, s in enumerate(scenarios) if s.command.profile]
@@ -186,7 +191,7 @@ class FlightComputer:
         self._min_thrust = lane([x.min_thrust_n for x in e])
         self._max_thrust = lane([x.max_thrust_n for x in e])
         self.command = Command()
-        self._ref_key: tuple | None = None  # (one vehicle) the references of the cached quaternion
+        self._ref_key: Any = None  # the references of the cached quaternion (several vehicles: their steps taken)
         self._ref_quat: tuple = ()
 
     def reset(self) -> None:
@@ -205,7 +210,15 @@ class FlightComputer:
     def reference_rad(self, k: int):
         """The commanded pitch at sample ``k``: the step, applied at the first sample at or after
         ``step_time_s``, or the profile (:func:`mpbft_mj.command.reference_samples_rad`)."""
-        ref = self.xp.where(k >= self._k_step, self._ref_after, self._ref_before)
+        if self.n == 1:
+            ref = self._ref_after if k >= self._k_step else self._ref_before
+        else:
+            count = bisect.bisect_right(self._k_sorted, k)
+            if count != self._stepped[0]:
+                lane_ = np.where(k >= self._k_step, self._ref_after, self._ref_before)
+                lane_.flags.writeable = False  # shared by the samples until the next step
+                self._stepped = (count, lane_)
+            ref = self._stepped[1]
         if not self._profile_table:
             return ref
         if self.n == 1:
@@ -242,7 +255,7 @@ class FlightComputer:
             if self.n == 1:
                 key = (ref, ref_yaw, ref_roll)
             else:
-                key = None if self._profile_table else (k >= self._k_step).tobytes()
+                key = None if self._profile_table else bisect.bisect_right(self._k_sorted, k)
             if key is None or key != self._ref_key:
                 self._ref_key, self._ref_quat = key, reference_quat_wxyz(xp, ref, ref_yaw, ref_roll)
             rq = self._ref_quat

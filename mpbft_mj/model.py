@@ -60,9 +60,9 @@ class RocketModel:
     geom_ids: tuple[int, ...]
 
 
-def _set_geometry(spec: mujoco.MjSpec, vehicle: Vehicle, geometry: Geometry) -> None:
-    r = vehicle.radius_m
-    z_gimbal = -vehicle.moment_arm_m  # the thrust acts at the gimbal point, l below the CoM
+def _set_geometry(spec: mujoco.MjSpec, radius_m: float, moment_arm_m: float, geometry: Geometry) -> None:
+    r = radius_m
+    z_gimbal = -moment_arm_m  # the thrust acts at the gimbal point, l below the CoM
     z_top = z_gimbal + geometry.body_length_m
     body = spec.geom("body")
     body.size = [r, geometry.body_length_m / 2.0, 0.0]
@@ -79,31 +79,72 @@ def _set_geometry(spec: mujoco.MjSpec, vehicle: Vehicle, geometry: Geometry) -> 
     spec.site("gimbal").pos = [0.0, 0.0, z_gimbal]
     spec.site("nose").pos = [0.0, 0.0, z_top + geometry.nose_length_m]
 
+    _add_legs(spec, r, moment_arm_m, geometry, visual=True)
+
+
+def _add_legs(spec: mujoco.MjSpec, radius_m: float, moment_arm_m: float, geometry: Geometry, *, visual: bool) -> None:
+    """The landing legs (drawn capsules, with ``visual``) and their feet (contact spheres, in the
+    collision filter of :func:`_shaped_spec`), each leg followed by its foot."""
+    r = radius_m
+    z_gimbal = -moment_arm_m
     rocket = spec.body("rocket")
     z_foot = z_gimbal - geometry.nozzle_length_m - geometry.foot_clearance_m
     z_attach = z_gimbal + 0.3 * geometry.body_length_m
     for i in range(geometry.leg_count):
         phi = 2.0 * math.pi * (i + 0.5) / geometry.leg_count
         c, s = math.cos(phi), math.sin(phi)
-        leg = rocket.add_geom(name=f"leg{i}", default=spec.find_default("visual"))
-        leg.type = mujoco.mjtGeom.mjGEOM_CAPSULE
-        leg.fromto = [r * c, r * s, z_attach, geometry.leg_span_m * c, geometry.leg_span_m * s, z_foot]
-        leg.size = [0.08 * r, 0.0, 0.0]
-        leg.material = "leg"
+        if visual:
+            leg = rocket.add_geom(name=f"leg{i}", default=spec.find_default("visual"))
+            leg.type = mujoco.mjtGeom.mjGEOM_CAPSULE
+            leg.fromto = [r * c, r * s, z_attach, geometry.leg_span_m * c, geometry.leg_span_m * s, z_foot]
+            leg.size = [0.08 * r, 0.0, 0.0]
+            leg.material = "leg"
         foot = rocket.add_geom(name=f"foot{i}", default=spec.find_default("foot"))
         foot.pos = [geometry.leg_span_m * c, geometry.leg_span_m * s, z_foot]
+        foot.contype, foot.conaffinity = 0, 2
 
 
 def _vehicle_spec(scenario: Scenario) -> mujoco.MjSpec:
     """The scene (ground, light) with one rocket, every number set from ``scenario``."""
-    vehicle = scenario.vehicle
-    if scenario.geometry.leg_count and scenario.geometry.leg_span_m <= vehicle.radius_m:
+    spec = _shaped_spec(scenario.vehicle.radius_m, scenario.vehicle.moment_arm_m, scenario.geometry, scenario.sim)
+    _set_vehicle_numbers(spec, scenario.vehicle)
+    return spec
+
+
+def _shaped_spec(radius_m: float, moment_arm_m: float, geometry: Geometry, sim: SimOptions) -> mujoco.MjSpec:
+    """The scene with one rocket of this shape (body radius, gimbal point ``moment_arm_m`` below
+    the CoM, legs): every geom placed and sized, the collision filter set, the simulation options;
+    not yet its mass, inertia or actuator gears (:func:`_set_vehicle_numbers`)."""
+    _check_shape(radius_m, geometry)
+    spec = _scene_spec(sim)
+    _set_geometry(spec, radius_m, moment_arm_m, geometry)
+    return spec
+
+
+def _check_shape(radius_m: float, geometry: Geometry) -> None:
+    if geometry.leg_count and geometry.leg_span_m <= radius_m:
         raise ConfigError(
-            f"geometry.leg_span_m = {scenario.geometry.leg_span_m!r} must exceed the body radius "
-            f"{vehicle.radius_m:.3f} m implied by vehicle.reference_area_m2"
+            f"geometry.leg_span_m = {geometry.leg_span_m!r} must exceed the body radius "
+            f"{radius_m:.3f} m implied by vehicle.reference_area_m2"
         )
+
+
+def _scene_spec(sim: SimOptions) -> mujoco.MjSpec:
+    """``assets/scene.xml`` with the simulation options and the collision filter: the ground
+    (contype 3) meets every vehicle's contact geoms (contype 0, conaffinity 2, :func:`_add_legs`);
+    two vehicles' geoms (0 & 2 both ways) never meet, so vehicles flown side by side in one model
+    cannot touch each other."""
     spec = mujoco.MjSpec.from_file(str(asset_path("scene.xml")))
-    _set_options(spec, scenario.sim)
+    _set_options(spec, sim)
+    spec.geom("ground").contype = 3
+    spec.geom("ground").conaffinity = 1
+    if any(g.name != "ground" and (g.contype or g.conaffinity) for g in spec.geoms):
+        raise RuntimeError("assets/scene.xml: a contact geom other than the ground and the feet")  # pragma: no cover
+    return spec
+
+
+def _set_vehicle_numbers(spec: mujoco.MjSpec, vehicle: Vehicle) -> None:
+    """The rocket body's mass and inertia about its CoM and the actuators' gears, from ``vehicle``."""
     rocket = spec.body("rocket")
     rocket.explicitinertial = True
     rocket.mass = vehicle.mass_kg
@@ -111,16 +152,38 @@ def _vehicle_spec(scenario: Scenario) -> mujoco.MjSpec:
     rocket.inertia = [vehicle.inertia_yy_kg_m2, vehicle.inertia_yy_kg_m2, vehicle.roll_inertia_kg_m2()]
     spec.actuator("tvc").gear[0] = vehicle.control_effectiveness_n_m_rad
     spec.actuator("thrust").gear[0] = 1.0
-    _set_geometry(spec, vehicle, scenario.geometry)
-    # Collision filter: the ground (contype 3) meets every vehicle's contact geoms (contype 0,
-    # conaffinity 2); two vehicles' geoms (0 & 2 both ways) never meet, so vehicles flown side by
-    # side in one model cannot touch each other.
-    spec.geom("ground").contype = 3
-    spec.geom("ground").conaffinity = 1
-    for g in spec.geoms:
-        if g.name != "ground" and (g.contype or g.conaffinity):
-            g.contype, g.conaffinity = 0, 2
+
+
+@functools.lru_cache(maxsize=4)
+def _bare_child(sim: SimOptions) -> mujoco.MjSpec:
+    """The scene stripped to its physics (:func:`_strip_to_physics`, no textures or materials):
+    the rocket body with its joints and actuators and no geom. A template, never modified."""
+    spec = _scene_spec(sim)
+    _strip_to_physics(spec)
+    _drop_appearance(spec)
     return spec
+
+
+def _physics_child(scenario: Scenario, contact: bool) -> mujoco.MjSpec:
+    """A vehicle to attach to a model without drawing (``build_many(visual=False)``): what
+    :func:`_vehicle_spec` then :func:`_strip_to_physics` and :func:`_drop_appearance` give (the
+    same compiled model, ``tests/test_engine.py``), built from a copy of one stripped template (a
+    spec shaped and then stripped costs ~6 ms a vehicle, a copy 0.05 ms): its feet (with
+    ``contact``) and numbers."""
+    v = scenario.vehicle
+    _check_shape(v.radius_m, scenario.geometry)
+    spec = _bare_child(scenario.sim).copy()
+    if contact:
+        _add_legs(spec, v.radius_m, v.moment_arm_m, scenario.geometry, visual=False)
+    _set_vehicle_numbers(spec, v)
+    return spec
+
+
+def _drop_contact_geoms(spec: mujoco.MjSpec) -> None:
+    """Remove the vehicle's contact geoms (the feet: massless), the ground kept."""
+    for g in list(spec.geoms):
+        if g.name != "ground" and (g.contype or g.conaffinity):
+            spec.delete(g)
 
 
 def vehicle_prefix(i: int) -> str:
@@ -175,25 +238,16 @@ def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]", *, visual: bo
     if not scenarios:
         raise ConfigError("build_many needs at least one scenario")
 
-    def strip(sp: mujoco.MjSpec, child: bool) -> None:
-        if visual:
-            return
-        _strip_to_physics(sp)
-        if child:  # the scene's textures and materials once, not once per vehicle (3 s at 200)
-            _drop_appearance(sp)
-        if not contact:
-            for g in list(sp.geoms):
-                if g.name != "ground" and (g.contype or g.conaffinity):
-                    sp.delete(g)
-
     spec = _vehicle_spec(scenarios[0])
-    strip(spec, child=False)
+    if not visual:
+        _strip_to_physics(spec)
+        if not contact:
+            _drop_contact_geoms(spec)
     for i, scenario in enumerate(scenarios[1:], start=1):
-        child = _vehicle_spec(scenario)
-        strip(child, child=True)
+        child = _vehicle_spec(scenario) if visual else _physics_child(scenario, contact)
         spec.worldbody.add_frame().attach_body(child.body("rocket"), vehicle_prefix(i), "")
     model = spec.compile()
-    extents = None if contact else [_extents(s.vehicle, s.geometry) for s in scenarios]
+    extents = None if contact else [_extents(s.vehicle.radius_m, s.vehicle.moment_arm_m, s.geometry) for s in scenarios]
     out = []
     for i, scenario in enumerate(scenarios):
         p = vehicle_prefix(i)
@@ -216,15 +270,28 @@ def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]", *, visual: bo
 
 
 @functools.lru_cache(maxsize=256)
-def _extents(vehicle: Vehicle, geometry: Geometry) -> tuple[float, float]:
-    """``(bounding_radius_m, foot_depth_m)`` of the whole vehicle (its contact geoms included).
-    Compiled without the scene's textures and materials: they are a tenth of the compile time and
-    change no geom (a dispersed campaign compiles one such model per sample)."""
-    spec = _vehicle_spec(Scenario(vehicle=vehicle, geometry=geometry))
-    _drop_appearance(spec)
+def _extents(radius_m: float, moment_arm_m: float, geometry: Geometry) -> tuple[float, float]:
+    """``(bounding_radius_m, foot_depth_m)`` of the whole vehicle of this shape (its contact geoms
+    included; mass and inertia move no geom). Compiled alone from a copy of one template without
+    the scene's textures (a dispersed campaign compiles one such model per sample: 1.5 ms, against
+    5 ms loading and compiling the whole scene)."""
+    _check_shape(radius_m, geometry)
+    spec = _extents_template().copy()
+    _set_geometry(spec, radius_m, moment_arm_m, geometry)
     model = spec.compile()
     body = int(model.body("rocket").id)
     return _bounding_radius_m(model, body), _foot_depth_m(model, body)
+
+
+@functools.lru_cache(maxsize=1)
+def _extents_template() -> mujoco.MjSpec:
+    """The scene without textures (the materials kept, untextured): geometry only. Never modified."""
+    spec = _scene_spec(SimOptions())
+    for x in list(spec.textures):
+        spec.delete(x)
+    for material in spec.materials:
+        material.textures = [""] * len(material.textures)
+    return spec
 
 
 def _vehicle_geoms(model: mujoco.MjModel, body_id: int) -> dict[int, np.ndarray]:
