@@ -4,10 +4,11 @@ from __future__ import annotations
 
 import math
 import platform
+import sys
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import numpy as np
 from tabulate import tabulate
@@ -110,10 +111,17 @@ def stepped_axis(trace: Trace) -> tuple[np.ndarray, np.ndarray | None]:
     return trace.theta_rad, trace.u_rad
 
 
+#: responses computed ahead (:func:`start_linear_responses`), each taken once: ``(scenario, sampled_data) -> response``
+_AHEAD: dict[tuple[Scenario, bool], linear.LinearResponse] = {}
+
+
 def _axis_response(s: Scenario, *, sampled_data: bool, t_s: np.ndarray) -> linear.LinearResponse:
     """The linear model of the stepped axis: the pitch loop (also the 6-DOF yaw loop with the ideal
     torque: the same plant and gains; from rest, the pitch-axis disturbances and initial state
     left out), or the roll loop."""
+    ahead = _AHEAD.pop((s, sampled_data), None) if _AHEAD else None  # (used once)
+    if ahead is not None and np.array_equal(ahead.t_s, t_s):
+        return ahead
     axis = s.command.axis
     if axis == "roll":
         return linear.roll_response(s, sampled_data=sampled_data, t_s=t_s)
@@ -131,6 +139,82 @@ def cross_coupling_deg(trace: Trace) -> dict[str, float] | None:
     axes = {"pitch": trace.theta_rad, "yaw": trace.psi_rad, "roll": trace.phi_rad}
     return {k: float(np.max(np.abs(np.degrees(v)))) if len(v) else 0.0 for k, v in axes.items()
             if k != trace.scenario.command.axis}
+
+
+#: a flight of at least this many samples has its linear responses computed while it flies
+AHEAD_SAMPLES = 10_000
+
+
+def start_linear_responses(scenario: Scenario) -> Callable[[], None]:
+    """Begin computing the cross-check's linear responses of ``scenario`` on its whole sample grid
+    in a forked process (:func:`_forked`), while the caller flies it on the other core (0.1-0.2 s
+    of a 20 s flight test at 1 kHz); returns ``done()``, which waits for them and keeps them for
+    :func:`cross_check` (each taken once; the same function in a copy of this process: the same
+    bits). Where they do not come (no linear loop, a short flight, no fork, the child failed), the
+    cross-check computes them itself, as always."""
+    _AHEAD.clear()
+    if not linear.has_linear_loop(scenario) or scenario.sim.n_samples < AHEAD_SAMPLES:
+        return lambda: None
+    import multiprocessing
+
+    receive, send = multiprocessing.get_context("fork").Pipe(duplex=False)
+    child = _forked(_send_responses, scenario, send)
+    send.close()
+    if child is None:
+        receive.close()
+        return lambda: None
+
+    def done() -> None:
+        try:
+            got = receive.recv() if receive.poll(60.0) else None
+        except (EOFError, OSError):  # the child failed
+            got = None
+        finally:
+            receive.close()
+            child.join(5.0)
+            if child.is_alive():  # pragma: no cover - a child that never answered
+                child.kill()
+        if isinstance(got, dict):
+            _AHEAD.update(got)
+
+    return done
+
+
+def _send_responses(scenario: Scenario, send: Any) -> None:
+    t_s = np.arange(scenario.sim.n_samples) * scenario.sim.control_period_s  # the grid a whole flight records
+    out = {(scenario, True): _axis_response(scenario, sampled_data=True, t_s=t_s)}
+    if linear.has_continuous_loop(scenario):
+        out[(scenario, False)] = _axis_response(scenario, sampled_data=False, t_s=t_s)
+    send.send(out)
+
+
+def _forked(target: Callable[..., None], *args: Any) -> Any:
+    """A process forked from this one to run ``target(*args)`` beside it (a daemon; it ignores
+    Ctrl-C, exits 0 only when ``target`` returned, and skips the interpreter's shutdown: no atexit,
+    nothing of the parent's sinks flushed twice); None where forking a process with threads is not
+    safe (not Linux) or no process can be had."""
+    if not sys.platform.startswith("linux"):
+        return None
+    import multiprocessing
+
+    try:
+        child = multiprocessing.get_context("fork").Process(target=_child_main, args=(target, *args), daemon=True)
+        child.start()
+    except (OSError, ValueError):
+        return None
+    return child
+
+
+def _child_main(target: Callable[..., None], *args: Any) -> None:
+    import os
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        target(*args)
+    except BaseException:
+        os._exit(1)
+    os._exit(0)
 
 
 def cross_check(trace: Trace) -> tuple[CrossCheck, linear.LinearResponse | None]:
@@ -387,6 +471,31 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
 
 def write_trace_csv(trace: Trace, path: Path) -> None:
     write_csv_table(*trace.csv_table(), path)
+
+
+#: a trace of at least this many values is written by a process of its own (:func:`start_trace_csv`)
+BACKGROUND_CSV_VALUES = 100_000
+
+
+def start_trace_csv(trace: Trace, path: Path) -> Callable[[], None]:
+    """Begin writing ``trace.csv``; returns ``finish()``, which returns once the file is written
+    and raises what writing it raised. The float text of a long trace (0.4 s for a 20 s flight at
+    1 kHz: a third of what each further simulated second cost ``mpbft flight-test``) is written by
+    a forked process (:func:`_forked`) while the caller draws the plots and finishes the recording;
+    if it does not succeed for any reason the file is written here, in ``finish()``. Short traces,
+    and systems without a safe fork, are written at once."""
+    header, data = trace.csv_table()
+    child = _forked(write_csv_table, header, data, path) if data.size >= BACKGROUND_CSV_VALUES else None
+    if child is None:
+        write_csv_table(header, data, path)
+        return lambda: None
+
+    def finish() -> None:
+        child.join()
+        if child.exitcode != 0:
+            write_csv_table(header, data, path)  # whatever went wrong there: here, with its error
+
+    return finish
 
 
 def write_csv_table(header: list[str], data: np.ndarray, path: Path) -> None:

@@ -623,12 +623,13 @@ def _simulate_discrete(sys: control.StateSpace, u: np.ndarray, x0: np.ndarray) -
     same; the loop is explicit so the recursion is visible)."""
     a, b = np.asarray(sys.A), np.asarray(sys.B)
     n = u.shape[1]
-    x = np.empty((a.shape[0], n))
-    x[:, 0] = x0
-    bu = b @ u
+    x = np.empty((n, a.shape[0]))  # one contiguous row per sample: the loop's views are cheap
+    x[0] = x0
+    bu = np.ascontiguousarray((b @ u).T)
+    dot = a.dot  # the same product as ``a @ x[k]`` (the same bits), a third less per-call overhead
     for k in range(n - 1):
-        x[:, k + 1] = a @ x[:, k] + bu[:, k]
-    return x
+        x[k + 1] = dot(x[k]) + bu[k]
+    return x.T
 
 
 # --------------------------------------------------------------------------------------------

@@ -18,6 +18,8 @@ from .flighttest import (
     format_report,
     incomplete_json,
     software_versions,
+    start_linear_responses,
+    start_trace_csv,
     write_json,
     write_trace_csv,
 )
@@ -87,7 +89,11 @@ def run_flight_test(
     try:
         try:
             if flown is None:
-                trace = flight.run()
+                linear_done = start_linear_responses(scenario)  # on the other core, while it flies
+                try:
+                    trace = flight.run()
+                finally:
+                    linear_done()
             elif not flown.complete:
                 raise diverged(flown)
             else:
@@ -119,10 +125,15 @@ def run_flight_test(
         raise
     with deferred_interrupt():
         try:
-            paths.update(_write_result(result, out_dir, plots))
-            if rec is not None:
-                rec.finish(trace, metrics_json=result.to_json(), metrics_markdown=report(result, fmt="github"),
-                           cross_check_png=paths.get(figure), software=software_versions())
+            paths["trace"] = out_dir / "trace.csv"
+            csv_written = start_trace_csv(trace, paths["trace"])  # beside the plots and the recording
+            try:
+                paths.update(_write_plots(result, out_dir, plots))
+                if rec is not None:
+                    rec.finish(trace, metrics_json=result.to_json(), metrics_markdown=report(result, fmt="github"),
+                               cross_check_png=paths.get(figure), software=software_versions())
+            finally:
+                csv_written()
             paths["metrics"] = out_dir / "metrics.json"
             write_json(result.to_json(), paths["metrics"])  # last: its presence means the set is whole
         except BaseException:
@@ -160,10 +171,9 @@ def _write_incomplete(trace: Trace, exc: BaseException, out_dir: Path, paths: di
     return FlightTestOutcome(trace, None, paths, exc)
 
 
-def _write_result(result: Any, out_dir: Path, plots: bool) -> dict[str, Path]:
-    """trace.csv and the plots of a scored flight (metrics.json is written by the caller, last)."""
-    paths = {"trace": out_dir / "trace.csv"}
-    write_trace_csv(result.trace, paths["trace"])
+def _write_plots(result: Any, out_dir: Path, plots: bool) -> dict[str, Path]:
+    """The plots of a scored flight (trace.csv and metrics.json are written by the caller)."""
+    paths: dict[str, Path] = {}
     if not plots:
         return paths
     if result.scenario.mode == "pitch-step":

@@ -398,3 +398,59 @@ def test_an_interrupt_while_the_run_is_set_up_still_writes_the_set(tmp_path, mon
     import mujoco
 
     assert mujoco.get_mjcb_control() is None and mujoco.get_mjcb_passive() is None
+
+
+def test_a_long_trace_csv_written_beside_the_plots_is_the_same_file(tmp_path, monkeypatch):
+    # A long trace's CSV is formatted by a forked process while the plots are drawn; the file must
+    # be byte for byte what writing it here gives, a child that fails must leave it to the caller,
+    # and an error writing it must reach the caller.
+    import multiprocessing
+
+    from mpbft_mj import flighttest
+    from mpbft_mj.engine import fly
+    from mpbft_mj.errors import OutputError
+    from mpbft_mj.params import Scenario
+
+    trace = fly(Scenario().with_values({"simulation.duration_s": 6.0}))
+    assert len(trace) * 21 >= flighttest.BACKGROUND_CSV_VALUES
+    flighttest.write_trace_csv(trace, tmp_path / "here.csv")
+    finish = flighttest.start_trace_csv(trace, tmp_path / "beside.csv")
+    if sys.platform.startswith("linux"):
+        assert multiprocessing.active_children()  # written by a process of its own
+    finish()
+    assert (tmp_path / "beside.csv").read_bytes() == (tmp_path / "here.csv").read_bytes()
+    monkeypatch.setattr(flighttest, "_child_main", lambda *args: os._exit(1))  # the child fails
+    flighttest.start_trace_csv(trace, tmp_path / "again.csv")()
+    assert (tmp_path / "again.csv").read_bytes() == (tmp_path / "here.csv").read_bytes()
+    monkeypatch.undo()
+
+    def full(path, text):
+        raise OutputError(f"cannot write {str(path)!r}: no space left on device")
+
+    monkeypatch.setattr(flighttest.files, "write_text", full)
+    finish = flighttest.start_trace_csv(trace, tmp_path / "full.csv")
+    with pytest.raises(OutputError, match="no space left"):
+        finish()
+    assert not (tmp_path / "full.csv").exists()
+
+
+def test_the_linear_responses_computed_during_the_flight_are_the_cross_checks_own(tmp_path, monkeypatch):
+    # The flight test computes the cross-check's linear responses in a forked process while it
+    # flies; metrics.json must be what scoring the trace here gives, and (Linux) this process must
+    # not have computed them again.
+    from mpbft_mj import flighttest, linear
+    from mpbft_mj.evaluation import evaluate
+    from mpbft_mj.params import Scenario
+    from mpbft_mj.runner import run_flight_test
+
+    scenario = Scenario().with_values({"simulation.duration_s": 12.0})
+    calls = []
+    original = linear.response
+    monkeypatch.setattr(linear, "response", lambda *a, **k: calls.append(1) or original(*a, **k))
+    outcome = run_flight_test(scenario, tmp_path, plots=False)
+    if sys.platform.startswith("linux"):
+        assert not calls
+    here = evaluate(outcome.trace)  # computed here
+    assert calls and json.loads((tmp_path / "metrics.json").read_text())["cross_check"] == \
+        json.loads(json.dumps(here.to_json()))["cross_check"]
+    assert not flighttest._AHEAD  # each taken once
