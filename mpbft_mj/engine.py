@@ -468,24 +468,18 @@ class Engine:
             ip, iv, iz, izv = r.pitch_qpos, r.pitch_dof, r.altitude_qpos, r.altitude_dof
             qpos, qvel, qfrc = self.data.qpos, self.data.qvel, self.data.qfrc_passive
 
-            if (model.nq, model.nv, iz, ip, izv, iv) == (2, 2, 0, 1, 0, 1):  # the plain layout: one read per array
-                def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-                    if m is not model:
-                        return
-                    if quat_due[0] is not None:  # the first evaluation at a sample: fresh kinematics
-                        take_quat()
-                    z, th = qpos.tolist()
-                    vz, q = qvel.tolist()
-                    f_alt, f_pitch = qfrc.tolist()
-                    qfrc[iv], qfrc[izv] = forces(th, q, z, vz, f_pitch, f_alt, d.time)
-            else:
-                def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-                    if m is not model:
-                        return
-                    if quat_due[0] is not None:
-                        take_quat()
-                    qfrc[iv], qfrc[izv] = forces(qpos.item(ip), qvel.item(iv), qpos.item(iz), qvel.item(izv),
-                                                 qfrc.item(iv), qfrc.item(izv), d.time)
+            if (model.nq, model.nv, iz, ip, izv, iv) != (2, 2, 0, 1, 0, 1):  # slide then hinge: one read per array
+                raise RuntimeError("unexpected layout of the vehicle's joints")  # pragma: no cover
+
+            def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
+                if m is not model:
+                    return
+                if quat_due[0] is not None:  # the first evaluation at a sample: fresh kinematics
+                    take_quat()
+                z, th = qpos.tolist()
+                vz, q = qvel.tolist()
+                f_alt, f_pitch = qfrc.tolist()
+                qfrc[iv], qfrc[izv] = forces(th, q, z, vz, f_pitch, f_alt, d.time)
         else:
             def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
                 if m is not model:
