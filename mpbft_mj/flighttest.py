@@ -153,7 +153,7 @@ def start_linear_responses(scenario: Scenario) -> Callable[[], None]:
     bits). Where they do not come (no linear loop, a short flight, no fork, the child failed), the
     cross-check computes them itself, as always."""
     _AHEAD.clear()
-    if not linear.has_linear_loop(scenario) or scenario.sim.n_samples < AHEAD_SAMPLES:
+    if not _FORK_SAFE or not linear.has_linear_loop(scenario) or scenario.sim.n_samples < AHEAD_SAMPLES:
         return lambda: None
     import multiprocessing
 
@@ -188,12 +188,17 @@ def _send_responses(scenario: Scenario, send: Any) -> None:
     send.send(out)
 
 
+#: where a process with threads (Rerun's, BLAS's) can fork a copy of itself safely: Linux (macOS
+#: forbids it in its system libraries; Windows has no fork)
+_FORK_SAFE = sys.platform.startswith("linux")
+
+
 def _forked(target: Callable[..., None], *args: Any) -> Any:
     """A process forked from this one to run ``target(*args)`` beside it (a daemon; it ignores
     Ctrl-C, exits 0 only when ``target`` returned, and skips the interpreter's shutdown: no atexit,
     nothing of the parent's sinks flushed twice); None where forking a process with threads is not
-    safe (not Linux) or no process can be had."""
-    if not sys.platform.startswith("linux"):
+    safe (:data:`_FORK_SAFE`) or no process can be had."""
+    if not _FORK_SAFE:
         return None
     import multiprocessing
 

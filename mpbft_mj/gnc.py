@@ -255,7 +255,7 @@ class FlightComputer:
             if self.n == 1:
                 key = (ref, ref_yaw, ref_roll)
             else:
-                key = None if self._profile_table else bisect.bisect_right(self._k_sorted, k)
+                key = None if self._profile_table else self._stepped[0]  # (reference_rad(k) counted the steps taken)
             if key is None or key != self._ref_key:
                 self._ref_key, self._ref_quat = key, reference_quat_wxyz(xp, ref, ref_yaw, ref_roll)
             rq = self._ref_quat

@@ -84,7 +84,7 @@ def _set_geometry(spec: mujoco.MjSpec, radius_m: float, moment_arm_m: float, geo
 
 def _add_legs(spec: mujoco.MjSpec, radius_m: float, moment_arm_m: float, geometry: Geometry, *, visual: bool) -> None:
     """The landing legs (drawn capsules, with ``visual``) and their feet (contact spheres, in the
-    collision filter of :func:`_shaped_spec`), each leg followed by its foot."""
+    collision filter of :func:`_scene_spec`), each leg followed by its foot."""
     r = radius_m
     z_gimbal = -moment_arm_m
     rocket = spec.body("rocket")
@@ -105,19 +105,12 @@ def _add_legs(spec: mujoco.MjSpec, radius_m: float, moment_arm_m: float, geometr
 
 
 def _vehicle_spec(scenario: Scenario) -> mujoco.MjSpec:
-    """The scene (ground, light) with one rocket, every number set from ``scenario``."""
-    spec = _shaped_spec(scenario.vehicle.radius_m, scenario.vehicle.moment_arm_m, scenario.geometry, scenario.sim)
-    _set_vehicle_numbers(spec, scenario.vehicle)
-    return spec
-
-
-def _shaped_spec(radius_m: float, moment_arm_m: float, geometry: Geometry, sim: SimOptions) -> mujoco.MjSpec:
-    """The scene with one rocket of this shape (body radius, gimbal point ``moment_arm_m`` below
-    the CoM, legs): every geom placed and sized, the collision filter set, the simulation options;
-    not yet its mass, inertia or actuator gears (:func:`_set_vehicle_numbers`)."""
-    _check_shape(radius_m, geometry)
-    spec = _scene_spec(sim)
-    _set_geometry(spec, radius_m, moment_arm_m, geometry)
+    """The scene (ground, light) with one rocket, every number and geometry size set from ``scenario``."""
+    v = scenario.vehicle
+    _check_shape(v.radius_m, scenario.geometry)
+    spec = _scene_spec(scenario.sim)
+    _set_geometry(spec, v.radius_m, v.moment_arm_m, scenario.geometry)
+    _set_vehicle_numbers(spec, v)
     return spec
 
 
@@ -168,7 +161,7 @@ def _physics_child(scenario: Scenario, contact: bool) -> mujoco.MjSpec:
     """A vehicle to attach to a model without drawing (``build_many(visual=False)``): what
     :func:`_vehicle_spec` then :func:`_strip_to_physics` and :func:`_drop_appearance` give (the
     same compiled model, ``tests/test_engine.py``), built from a copy of one stripped template (a
-    spec shaped and then stripped costs ~6 ms a vehicle, a copy 0.05 ms): its feet (with
+    spec shaped and then stripped costs ~6 ms a vehicle, a copy 0.05 ms) with its feet (with
     ``contact``) and numbers."""
     v = scenario.vehicle
     _check_shape(v.radius_m, scenario.geometry)

@@ -254,6 +254,49 @@ def test_a_mujoco_warning_in_a_batch_flies_its_vehicles_alone():
     assert not batch[1].complete and batch[1].stop_reason
 
 
+def _model_arrays(m) -> dict:
+    out = {}
+    for name in dir(m):
+        if not name.startswith("_"):
+            value = getattr(m, name, None)
+            if isinstance(value, np.ndarray):
+                out[name] = value.tobytes()
+    return out
+
+
+@pytest.mark.parametrize("contact", [True, False])
+def test_a_batch_model_built_from_templates_is_the_model_of_its_vehicles_shaped_and_stripped(contact):
+    # build_many(visual=False) attaches copies of one stripped template with each vehicle's feet
+    # and numbers (model._physics_child); the compiled model must be, array for array, the one
+    # from each vehicle's whole spec stripped to its physics. Without the feet the extents come
+    # from a template too (model._extents) and must be those of the whole vehicle compiled alone
+    # (with the feet, the model's own contact geoms give them: the same arrays, the same extents).
+    from mpbft_mj import model as mdl
+
+    rng = np.random.default_rng(4)
+    base = mp.load_scenario("landing")
+    scenarios = [base.with_values({"vehicle.moment_arm_m": rng.uniform(1.5, 2.1), "vehicle.mass_kg": rng.normal(2500.0, 80.0),
+                                   "vehicle.inertia_yy_kg_m2": rng.normal(4250.0, 200.0),
+                                   "vehicle.reference_area_m2": rng.uniform(2.5, 3.5), "geometry.leg_count": 3 + i % 2})
+                 for i in range(6)]
+    spec = mdl._vehicle_spec(scenarios[0])
+    mdl._strip_to_physics(spec)
+    if not contact:
+        mdl._drop_contact_geoms(spec)
+    for i, sc in enumerate(scenarios[1:], start=1):
+        child = mdl._vehicle_spec(sc)
+        mdl._strip_to_physics(child)
+        mdl._drop_appearance(child)
+        if not contact:
+            mdl._drop_contact_geoms(child)
+        spec.worldbody.add_frame().attach_body(child.body("rocket"), mdl.vehicle_prefix(i), "")
+    built = mdl.build_many(scenarios, visual=False, contact=contact)
+    assert _model_arrays(built[0].model) == _model_arrays(spec.compile())
+    for r, sc in zip(built, [] if contact else scenarios):
+        whole = mdl.build(sc)  # the vehicle drawn and whole
+        assert (r.bounding_radius_m, r.foot_depth_m) == (whole.bounding_radius_m, whole.foot_depth_m)
+
+
 # -- every scenario field: flown identically in a batch, or refused -------------------------------
 
 _WORDS = ("measurement", "Euler", "implicit", "vertical-speed", "power-law", "log", "vertical", "light",
