@@ -22,13 +22,16 @@ traced to a vehicle: in a batch of several, a warning flies each vehicle of that
 where it stops only the vehicle it belongs to.
 
 MuJoCo's callbacks are process-global: the passive callback is installed after the model is
-compiled, guards on ``model is self.model``, and is always removed in a ``finally``.
+compiled, guards on the model's address, and is always removed in a ``finally``
+(:class:`PassiveCallback`).
 """
 
 from __future__ import annotations
 
 import bisect
+import ctypes
 import math
+import sys
 import time
 from typing import Any, Callable, Sequence
 
@@ -430,8 +433,11 @@ class Engine:
 
         return take
 
-    def _make_passive(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
-        xp, model, v = self.xp, self.model, self._vehicle_lane
+    def _make_passive(self) -> Callable[[int, int], None]:
+        """``passive(model_address, data_address)``: the package's passive forces, added to
+        ``qfrc_passive`` at every evaluation of the dynamics (:class:`PassiveCallback` installs it)."""
+        xp, v = self.xp, self._vehicle_lane
+        address, data = self.model._address, self.data
         # the state's live views (forces() reads them all before the callback writes qfrc_passive)
         _, peek, pitch_force, set_pitch_force, altitude_force, set_altitude_force = self._accessors()
         damping = v(lambda s: s.vehicle.pitch_damping_n_m_s_rad)
@@ -468,26 +474,26 @@ class Engine:
             ip, iv, iz, izv = r.pitch_qpos, r.pitch_dof, r.altitude_qpos, r.altitude_dof
             qpos, qvel, qfrc = self.data.qpos, self.data.qvel, self.data.qfrc_passive
 
-            if (model.nq, model.nv, iz, ip, izv, iv) != (2, 2, 0, 1, 0, 1):  # slide then hinge: one read per array
+            if (self.model.nq, self.model.nv, iz, ip, izv, iv) != (2, 2, 0, 1, 0, 1):  # slide then hinge: one read per array
                 raise RuntimeError("unexpected layout of the vehicle's joints")  # pragma: no cover
 
-            def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-                if m is not model:
+            def passive(m: int, d: int) -> None:
+                if m != address:
                     return
                 if quat_due[0] is not None:  # the first evaluation at a sample: fresh kinematics
                     take_quat()
                 z, th = qpos.tolist()
                 vz, q = qvel.tolist()
                 f_alt, f_pitch = qfrc.tolist()
-                qfrc[iv], qfrc[izv] = forces(th, q, z, vz, f_pitch, f_alt, d.time)
+                qfrc[iv], qfrc[izv] = forces(th, q, z, vz, f_pitch, f_alt, data.time if has_dist else 0.0)
         else:
-            def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-                if m is not model:
+            def passive(m: int, d: int) -> None:
+                if m != address:
                     return
                 if quat_due[0] is not None:
                     take_quat()
                 th, q, z, vz = peek()
-                f, f_alt = forces(th, q, z, vz, pitch_force(), altitude_force(), d.time)
+                f, f_alt = forces(th, q, z, vz, pitch_force(), altitude_force(), data.time if has_dist else 0.0)
                 set_pitch_force(f)
                 if drag_on:
                     set_altitude_force(f_alt)
@@ -697,7 +703,8 @@ class Engine:
         self._park: list[RocketModel] = []
         self._parked: tuple = (0,)
         self._initialise()
-        passive = self._make_passive()
+        passive = self._passive = PassiveCallback(self._make_passive())
+        check = passive.check
         control = self._make_control()
         model, d, xp, n_v = self.model, self.data, self.xp, self.n
         scenarios, rockets = self.scenarios, self.rockets
@@ -768,7 +775,7 @@ class Engine:
         warned = MujocoWarnings()
         try:
             # inside the try: whatever interrupts from here on, the finally puts everything back
-            mujoco.set_mjcb_passive(passive)
+            passive.install()
             warned.install()
             if contact_off:
                 model.opt.disableflags = flags0 | free
@@ -786,6 +793,7 @@ class Engine:
                     # the final sample (its air that of the step it would start, as for a vehicle
                     # whose run ends while others fly on): evaluated for its quaternion
                     forward(model, d)
+                    check()
                     break
                 if burns:
                     burning = isp_g0 > 0.0
@@ -813,6 +821,7 @@ class Engine:
                         if watching:
                             mujoco.mj_getState(model, d, before, full_state)
                         step(model, d)
+                        check()
                         if watching:
                             # only a vehicle whose bounding sphere reaches the ground can touch it
                             w = np.array(watching)
@@ -825,6 +834,7 @@ class Engine:
                 else:
                     for _ in range(sub):
                         step(model, d)
+                    check()  # after the period's steps: they are not recorded before the next sample
                 for i in ends:
                     self._deactivate(i)
                 expected = (k + 1) * period
@@ -883,7 +893,7 @@ class Engine:
             raise
         finally:
             warned.remove()
-            mujoco.set_mjcb_passive(None)
+            passive.remove()
             model.opt.disableflags = flags0
             if switch is not None:
                 switch(None)
@@ -1025,6 +1035,7 @@ class Engine:
         m.opt.disableflags = flags | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
         try:
             mujoco.mj_step(m, d)
+            self._passive.check()
         finally:
             m.opt.disableflags = flags
         q1, v1, h = d.qpos.copy(), d.qvel.copy(), float(d.time) - t0
@@ -1123,6 +1134,62 @@ def _fly_alone(scenario: Scenario) -> Trace:
 _WARNINGS = tuple(
     (name, int(value)) for name, value in mujoco.mjtWarning.__members__.items() if name != "mjNWARNING"
 )
+
+
+#: MuJoCo's ``mjfGeneric``, ``void (const mjModel*, mjData*)``: the passive callback's C type
+_PASSIVE_FN = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)
+
+
+class PassiveCallback:
+    """The engine's passive forces as MuJoCo's ``mjcb_passive``, installed as a C function pointer
+    (a ctypes callback) rather than a Python callable.
+
+    ``fn(model_address, data_address)`` is called at every evaluation of the dynamics (four a step
+    under RK4) with the raw addresses as ints; it compares the model's with its own and reads and
+    writes MjData through views made once. MuJoCo's bindings call a Python callable through a
+    trampoline that looks up the Python wrappers of both structs at every call; called as a C
+    function it costs about half as much (measured: 0.23 against 0.53 us a call, a tenth of a
+    20 s flight's time at 1 kHz).
+
+    An exception cannot cross C: ctypes hands it to ``sys.unraisablehook``, which this object
+    replaces while installed (the hooks of other sources are passed on). The first exception is
+    kept (a Ctrl-C that arrives during a step is one) and :meth:`check`, which the loop calls right
+    after each physics step, raises it there; MuJoCo has finished that step with whatever forces it
+    had, and the step is never recorded (the loop records the state at the next sample only).
+    """
+
+    def __init__(self, fn: Callable[[int, int], None]) -> None:
+        self._python = fn
+        self._c = _PASSIVE_FN(fn)
+        self._previous: Any = None
+        #: the exception raised in ``fn`` since the last :meth:`check` (the first one), or None
+        self.pending: BaseException | None = None
+
+    def _unraisable(self, unraisable: Any) -> None:
+        # Python 3.11-3.12 name the callable as the object; 3.13 puts its repr in the message
+        ours = unraisable.object is self._python or (
+            unraisable.object is None and "ctypes callback" in str(unraisable.err_msg or ""))
+        if not ours:
+            self._previous(unraisable)
+        elif self.pending is None:
+            self.pending = unraisable.exc_value
+
+    def install(self) -> None:
+        self.pending = None
+        self._previous = sys.unraisablehook
+        sys.unraisablehook = self._unraisable
+        mujoco.set_mjcb_passive(self._c)
+
+    def remove(self) -> None:
+        mujoco.set_mjcb_passive(None)
+        if self._previous is not None:
+            sys.unraisablehook, self._previous = self._previous, None
+
+    def check(self) -> None:
+        """Raise the exception the callback raised since the last check, if any."""
+        exc, self.pending = self.pending, None
+        if exc is not None:
+            raise exc
 
 
 class MujocoWarnings:
@@ -1262,16 +1329,17 @@ def linearize_mujoco(scenario: Scenario, *, eps: float = 1e-6) -> tuple[np.ndarr
     flight = Flight(scenario)
     m, d, r = flight.model, flight.data, flight.rocket
     flight._initialise()
-    passive = flight._make_passive()
+    passive = PassiveCallback(flight._make_passive())
 
     def pitch_accel(theta: float, q: float, delta: float) -> float:
         d.qpos[r.pitch_qpos] = theta
         d.qvel[r.pitch_dof] = q
         d.ctrl[r.tvc_actuator] = delta
         mujoco.mj_forward(m, d)
+        passive.check()
         return float(d.qacc[r.pitch_dof])
 
-    mujoco.set_mjcb_passive(passive)
+    passive.install()
     try:
         cols = []
         for i in range(3):
@@ -1279,7 +1347,7 @@ def linearize_mujoco(scenario: Scenario, *, eps: float = 1e-6) -> tuple[np.ndarr
             plus[i], minus[i] = eps, -eps
             cols.append((pitch_accel(*plus) - pitch_accel(*minus)) / (2 * eps))
     finally:
-        mujoco.set_mjcb_passive(None)
+        passive.remove()
     a = np.array([[0.0, 1.0], [cols[0], cols[1]]])
     b = np.array([[0.0], [cols[2]]])
     return a, b

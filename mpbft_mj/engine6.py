@@ -269,8 +269,9 @@ class Engine6(Engine):
 
     # -- the laws over lanes -----------------------------------------------------------------------
 
-    def _make_passive(self) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
-        xp, model, v = self.xp, self.model, self._vehicle_lane
+    def _make_passive(self) -> Callable[[int, int], None]:
+        xp, v = self.xp, self._vehicle_lane
+        address, data = self.model._address, self.data
         state = self._state()
         damping = v(lambda s: s.vehicle.pitch_damping_n_m_s_rad)
         sim = self.scenarios[0].sim
@@ -351,12 +352,12 @@ class Engine6(Engine):
         if one:
             return self._passive_one(forces)
 
-        def passive(m: mujoco.MjModel, d: mujoco.MjData) -> None:
-            if m is not model:
+        def passive(m: int, d: int) -> None:
+            if m != address:
                 return
             if quat_due[0] is not None:
                 take_quat()
-            force, tx, ty = forces(d.time)
+            force, tx, ty = forces(data.time)
             if one:  # added to what MuJoCo has there (0 here): the same sums as element by element
                 f = qfrc[first:first + 6].tolist()
                 f[0], f[1], f[2] = f[0] + force[0], f[1] + force[1], f[2] + force[2]
@@ -368,12 +369,12 @@ class Engine6(Engine):
 
         return passive
 
-    def _passive_one(self, forces: Callable[[float], tuple]) -> Callable[[mujoco.MjModel, mujoco.MjData], None]:
+    def _passive_one(self, forces: Callable[[float], tuple]) -> Callable[[int, int], None]:
         """One vehicle's passive forces: ``forces``' laws written out over Python floats in one
         function (the physics calls it at every RK4 stage, so each call and look-up shows), the
         same arithmetic in the same order, so the same bits. ``forces`` flies what this does not
         write out (a disturbance, wind)."""
-        model, d, sc = self.model, self.data, self.scenarios[0]
+        address, d, sc = self.model._address, self.data, self.scenarios[0]
         sim, veh = sc.sim, sc.vehicle
         ideal, drag_on = sim.gimbal == "ideal-torque", sim.drag
         if self._disturbance_law() is not None or self.windy:
@@ -399,13 +400,13 @@ class Engine6(Engine):
         pos_v, vel_v, body_v = qpos[a:a + 7], qvel[first:first + 6], xmat[ibody]
         axis_v, frc_v = xmat[inozzle, 2::3], qfrc[first:first + 6]  # the nozzle's axis in the world
 
-        def passive(m: mujoco.MjModel, dd: mujoco.MjData) -> None:
-            if m is not model:
+        def passive(m: int, dd: int) -> None:
+            if m != address:
                 return
             if quat_due[0] is not None:
                 take_quat()
             if fused is None:
-                (gx, gy, gz), tx, ty = forces(dd.time)
+                (gx, gy, gz), tx, ty = forces(d.time)
             else:
                 _, _, pz, w, x, y, z = pos_v.tolist()
                 vx, vy, vz, u3, u4, _ = vel_v.tolist()

@@ -21,7 +21,7 @@ import pytest
 
 import mpbft_mj as mp
 from mpbft_mj import lanes
-from mpbft_mj.engine import SHARED_SIM, Engine, batch_key
+from mpbft_mj.engine import SHARED_SIM, Engine, Flight, batch_key
 from mpbft_mj.errors import ConfigError
 from mpbft_mj.params import _SECTIONS, Disturbance
 from mpbft_mj.trace import NAMES
@@ -410,3 +410,86 @@ def test_every_scenario_field_flies_identically_in_a_batch_or_is_refused(section
         assert not _differences(tr, want), (key, i, _differences(tr, want))
     assert batch_key(changed) == batch_key(slots[0])
     assert math.isfinite(float(batch[1].theta_rad[-1]))
+
+
+# -- the passive callback, called from C ---------------------------------------------------------
+
+def _raising_density(monkeypatch, exc: BaseException, at_call: int) -> None:
+    """The density lookup of the next flights raises ``exc`` at its ``at_call``-th call (the
+    planar vehicle's drag calls it once per evaluation of the dynamics: four a step under RK4)."""
+    from mpbft_mj import atmosphere
+
+    real = atmosphere.density_lookup
+
+    def lookup(**kwargs):
+        rho, calls = real(**kwargs), [0]
+
+        def raising(z):
+            calls[0] += 1
+            if calls[0] == at_call:
+                raise exc
+            return rho(z)
+
+        return raising
+
+    monkeypatch.setattr(atmosphere, "density_lookup", lookup)
+
+
+@pytest.mark.parametrize("exc", [KeyboardInterrupt(), ValueError("a law failed")], ids=["interrupt", "error"])
+def test_an_exception_in_the_passive_forces_leaves_the_run_as_itself_with_the_samples_so_far(monkeypatch, capsys, exc):
+    # The passive callback is called by MuJoCo as a C function (engine.PassiveCallback): an
+    # exception cannot cross C, so it is kept and raised by the loop right after the step. It must
+    # come out of the run as itself, with the samples recorded before its step (those of a flight
+    # that was not interrupted, bit for bit), nothing printed, and every hook put back.
+    import sys
+
+    s = mp.Scenario().with_values({"simulation.duration_s": 1.5})
+    whole = mp.fly(s)
+    hook = sys.unraisablehook
+    _raising_density(monkeypatch, exc, at_call=4 * 300 + 3)  # the third stage of the step from sample 300
+    with pytest.raises(type(exc)) as info:
+        Flight(s).run()
+    assert info.value is exc
+    part = info.value.trace
+    assert len(part) == 301 and not part.complete and type(exc).__name__ in part.stop_reason
+    for name in NAMES:
+        np.testing.assert_array_equal(getattr(part, name), getattr(whole, name)[:301], err_msg=name)
+    np.testing.assert_array_equal(part.quat_wxyz, whole.quat_wxyz[:301])
+    assert sys.unraisablehook is hook and mujoco.get_mjcb_passive() is None
+    assert "Exception ignored" not in capsys.readouterr().err
+
+
+def test_a_ctrl_c_at_any_moment_of_a_flight_stops_it(capsys):
+    # A signal's handler runs at the next bytecode boundary, often the first one of the passive
+    # callback, before any try of its own: ctypes would print the KeyboardInterrupt and drop it.
+    # The engine's sys.unraisablehook keeps it. An interval timer raises it at times spread over
+    # the flight; every one must stop the run with its samples, none be lost.
+    import signal
+    import sys
+
+    s = mp.Scenario().with_values({"simulation.duration_s": 2.0})
+    hook = sys.unraisablehook
+
+    def interrupt(signum, frame):
+        raise KeyboardInterrupt
+
+    previous = signal.signal(signal.SIGALRM, interrupt)
+    stopped, rng = [], np.random.default_rng(11)
+    try:
+        for delay in rng.uniform(0.002, 0.03, 30):
+            flight = Flight(s)
+            signal.setitimer(signal.ITIMER_REAL, float(delay))
+            try:
+                flight.run()
+            except KeyboardInterrupt as got:
+                trace = getattr(got, "trace", None)
+                stopped.append(trace is None or not trace.complete)
+            else:
+                stopped.append(False)
+            finally:
+                signal.setitimer(signal.ITIMER_REAL, 0.0)
+    finally:
+        signal.signal(signal.SIGALRM, previous)
+    assert all(stopped), f"{stopped.count(False)} of {len(stopped)} interrupts were lost"
+    assert sys.unraisablehook is hook and mujoco.get_mjcb_passive() is None
+    assert "Exception ignored" not in capsys.readouterr().err
