@@ -31,6 +31,7 @@ from __future__ import annotations
 import bisect
 import ctypes
 import math
+import struct
 import sys
 import time
 from typing import Any, Callable, Sequence
@@ -542,6 +543,19 @@ class Engine:
         cols = self.recorder.cols
         col = [(j, cols[name]) for j, name in enumerate(ROW) if name in cols]
         table = self.recorder.table if self.recorder.channels == ROW else None  # the row is the table's
+        if table is not None:
+            # the row's 8-byte floats packed straight into the table's buffer (as numpy converts them:
+            # the same bits, in half the time of an assignment from a tuple); a row that holds what
+            # is not a number goes through numpy (NaN for None)
+            if not (table.flags.c_contiguous and table.dtype == np.float64 and table.shape[1] == len(ROW)):
+                raise RuntimeError("the recorder's table is not a C-ordered float64 table of the row")  # pragma: no cover
+            pack, buffer, row_bytes = struct.Struct(f"={len(ROW)}d").pack_into, memoryview(table).cast("B"), 8 * len(ROW)
+
+            def write_row(k: int, row: tuple) -> None:
+                try:
+                    pack(buffer, k * row_bytes, *row)
+                except (struct.error, TypeError):
+                    table[k] = row
         rows = self.recorder.rows
         quat_due = self._quat_due
         limit = v(lambda s: math.radians(s.controller.gimbal_limit_deg))
@@ -599,7 +613,7 @@ class Engine:
                        (aero(th, vz, self._air_x, self._air_z, rho(z)) if need_aero else 0.0),
                        cmd.link_round_trip_s, cmd.link_status)
             if table is not None:
-                table[k] = row
+                write_row(k, row)
             else:
                 for j, c in col:
                     c[k] = row[j]

@@ -165,15 +165,20 @@ def start_linear_responses(scenario: Scenario) -> Callable[[], None]:
         return lambda: None
 
     def done() -> None:
+        got = None
         try:
             got = receive.recv() if receive.poll(60.0) else None
         except (EOFError, OSError):  # the child failed
             got = None
         finally:
             receive.close()
-            child.join(5.0)
-            if child.is_alive():  # pragma: no cover - a child that never answered
-                child.kill()
+            # A child that answered exits by itself: not waited for here (its exit, the teardown of a
+            # copy of this process, takes a few ms); multiprocessing reaps it at the next fork or at
+            # exit. One that did not answer is waited for, then stopped.
+            if not isinstance(got, dict):
+                child.join(5.0)
+                if child.is_alive():  # pragma: no cover - a child that never answered
+                    child.kill()
         if isinstance(got, dict):
             _AHEAD.update(got)
 
