@@ -58,13 +58,14 @@ def density_lookup(*, step_m: float = 10.0, offset_m: float = 0.0) -> Callable[[
     inv_step = 1.0 / float(step_m)
     offset = float(offset_m)
     last = len(table) - 2
+    bottom, top, top_x = table[0], table[last + 1], last + 1.0
 
     def rho(altitude_m: float) -> float:
         x = (altitude_m + offset) * inv_step
         if not x > 0.0:  # also NaN: the diverged state is then caught by the run loop
-            return table[0]
-        if x >= last + 1.0:  # above the table (also inf, which int() cannot take)
-            return table[last + 1]
+            return bottom
+        if x >= top_x:  # above the table (also inf, which int() cannot take)
+            return top
         i = int(x)
         lo = table[i]
         return lo + (table[i + 1] - lo) * (x - i)

@@ -477,6 +477,9 @@ class Engine:
 
             if (self.model.nq, self.model.nv, iz, ip, izv, iv) != (2, 2, 0, 1, 0, 1):  # slide then hinge: one read per array
                 raise RuntimeError("unexpected layout of the vehicle's joints")  # pragma: no cover
+            # both forces written in one call into MjData's own buffer (the bits numpy's item writes
+            # give, in a third of the time; the callback runs at every RK4 stage)
+            pack_forces, frc_bytes = struct.Struct("=2d").pack_into, memoryview(qfrc).cast("B")
 
             def passive(m: int, d: int) -> None:
                 if m != address:
@@ -486,7 +489,8 @@ class Engine:
                 z, th = qpos.tolist()
                 vz, q = qvel.tolist()
                 f_alt, f_pitch = qfrc.tolist()
-                qfrc[iv], qfrc[izv] = forces(th, q, z, vz, f_pitch, f_alt, data.time if has_dist else 0.0)
+                f, f_alt = forces(th, q, z, vz, f_pitch, f_alt, data.time if has_dist else 0.0)
+                pack_forces(frc_bytes, 0, f_alt, f)  # qfrc_passive = (slide, hinge)
         else:
             def passive(m: int, d: int) -> None:
                 if m != address:

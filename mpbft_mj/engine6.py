@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import functools
 import math
+import struct
 from typing import Any, Callable, Sequence
 
 import mujoco
@@ -399,6 +400,8 @@ class Engine6(Engine):
         # views of MuJoCo's arrays, made once (each is read or written at every RK4 stage)
         pos_v, vel_v, body_v = qpos[a:a + 7], qvel[first:first + 6], xmat[ibody]
         axis_v, frc_v = xmat[inozzle, 2::3], qfrc[first:first + 6]  # the nozzle's axis in the world
+        # the six forces written in one call into MjData's own buffer (the bits of a numpy write)
+        pack_forces, frc_bytes = struct.Struct("=6d").pack_into, memoryview(frc_v).cast("B")
 
         def passive(m: int, dd: int) -> None:
             if m != address:
@@ -443,10 +446,8 @@ class Engine6(Engine):
                 if not ideal:
                     gx, gy, gz = gx + fx, gy + fy, gz + fz
             # added to what MuJoCo has there (0 here): the same sums as element by element
-            f = frc_v.tolist()
-            f[0], f[1], f[2] = f[0] + gx, f[1] + gy, f[2] + gz
-            f[3], f[4] = f[3] + tx, f[4] + ty
-            frc_v[:] = f
+            f0, f1, f2, f3, f4, f5 = frc_v.tolist()
+            pack_forces(frc_bytes, 0, f0 + gx, f1 + gy, f2 + gz, f3 + tx, f4 + ty, f5)
 
         return passive
 
