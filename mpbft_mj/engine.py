@@ -786,6 +786,7 @@ class Engine:
         stop_k: list[int | None] = [None] * n_v
         events = self.events
         alive = self._alive  # indices of the vehicles still flying (kept by _deactivate)
+        stopping = self._stopping  # vehicles with a sample to stop at (the set itself: it changes as they do)
         landers = {i for i in range(n_v) if landing[i]}  # landing vehicles not yet in contact
         z_index = np.array([r.altitude_qpos for r in rockets])
         groups: list[Any] = [None, [], []]  # (sizes), landers still flying, landed ones still flying
@@ -802,7 +803,7 @@ class Engine:
             for k in range(n):
                 self._k = k
                 # vehicles whose run ends at this sample: it is recorded, then they are parked
-                ends = [i for i in self._stopping if stop_k[i] <= k]
+                ends = [i for i in stopping if stop_k[i] <= k] if stopping else ()
                 if winds:  # the air over the period's first step (the sample records it)
                     self._step_start = k * sub * h
                     self._sample_wind(self._step_start)
