@@ -489,8 +489,8 @@ BACKGROUND_CSV_VALUES = 100_000
 
 def start_trace_csv(trace: Trace, path: Path) -> Callable[[], None]:
     """Begin writing ``trace.csv``; returns ``finish()``, which returns once the file is written
-    and raises what writing it raised. The float text of a long trace (0.4 s for a 20 s flight at
-    1 kHz: a third of what each further simulated second cost ``mpbft flight-test``) is written by
+    and raises what writing it raised. The float text of a long trace (0.17-0.4 s for a 20 s flight
+    at 1 kHz, as fast as the flight itself: 420,000 float reprs) is written by
     a forked process (:func:`_forked`) while the caller draws the plots and finishes the recording;
     if it does not succeed for any reason the file is written here, in ``finish()``. Short traces,
     and systems without a safe fork, are written at once."""
