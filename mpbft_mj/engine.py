@@ -1187,7 +1187,7 @@ class PassiveCallback:
     def _unraisable(self, unraisable: Any) -> None:
         # Python 3.11-3.12 name the callable as the object; 3.13 puts its repr in the message
         ours = unraisable.object is self._python or (
-            unraisable.object is None and "ctypes callback" in str(unraisable.err_msg or ""))
+            unraisable.object is None and repr(self._python) in str(unraisable.err_msg or ""))
         if not ours:
             self._previous(unraisable)
         elif self.pending is None:

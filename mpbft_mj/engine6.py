@@ -288,7 +288,6 @@ class Engine6(Engine):
         fi = [self._lanes(lambda r: r.dof_adr, j) for j in range(6)]
 
         one = self.n == 1
-        first = fi[0]
         f_all = None if one else np.stack(fi[:5])  # (5, N)
         buf = None if one else np.empty(f_all.shape)  # the five forces' lanes, filled at each evaluation
         xmat = self.data.xmat
@@ -359,14 +358,9 @@ class Engine6(Engine):
             if quat_due[0] is not None:
                 take_quat()
             force, tx, ty = forces(data.time)
-            if one:  # added to what MuJoCo has there (0 here): the same sums as element by element
-                f = qfrc[first:first + 6].tolist()
-                f[0], f[1], f[2] = f[0] + force[0], f[1] + force[1], f[2] + force[2]
-                f[3], f[4] = f[3] + tx, f[4] + ty
-                qfrc[first:first + 6] = f
-            else:  # one gather and one scatter (each vehicle's indices are its own)
-                buf[0], buf[1], buf[2], buf[3], buf[4] = force[0], force[1], force[2], tx, ty
-                qfrc[f_all] = qfrc[f_all] + buf
+            # one gather and one scatter (each vehicle's indices are its own)
+            buf[0], buf[1], buf[2], buf[3], buf[4] = force[0], force[1], force[2], tx, ty
+            qfrc[f_all] = qfrc[f_all] + buf
 
         return passive
 
