@@ -136,11 +136,18 @@ class Engine:
         channels: the trace channels to record (default: all, and the attitude quaternion).
             Campaigns record only what their scoring reads (a batch of 250 flights of 20 s holds
             800 MB of full traces); the others read back as NaN. The flight is the same.
+        on_done: optional ``f(i, trace)`` called with vehicle ``i``'s final trace as soon as its
+            run ends (it stopped, its landing settled, or the batch reached its end), while the
+            others may still fly: a campaign scores and keeps each sample then, so an interrupt
+            loses only the flights still in the air. A vehicle flown again (a batch that must be
+            flown with its contact geoms, or one vehicle at a time after a MuJoCo warning) is
+            reported again, with the same trace.
     """
 
     def __init__(self, scenarios: Sequence[Scenario], *, rockets: Sequence[RocketModel] | None = None,
                  on_sample: Callable[[int, float], None] | None = None,
-                 channels: Sequence[str] | None = None) -> None:
+                 channels: Sequence[str] | None = None,
+                 on_done: Callable[[int, Trace], None] | None = None) -> None:
         scenarios = list(scenarios)
         if not scenarios:
             raise ConfigError("the engine needs at least one scenario")
@@ -172,6 +179,8 @@ class Engine:
         self._windy_vz = np.array([self.rockets[i].altitude_dof for i in self.windy], dtype=int)
         self._all_windy = len(self.windy) == self.n
         self.on_sample = on_sample
+        self.on_done = on_done
+        self._wall0 = time.perf_counter()
         self.channels = None if channels is None else tuple(channels)
         self.recorder = Recorder(0, self.n, self.channels, dof=scenarios[0].sim.dof)
         self._k = 0
@@ -665,6 +674,8 @@ class Engine:
         else:
             self._active[i] = False
             self._park.append(self.rockets[i])
+        if self.on_done is not None:  # its trace is final: the rows stop at its last sample
+            self.on_done(i, self._trace(i, None, self._wall0))
 
     def _hold_parked(self) -> None:
         """Stopped vehicles are held upright, at rest and unpowered, high above the ground (a
@@ -715,7 +726,12 @@ class Engine:
         except _MujocoWarned as exc:
             if self.n == 1:
                 raise exc.error from None
-            return [_fly_alone(s) for s in self.scenarios]
+            traces = []
+            for i, s in enumerate(self.scenarios):
+                traces.append(_fly_alone(s))
+                if self.on_done is not None:
+                    self.on_done(i, traces[-1])
+            return traces
 
     def _run(self) -> list[Trace]:
         self._park: list[RocketModel] = []
@@ -790,7 +806,7 @@ class Engine:
         landers = {i for i in range(n_v) if landing[i]}  # landing vehicles not yet in contact
         z_index = np.array([r.altitude_qpos for r in rockets])
         groups: list[Any] = [None, [], []]  # (sizes), landers still flying, landed ones still flying
-        wall0 = time.perf_counter()
+        wall0 = self._wall0 = time.perf_counter()
         warned = MujocoWarnings()
         try:
             # inside the try: whatever interrupts from here on, the finally puts everything back
@@ -919,7 +935,11 @@ class Engine:
             model.body_mass[bodies] = mass0
             model.body_inertia[bodies] = inertia0
             model.dof_M0[dofs] = m0_diag
-        return [self._trace(i, None, wall0) for i in range(n_v)]
+        traces = [self._trace(i, None, wall0) for i in range(n_v)]
+        if self.on_done is not None:  # the vehicles that flew to the end (the others were reported as they stopped)
+            for i in alive:
+                self.on_done(i, traces[i])
+        return traces
 
     def _trace(self, i: int, reason: str | None, wall0: float) -> Trace:
         """Vehicle ``i``'s trace: complete unless it stopped early or ``reason`` says why not."""
@@ -1294,13 +1314,16 @@ def fly(scenario: Scenario, *, rocket: RocketModel | None = None) -> Trace:
 
 
 def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
-             channels: Sequence[str] | None = None, progress: Callable[[int], None] | None = None) -> list[Trace]:
+             channels: Sequence[str] | None = None, progress: Callable[[int], None] | None = None,
+             on_done: Callable[[int, Trace], None] | None = None) -> list[Trace]:
     """Fly ``scenarios`` in batches of up to ``batch_size`` per model (consecutive scenarios that
     share the simulation options); one trace each, in order, whatever the batching (a vehicle's
     trace does not depend on its batch). A scenario flown by an external flight computer flies
     alone, in its turn (its link serves one vehicle); a :class:`~mpbft_mj.errors.LinkError` (no
     hello, or no reply in time) stops the list there, the traces so far attached as ``traces``. ``progress(n)`` is told of every ``n``
-    vehicle-samples flown (for a progress bar; the total is the sum of the scenarios' ``n_samples``)."""
+    vehicle-samples flown (for a progress bar; the total is the sum of the scenarios' ``n_samples``).
+    ``on_done(j, trace)`` is told of scenario ``j``'s final trace as soon as its run ends
+    (:class:`Engine`'s ``on_done``)."""
     out: list[Trace] = []
     i = 0
     scenarios = list(scenarios)
@@ -1317,6 +1340,8 @@ def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
                 if (out[-1].stop_reason or "").startswith("LinkError: "):
                     # a silent flight computer: every later flight would wait for the same link
                     raise LinkError(out[-1].stop_reason.removeprefix("LinkError: "))
+                if on_done is not None:
+                    on_done(i, out[-1])
                 if progress is not None:
                     progress(scenarios[i].sim.n_samples)
                 i += 1
@@ -1328,7 +1353,8 @@ def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
                 def hook(k: int, _t: float, every: int = every, width: int = width) -> None:
                     if (k + 1) % every == 0:
                         progress(every * width)
-            out.extend(Engine(scenarios[i:j], channels=channels, on_sample=hook).run())
+            done = None if on_done is None else (lambda v, trace, first=i: on_done(first + v, trace))
+            out.extend(Engine(scenarios[i:j], channels=channels, on_sample=hook, on_done=done).run())
             if progress is not None:  # the rest of the batch (its last samples, runs that ended early)
                 n = scenarios[i].sim.n_samples
                 progress((n - (n - 1) // 250 * 250) * (j - i))

@@ -131,11 +131,11 @@ def test_interrupted_campaign_resumes_to_the_same_table(short_campaign, tmp_path
     calls = {"n": 0}
     real = mc.run_batch
 
-    def flaky(*args):
+    def flaky(*args, **kwargs):
         calls["n"] += 1
         if calls["n"] == 2:
             raise KeyboardInterrupt  # Ctrl-C after the first batch
-        return real(*args)
+        return real(*args, **kwargs)
 
     monkeypatch.setattr(mc, "run_batch", flaky)
     with pytest.raises(KeyboardInterrupt):

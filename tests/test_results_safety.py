@@ -114,7 +114,7 @@ def test_resume_of_a_damaged_campaign_folder(tmp_path, capsys):
     capsys.readouterr()
     # a refused resume says what differs
     err = one_line_error(capsys, main([*args[:4], "7", *args[5:], "--out", str(out), "--resume"]))
-    assert "runs (6 in the folder, 7 now)" in err
+    assert "--runs 7 contradicts the campaign in" in err and "(--runs 6 there)" in err
     # a corrupt campaign.json
     (out / "campaign.json").write_text("{not json")
     err = one_line_error(capsys, main([*args, "--out", str(out), "--resume"]))

@@ -10,7 +10,6 @@ assembled sorted by sample, so an interrupted-and-resumed campaign gives the sam
 
 from __future__ import annotations
 
-import contextlib
 import dataclasses
 import json
 import math
@@ -322,24 +321,30 @@ class _Report:
 
 
 def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequence[np.random.SeedSequence],
-              progress: Callable[[int], None] | None = None) -> list[dict[str, Any]]:
+              progress: Callable[[int], None] | None = None,
+              emit: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
     """Fly samples ``indices`` (their seeds given) and return one row each. Never raises for a
     sample: invalid inputs, divergence and exceptions become rows with a status and an error;
     only a silent external flight computer (:class:`~mpbft_mj.errors.LinkError`) stops the batch,
     since every later sample would wait for the same link. ``progress(n)`` is told of every ``n``
-    vehicle-samples flown (:func:`mpbft_mj.engine.fly_many`); it changes nothing in the rows. A pitch-step row also carries
+    vehicle-samples flown (:func:`mpbft_mj.engine.fly_many`); it changes nothing in the rows.
+    ``emit(row)`` is given each sample's row as soon as it is final (an invalid sample's at once,
+    a flown one's when its vehicle's run ends, while the rest of the batch may still fly), so a
+    campaign that is interrupted keeps every sample that finished; a row emitted again (its batch
+    flown again one vehicle at a time) replaces the earlier one. A pitch-step row also carries
     ``_theta_deg``, its pitch history decimated for the envelope plot (keys starting with ``_``
     are not table columns)."""
     from ..engine import batch_key, fly_many
 
     campaign = campaign_from_json(campaign_json)
     rows: dict[int, dict[str, Any]] = {}
+    inputs: dict[int, dict[str, Any]] = {}  # each sample's row before it is flown: its inputs
     flyable: list[tuple[int, Scenario]] = []
     address = _WORKER_SIL_ADDRESS if campaign.base.controller.type == "external" else None
     for i, seed in zip(indices, seeds):
         values = campaign.sample_values(i, seed)
-        row = _row(campaign, i, values)
-        rows[i] = row
+        inputs[i] = _row(campaign, i, values)
+        row = rows[i] = dict(inputs[i])
         try:
             scenario = campaign.sample_scenario(i, seed)[1]
             if address is not None:  # this worker's own flight computer
@@ -347,42 +352,63 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
             flyable.append((i, scenario))
         except MpbftError as exc:
             _failed(row, "invalid", str(exc))
+            if emit is not None:
+                emit(row)
     # every sample flies in the one engine, those sharing the simulation options side by side in
     # one model (a vehicle's trace does not depend on its batch: tests/test_engine.py)
     flyable.sort(key=lambda item: (repr(batch_key(item[1])), item[0]))
+
+    def finished(j: int, tr: Any) -> None:  # flyable[j]'s trace is final: its row
+        i, scenario = flyable[j]
+        rows[i] = _flown_row(dict(inputs[i]), scenario, tr)
+        if emit is not None:
+            emit(rows[i])
+
     try:
         channels = (SCORED_CHANNELS if not all(sc.mode == "pitch-step" for _, sc in flyable) else
                     SIX_DOF_STEP_CHANNELS if campaign.base.sim.dof == 6 else PITCH_STEP_CHANNELS)
-        traces = fly_many([sc for _, sc in flyable], batch_size=max(len(flyable), 1), channels=channels,
-                          progress=progress)
+        fly_many([sc for _, sc in flyable], batch_size=max(len(flyable), 1), channels=channels,
+                 progress=progress, on_done=finished)
     except LinkError:
         raise
     except Exception:  # noqa: BLE001 - isolate the culprit: fly this batch one by one
-        traces = None
-    for j, (i, scenario) in enumerate(flyable):
-        row = rows[i]
-        try:
-            tr = traces[j] if traces is not None else fly_many([scenario])[0]
-            if not tr.complete and (tr.stop_reason or "").startswith("LinkError: "):
-                raise LinkError(tr.stop_reason.removeprefix("LinkError: "))  # the link, not the sample
-            if not tr.complete:
-                _failed(row, "diverged", tr.stop_reason or "")
+        for j, (i, scenario) in enumerate(flyable):
+            try:
+                tr = fly_many([scenario])[0]
+            except LinkError:
+                raise
+            except Exception as exc:  # noqa: BLE001 - a failed sample is a result, not a crash
+                kind = "diverged" if type(exc).__name__ == "SimulationDiverged" else "error"
+                rows[i] = _failed(dict(inputs[i]), kind, f"{type(exc).__name__}: {exc}")
+                if emit is not None:
+                    emit(rows[i])
                 continue
-            if scenario.mode == "pitch-step":
-                from ..flighttest import stepped_axis
-
-                angle, u = stepped_axis(tr)  # pitch, or a 6-DOF vehicle's yaw or roll
-                _score(row, scenario, tr.t_s, angle, u)
-                row["_theta_deg"] = np.degrees(angle[::envelope_stride(scenario)]).tolist()  # the envelope's
-            else:
-                _score_vertical(row, tr)
-            row["status"], row["error"] = "ok", None
-        except LinkError:
-            raise
-        except Exception as exc:  # noqa: BLE001 - a failed sample is a result, not a crash
-            kind = "diverged" if type(exc).__name__ == "SimulationDiverged" else "error"
-            _failed(row, kind, f"{type(exc).__name__}: {exc}")
+            finished(j, tr)
     return [rows[i] for i in sorted(rows)]
+
+
+def _flown_row(row: dict[str, Any], scenario: Scenario, tr: Any) -> dict[str, Any]:
+    """A flown sample's row from its final trace (scores, or the reason it did not score)."""
+    try:
+        if not tr.complete and (tr.stop_reason or "").startswith("LinkError: "):
+            raise LinkError(tr.stop_reason.removeprefix("LinkError: "))  # the link, not the sample
+        if not tr.complete:
+            return _failed(row, "diverged", tr.stop_reason or "")
+        if scenario.mode == "pitch-step":
+            from ..flighttest import stepped_axis
+
+            angle, u = stepped_axis(tr)  # pitch, or a 6-DOF vehicle's yaw or roll
+            _score(row, scenario, tr.t_s, angle, u)
+            row["_theta_deg"] = np.degrees(angle[::envelope_stride(scenario)]).tolist()  # the envelope's
+        else:
+            _score_vertical(row, tr)
+        row["status"], row["error"] = "ok", None
+    except LinkError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - a failed sample is a result, not a crash
+        kind = "diverged" if type(exc).__name__ == "SimulationDiverged" else "error"
+        _failed(row, kind, f"{type(exc).__name__}: {exc}")
+    return row
 
 
 def campaign_from_json(data: dict[str, Any]) -> Campaign:
@@ -440,6 +466,9 @@ def write_table(table, path: Path) -> None:
 _PART = "batch-{:05d}.parquet"
 #: each batch's pitch histories, decimated, for the envelope plot (not part of the results table)
 _ENVELOPE = "envelope-{:05d}.npz"
+#: the samples of a batch that an interrupt stopped, which had finished (their rows and envelopes)
+_PARTIAL = "batch-{:05d}.partial.parquet"
+_PARTIAL_ENVELOPE = "envelope-{:05d}.partial.npz"
 #: what a campaign writes into its folder (replaced by --overwrite)
 CAMPAIGN_OUTPUTS = (CAMPAIGN_FILE, "results.parquet", "summary.json", "histograms.png", "scatter.png", "envelope.png")
 #: the most points of a flight the envelope keeps
@@ -454,7 +483,7 @@ def envelope_stride(scenario: Scenario) -> int:
 def _store_envelope(rows: list[dict[str, Any]], path: Path) -> None:
     """A batch's decimated pitch histories, written atomically (a batch none of whose samples
     flew to the end still gets its file, with no rows, so that a missing file means unwritten)."""
-    keep = [r for r in rows if r.get("_theta_deg") is not None]
+    keep = sorted((r for r in rows if r.get("_theta_deg") is not None), key=lambda r: r["sample"])
     n = max((len(r["_theta_deg"]) for r in keep), default=0)
     theta = np.full((len(keep), n), np.nan)
     for j, r in enumerate(keep):
@@ -468,15 +497,22 @@ def _store_envelope(rows: list[dict[str, Any]], path: Path) -> None:
     writing(path, write)
 
 
-def _read_envelope(path: Path) -> np.ndarray | None:
-    """A batch's envelope block (samples x points), or None where the file is missing or damaged."""
+def _load_envelope(path: Path) -> tuple[np.ndarray, np.ndarray] | None:
+    """A batch's envelope file: ``(samples, theta_deg)`` (samples x points), or None where the
+    file is missing or damaged."""
     try:
         with np.load(path) as z:
             theta = np.asarray(z["theta_deg"], dtype=float)
             samples = np.asarray(z["samples"])
     except Exception:  # noqa: BLE001 - a truncated or foreign file is as good as none
         return None
-    return theta if theta.ndim == 2 and samples.shape == (theta.shape[0],) else None
+    return (samples, theta) if theta.ndim == 2 and samples.shape == (theta.shape[0],) else None
+
+
+def _read_envelope(path: Path) -> np.ndarray | None:
+    """A batch's envelope block (samples x points), or None where the file is missing or damaged."""
+    got = _load_envelope(path)
+    return None if got is None else got[1]
 
 
 def _differences(a: Any, b: Any, where: str = "") -> list[str]:
@@ -494,28 +530,54 @@ def _differences(a: Any, b: Any, where: str = "") -> list[str]:
     return [] if a == b else [f"{where} ({a!r} in the folder, {b!r} now)"]
 
 
-def prepare(campaign: Campaign, out_dir: Path, *, resume: bool, overwrite: bool = False) -> set[int]:
-    """Write (or check, on resume) ``campaign.json``; return the batches already done.
+def campaign_differences(stored: Campaign, now: Campaign) -> list[str]:
+    """Where campaign ``now`` differs from ``stored`` (the one in a folder): ``path (A in the
+    folder, B now)`` each."""
+    return _differences(json.loads(json.dumps(stored.to_json())), json.loads(json.dumps(now.to_json())))
 
+
+def stored_campaign(out_dir: Path) -> dict[str, Any]:
+    """The campaign recorded in ``out_dir`` (its ``campaign.json``: what ``--resume`` continues),
+    or a one-line ConfigError when there is none or it cannot be read."""
+    meta = Path(out_dir) / CAMPAIGN_FILE
+    if not meta.is_file():
+        raise ConfigError(f"--resume: {str(out_dir)!r} holds no campaign to resume ({CAMPAIGN_FILE} missing)")
+    try:
+        stored = json.loads(meta.read_text(encoding="utf-8"))
+        campaign_from_json(stored)
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, KeyError, TypeError, MpbftError) as exc:
+        raise ConfigError(f"--resume: {str(meta)!r} is damaged ({' '.join(str(exc).split())}); start the campaign "
+                          "again with --overwrite") from None
+    return stored
+
+
+def _set_aside(path: Path) -> None:
+    """A part that cannot be used: renamed ``*.damaged`` (its batch is flown again)."""
+    if path.exists():
+        path.replace(path.with_name(path.name + ".damaged"))
+
+
+def prepare(campaign: Campaign, out_dir: Path, *, resume: bool, overwrite: bool = False,
+            options: Mapping[str, Any] | None = None) -> tuple[set[int], dict[int, list[dict[str, Any]]]]:
+    """Write (or check, on resume) ``campaign.json``; return the batches already done, and the
+    rows of the samples that had finished in batches an interrupt stopped (batch -> rows).
+
+    ``options`` (how the campaign was started, e.g. its ``--sil-client``) are recorded beside the
+    campaign for ``--resume``; they do not change a result, so they are not compared here.
     On resume, a part that cannot be read (truncated by a kill, say) is set aside as
-    ``*.parquet.damaged`` and its batch flown again, and so is a step campaign's part whose
-    envelope file is missing or unreadable (the envelope plot must hold every batch); files that
-    are not parts are left alone."""
+    ``*.damaged`` and its batch flown again, and so is a step campaign's part whose envelope
+    file is missing or unreadable (the envelope plot must hold every batch); files that are not
+    parts are left alone."""
     import pyarrow.parquet as pq
 
     meta = out_dir / CAMPAIGN_FILE
     parts = out_dir / "parts"
     wanted = json.loads(json.dumps(campaign.to_json()))
     if resume:
-        if not meta.is_file():
-            raise ConfigError(f"--resume: {str(out_dir)!r} holds no campaign to resume ({CAMPAIGN_FILE} missing)")
-        try:
-            stored = json.loads(meta.read_text(encoding="utf-8"))
-        except (OSError, UnicodeDecodeError, json.JSONDecodeError) as exc:
-            raise ConfigError(f"--resume: {str(meta)!r} is damaged ({' '.join(str(exc).split())}); start the campaign "
-                              "again with --overwrite") from None
+        stored = stored_campaign(out_dir)
+        stored.pop("options", None)
         if stored != wanted:
-            diff = _differences(stored, wanted)
+            diff = _differences(stored, wanted)  # (refused before, by the command line, with the option named)
             shown = "; ".join(diff[:3]) + (f"; and {len(diff) - 3} more" if len(diff) > 3 else "")
             raise ConfigError(f"--resume: the campaign in {str(out_dir)!r} differs: {shown or 'in its layout'}")
     else:
@@ -527,37 +589,85 @@ def prepare(campaign: Campaign, out_dir: Path, *, resume: bool, overwrite: bool 
                     p.unlink()
         elif meta.exists():
             raise ConfigError(f"{str(out_dir)!r} already holds a campaign: use --resume, --overwrite or another --out")
-        write_json(campaign.to_json(), meta)
+        write_json({**campaign.to_json(), "options": dict(options or {})}, meta)
     try:
         parts.mkdir(exist_ok=True)
     except OSError as exc:
         from ..files import output_error
 
         raise output_error(parts, exc, "create") from None
-    done = set()
-    for b, p in enumerate(parts / _PART.format(b) for b in range(len(campaign.batches()))):
-        if not p.exists():
-            continue
-        try:
-            rows = pq.read_table(p).num_rows
-        except Exception:  # noqa: BLE001 - any unreadable part is flown again
-            rows = -1
-        envelope = parts / _ENVELOPE.format(b)
-        if rows == len(campaign.batches()[b]) and campaign.base.mode == "pitch-step" \
-                and _read_envelope(envelope) is None:
-            rows = -1
-            if envelope.exists():
-                envelope.replace(envelope.with_name(envelope.name + ".damaged"))
-        if rows != len(campaign.batches()[b]):
-            p.replace(p.with_name(p.name + ".damaged"))
-            continue
-        done.add(b)
-    return done
+    done: set[int] = set()
+    partial: dict[int, list[dict[str, Any]]] = {}
+    steps = campaign.base.mode == "pitch-step"
+    for b, batch in enumerate(campaign.batches()):
+        p = parts / _PART.format(b)
+        if p.exists():
+            try:
+                rows = pq.read_table(p).num_rows
+            except Exception:  # noqa: BLE001 - any unreadable part is flown again
+                rows = -1
+            envelope = parts / _ENVELOPE.format(b)
+            if rows == len(batch) and steps and _read_envelope(envelope) is None:
+                rows = -1
+                _set_aside(envelope)
+            if rows == len(batch):
+                done.add(b)
+                continue
+            _set_aside(p)
+        got = _read_partial(parts, b, batch, steps)
+        if got:
+            partial[b] = got
+    return done, partial
+
+
+def _read_partial(parts: Path, b: int, batch: range, steps: bool) -> list[dict[str, Any]] | None:
+    """The finished samples' rows of batch ``b`` that an interrupt stopped (their envelopes as
+    ``_theta_deg``), or None (none, or a damaged file, which is set aside)."""
+    import pyarrow.parquet as pq
+
+    path, env_path = parts / _PARTIAL.format(b), parts / _PARTIAL_ENVELOPE.format(b)
+    if not path.exists():
+        return None
+    try:
+        rows = pq.read_table(path).to_pylist()
+    except Exception:  # noqa: BLE001 - unreadable: its samples are flown again
+        rows = None
+    samples = [r.get("sample") for r in rows or []]
+    envelope = _load_envelope(env_path) if steps else None
+    if rows is None or len(set(samples)) != len(samples) or not set(samples) <= set(batch) or (steps and envelope is None):
+        _set_aside(path)
+        _set_aside(env_path)
+        return None
+    if envelope is not None:
+        by_sample = {int(s): theta for s, theta in zip(*envelope)}
+        for r in rows:
+            theta = by_sample.get(r["sample"])
+            if theta is not None:
+                r["_theta_deg"] = theta[:len(theta) - int(np.argmax(~np.isnan(theta[::-1])))].tolist() \
+                    if np.isnan(theta[-1]) else theta.tolist()
+    return rows
 
 
 def finished_batches(campaign: Campaign, out_dir: Path) -> list[int]:
     """The batches whose part file is in ``out_dir/parts`` (by name; :func:`prepare` checks them)."""
     return [b for b in range(len(campaign.batches())) if (out_dir / "parts" / _PART.format(b)).is_file()]
+
+
+def flights_kept(campaign: Campaign, out_dir: Path) -> tuple[int, int]:
+    """How many samples' rows ``out_dir/parts`` holds: ``(in finished batches, in batches an
+    interrupt stopped)``."""
+    import pyarrow.parquet as pq
+
+    whole = sum(len(campaign.batches()[b]) for b in finished_batches(campaign, out_dir))
+    partial = 0
+    for b in range(len(campaign.batches())):
+        p = out_dir / "parts" / _PARTIAL.format(b)
+        if p.is_file() and not (out_dir / "parts" / _PART.format(b)).is_file():
+            try:
+                partial += pq.read_metadata(p).num_rows
+            except Exception:  # noqa: BLE001 - a damaged one is flown again: nothing kept
+                pass
+    return whole, partial
 
 
 def compare_with_stored_row(results: Path, row: dict[str, Any]) -> str:
@@ -597,42 +707,47 @@ def sil_addresses(campaign: Campaign, workers: int, scheduler: str | None = None
     return worker_addresses(campaign.base.controller.sil_address or "", max(1, workers))
 
 
-def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, scheduler: str | None = None,
-                 resume: bool = False, overwrite: bool = False, progress: bool = True) -> Path:
-    """Fly every batch not done yet (locally or on Dask), then assemble ``results.parquet``.
+def _connect(scheduler: str):
+    from dask.distributed import Client
 
+    try:
+        return Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
+    except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, ValueError, a bad address...
+        raise ConfigError(f"--scheduler {scheduler!r}: cannot connect to a Dask scheduler "
+                          f"({' '.join(str(exc).split()) or type(exc).__name__})") from None
+
+
+def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, scheduler: str | None = None,
+                 resume: bool = False, overwrite: bool = False, progress: bool = True,
+                 options: Mapping[str, Any] | None = None) -> Path:
+    """Fly every sample not done yet (locally or on Dask), then assemble ``results.parquet``.
+
+    Each sample's row is kept as soon as it is final: a batch's rows go to ``parts/`` when the
+    batch is done, and when the campaign is interrupted (Ctrl-C, a silent flight computer, any
+    error) the rows of the samples that had finished in the batches still flying go there too
+    (``*.partial.*``), after the workers have been stopped; ``resume`` flies only the rest.
     With an external flight computer each local worker flies its samples one after another
     against its own client (:func:`sil_addresses`; clients started with ``--serve``); a client
-    that does not answer stops the campaign with :class:`~mpbft_mj.errors.LinkError`, the
-    finished batches kept for ``resume``."""
-    global _WORKER_SIL_ADDRESS
+    that does not answer stops the campaign with :class:`~mpbft_mj.errors.LinkError`."""
+    import sys
+
     import pyarrow.parquet as pq
     from tqdm import tqdm
 
-    addresses = sil_addresses(campaign, workers, scheduler)
-    client = None
-    if scheduler:  # connect first: a refused scheduler must leave nothing behind in out_dir
-        from dask.distributed import Client
+    from . import workers as pool
 
-        try:
-            client = Client(scheduler, timeout=SCHEDULER_TIMEOUT_S)
-        except Exception as exc:  # noqa: BLE001 - OSError, TimeoutError, ValueError, a bad address...
-            raise ConfigError(f"--scheduler {scheduler!r}: cannot connect to a Dask scheduler "
-                              f"({' '.join(str(exc).split()) or type(exc).__name__})") from None
+    addresses = sil_addresses(campaign, workers, scheduler)
+    client = _connect(scheduler) if scheduler else None  # first: a refused scheduler leaves nothing behind
     try:
-        done = prepare(campaign, out_dir, resume=resume, overwrite=overwrite)
+        done, partial = prepare(campaign, out_dir, resume=resume, overwrite=overwrite, options=options)
     except BaseException:
         if client is not None:
             client.close()
         raise
-    batches = campaign.batches()
-    seeds = campaign.seeds()
-    todo = [b for b in range(len(batches)) if b not in done]
-    cj = campaign.to_json()
-    import sys
-
-    bar = tqdm(total=campaign.runs, initial=sum(len(batches[b]) for b in done), unit="flight",
-               desc="Monte Carlo", disable=not progress or not sys.stderr.isatty(), leave=True,
+    batches, seeds = campaign.batches(), campaign.seeds()
+    kept: dict[int, dict[int, dict[str, Any]]] = {b: {r["sample"]: r for r in rows} for b, rows in partial.items()}
+    bar = tqdm(total=campaign.runs, initial=sum(len(batches[b]) for b in done) + sum(map(len, kept.values())),
+               unit="flight", desc="Monte Carlo", disable=not progress or not sys.stderr.isatty(), leave=True,
                bar_format="{l_bar}{bar}| {n:.0f}/{total} flights [{elapsed}<{remaining}]")
     # Within a batch the bar follows the flights' simulated time (a batch of 100 landings takes
     # about a minute): the workers report vehicle-samples flown, counted here as fractions of a
@@ -641,70 +756,45 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
     credited: dict[int, float] = {}
 
     def advance(b: int, vehicle_samples: int) -> None:
-        step = min(vehicle_samples / per_flight, len(batches[b]) - credited.get(b, 0.0))
+        step = min(vehicle_samples / per_flight, len(batches[b]) - len(partial.get(b, ())) - credited.get(b, 0.0))
         if step > 0.0:
             credited[b] = credited.get(b, 0.0) + step
             bar.update(step)
 
-    def store(b: int, rows: list[dict[str, Any]]) -> None:
-        # Ctrl-C held off until both files are whole; the part last: its presence marks the batch done
-        with deferred_interrupt():
-            if campaign.base.mode == "pitch-step":
-                _store_envelope(rows, out_dir / "parts" / _ENVELOPE.format(b))
-            write_table(rows_to_table(campaign, rows), out_dir / "parts" / _PART.format(b))
-        bar.update(len(rows) - credited.pop(b, 0.0))
+    def on_row(b: int, row: dict[str, Any]) -> None:
+        kept.setdefault(b, {})[row["sample"]] = row
 
-    args = [(cj, list(batches[b]), [seeds[i] for i in batches[b]]) for b in todo]
+    def on_done(b: int) -> None:
+        rows = [kept[b][i] for i in batches[b]]  # every sample of the batch (a KeyError is a bug)
+        _store_batch(campaign, out_dir, b, rows)
+        del kept[b]
+        bar.update(len(batches[b]) - len(partial.get(b, ())) - credited.pop(b, 0.0))
+
+    tasks = []
+    for b in range(len(batches)):
+        if b in done:
+            continue
+        rest = [i for i in batches[b] if i not in kept.get(b, {})]
+        if rest:
+            tasks.append((b, rest, [seeds[i] for i in rest]))
+        else:  # every sample had finished when the batch was interrupted
+            on_done(b)
+    cj = campaign.to_json()
     try:
         if client is not None:
-            from dask.distributed import as_completed
-
             try:
-                futures = {client.submit(run_batch, *a, pure=False): b for b, a in zip(todo, args)}
-                for fut in as_completed(futures):
-                    store(futures[fut], fut.result())
+                pool.fly_dask(client, run_batch, cj, tasks, on_row=on_row, on_done=on_done)
             finally:
                 client.close()
         elif workers <= 1:
-            _WORKER_SIL_ADDRESS = addresses[0] if addresses else None
-            try:
-                for b, a in zip(todo, args):
-                    store(b, run_batch(*a) if bar.disable else run_batch(*a, progress=_Report(advance, b)))
-            finally:
-                _WORKER_SIL_ADDRESS = None
+            _fly_here(cj, tasks, addresses, on_row, None if bar.disable else advance, on_done)
         else:
-            from concurrent.futures import ProcessPoolExecutor, as_completed as done_first
-            import multiprocessing
-
-            ctx = multiprocessing.get_context("spawn")
-            extra: dict[str, Any] = {}
-            if addresses:  # each worker process takes one flight computer's address for its life
-                queue = ctx.Queue()
-                for a in addresses:
-                    queue.put(a)
-                extra = {"initializer": _claim_address, "initargs": (queue,)}
-            manager = None if bar.disable else ctx.Manager()
-            reports = None if manager is None else manager.Queue()  # (batch, vehicle-samples) from the workers
-            with manager if manager is not None else contextlib.nullcontext(), ProcessPoolExecutor(max_workers=workers, mp_context=ctx, **extra) as pool:
-                futures = {(pool.submit(run_batch, *a) if reports is None else
-                            pool.submit(run_batch, *a, progress=_Report(reports, b))): b for b, a in zip(todo, args)}
-                try:
-                    if reports is None:
-                        for fut in done_first(futures):
-                            store(futures[fut], fut.result())
-                    else:
-                        from concurrent.futures import FIRST_COMPLETED, wait
-
-                        pending = set(futures)
-                        while pending:
-                            finished, pending = wait(pending, timeout=0.5, return_when=FIRST_COMPLETED)
-                            while not reports.empty():
-                                advance(*reports.get_nowait())
-                            for fut in finished:
-                                store(futures[fut], fut.result())
-                except BaseException:
-                    pool.shutdown(wait=True, cancel_futures=True)
-                    raise
+            pool.fly_local(run_batch, cj, tasks, workers=workers, addresses=addresses, on_row=on_row,
+                           on_progress=None if bar.disable else advance, on_done=on_done)
+    except BaseException:
+        with deferred_interrupt():  # a second Ctrl-C still leaves a consistent folder
+            _store_partials(campaign, out_dir, kept)
+        raise
     finally:
         bar.close()
     import pyarrow as pa
@@ -715,6 +805,45 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
     path = out_dir / "results.parquet"
     write_table(table, path)
     return path
+
+
+def _fly_here(cj: dict[str, Any], tasks: list, addresses: list[str] | None, on_row: Callable, advance: Callable | None,
+              on_done: Callable) -> None:
+    """The batches flown one after another in this process (one worker)."""
+    global _WORKER_SIL_ADDRESS
+    _WORKER_SIL_ADDRESS = addresses[0] if addresses else None
+    try:
+        for b, indices, sample_seeds in tasks:
+            run_batch(cj, indices, sample_seeds, progress=None if advance is None else _Report(advance, b),
+                      emit=lambda row, b=b: on_row(b, row))
+            on_done(b)
+    finally:
+        _WORKER_SIL_ADDRESS = None
+
+
+def _store_batch(campaign: Campaign, out_dir: Path, b: int, rows: list[dict[str, Any]]) -> None:
+    """A finished batch's files (Ctrl-C held off until they are whole; the part last: its presence
+    marks the batch done), and its partial files, if any, gone."""
+    parts = out_dir / "parts"
+    with deferred_interrupt():
+        if campaign.base.mode == "pitch-step":
+            _store_envelope(rows, parts / _ENVELOPE.format(b))
+        write_table(rows_to_table(campaign, rows), parts / _PART.format(b))
+        (parts / _PARTIAL.format(b)).unlink(missing_ok=True)
+        (parts / _PARTIAL_ENVELOPE.format(b)).unlink(missing_ok=True)
+
+
+def _store_partials(campaign: Campaign, out_dir: Path, kept: Mapping[int, Mapping[int, dict[str, Any]]]) -> None:
+    """The rows of the samples that finished in batches that did not (the envelope first: the
+    partial part marks them kept)."""
+    parts = out_dir / "parts"
+    for b, by_sample in sorted(kept.items()):
+        if not by_sample:
+            continue
+        rows = [by_sample[i] for i in sorted(by_sample)]
+        if campaign.base.mode == "pitch-step":
+            _store_envelope(rows, parts / _PARTIAL_ENVELOPE.format(b))
+        write_table(rows_to_table(campaign, rows), parts / _PARTIAL.format(b))
 
 
 # --------------------------------------------------------------------------------------------

@@ -1,0 +1,238 @@
+"""Where a campaign's batches fly: in this process, in local worker processes, or on a Dask
+cluster. Each sample's row comes back to this process as soon as it is final, so an interrupt
+(Ctrl-C, to this process or to its whole process group) loses only the flights still in the air;
+stopping takes the workers down with it, within about a second.
+
+A batch is flown by ``run(campaign_json, indices, seeds, progress=None, emit=None)`` (the
+campaign's :func:`~mpbft_mj.campaigns.montecarlo.run_batch`); what it reports reaches the caller
+as ``on_row(batch, row)``, ``on_progress(batch, vehicle_samples)`` and ``on_done(batch)``.
+"""
+
+from __future__ import annotations
+
+import os
+import queue as queue_module
+import signal
+import time
+import uuid
+from typing import Any, Callable, Sequence
+
+from ..errors import LinkError
+
+#: how long stopping waits for the workers to hand over the rows they sent, s (then they are killed)
+STOP_GRACE_S = 1.0
+
+
+class WorkerFailed(RuntimeError):
+    """A worker process died or raised what a batch never raises (a bug, or the machine)."""
+
+
+class _Stop(BaseException):
+    """Raised in a worker process by SIGTERM: the campaign is stopping."""
+
+
+def _stop_on_sigterm(_signum: int, _frame: Any) -> None:
+    raise _Stop()
+
+
+def _worker_main(run: Callable, campaign_json: dict, tasks: Any, results: Any, address: str | None,
+                 progress: bool) -> None:
+    """A local worker process: fly the batches it takes off ``tasks`` until it takes ``None``.
+    Ctrl-C is the main process's to handle (it started this process with SIGINT ignored); SIGTERM
+    stops it, and the rows it sent before are delivered as it exits."""
+    from . import montecarlo
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    signal.signal(signal.SIGTERM, _stop_on_sigterm)
+    montecarlo._WORKER_SIL_ADDRESS = address
+    try:
+        while True:
+            task = tasks.get()
+            if task is None:
+                return
+            b, indices, seeds = task
+            report = (lambda n, b=b: results.put(("progress", b, n))) if progress else None
+            try:
+                run(campaign_json, indices, seeds, progress=report, emit=lambda row, b=b: results.put(("row", b, row)))
+            except LinkError as exc:
+                results.put(("link", b, str(exc)))
+                return
+            except _Stop:
+                return
+            except Exception as exc:  # noqa: BLE001 - a bug: reported to the main process, which stops
+                results.put(("error", b, f"{type(exc).__name__}: {exc}"))
+                return
+            results.put(("done", b, None))
+    except _Stop:
+        return
+
+
+class _Handler:
+    """Dispatches the workers' messages to the caller's callbacks."""
+
+    def __init__(self, on_row: Callable, on_progress: Callable, on_done: Callable) -> None:
+        self.on_row, self.on_progress, self.on_done = on_row, on_progress, on_done
+        self.pending: set[int] = set()
+
+    def __call__(self, message: tuple, *, rows_only: bool = False) -> None:
+        kind, b, payload = message
+        if kind == "row":
+            self.on_row(b, payload)
+        elif rows_only:
+            return
+        elif kind == "progress":
+            self.on_progress(b, payload)
+        elif kind == "done":
+            self.pending.discard(b)
+            self.on_done(b)
+        elif kind == "link":
+            raise LinkError(payload)
+        elif kind == "error":
+            raise WorkerFailed(f"a worker failed flying batch {b}: {payload}")
+
+
+def fly_local(run: Callable, campaign_json: dict, tasks: Sequence[tuple], *, workers: int,
+              addresses: Sequence[str] | None, on_row: Callable, on_progress: Callable | None,
+              on_done: Callable) -> None:
+    """Fly ``tasks`` (``(batch, indices, seeds)``) in ``workers`` local processes (spawned, so
+    each imports a fresh MuJoCo), worker ``j`` talking to ``addresses[j]`` when there is an
+    external flight computer. Returns when every batch is done; on any exception (an interrupt
+    included) the workers are stopped first and every row they had sent is handed over."""
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("spawn")
+    todo, results = ctx.Queue(), ctx.Queue()
+    for task in tasks:
+        todo.put(task)
+    for _ in range(workers):
+        todo.put(None)
+    handle = _Handler(on_row, on_progress or (lambda b, n: None), on_done)
+    handle.pending = {t[0] for t in tasks}
+    procs = []
+    # The workers inherit SIGINT ignored (an ignored signal stays ignored across exec): a Ctrl-C
+    # sent to the whole process group is this process's alone to act on, even while a worker is
+    # still importing. (A Ctrl-C in the few milliseconds of the forks themselves is ignored.)
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        for j in range(workers):
+            p = ctx.Process(target=_worker_main, daemon=True, name=f"mpbft-worker-{j}",
+                            args=(run, campaign_json, todo, results, addresses[j] if addresses else None,
+                                  on_progress is not None))
+            p.start()
+            procs.append(p)
+    finally:
+        signal.signal(signal.SIGINT, previous)
+    try:
+        while handle.pending:
+            try:
+                message = results.get(timeout=0.25)
+            except queue_module.Empty:
+                if not any(p.is_alive() for p in procs):
+                    codes = ", ".join(str(p.exitcode) for p in procs)
+                    raise WorkerFailed(f"every worker process ended (exit codes {codes}) with batches "
+                                       f"{sorted(handle.pending)} unfinished") from None
+                continue
+            handle(message)
+    finally:
+        _stop_local(procs, results, handle)
+        todo.cancel_join_thread()  # tasks no worker took must not hold this process at exit
+        results.cancel_join_thread()
+
+
+def _stop_local(procs: list, results: Any, handle: _Handler) -> None:
+    """Stop the workers (SIGTERM), taking every row they sent until they have exited; a worker
+    still alive after :data:`STOP_GRACE_S` is killed (nothing is read after that, so a message it
+    was writing cannot be half-read)."""
+    for p in procs:
+        if p.is_alive():
+            p.terminate()
+    deadline = time.monotonic() + STOP_GRACE_S
+    while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
+        _drain(results, handle, timeout_s=0.02)
+    if not any(p.is_alive() for p in procs):
+        _drain(results, handle, timeout_s=0.0)
+    for p in procs:
+        if p.is_alive():
+            p.kill()
+        p.join(timeout=1.0)
+
+
+def _drain(results: Any, handle: _Handler, timeout_s: float) -> None:
+    while True:
+        try:
+            message = results.get(timeout=timeout_s) if timeout_s else results.get_nowait()
+        except (queue_module.Empty, EOFError, OSError):
+            return
+        handle(message, rows_only=True)
+        timeout_s = 0.0
+
+
+# -- Dask ---------------------------------------------------------------------------------------
+
+
+def _dask_batch(run: Callable, campaign_json: dict, b: int, indices: list, seeds: list, queue_name: str,
+                stop_name: str) -> str:
+    """One batch on a Dask worker: its rows go to the distributed queue ``queue_name`` as they are
+    final; the event ``stop_name`` (looked at twice a second) stops it."""
+    from distributed import Event, Queue
+
+    rows, stop = Queue(queue_name), Event(stop_name)
+    last = [time.monotonic()]
+
+    def progress(_n: int) -> None:  # called every 250 control periods: a look at the stop event
+        now = time.monotonic()
+        if now - last[0] > 0.5:
+            last[0] = now
+            if stop.is_set():
+                raise _Stop()
+
+    try:
+        run(campaign_json, indices, seeds, progress=progress, emit=lambda row: rows.put(("row", b, row)))
+    except _Stop:
+        return "stopped"
+    return "done"
+
+
+def fly_dask(client: Any, run: Callable, campaign_json: dict, tasks: Sequence[tuple], *, on_row: Callable,
+             on_done: Callable) -> None:
+    """Fly ``tasks`` on a Dask cluster (``client`` connected): rows come back through a
+    distributed queue as they are final; on any exception here the batches are told to stop,
+    their rows sent so far are taken, and the futures cancelled."""
+    from distributed import Event, Queue, wait
+
+    name = f"mpbft-{os.getpid()}-{uuid.uuid4().hex}"
+    rows, stop = Queue(f"{name}-rows", client=client), Event(f"{name}-stop", client=client)
+    handle = _Handler(on_row, lambda b, n: None, on_done)
+    futures = {client.submit(_dask_batch, run, campaign_json, b, list(idx), list(seeds), f"{name}-rows",
+                             f"{name}-stop", pure=False): b for b, idx, seeds in tasks}
+    handle.pending = set(futures.values())
+
+    def take_rows() -> None:
+        for message in rows.get(batch=True):
+            handle(message, rows_only=True)
+
+    try:
+        while handle.pending:
+            try:
+                finished = wait([f for f, b in futures.items() if b in handle.pending], timeout=0.25,
+                                return_when="FIRST_COMPLETED").done
+            except TimeoutError:
+                finished = set()
+            take_rows()
+            for fut in finished:
+                fut.result()  # a batch's exception (LinkError never: external laws do not fly on Dask)
+                handle.pending.discard(futures[fut])
+                on_done(futures[fut])
+    finally:
+        if handle.pending:
+            stop.set()
+            running = [f for f, b in futures.items() if b in handle.pending]
+            try:
+                wait(running, timeout=STOP_GRACE_S)
+            except Exception:  # noqa: BLE001 - not all stopped in time (or the cluster is gone)
+                pass
+            try:
+                take_rows()
+            except Exception:  # noqa: BLE001 - a cluster gone: keep what came
+                pass
+            client.cancel(running)
