@@ -124,15 +124,18 @@ def describe(cfg: ControllerConfig) -> str:
 class ExternalLaw:
     """The flight computer in another process (:mod:`mpbft_mj.sil`): each step sends the
     measurement and waits for the command, so simulated time waits for it (lockstep). For the
-    6-DOF vehicle (``six_dof``) it sends the 6-DOF state layout and flies the reply's three axes."""
+    6-DOF vehicle it sends the 6-DOF state layout and flies the reply's three axes; the session
+    packet that answers its hello describes ``scenario``'s flight."""
 
-    def __init__(self, cfg: ControllerConfig, period_s: float, six_dof: bool = False) -> None:
-        from .sil import LockstepLink
+    def __init__(self, scenario: Any, period_s: float) -> None:
+        from .sil import LockstepLink, Session
 
+        cfg = scenario.controller
         self.cfg = cfg
         self.period_s = period_s
-        self.six_dof = six_dof
-        self.link = LockstepLink(cfg.sil_address or "", timeout_s=cfg.sil_timeout_s, six_dof=six_dof)
+        self.six_dof = six_dof = scenario.sim.dof == 6
+        self.link = LockstepLink(cfg.sil_address or "", timeout_s=cfg.sil_timeout_s, six_dof=six_dof,
+                                 session=Session.of(scenario))
         self.frame = 0
         self.thrust_n = math.nan
         self.last_round_trip_s = self.last_status = math.nan
@@ -234,8 +237,8 @@ class ExternalLaw:
         self.frame += 1
         return self._applied[1]
 
-    def close(self) -> None:
-        self.link.close(self.frame)
+    def close(self, *, complete: bool = True) -> None:
+        self.link.close(self.frame, complete=complete)
 
     def describe(self) -> str:
         return describe(self.cfg)

@@ -709,10 +709,13 @@ class Engine:
             KeyboardInterrupt: passed through, with ``traces`` (and, for one vehicle, ``trace``)
                 attached.
         """
+        complete = False
         try:
-            return self._run_once()
+            traces = self._run_once()
+            complete = all(t.complete for t in traces)
+            return traces
         finally:
-            self.computer.close()  # an external flight computer is told the flight ended
+            self.computer.close(complete=complete)  # an external flight computer is told the flight ended
 
     def _run_once(self) -> list[Trace]:
         try:

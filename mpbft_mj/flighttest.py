@@ -528,8 +528,9 @@ def _json_default(x: Any) -> Any:
 
 
 def incomplete_json(trace: Trace) -> dict[str, Any]:
-    """``metrics.json`` content for a run that stopped early: what is known, marked incomplete."""
-    return {
+    """``metrics.json`` content for a run that stopped early: what is known, marked incomplete
+    (an external flight computer's link statistics included: they matter most when it stopped)."""
+    out = {
         "scenario": trace.scenario.name,
         "complete": False,
         "stop_reason": trace.stop_reason,
@@ -538,3 +539,6 @@ def incomplete_json(trace: Trace) -> dict[str, Any]:
         "parameters": trace.scenario.to_dict(),
         "software": software_versions(),
     }
+    if "sil_link" in trace.events:
+        out["sil_link"] = trace.events["sil_link"]
+    return out

@@ -151,7 +151,7 @@ class FlightComputer:
                 if n > 1:
                     raise ConfigError("controller.type = 'external' flies one vehicle at a time (one flight computer "
                                       "per link); campaigns with an external flight computer are not supported yet")
-                self.laws.append((i, "external", ExternalLaw(s.controller, period, six_dof=self.six)))
+                self.laws.append((i, "external", ExternalLaw(s, period)))
         #: the external flight computer, when one flies (it flies alone)
         self.external = next((law for _, kind, law in self.laws if kind == "external"), None)
         #: the vehicles with an actuator / sensor model, and those models over their lanes
@@ -289,8 +289,9 @@ class FlightComputer:
             pid.external_saturation = self._saturation(self.actuator)
         c.thrust_n = self._thrust(m)
         ext = self.external
-        if ext is not None and math.isfinite(ext.thrust_n):  # the external flight computer's own thrust
-            c.thrust_n = self.xp.where(m.engine_available, max(ext.thrust_n, 0.0), 0.0)
+        if ext is not None and math.isfinite(ext.thrust_n):  # [engine] throttle = "flight-computer": its replies'
+            e = self.scenario.engine
+            c.thrust_n = min(max(ext.thrust_n, e.min_thrust_n), e.max_thrust_n) if m.engine_available else 0.0
         c.gimbal_pitch_rad = delta
         c.u_rad = u
         c.theta_ref_rad = ref
@@ -349,10 +350,11 @@ class FlightComputer:
             return tuple(law.step(t, seen, ref))
         return tuple(python_command3(law, t, seen, ref))
 
-    def close(self) -> None:
-        """End the flight for the laws that hold a resource (an external flight computer's link)."""
+    def close(self, *, complete: bool = True) -> None:
+        """End the flight for the laws that hold a resource (an external flight computer's link);
+        ``complete``: the flight ran to its planned end."""
         if self.external is not None:
-            self.external.close()
+            self.external.close(complete=complete)
 
     def link_stats(self) -> dict | None:
         """What happened on an external flight computer's link (None without one)."""

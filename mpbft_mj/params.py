@@ -866,7 +866,7 @@ class Site:
             raise ConfigError(f"site.elevation_m = {brief(self.elevation_m)}: must be within [-500, 9000] m")
 
 
-THROTTLE_LAWS = ("fixed", "vertical-speed")
+THROTTLE_LAWS = ("fixed", "vertical-speed", "flight-computer")
 FLIGHT_MODES = ("pitch-step", "landing", "launch")
 STANDARD_GRAVITY_M_S2 = 9.80665  # for the specific impulse (by definition, not the local g)
 
@@ -876,9 +876,11 @@ class Engine:
     """The engine: thrust law, limits and propellant (paper Eq. 1's "instantaneous vehicle mass").
 
     Attributes:
-        throttle: ``"fixed"`` (thrust held at ``vehicle.thrust_n``, the paper's case) or
+        throttle: ``"fixed"`` (thrust held at ``vehicle.thrust_n``, the paper's case),
             ``"vertical-speed"`` (a vertical-speed loop: ``T = m (g + k (v_ref - v))`` within the
-            limits, with ``v_ref`` the landing profile or the launch climb rate).
+            limits, with ``v_ref`` the landing profile or the launch climb rate) or
+            ``"flight-computer"`` (the external flight computer's replies set the thrust, within
+            the limits; ``vehicle.thrust_n`` until its first reply takes effect).
         min_thrust_n, max_thrust_n: throttle range while the engine runs, N.
         isp_s: specific impulse, s; the mass falls by ``T / (isp g0)`` (0: constant mass).
         propellant_kg: propellant on board (part of ``vehicle.mass_kg``), kg; the engine stops when
@@ -1212,9 +1214,12 @@ class Scenario:
     def __post_init__(self) -> None:
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
         _choice("scenario", "mode", self.mode, FLIGHT_MODES)
-        if self.mode != "pitch-step" and self.engine.throttle != "vertical-speed":
-            raise ConfigError(f"mode = {brief(self.mode)} needs [engine] throttle = 'vertical-speed' (got "
-                              f"{brief(self.engine.throttle)})")
+        if self.mode != "pitch-step" and self.engine.throttle not in ("vertical-speed", "flight-computer"):
+            raise ConfigError(f"mode = {brief(self.mode)} needs [engine] throttle = 'vertical-speed' or "
+                              f"'flight-computer' (got {brief(self.engine.throttle)})")
+        if self.engine.throttle == "flight-computer" and self.controller.type != "external":
+            raise ConfigError(f"engine.throttle = 'flight-computer' hands the thrust to an external flight computer's "
+                              f"replies: it needs controller.type = 'external' (got {brief(self.controller.type)})")
         if (self.touchdown.pad_x_m, self.touchdown.pad_y_m) != (0.0, 0.0) and self.sim.dof != 6:
             raise ConfigError(f"touchdown.pad_x_m, pad_y_m = {brief(self.touchdown.pad_x_m)}, "
                               f"{brief(self.touchdown.pad_y_m)} need simulation.dof = 6 (the planar model lands "

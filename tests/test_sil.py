@@ -5,6 +5,7 @@ the run with the reason and keep the samples; bad packets are counted and droppe
 from __future__ import annotations
 
 import math
+import struct
 import shutil
 import socket
 import subprocess
@@ -106,6 +107,8 @@ def test_the_6dof_state_packet_carries_the_measurement_and_rejects_a_non_finite_
         sock.sendto(pack(sil.COMMAND_MAGIC, sil.HELLO, 0, 0.0, 0.0, 0.0, math.nan), bench)
         while True:
             data, _ = sock.recvfrom(65536)
+            if len(data) == sil.SESSION.size:  # the answer to the hello
+                continue
             fields = dict(zip([n for n, _, _ in sil.STATE6_FIELDS], sil.STATE6.unpack(data)))
             if fields["flags"] & sil.END_OF_FLIGHT:
                 return
@@ -154,6 +157,8 @@ def _hostile_client(port, stop):
             data, _ = sock.recvfrom(65536)
         except socket.timeout:
             return
+        if len(data) == sil.SESSION.size:  # the answer to the hello
+            continue
         magic, flags, frame, t, theta, q, ref, *_ = sil.STATE.unpack(data)
         if flags & sil.END_OF_FLIGHT:
             return
@@ -190,6 +195,7 @@ def test_no_reply_ends_the_flight_with_the_reason_and_keeps_the_samples(tmp_path
     sock.sendto(sil.COMMAND.pack(sil.COMMAND_MAGIC, sil.HELLO, 0, 0.0, 0.0, 0.0, math.nan), ("127.0.0.1", port))
 
     def answer():
+        assert len(sock.recvfrom(65536)[0]) == sil.SESSION.size  # the answer to the hello
         for _ in range(100):
             data, _ = sock.recvfrom(65536)
             frame = sil.STATE.unpack(data)[2]
@@ -531,3 +537,122 @@ def test_a_flight_computer_that_goes_silent_stops_a_robustness_set_and_keeps_the
     assert first["error"] is None and "metrics" in first  # flown before the link went silent
     assert second["error"].startswith("LinkError: ")
     assert len(data["cases"]) == 2
+
+
+# -- protocol version 2: the session packet, the thrust's owner, the last packet ---------------------
+
+
+def _raw_flight(scenario, reply, *, collect=None):
+    """Fly ``scenario`` against a raw client in a thread: it says hello, keeps the session packet,
+    and answers each state packet with ``reply(fields) -> command fields after the frame``; every
+    packet it received is appended to ``collect`` as ``(kind, fields)``. Returns the trace (or the
+    exception's trace) and the packets."""
+    flight, port, _ = _flight_and_port(scenario)
+    got = [] if collect is None else collect
+    six = scenario.sim.dof == 6
+    names, layout = ((sil.STATE6_FIELDS, sil.STATE6) if six else (sil.STATE_FIELDS, sil.STATE))
+
+    def client():
+        sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        sock.settimeout(5.0)
+        bench = ("127.0.0.1", port)
+        sock.sendto(sil.COMMAND.pack(sil.COMMAND_MAGIC, sil.HELLO, 0, 0.0, 0.0, 0.0, math.nan), bench)
+        while True:
+            try:
+                data, _ = sock.recvfrom(65536)
+            except socket.timeout:
+                return
+            if len(data) == sil.SESSION.size:
+                got.append(("session", dict(zip([n for n, _, _ in sil.SESSION_FIELDS], sil.SESSION.unpack(data)))))
+                continue
+            fields = dict(zip([n for n, _, _ in names], layout.unpack(data)))
+            got.append(("state", fields))
+            if fields["flags"] & sil.END_OF_FLIGHT:
+                return
+            sock.sendto(sil.COMMAND.pack(sil.COMMAND_MAGIC, 0, fields["frame"], *reply(fields)), bench)
+
+    th = threading.Thread(target=client, daemon=True)
+    th.start()
+    try:
+        tr = flight.run()
+    except SimulationDiverged as exc:
+        tr = exc.trace
+    th.join(10)
+    return tr, got
+
+
+def test_the_session_packet_describes_the_flight_and_each_flight_has_its_own_identity():
+    s = _external().with_values({"simulation.duration_s": 0.2, "command.step_time_s": 0.1})
+    ids = []
+    for scenario, dof, state_size in ((s, 2, 88), (s.with_values({"simulation.dof": 6}), 6, 208)):
+        tr, got = _raw_flight(scenario, lambda f: (0.0, 0.0, 0.0, math.nan))
+        kinds = [k for k, _ in got]
+        assert kinds[0] == "session" and kinds.count("session") == 1 and kinds[-1] == "state"
+        session = got[0][1]
+        assert session["magic"] == sil.SESSION_MAGIC and session["version"] == sil.PROTOCOL_VERSION == 2
+        assert session["dof"] == dof and (sil.STATE6 if dof == 6 else sil.STATE).size == state_size
+        assert session["frames"] == scenario.sim.n_samples == len(tr.t_s) == 201
+        assert session["control_period_s"] == scenario.sim.control_period_s
+        assert session["physics_dt_s"] == scenario.sim.physics_dt_s
+        assert session["duration_s"] == scenario.sim.duration_s and session["throttle"] == 0
+        ids.append(session["flight_id"])
+        # the last packet: end of flight (completed), the frames exchanged, the last frame's time, no state
+        last = got[-1][1]
+        assert last["flags"] == sil.END_OF_FLIGHT and last["frame"] == len(tr.t_s)
+        assert last["t_s"] == tr.t_s[-1] and all(math.isnan(v) for k, v in last.items()
+                                                  if k not in ("magic", "flags", "frame", "t_s"))
+    assert ids[0] != ids[1] and 0 not in ids
+
+
+def test_a_zero_filled_reply_never_turns_the_engine_off_it_stops_the_flight_with_the_reason(tmp_path):
+    # A finite thrust_n while the bench's throttle law owns the thrust: counted and refused at the
+    # first frame, one line; the partial metrics.json keeps the link's statistics.
+    tr, got = _raw_flight(_external(), lambda f: (0.0, 0.0, 0.0, 0.0))
+    assert not tr.complete and "sets thrust_n = 0.0" in tr.stop_reason and "flight-computer" in tr.stop_reason
+    assert tr.events["sil_link"]["rejected"] == {"thrust_n set while the bench owns the throttle": 1}
+    last = got[-1][1]
+    assert last["flags"] == sil.END_OF_FLIGHT | sil.STOPPED_EARLY and last["frame"] == 0
+    assert np.all(tr.thrust_n == tr.scenario.vehicle.thrust_n)  # never applied
+
+
+def test_the_partial_metrics_of_a_stopped_sil_flight_keep_the_link_statistics(tmp_path, capsys):
+    out = tmp_path / "o"
+    code = main(["flight-test", "--sil", "127.0.0.1:0", "--sil-timeout", "0.3", "--duration", "2", "--out", str(out),
+                 "--no-plots"])
+    assert code == 1
+    import json
+
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["complete"] is False and metrics["sil_link"]["frames"] == 0
+    assert set(metrics["sil_link"]) >= {"frames", "rejected", "round_trip_mean_s", "round_trip_max_s"}
+
+
+def test_a_flight_that_hands_the_throttle_to_the_flight_computer_flies_its_thrust_within_the_limits():
+    s = _external().with_values({"engine.throttle": "flight-computer", "engine.min_thrust_n": 10000.0,
+                                 "engine.max_thrust_n": 40000.0, "simulation.duration_s": 0.3,
+                                 "command.step_time_s": 0.1})
+    wanted = {0: 20000.0, 1: 5000.0, 2: 90000.0}
+    tr, got = _raw_flight(s, lambda f: (0.0, 0.0, 0.0, wanted.get(f["frame"] % 3)))
+    assert tr.complete and got[0][1]["throttle"] == 1
+    assert got[0][1]["min_thrust_n"] == 10000.0 and got[0][1]["max_thrust_n"] == 40000.0
+    # each reply's thrust over its own period, clamped to [min, max]: 20 kN, 10 kN, 40 kN, ...
+    expect = [{0: 20000.0, 1: 10000.0, 2: 40000.0}[k % 3] for k in range(len(tr.t_s))]
+    np.testing.assert_array_equal(tr.thrust_n, expect)
+    # NaN is not a thrust when the flight computer owns it: rejected, the bench waits for a valid reply
+    s2 = s.with_values({"controller.sil_timeout_s": 0.3})
+    tr2, _ = _raw_flight(s2, lambda f: (0.0, 0.0, 0.0, math.nan))
+    assert not tr2.complete and tr2.events["sil_link"]["rejected"]["non-finite command"] == 1
+
+
+def test_the_flight_computers_throttle_needs_an_external_flight_computer(capsys, tmp_path):
+    assert main(["flight-test", "--set", "engine.throttle='flight-computer'", "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert "engine.throttle = 'flight-computer'" in err and "controller.type = 'external'" in err
+
+
+def test_a_version_1_client_is_refused_with_one_line():
+    flight, port, _ = _flight_and_port(_external(timeout_s=2.0))
+    sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+    sock.sendto(struct.pack("<IIQdddd", 0x4D504243, sil.HELLO, 0, 0.0, 0.0, 0.0, math.nan), ("127.0.0.1", port))
+    with pytest.raises(SimulationDiverged, match="speaks protocol version 1; this bench speaks version 2"):
+        flight.run()

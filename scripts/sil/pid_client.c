@@ -6,9 +6,12 @@
  *
  *     ./pid_client 127.0.0.1:5600 --serve   # flight after flight (robustness sets, Monte Carlo)
  *
- * Says hello, answers every state packet with the PID's command for that frame, exits 0 when the
- * bench ends the flight; with --serve it says hello again for the next flight instead, until the
- * bench is quiet for 60 s. The packets are the little-endian structs of mpbft_mj/sil.py (read and
+ * Speaks protocol version 2 (README: Software in the loop): says hello until the bench's session
+ * packet comes (the flight's identity, vehicle, control period), answers every state packet with
+ * the PID's command for that frame, exits 0 when the bench's last packet ends the flight; with
+ * --serve it says hello again for the next flight instead (each with a new flight_id), until the
+ * bench is quiet for 60 s. The thrust is left to the bench (NaN); a flight that hands the throttle
+ * to the flight computer (session throttle 1) is refused: this client has no throttle law. The packets are the little-endian structs of mpbft_mj/sil.py (read and
  * written field by field with memcpy, so the host's struct padding does not matter). The gains are
  * the paper's; the difference equations are those of mpbft_mj.controller.PID (exact ZOH form).
  * A 6-DOF bench sends the longer 6-DOF state packet (its own magic): the client then flies three
@@ -26,9 +29,12 @@
 #include <sys/time.h>
 #include <unistd.h>
 
-#define STATE_MAGIC 0x4D504253u
-#define STATE6_MAGIC 0x4D505336u
-#define COMMAND_MAGIC 0x4D504243u
+#define SESSION_MAGIC 0x4D503248u
+#define STATE_MAGIC 0x4D503253u
+#define STATE6_MAGIC 0x4D503236u
+#define COMMAND_MAGIC 0x4D503243u
+#define VERSION 2u
+#define SESSION_SIZE (4 + 4 + 8 + 4 + 4 + 8 + 5 * 8)
 #define STATE_SIZE (4 + 4 + 8 + 9 * 8)
 #define STATE6_SIZE (4 + 4 + 8 + 24 * 8)
 #define COMMAND_SIZE (4 + 4 + 8 + 4 * 8)
@@ -56,9 +62,9 @@ static void put_command(unsigned char *p, uint32_t flags, uint64_t frame, double
     memcpy(p + 16, &u, 8); memcpy(p + 24, &u_yaw, 8); memcpy(p + 32, &torque, 8); memcpy(p + 40, &thrust, 8);
 }
 
-/* One flight: hello (repeated every 200 ms until the first state packet, for up to 60 s), then
- * the PID for every state packet until the bench's end-of-flight packet. Returns 0 at the end of
- * the flight, 1 when the bench went quiet. */
+/* One flight: hello (repeated every 200 ms until the session packet, for up to 60 s), then the
+ * PID for every state packet until the bench's last packet. Returns 0 at the end of the flight,
+ * 1 when the bench went quiet, 2 for a flight this client cannot fly. */
 static int fly_one(int fd, const struct sockaddr_in *bench) {
     unsigned char out[COMMAND_SIZE], hello[COMMAND_SIZE], in[512];
     struct timeval hello_tv = {0, 200000}, tv = {60, 0};
@@ -67,15 +73,29 @@ static int fly_one(int fd, const struct sockaddr_in *bench) {
     sendto(fd, hello, COMMAND_SIZE, 0, (const struct sockaddr *)bench, sizeof *bench);
     axis_t pitch = {KP, KI, KD, 0, 0, 0}, yaw = {KP, KI, KD, 0, 0, 0}, roll = {ROLL_KP, ROLL_KI, ROLL_KD, 0, 0, 0};
     double t_prev = 0.0, alpha = 0.0, dt_cached = -1.0;
-    int first = 1, tries = 0;
+    int first = 1, tries = 0, session = 0;
     for (;;) {
         ssize_t n = recv(fd, in, sizeof in, 0);
-        if (n < 0 && first && ++tries < 300) {
+        if (n < 0 && first && !session && ++tries < 300) {
             sendto(fd, hello, COMMAND_SIZE, 0, (const struct sockaddr *)bench, sizeof *bench);
             continue;
         }
         if (n < 0) { fprintf(stderr, "pid_client: the bench went quiet\n"); return 1; }
         setsockopt(fd, SOL_SOCKET, SO_RCVTIMEO, &tv, sizeof tv);
+        if (n == SESSION_SIZE) {
+            uint32_t magic, version, dof, throttle; uint64_t flight_id;
+            memcpy(&magic, in, 4); memcpy(&version, in + 4, 4); memcpy(&flight_id, in + 8, 8);
+            memcpy(&dof, in + 16, 4); memcpy(&throttle, in + 20, 4);
+            if (magic != SESSION_MAGIC) continue;
+            if (version != VERSION || throttle != 0) {
+                fprintf(stderr, "pid_client: cannot fly flight %#llx: protocol version %u (this client speaks %u), "
+                        "throttle %u (this client flies attitude only)\n", (unsigned long long)flight_id, version,
+                        VERSION, throttle);
+                return 2;
+            }
+            session = 1;
+            continue;
+        }
         if (n != STATE_SIZE && n != STATE6_SIZE) continue;
         int six = n == STATE6_SIZE;
         uint32_t magic, flags; uint64_t frame; double t, theta, ref, psi = 0, phi = 0, psi_ref = 0, phi_ref = 0;
@@ -112,8 +132,9 @@ int main(int argc, char **argv) {
     if (inet_pton(AF_INET, host, &bench.sin_addr) != 1) { fprintf(stderr, "pid_client: bad host %s\n", host); return 2; }
     for (;;) {
         int code = fly_one(fd, &bench);
-        /* serving: hello again for the next flight; the bench gone quiet is the end */
+        /* serving: hello again for the next flight (a new session); the bench gone quiet is the end */
         if (!serve) return code;
-        if (code != 0) return 0;
+        if (code == 1) return 0;
+        if (code != 0) return code;
     }
 }

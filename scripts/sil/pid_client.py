@@ -3,11 +3,17 @@ with nothing but the standard library, as flight software in its own process wou
 
     python scripts/sil/pid_client.py HOST:PORT [--serve]    # the bench's --sil address
 
-It says hello, then answers every state packet with the PID's command for that frame, and exits 0
-when the bench ends the flight; with ``--serve`` it says hello again for the next flight instead
-(one client for a robustness set's flights, which fly in turn), until the bench is quiet for 60 s. The gains are the paper's (Kp 12.5, Ki 0.08, Kd 5.2, tau_f 0.05 s,
+It speaks protocol version 2 (README: Software in the loop): it says hello until the bench's
+session packet comes (the flight's identity, vehicle, control period), then answers every state
+packet with the PID's command for that frame, and exits 0 when the bench's last packet ends the
+flight; with ``--serve`` it says hello again for the next flight instead (one client for a
+robustness set's flights, which fly in turn; each new flight has a new ``flight_id``), until the
+bench is quiet for 60 s. The gains are the paper's (Kp 12.5, Ki 0.08, Kd 5.2, tau_f 0.05 s,
 derivative on error); the difference equations are those of mpbft_mj.controller.PID (the exact
-zero-order-hold form), with the period taken from the packets' sample times.
+zero-order-hold form), with the interval taken from the packets' sample times, as the bench's
+PID takes it. The thrust is left to the bench's throttle law (NaN); a flight that hands the
+throttle to the flight computer (session ``throttle`` 1) is refused, as this client has no
+throttle law.
 
 A 6-DOF bench (``[simulation] dof = 6``) sends the longer 6-DOF state packet (its own magic); the
 client then flies three such PIDs, as the bench's built-in flight computer does: pitch and yaw
@@ -22,10 +28,12 @@ import socket
 import struct
 import sys
 
+SESSION = struct.Struct("<IIQIIQ" + "d" * 5)  # magic, version, flight_id, dof, throttle, frames, T, dt, ...
 STATE = struct.Struct("<IIQ" + "d" * 9)
 STATE6 = struct.Struct("<IIQ" + "d" * 24)  # the planar fields, then psi, phi, their references, ...
 COMMAND = struct.Struct("<IIQdddd")
-STATE_MAGIC, STATE6_MAGIC, COMMAND_MAGIC, END, HELLO = 0x4D504253, 0x4D505336, 0x4D504243, 1, 2
+SESSION_MAGIC, STATE_MAGIC, STATE6_MAGIC, COMMAND_MAGIC = 0x4D503248, 0x4D503253, 0x4D503236, 0x4D503243
+VERSION, END, HELLO = 2, 1, 2
 KP, KI, KD, TAU = 12.5, 0.08, 5.2, 0.05
 ROLL_KP, ROLL_KI, ROLL_KD = 8000.0, 0.0, 6000.0
 
@@ -59,28 +67,39 @@ def main(argv: list[str]) -> int:
         code = fly_one(sock, bench)
         if code != 0 or not serve:
             return 0 if serve and code == 1 else code  # serving: the bench gone quiet is the end
+        # serving: the next flight begins with a new session (its own flight_id)
 
 
 def fly_one(sock: socket.socket, bench: tuple[str, int]) -> int:
-    """One flight: hello, then the PID until the bench's end-of-flight packet (0), or 1 when the
-    bench goes quiet."""
+    """One flight: hello until the session packet, then the PID until the bench's last packet
+    (0); 1 when the bench goes quiet, 2 when the flight is not one this client can fly."""
     hello = COMMAND.pack(COMMAND_MAGIC, HELLO, 0, 0.0, 0.0, 0.0, math.nan)
     sock.settimeout(0.2)
-    sock.sendto(hello, bench)  # repeated until the first state packet (the bench may start later)
+    sock.sendto(hello, bench)  # repeated until the session packet (the bench may start later)
     pitch, yaw, roll = Axis(KP, KI, KD), Axis(KP, KI, KD), Axis(ROLL_KP, ROLL_KI, ROLL_KD)
     t_prev, alpha, dt_cached = None, 0.0, -1.0
-    waited = 0.0
+    waited, session = 0.0, None
     while True:
         try:
             data, _ = sock.recvfrom(65536)
         except socket.timeout:
             waited += sock.gettimeout()
-            if t_prev is None and waited < 60.0:
+            if session is None and t_prev is None and waited < 60.0:
                 sock.sendto(hello, bench)
                 continue
             print("pid_client: the bench went quiet", file=sys.stderr)
             return 1
         sock.settimeout(60.0)
+        if len(data) == SESSION.size:
+            magic, version, flight_id, dof, throttle, *_rest = SESSION.unpack(data)
+            if magic != SESSION_MAGIC:
+                continue
+            if version != VERSION or throttle != 0:
+                print(f"pid_client: cannot fly flight {flight_id:#x}: protocol version {version} (this client speaks "
+                      f"{VERSION}), throttle {throttle} (this client flies attitude only)", file=sys.stderr)
+                return 2
+            session = flight_id
+            continue
         if len(data) == STATE.size:
             magic, flags, frame, t, theta, _q, ref, *_rest = STATE.unpack(data)
             six = False
