@@ -18,7 +18,7 @@ In a notebook::
 ``scripts/notebook_api.py`` runs these steps end to end.
 """
 
-from .errors import ConfigError, MpbftError, OutputError, RecordingError, SimulationDiverged
+from .errors import ConfigError, InertSettingWarning, LinkError, MpbftError, OutputError, RecordingError, SimulationDiverged
 from .params import (
     ControllerConfig,
     Geometry,
@@ -50,9 +50,17 @@ def load_scenario(name_or_path: str) -> Scenario:
 
 def fly(scenario: Scenario):
     """Fly ``scenario`` once; returns its :class:`~mpbft_mj.trace.Trace` (raises
-    :class:`SimulationDiverged`, with the partial trace on ``.trace``, if the flight stops)."""
+    :class:`SimulationDiverged`, with the partial trace on ``.trace``, if the flight stops). A
+    setting that changes nothing (a field of a disabled table, ...) gives an
+    :class:`InertSettingWarning` first."""
+    import warnings
+
     from .engine import fly as _fly
 
+    if not isinstance(scenario, Scenario):
+        raise ConfigError(f"fly(): expected a Scenario (mpbft_mj.load_scenario), got {type(scenario).__name__}")
+    for line in scenario.inert_settings():
+        warnings.warn(line, InertSettingWarning, stacklevel=2)
     return _fly(scenario)
 
 
@@ -64,7 +72,8 @@ def evaluate(trace):
 
 
 __all__ = [
-    "ConfigError", "MpbftError", "OutputError", "RecordingError", "SimulationDiverged",
+    "ConfigError", "InertSettingWarning", "LinkError", "MpbftError", "OutputError", "RecordingError",
+    "SimulationDiverged",
     "ControllerConfig", "Geometry", "InitialState", "PitchCommand", "Scenario", "SimOptions", "Site",
     "Thresholds", "Vehicle", "__version__", "load_scenario", "fly", "evaluate",
 ]

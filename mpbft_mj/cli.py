@@ -33,18 +33,25 @@ def _float(text: str) -> float:
     return value
 
 
+#: the flags that set one scenario field each, and that field (a --set of the same field contradicts them)
+_FLAG_FIELDS = (("kp", "--kp", "controller.kp"), ("ki", "--ki", "controller.ki"), ("kd", "--kd", "controller.kd"),
+                ("duration", "--duration", "simulation.duration_s"),
+                ("integrator", "--integrator", "simulation.integrator"),
+                ("linearized", "--linearized", "simulation.linearized"),
+                ("sil", "--sil", "controller.sil_address"), ("sil", "--sil", "controller.type"),
+                ("sil_realtime", "--sil-realtime", "controller.sil_mode"),
+                ("sil_timeout", "--sil-timeout", "controller.sil_timeout_s"))
+
+
 def _load_scenario(args: argparse.Namespace):
     from .assets import scenario_path
     from .params import Scenario
 
     if getattr(args, "config", None) and getattr(args, "scenario", None):
         raise ConfigError("give either --config FILE or --scenario NAME, not both")
-    if getattr(args, "config", None):
-        scenario = Scenario.from_toml(args.config)
-    elif getattr(args, "scenario", None):
-        scenario = Scenario.from_toml(scenario_path(args.scenario))
-    else:
-        scenario = Scenario()
+    path = args.config if getattr(args, "config", None) else (
+        scenario_path(args.scenario) if getattr(args, "scenario", None) else None)
+    scenario = Scenario.from_toml(path) if path is not None else Scenario()
     changes: dict = {}
     for flag, key in (("kp", "controller.kp"), ("ki", "controller.ki"), ("kd", "controller.kd"),
                       ("duration", "simulation.duration_s"), ("integrator", "simulation.integrator")):
@@ -65,8 +72,48 @@ def _load_scenario(args: argparse.Namespace):
         if not getattr(args, "sil", None):
             raise ConfigError("--sil-timeout needs --sil HOST:PORT")
         changes["controller.sil_timeout_s"] = args.sil_timeout
-    changes.update(getattr(args, "set_values", None) or {})  # --set KEY=VALUE, last
-    return scenario.with_values(changes, where="command line") if changes else scenario
+    sets = _canonical_sets(scenario, getattr(args, "set_values", None) or [])
+    for attr, flag, key in _FLAG_FIELDS:  # a flag and a --set of the same field: which one was meant?
+        if key in sets and getattr(args, attr, None) not in (None, False):
+            given = getattr(args, attr)
+            shown = f"{flag} {given}" if not isinstance(given, bool) else flag
+            raise ConfigError(f"{shown} and --set {sets[key][0]}={sets[key][1]!r} both set {key}: give one of them")
+    changes.update({key: value for key, (_, value) in sets.items()})  # --set KEY=VALUE
+    scenario = scenario.with_values(changes, where="command line") if changes else scenario
+    _inert(args, scenario.inert_settings({**(_file_values(path) if path is not None else {}), **changes}))
+    return scenario
+
+
+def _file_values(path) -> dict:
+    """A scenario file's ``TABLE.FIELD`` values as written (read again; the file was valid)."""
+    from .params import read_toml
+
+    return {f"{table}.{name}": value for table, fields in read_toml(path, "scenario file").items()
+            if isinstance(fields, dict) for name, value in fields.items()}
+
+
+def _canonical_sets(scenario, values: list) -> dict:
+    """``--set`` values by the field's one name (``sim.duration_s`` is ``simulation.duration_s``):
+    ``{canonical key: (key as given, value)}``; the same field set twice to two values is refused."""
+    out: dict = {}
+    for key, value in values:
+        canonical = scenario.canonical_key(key, where="--set")
+        if canonical in out and out[canonical][1] != value:
+            raise ConfigError(f"--set {out[canonical][0]}={out[canonical][1]!r} and --set {key}={value!r} both set "
+                              f"{canonical}: give one of them")
+        out[canonical] = (key, value)
+    return out
+
+
+def _inert(args: argparse.Namespace, lines: list[str]) -> None:
+    """Settings that change nothing: one warning line each on stderr, or, with ``--strict``,
+    the first as the command's error (exit 2)."""
+    if not lines:
+        return
+    if getattr(args, "strict", False):
+        raise ConfigError(lines[0] + (f" (and {len(lines) - 1} more)" if len(lines) > 1 else "") + " (--strict)")
+    for line in dict.fromkeys(lines):
+        print(f"mpbft: warning: {line}", file=sys.stderr)
 
 
 def _key_value(text: str) -> tuple[str, object]:
@@ -84,13 +131,11 @@ def _key_value(text: str) -> tuple[str, object]:
 
 
 class _SetAction(argparse.Action):
-    """Collects repeated ``--set KEY=VALUE`` into a dict on ``set_values``."""
+    """Collects repeated ``--set KEY=VALUE`` as ``(key, value)`` pairs on ``set_values``, in order
+    (:func:`_canonical_sets` refuses one field set twice)."""
 
     def __call__(self, parser, namespace, value, option_string=None):
-        values = dict(getattr(namespace, "set_values", None) or {})
-        key, v = value
-        values[key] = v
-        namespace.set_values = values
+        namespace.set_values = [*(getattr(namespace, "set_values", None) or []), value]
 
 
 def _positive_float(text: str) -> float:
@@ -126,8 +171,15 @@ def _add_scenario_args(p: argparse.ArgumentParser, *, gains: bool = True) -> Non
     p.add_argument("--set", dest="set_values", action=_SetAction, type=_key_value, metavar="TABLE.FIELD=VALUE",
                    help="change one field of the scenario (repeatable), e.g. --set controller.kp=20 --set "
                         "wind.turbulence=light")
+    _add_strict_arg(p)
     if gains:
         _add_gain_args(p, "the scenario")
+
+
+def _add_strict_arg(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--strict", action="store_true",
+                   help="a setting that changes nothing (a field of a disabled table, a controller field the law "
+                        "does not read) is an error (exit 2) instead of a warning")
 
 
 def _add_gain_args(p: argparse.ArgumentParser, overrides: str) -> None:
@@ -341,6 +393,9 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     elif args.set == "all":
         cases = cases + fidelity
     rb.check_folders(cases)
+    _inert(args, (base.inert_settings(_file_values(args.config)) if args.config else base.inert_settings())
+           + [f"case {c.name!r}: {line}" for c in cases for line in c.scenario.inert_settings()
+              if line not in base.inert_settings()])
     out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)
     results: list = []
     extra: dict = {}
@@ -437,6 +492,7 @@ def _campaign(args: argparse.Namespace):
         campaign = mc.load_campaign(args.config, runs=args.runs, seed=0 if args.seed is None else args.seed,
                                     batch_size=args.batch_size, workers=None if args.scheduler else args.workers,
                                     changes=changes)
+        _inert(args, campaign.base.inert_settings(_file_values(args.config) if args.config else None))
         return campaign, ({"sil_client": args.sil_client} if args.sil_client is not None else {})
     if not args.out:
         raise ConfigError("--resume needs --out DIR (the folder of the campaign to continue)")
@@ -619,6 +675,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
         raise ConfigError(f"--seed {args.seed}: must be within 0..{MAX_SEED}")
     limit = math.radians(args.gimbal_limit_deg) if args.gimbal_limit_deg is not None else None
     tn.check_cases(cases)  # refused in one line before any folder or work
+    _inert(args, [f"case {c.name!r}: {line}" for c in cases for line in c.scenario.inert_settings()])
     out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)
     summary: dict = {"complete": False, "stop_reason": "KeyboardInterrupt", "stage": "searching gains on the linear model"}
     tuned: list = []
@@ -839,6 +896,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
     p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
     p.add_argument("--json", action="store_true")
+    _add_strict_arg(p)
     p.add_argument("--no-recordings", action="store_true", help="skip the run.rrd of each case")
     p.add_argument("--check", action="store_true",
                    help=f"exit {EXIT_REQUIREMENTS} when a case fails a requirement (for CI gates)")
@@ -868,6 +926,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "(started with --serve, or by --sil-client)")
     p.add_argument("--sil-timeout", type=_positive_float, metavar="S",
                    help="with --sil: seconds to wait for each reply (and the hello); a silent client stops the campaign")
+    _add_strict_arg(p)
     p.add_argument("--sil-client", metavar="CMD",
                    help="with --sil: start one flight computer per worker with this command, {address} replaced by "
                         "its HOST:PORT (e.g. 'python scripts/sil/pid_client.py {address} --serve'), stop them after")
@@ -878,6 +937,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("tune", help="search PID gains that meet every requirement on the robustness set")
     p.add_argument("--config", metavar="FILE.toml", help="robustness file (default: the paper's four cases)")
+    _add_strict_arg(p)
     p.add_argument("--cost", default="itae", choices=("itae", "iae"), help="minimised: the sum over the cases")
     p.add_argument("--margin", type=_float, default=0.05, help="thresholds tightened by this fraction in the search")
     p.add_argument("--gimbal-limit-deg", type=_positive_float, default=None, help="also require peak |u| below this")

@@ -53,6 +53,9 @@ SHARED_SIM = ("duration_s", "physics_dt_s", "control_period_s", "integrator", "l
               "dof", "gimbal")
 
 
+#: how the stop reason of a pitch-step flight that reached the ground begins
+GROUND_STOP = "hit the ground at"
+
 #: where a stopped vehicle waits for the rest of its batch, m (clear of the ground, inside the
 #: atmosphere table)
 PARK_ALTITUDE_M = 10_000.0
@@ -300,6 +303,9 @@ class Engine:
         self._air_x, self._air_z = zero, zero  # the air's velocity over the current physics step, m/s
         self._air_y = zero  # (crossrange: the 6-DOF vehicle's)
         self._active = v(lambda s: True, bool)
+        #: the pitch-step vehicles (a lane; False when there is none), which stop at the ground
+        steps = [s.mode == "pitch-step" for s in self.scenarios]
+        self._pitch_steps = lane(steps, bool) if any(steps) else False
         self._alive = list(range(self.n))
         self._stopping: set[int] = set()  # vehicles with a sample to stop at
         self._step_start = 0.0
@@ -598,6 +604,7 @@ class Engine:
             t = k * period
             th, q, z, vz = read()
             active = self._stop_outside(k, t, (xp.abs(th) < half_pi) & (xp.abs(q) < q_max), th, q)
+            active = self._stop_on_ground(t, z - foot, vz, active)
             mass = self._mass
             meas.t_s, meas.theta_rad, meas.q_rad_s, meas.mass_kg, meas.thrust_n = t, th, q, mass, self._thrust
             meas.position_m, meas.velocity_m_s, meas.height_feet_m = (zeros3, zeros3, z), (zeros3, zeros3, vz), z - foot
@@ -664,6 +671,26 @@ class Engine:
             f"SimulationDiverged: pitch {math.degrees(theta):.6g} deg, rate {math.degrees(q):.6g} deg/s at t={t_s:.4f} s: "
             "the vehicle left the (-90, 90) deg envelope or the state diverged")
         self._deactivate(i)
+
+    def _stop_on_ground(self, t_s: float, height_feet_m: Any, vz_m_s: Any, active: Any) -> Any:
+        """Stop every active pitch-step vehicle whose feet are at or below the ground at this
+        sample (a pitch step is flown clear of the ground: its scores would be a crash's); returns
+        the active lane after it, and raises :class:`_AllStopped` when no vehicle is left."""
+        steps = self._pitch_steps
+        if steps is False:
+            return active
+        low = (height_feet_m <= 0.0) & steps & active
+        if not (low if self.n == 1 else low.any()):
+            return active
+        for i in ([0] if self.n == 1 else np.flatnonzero(low)):
+            vz = float(item(vz_m_s, int(i)))
+            self.stop_reason[int(i)] = (
+                f"{GROUND_STOP} t = {t_s:.4f} s, {abs(vz):.4g} m/s {'down' if vz <= 0.0 else 'up'}: a pitch-step flight "
+                "is flown clear of the ground (give it the height or the duration it needs, or fly mode = 'landing')")
+            self._deactivate(int(i))
+        if not (self._active if self.n == 1 else self._active.any()):
+            raise _AllStopped()
+        return self._active
 
     def _deactivate(self, i: int) -> None:
         self._invalidate_available()
@@ -762,9 +789,13 @@ class Engine:
         free = no_contact | int(mujoco.mjtDisableBit.mjDSBL_CONSTRAINT)
         flags0 = model.opt.disableflags
 
+        # pitch-step vehicles never take part in contact: one that reaches the ground stops at the
+        # first sample below it, with the speed it flew in at (_stop_on_ground), alone or in any batch
+        can_touch = xp.logical_not(self._pitch_steps) if self._pitch_steps is not False else True
+
         def near() -> Any:  # the flying vehicles whose bounding sphere can reach the ground this period
             _, _, z, vz = peek()
-            return (z - reach < 1.0 + 4.0 * period * xp.abs(vz)) & self._active
+            return (z - reach < 1.0 + 4.0 * period * xp.abs(vz)) & self._active & can_touch
 
         def near_ground() -> bool:
             return bool(xp.any(near()))

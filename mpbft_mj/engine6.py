@@ -543,6 +543,7 @@ class Engine6(Engine):
             tilt_cos = 1.0 - 2.0 * (x * x + y * y)  # the body axis' vertical component
             rate = xp.sqrt(wx * wx + wy * wy + wz * wz)
             active = self._stop_outside(k, t, (tilt_cos > 0.0) & (rate < q_max), th, q)
+            active = self._stop_on_ground(t, pos[2] - foot, vel[2], active)
             meas.t_s, meas.theta_rad, meas.q_rad_s, meas.mass_kg, meas.thrust_n = t, th, q, self._mass, self._thrust
             meas.quat_wxyz, meas.omega_body_rad_s = (w, x, y, z), (wx, wy, wz)
             if offset:  # the vehicle's centre of mass, c0 below the body's origin along the long axis

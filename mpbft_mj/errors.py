@@ -33,3 +33,8 @@ class OutputError(MpbftError, OSError):
 
 class RecordingError(MpbftError, ValueError):
     """A recording (.rrd) is missing, unreadable or lacks the expected entities."""
+
+
+class InertSettingWarning(UserWarning):
+    """A scenario sets a field that changes nothing in it (a field of a disabled table, a
+    controller field the chosen law does not read): :meth:`mpbft_mj.params.Scenario.inert_settings`."""

@@ -1398,6 +1398,71 @@ class Scenario:
             raise ConfigError(f"{where}: {brief(key)}: [{section}] has no field {brief(parts[1])}{hint}")
         return "section", attr, parts[1]
 
+    def canonical_key(self, key: str, *, where: str = "scenario") -> str:
+        """The one name of the field at a :meth:`with_values` path: its TOML table's name
+        (``sim.duration_s`` is ``simulation.duration_s``, ``thresholds.x`` is ``requirements.x``)."""
+        kind, owner, name = self._path(key, where)
+        if kind == "top":
+            return name
+        if kind == "disturbance":
+            return f"disturbance.{owner}.{name}"
+        return f"{_SECTION_BY_ATTR.get(owner, owner)}.{name}"
+
+    def inert_reason(self, key: str) -> str | None:
+        """Why setting the field at ``key`` (a :meth:`with_values` path) would change nothing in
+        this scenario, or None when it counts: a field of a table that is switched off
+        (``enabled = false``), a controller field the chosen law does not read, a 6-DOF field on
+        the planar vehicle or a physical gimbal's field on the ideal one."""
+        kind, attr, name = self._path(key, "inert_reason")
+        if kind != "section" or name == "enabled":
+            return None
+        section = _SECTION_BY_ATTR.get(attr, attr)
+        obj = getattr(self, attr)
+        if getattr(obj, "enabled", True) is False:
+            return f"[{section}] is disabled: it changes nothing without {section}.enabled = true"
+        if attr == "controller":
+            if name.startswith("roll_") and self.sim.dof != 6 and name not in obj.unused_fields():
+                return "the roll loop flies on the 6-DOF vehicle only (simulation.dof = 6)"
+            if name in obj.unused_fields():
+                return f"controller.type = {obj.type!r} does not read it"
+        if attr == "vehicle" and (name.startswith("nozzle_") or name.startswith("gimbal_servo_")) \
+                and not (self.sim.dof == 6 and self.sim.gimbal == "thrust-force"):
+            return "it belongs to the physical gimbal (simulation.dof = 6, simulation.gimbal = 'thrust-force')"
+        if attr == "vehicle" and name == "roll_torque_limit_n_m" and self.sim.dof != 6:
+            return "the roll loop flies on the 6-DOF vehicle only (simulation.dof = 6)"
+        return None
+
+    def inert_settings(self, given: Mapping[str, Any] | None = None) -> list[str]:
+        """One line for each field set away from its default that changes nothing in this scenario
+        (:meth:`inert_reason`): ``"wind.speed_m_s = 10.0 is set, but [wind] is disabled: ..."``.
+        ``given``: the values as the user wrote them (a file's keys, ``--set``), by
+        :meth:`with_values` path; a controller field another law does not read is put back to its
+        default when the scenario is built, so only they show it. The command line prints the
+        lines as warnings (``--strict``: errors)."""
+        values: dict[str, Any] = {}
+        for section, (attr, klass) in _SECTIONS.items():
+            obj = getattr(self, attr)
+            for f in fields(obj):
+                if not f.name.startswith("_"):
+                    values[f"{section}.{f.name}"] = getattr(obj, f.name)
+        for key, value in (given or {}).items():
+            try:
+                values[self.canonical_key(key, where="inert_settings")] = value
+            except ConfigError:
+                continue
+        out = []
+        for key, value in values.items():
+            section, _, name = key.partition(".")
+            if section not in _SECTIONS or name == "enabled":
+                continue
+            default = getattr(_SECTIONS[section][1](), name, None)
+            if _plain(value) == _plain(default):
+                continue
+            why = self.inert_reason(key)
+            if why is not None:
+                out.append(f"{key} = {brief(value)} is set, but {why}")
+        return out
+
     def with_gains(self, *, kp: float | None = None, ki: float | None = None, kd: float | None = None) -> "Scenario":
         """A copy with some PID gains changed."""
         return self.with_values({f"controller.{k}": v for k, v in (("kp", kp), ("ki", ki), ("kd", kd)) if v is not None})

@@ -111,12 +111,11 @@ def parse_dispersion(raw: Mapping[str, Any], base: Scenario, where: str) -> Disp
         if not norm.cdf(b) - norm.cdf(a) > 1e-12 and not norm.sf(a) - norm.sf(b) > 1e-12:
             raise ConfigError(f"{where}: [low, high] = [{vals['low']!r}, {vals['high']!r}] lies more than 7 std from the "
                               f"mean {vals['mean']!r}: the truncated normal has (numerically) no mass there")
-    section, _, name = param.partition(".")
-    if section == "controller" and name in base.controller.unused_fields():
-        raise ConfigError(f"{where}: parameter = {param!r}: controller.type = {base.controller.type!r} does not use "
-                          f"{name} (the law has its own parameters), so dispersing it would change nothing")
     d = Dispersion(param, dist, **vals)
     apply_values(base, {param: d.mean if d.mean is not None else d.low}, where=where)  # the path must exist
+    why = base.inert_reason(param)
+    if why is not None:
+        raise ConfigError(f"{where}: parameter = {param!r}: dispersing it would change nothing: {why}")
     return d
 
 
@@ -393,7 +392,10 @@ def _flown_row(row: dict[str, Any], scenario: Scenario, tr: Any) -> dict[str, An
         if not tr.complete and (tr.stop_reason or "").startswith("LinkError: "):
             raise LinkError(tr.stop_reason.removeprefix("LinkError: "))  # the link, not the sample
         if not tr.complete:
-            return _failed(row, "diverged", tr.stop_reason or "")
+            from ..engine import GROUND_STOP
+
+            reason = tr.stop_reason or ""
+            return _failed(row, "ground" if reason.startswith(GROUND_STOP) else "diverged", reason)
         if scenario.mode == "pitch-step":
             from ..flighttest import stepped_axis
 
