@@ -14,6 +14,7 @@ In a notebook::
     df = trace.to_pandas()                                # every channel, indexed by t_s
     result = mp.evaluate(trace)                           # pitch step, landing or launch
     result.plot()                                         # a matplotlib Figure
+    lin = mp.linear_model(sc)                             # python-control: plant, controller, loops
 
 ``scripts/notebook_api.py`` runs these steps end to end.
 """
@@ -40,6 +41,9 @@ def load_scenario(name_or_path: str) -> Scenario:
 
     from .assets import builtin_scenarios, scenario_path
 
+    if not isinstance(name_or_path, (str, Path)):
+        raise ConfigError(f"load_scenario(): expected a scenario name or a file path, got {type(name_or_path).__name__}")
+    name_or_path = str(name_or_path)
     if name_or_path in builtin_scenarios():
         return Scenario.from_toml(scenario_path(name_or_path))
     if Path(name_or_path).suffix == ".toml" or Path(name_or_path).exists():
@@ -67,14 +71,27 @@ def fly(scenario: Scenario):
 def evaluate(trace):
     """Score a trace by its mode (pitch step, landing, launch): see :mod:`mpbft_mj.evaluation`."""
     from .evaluation import evaluate as _evaluate
+    from .trace import Trace
 
+    if not isinstance(trace, Trace):
+        raise ConfigError(f"evaluate(): expected a Trace (from mpbft_mj.fly), got {type(trace).__name__}")
     return _evaluate(trace)
+
+
+def linear_model(scenario: Scenario):
+    """The scenario's linear model as python-control objects: ``plant``, ``controller``, ``loop``,
+    ``closed_loop``, ``sampled_closed_loop`` and ``poles`` (those ``mpbft linear`` prints); see
+    :class:`mpbft_mj.linear.LinearModel`. For a Python class or an external flight computer, the
+    plant alone (the others None)."""
+    from .linear import linear_model as _linear_model
+
+    return _linear_model(scenario)
 
 
 __all__ = [
     "ConfigError", "InertSettingWarning", "LinkError", "MpbftError", "OutputError", "RecordingError",
     "SimulationDiverged",
     "ControllerConfig", "Geometry", "InitialState", "PitchCommand", "Scenario", "SimOptions", "Site",
-    "Thresholds", "Vehicle", "__version__", "load_scenario", "fly", "evaluate",
+    "Thresholds", "Vehicle", "__version__", "load_scenario", "fly", "evaluate", "linear_model",
 ]
 __version__ = "0.1.0"

@@ -276,8 +276,8 @@ def _load_class(spec: str, base_dir: Path | None) -> type:
         candidates = [path] if path.is_absolute() else [p for p in ((base_dir / path) if base_dir else None, Path.cwd() / path) if p]
         found = next((p for p in candidates if p.is_file()), None)
         if found is None:
-            raise ConfigError(f"controller.python_class = {spec!r}: no file {where!r} "
-                              f"(looked in {', '.join(str(p.parent) for p in candidates)})")
+            raise ConfigError(f"controller.python_class = {spec!r}: no file {where!r} (looked in "
+                              + ", then ".join(repr(str(p.parent.resolve())) for p in candidates) + ")")
         mod_name = f"mpbft_user_controller_{abs(hash(str(found.resolve())))}"
         module = sys.modules.get(mod_name)
         if module is None:

@@ -129,6 +129,20 @@ def prepare_out_dir(out: str | Path | None, *, overwrite: bool = False, reuse: b
     return path
 
 
+def ensure_folder(path: Path | str) -> Path:
+    """``path`` as a folder that exists (made with its parents when missing), or one
+    :class:`OutputError` line naming it and the reason."""
+    path = Path(path)
+    _check_name(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise output_error(path, exc, "create folder") from None
+    if not path.is_dir():
+        raise OutputError(f"cannot write into {_short(path)!r}: not a folder")
+    return path
+
+
 @contextlib.contextmanager
 def deferred_interrupt() -> Iterator[None]:
     """Hold off Ctrl-C (SIGINT) while the block writes a result set, so it is written whole; an

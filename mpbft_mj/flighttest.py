@@ -42,14 +42,15 @@ class CrossCheck:
     controller: str = "pid"
     #: why a comparison is missing (None when both were made)
     missing: str | None = None
+    #: the continuous-time model compared (:func:`continuous_model_name`)
+    model: str = "Eq. 14"
 
     def as_dict(self) -> dict[str, Any]:
         law = "the PID's difference equations" if self.controller == "pid" else "the state-space controller's exact discrete form"
         return {
             "max_abs_error_deg": self.max_abs_error_deg,
             "sampled_data_max_abs_error_deg": self.sampled_data_max_abs_error_deg,
-            "linear_model": None if self.max_abs_error_deg is None else
-            "continuous-time closed loop T(s) = Gc Gp / (1 + Gc Gp), Eq. 14",
+            "linear_model": None if self.max_abs_error_deg is None else f"continuous-time closed loop: {self.model}",
             "sampled_data_model": None if self.sampled_data_max_abs_error_deg is None else
             f"ZOH plant + {law} at the control period",
             "not_compared": self.missing,
@@ -98,6 +99,18 @@ def linear_model_gaps(scenario: Scenario) -> tuple[str, ...]:
         if scenario.command.axis == "roll":
             gaps.append("roll torque limit")
     return tuple(gaps)
+
+
+def continuous_model_name(scenario: Scenario) -> str:
+    """The continuous-time linear model a flight's stepped axis is compared with, as reports,
+    legends and ``metrics.json`` name it (the PID's Eq. 14 only where it is the PID's loop)."""
+    if scenario.sim.dof == 6 and scenario.command.axis == "roll":
+        return "the roll loop (roll PID on the roll inertia)"
+    if scenario.sim.dof == 6 and scenario.sim.gimbal != "ideal-torque":
+        return "the physical gimbal's loop (PID on linear.gimbal_plant)"
+    if scenario.controller.type == "statespace":
+        return "the state-space law's closed loop on the plant of Eq. 7"
+    return "T(s) = Gc Gp / (1 + Gc Gp), Eq. 14"
 
 
 def stepped_axis(trace: Trace) -> tuple[np.ndarray, np.ndarray | None]:
@@ -241,15 +254,18 @@ def cross_check(trace: Trace) -> tuple[CrossCheck, linear.LinearResponse | None]
             why = (f"simulation.gimbal = {s.sim.gimbal!r}: the physical gimbal's linear model (linear.gimbal_plant) "
                    "takes the PID and the steps and pulses of a disturbance, not this controller or a ramp, so "
                    "there is no closed-loop cross-check")
-        return CrossCheck(None, None, s.sim.linearized, len(trace), linear_model_gaps(s), kind, why), None
+        return CrossCheck(None, None, s.sim.linearized, len(trace), linear_model_gaps(s), kind, why,
+                          continuous_model_name(s)), None
     disc = _axis_response(s, sampled_data=True, t_s=trace.t_s)
     err_d = float(np.max(np.abs(np.degrees(angle - disc.theta_rad))))
     if not linear.has_continuous_loop(s):
         why = "the controller is given in discrete time: no continuous-time loop to compare with"
-        return CrossCheck(None, err_d, s.sim.linearized, len(trace), linear_model_gaps(s), kind, why), disc
+        return CrossCheck(None, err_d, s.sim.linearized, len(trace), linear_model_gaps(s), kind, why,
+                          continuous_model_name(s)), disc
     cont = _axis_response(s, sampled_data=False, t_s=trace.t_s)
     err_c = float(np.max(np.abs(np.degrees(angle - cont.theta_rad))))
-    return CrossCheck(err_c, err_d, s.sim.linearized, len(trace), linear_model_gaps(s), kind), cont
+    return CrossCheck(err_c, err_d, s.sim.linearized, len(trace), linear_model_gaps(s), kind,
+                      model=continuous_model_name(s)), cont
 
 
 def score_trace(scenario: Scenario, t_s: np.ndarray, theta_rad: np.ndarray, u_rad: np.ndarray | None) -> StepMetrics:
@@ -297,7 +313,9 @@ class FlightTestResult:
         from .plots import flight_figures, plot_flight
 
         if out_dir is not None:
-            return plot_flight(self, Path(out_dir))
+            from .files import ensure_folder
+
+            return plot_flight(self, ensure_folder(out_dir))
         return flight_figures(self)["pitch_plot"]
 
     def to_json(self) -> dict[str, Any]:
@@ -452,7 +470,7 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
     else:
         check_line = ("cross-check: max |theta_MuJoCo - theta_linear| = "
                       + ("n/a (continuous-time: " + (c.missing or "") + ")" if c.max_abs_error_deg is None else
-                         f"{c.max_abs_error_deg:.3g} deg (continuous-time, Eq. 14)")
+                         f"{c.max_abs_error_deg:.3g} deg (continuous-time, {c.model})")
                       + f"; {c.sampled_data_max_abs_error_deg:.3g} deg (exact sampled-data model)")
     lines = [
         f"flight test '{s.name}': {result.controller or s.controller.type}, "

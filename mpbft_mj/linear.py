@@ -743,3 +743,83 @@ def format_description(desc: dict) -> str:
         pm = f"phase margin: {m['phase_margin_deg']:.4g} deg at {m['gain_crossover_rad_s']:.4g} rad/s"
     out += ["", f"Loop margins of Gc Gp: {gm}; {pm}"]
     return "\n".join(out)
+
+
+# --------------------------------------------------------------------------------------------
+# the public linear model of a scenario (mpbft_mj.linear_model)
+
+
+@dataclass(frozen=True)
+class LinearModel:
+    """A scenario's linear model as python-control objects, for designing a controller on the
+    bench's own plant (:func:`linear_model`). Signals in SI units: ``delta`` the gimbal angle (rad;
+    the roll loop: the roll torque, N m), ``m_dist`` a disturbance torque (N m), ``theta`` the
+    attitude angle of the loop's axis (rad, pitch nose-up +), ``q`` its rate (rad/s), ``r`` the
+    commanded angle (rad).
+
+    Attributes:
+        plant: the plant, inputs ``delta, m_dist`` (the roll loop: ``delta``), outputs ``theta,
+            q``: Eq. 7 (``plant.A``, ``plant.B[:, :1]`` are its A and B), the physical gimbal's
+            (:func:`gimbal_plant`) or the bare roll inertia's.
+        controller: the attitude law, inputs ``r, theta``, output ``delta`` (the PID of Eq. 13
+            with its derivative filter, or the state-space law, continuous; discrete at the
+            control period for a law given in discrete time); None for a Python class or an
+            external flight computer (no linear law).
+        loop: the continuous loop gain ``L = G_c G_p`` (a transfer function) where it is defined
+            (the pitch loop of a continuous law), else None.
+        closed_loop: the closed loop, inputs ``r, m_dist`` (roll: ``r``), outputs ``theta, q,
+            delta``, with the actuator model's servo where it has one: continuous, or discrete at
+            the control period for a law given in discrete time; None without a linear law.
+        sampled_closed_loop: the exact sampled-data closed loop at the control period (the model
+            the flight is cross-checked against to 1e-9 deg); None without a linear law.
+        poles: the closed loop's poles, rad/s: those ``mpbft linear`` prints (a discrete law's as
+            ``ln(z) / T``); empty without a linear law.
+    """
+
+    plant: control.StateSpace
+    controller: control.StateSpace | None
+    loop: control.TransferFunction | None
+    closed_loop: control.StateSpace | None
+    sampled_closed_loop: control.StateSpace | None
+    poles: np.ndarray
+
+
+def _roll_plant(scenario: Scenario) -> control.StateSpace:
+    i = scenario.vehicle.roll_inertia_kg_m2()
+    return control.ss([[0.0, 1.0], [0.0, 0.0]], [[0.0], [1.0 / i]], np.eye(2), np.zeros((2, 1)),
+                      inputs=["delta"], outputs=["theta", "q"], states=["theta", "q"], name="roll")
+
+
+def linear_model(scenario: Scenario) -> LinearModel:
+    """The linear model of ``scenario``'s attitude loop on the axis it steps (see
+    :class:`LinearModel`): for the PID and state-space laws the plant, the law and the loops; for
+    a Python class or an external flight computer the plant alone."""
+    if not isinstance(scenario, Scenario):
+        from .errors import ConfigError
+
+        raise ConfigError(f"linear_model(): expected a Scenario (mpbft_mj.load_scenario), got {type(scenario).__name__}")
+    period = scenario.sim.control_period_s
+    c = scenario.controller
+    roll = scenario.sim.dof == 6 and scenario.command.axis == "roll"
+    gimbal = scenario.sim.dof == 6 and scenario.sim.gimbal != "ideal-torque" and not roll
+    plant_sys = _roll_plant(scenario) if roll else gimbal_plant(scenario) if gimbal else plant(scenario.vehicle)
+    if roll and c.type in ("pid", "statespace"):  # the roll PID holds roll under either law
+        law = controller(roll_config(c))
+        closed = control.interconnect([plant_sys, law], inplist=["r"], outlist=["theta", "q", "delta"], inputs=["r"],
+                                      outputs=["theta", "q", "delta"], name="roll_loop")
+        sampled = control.interconnect([control.c2d(plant_sys, period, "zoh"), control.c2d(law, period, "zoh")],
+                                       inplist=["r"], outlist=["theta", "q", "delta"], inputs=["r"],
+                                       outputs=["theta", "q", "delta"], name="roll_loop")
+        loop = controller_tf(roll_config(c)) * control.tf([1.0], [scenario.vehicle.roll_inertia_kg_m2(), 0.0, 0.0])
+        return LinearModel(plant_sys, law, loop, closed, sampled, np.asarray(closed_loop_poles(scenario)))
+    if not has_linear_loop(scenario):
+        return LinearModel(plant_sys, None, None, None, None, np.zeros(0, dtype=complex))
+    if gimbal:
+        closed, sampled = _gimbal_loop(scenario, None), _gimbal_loop(scenario, period)
+        return LinearModel(plant_sys, controller(c), None, closed, sampled, np.asarray(closed_loop_poles(scenario)))
+    discrete = c.type == "statespace" and c.discrete
+    law = _statespace_controller(c, period if discrete else None) if c.type == "statespace" else controller(c)
+    sampled = closed_loop(scenario, sample_period_s=period)
+    closed = sampled if discrete else closed_loop(scenario)
+    loop = None if discrete else loop_tf(scenario)
+    return LinearModel(plant_sys, law, loop, closed, sampled, np.asarray(closed_loop_poles(scenario)))

@@ -17,18 +17,16 @@ from pathlib import Path
 
 import control
 import numpy as np
-from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from . import linear
 from .files import save_figure
+from .plots import figure
 from .params import Scenario
 
 
 def _figure(size=(8, 5)) -> Figure:
-    fig = Figure(figsize=size)
-    FigureCanvasAgg(fig)
-    return fig
+    return figure(size)
 
 
 def write_linear_plots(scenario: Scenario, out_dir: Path) -> dict[str, Path]:
@@ -70,7 +68,6 @@ def write_linear_plots(scenario: Scenario, out_dir: Path) -> dict[str, Path]:
     for ax in (a1, a2):
         ax.grid(alpha=0.3, which="both")
     fig.suptitle(f"Bode of the loop L = Gc Gp ({scenario.name})")
-    fig.tight_layout()
     save_figure(fig, paths["bode"])
 
     fig = _figure()
@@ -93,7 +90,6 @@ def write_linear_plots(scenario: Scenario, out_dir: Path) -> dict[str, Path]:
     ax.set_ylabel("imaginary (rad/s)")
     ax.grid(alpha=0.3)
     ax.legend(loc="best")
-    fig.tight_layout()
     save_figure(fig, paths["root_locus"])
 
     fig = _figure((6, 6))
@@ -111,7 +107,6 @@ def write_linear_plots(scenario: Scenario, out_dir: Path) -> dict[str, Path]:
     ax.set_title("Nyquist of L (zoomed on -1)")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower left", fontsize=8)
-    fig.tight_layout()
     save_figure(fig, paths["nyquist"])
 
     from .engine import fly
@@ -131,6 +126,5 @@ def write_linear_plots(scenario: Scenario, out_dir: Path) -> dict[str, Path]:
     ax.set_title(f"Step response: MuJoCo within {gap:.2g} deg of the sampled-data model")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
-    fig.tight_layout()
     save_figure(fig, paths["step"])
     return paths

@@ -376,8 +376,9 @@ class ControllerConfig:
         discrete: the matrices are already discrete at the control period (``x[k+1] = A x[k] +
             B e[k]``); otherwise they are continuous and flown as their zero-order-hold
             equivalent at the control period.
-        python_class: ``"module:Class"`` or ``"path/to/file.py:Class"`` (a relative path is
-            taken from the scenario file's folder, then the current one).
+        python_class: ``"module:Class"`` (imported from Python's module path) or
+            ``"path/to/file.py:Class"``: a relative path is looked up in the scenario file's folder,
+            then in the current folder (a scenario built in Python: the current folder).
         params: keyword arguments for the Python class (a table).
         sil_address: ``type = "external"``: the ``HOST:PORT`` the bench listens on for the flight
             computer (software in the loop over UDP, lockstep: :mod:`mpbft_mj.sil`).
@@ -1470,14 +1471,22 @@ class Scenario:
 
 
 def _resolved_class(ctrl: "ControllerConfig", folder: Path) -> dict[str, str]:
+    """A Python controller's relative ``file.py`` path, looked up in the scenario file's folder,
+    then in the current folder, made absolute where it is found (so the flight does not depend on
+    where it is run from later); one line naming both folders when it is in neither."""
     spec = ctrl.python_class
     if not spec or ":" not in spec:
         return {}
     where, _, name = spec.rpartition(":")
     if not where.endswith(".py") or Path(where).is_absolute():
         return {}
-    candidate = folder / where
-    return {"controller.python_class": f"{candidate.resolve()}:{name}"} if candidate.is_file() else {}
+    candidates = [folder / where, Path.cwd() / where]
+    found = next((p for p in candidates if p.is_file()), None)
+    if found is None:
+        raise ConfigError(f"controller.python_class = {spec!r}: no file {where!r} in the scenario file's folder "
+                          f"({str(folder.resolve())!r}) or the current folder ({str(Path.cwd())!r}), looked up in that "
+                          "order")
+    return {"controller.python_class": f"{found.resolve()}:{name}"}
 
 
 def reference_toml() -> str:

@@ -14,6 +14,16 @@ if TYPE_CHECKING:
     from .flighttest import FlightTestResult
 
 
+def figure(figsize: tuple[float, float]) -> Figure:
+    """A figure for a PNG: off-screen (Agg) and laid out by matplotlib's constrained layout, so no
+    title, label or legend is cut at its edge. Every figure the package draws is one of these."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+
+    fig = Figure(figsize=figsize, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig
+
+
 def _save(fig: Figure, path: Path) -> None:
     save_figure(fig, path, dpi=110)
 
@@ -32,12 +42,13 @@ def flight_figures(result: "FlightTestResult") -> dict[str, Figure]:
     t = tr.t_s
     figures = {}
 
-    fig = Figure(figsize=(8, 4.5))
+    fig = figure((8, 4.5))
     ax = fig.add_subplot()
     ax.plot(t, tr.theta_ref_deg, "k--", lw=1.2, label="command")
     ax.plot(t, tr.theta_deg, lw=1.8, label="MuJoCo")
     if lin is not None:
-        label = "linear model (Eq. 14)" if result.check.max_abs_error_deg is not None else "linear model (sampled-data)"
+        label = (f"linear model ({result.check.model})" if result.check.max_abs_error_deg is not None else
+                 "linear model (exact sampled-data)")
         ax.plot(lin.t_s, np.degrees(lin.theta_rad), ":", lw=1.5, label=label)
     if not s.command.profile:  # a step's settling band (a profile has none)
         band = s.thresholds.settling_band * abs(s.command.step_deg)
@@ -47,14 +58,16 @@ def flight_figures(result: "FlightTestResult") -> dict[str, Figure]:
     ax.set_ylabel("pitch (deg)")
     if s.controller.type == "pid":
         ax.set_title(f"Pitch response: Kp={s.controller.kp:g}, Ki={s.controller.ki:g}, Kd={s.controller.kd:g}")
-    else:
-        ax.set_title(f"Pitch response: {(result.controller or s.controller.type)[:70]}")
+    else:  # a law's own description, whole, over as many lines as it needs
+        import textwrap
+
+        ax.set_title("\n".join(textwrap.wrap(f"Pitch response: {result.controller or s.controller.type}", 90)),
+                     fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
-    fig.tight_layout()
     figures["pitch_plot"] = fig
 
-    fig = Figure(figsize=(8, 6))
+    fig = figure((8, 6))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
     ax1.plot(t, tr.theta_ref_deg - tr.theta_deg, lw=1.5)
     ax1.set_ylabel("tracking error (deg)")
@@ -71,6 +84,5 @@ def flight_figures(result: "FlightTestResult") -> dict[str, Figure]:
     ax2.grid(alpha=0.3)
     ax2.legend(loc="upper right")
     fig.suptitle("Tracking error and control signal")
-    fig.tight_layout()
     figures["error_control_plot"] = fig
     return figures

@@ -42,7 +42,9 @@ class VerticalResult:
         """The flight's figure (a matplotlib Figure, which a notebook shows); with ``out_dir``,
         also written there as ``flight.png`` (returns its path then)."""
         if out_dir is not None:
-            return plot_vertical(self, Path(out_dir))["flight_plot"]
+            from .files import ensure_folder
+
+            return plot_vertical(self, ensure_folder(out_dir))["flight_plot"]
         return vertical_figure(self)
 
     def to_json(self) -> dict[str, Any]:
@@ -196,12 +198,10 @@ def plot_vertical(r: VerticalResult, out_dir: Path) -> dict[str, Path]:
 
 def vertical_figure(r: VerticalResult):
     """Altitude, vertical speed, thrust and mass, and pitch against time (a matplotlib Figure)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from .plots import figure
 
     tr = r.trace
-    fig = Figure(figsize=(9, 9))
-    FigureCanvasAgg(fig)
+    fig = figure((9, 9))
     axes = fig.subplots(4, 1, sharex=True)
     axes[0].plot(tr.t_s, tr.altitude_m)
     axes[0].set_ylabel("altitude (m)")
@@ -223,5 +223,4 @@ def vertical_figure(r: VerticalResult):
         if td is not None:
             ax.axvline(td["time_s"], color="tab:red", ls=":", lw=1)
     fig.suptitle(f"{r.scenario.mode}: " + ("PASS" if r.passed else "FAIL"))
-    fig.tight_layout()
     return fig

@@ -107,12 +107,16 @@ def test_an_interrupt_keeps_each_finished_sample_and_resume_gives_the_same_bytes
     assert kept == in_flight and (in_flight > 0) == bool(partials)
     if text is STEPS:  # a step campaign's envelope keeps them too
         assert len(list((part / "parts").glob("envelope-*.partial.npz"))) == len(partials)
-    # the resumed campaign flies only the rest, and gives the uninterrupted bytes
+    # the resumed campaign gives the uninterrupted bytes. A pitch-step batch flies only its samples
+    # not kept (a vehicle that never touches the ground flies the same bits in any batch); a landing
+    # batch flies all its samples again, side by side as before (contact couples a batch's vehicles
+    # by rounding), which gives the same rows
     flown = []
     real = mc.run_batch
     monkeypatch.setattr(mc, "run_batch", lambda cj, idx, seeds, **kw: flown.extend(idx) or real(cj, idx, seeds, **kw))
     assert mc.run_campaign(camp, part, resume=True, progress=False).read_bytes() == reference
-    assert len(flown) == runs - after and not list((part / "parts").glob("*.partial.*"))
+    assert len(flown) == (runs - after if text is STEPS else runs - whole)
+    assert not list((part / "parts").glob("*.partial.*"))
 
 
 def test_a_damaged_partial_part_is_set_aside_and_its_samples_flown_again(tmp_path, monkeypatch):

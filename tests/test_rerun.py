@@ -52,10 +52,9 @@ def test_recorded_series_equal_trace_csv_at_every_sample(flown):
     assert header[:8] == ["t_s", "theta_deg", "theta_ref_deg", "q_deg_s", "u_rad", "moment_nm", "altitude_m", "vz_m_s"]
     assert {"theta_meas_deg", "delta_rad", "nozzle_rad", "wind_x_m_s", "thrust_n", "mass_kg"} <= set(header)
     assert rdata.shape == trace.shape
-    # float32 precision: Rerun stores float64 scalars, so they are in fact equal; time is stored as
-    # integer nanoseconds, which can differ from k * dt in the last bit.
-    np.testing.assert_allclose(rdata, trace, rtol=np.finfo(np.float32).eps, atol=1e-9)
-    np.testing.assert_array_equal(rdata[:, 1:], trace[:, 1:])
+    # Rerun stores float64 scalars, so they are equal; time is stored as integer nanoseconds (2.094 s
+    # is 2093999999 ns), and read back as the sample time k * dt it stands for: equal too.
+    np.testing.assert_array_equal(rdata, trace)
 
 
 def test_replay_metrics_reproduces_metrics_json(flown, capsys):
@@ -85,7 +84,10 @@ def test_replay_csv_exports_the_trace_columns(flown, tmp_path):
     h1, a = _read_csv(tmp_path / "x.csv")
     h2, b = _read_csv(out / "trace.csv")
     assert h1 == h2
-    np.testing.assert_array_equal(a[:, 1:], b[:, 1:])
+    np.testing.assert_array_equal(a, b)
+    # round-trip text, t_s included: the same file byte for byte (2.094, not 2.093999999)
+    assert (tmp_path / "x.csv").read_bytes() == (out / "trace.csv").read_bytes()
+    assert b"\n2.094," in (tmp_path / "x.csv").read_bytes()
 
 
 def test_recorded_pose_is_the_simulated_orientation_and_nose_up_is_drawn_nose_up(flown):

@@ -773,10 +773,15 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
         bar.update(len(batches[b]) - len(partial.get(b, ())) - credited.pop(b, 0.0))
 
     tasks = []
+    # Only vehicles that never touch the ground fly bit for bit the same in any batch: MuJoCo's
+    # contact solver couples the islands of one step by rounding. So a pitch-step batch that an
+    # interrupt stopped flies only its samples not kept; a landing or launch batch flies all its
+    # samples again, side by side as before (the same bits), the kept rows standing until then.
+    any_batch = campaign.base.mode == "pitch-step"
     for b in range(len(batches)):
         if b in done:
             continue
-        rest = [i for i in batches[b] if i not in kept.get(b, {})]
+        rest = [i for i in batches[b] if i not in kept.get(b, {}) or not any_batch]
         if rest:
             tasks.append((b, rest, [seeds[i] for i in rest]))
         else:  # every sample had finished when the batch was interrupted
@@ -966,8 +971,7 @@ def _histogram_labels(base: Scenario) -> dict[str, tuple[str, float | None, str]
 
 def _envelope_plot(campaign: Campaign, out_dir: Path) -> Path | None:
     """Pitch against time: the campaign's min-max and 5-95 % bands, the nominal flight over them."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from ..plots import figure
 
     from ..engine import fly
 
@@ -985,8 +989,7 @@ def _envelope_plot(campaign: Campaign, out_dir: Path) -> Path | None:
     with np.errstate(all="ignore"):
         lo, hi = np.nanmin(theta, axis=0), np.nanmax(theta, axis=0)
         p5, p95 = np.nanpercentile(theta, 5, axis=0), np.nanpercentile(theta, 95, axis=0)
-    fig = Figure(figsize=(9, 5))
-    FigureCanvasAgg(fig)
+    fig = figure((9, 5))
     ax = fig.add_subplot()
     ax.fill_between(t, lo, hi, color="tab:blue", alpha=0.15, label="min-max")
     ax.fill_between(t, p5, p95, color="tab:blue", alpha=0.35, label="5-95 %")
@@ -1001,15 +1004,13 @@ def _envelope_plot(campaign: Campaign, out_dir: Path) -> Path | None:
     ax.set_title(f"Pitch envelope of {theta.shape[0]} flights (kept every {stride * campaign.base.sim.control_period_s:g} s)")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
-    fig.tight_layout()
     path = out_dir / "envelope.png"
     save_figure(fig, path, dpi=100)
     return path
 
 
 def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> dict[str, Path]:
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from ..plots import figure
 
     rows = table.to_pylist()
     paths = {"histograms": out_dir / "histograms.png"}
@@ -1018,8 +1019,7 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
     if campaign.base.mode == "landing":
         keys = ("td_vertical_speed_m_s", "td_lateral_speed_m_s", "td_tilt_deg", "td_tilt_rate_deg_s",
                 "propellant_used_kg") + tuple(f"in:{d.parameter}" for d in campaign.dispersions[:1])
-    fig = Figure(figsize=(12, 7))
-    FigureCanvasAgg(fig)
+    fig = figure((12, 7))
     labels = _histogram_labels(campaign.base)
     for n, key in enumerate(keys):
         ax = fig.add_subplot(2, 3, n + 1)
@@ -1046,7 +1046,6 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
         ax.set_ylabel("flights", fontsize=9)
         ax.grid(alpha=0.3)
     fig.suptitle(f"Monte Carlo, {len(rows)} flights")
-    fig.tight_layout()
     save_figure(fig, paths["histograms"], dpi=100)
     env = _envelope_plot(campaign, out_dir)
     if env is not None:
@@ -1056,8 +1055,7 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
     if infl:
         param = infl[0]["parameter"]
         paths["scatter"] = out_dir / "scatter.png"
-        fig = Figure(figsize=(7, 5))
-        FigureCanvasAgg(fig)
+        fig = figure((7, 5))
         ax = fig.add_subplot()
         for ok, color, label in ((True, "tab:green", "passed"), (False, "tab:red", "failed")):
             pts = [(r[f"in:{param}"], r[key]) for r in rows if r[key] is not None and bool(r["passed"]) == ok]
@@ -1069,6 +1067,5 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
         ax.set_title(f"most influential parameter (Spearman rho {infl[0]['spearman_rho']:+.2f})")
         ax.grid(alpha=0.3)
         ax.legend()
-        fig.tight_layout()
         save_figure(fig, paths["scatter"], dpi=100)
     return paths

@@ -382,11 +382,9 @@ def overlay_plot(results: list[CaseResult], path: Path) -> Path:
     """Every case's pitch on one axis. The axis is scaled to the command and the cases that stay
     near it, so one case that diverges or swings wide does not flatten the others: it is drawn
     clipped, dashed, and flagged where it leaves the axis (and where a diverged one stopped)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from ..plots import figure
 
-    fig = Figure(figsize=(9, 5))
-    FigureCanvasAgg(fig)
+    fig = figure((9, 5))
     ax = fig.add_subplot()
     flown = [(r, r.result.trace if r.result is not None else r.partial) for r in results]
     flown = [(r, tr) for r, tr in flown if tr is not None and len(tr.t_s)]
@@ -426,7 +424,6 @@ def overlay_plot(results: list[CaseResult], path: Path) -> Path:
         ax.legend(loc="lower right", fontsize=8)
     else:
         ax.text(0.5, 0.5, "no case flew", transform=ax.transAxes, ha="center")
-    fig.tight_layout()
     save_figure(fig, path, dpi=110)
     return path
 

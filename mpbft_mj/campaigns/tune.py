@@ -353,8 +353,7 @@ def write_tuned(out_dir, cases: Sequence[Any], gains: Any, tuned: Sequence[Any],
     gains and with the paper's, as MuJoCo flew them)."""
     from pathlib import Path
 
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+    from ..plots import figure
 
     from .. import files
 
@@ -365,8 +364,7 @@ def write_tuned(out_dir, cases: Sequence[Any], gains: Any, tuned: Sequence[Any],
     paths = {"toml": out_dir / "tuned.toml", "plot": out_dir / "tuned_vs_paper.png"}
     files.write_text(paths["toml"], "# written by mpbft tune: the gains it found, in the first case's scenario\n"
                      + scenario.to_toml())
-    fig = Figure(figsize=(9, 5))
-    FigureCanvasAgg(fig)
+    fig = figure((9, 5))
     ax = fig.add_subplot()
     for label, results, style in (("tuned gains", tuned, "-"), ("paper's gains", paper, "--")):
         r = next((x for x in results if x.case.name == cases[0].name), None)
@@ -382,6 +380,5 @@ def write_tuned(out_dir, cases: Sequence[Any], gains: Any, tuned: Sequence[Any],
                  f"tau_f={gains.derivative_filter_s:.3g} s against the paper's")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
-    fig.tight_layout()
     files.save_figure(fig, paths["plot"], dpi=100)
     return paths

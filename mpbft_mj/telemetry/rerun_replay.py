@@ -157,7 +157,20 @@ def read_recording(path: str | Path) -> RecordedFlight:
         raise RecordingError(f"recording {str(path)!r}: {POSE_ENTITY} has {len(tp)} samples, expected {len(t_ref)}")
     metrics = json.loads(texts[METRICS_JSON_ENTITY]) if METRICS_JSON_ENTITY in texts else None
     status = json.loads(texts[STATUS_ENTITY]) if STATUS_ENTITY in texts else {"complete": False, "stop_reason": "no status"}
-    return RecordedFlight(path, scenario, t_ref.astype(float) / 1e9, series, quat, trans, metrics, status)
+    return RecordedFlight(path, scenario, _sample_times_s(t_ref, scenario.sim.control_period_s), series, quat, trans,
+                          metrics, status)
+
+
+def _sample_times_s(t_ns: np.ndarray, period_s: float) -> np.ndarray:
+    """The flight's sample times, s, from the recording's timeline (integer nanoseconds). The
+    engine's samples are at ``k * period`` exactly, which the timeline holds only to the
+    nanosecond (2.094 s is 2093999999 ns): each time within a nanosecond of ``k * period`` is that
+    float again, so ``replay --csv`` writes what ``trace.csv`` has; any other time stays as recorded."""
+    t_ns = np.asarray(t_ns, dtype=np.int64)
+    k = np.round(t_ns / (period_s * 1e9))
+    exact = k * period_s
+    on_grid = np.abs(exact * 1e9 - t_ns) <= 1.0
+    return np.where(on_grid, exact, t_ns.astype(float) / 1e9)
 
 
 def _merge_index(times: list[np.ndarray]) -> tuple[np.ndarray, np.ndarray]:

@@ -2,7 +2,7 @@
 own linear model of the vehicle, flown through ``[controller] type = "python"``.
 
 Design (discrete, at the scenario's control period ``T``): the plant's pitch dynamics
-``[theta, q]`` (mpbft_mj.linear.plant, zero-order hold), augmented with the integral of the pitch
+``[theta, q]`` (``mpbft_mj.linear_model(scenario).plant``, zero-order hold), augmented with the integral of the pitch
 error ``z[k+1] = z[k] + T (r - theta[k])``; ``control.dlqr`` gives the gain ``K`` for the weights
 below, and the law is ``u = -K [theta - r, q, z]`` on the measured pitch and rate. The
 integrator removes the steady-state error the paper's PID leaves (its integral gain is tiny).
@@ -21,11 +21,10 @@ class LQRWithIntegral:
         import control
 
         import mpbft_mj as mp
-        from mpbft_mj import linear
 
         sc = mp.load_scenario(scenario)
         self.period_s = sc.sim.control_period_s
-        plant = control.c2d(linear.plant(sc.vehicle), self.period_s, "zoh")
+        plant = control.c2d(mp.linear_model(sc).plant, self.period_s, "zoh")
         a, b = np.asarray(plant.A), np.asarray(plant.B)[:, :1]  # input 0: the gimbal angle (1: disturbance)
         t = self.period_s
         # states [e = theta - r, q, z = sum (r - theta) T]; r constant between command changes
