@@ -500,7 +500,7 @@ def test_a_silent_flight_computer_stops_the_campaign_and_keeps_what_flew(tmp_pat
     (["--sil", "127.0.0.1:5600", "--sil-client", "'unclosed"], "", "--sil-client"),
     (["--sil", "127.0.0.1:5600"], '[controller]\nsil_mode = "realtime"\n', "lockstep"),
     (["--sil", "127.0.0.1:5600"], '[[dispersion]]\nparameter = "controller.kp"\ndistribution = "uniform"\n'
-                                  'low = 10.0\nhigh = 14.0\n', "does not use kp"),
+                                  'low = 10.0\nhigh = 14.0\n', "controller.type = 'external' does not read it"),
 ])
 def test_bad_campaign_sil_flags_are_one_line_errors(extra, config, message, tmp_path, capsys):
     args = ["monte-carlo", "--runs", "2", "--out", str(tmp_path / "o")]

@@ -148,11 +148,15 @@ def test_vertical_motion_with_drag_matches_an_independent_scipy_integration():
 
 
 def test_contact_is_on_near_the_ground_and_the_vehicle_rests_on_its_feet():
-    # Thrust below weight, released just above the pad: it settles on the four feet, whose lowest
-    # point is 1.8 + 0.9 + 0.3 + 0.15 = 3.15 m below the CoM (MuJoCo's soft contact sinks a little).
-    s = scenario_with(initial={"altitude_m": 3.5, "vertical_speed_m_s": -1.0}, simulation={"duration_s": 3.0},
-                      vehicle={"thrust_n": 20000.0})
+    # Released just above the pad in a landing (a pitch step never touches the ground: it stops
+    # there): it settles on the four feet, whose lowest point is 1.8 + 0.9 + 0.3 + 0.15 = 3.15 m
+    # below the CoM (MuJoCo's soft contact sinks a little), and stands until its run ends.
+    from mpbft_mj.assets import scenario_path
+
+    s = scenario_with(Scenario.from_toml(scenario_path("landing")), initial={"altitude_m": 3.5,
+                      "vertical_speed_m_s": -1.0, "pitch_deg": 0.0}, simulation={"duration_s": 6.0})
     tr = fly(s)
+    assert "touchdown" in tr.events and tr.t_s[-1] > tr.events["touchdown"]["time_s"] + 2.5
     assert tr.altitude_m[-1] == pytest.approx(3.15, abs=0.06)
     assert abs(tr.vz_m_s[-1]) < 0.05
 
