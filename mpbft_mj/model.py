@@ -239,6 +239,7 @@ def build_many(scenarios: "list[Scenario] | tuple[Scenario, ...]", *, visual: bo
     for i, scenario in enumerate(scenarios[1:], start=1):
         child = _vehicle_spec(scenario) if visual else _physics_child(scenario, contact)
         spec.worldbody.add_frame().attach_body(child.body("rocket"), vehicle_prefix(i), "")
+    spec.nuserdata = 2  # the compiled laws' slots (mpbft_mj.physics.abi)
     model = spec.compile()
     extents = None if contact else [_extents(s.vehicle.radius_m, s.vehicle.moment_arm_m, s.geometry) for s in scenarios]
     out = []

@@ -347,6 +347,7 @@ def build_many6(vehicles: list[Vehicle6], *, gimbal: str, physics_dt_s: float, i
         z_gimbals.append(z)
         feet.append(_add_feet(child, legs[i], z) if legs is not None else ())
         spec.worldbody.add_frame().attach_body(child.body("rocket"), f"v{i}/", "")
+    spec.nuserdata = 2  # the compiled laws' slots (mpbft_mj.physics.abi)
     model = spec.compile()
     m = model
     physical = gimbal == "thrust-force"

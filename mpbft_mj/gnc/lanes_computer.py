@@ -22,14 +22,14 @@ from typing import Any, Sequence
 
 import numpy as np
 
-from .command import reference_samples_rad
-from .controller import PID, roll_config
-from .controllers import (AttitudeReference, ExternalLaw, StateSpaceLaw, describe as describe_law, python_command,
+from ..command import reference_samples_rad
+from ..controller import PID, roll_config
+from ..controllers import (AttitudeReference, ExternalLaw, StateSpaceLaw, describe as describe_law, python_command,
                           python_command3, python_law)
-from .errors import ConfigError
-from .devices import Actuator, Sensor
-from .lanes import backend, clip, lane
-from .params import Scenario
+from ..errors import ConfigError
+from ..devices import Actuator, Sensor
+from ..lanes import backend, clip, lane
+from ..params import Scenario
 
 
 @dataclass(slots=True)
