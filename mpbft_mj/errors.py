@@ -38,3 +38,9 @@ class RecordingError(MpbftError, ValueError):
 class InertSettingWarning(UserWarning):
     """A scenario sets a field that changes nothing in it (a field of a disabled table, a
     controller field the chosen law does not read): :meth:`mpbft_mj.params.Scenario.inert_settings`."""
+
+
+class CompiledLawsError(MpbftError, RuntimeError):
+    """The compiled flight laws cannot run here: a MuJoCo whose ``mjData`` layout is not the one
+    they read, or a numba that cannot compile them. The command line says so in one line and exits
+    with code 69 (EX_UNAVAILABLE)."""

@@ -205,14 +205,29 @@ def actuate(cfg, pid_s, act_p, act_s, act_h, prov, meas, cmd, t_s):
 
 
 @law
-def sample(arrays, i, k, t_s):
-    """Vehicle ``i``'s flight computer at sample ``k`` (time ``t_s``): :func:`sense`, :func:`decide`,
-    :func:`actuate` on its rows of ``arrays`` (:data:`ARRAYS`)."""
+def sense_vehicle(arrays, i, k):
+    """Vehicle ``i``'s stage 2 at sample ``k``: what its software sees (:func:`sense`), after the
+    plant filled its measurement row."""
     (cfg, pid_p, pid_s, ss_p, ss_s, act_p, act_s, act_h, sen_p, sen_s, sen_h, noise, cursor, refs, meas, seen, cmd,
      prov, comp_s) = arrays
     sense(cfg[i], sen_p[i], sen_s[i], sen_h[i], noise[i], cursor[i], refs[i], meas[i], seen[i], comp_s[i], k)
+
+
+@law
+def command_vehicle(arrays, i, t_s):
+    """Vehicle ``i``'s stages 3 and 4 (:func:`decide`, :func:`actuate`) at sample time ``t_s``."""
+    (cfg, pid_p, pid_s, ss_p, ss_s, act_p, act_s, act_h, sen_p, sen_s, sen_h, noise, cursor, refs, meas, seen, cmd,
+     prov, comp_s) = arrays
     decide(cfg[i], pid_p[i], pid_s[i], ss_p[i], ss_s[i], prov[i], seen[i], cmd[i], t_s)
     actuate(cfg[i], pid_s[i], act_p[i], act_s[i], act_h[i], prov[i], meas[i], cmd[i], t_s)
+
+
+@law
+def sample(arrays, i, k, t_s):
+    """Vehicle ``i``'s flight computer at sample ``k`` (time ``t_s``): :func:`sense`, :func:`decide`,
+    :func:`actuate` on its rows of ``arrays`` (:data:`ARRAYS`)."""
+    sense_vehicle(arrays, i, k)
+    command_vehicle(arrays, i, t_s)
 
 
 # -- building the arrays ------------------------------------------------------------------------------

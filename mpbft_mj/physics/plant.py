@@ -34,10 +34,10 @@ CH = layout("CH", NAMES)
 BLOCK = layout("BLOCK", (
     "n", "stages", "substeps", "n_samples", "ncols", "kind",
     "stage", "cur_stage", "next_step", "step", "time_offset",
-    "qpos", "qvel", "ctrl", "qfrc", "xmat", "geom_xpos", "nq", "nv", "nu", "nbody", "ngeom",
+    "qpos", "qvel", "ctrl", "qfrc", "xmat", "xquat", "geom_xpos", "nq", "nv", "nu", "nbody", "ngeom",
     "body_mass", "body_inertia", "dof_m0", "geom_conaffinity", "body_conaffinity",
     "ix", "nix", "vp", "vs", "feet", "feet_body", "maxfeet", "wind_p", "wind_s", "dist", "maxdist",
-    "density", "ndensity", "trace", "cols",
+    "density", "ndensity", "trace", "quat", "cols", "record_quat",
     *(f"c_{name}" for name in gc.ARRAYS), "act_len", "sen_len", "noise_cap", "refs_len",
 ))
 

@@ -1,0 +1,265 @@
+"""A batch of vehicles in one compiled MuJoCo model, ready for the compiled callbacks: the plant
+the run loop steps (:mod:`mpbft_mj.engine`).
+
+:class:`Batch` builds the model (one vehicle kind; :mod:`.planar` or :mod:`.six`), the arrays the
+compiled laws read (the plant's :data:`~.plant.VP`/:data:`~.plant.VS` rows, indices, feet, wind,
+disturbances, the density table, the trace table; the flight computer's, :mod:`mpbft_mj.gnc.computer`)
+and the block that points at them from the data's ``userdata``. Its methods are the interface the
+loop uses: :meth:`reset`, :meth:`install` / :meth:`remove` (MuJoCo's callbacks are process-global),
+:meth:`step` (a chunk of physics steps), :meth:`finish` (the last sample), and after a chunk
+:meth:`pending_touchdowns` and :meth:`traces`.
+"""
+
+from __future__ import annotations
+
+import math
+import time
+from typing import Any, Sequence
+
+import mujoco
+import numpy as np
+
+from .. import trace as tr
+from ..errors import ConfigError
+from ..gnc import computer as gc
+from ..params import STANDARD_GRAVITY_M_S2, Scenario
+from . import abi, air
+from .plant import (BLOCK, CH, KIND_PLANAR, KIND_SIX, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS)
+
+#: the longest chunk of physics steps the noise buffers hold the normals of
+MAX_CHUNK_STEPS = 4096
+#: simulation options every vehicle of one model shares
+SHARED_SIM = ("duration_s", "physics_dt_s", "control_period_s", "integrator", "linearized", "gravity_m_s2", "drag",
+              "dof", "gimbal")
+
+
+def batch_key(scenario: Scenario) -> tuple:
+    """Scenarios with equal keys can fly in one model."""
+    return tuple(getattr(scenario.sim, f) for f in SHARED_SIM)
+
+
+class Batch:
+    """``scenarios`` (sharing :data:`SHARED_SIM`) flown side by side in one model.
+
+    Args:
+        scenarios: what to fly.
+        channels: the trace channels to record (default: every one the vehicle kind has, and the
+            body quaternion); the others read back as NaN. The flight is the same.
+    """
+
+    def __init__(self, scenarios: Sequence[Scenario], *, channels: Sequence[str] | None = None) -> None:
+        scenarios = list(scenarios)
+        if not scenarios:
+            raise ConfigError("the engine needs at least one scenario")
+        key = batch_key(scenarios[0])
+        for s in scenarios[1:]:
+            if batch_key(s) != key:
+                bad = [f for f, a, b in zip(SHARED_SIM, batch_key(s), key) if a != b]
+                raise ConfigError(f"vehicles flown in one model must share simulation.{', simulation.'.join(bad)}")
+        self.scenarios = scenarios
+        self.n = len(scenarios)
+        sim = scenarios[0].sim
+        self.sim = sim
+        if sim.dof == 6:
+            from .six import Kind
+        else:
+            from .planar import Kind
+        self.kind = Kind(scenarios)
+        self.model = self.kind.model
+        self.data = mujoco.MjData(self.model)
+        names = tuple((tr.NAMES if sim.dof == 6 else tr.PLANAR_NAMES) if channels is None else channels)
+        unknown = [c for c in names if c not in tr.NAMES]
+        if unknown:
+            raise ConfigError(f"unknown trace channel(s) {', '.join(unknown)}; valid: {', '.join(tr.NAMES)}")
+        self.channels = names
+        self.record_quat = channels is None
+        layout = abi.data_layout()
+        self._callbacks = self.kind.callbacks(layout.time, layout.userdata)
+        self._arrays()
+        self.computer = gc.build(scenarios, noise_capacity=3 * (MAX_CHUNK_STEPS + 2))
+        self.block = self._block()
+        self.events: list[dict] = [{} for _ in scenarios]
+        self.steps_done = 0
+
+    # -- arrays --------------------------------------------------------------------------------
+
+    def _arrays(self) -> None:
+        n, sim, kind = self.n, self.sim, self.kind
+        self.vp = np.zeros((n, len(VP)))
+        self.vs = np.zeros((n, len(VS)))
+        self.ix = np.asarray(kind.indices, dtype=np.int64)
+        feet = kind.feet
+        maxfeet = max([len(f) for f in feet] + [1])
+        self.feet = np.full((n, maxfeet), -1, dtype=np.int64)
+        self.feet_body = np.zeros((n, maxfeet), dtype=np.int64)
+        for i, mine in enumerate(feet):
+            self.feet[i, :len(mine)] = mine
+            self.feet_body[i, :len(mine)] = [int(self.model.geom_bodyid[g]) for g in mine]
+        self.wind_p = np.zeros((n, len(air.WIND_P)))
+        self.wind_s = np.zeros((n, len(air.WIND_S)))
+        maxdist = max([len(s.disturbances) for s in self.scenarios] + [1])
+        self.dist = np.zeros((n, maxdist, 4))
+        kinds = {"step": 0.0, "pulse": 1.0, "ramp": 2.0}
+        for i, s in enumerate(self.scenarios):
+            self._vehicle_params(i, s)
+            for j, dd in enumerate(s.disturbances):
+                self.dist[i, j] = (dd.start_s, dd.magnitude_n_m, dd.duration_s, kinds[dd.kind])
+            if s.wind.enabled:
+                self.wind_p[i] = air.wind_params(s.wind)
+        self.density = air.density_table()
+        self.cols = np.full(len(CH), -1, dtype=np.int64)
+        for j, name in enumerate(self.channels):
+            self.cols[CH._fields.index(name)] = j
+        n_samples = sim.n_samples
+        self.table = np.zeros((n, n_samples, len(self.channels)))
+        self.quat = np.zeros((n, n_samples if self.record_quat else 0, 4))
+
+    def _vehicle_params(self, i: int, s: Scenario) -> None:
+        p, sim, v, r = self.vp[i], s.sim, s.vehicle, self.kind.rockets[i]
+        p[VP.period_s], p[VP.h_s] = sim.control_period_s, sim.physics_dt_s
+        p[VP.damping] = v.pitch_damping_n_m_s_rad
+        p[VP.half_cd_a] = 0.5 * v.drag_coefficient * v.reference_area_m2
+        p[VP.thrust_nominal_n], p[VP.k_delta], p[VP.arm_m] = v.thrust_n, v.control_effectiveness_n_m_rad, v.moment_arm_m
+        p[VP.foot_depth_m], p[VP.reach_m] = r.foot_depth_m, r.bounding_radius_m
+        p[VP.gimbal_limit_rad] = math.radians(s.controller.gimbal_limit_deg)
+        p[VP.q_max_rad_s] = math.radians(sim.max_pitch_rate_deg_s)
+        p[VP.site_elevation_m] = s.site.elevation_m
+        p[VP.linearized], p[VP.drag], p[VP.windy] = float(sim.linearized), float(sim.drag), float(s.wind.enabled)
+        p[VP.half_s] = 0.5 * v.reference_area_m2
+        p[VP.slope], p[VP.cross] = s.wind.normal_force_slope_per_rad, s.wind.crossflow_drag_coefficient
+        p[VP.cop_m], p[VP.still_air] = s.wind.cop_offset_m, float(s.wind.still_air_moment)
+        p[VP.isp_g0] = s.engine.isp_s * STANDARD_GRAVITY_M_S2
+        p[VP.floor_kg] = v.mass_kg - s.engine.propellant_kg
+        p[VP.landing], p[VP.launch] = float(s.mode == "landing"), float(s.mode == "launch")
+        p[VP.pitch_step], p[VP.cutoff] = float(s.mode == "pitch-step"), float(s.engine.cutoff_at_touchdown)
+        p[VP.settle_periods] = int(round(s.touchdown.settle_s / sim.control_period_s))
+        p[VP.tip_over_deg] = s.touchdown.tip_over_deg
+        p[VP.n_dist] = len(s.disturbances)
+        p[VP.has_ramps] = float(any(d.kind == "ramp" for d in s.disturbances))
+        self.kind.vehicle_params(i, s, p)
+
+    def _block(self) -> np.ndarray:
+        b = np.zeros(len(BLOCK), dtype=np.int64)
+        m, d, sim = self.model, self.data, self.sim
+        ca = self.computer.by_name
+        b[BLOCK.n], b[BLOCK.substeps], b[BLOCK.n_samples] = self.n, sim.substeps, sim.n_samples
+        b[BLOCK.stages] = 4 if sim.integrator == "RK4" else 1
+        b[BLOCK.ncols], b[BLOCK.kind] = len(self.channels), KIND_SIX if sim.dof == 6 else KIND_PLANAR
+        for name, array in (("qpos", d.qpos), ("qvel", d.qvel), ("ctrl", d.ctrl), ("qfrc", d.qfrc_passive),
+                            ("xmat", d.xmat), ("xquat", d.xquat), ("geom_xpos", d.geom_xpos),
+                            ("body_mass", m.body_mass), ("body_inertia", m.body_inertia), ("dof_m0", m.dof_M0),
+                            ("geom_conaffinity", m.geom_conaffinity), ("body_conaffinity", m.body_conaffinity),
+                            ("ix", self.ix), ("vp", self.vp), ("vs", self.vs), ("feet", self.feet),
+                            ("feet_body", self.feet_body), ("wind_p", self.wind_p), ("wind_s", self.wind_s),
+                            ("dist", self.dist), ("density", self.density), ("trace", self.table), ("quat", self.quat),
+                            ("cols", self.cols), *((f"c_{k}", v) for k, v in ca.items())):
+            if not (array.flags.c_contiguous and array.dtype in (np.float64, np.int64, np.int32)):
+                raise RuntimeError(f"{name}: not a C-ordered array the compiled laws can read")  # pragma: no cover
+            b[BLOCK._fields.index(name)] = array.ctypes.data
+        b[BLOCK.nq], b[BLOCK.nv], b[BLOCK.nu] = m.nq, m.nv, m.nu
+        b[BLOCK.nbody], b[BLOCK.ngeom] = m.nbody, m.ngeom
+        b[BLOCK.nix], b[BLOCK.maxfeet], b[BLOCK.maxdist] = self.ix.shape[1], self.feet.shape[1], self.dist.shape[1]
+        b[BLOCK.ndensity], b[BLOCK.record_quat] = self.density.shape[0], int(self.record_quat)
+        b[BLOCK.act_len], b[BLOCK.sen_len] = ca["act_h"].shape[2], ca["sen_h"].shape[3]
+        b[BLOCK.noise_cap], b[BLOCK.refs_len] = ca["noise"].shape[2], ca["refs"].shape[1]
+        return b
+
+    # -- the interface of the run loop -------------------------------------------------------------
+
+    def reset(self) -> None:
+        """Every vehicle at its initial state, every law's state at its start."""
+        m, d = self.model, self.data
+        mujoco.mj_resetData(m, d)
+        self.kind.initial_state(d)
+        self.vs[:] = 0.0
+        self.vs[:, VS.active] = 1.0
+        self.vs[:, [VS.tipped_t_s, VS.cutoff_t_s, VS.exhausted_t_s]] = math.nan
+        self.vs[:, VS.settle_k] = -1.0
+        self.vs[:, VS.sampled_k] = -1.0
+        for i, s in enumerate(self.scenarios):
+            self.vs[i, VS.mass_kg] = s.vehicle.mass_kg
+            self.vs[i, VS.thrust_n] = s.vehicle.thrust_n
+            self.vs[i, VS.thrust_arm_n_m] = s.vehicle.thrust_n * s.vehicle.moment_arm_m
+        self.wind_s[:] = 0.0
+        self.kind.contact_masks(self, on=[s.mode == "launch" for s in self.scenarios])
+        self.block[BLOCK.stage] = self.block[BLOCK.next_step] = 0
+        self.steps_done = 0
+        self.events = [{} for _ in self.scenarios]
+        self.wall0 = time.perf_counter()
+        abi.attach(d, self.block)
+
+    def install(self) -> None:
+        passive, control = self._callbacks
+        mujoco.set_mjcb_passive(passive.ctypes)
+        mujoco.set_mjcb_control(control.ctypes)
+
+    def remove(self) -> None:
+        mujoco.set_mjcb_control(None)
+        mujoco.set_mjcb_passive(None)
+        self.kind.restore(self)
+
+    def step(self, n_steps: int) -> None:
+        """``n_steps`` physics steps (at most :data:`MAX_CHUNK_STEPS`) in one call into MuJoCo."""
+        gc.refill_noise(self.computer, np.full((self.n, gc.NOISE_STREAMS), 3 * (n_steps + 2)))
+        self.block[BLOCK.stage] = 0
+        self.block[BLOCK.next_step] = self.steps_done
+        mujoco.mj_step(self.model, self.data, nstep=n_steps)
+        self.steps_done += n_steps
+
+    def finish(self) -> None:
+        """The last sample (an evaluation of the dynamics, no step)."""
+        gc.refill_noise(self.computer, np.full((self.n, gc.NOISE_STREAMS), 6))
+        self.block[BLOCK.stage] = 0
+        self.block[BLOCK.next_step] = self.steps_done
+        mujoco.mj_forward(self.model, self.data)
+
+    @property
+    def active(self) -> np.ndarray:
+        return self.vs[:, VS.active] != 0.0
+
+    def pending_touchdowns(self) -> list[int]:
+        return [i for i in range(self.n) if self.vs[i, VS.pend] != 0.0]
+
+    # -- the traces -----------------------------------------------------------------------------------
+
+    def stop_reason(self, i: int) -> str | None:
+        """Vehicle ``i``'s stop reason, as the trace and the reports say it (None: it flew its run)."""
+        v = self.vs[i]
+        if v[VS.reason] == REASON_DIVERGED:
+            return (f"SimulationDiverged: pitch {math.degrees(v[VS.stop_theta_rad]):.6g} deg, rate "
+                    f"{math.degrees(v[VS.stop_q_rad_s]):.6g} deg/s at t={v[VS.stop_t_s]:.4f} s: "
+                    "the vehicle left the (-90, 90) deg envelope or the state diverged")
+        if v[VS.reason] == REASON_GROUND:
+            from ..engine import GROUND_STOP
+
+            vz = v[VS.stop_vz_m_s]
+            return (f"{GROUND_STOP} t = {v[VS.stop_t_s]:.4f} s, {abs(vz):.4g} m/s {'down' if vz <= 0.0 else 'up'}: a "
+                    "pitch-step flight is flown clear of the ground (give it the height or the duration it needs, or "
+                    "fly mode = 'landing')")
+        return None
+
+    def vehicle_events(self, i: int) -> dict:
+        """What happened to vehicle ``i`` on the way (the touchdown record, set by the loop, first)."""
+        ev, v = self.events[i], self.vs[i]
+        out = dict(ev)
+        for key, slot in (("engine_cutoff_s", VS.cutoff_t_s), ("tipped_over_s", VS.tipped_t_s),
+                          ("propellant_exhausted_s", VS.exhausted_t_s)):
+            if v[slot] == v[slot]:
+                out[key] = float(v[slot])
+        if "tipped_over_s" in out:
+            out["end"] = "tipped over"
+        return out
+
+    def trace(self, i: int, reason: str | None = None) -> Any:
+        """Vehicle ``i``'s trace of the rows recorded so far (``reason``: why the whole run stopped)."""
+        rows = int(self.vs[i, VS.rows])
+        cols = {name: self.table[i, :rows, j] for j, name in enumerate(self.channels)}
+        nan = np.full(rows, np.nan)
+        for name in tr.NAMES:
+            cols.setdefault(name, nan)
+        quat = self.quat[i, :rows] if self.record_quat else np.full((rows, 4), np.nan)
+        why = self.stop_reason(i) or reason
+        t = tr.from_columns(self.scenarios[i], cols, quat, complete=why is None, stop_reason=why)
+        t.wall_time_s = time.perf_counter() - self.wall0
+        t.events = self.vehicle_events(i)
+        return t

@@ -1,0 +1,541 @@
+"""The 6-DOF vehicle (a free rigid body; with the physical thrust-force gimbal a nozzle on two
+hinges driven by servos, :mod:`mpbft_mj.model6`) in MuJoCo's callbacks, compiled, for every
+vehicle of a batch: its passive forces (:mod:`mpbft_mj.physics.forces`) at every evaluation, and
+its control sample (the attitude quaternion, body rates, position and velocity into the flight
+computer's measurement; the gimbal pitch and yaw, the roll torque and the thrust applied to the
+chosen gimbal). The shared machinery (the sample's clock, stops, mass, first contact) is
+:mod:`.plant`'s; :mod:`.planar` is the same for the planar vehicle.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+from numba import cfunc, types
+
+from ..compiled import f64, f64_2d, i32, i64, law, layout
+from ..gnc import computer as gc
+from ..gnc.laws import maximum, minimum
+from . import air, forces
+from .planar import views as planar_views
+from .plant import (BLOCK, CH, PARK_ALTITUDE_M, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS, _f64_3d,
+                    _i64_2d, after_touchdown, available, computer_arrays, contact, deplete, header, mid_period_mass,
+                    record, set_body_mass, stage_of, stop, watch_touchdown)
+
+#: a 6-DOF vehicle's indices: its free joint's positions and degrees of freedom, the body and the
+#: nozzle's body (the body's own with the ideal torque), the gimbal actuators (pitch, yaw), the
+#: roll actuator, the nozzle's pitch hinge and both hinges' dofs (-1 with the ideal torque)
+IX = layout("IX", ("qpos", "dof", "body", "nozzle_body", "g_pitch", "g_yaw", "roll", "g_qpos0", "g_qpos1",
+                   "g_dof0", "g_dof1"))
+
+
+@law
+def _state(qpos, qvel, ix):
+    a, b = ix[IX.qpos], ix[IX.dof]
+    return (qpos[a + 3], qpos[a + 4], qpos[a + 5], qpos[a + 6], qvel[b + 3], qvel[b + 4], qvel[b + 5],
+            qpos[a], qpos[a + 1], qpos[a + 2], qvel[b], qvel[b + 1], qvel[b + 2])
+
+
+@law
+def six_forces(vp, vs, ix, qpos, qvel, xmat, dist, table, t_stage):
+    """The passive generalised force on the free joint, added to MuJoCo's own: the force in the
+    world frame and the torques about the body's x and y (none about its long axis)."""
+    w, x, y, z, wx, wy, _, px, py, pz, vx, vy, vz = _state(qpos, qvel, ix)
+    ideal = vp[VP.ideal] != 0.0
+    ib, inz = ix[IX.body], ix[IX.nozzle_body]
+    body_r = xmat[9 * ib:9 * ib + 9]
+    nozzle_r = body_r if ideal else xmat[9 * inz:9 * inz + 9]
+    damping = vp[VP.damping]
+    tx = -damping * wx
+    ty = -damping * wy
+    if ideal:  # Eq. 4 in 3-D: T l (z_b x z_w), z_w in body axes = the rotation's third row
+        tl = vs[VS.thrust_arm_n_m]
+        tx = tx - tl * (2.0 * (y * z + w * x))
+        ty = ty + tl * (2.0 * (x * z - w * y))
+    if vp[VP.n_dist] > 0:  # about the pitch axis (-y)
+        held = vs[VS.dist_held]
+        ty = ty - (held + forces.ramps_n_m(dist, int(vp[VP.n_dist]), t_stage) if vp[VP.has_ramps] != 0.0 else held)
+    density = air.density(table, pz + vp[VP.site_elevation_m])
+    windy = vp[VP.windy] != 0.0
+    own = forces.to_body(body_r, vx, vy, vz)
+    rel = forces.to_body(body_r, vx - vs[VS.air_x], vy - vs[VS.air_y], vz - vs[VS.air_z]) if windy else own
+    drag = vp[VP.drag] != 0.0
+    nx, ny, mx, my = forces.six_normal_force(rel, own, density, vp[VP.half_s], vp[VP.slope], vp[VP.cross], windy,
+                                             drag, vp[VP.still_air] != 0.0)
+    nz = -vp[VP.half_cd_a] * density * rel[2] * abs(rel[2]) if drag else 0.0
+    thrust = vs[VS.thrust_n]
+    fx = fy = fz = 0.0
+    if ideal:
+        nz = nz + thrust
+    else:  # the thrust along the nozzle at the gimbal point; the normal force at the vehicle's CoM
+        fx, fy, fz, ux, uy = forces.thrust_force(body_r, nozzle_r, False, thrust, vp[VP.gimbal_z_m])
+        tx, ty = tx + ux, ty + uy
+        c0 = vp[VP.c0_m]
+        tx, ty = tx + c0 * ny, ty - c0 * nx
+    gx = body_r[0] * nx + body_r[1] * ny + body_r[2] * nz
+    gy = body_r[3] * nx + body_r[4] * ny + body_r[5] * nz
+    gz = body_r[6] * nx + body_r[7] * ny + body_r[8] * nz
+    if not ideal:
+        gx, gy, gz = gx + fx, gy + fy, gz + fz
+    if windy:  # the part the wind changes, at the centre of pressure cop below the centre of mass
+        cop = vp[VP.cop_m]
+        tx, ty = tx + cop * my, ty - cop * mx
+    return gx, gy, gz, tx, ty
+
+
+@law
+def _apply_forces(vs, ix, qfrc, f):
+    b = ix[IX.dof]
+    for j in range(5):
+        qfrc[b + j] = vs[VS.native_0 + j] + f[j]
+
+
+@law
+def _passive_vehicle(blk, t_stage, stage, qpos, qvel, qfrc, xmat, ix, vp, vs, wind_p, wind_s, dist, table, noise,
+                     cursor, feet, feet_body):
+    a, b = ix[IX.qpos], ix[IX.dof]
+    if stage == 0:
+        step = blk[BLOCK.step]
+        t0 = step * vp[VP.h_s]
+        if vp[VP.windy] != 0.0:  # the air over this step, from the state at its start
+            vs[VS.air_x], vs[VS.air_y], vs[VS.air_z] = air.air_velocity_3d(
+                wind_p, wind_s, noise[gc.DRYDEN_UW], cursor[3:4], noise[gc.DRYDEN_V], cursor[4:5], vp[VP.h_s], t0,
+                qpos[a + 2], qvel[b], qvel[b + 1], qvel[b + 2])
+        if vp[VP.n_dist] > 0:
+            vs[VS.dist_held] = forces.jumps_n_m(dist, int(vp[VP.n_dist]), t0)
+        watch_touchdown(blk, vp, vs, feet, feet_body, qpos[a:a + 7], qvel[b:b + 6], t_stage, step)
+    for j in range(6):
+        vs[VS.native_0 + j] = qfrc[b + j]
+    _apply_forces(vs, ix, qfrc, six_forces(vp, vs, ix, qpos, qvel, xmat, dist, table, t_stage))
+
+
+def make_callbacks(time_offset: int, userdata_offset: int):
+    """The 6-DOF vehicle's compiled ``(passive, control)`` callbacks for this ``mjData`` layout."""
+    t_off, ud_off = time_offset, userdata_offset
+
+    @cfunc(types.void(types.intp, types.intp), cache=True, error_model="numpy")
+    def passive(m, d):
+        blk = header(d, ud_off)
+        if blk.shape[0] == 0:
+            return
+        stage = stage_of(blk)
+        t_stage = f64(d + t_off, 1)[0]
+        n = blk[BLOCK.n]
+        qpos, qvel = f64(blk[BLOCK.qpos], blk[BLOCK.nq]), f64(blk[BLOCK.qvel], blk[BLOCK.nv])
+        qfrc, xmat = f64(blk[BLOCK.qfrc], blk[BLOCK.nv]), f64(blk[BLOCK.xmat], 9 * blk[BLOCK.nbody])
+        ix = _i64_2d(blk[BLOCK.ix], n, blk[BLOCK.nix])
+        vp, vs = f64_2d(blk[BLOCK.vp], n, len(VP)), f64_2d(blk[BLOCK.vs], n, len(VS))
+        wind_p, wind_s = f64_2d(blk[BLOCK.wind_p], n, len(air.WIND_P)), f64_2d(blk[BLOCK.wind_s], n, len(air.WIND_S))
+        dist = _f64_3d(blk[BLOCK.dist], n, blk[BLOCK.maxdist], 4)
+        table = f64(blk[BLOCK.density], blk[BLOCK.ndensity])
+        noise = _f64_3d(blk[BLOCK.c_noise], n, gc.NOISE_STREAMS, blk[BLOCK.noise_cap])
+        cursor = _i64_2d(blk[BLOCK.c_cursor], n, gc.NOISE_STREAMS)
+        feet, feet_body = _i64_2d(blk[BLOCK.feet], n, blk[BLOCK.maxfeet]), _i64_2d(blk[BLOCK.feet_body], n,
+                                                                                  blk[BLOCK.maxfeet])
+        for i in range(n):
+            if vs[i, VS.active] != 0.0:
+                _passive_vehicle(blk, t_stage, stage, qpos, qvel, qfrc, xmat, ix[i], vp[i], vs[i], wind_p[i],
+                                 wind_s[i], dist[i], table, noise[i], cursor[i], feet[i], feet_body[i])
+
+    @cfunc(types.void(types.intp, types.intp), cache=True, error_model="numpy")
+    def control(m, d):
+        blk = header(d, ud_off)
+        if blk.shape[0] == 0 or blk[BLOCK.cur_stage] != 0:
+            return
+        step, sub = blk[BLOCK.step], blk[BLOCK.substeps]
+        if step % sub != 0 or step // sub >= blk[BLOCK.n_samples]:
+            return
+        sample_all(blk, step // sub, f64(d + t_off, 1)[0])
+
+    return passive, control
+
+
+@law
+def pitch_of(w, x, y, z):
+    """Pitch (about -y, the package's first Euler angle) of a quaternion: ``atan2(-R[0, 2], R[2, 2])``."""
+    return math.atan2(-2.0 * (x * z + w * y), 1.0 - 2.0 * (x * x + y * y))
+
+
+@law
+def tilt_deg(x, y):
+    """The long axis' tilt from the vertical of a unit quaternion, deg."""
+    return math.degrees(math.acos(maximum(-1.0, minimum(1.0, 1.0 - 2.0 * (x * x + y * y)))))
+
+
+@law
+def rotation(w, x, y, z):
+    """The rotation matrix of a unit quaternion, row-major (MuJoCo's ``mju_quat2Mat`` formula)."""
+    ww, xx, yy, zz = w * w, x * x, y * y, z * z
+    return (ww + xx - yy - zz, 2.0 * (x * y - w * z), 2.0 * (x * z + w * y),
+            2.0 * (x * y + w * z), ww - xx + yy - zz, 2.0 * (y * z - w * x),
+            2.0 * (x * z - w * y), 2.0 * (y * z + w * x), ww - xx - yy + zz)
+
+
+@law
+def views(blk):
+    """The block's arrays the control sample works on, as one tuple (the planar one's, and ``xmat``)."""
+    from_planar = planar_views(blk)
+    return from_planar + (f64(blk[BLOCK.xmat], 9 * blk[BLOCK.nbody]),)
+
+
+@law
+def sample_all(blk, k, t_stage):
+    """Sample ``k`` of every 6-DOF vehicle of the block; one whose command Python decided
+    (:func:`pre_sample`) was measured there already."""
+    v = views(blk)
+    vs = v[7]
+    for i in range(blk[BLOCK.n]):
+        if vs[i, VS.active] == 0.0:
+            qpos, qvel, _, ctrl, _, ix, vp, _, _, _, _, _, _, feet, feet_body, _, _, _, geom_aff, body_aff, _, _ = v
+            park(qpos, qvel, ctrl, ix[i])
+            contact(vp[i], feet[i], feet_body[i], False, geom_aff, body_aff)
+            continue
+        if vs[i, VS.sampled_k] != k and not measure(v, i, k):
+            continue
+        command(v, i, k, t_stage)
+
+
+@law
+def pre_sample(blk, k):
+    """:func:`mpbft_mj.physics.planar.pre_sample` for the 6-DOF vehicles."""
+    v = views(blk)
+    vs, cfg = v[7], v[20][0]
+    flying = 0
+    for i in range(blk[BLOCK.n]):
+        if vs[i, VS.active] != 0.0 and cfg[i, gc.CFG.law] == gc.LAW_PROVIDED:
+            if measure(v, i, k):
+                vs[i, VS.sampled_k] = k
+                flying += 1
+    return flying
+
+
+@law
+def _com(vp, w, x, y, z, px, py, pz):
+    """The vehicle's centre of mass: ``c0`` below the body's frame origin along the long axis."""
+    c0 = vp[VP.c0_m]
+    if c0 == 0.0:
+        return px, py, pz
+    return px - c0 * 2.0 * (x * z + w * y), py - c0 * 2.0 * (y * z - w * x), pz - c0 * (1.0 - 2.0 * (x * x + y * y))
+
+
+@law
+def measure(v, i, k):
+    """Vehicle ``i``'s state at sample ``k`` into the computer's measurement row and what its
+    software sees (:func:`mpbft_mj.physics.planar.measure`'s 6-DOF twin)."""
+    qpos, qvel, _, _, _, ix, vp, vs, _, _, _, _, _, _, _, _, _, _, _, _, comp, _ = v
+    row_ix, row_p, row_s = ix[i], vp[i], vs[i]
+    t = k * row_p[VP.period_s]
+    w, x, y, z, wx, wy, wz, px, py, pz, vx, vy, vz = _state(qpos, qvel, row_ix)
+    th = pitch_of(w, x, y, z)
+    q = -wy
+    if k > 0:
+        deplete(row_p, row_s, t)
+        after_touchdown(row_p, row_s, k, t, tilt_deg(x, y))
+    tilt_cos = 1.0 - 2.0 * (x * x + y * y)  # the body axis' vertical component
+    rate = math.sqrt(wx * wx + wy * wy + wz * wz)
+    if not (tilt_cos > 0.0 and rate < row_p[VP.q_max_rad_s]):
+        stop(row_s, REASON_DIVERGED, t, th, q, vz)
+        return False
+    if row_p[VP.pitch_step] != 0.0 and pz - row_p[VP.foot_depth_m] <= 0.0:
+        stop(row_s, REASON_GROUND, t, th, q, vz)
+        return False
+    cx, cy, cz = _com(row_p, w, x, y, z, px, py, pz)
+    m = comp[14][i]
+    m[gc.MEAS.t_s], m[gc.MEAS.theta_rad], m[gc.MEAS.q_rad_s] = t, th, q
+    m[gc.MEAS.qw], m[gc.MEAS.qx], m[gc.MEAS.qy], m[gc.MEAS.qz] = w, x, y, z
+    m[gc.MEAS.wx_rad_s], m[gc.MEAS.wy_rad_s], m[gc.MEAS.wz_rad_s] = wx, wy, wz
+    m[gc.MEAS.x_m], m[gc.MEAS.y_m], m[gc.MEAS.z_m] = cx, cy, cz
+    m[gc.MEAS.vx_m_s], m[gc.MEAS.vy_m_s], m[gc.MEAS.vz_m_s] = vx, vy, vz
+    m[gc.MEAS.height_feet_m] = pz - row_p[VP.foot_depth_m]
+    m[gc.MEAS.mass_kg], m[gc.MEAS.thrust_n] = row_s[VS.mass_kg], row_s[VS.thrust_n]
+    m[gc.MEAS.available] = 1.0 if available(row_p, row_s) else 0.0
+    gc.sense_vehicle(comp, i, k)
+    return True
+
+
+@law
+def command(v, i, k, t_stage):
+    """Vehicle ``i``'s command at sample ``k`` applied to the chosen gimbal (``ctrl``; this first
+    evaluation's passive forces with the thrust just decided), its row recorded, the burning
+    body's mass set for the period."""
+    (qpos, qvel, qfrc, ctrl, xquat, ix, vp, vs, dist, table, trace, quat, cols, _, _, body_mass, body_inertia, dof_m0,
+     _, _, comp, xmat) = v
+    row_ix, row_p, row_s = ix[i], vp[i], vs[i]
+    t = k * row_p[VP.period_s]
+    w, x, y, z, wx, wy, wz, px, py, pz, vx, vy, vz = _state(qpos, qvel, row_ix)
+    th, q = pitch_of(w, x, y, z), -wy
+    cx, cy, cz = _com(row_p, w, x, y, z, px, py, pz)
+    gc.command_vehicle(comp, i, t)
+    c = comp[16][i]
+    delta, delta_yaw, thrust = c[gc.CMD.gimbal_pitch_rad], c[gc.CMD.gimbal_yaw_rad], c[gc.CMD.thrust_n]
+    limit_roll = row_p[VP.roll_limit_n_m]
+    roll = minimum(maximum(c[gc.CMD.roll_torque_n_m], -limit_roll), limit_roll)
+    row_s[VS.thrust_n] = thrust
+    row_s[VS.thrust_arm_n_m] = thrust * row_p[VP.arm_m]
+    scale = thrust / row_p[VP.thrust_nominal_n]
+    limit = row_p[VP.gimbal_limit_rad]
+    if row_p[VP.ideal] != 0.0:
+        ctrl[row_ix[IX.g_pitch]] = row_p[VP.k_delta] * delta * scale
+        ctrl[row_ix[IX.g_yaw]] = row_p[VP.k_delta] * delta_yaw * scale
+        nozzle = limit if delta > limit else (-limit if delta < -limit else delta)
+        moment = row_p[VP.k_delta] * delta * scale
+    else:  # the servos' targets (MuJoCo clamps them to the travel) and the thrust along the nozzle
+        ctrl[row_ix[IX.g_pitch]] = delta
+        ctrl[row_ix[IX.g_yaw]] = delta_yaw
+        nozzle = qpos[row_ix[IX.g_qpos0]]
+        moment = thrust * -row_p[VP.gimbal_z_m] * math.sin(nozzle)
+    ctrl[row_ix[IX.roll]] = roll
+    _apply_forces(row_s, row_ix, qfrc, six_forces(row_p, row_s, row_ix, qpos, qvel, xmat, dist[i], table, t_stage))
+    _record(trace[i], cols, quat[i], k, t, th, q, w, x, y, z, wx, wz, cx, cy, cz, pz, vx, vy, vz, delta, delta_yaw,
+            nozzle, moment, roll, thrust, row_p, row_s, comp[15][i], c, table, xquat, row_ix[IX.body],
+            quat.shape[1] > 0)
+    row_s[VS.rows] = k + 1
+    if 0.0 <= row_s[VS.settle_k] <= k:
+        stop(row_s, REASON_ENDED, t, th, q, vz)
+    elif row_p[VP.isp_g0] > 0.0:
+        b = row_ix[IX.dof]
+        set_body_mass(row_p, body_mass, body_inertia, dof_m0, row_ix[IX.body], np.arange(b, b + 6),
+                      mid_period_mass(row_p, row_s))
+
+
+@law
+def _record(tr, cols, quat, k, t, th, q, w, x, y, z, wx, wz, cx, cy, cz, pz, vx, vy, vz, delta, delta_yaw, nozzle,
+            moment, roll, thrust, vp, vs, seen, c, table, xquat, body, record_quat):
+    """Sample ``k``'s row: every channel of :data:`mpbft_mj.trace.CHANNELS`."""
+    aero = 0.0
+    if vp[VP.windy] != 0.0:  # the normal force's pitch moment (about -y) at the sample
+        r = rotation(w, x, y, z)
+        rel = forces.to_body(r, vx - vs[VS.air_x], vy - vs[VS.air_y], vz - vs[VS.air_z])
+        own = forces.to_body(r, vx, vy, vz)
+        rho = air.density(table, pz + vp[VP.site_elevation_m])
+        _, _, mx, _ = forces.six_normal_force(rel, own, rho, vp[VP.half_s], vp[VP.slope], vp[VP.cross], True,
+                                              vp[VP.drag] != 0.0, vp[VP.still_air] != 0.0)
+        aero = vp[VP.cop_m] * mx
+    psi = math.asin(minimum(maximum(2.0 * (w * x - y * z), -1.0), 1.0))
+    phi = math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z))
+    record(tr, cols, k, CH.t_s, t)
+    record(tr, cols, k, CH.theta_rad, th)
+    record(tr, cols, k, CH.theta_ref_rad, seen[gc.SEEN.ref_pitch_rad])
+    record(tr, cols, k, CH.q_rad_s, q)
+    record(tr, cols, k, CH.u_rad, c[gc.CMD.u_rad])
+    record(tr, cols, k, CH.moment_n_m, moment)
+    record(tr, cols, k, CH.altitude_m, cz)
+    record(tr, cols, k, CH.vz_m_s, vz)
+    record(tr, cols, k, CH.theta_meas_rad, seen[gc.SEEN.theta_rad])
+    record(tr, cols, k, CH.delta_rad, delta)
+    record(tr, cols, k, CH.nozzle_rad, nozzle)
+    record(tr, cols, k, CH.p_term_rad, c[gc.CMD.p_term_rad])
+    record(tr, cols, k, CH.i_term_rad, c[gc.CMD.i_term_rad])
+    record(tr, cols, k, CH.d_term_rad, c[gc.CMD.d_term_rad])
+    record(tr, cols, k, CH.thrust_n, thrust)
+    record(tr, cols, k, CH.mass_kg, vs[VS.mass_kg])
+    record(tr, cols, k, CH.wind_x_m_s, vs[VS.air_x] + 0.0)
+    record(tr, cols, k, CH.wind_z_m_s, vs[VS.air_z] + 0.0)
+    record(tr, cols, k, CH.aero_moment_n_m, aero)
+    record(tr, cols, k, CH.link_round_trip_s, c[gc.CMD.link_round_trip_s])
+    record(tr, cols, k, CH.link_status, c[gc.CMD.link_status])
+    record(tr, cols, k, CH.psi_rad, psi)
+    record(tr, cols, k, CH.psi_ref_rad, seen[gc.SEEN.ref_yaw_rad])
+    record(tr, cols, k, CH.phi_rad, phi)
+    record(tr, cols, k, CH.phi_ref_rad, seen[gc.SEEN.ref_roll_rad])
+    record(tr, cols, k, CH.yaw_rate_rad_s, wx)
+    record(tr, cols, k, CH.roll_rate_rad_s, wz)
+    record(tr, cols, k, CH.u_yaw_rad, c[gc.CMD.u_yaw_rad])
+    record(tr, cols, k, CH.roll_torque_n_m, roll)
+    record(tr, cols, k, CH.x_m, cx)
+    record(tr, cols, k, CH.y_m, cy)
+    record(tr, cols, k, CH.vx_m_s, vx)
+    record(tr, cols, k, CH.vy_m_s, vy)
+    record(tr, cols, k, CH.wind_y_m_s, vs[VS.air_y] + 0.0)
+    record(tr, cols, k, CH.delta_yaw_rad, delta_yaw)
+    if record_quat:
+        for j in range(4):
+            quat[k, j] = xquat[4 * body + j]
+
+
+@law
+def park(qpos, qvel, ctrl, ix):
+    """A stopped vehicle held upright at rest, high above the ground, its nozzle centred, its
+    gimbal and roll commands off (its thrust is off already: it has no passive forces)."""
+    a, b = ix[IX.qpos], ix[IX.dof]
+    qpos[a + 2] = PARK_ALTITUDE_M
+    qpos[a + 3], qpos[a + 4], qpos[a + 5], qpos[a + 6] = 1.0, 0.0, 0.0, 0.0
+    for j in range(6):
+        qvel[b + j] = 0.0
+    for g in (IX.g_qpos0, IX.g_qpos1):
+        if ix[g] >= 0:
+            qpos[ix[g]] = 0.0
+    for g in (IX.g_dof0, IX.g_dof1):
+        if ix[g] >= 0:
+            qvel[ix[g]] = 0.0
+    ctrl[ix[IX.roll]] = 0.0
+    ctrl[ix[IX.g_pitch]] = 0.0
+    ctrl[ix[IX.g_yaw]] = 0.0
+
+
+# -- the 6-DOF kind, on the Python side -------------------------------------------------------------------
+
+class Kind:
+    """The 6-DOF vehicles of a batch: their compiled model (the ground and their feet for landings
+    and launches; a pitch step is flown clear of the ground), indices and feet."""
+
+    #: the sizes of a vehicle's own positions and velocities (the free joint's)
+    segment_sizes = (7, 6)
+
+    def __init__(self, scenarios) -> None:
+        from ..engine6 import _INTEGRATOR_NAMES, _Handle, check_flyable
+        from ..errors import ConfigError
+        from ..model6 import Legs6, Vehicle6, build_many6
+
+        if any(s.sim.dof != 6 for s in scenarios):
+            raise ConfigError("vehicles flown in one model must share simulation.dof")
+        check_flyable(scenarios)
+        contact = any(s.mode != "pitch-step" for s in scenarios)
+        if contact:
+            legless = [i for i, s in enumerate(scenarios) if s.geometry.leg_count < 3]
+            if legless:
+                raise ConfigError(f"geometry.leg_count = {scenarios[legless[0]].geometry.leg_count}: a 6-DOF vehicle "
+                                  "that reaches the ground needs at least 3 legs to stand on")
+        sim = scenarios[0].sim
+        built = build_many6([Vehicle6.from_scenario(s) for s in scenarios], gimbal=sim.gimbal,
+                            physics_dt_s=sim.physics_dt_s, integrator=_INTEGRATOR_NAMES[sim.integrator],
+                            gravity_m_s2=sim.gravity_m_s2, thrust_motor=False,
+                            legs=[Legs6.from_scenario(s) for s in scenarios] if contact else None)
+        self.scenarios = scenarios
+        self.rockets = [_Handle(r, s) for r, s in zip(built, scenarios)]
+        self.model = built[0].model
+        m = self.model
+        ideal = sim.gimbal == "ideal-torque"
+        self.indices = []
+        for h in self.rockets:
+            r = h.six
+            gq = list(r.gimbal_qpos) + [-1, -1]
+            gd = list(r.gimbal_dof) + [-1, -1]
+            self.indices.append([r.qpos_adr, r.dof_adr, r.body_id, r.body_id if ideal else r.nozzle_body_id,
+                                 r.gimbal_actuators[0], r.gimbal_actuators[1], r.roll_actuator, gq[0], gq[1], gd[0],
+                                 gd[1]])
+        self.compiled_masks = (m.geom_conaffinity.copy(), m.body_conaffinity.copy())
+        self.feet = [list(h.six.geom_ids) for h in self.rockets]
+
+    def callbacks(self, time_offset: int, userdata_offset: int):
+        return make_callbacks(time_offset, userdata_offset)
+
+    def vehicle_params(self, i: int, s, p) -> None:
+        m, h = self.model, self.rockets[i]
+        r = h.six
+        body = r.body_id
+        p[VP.body_mass0_kg] = m.body_mass[body]
+        p[VP.inertia0_x], p[VP.inertia0_y], p[VP.inertia0_z] = m.body_inertia[body]
+        for j in range(6):
+            p[VP.m0_0 + j] = m.dof_M0[r.dof_adr + j]
+        p[VP.n_mass_dofs] = 6
+        p[VP.foot_depth_m], p[VP.reach_m] = h.foot_depth_m, h.bounding_radius_m
+        ideal = s.sim.gimbal == "ideal-torque"
+        p[VP.ideal] = float(ideal)
+        p[VP.nozzle_mass_kg] = 0.0 if ideal else s.vehicle.nozzle_mass_kg
+        p[VP.c0_m] = h.com_below_origin_m
+        p[VP.gimbal_z_m] = r.gimbal_pos_m[2]
+        p[VP.roll_limit_n_m] = s.vehicle.roll_torque_limit_n_m
+        feet = self.feet[i]
+        if feet:
+            p[VP.foot_radius_m] = r.foot_radius_m
+            p[VP.foot_mask] = self.compiled_masks[0][feet[0]]
+            p[VP.body_mask] = self.compiled_masks[1][int(m.geom_bodyid[feet[0]])]
+
+    def initial_state(self, d) -> None:
+        for h, s in zip(self.rockets, self.scenarios):
+            r = h.six
+            a, v = r.qpos_adr, r.dof_adr
+            # the centre of mass at the initial altitude: the body's frame origin is c0 above it along
+            # the long axis (c0 = 0 with the ideal torque)
+            theta = math.radians(s.initial.pitch_deg)
+            c0 = h.com_below_origin_m
+            if c0:
+                d.qpos[a] = -c0 * math.sin(theta)  # the long axis leans towards -x for a positive pitch
+            d.qpos[a + 2] = s.initial.altitude_m + c0 * math.cos(theta)
+            half = 0.5 * theta
+            d.qpos[a + 3:a + 7] = [math.cos(half), 0.0, -math.sin(half), 0.0]  # about -y
+            d.qvel[v + 2] = s.initial.vertical_speed_m_s
+            d.qvel[v + 4] = -math.radians(s.initial.pitch_rate_deg_s)
+
+    def contact_masks(self, batch, on) -> None:
+        from .planar import Kind as PlanarKind
+
+        PlanarKind.contact_masks(self, batch, on)
+
+    def restore(self, batch) -> None:
+        m = self.model
+        m.geom_conaffinity[:], m.body_conaffinity[:] = self.compiled_masks
+        for i, h in enumerate(self.rockets):
+            r, p = h.six, batch.vp[i]
+            m.body_mass[r.body_id] = p[VP.body_mass0_kg]
+            m.body_inertia[r.body_id] = (p[VP.inertia0_x], p[VP.inertia0_y], p[VP.inertia0_z])
+            for j in range(6):
+                m.dof_M0[r.dof_adr + j] = p[VP.m0_0 + j]
+
+    def qpos_segment(self, i: int) -> slice:
+        a = self.rockets[i].six.qpos_adr
+        return slice(a, a + 7)
+
+    def hermite(self, i: int, q0, v0, q1, v1, h: float):
+        """The free step's Hermite interpolant in the tangent space at ``q0`` (the free joint's
+        quaternion is not its velocity's integral coordinate by coordinate): the displacement of
+        the step ``D`` (``mj_differentiatePos``), interpolated as the planar positions are, and
+        the position by ``mj_integratePos``; on the vehicle's own free joint."""
+        m = _free_joint_model()
+        disp = np.empty(6)
+        mujoco.mj_differentiatePos(m, disp, 1.0, q0, q1)
+
+        def pos(x: float):
+            h10, h01, h11 = x**3 - 2 * x**2 + x, -2 * x**3 + 3 * x**2, x**3 - x**2
+            q = q0.copy()
+            mujoco.mj_integratePos(m, q, h10 * h * v0 + h01 * disp + h11 * h * v1, 1.0)
+            return q
+
+        def vel(x: float):
+            d10, d01, d11 = 3 * x**2 - 4 * x + 1, -6 * x**2 + 6 * x, 3 * x**2 - 2 * x
+            return d01 * disp / h + d10 * v0 + d11 * v1
+
+        return pos, vel
+
+    def gap_m(self, i: int, qseg, scratch: dict) -> float:
+        from .planar import contact_gap_m
+
+        return contact_gap_m(self, i, qseg, scratch)
+
+    def touchdown_state(self, i: int, qc, vc) -> dict:
+        """The 6-DOF touchdown: the feet's centre (on the axis, at the feet's height) moving at
+        ``v + R (omega x r)``; the tilt of the long axis and its rate; where the feet came down,
+        and their distance from the pad (``qc``, ``vc``: the free joint's positions and velocities)."""
+        h, s = self.rockets[i], self.scenarios[i]
+        w, x, y, z = (float(c) for c in qc[3:7])
+        rot = np.array(rotation(w, x, y, z)).reshape(3, 3)
+        omega = np.asarray(vc[3:6], dtype=float)
+        foot = np.array([0.0, 0.0, h.feet_z_m])
+        v_feet = np.asarray(vc[0:3], dtype=float) + rot @ np.cross(omega, foot)
+        p_feet = np.asarray(qc[0:3], dtype=float) + rot @ foot
+        td = s.touchdown
+        return {
+            "vertical_speed_m_s": float(vc[2]),
+            "lateral_speed_m_s": float(math.hypot(v_feet[0], v_feet[1])),
+            "tilt_deg": float(tilt_deg(x, y)),
+            "tilt_rate_deg_s": math.degrees(math.hypot(omega[0], omega[1])),
+            "position_error_m": float(math.hypot(p_feet[0] - td.pad_x_m, p_feet[1] - td.pad_y_m)),
+            "x_m": float(p_feet[0]),
+            "y_m": float(p_feet[1]),
+        }
+
+
+_FREE: list = []
+
+
+def _free_joint_model():
+    """A model of one free joint (for MuJoCo's position arithmetic on a vehicle's own free joint)."""
+    if not _FREE:
+        spec = mujoco.MjSpec()
+        spec.worldbody.add_body().add_freejoint()
+        spec.body("world").first_body().add_geom(size=[0.1, 0.1, 0.1])
+        _FREE.append(spec.compile())
+    return _FREE[0]
