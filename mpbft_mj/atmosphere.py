@@ -42,56 +42,23 @@ def state(altitude_m: float) -> dict[str, float]:
 
 
 def density_lookup(*, step_m: float = 10.0, offset_m: float = 0.0) -> Callable[[float], float]:
-    """A fast ``rho(altitude_m)`` (kg/m^3) sampled from the library on a ``step_m`` grid.
+    """``rho(altitude_m)`` (kg/m^3) as the flight has it: the compiled lookup
+    (:func:`mpbft_mj.physics.air.density`) on the library's values every ``step_m`` (10 m, the
+    table the flight uses), ``offset_m`` (the site's elevation above MSL, m) added to the argument.
 
-    Args:
-        step_m: grid spacing, m; must divide 86 km.
-        offset_m: height added to the argument (the site's elevation above MSL), m.
-
-    The returned function interpolates ``rho`` linearly and clamps to the 0-86 km range: plain
-    arithmetic, no exponential, so :func:`density_lanes` gives the same bits over arrays at numpy's
-    speed. The relative error is below ``dh**2 / 8 * |rho''| / rho = (dh / H)**2 / 8`` for a local
-    scale height ``H`` (>= 5.5 km below 86 km): 4e-7 at 10 m (tested against the library).
-    It is a plain closure (no attribute look-ups), because the physics calls it at every stage.
+    Linear between the grid's points, clamped to the 0-86 km range (NaN gives the bottom). The
+    relative error is below ``dh**2 / 8 * |rho''| / rho = (dh / H)**2 / 8`` for a local scale height
+    ``H`` (>= 5.5 km below 86 km): 4e-7 at 10 m (tested against the library).
     """
-    table = _density_grid(float(step_m))
-    inv_step = 1.0 / float(step_m)
+    from .physics import air
+
+    table = np.array(_density_grid(float(step_m)))
+    if float(step_m) != air.DENSITY_STEP_M:
+        raise ValueError(f"step_m = {step_m!r}: the flight's table has {air.DENSITY_STEP_M:g} m")
     offset = float(offset_m)
-    last = len(table) - 2
-    bottom, top, top_x = table[0], table[last + 1], last + 1.0
 
     def rho(altitude_m: float) -> float:
-        x = (altitude_m + offset) * inv_step
-        if not x > 0.0:  # also NaN: the diverged state is then caught by the run loop
-            return bottom
-        if x >= top_x:  # above the table (also inf, which int() cannot take)
-            return top
-        i = int(x)
-        lo = table[i]
-        return lo + (table[i + 1] - lo) * (x - i)
-
-    return rho
-
-
-def density_lanes(offsets_m: np.ndarray, *, step_m: float = 10.0) -> Callable[[np.ndarray], np.ndarray]:
-    """:func:`density_lookup` over an array of vehicles, each with its own site elevation
-    ``offsets_m``: the same arithmetic element by element (bit-identical to the scalar lookup)."""
-    grid = _density_grid(float(step_m))
-    table = np.array(grid)
-    last = len(table) - 2
-    # rho[i+1] - rho[i], the same subtraction as the scalar lookup's, and 0 past the end, so the
-    # clamped ends need no branch: x <= 0 (and NaN, by fmax) gives rho[0], x >= last+1 rho[last+1]
-    slope = np.append(table[1:] - table[:-1], 0.0)
-    inv_step = 1.0 / float(step_m)
-    offsets = np.asarray(offsets_m, dtype=float)
-    top = float(last + 1)
-    # every site at sea level: h + 0.0 is h (a -0.0 becomes +0.0, which both clamp to rho[0])
-    at_sea_level = not offsets.any()
-
-    def rho(altitude_m: np.ndarray) -> np.ndarray:
-        x = np.fmin(np.fmax((altitude_m if at_sea_level else altitude_m + offsets) * inv_step, 0.0), top)
-        i = x.astype(int)
-        return table[i] + slope[i] * (x - i)
+        return float(air.density(table, float(altitude_m) + offset))
 
     return rho
 

@@ -50,7 +50,7 @@ def bench_flight(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
     steps = (scenario.sim.n_samples - 1) * scenario.sim.substeps
     flight_s = float("inf")
     for _ in range(repeats):
-        trace = Flight(scenario, rocket=rocket).run()
+        trace = Flight(scenario).run()
         flight_s = min(flight_s, trace.wall_time_s)
     plain_s = _plain_loop_s(rocket, scenario, steps, repeats)
     return {
@@ -128,7 +128,7 @@ def bench_sil(scenario: Scenario) -> dict[str, Any]:
     sil_scenario = scenario.with_values({"controller.type": "external", "controller.sil_address": "127.0.0.1:0"})
     for name, cmd in clients.items():
         flight = Flight(sil_scenario)
-        port = flight.computer.external.link.address[1]
+        port = flight.laws.external.link.address[1]
         proc = subprocess.Popen([*cmd, f"127.0.0.1:{port}"])
         try:
             tr = flight.run()
@@ -188,7 +188,7 @@ def bench_recording(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
     from .telemetry.rerun_sink import FlightRecording
 
     rocket = build(scenario)
-    trace = Flight(scenario, rocket=rocket).run()
+    trace = Flight(scenario).run()
     best = float("inf")
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(repeats):
@@ -213,9 +213,9 @@ def bench_flightgear(scenario: Scenario, *, timing_s: float = 10.5) -> dict[str,
     port = probe.getsockname()[1]
     probe.close()  # nobody listens there now
     rocket = build(scenario)
-    flight = Flight(scenario, rocket=rocket)
+    flight = Flight(scenario)
     stream = FlightGearStream(f"127.0.0.1:{port}", scenario, realtime_factor=None)
-    flight.on_sample = stream_live(stream, flight)
+    flight.observers = [stream_live(stream, flight)]
     trace = flight.run()
     stream.close()
     out: dict[str, Any] = {
@@ -385,7 +385,7 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
 
 
 def _six_dof_unsupported(scenario: Scenario) -> list[str]:
-    from .engine6 import unsupported
+    from .physics.vehicles import unsupported
 
     return unsupported(scenario)
 

@@ -22,8 +22,10 @@ import sys
 import tempfile
 from pathlib import Path
 
-#: the modules whose compiled code depends on each other's sources (their hash names the cache)
-_COMPILED_SOURCES = ("compiled.py", "trace.py", "gnc", "physics")
+#: the modules holding compiled code, and the tables it is generated from (their sources' hash
+#: names the cache folder: a change in any of them compiles every law again)
+_COMPILED_SOURCES = ("compiled.py", "trace.py", "gnc/laws.py", "gnc/devices.py", "gnc/computer.py", "physics/air.py",
+                     "physics/forces.py", "physics/plant.py", "physics/planar.py", "physics/six.py")
 #: the file in the cache folder that says every law compiled there once (the next run loads them)
 _READY = "compiled.ok"
 
@@ -32,11 +34,8 @@ def _sources_hash() -> str:
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
     for entry in _COMPILED_SOURCES:
-        path = root / entry
-        files = sorted(path.rglob("*.py")) if path.is_dir() else [path]
-        for f in files:
-            h.update(f.relative_to(root).as_posix().encode())
-            h.update(f.read_bytes())
+        h.update(entry.encode())
+        h.update((root / entry).read_bytes())
     return h.hexdigest()[:16]
 
 
@@ -112,6 +111,24 @@ def _as_i32_pointer(typingctx, address):
 
     def codegen(context, builder, signature, args):
         return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int32)))
+
+    return sig, codegen
+
+
+@intrinsic
+def call_model_data(typingctx, function, model, data):
+    """Call the C function at address ``function`` as ``void f(const mjModel* m, mjData* d)`` (a
+    MuJoCo API function; the addresses are integers, so the compiled code caches)."""
+    sig = types.void(types.intp, types.intp, types.intp)
+
+    def codegen(context, builder, signature, args):
+        from llvmlite import ir
+
+        fn, m, d = args
+        voidptr = ir.IntType(8).as_pointer()
+        fnty = ir.FunctionType(ir.VoidType(), [voidptr, voidptr])
+        builder.call(builder.inttoptr(fn, fnty.as_pointer()), [builder.inttoptr(m, voidptr), builder.inttoptr(d, voidptr)])
+        return context.get_dummy_value()
 
     return sig, codegen
 

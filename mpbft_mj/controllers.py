@@ -244,27 +244,14 @@ class ExternalLaw:
         return describe(self.cfg)
 
 
-class StateSpaceLaw:
-    """One vehicle's state-space controller, stepped once per control period."""
-
-    def __init__(self, cfg: ControllerConfig, period_s: float) -> None:
-        self.cfg = cfg
-        ad, bd, c, d = discrete_matrices(cfg, period_s)
-        self._ad, self._bd, self._c, self._d = ad, bd[:, 0] if bd.size else bd.reshape(0), \
-            c[0] if c.size else c.reshape(0), float(d[0, 0])
-        self.reset()
-
-    def reset(self) -> None:
-        self.x = np.zeros(self._ad.shape[0])
-
-    def step(self, error_rad: float) -> float:
-        u = float(self._c @ self.x) + self._d * error_rad if self.x.size else self._d * error_rad
-        if self.x.size:
-            self.x = self._ad @ self.x + self._bd * error_rad
-        return u
-
-    def describe(self) -> str:
-        return describe(self.cfg)
+def roll_config(ctrl: ControllerConfig, torque_limit_n_m: float | None = None) -> ControllerConfig:
+    """The 6-DOF roll loop's PID as a configuration of its own: ``roll_kp``, ``roll_ki``,
+    ``roll_kd`` (N m per rad) with the pitch loop's derivative filter and mode, its output clamped at
+    ``torque_limit_n_m`` (the roll actuator's limit; None: unclamped, as the linear model has it).
+    Whatever law flies pitch and yaw (the roll PID holds roll under a state-space law too)."""
+    return ControllerConfig(kp=ctrl.roll_kp, ki=ctrl.roll_ki, kd=ctrl.roll_kd,
+                            derivative_filter_s=ctrl.derivative_filter_s, derivative_on=ctrl.derivative_on,
+                            output_limit_rad=torque_limit_n_m)
 
 
 def _load_class(spec: str, base_dir: Path | None) -> type:

@@ -7,7 +7,7 @@ the rest of the loop (controller, the actuator's linear lag or servo and its del
 :func:`mpbft_mj.linear.loop_tf`). Two nonlinearities, each alone:
 
 Rate limit ``R`` (the actuator's ``rate_limit_deg_s``; the output moves toward its input at most
-``R`` per second, as :class:`mpbft_mj.devices.Actuator` does). Its describing function depends on
+``R`` per second, as :func:`mpbft_mj.gnc.devices.actuator_update` does). Its describing function depends on
 ``A`` and ``w`` only through ``rho = R / (A w)`` (time scaled by ``w``, amplitude by ``A``): 1 for
 ``rho >= 1`` (the input never outruns the limit), and ``-> (4 rho / pi) e^{-j pi/2}`` as the
 output becomes a triangle wave slewing at ``R`` (peak to peak ``pi R / w``). :func:`rate_limit_df`

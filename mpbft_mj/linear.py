@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from .controller import roll_config
+from .controllers import roll_config
 from .params import ControllerConfig, Scenario, Vehicle
 
 
@@ -134,7 +134,7 @@ def closed_loop(scenario: Scenario, *, sample_period_s: float | None = None,
 
     States ``[theta, q, integral, filter]``. With ``sample_period_s`` it is the exact sampled-data
     loop: plant discretised with a zero-order hold on ``delta`` and ``m_dist``, controller the
-    ZOH-equivalent difference equations of :class:`mpbft_mj.controller.PID`. ``for_response`` adds
+    ZOH-equivalent difference equations of :func:`mpbft_mj.gnc.laws.pid_update`. ``for_response`` adds
     the ramp-disturbance input ``m_dist_rate`` and state ``m_ramp`` (see :func:`_response_plant`);
     that state's integrator is not a mode of the loop, so poles come from the loop without it.
     """
@@ -201,7 +201,7 @@ def _renamed(sys: control.StateSpace, inputs: list[str], outputs: list[str]) -> 
 def servo(scenario: Scenario, sample_period_s: float | None = None) -> control.StateSpace | None:
     """The linear part of the actuator model (first-order lag or second-order servo), input ``u``,
     output ``delta``; None for the ideal actuator. Sampled: the difference equations of
-    :class:`mpbft_mj.devices.Actuator` (the output of a period is the state reached at its end).
+    :func:`mpbft_mj.gnc.devices.actuator_update` (the output of a period is the state reached at its end).
     Limits, deadband, backlash, bias, delay and failures are not linear and not in this model."""
     a = scenario.actuator
     if not a.enabled or (a.lag_time_constant_s <= 0 and a.natural_frequency_rad_s <= 0):
@@ -217,7 +217,7 @@ def servo(scenario: Scenario, sample_period_s: float | None = None) -> control.S
     C, D = np.eye(len(states))[:1], np.zeros((1, 1))
     if sample_period_s is None:
         return control.ss(A, B, C, D, states=states, **names)
-    from .devices import servo_matrices
+    from .gnc.servo import servo_matrices
 
     ad, bd, cm, dm = servo_matrices(a, sample_period_s)
     return control.ss(ad, bd, cm, dm, dt=sample_period_s, states=states, **names)
@@ -581,7 +581,7 @@ def gimbal_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray |
 
 def roll_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | None = None) -> LinearResponse:
     """The 6-DOF roll loop's linear response to a roll command (``command.axis = "roll"``): the
-    roll PID (:func:`mpbft_mj.controller.roll_config`) on the bare roll inertia, ``I_roll phi'' = torque``
+    roll PID (:func:`mpbft_mj.controllers.roll_config`) on the bare roll inertia, ``I_roll phi'' = torque``
     (no damping, no restoring moment: the vehicle's own roll dynamics, about its axis of symmetry).
     ``u_rad`` is the torque, N m. The roll torque limit is not modelled. As :func:`response`:
     ``sampled_data`` the exact sampled-data loop, otherwise the continuous one."""

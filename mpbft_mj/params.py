@@ -966,7 +966,7 @@ FAILURES = ("none", "zero", "hardover", "stuck")
 
 @dataclass(frozen=True)
 class ActuatorConfig:
-    """The gimbal servo, its stages in JSBSim's ``FGActuator`` order (see :mod:`mpbft_mj.devices`).
+    """The gimbal servo, its stages in JSBSim's ``FGActuator`` order (see :mod:`mpbft_mj.gnc.devices`).
     Angles in deg in the file, as engineers write them.
 
     Attributes:
@@ -1081,7 +1081,7 @@ GUST_AXES = ("horizontal", "vertical")
 @dataclass(frozen=True)
 class WindConfig:
     """Wind in the pitch plane and the aerodynamic normal force it acts through (see
-    :mod:`mpbft_mj.wind` for the models and their sources).
+    :mod:`mpbft_mj.physics.wind` for the models and their sources).
 
     The wind's horizontal component is along the world x axis (downrange), positive blowing
     towards +x; its vertical component is positive up. The planar model has no sideways

@@ -26,7 +26,7 @@ from .flighttest import (
 from .model import build
 from .params import Scenario
 from .engine import Flight, diverged
-from .trace import Trace
+from .trace import Trace, empty as empty_trace
 
 
 @dataclass(frozen=True)
@@ -85,7 +85,7 @@ def run_flight_test(
         return FlightTestOutcome(empty, None, paths, exc)
 
     if flown is not None:  # not flown here: an external flight computer's link is not needed
-        flight.computer.close()
+        flight.close()
     try:
         try:
             if flown is None:
@@ -104,8 +104,7 @@ def run_flight_test(
     except (SimulationDiverged, KeyboardInterrupt) as exc:
         trace = getattr(exc, "trace", None)
         if trace is None:  # interrupted while the run was being set up: no sample yet
-            trace = flight.recorder.trace(scenario, complete=False,
-                                          stop_reason=f"{type(exc).__name__}: before the flight started")
+            trace = empty_trace(scenario, f"{type(exc).__name__}: before the flight started")
         return _write_incomplete(trace, exc, out_dir, paths, rec)
 
     if scenario.mode == "pitch-step":
@@ -146,9 +145,7 @@ def run_flight_test(
 def interrupted_before_flight(scenario: Scenario, out_dir: Path) -> tuple[Trace, dict[str, Path]]:
     """The result set of a run interrupted before its first sample: the trace header and a
     metrics.json that says so."""
-    from .engine import Recorder
-
-    empty = Recorder().trace(scenario, complete=False, stop_reason="KeyboardInterrupt: before the flight started")
+    empty = empty_trace(scenario, "KeyboardInterrupt: before the flight started")
     paths = {"trace": out_dir / "trace.csv", "metrics": out_dir / "metrics.json"}
     with deferred_interrupt():
         write_trace_csv(empty, paths["trace"])  # the header: no sample was flown
@@ -208,11 +205,11 @@ def _stream_progress(stream: Any, scenario: Scenario, *, on: bool | None = None)
     bar = tqdm(total=round(scenario.sim.duration_s, 3), unit="sim s", desc="flight", disable=not on, leave=False,
                bar_format="{desc}: {n:.1f}/{total:.1f} sim s {bar} {elapsed}")
     def hook(k: int, t_s: float) -> None:
-        if t_s - bar.n >= 0.5:  # twice a simulated second, whatever the hook's own rate
-            bar.update(round(t_s - bar.n, 3))
+        bar.update(round(t_s - bar.n, 3))
         if k >= scenario.sim.n_samples - 2:
             bar.close()
 
+    hook.every = max(1, int(round(0.5 / scenario.sim.control_period_s)))  # type: ignore[attr-defined]
     hook.close = bar.close  # type: ignore[attr-defined]
     return hook
 
@@ -223,7 +220,7 @@ def _prepare(scenario: Scenario, out_dir: Path, recording: RecordingOptions,
     """The flight and its sinks, built before anything is written (a refused scenario stops here),
     and the closers of its progress bars."""
     rocket = build(scenario)
-    flight = Flight(scenario, rocket=rocket)  # validates the devices before anything is written
+    flight = Flight(scenario)  # validates the devices before anything is written
     rec = None
     paths: dict[str, Path] = {}
     if recording.enabled:
@@ -246,14 +243,9 @@ def _prepare(scenario: Scenario, out_dir: Path, recording: RecordingOptions,
         every = max(1, int(round(recording.live_every_s / scenario.sim.control_period_s)))
 
         def stream(k: int, _t: float) -> None:
-            if k % every == 0:
-                rec.on_progress(flight.snapshot(rec.samples_sent))
+            rec.on_progress(flight.snapshot(rec.samples_sent))
 
+        stream.every = every  # type: ignore[attr-defined]
         hooks.append(stream)
-    if hooks:
-        def all_hooks(k: int, t: float) -> None:
-            for hook in hooks:
-                hook(k, t)
-
-        flight.on_sample = all_hooks
+    flight.observers = hooks
     return flight, rec, paths, bars

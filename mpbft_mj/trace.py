@@ -211,3 +211,8 @@ def from_columns(scenario: Any, columns: dict[str, list[float] | np.ndarray], qu
     arrays = {n: np.asarray(columns[n][start:stop], dtype=float) for n in NAMES}
     q = np.asarray(quat[start:stop], dtype=float).reshape(-1, 4)
     return Trace(scenario=scenario, quat_wxyz=q, complete=complete, stop_reason=stop_reason, **arrays)
+
+
+def empty(scenario: Any, stop_reason: str) -> Any:
+    """The :class:`Trace` of a run that stopped before its first sample (no rows)."""
+    return from_columns(scenario, {n: () for n in NAMES}, np.zeros((0, 4)), complete=False, stop_reason=stop_reason)

@@ -14,7 +14,7 @@ import math
 import numpy as np
 import pytest
 
-from mpbft_mj.devices import Actuator
+from mpbft_mj.gnc.handles import Actuator
 from mpbft_mj.params import ActuatorConfig
 
 jsbsim = pytest.importorskip("jsbsim")

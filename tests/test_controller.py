@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mpbft_mj import linear
-from mpbft_mj.controller import PID
+from mpbft_mj.gnc.handles import PID
 from mpbft_mj.errors import ConfigError
 from mpbft_mj.params import ControllerConfig
 

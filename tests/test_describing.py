@@ -12,7 +12,7 @@ import pytest
 
 import mpbft_mj as mp
 from mpbft_mj import describing as dfn
-from mpbft_mj.devices import Actuator
+from mpbft_mj.gnc.handles import Actuator
 
 
 @pytest.mark.parametrize("rho", [0.002, 0.05, 0.3, 0.6, 0.8, 0.95])

@@ -8,7 +8,7 @@ import math
 import numpy as np
 import pytest
 
-from mpbft_mj.devices import Actuator, Sensor
+from mpbft_mj.gnc.handles import Actuator, Sensor
 from mpbft_mj.flighttest import cross_check
 from mpbft_mj.params import ActuatorConfig, SensorConfig
 from mpbft_mj.engine import fly

@@ -1,11 +1,11 @@
 """The one engine: N vehicles in one MuJoCo model fly bit-identically to each vehicle flown alone.
 
-Why exact equality can be asked for: every law is one source over lanes (floats for one vehicle,
-arrays for many) using IEEE arithmetic and functions that agree bit for bit between the two
-(checked first below); each vehicle is its own kinematic tree, the collision filter keeps vehicles
-from touching, and the constraint Jacobians are sparse at every size. The one exception is the
-ground-contact phase, where MuJoCo's solver couples the contact islands by rounding
-(:data:`CONTACT_RTOL`, measured and bounded below). Any other tolerance would hide a coupling.
+Why exact equality can be asked for: every law is one compiled function that runs on one
+vehicle's own rows (its parameters and state), whatever the batch; each vehicle is its own
+kinematic tree, the collision filter keeps vehicles from touching, and the constraint Jacobians are
+sparse at every size. The one exception is the ground-contact phase, where MuJoCo's solver couples
+the contact islands by rounding (:data:`CONTACT_RTOL`, measured and bounded below). Any other
+tolerance would hide a coupling.
 """
 
 from __future__ import annotations
@@ -20,7 +20,6 @@ import numpy as np
 import pytest
 
 import mpbft_mj as mp
-from mpbft_mj import lanes
 from mpbft_mj.engine import SHARED_SIM, Engine, Flight, batch_key
 from mpbft_mj.errors import ConfigError
 from mpbft_mj.params import _SECTIONS, Disturbance
@@ -69,49 +68,6 @@ def _differences(a, b) -> list[str]:
 
 def _alone(s):
     return Engine([s]).run()[0]
-
-
-# -- the lanes -----------------------------------------------------------------------------------
-
-
-def test_the_two_backends_agree_bit_for_bit():
-    # The laws run on floats (one vehicle) and arrays (many): every function they use must give
-    # the same bits both ways, or N = 1 and N = 200 could not agree exactly.
-    x = np.random.default_rng(0).uniform(-4.0, 4.0, 4000)
-    arr = lanes.Array
-    for name in ("sin", "cos", "exp", "expm1"):
-        batch = getattr(arr, name)(x)
-        single = np.array([getattr(lanes.Scalar, name)(float(v)) for v in x])
-        assert np.array_equal(batch, single), f"lanes.Array.{name} differs from lanes.Scalar.{name}"
-    assert np.array_equal(arr.sqrt(np.abs(x)), [lanes.Scalar.sqrt(abs(float(v))) for v in x])
-    pos, y = np.abs(x) + 1e-3, np.random.default_rng(1).uniform(-2.0, 2.0, x.size)
-    assert np.array_equal(arr.log(pos), [lanes.Scalar.log(float(v)) for v in pos])
-    assert np.array_equal(arr.power(pos, y), [lanes.Scalar.power(float(a), float(b)) for a, b in zip(pos, y)])
-    assert np.array_equal(arr.hypot(x, y), [lanes.Scalar.hypot(float(a), float(b)) for a, b in zip(x, y)])
-    assert np.array_equal(arr.atan2(x, y), [lanes.Scalar.atan2(float(a), float(b)) for a, b in zip(x, y)])
-    unit = np.clip(x / 4.0, -1.0, 1.0)
-    assert np.array_equal(arr.asin(unit), [lanes.Scalar.asin(float(v)) for v in unit])
-    # minimum / maximum: numpy's rules on floats, signed zeros and NaN included
-    a = np.array([-0.0, 0.0, np.nan, 1.0, np.nan, 2.0, -3.0])
-    b = np.array([0.0, -0.0, 1.0, np.nan, np.nan, 1.0, 4.0])
-    for f in ("minimum", "maximum"):
-        want = getattr(arr, f)(a, b)
-        got = np.array([getattr(lanes.Scalar, f)(float(u), float(v)) for u, v in zip(a, b)])
-        assert np.array_equal(want, got, equal_nan=True) and np.array_equal(np.signbit(want), np.signbit(got)), f
-    c = x > 0.5
-    assert np.array_equal(arr.where(c, x, -x), [lanes.Scalar.where(bool(ci), v, -v) for ci, v in zip(c, x)])
-    assert np.array_equal(lanes.clip(arr, x, -1.0, 2.0), [lanes.clip(lanes.Scalar, float(v), -1.0, 2.0) for v in x])
-
-
-def test_the_density_lookup_is_the_same_over_arrays():
-    from mpbft_mj import atmosphere
-
-    h = np.random.default_rng(1).uniform(-50.0, 90_000.0, 3000)
-    h[:3] = [np.nan, -np.inf, np.inf]
-    offsets = np.random.default_rng(2).uniform(0.0, 3000.0, h.size)
-    over = atmosphere.density_lanes(offsets)(h)
-    one = [atmosphere.density_lookup(offset_m=o)(v) for v, o in zip(h, offsets)]
-    assert np.array_equal(over, one)
 
 
 # -- N = 1 against N = 200 ------------------------------------------------------------------------
@@ -193,30 +149,30 @@ def test_a_dispersed_set_flown_as_one_batch_equals_each_flown_alone(case):
         assert len({len(tr.t_s) for tr in batch}) > 10  # each run ended at its own sample
 
 
-def test_only_vehicles_near_the_ground_take_part_in_contact_detection_and_each_lands_as_alone():
-    # Landers spread from 6 m to 30 m come down one after another: while some stand on their feet
-    # the higher ones are switched out of MuJoCo's contact detection (their geoms' contype and
-    # conaffinity zero), and switched back in as they come near. Each must land exactly as it
-    # does alone (the alone flight has nothing switched out), and the model is as compiled after.
+def test_only_vehicles_down_take_part_in_contact_detection_and_each_lands_as_alone():
+    # Landers spread from 6 m to 30 m come down one after another: a vehicle's feet are out of
+    # MuJoCo's contact detection (their conaffinity zero) until its own first contact, in while it
+    # stands, out again once its run ends (parked). Each must land exactly as it does alone, and the
+    # model is as compiled after.
     heights = [6.0, 30.0, 12.0, 22.0]
     scenarios = [_landing(**{"initial.altitude_m": h, "initial.vertical_speed_m_s": -5.0, "simulation.duration_s": 10.0,
                              "wind.enabled": i % 2 == 0}) for i, h in enumerate(heights)]
     engine = Engine(scenarios)
     m = engine.model
     compiled = (m.geom_contype.copy(), m.geom_conaffinity.copy(), m.body_contype.copy(), m.body_conaffinity.copy())
-    feet = [[g for g in r.geom_ids if compiled[0][g] or compiled[1][g]] for r in engine.rockets]
+    feet = engine.plant.kind.feet
     seen = []
 
     def watch(k, t_s):
-        if not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT:  # detection on (some vehicle near the ground)
-            seen.append(tuple(bool((m.geom_contype[f] | m.geom_conaffinity[f]).all()) for f in feet))
+        seen.append(tuple(bool(m.geom_conaffinity[f].all()) for f in feet))
 
-    engine.on_sample = watch
+    watch.every = 10
+    engine.observers = [watch]
     batch = engine.run()
     for s, tr in zip(scenarios, batch):
         assert "touchdown" in tr.events
         assert not _differences(tr, _alone(s))
-    assert any(not all(row) for row in seen)  # some vehicles were switched out while others could touch
+    assert any(any(row) and not all(row) for row in seen)  # some vehicles in contact while others fly
     assert all(any(row[i] for row in seen) for i in range(len(heights)))  # each took part in its turn
     for now, then in zip((m.geom_contype, m.geom_conaffinity, m.body_contype, m.body_conaffinity), compiled):
         assert np.array_equal(now, then)
@@ -412,63 +368,41 @@ def test_every_scenario_field_flies_identically_in_a_batch_or_is_refused(section
     assert math.isfinite(float(batch[1].theta_rad[-1]))
 
 
-# -- the passive callback, called from C ---------------------------------------------------------
+# -- what Python does between chunks -----------------------------------------------------------
 
-def _raising_density(monkeypatch, exc: BaseException, at_call: int) -> None:
-    """The density lookup of the next flights raises ``exc`` at its ``at_call``-th call (the
-    planar vehicle's drag calls it once per evaluation of the dynamics: four a step under RK4)."""
-    from mpbft_mj import atmosphere
-
-    real = atmosphere.density_lookup
-
-    def lookup(**kwargs):
-        rho, calls = real(**kwargs), [0]
-
-        def raising(z):
-            calls[0] += 1
-            if calls[0] == at_call:
-                raise exc
-            return rho(z)
-
-        return raising
-
-    monkeypatch.setattr(atmosphere, "density_lookup", lookup)
-
-
-@pytest.mark.parametrize("exc", [KeyboardInterrupt(), ValueError("a law failed")], ids=["interrupt", "error"])
-def test_an_exception_in_the_passive_forces_leaves_the_run_as_itself_with_the_samples_so_far(monkeypatch, capsys, exc):
-    # The passive callback is called by MuJoCo as a C function (engine.PassiveCallback): an
-    # exception cannot cross C, so it is kept and raised by the loop right after the step. It must
-    # come out of the run as itself, with the samples recorded before its step (those of a flight
-    # that was not interrupted, bit for bit), nothing printed, and every hook put back.
-    import sys
-
+@pytest.mark.parametrize("exc", [KeyboardInterrupt(), ValueError("an observer failed")], ids=["interrupt", "error"])
+def test_an_exception_between_chunks_leaves_the_run_as_itself_with_the_samples_so_far(capsys, exc):
+    # Whatever is raised where Python acts (an observer, a Python law, Ctrl-C) comes out of the run
+    # as itself, with the samples recorded up to then (those of a flight that was not interrupted,
+    # bit for bit), nothing printed, and MuJoCo's callbacks and warning handler put back.
     s = mp.Scenario().with_values({"simulation.duration_s": 1.5})
     whole = mp.fly(s)
-    hook = sys.unraisablehook
-    _raising_density(monkeypatch, exc, at_call=4 * 300 + 3)  # the third stage of the step from sample 300
+
+    def observer(k, t_s):
+        if k + 1 == 300:
+            raise exc
+
+    observer.every = 100
     with pytest.raises(type(exc)) as info:
-        Flight(s).run()
+        Flight(s, on_sample=observer).run()
     assert info.value is exc
     part = info.value.trace
-    assert len(part) == 301 and not part.complete and type(exc).__name__ in part.stop_reason
+    assert len(part) == 300 and not part.complete and type(exc).__name__ in part.stop_reason
     for name in NAMES:
-        np.testing.assert_array_equal(getattr(part, name), getattr(whole, name)[:301], err_msg=name)
-    np.testing.assert_array_equal(part.quat_wxyz, whole.quat_wxyz[:301])
-    assert sys.unraisablehook is hook and mujoco.get_mjcb_passive() is None
+        np.testing.assert_array_equal(getattr(part, name), getattr(whole, name)[:300], err_msg=name)
+    np.testing.assert_array_equal(part.quat_wxyz, whole.quat_wxyz[:300])
+    assert mujoco.get_mjcb_passive() is None and mujoco.get_mjcb_control() is None
+    assert mujoco.get_mju_user_warning() is None
     assert "Exception ignored" not in capsys.readouterr().err
 
 
 def test_a_ctrl_c_at_any_moment_of_a_flight_stops_it(capsys):
-    # A signal's handler runs at the next bytecode boundary, often the first one of the passive
-    # callback, before any try of its own: ctypes would print the KeyboardInterrupt and drop it.
-    # The engine's sys.unraisablehook keeps it. An interval timer raises it at times spread over
-    # the flight; every one must stop the run with its samples, none be lost.
+    # An interval timer raises KeyboardInterrupt at times spread over the flight (while MuJoCo steps
+    # a compiled chunk, between chunks, while the run is set up or put away): every one must stop
+    # the run, none be lost, and MuJoCo's callbacks must be put back every time.
     import signal
-    import sys
 
-    s = mp.Scenario().with_values({"simulation.duration_s": 2.0})
-    hook = sys.unraisablehook
+    s = mp.Scenario()  # 20 s: about 0.1 s of wall time here, longer than every delay below
 
     def interrupt(signum, frame):
         raise KeyboardInterrupt
@@ -476,7 +410,7 @@ def test_a_ctrl_c_at_any_moment_of_a_flight_stops_it(capsys):
     previous = signal.signal(signal.SIGALRM, interrupt)
     stopped, rng = [], np.random.default_rng(11)
     try:
-        for delay in rng.uniform(0.002, 0.03, 30):
+        for delay in rng.uniform(0.0005, 0.05, 30):
             flight = Flight(s)
             signal.setitimer(signal.ITIMER_REAL, float(delay))
             try:
@@ -488,8 +422,8 @@ def test_a_ctrl_c_at_any_moment_of_a_flight_stops_it(capsys):
                 stopped.append(False)
             finally:
                 signal.setitimer(signal.ITIMER_REAL, 0.0)
+            assert mujoco.get_mjcb_passive() is None and mujoco.get_mjcb_control() is None
     finally:
         signal.signal(signal.SIGALRM, previous)
     assert all(stopped), f"{stopped.count(False)} of {len(stopped)} interrupts were lost"
-    assert sys.unraisablehook is hook and mujoco.get_mjcb_passive() is None
     assert "Exception ignored" not in capsys.readouterr().err

@@ -164,7 +164,7 @@ def test_memory_recording_needs_no_file():
     s = scenario_with(simulation={"duration_s": 1.5})
     r = build(s)
     rec = rerun_sink.FlightRecording(None, r)
-    rec.finish(fly(s, rocket=r), metrics_json=None, metrics_markdown=None, cross_check_png=None, software={})
+    rec.finish(fly(s), metrics_json=None, metrics_markdown=None, cross_check_png=None, software={})
     assert rec.memory is not None and len(rec.memory.drain_as_bytes()) > 10_000
 
 

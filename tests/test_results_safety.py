@@ -382,14 +382,14 @@ def test_a_full_disk_is_one_line_and_never_hangs(full_disk, capsys, command):
 
 def test_an_interrupt_while_the_run_is_set_up_still_writes_the_set(tmp_path, monkeypatch):
     # Ctrl-C before the first sample (the fuzz of signal timings found it: no trace was attached)
-    from mpbft_mj import engine as sim
     from mpbft_mj.params import Scenario
+    from mpbft_mj.physics import batch
     from mpbft_mj.runner import run_flight_test
 
     def interrupted(self):
         raise KeyboardInterrupt
 
-    monkeypatch.setattr(sim.Flight, "_initialise", interrupted)
+    monkeypatch.setattr(batch.Batch, "reset", interrupted)
     outcome = run_flight_test(Scenario().with_values({"simulation.duration_s": 2.0}), tmp_path)
     assert isinstance(outcome.error, KeyboardInterrupt)
     metrics = json.loads((tmp_path / "metrics.json").read_text())

@@ -34,7 +34,7 @@ def _external(timeout_s=5.0):
 
 def _flight_and_port(scenario):
     flight = Flight(scenario)  # binds: the port is known before the client starts
-    link = flight.computer.external.link
+    link = flight.laws.external.link
     return flight, link.address[1], link
 
 

@@ -275,7 +275,7 @@ def test_the_6dof_vehicle_with_the_ideal_torque_flies_the_planar_models_pitch_st
                                       Disturbance("ramp", 12.0, 300.0, 1.0)))
     planar = mp.fly(base)
     six = Flight(base.with_values({"simulation.dof": 6})).run()
-    assert type(Engine([base.with_values({"simulation.dof": 6})])).__name__ == "Engine6"
+    assert type(Engine([base.with_values({"simulation.dof": 6})]).plant.kind).__name__ == "SixKind"
     for name in ("theta_rad", "q_rad_s", "u_rad", "delta_rad", "moment_n_m"):
         err = np.max(np.abs(getattr(six, name) - getattr(planar, name)))
         assert err <= math.radians(1e-6) * max(1.0, float(np.max(np.abs(getattr(planar, name))))), (name, err)
@@ -285,7 +285,7 @@ def test_the_6dof_vehicle_with_the_ideal_torque_flies_the_planar_models_pitch_st
 
 @pytest.mark.parametrize("gimbal", GIMBALS)
 def test_6dof_vehicles_fly_a_batch_exactly_as_each_flies_alone(gimbal):
-    # The 6-DOF laws are over lanes too: a dispersed batch (one vehicle diverging, stopped alone;
+    # Each vehicle's laws run on its own rows: a dispersed batch (one vehicle diverging, stopped alone;
     # three in 3-D wind) gives every vehicle the trace it has alone, bit for bit.
     rng = np.random.default_rng(4)
     scenarios = []
@@ -859,7 +859,7 @@ def test_all_three_axes_are_measured_through_the_sensor_model():
         "sensor.sample_period_s": 0.002, "sensor.lag_s": 0.01})
     planar, pitch, yaw = _pitch_and_yaw_fly_the_planar_flight(base)
     assert np.all(pitch.phi_rad == 0.0) and np.all(pitch.psi_rad == 0.0)
-    from mpbft_mj.devices import Sensor
+    from mpbft_mj.gnc.handles import Sensor
     from mpbft_mj.params import SensorConfig
 
     cfg = SensorConfig(enabled=True, noise_deg=1.0, seed=11)

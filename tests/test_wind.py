@@ -17,7 +17,7 @@ from mpbft_mj.errors import ConfigError
 from mpbft_mj.model import build, nozzle_quat_wxyz
 from mpbft_mj.params import Scenario, WindConfig
 from mpbft_mj.engine import Flight, fly
-from mpbft_mj.wind import (FT_M, KT_M_S, DrydenTurbulence, Wind, dryden_scales, gust_m_s, psd_u, psd_w,
+from mpbft_mj.physics.wind import (FT_M, KT_M_S, DrydenTurbulence, Wind, dryden_scales, gust_m_s, psd_u, psd_w,
                            steady_speed_m_s)
 
 from conftest import scenario_with
@@ -266,7 +266,7 @@ def test_lateral_dryden_v_has_the_w_form_spectrum_with_l_u_and_leaves_u_and_w_al
 
 
 def test_the_3d_wind_blows_towards_its_direction_and_the_planar_model_refuses_one():
-    from mpbft_mj.wind import Wind
+    from mpbft_mj.physics.wind import Wind
 
     cfg = WindConfig(enabled=True, speed_m_s=6.0, direction_deg=30.0, gust_amplitude_m_s=2.0, gust_start_s=0.0,
                      gust_duration_s=2.0)
@@ -283,20 +283,19 @@ def test_the_3d_normal_force_is_the_planar_one_in_the_pitch_plane_and_turns_with
     together turns the force with them and keeps its size."""
     from scipy.spatial.transform import Rotation
 
-    from mpbft_mj.lanes import Scalar
-    from mpbft_mj.wind import normal_force_body_n, normal_force_moment_n_m
+    from mpbft_mj.physics.wind import normal_force_body_n, normal_force_moment_n_m
 
     rng = np.random.default_rng(1)
     for _ in range(20):
         th = rng.uniform(-0.5, 0.5)
         vx, vz = rng.normal(scale=20.0, size=2)
         r = Rotation.from_euler("y", -th).as_matrix().reshape(-1).tolist()  # the package's pitch
-        nx, ny = normal_force_body_n(Scalar, r, vx, 0.0, vz, 1.1, 0.6, 2.0, 1.2)
-        planar = normal_force_moment_n_m(Scalar, th, vx, vz, 1.1, 0.6, 2.0, 1.2, 1.0)
+        nx, ny = normal_force_body_n(r, vx, 0.0, vz, 1.1, 0.6, 2.0, 1.2)
+        planar = normal_force_moment_n_m(th, vx, vz, 1.1, 0.6, 2.0, 1.2, 1.0)
         assert nx == pytest.approx(planar, rel=1e-12, abs=1e-12) and ny == 0.0
         roll = rng.uniform(-np.pi, np.pi)
         rolled = (Rotation.from_euler("y", -th) * Rotation.from_euler("z", roll)).as_matrix()
-        nx2, ny2 = normal_force_body_n(Scalar, rolled.reshape(-1).tolist(), vx, 0.0, vz, 1.1, 0.6, 2.0, 1.2)
+        nx2, ny2 = normal_force_body_n(rolled.reshape(-1).tolist(), vx, 0.0, vz, 1.1, 0.6, 2.0, 1.2)
         # the same force in the world, seen from the rolled body axes
         assert np.hypot(nx2, ny2) == pytest.approx(abs(nx), rel=1e-12, abs=1e-12)
         world = rolled @ np.array([nx2, ny2, 0.0])

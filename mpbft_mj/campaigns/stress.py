@@ -24,7 +24,7 @@ from typing import Any, Callable, Mapping
 from ..flighttest import score_trace
 from ..metrics import judge
 from ..params import Scenario
-from ..wind import dryden_scales
+from ..physics.wind import dryden_scales
 
 REQUIREMENTS = ("rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_deg", "damping_ratio")
 REQUIREMENT_NAMES = {"rise_time_s": "rise time", "settling_time_s": "settling time", "overshoot_pct": "overshoot",

@@ -1,12 +1,12 @@
 """gnc/: the flight computer, everything that decides a command (no MuJoCo import).
 
-The measurement and command records, the attitude laws, the sensor and actuator models, the
-throttle law and the link to an external flight computer. It may import ``config`` (the validated
-parameters) and ``trace``; never ``physics``, ``engine`` or a sink.
+The measurement and command records (:mod:`.records`), the compiled laws (:mod:`.laws`: PID,
+state-space, throttle; :mod:`.devices`: sensor and actuator; :mod:`.computer`: the chain sensor ->
+law -> actuator -> throttle at each sample) and the laws Python decides (:mod:`.provided`: a
+user's class, an external flight computer). It may import ``params`` (the validated parameters),
+``compiled`` and ``trace``; never ``physics``, ``engine``, MuJoCo or a sink.
 """
 
-from .lanes_computer import (Command, FlightComputer, Measurement, attitude_deviation_rad, quaternion_deviation_rad,
-                       reference_quat_wxyz)
+from .records import Command, Measurement
 
-__all__ = ["Command", "FlightComputer", "Measurement", "attitude_deviation_rad", "quaternion_deviation_rad",
-           "reference_quat_wxyz"]
+__all__ = ["Command", "Measurement"]

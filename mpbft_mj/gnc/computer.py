@@ -255,8 +255,10 @@ def roll_pid_params(ctrl, torque_limit_n_m: float | None):
                         ctrl.derivative_on == "measurement", torque_limit_n_m)
 
 
-def build(scenarios: Sequence, *, noise_capacity: int) -> ComputerArrays:
-    """The computer's arrays for ``scenarios`` (they share the simulation options)."""
+def build(scenarios: Sequence, *, noise_capacity: int, streams: Sequence = ()) -> ComputerArrays:
+    """The computer's arrays for ``scenarios`` (they share the simulation options). ``streams``:
+    the plant's own noise streams in the same buffer, ``(vehicle, stream, generator)`` (the Dryden
+    filters' :data:`DRYDEN_UW` and :data:`DRYDEN_V`)."""
     from ..command import reference_samples_rad
 
     n = len(scenarios)
@@ -278,7 +280,7 @@ def build(scenarios: Sequence, *, noise_capacity: int) -> ComputerArrays:
         "seen": np.zeros((n, len(SEEN))), "cmd": np.zeros((n, len(CMD))), "prov": np.full((n, len(PROVIDED)), np.nan),
         "comp_s": np.zeros((n, len(COMP_S))),
     }
-    streams, sensed = [], []
+    streams, sensed, extra = [], [], list(streams)
     for i, s in enumerate(scenarios):
         c, cfg = s.controller, a["cfg"][i]
         six = s.sim.dof == 6
@@ -312,11 +314,7 @@ def build(scenarios: Sequence, *, noise_capacity: int) -> ComputerArrays:
                 seq = np.random.SeedSequence(s.sensor.seed) if not j else \
                     np.random.SeedSequence(s.sensor.seed, spawn_key=(j,))
                 streams.append((i, SENSOR_STREAM0 + j, np.random.default_rng(seq)))
-        if s.wind.enabled and s.wind.turbulence != "none" and s.wind.turbulence_scale > 0.0:
-            from ..physics.air import dryden_generators
-
-            for j, rng in zip((DRYDEN_UW, DRYDEN_V), dryden_generators(s.wind, lateral=six)):
-                streams.append((i, j, rng))
+    streams.extend(extra)
     return ComputerArrays(tuple(a[name] for name in ARRAYS), streams, sensed,
                           np.zeros((n, NOISE_STREAMS), dtype=np.int64))
 

@@ -29,8 +29,7 @@ kept the output from following.
 sample period (a whole multiple of the control period) and holding in between
 (:func:`sensor_measure`): bias, random-walk drift (``drift_deg_sqrt_s``: its standard deviation
 grows as ``sigma sqrt(t)``), white noise, a first-order lag, a delay of whole sensor samples, and
-quantisation, in that order. Its normals come from its seed's stream (:class:`NoiseStreams`),
-drawn ahead by Python between the flight's chunks: two at the first sensor sample, three at each
+quantisation, in that order. Its normals come from its seed's stream, drawn ahead by Python between the flight's chunks: two at the first sensor sample, three at each
 later one, the same sequence whatever the chunks.
 """
 
@@ -42,6 +41,7 @@ import numpy as np
 
 from ..compiled import law, layout
 from .laws import maximum, minimum
+from .servo import servo_matrices
 
 # -- the actuator ---------------------------------------------------------------------------------
 
@@ -60,33 +60,6 @@ ACT_S = layout("ACT_S", ("calls", "hyst_out", "rate_out", "x0", "x1", "delta", "
 #: the hardover angle without a position limit, rad
 HARDOVER_DEFAULT_RAD = math.radians(10.0)
 _FAILURES = {"none": 0, "zero": 1, "hardover": 2, "stuck": 3}
-
-
-def servo_matrices(cfg, period_s: float):
-    """The servo's linear dynamics over one control period with its input held, exactly:
-    ``x+ = Ad x + Bd c`` and the *average* output over the period ``delta = Cm x + Dm c`` (the
-    plant receives the gimbal angle held for the period: its average keeps the torque impulse of
-    the continuous servo). None for no dynamics."""
-    if cfg.natural_frequency_rad_s > 0:
-        wn, z = cfg.natural_frequency_rad_s, cfg.damping_ratio
-        a = np.array([[0.0, 1.0], [-wn * wn, -2.0 * z * wn]])
-        b = np.array([[0.0], [wn * wn]])
-    elif cfg.lag_time_constant_s > 0:
-        a = np.array([[-1.0 / cfg.lag_time_constant_s]])
-        b = np.array([[1.0 / cfg.lag_time_constant_s]])
-    else:
-        return None
-    from scipy.linalg import expm
-
-    n = a.shape[0]
-    # [x; c; integral of x] over t: the augmented exponential gives the state and its integral.
-    big = np.zeros((2 * n + 1, 2 * n + 1))
-    big[:n, :n], big[:n, n:n + 1] = a, b
-    big[n + 1:, :n] = np.eye(n)
-    e = expm(big * period_s)
-    ad, bd = e[:n, :n], e[:n, n:n + 1]
-    cm, dm = e[n + 1:, :n] / period_s, e[n + 1:, n:n + 1] / period_s
-    return ad, bd, cm[:1], dm[:1]
 
 
 def actuator_params(cfg, period_s: float) -> np.ndarray:
@@ -271,31 +244,3 @@ def sensor_draws(p, k_from, k_to):
         if k % every == 0:
             count += 2 if k == 0 else 3
     return count
-
-
-class NoiseStreams:
-    """Seeded normal streams drawn ahead into a buffer the compiled laws read with a cursor:
-    ``buffer[j, :]`` and ``cursor[j]`` for stream ``j``. :meth:`refill` keeps at least ``need``
-    unread normals in every stream (moving the unread ones to the front), so the sequence each law
-    reads is its generator's, however the flight is cut into chunks."""
-
-    def __init__(self, generators: list, capacity: int) -> None:
-        self.generators = generators
-        self.buffer = np.zeros((max(len(generators), 1), max(capacity, 1)))
-        self.cursor = np.zeros(max(len(generators), 1), dtype=np.int64)
-        self.filled = np.zeros(max(len(generators), 1), dtype=np.int64)
-
-    def refill(self, need: int) -> None:
-        if need > self.buffer.shape[1]:
-            grown = np.zeros((self.buffer.shape[0], need))
-            grown[:, :self.buffer.shape[1]] = self.buffer
-            self.buffer = grown
-        for j, rng in enumerate(self.generators):
-            unread = int(self.filled[j] - self.cursor[j])
-            if unread >= need:
-                continue
-            row = self.buffer[j]
-            row[:unread] = row[self.cursor[j]:self.filled[j]]
-            fresh = self.buffer.shape[1] - unread
-            row[unread:] = rng.standard_normal(fresh)
-            self.cursor[j], self.filled[j] = 0, self.buffer.shape[1]

@@ -87,6 +87,36 @@ def _agrees(layout: DataLayout, data: mujoco.MjData) -> bool:
     return ok
 
 
+@functools.lru_cache(maxsize=None)
+def _library() -> ctypes.CDLL:
+    """The MuJoCo library the bindings loaded (the same file: the same process-wide callbacks)."""
+    from pathlib import Path
+
+    folder = Path(mujoco.__file__).parent
+    found = sorted(folder.glob("libmujoco.so*")) + sorted(folder.glob("libmujoco*.dylib")) + sorted(folder.glob("mujoco.dll"))
+    if not found:
+        raise CompiledLawsError(f"mujoco {mujoco.__version__}: its library was not found beside the bindings in {folder}")
+    return ctypes.CDLL(str(found[0]))
+
+
+def function_address(name: str) -> int:
+    """The address of MuJoCo's API function ``name`` (``void f(const mjModel*, mjData*)``), for
+    the compiled laws to call."""
+    try:
+        return ctypes.cast(getattr(_library(), name), ctypes.c_void_p).value or 0
+    except AttributeError:
+        raise CompiledLawsError(f"mujoco {mujoco.__version__}: its library has no {name}") from None
+
+
+def check_callbacks(passive_address: int) -> None:
+    """Refuse to fly if the library the compiled laws call into is not the one whose passive
+    callback the bindings just set (two copies of MuJoCo in the process would each have their own)."""
+    got = ctypes.c_void_p.in_dll(_library(), "mjcb_passive").value
+    if got != passive_address:
+        raise CompiledLawsError(f"mujoco {mujoco.__version__}: the library found beside the bindings is not the one they "
+                                "use (its mjcb_passive is not the callback just set)")
+
+
 def attach(data: mujoco.MjData, block: np.ndarray) -> None:
     """Point ``data``'s userdata at ``block`` (an int64 array, kept alive by the caller): from
     now on the compiled callbacks fly this data with that block."""

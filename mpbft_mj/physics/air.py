@@ -1,5 +1,5 @@
 """The air the vehicle flies through, compiled: the US 1976 density, the steady wind profile, the
-discrete gust, Dryden turbulence (the laws :mod:`mpbft_mj.wind` documents) and the aerodynamic
+discrete gust, Dryden turbulence (the laws :mod:`mpbft_mj.physics.wind` documents) and the aerodynamic
 normal force.
 
 The density: the ``fluids`` library's US Standard Atmosphere 1976 sampled once on a 10 m grid
@@ -10,7 +10,7 @@ RK4 stage.
 The wind of one vehicle is a parameter row (:data:`WIND_P`, from :func:`wind_params`) and a state
 row (:data:`WIND_S`: the Dryden filters); :func:`air_velocity` gives the air's velocity over a
 physics step from the vehicle's height and velocity at the step's start. The Dryden filters read
-their normals from the vehicle's noise streams (:class:`~mpbft_mj.gnc.devices.NoiseStreams`):
+their normals from the vehicle's noise streams (drawn ahead by Python, :func:`mpbft_mj.gnc.computer.refill_noise`):
 stream ``u``/``w`` is ``PCG64(seed)`` (its first three normals draw the stationary state, then
 three per step), the lateral ``v`` stream ``PCG64(SeedSequence(seed).spawn(1)[0])`` (two, then two
 per step), so ``u`` and ``w`` are the same with or without ``v``.
@@ -24,7 +24,7 @@ import math
 import numpy as np
 
 from ..compiled import law, layout
-from ..gnc.laws import maximum, minimum
+from ..gnc.laws import maximum
 
 FT_M = 0.3048
 KT_M_S = 1852.0 / 3600.0

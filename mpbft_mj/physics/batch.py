@@ -13,6 +13,7 @@ loop uses: :meth:`reset`, :meth:`install` / :meth:`remove` (MuJoCo's callbacks a
 from __future__ import annotations
 
 import math
+import threading
 import time
 from typing import Any, Sequence
 
@@ -23,7 +24,7 @@ from .. import trace as tr
 from ..errors import ConfigError
 from ..gnc import computer as gc
 from ..params import STANDARD_GRAVITY_M_S2, Scenario
-from . import abi, air
+from . import abi, air, touchdown
 from .plant import (BLOCK, CH, KIND_PLANAR, KIND_SIX, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS)
 
 #: the longest chunk of physics steps the noise buffers hold the normals of
@@ -31,6 +32,44 @@ MAX_CHUNK_STEPS = 4096
 #: simulation options every vehicle of one model shares
 SHARED_SIM = ("duration_s", "physics_dt_s", "control_period_s", "integrator", "linearized", "gravity_m_s2", "drag",
               "dof", "gimbal")
+
+
+class _Installed:
+    """Which compiled callbacks MuJoCo calls (its ``mjcb_passive`` and ``mjcb_control`` are
+    process-wide) and how many flights use them now: flights of one vehicle kind share them in any
+    number of threads; a flight of the other kind waits until they are done."""
+
+    def __init__(self) -> None:
+        self._cond = threading.Condition()
+        self._callbacks: Any = None
+        self._users = 0
+        self._checked = False
+
+    def acquire(self, callbacks: tuple) -> None:
+        with self._cond:
+            while self._users and self._callbacks is not callbacks:
+                self._cond.wait()
+            if self._users == 0:
+                passive, control = callbacks
+                mujoco.set_mjcb_passive(passive.ctypes)
+                mujoco.set_mjcb_control(control.ctypes)
+                if not self._checked:
+                    abi.check_callbacks(passive.address)
+                    self._checked = True
+                self._callbacks = callbacks
+            self._users += 1
+
+    def release(self) -> None:
+        with self._cond:
+            self._users -= 1
+            if self._users == 0:
+                mujoco.set_mjcb_control(None)
+                mujoco.set_mjcb_passive(None)
+                self._callbacks = None
+                self._cond.notify_all()
+
+
+_CALLBACKS = _Installed()
 
 
 def batch_key(scenario: Scenario) -> tuple:
@@ -60,11 +99,9 @@ class Batch:
         self.n = len(scenarios)
         sim = scenarios[0].sim
         self.sim = sim
-        if sim.dof == 6:
-            from .six import Kind
-        else:
-            from .planar import Kind
-        self.kind = Kind(scenarios)
+        from .vehicles import PlanarKind, SixKind
+
+        self.kind = (SixKind if sim.dof == 6 else PlanarKind)(scenarios)
         self.model = self.kind.model
         self.data = mujoco.MjData(self.model)
         names = tuple((tr.NAMES if sim.dof == 6 else tr.PLANAR_NAMES) if channels is None else channels)
@@ -76,12 +113,24 @@ class Batch:
         layout = abi.data_layout()
         self._callbacks = self.kind.callbacks(layout.time, layout.userdata)
         self._arrays()
-        self.computer = gc.build(scenarios, noise_capacity=3 * (MAX_CHUNK_STEPS + 2))
+        self.computer = self._build_computer()
         self.block = self._block()
         self.events: list[dict] = [{} for _ in scenarios]
         self.steps_done = 0
+        self._scratch: dict = {}  # the touchdown search's own data
+        self._flown = False  # reset once already: the computer's state is no longer its start
+        self._installed = False
 
     # -- arrays --------------------------------------------------------------------------------
+
+    def _build_computer(self) -> gc.ComputerArrays:
+        """The flight computer's arrays, with the Dryden filters' noise streams in its buffer."""
+        streams = []
+        for i, s in enumerate(self.scenarios):
+            if s.wind.enabled and s.wind.turbulence != "none" and s.wind.turbulence_scale > 0.0:
+                for j, rng in zip((gc.DRYDEN_UW, gc.DRYDEN_V), air.dryden_generators(s.wind, lateral=self.sim.dof == 6)):
+                    streams.append((i, j, rng))
+        return gc.build(self.scenarios, noise_capacity=3 * (MAX_CHUNK_STEPS + 2), streams=streams)
 
     def _arrays(self) -> None:
         n, sim, kind = self.n, self.sim, self.kind
@@ -156,6 +205,8 @@ class Batch:
             if not (array.flags.c_contiguous and array.dtype in (np.float64, np.int64, np.int32)):
                 raise RuntimeError(f"{name}: not a C-ordered array the compiled laws can read")  # pragma: no cover
             b[BLOCK._fields.index(name)] = array.ctypes.data
+        b[BLOCK.fn_fwd_position] = abi.function_address("mj_fwdPosition")
+        b[BLOCK.fn_fwd_velocity] = abi.function_address("mj_fwdVelocity")
         b[BLOCK.nq], b[BLOCK.nv], b[BLOCK.nu] = m.nq, m.nv, m.nu
         b[BLOCK.nbody], b[BLOCK.ngeom] = m.nbody, m.ngeom
         b[BLOCK.nix], b[BLOCK.maxfeet], b[BLOCK.maxdist] = self.ix.shape[1], self.feet.shape[1], self.dist.shape[1]
@@ -167,8 +218,13 @@ class Batch:
     # -- the interface of the run loop -------------------------------------------------------------
 
     def reset(self) -> None:
-        """Every vehicle at its initial state, every law's state at its start."""
+        """Every vehicle at its initial state, every law's state at its start (the flight
+        computer's arrays and noise streams built afresh after a run)."""
         m, d = self.model, self.data
+        if self._flown:
+            self.computer = self._build_computer()
+            self.block = self._block()
+        self._flown = True
         mujoco.mj_resetData(m, d)
         self.kind.initial_state(d)
         self.vs[:] = 0.0
@@ -189,14 +245,29 @@ class Batch:
         abi.attach(d, self.block)
 
     def install(self) -> None:
-        passive, control = self._callbacks
-        mujoco.set_mjcb_passive(passive.ctypes)
-        mujoco.set_mjcb_control(control.ctypes)
+        """MuJoCo's callbacks set to this vehicle kind's compiled laws (process-wide: every thread
+        flying this kind shares them; another kind waits until they are done)."""
+        if not self._installed:
+            _CALLBACKS.acquire(self._callbacks)
+            self._installed = True
 
     def remove(self) -> None:
-        mujoco.set_mjcb_control(None)
-        mujoco.set_mjcb_passive(None)
+        """The callbacks released (unset when no other flight uses them) and the model as compiled
+        (idempotent)."""
+        if self._installed:
+            _CALLBACKS.release()
+            self._installed = False
         self.kind.restore(self)
+
+    #: the most physics steps one :meth:`step` may take
+    max_chunk_steps = MAX_CHUNK_STEPS
+
+    def pre_sample(self, k: int) -> np.ndarray:
+        """Sample ``k``'s measurement of the vehicles whose law Python decides, before the step
+        (:func:`mpbft_mj.physics.planar.pre_sample`); which of them fly on (a mask over all)."""
+        gc.refill_noise(self.computer, np.full((self.n, gc.NOISE_STREAMS), 6))
+        self.kind.pre_sample(self.block, k)
+        return self.vs[:, VS.sampled_k] == k
 
     def step(self, n_steps: int) -> None:
         """``n_steps`` physics steps (at most :data:`MAX_CHUNK_STEPS`) in one call into MuJoCo."""
@@ -217,8 +288,46 @@ class Batch:
     def active(self) -> np.ndarray:
         return self.vs[:, VS.active] != 0.0
 
-    def pending_touchdowns(self) -> list[int]:
-        return [i for i in range(self.n) if self.vs[i, VS.pend] != 0.0]
+    def record_touchdowns(self) -> None:
+        """The touchdown record of each vehicle whose first contact the last chunk found
+        (:func:`mpbft_mj.physics.touchdown.record`)."""
+        for i in np.flatnonzero(self.vs[:, VS.pend] != 0.0):
+            self.events[int(i)]["touchdown"] = touchdown.record(self, int(i), self._scratch)
+
+    def rows(self, i: int) -> int:
+        """How many samples vehicle ``i`` has recorded."""
+        return int(self.vs[i, VS.rows])
+
+    def columns(self, i: int) -> dict[str, np.ndarray]:
+        """Vehicle ``i``'s recorded channels (views of the whole table, every sample's row)."""
+        return {name: self.table[i, :, j] for j, name in enumerate(self.channels)}
+
+    def linearize(self, *, eps: float = 1e-6) -> tuple[np.ndarray, np.ndarray]:
+        """Continuous ``A`` (2x2) and ``B`` (2x1) of vehicle 0's pitch dynamics about ``theta = q =
+        delta = 0``: central differences of ``qacc`` from ``mj_forward`` with the compiled passive
+        forces installed and the flight computer held off (planar vehicles only)."""
+        if self.sim.dof != 2:
+            raise ConfigError("linearize: the planar vehicle only (simulation.dof = 2)")
+        m, d, r = self.model, self.data, self.kind.rockets[0]
+        self.reset()
+        self.block[BLOCK.n_samples] = 0  # no sample: the command is the one set below
+        self.install()
+        try:
+            def pitch_accel(theta: float, q: float, delta: float) -> float:
+                d.qpos[r.pitch_qpos], d.qvel[r.pitch_dof], d.ctrl[r.tvc_actuator] = theta, q, delta
+                self.block[BLOCK.stage] = 0
+                mujoco.mj_forward(m, d)
+                return float(d.qacc[r.pitch_dof])
+
+            cols = []
+            for j in range(3):
+                plus, minus = [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]
+                plus[j], minus[j] = eps, -eps
+                cols.append((pitch_accel(*plus) - pitch_accel(*minus)) / (2 * eps))
+        finally:
+            self.remove()
+            self.block[BLOCK.n_samples] = self.sim.n_samples
+        return np.array([[0.0, 1.0], [cols[0], cols[1]]]), np.array([[0.0], [cols[2]]])
 
     # -- the traces -----------------------------------------------------------------------------------
 
@@ -250,16 +359,17 @@ class Batch:
             out["end"] = "tipped over"
         return out
 
-    def trace(self, i: int, reason: str | None = None) -> Any:
-        """Vehicle ``i``'s trace of the rows recorded so far (``reason``: why the whole run stopped)."""
-        rows = int(self.vs[i, VS.rows])
+    def trace(self, i: int, reason: str | None = None, *, start: int = 0, stop: int | None = None) -> Any:
+        """Vehicle ``i``'s trace of the rows ``start:stop`` recorded so far (``reason``: why the
+        whole run stopped, when this vehicle did not stop by itself)."""
+        rows = int(self.vs[i, VS.rows]) if stop is None else min(stop, int(self.vs[i, VS.rows]))
         cols = {name: self.table[i, :rows, j] for j, name in enumerate(self.channels)}
         nan = np.full(rows, np.nan)
         for name in tr.NAMES:
             cols.setdefault(name, nan)
         quat = self.quat[i, :rows] if self.record_quat else np.full((rows, 4), np.nan)
-        why = self.stop_reason(i) or reason
-        t = tr.from_columns(self.scenarios[i], cols, quat, complete=why is None, stop_reason=why)
+        why = (self.stop_reason(i) if stop is None else None) or reason
+        t = tr.from_columns(self.scenarios[i], cols, quat, complete=why is None, stop_reason=why, start=start)
         t.wall_time_s = time.perf_counter() - self.wall0
         t.events = self.vehicle_events(i)
         return t

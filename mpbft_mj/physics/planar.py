@@ -9,15 +9,16 @@ the first evaluation of a sample's step it reads each vehicle's state into the f
 measurement row, stops the vehicles outside their envelope or (pitch steps) at the ground, runs
 the flight computer (:func:`mpbft_mj.gnc.computer.sample`), applies its command (``ctrl``; the
 thrust's restoring moment in this evaluation's passive forces too, so the step starts with it),
-records the sample's row, and sets the burning body's mass for the period. The command holds over
+records the sample's row, and sets the burning body's mass for the period (then MuJoCo's position
+and velocity stages of this evaluation run again with it, :func:`~.plant.remass`). The command holds over
 the period: MuJoCo calls ``mjcb_control`` at every evaluation, and it acts only at a sample.
 """
 
 from __future__ import annotations
 
+import functools
 import math
 
-import numpy as np
 from numba import cfunc, types
 
 from ..compiled import f64, f64_2d, i32, i64, law, layout
@@ -25,7 +26,7 @@ from ..gnc import computer as gc
 from . import air, forces
 from .plant import (BLOCK, CH, PARK_ALTITUDE_M, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS, _f64_3d,
                     _i64_2d, after_touchdown, available, computer_arrays, contact, deplete, header,
-                    mid_period_mass, record, set_body_mass, stage_of, stop, watch_touchdown)
+                    mid_period_mass, record, remass, set_body_mass, stage_of, stop, watch_touchdown)
 
 #: a planar vehicle's indices: the slide's and the hinge's positions and degrees of freedom, the
 #: thrust and gimbal actuators, the body
@@ -70,6 +71,12 @@ def pitch_force(vp, vs, qfrc, ithd, th, q, z, vz, table, dist, t_stage, native):
     qfrc[ithd] = f
 
 
+@functools.lru_cache(maxsize=None)
+def _callbacks(time_offset: int, userdata_offset: int):
+    """:func:`make_callbacks`, once per layout (the same objects for every flight)."""
+    return make_callbacks(time_offset, userdata_offset)
+
+
 def make_callbacks(time_offset: int, userdata_offset: int):
     """The planar vehicle's compiled ``(passive, control)`` callbacks for this MuJoCo's ``mjData``
     layout (:func:`mpbft_mj.physics.abi.data_layout`; the offsets are constants of the compiled
@@ -81,7 +88,7 @@ def make_callbacks(time_offset: int, userdata_offset: int):
         blk = header(d, ud_off)
         if blk.shape[0] == 0:
             return
-        stage = stage_of(blk)
+        stage = -1 if blk[BLOCK.repeat] != 0 else stage_of(blk)  # -1: an evaluation done again (remass)
         t_stage = f64(d + t_off, 1)[0]
         n = blk[BLOCK.n]
         qpos, qvel = f64(blk[BLOCK.qpos], blk[BLOCK.nq]), f64(blk[BLOCK.qvel], blk[BLOCK.nv])
@@ -109,6 +116,7 @@ def make_callbacks(time_offset: int, userdata_offset: int):
         if step % sub != 0 or step // sub >= blk[BLOCK.n_samples]:
             return
         sample_all(blk, step // sub, f64(d + t_off, 1)[0])
+        remass(blk, m, d)
 
     return passive, control
 
@@ -145,7 +153,8 @@ def sample_all(blk, k, t_stage):
             continue
         if vs[i, VS.sampled_k] != k and not measure(v, i, k):
             continue
-        command(v, i, k, t_stage)
+        if command(v, i, k, t_stage):
+            blk[BLOCK.remass] = 1
 
 
 @law
@@ -196,7 +205,8 @@ def measure(v, i, k):
 def command(v, i, k, t_stage):
     """Vehicle ``i``'s command at sample ``k`` applied (``ctrl``; this first evaluation's hinge
     force with the thrust just decided, so the step starts with it), its row recorded, the
-    burning body's mass set for the period; a landing's run may end with this sample."""
+    burning body's mass set for the period (True then: the caller has the evaluation's mass-dependent
+    stages done again, :func:`mpbft_mj.physics.plant.remass`); a landing's run may end with this sample."""
     (qpos, qvel, qfrc, ctrl, xquat, ix, vp, vs, dist, table, trace, quat, cols, _, _, body_mass, body_inertia, dof_m0,
      _, _, comp) = v
     row_ix, row_p, row_s = ix[i], vp[i], vs[i]
@@ -220,6 +230,8 @@ def command(v, i, k, t_stage):
     elif row_p[VP.isp_g0] > 0.0:
         set_body_mass(row_p, body_mass, body_inertia, dof_m0, row_ix[IX.body], row_ix[IX.z_dof:IX.th_dof + 1],
                       mid_period_mass(row_p, row_s))
+        return True
+    return False
 
 
 @law
@@ -268,131 +280,3 @@ def park(qpos, qvel, ctrl, ix):
     qvel[ix[IX.th_dof]] = 0.0
     ctrl[ix[IX.ctrl_thrust]] = 0.0
     ctrl[ix[IX.ctrl_tvc]] = 0.0
-
-
-# -- the planar kind, on the Python side ---------------------------------------------------------------
-
-class Kind:
-    """The planar vehicles of a batch: their compiled model (the ground and the feet where a
-    vehicle may reach the ground: a single flight, any landing or launch), indices and feet."""
-
-    def __init__(self, scenarios) -> None:
-        from ..model import build_many
-
-        self.scenarios = scenarios
-        feet = len(scenarios) == 1 or any(s.mode != "pitch-step" for s in scenarios)
-        self.rockets = build_many(scenarios, visual=len(scenarios) == 1, contact=feet)
-        self.model = self.rockets[0].model
-        m = self.model
-        self.indices = [[r.altitude_qpos, r.pitch_qpos, r.altitude_dof, r.pitch_dof, r.thrust_actuator,
-                         r.tvc_actuator, r.body_id] for r in self.rockets]
-        for r in self.rockets:
-            if (r.pitch_qpos, r.pitch_dof) != (r.altitude_qpos + 1, r.altitude_dof + 1):
-                raise RuntimeError("unexpected layout of a vehicle's joints")  # pragma: no cover
-        self.compiled_masks = (m.geom_conaffinity.copy(), m.body_conaffinity.copy())
-        self.feet = [[g for g in r.geom_ids if m.geom_contype[g] or m.geom_conaffinity[g]] for r in self.rockets]
-
-    def callbacks(self, time_offset: int, userdata_offset: int):
-        return make_callbacks(time_offset, userdata_offset)
-
-    def vehicle_params(self, i: int, s, p) -> None:
-        m, r = self.model, self.rockets[i]
-        body = r.body_id
-        p[VP.body_mass0_kg] = m.body_mass[body]
-        p[VP.inertia0_x], p[VP.inertia0_y], p[VP.inertia0_z] = m.body_inertia[body]
-        p[VP.m0_0], p[VP.m0_1] = m.dof_M0[r.altitude_dof], m.dof_M0[r.pitch_dof]
-        p[VP.n_mass_dofs] = 2
-        feet = self.feet[i]
-        if feet:
-            p[VP.foot_radius_m] = m.geom_size[feet[0], 0]
-            p[VP.foot_mask] = self.compiled_masks[0][feet[0]]
-            p[VP.body_mask] = self.compiled_masks[1][int(m.geom_bodyid[feet[0]])]
-
-    def initial_state(self, d) -> None:
-        for r, s in zip(self.rockets, self.scenarios):
-            d.qpos[r.altitude_qpos] = s.initial.altitude_m
-            d.qvel[r.altitude_dof] = s.initial.vertical_speed_m_s
-            d.qpos[r.pitch_qpos] = math.radians(s.initial.pitch_deg)
-            d.qvel[r.pitch_dof] = math.radians(s.initial.pitch_rate_deg_s)
-            d.ctrl[r.thrust_actuator] = s.vehicle.thrust_n
-
-    def contact_masks(self, batch, on) -> None:
-        """Each vehicle's feet in contact detection (``on``) or out of it, its bodies likewise."""
-        m = self.model
-        geom0, body0 = self.compiled_masks
-        for i, feet in enumerate(self.feet):
-            for g in feet:
-                m.geom_conaffinity[g] = geom0[g] if on[i] else 0
-                b = int(m.geom_bodyid[g])
-                m.body_conaffinity[b] = body0[b] if on[i] else 0
-
-    def restore(self, batch) -> None:
-        """The model as compiled (its masses and contact masks: the laws change them as they fly)."""
-        m = self.model
-        m.geom_conaffinity[:], m.body_conaffinity[:] = self.compiled_masks
-        for i, r in enumerate(self.rockets):
-            p = batch.vp[i]
-            m.body_mass[r.body_id] = p[VP.body_mass0_kg]
-            m.body_inertia[r.body_id] = (p[VP.inertia0_x], p[VP.inertia0_y], p[VP.inertia0_z])
-            m.dof_M0[r.altitude_dof], m.dof_M0[r.pitch_dof] = p[VP.m0_0], p[VP.m0_1]
-
-    def touchdown_state(self, i: int, qc: np.ndarray, vc: np.ndarray) -> dict:
-        """The touchdown record's state at the contact instant (the vehicle's own positions and
-        velocities then: slide, hinge)."""
-        r = self.rockets[i]
-        theta, q = float(qc[1]), float(vc[1])
-        return {
-            "vertical_speed_m_s": float(vc[0]),
-            # planar model: the CoM does not move sideways; the feet do, by q times their lever arm
-            "lateral_speed_m_s": abs(q) * r.foot_depth_m,
-            "tilt_deg": math.degrees(theta),
-            "tilt_rate_deg_s": math.degrees(q),
-        }
-
-    #: the sizes of a vehicle's own positions and velocities (slide, hinge)
-    segment_sizes = (2, 2)
-
-    def qpos_segment(self, i: int) -> slice:
-        a = self.rockets[i].altitude_qpos
-        return slice(a, a + 2)
-
-    def hermite(self, i: int, q0, v0, q1, v1, h: float):
-        """``pos(x)``, ``vel(x)``: the cubic Hermite interpolant of a step of length ``h`` from
-        ``(q0, v0)`` to ``(q1, v1)`` at the fraction ``x`` of it (the planar positions are their
-        velocities' integrals, coordinate by coordinate)."""
-        def pos(x: float):
-            h00, h10, h01, h11 = 2 * x**3 - 3 * x**2 + 1, x**3 - 2 * x**2 + x, -2 * x**3 + 3 * x**2, x**3 - x**2
-            return h00 * q0 + h10 * h * v0 + h01 * q1 + h11 * h * v1
-
-        def vel(x: float):
-            d00, d10, d01, d11 = 6 * x**2 - 6 * x, 3 * x**2 - 4 * x + 1, -6 * x**2 + 6 * x, 3 * x**2 - 2 * x
-            return (d00 * q0 + d01 * q1) / h + d10 * v0 + d11 * v1
-
-        return pos, vel
-
-    def gap_m(self, i: int, qseg, scratch: dict) -> float:
-        """Vehicle ``i``'s smallest signed distance to the ground with its own positions ``qseg``, m
-        (negative: overlapping), from MuJoCo's ``mj_geomDistance`` on a scratch data (kinematics only)."""
-        return contact_gap_m(self, i, qseg, scratch)
-
-
-def contact_gap_m(kind, i: int, qseg, scratch: dict) -> float:
-    """:meth:`Kind.gap_m` for either vehicle kind (``kind.qpos_segment(i)``: where its positions are)."""
-    import mujoco
-
-    m = kind.model
-    if "data" not in scratch:
-        scratch["data"] = mujoco.MjData(m)
-        scratch["pairs"] = {}
-    if i not in scratch["pairs"]:
-        contype, conaffinity = m.geom_contype, kind.compiled_masks[0]
-        ground = [g for g in range(m.ngeom) if m.geom_bodyid[g] == 0 and (contype[g] or conaffinity[g])]
-        mine = kind.feet[i]
-        scratch["pairs"][i] = tuple((a, b) for a in ground for b in mine
-                                    if (contype[a] & conaffinity[b]) or (contype[b] & conaffinity[a]))
-    d = scratch["data"]
-    d.qpos[:] = m.qpos0
-    d.qpos[kind.qpos_segment(i)] = qseg
-    mujoco.mj_kinematics(m, d)
-    dist = mujoco.mj_geomDistance
-    return min((dist(m, d, a, b, 10.0, None) for a, b in scratch["pairs"][i]), default=10.0)

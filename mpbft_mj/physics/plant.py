@@ -17,11 +17,9 @@ step starting at ``k * substeps``: the sample time is ``k * control_period_s`` e
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 
-from ..compiled import f64, f64_2d, i32, i64, law, layout
+from ..compiled import call_model_data, f64, f64_2d, i32, i64, law, layout
 from ..gnc import computer as gc
 from ..gnc import devices as gd
 from ..gnc import laws as gl
@@ -33,7 +31,7 @@ CH = layout("CH", NAMES)
 #: the block: sizes, counters, and the addresses of every array the callbacks read
 BLOCK = layout("BLOCK", (
     "n", "stages", "substeps", "n_samples", "ncols", "kind",
-    "stage", "cur_stage", "next_step", "step", "time_offset",
+    "stage", "cur_stage", "next_step", "step", "time_offset", "repeat", "remass", "fn_fwd_position", "fn_fwd_velocity",
     "qpos", "qvel", "ctrl", "qfrc", "xmat", "xquat", "geom_xpos", "nq", "nv", "nu", "nbody", "ngeom",
     "body_mass", "body_inertia", "dof_m0", "geom_conaffinity", "body_conaffinity",
     "ix", "nix", "vp", "vs", "feet", "feet_body", "maxfeet", "wind_p", "wind_s", "dist", "maxdist",
@@ -78,6 +76,22 @@ def header(d, ud_offset):
     if ud[0] != 0x3176544642504D:  # physics.abi.MAGIC
         return i64(d, 0)
     return i64(ud[1], len(BLOCK))
+
+
+@law
+def remass(blk, m, d):
+    """After a sample set a burning body's mass (inside the step's first evaluation, once MuJoCo
+    formed its mass matrix with the old one): that evaluation's position and velocity stages again,
+    MuJoCo's own ``mj_fwdPosition`` and ``mj_fwdVelocity``, so the whole step flies the new mass as
+    if it had been set before the step. The passive callback then only recomputes its forces
+    (``repeat``): the step's air, disturbances and contact watch were taken already."""
+    if blk[BLOCK.remass] == 0:
+        return
+    blk[BLOCK.remass] = 0
+    blk[BLOCK.repeat] = 1
+    call_model_data(blk[BLOCK.fn_fwd_position], m, d)
+    call_model_data(blk[BLOCK.fn_fwd_velocity], m, d)
+    blk[BLOCK.repeat] = 0
 
 
 @law
@@ -173,7 +187,8 @@ def mid_period_mass(vp, vs):
 @law
 def set_body_mass(vp, body_mass, body_inertia, dof_m0, body, dofs, mass_kg):
     """The body's mass, its inertia scaled with it, and MuJoCo's diagonal mass ``dof_M0`` of its
-    degrees of freedom (a "simple" body keeps it from compiling)."""
+    degrees of freedom (a "simple" body keeps it from compiling). The caller has :func:`remass`
+    redo the evaluation's mass-dependent stages."""
     ratio = mass_kg / vp[VP.body_mass0_kg]
     body_mass[body] = mass_kg
     body_inertia[3 * body] = vp[VP.inertia0_x] * ratio

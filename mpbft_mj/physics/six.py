@@ -9,20 +9,20 @@ chosen gimbal). The shared machinery (the sample's clock, stops, mass, first con
 
 from __future__ import annotations
 
+import functools
 import math
 
-import mujoco
 import numpy as np
 from numba import cfunc, types
 
-from ..compiled import f64, f64_2d, i32, i64, law, layout
+from ..compiled import f64, f64_2d, law, layout
 from ..gnc import computer as gc
 from ..gnc.laws import maximum, minimum
 from . import air, forces
 from .planar import views as planar_views
 from .plant import (BLOCK, CH, PARK_ALTITUDE_M, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS, _f64_3d,
-                    _i64_2d, after_touchdown, available, computer_arrays, contact, deplete, header, mid_period_mass,
-                    record, set_body_mass, stage_of, stop, watch_touchdown)
+                    _i64_2d, after_touchdown, available, contact, deplete, header, mid_period_mass,
+                    record, remass, set_body_mass, stage_of, stop, watch_touchdown)
 
 #: a 6-DOF vehicle's indices: its free joint's positions and degrees of freedom, the body and the
 #: nozzle's body (the body's own with the ideal torque), the gimbal actuators (pitch, yaw), the
@@ -111,6 +111,12 @@ def _passive_vehicle(blk, t_stage, stage, qpos, qvel, qfrc, xmat, ix, vp, vs, wi
     _apply_forces(vs, ix, qfrc, six_forces(vp, vs, ix, qpos, qvel, xmat, dist, table, t_stage))
 
 
+@functools.lru_cache(maxsize=None)
+def _callbacks(time_offset: int, userdata_offset: int):
+    """:func:`make_callbacks`, once per layout (the same objects for every flight)."""
+    return make_callbacks(time_offset, userdata_offset)
+
+
 def make_callbacks(time_offset: int, userdata_offset: int):
     """The 6-DOF vehicle's compiled ``(passive, control)`` callbacks for this ``mjData`` layout."""
     t_off, ud_off = time_offset, userdata_offset
@@ -120,7 +126,7 @@ def make_callbacks(time_offset: int, userdata_offset: int):
         blk = header(d, ud_off)
         if blk.shape[0] == 0:
             return
-        stage = stage_of(blk)
+        stage = -1 if blk[BLOCK.repeat] != 0 else stage_of(blk)  # -1: an evaluation done again (remass)
         t_stage = f64(d + t_off, 1)[0]
         n = blk[BLOCK.n]
         qpos, qvel = f64(blk[BLOCK.qpos], blk[BLOCK.nq]), f64(blk[BLOCK.qvel], blk[BLOCK.nv])
@@ -148,6 +154,7 @@ def make_callbacks(time_offset: int, userdata_offset: int):
         if step % sub != 0 or step // sub >= blk[BLOCK.n_samples]:
             return
         sample_all(blk, step // sub, f64(d + t_off, 1)[0])
+        remass(blk, m, d)
 
     return passive, control
 
@@ -194,7 +201,8 @@ def sample_all(blk, k, t_stage):
             continue
         if vs[i, VS.sampled_k] != k and not measure(v, i, k):
             continue
-        command(v, i, k, t_stage)
+        if command(v, i, k, t_stage):
+            blk[BLOCK.remass] = 1
 
 
 @law
@@ -298,6 +306,8 @@ def command(v, i, k, t_stage):
         b = row_ix[IX.dof]
         set_body_mass(row_p, body_mass, body_inertia, dof_m0, row_ix[IX.body], np.arange(b, b + 6),
                       mid_period_mass(row_p, row_s))
+        return True
+    return False
 
 
 @law
@@ -373,169 +383,3 @@ def park(qpos, qvel, ctrl, ix):
     ctrl[ix[IX.roll]] = 0.0
     ctrl[ix[IX.g_pitch]] = 0.0
     ctrl[ix[IX.g_yaw]] = 0.0
-
-
-# -- the 6-DOF kind, on the Python side -------------------------------------------------------------------
-
-class Kind:
-    """The 6-DOF vehicles of a batch: their compiled model (the ground and their feet for landings
-    and launches; a pitch step is flown clear of the ground), indices and feet."""
-
-    #: the sizes of a vehicle's own positions and velocities (the free joint's)
-    segment_sizes = (7, 6)
-
-    def __init__(self, scenarios) -> None:
-        from ..engine6 import _INTEGRATOR_NAMES, _Handle, check_flyable
-        from ..errors import ConfigError
-        from ..model6 import Legs6, Vehicle6, build_many6
-
-        if any(s.sim.dof != 6 for s in scenarios):
-            raise ConfigError("vehicles flown in one model must share simulation.dof")
-        check_flyable(scenarios)
-        contact = any(s.mode != "pitch-step" for s in scenarios)
-        if contact:
-            legless = [i for i, s in enumerate(scenarios) if s.geometry.leg_count < 3]
-            if legless:
-                raise ConfigError(f"geometry.leg_count = {scenarios[legless[0]].geometry.leg_count}: a 6-DOF vehicle "
-                                  "that reaches the ground needs at least 3 legs to stand on")
-        sim = scenarios[0].sim
-        built = build_many6([Vehicle6.from_scenario(s) for s in scenarios], gimbal=sim.gimbal,
-                            physics_dt_s=sim.physics_dt_s, integrator=_INTEGRATOR_NAMES[sim.integrator],
-                            gravity_m_s2=sim.gravity_m_s2, thrust_motor=False,
-                            legs=[Legs6.from_scenario(s) for s in scenarios] if contact else None)
-        self.scenarios = scenarios
-        self.rockets = [_Handle(r, s) for r, s in zip(built, scenarios)]
-        self.model = built[0].model
-        m = self.model
-        ideal = sim.gimbal == "ideal-torque"
-        self.indices = []
-        for h in self.rockets:
-            r = h.six
-            gq = list(r.gimbal_qpos) + [-1, -1]
-            gd = list(r.gimbal_dof) + [-1, -1]
-            self.indices.append([r.qpos_adr, r.dof_adr, r.body_id, r.body_id if ideal else r.nozzle_body_id,
-                                 r.gimbal_actuators[0], r.gimbal_actuators[1], r.roll_actuator, gq[0], gq[1], gd[0],
-                                 gd[1]])
-        self.compiled_masks = (m.geom_conaffinity.copy(), m.body_conaffinity.copy())
-        self.feet = [list(h.six.geom_ids) for h in self.rockets]
-
-    def callbacks(self, time_offset: int, userdata_offset: int):
-        return make_callbacks(time_offset, userdata_offset)
-
-    def vehicle_params(self, i: int, s, p) -> None:
-        m, h = self.model, self.rockets[i]
-        r = h.six
-        body = r.body_id
-        p[VP.body_mass0_kg] = m.body_mass[body]
-        p[VP.inertia0_x], p[VP.inertia0_y], p[VP.inertia0_z] = m.body_inertia[body]
-        for j in range(6):
-            p[VP.m0_0 + j] = m.dof_M0[r.dof_adr + j]
-        p[VP.n_mass_dofs] = 6
-        p[VP.foot_depth_m], p[VP.reach_m] = h.foot_depth_m, h.bounding_radius_m
-        ideal = s.sim.gimbal == "ideal-torque"
-        p[VP.ideal] = float(ideal)
-        p[VP.nozzle_mass_kg] = 0.0 if ideal else s.vehicle.nozzle_mass_kg
-        p[VP.c0_m] = h.com_below_origin_m
-        p[VP.gimbal_z_m] = r.gimbal_pos_m[2]
-        p[VP.roll_limit_n_m] = s.vehicle.roll_torque_limit_n_m
-        feet = self.feet[i]
-        if feet:
-            p[VP.foot_radius_m] = r.foot_radius_m
-            p[VP.foot_mask] = self.compiled_masks[0][feet[0]]
-            p[VP.body_mask] = self.compiled_masks[1][int(m.geom_bodyid[feet[0]])]
-
-    def initial_state(self, d) -> None:
-        for h, s in zip(self.rockets, self.scenarios):
-            r = h.six
-            a, v = r.qpos_adr, r.dof_adr
-            # the centre of mass at the initial altitude: the body's frame origin is c0 above it along
-            # the long axis (c0 = 0 with the ideal torque)
-            theta = math.radians(s.initial.pitch_deg)
-            c0 = h.com_below_origin_m
-            if c0:
-                d.qpos[a] = -c0 * math.sin(theta)  # the long axis leans towards -x for a positive pitch
-            d.qpos[a + 2] = s.initial.altitude_m + c0 * math.cos(theta)
-            half = 0.5 * theta
-            d.qpos[a + 3:a + 7] = [math.cos(half), 0.0, -math.sin(half), 0.0]  # about -y
-            d.qvel[v + 2] = s.initial.vertical_speed_m_s
-            d.qvel[v + 4] = -math.radians(s.initial.pitch_rate_deg_s)
-
-    def contact_masks(self, batch, on) -> None:
-        from .planar import Kind as PlanarKind
-
-        PlanarKind.contact_masks(self, batch, on)
-
-    def restore(self, batch) -> None:
-        m = self.model
-        m.geom_conaffinity[:], m.body_conaffinity[:] = self.compiled_masks
-        for i, h in enumerate(self.rockets):
-            r, p = h.six, batch.vp[i]
-            m.body_mass[r.body_id] = p[VP.body_mass0_kg]
-            m.body_inertia[r.body_id] = (p[VP.inertia0_x], p[VP.inertia0_y], p[VP.inertia0_z])
-            for j in range(6):
-                m.dof_M0[r.dof_adr + j] = p[VP.m0_0 + j]
-
-    def qpos_segment(self, i: int) -> slice:
-        a = self.rockets[i].six.qpos_adr
-        return slice(a, a + 7)
-
-    def hermite(self, i: int, q0, v0, q1, v1, h: float):
-        """The free step's Hermite interpolant in the tangent space at ``q0`` (the free joint's
-        quaternion is not its velocity's integral coordinate by coordinate): the displacement of
-        the step ``D`` (``mj_differentiatePos``), interpolated as the planar positions are, and
-        the position by ``mj_integratePos``; on the vehicle's own free joint."""
-        m = _free_joint_model()
-        disp = np.empty(6)
-        mujoco.mj_differentiatePos(m, disp, 1.0, q0, q1)
-
-        def pos(x: float):
-            h10, h01, h11 = x**3 - 2 * x**2 + x, -2 * x**3 + 3 * x**2, x**3 - x**2
-            q = q0.copy()
-            mujoco.mj_integratePos(m, q, h10 * h * v0 + h01 * disp + h11 * h * v1, 1.0)
-            return q
-
-        def vel(x: float):
-            d10, d01, d11 = 3 * x**2 - 4 * x + 1, -6 * x**2 + 6 * x, 3 * x**2 - 2 * x
-            return d01 * disp / h + d10 * v0 + d11 * v1
-
-        return pos, vel
-
-    def gap_m(self, i: int, qseg, scratch: dict) -> float:
-        from .planar import contact_gap_m
-
-        return contact_gap_m(self, i, qseg, scratch)
-
-    def touchdown_state(self, i: int, qc, vc) -> dict:
-        """The 6-DOF touchdown: the feet's centre (on the axis, at the feet's height) moving at
-        ``v + R (omega x r)``; the tilt of the long axis and its rate; where the feet came down,
-        and their distance from the pad (``qc``, ``vc``: the free joint's positions and velocities)."""
-        h, s = self.rockets[i], self.scenarios[i]
-        w, x, y, z = (float(c) for c in qc[3:7])
-        rot = np.array(rotation(w, x, y, z)).reshape(3, 3)
-        omega = np.asarray(vc[3:6], dtype=float)
-        foot = np.array([0.0, 0.0, h.feet_z_m])
-        v_feet = np.asarray(vc[0:3], dtype=float) + rot @ np.cross(omega, foot)
-        p_feet = np.asarray(qc[0:3], dtype=float) + rot @ foot
-        td = s.touchdown
-        return {
-            "vertical_speed_m_s": float(vc[2]),
-            "lateral_speed_m_s": float(math.hypot(v_feet[0], v_feet[1])),
-            "tilt_deg": float(tilt_deg(x, y)),
-            "tilt_rate_deg_s": math.degrees(math.hypot(omega[0], omega[1])),
-            "position_error_m": float(math.hypot(p_feet[0] - td.pad_x_m, p_feet[1] - td.pad_y_m)),
-            "x_m": float(p_feet[0]),
-            "y_m": float(p_feet[1]),
-        }
-
-
-_FREE: list = []
-
-
-def _free_joint_model():
-    """A model of one free joint (for MuJoCo's position arithmetic on a vehicle's own free joint)."""
-    if not _FREE:
-        spec = mujoco.MjSpec()
-        spec.worldbody.add_body().add_freejoint()
-        spec.body("world").first_body().add_geom(size=[0.1, 0.1, 0.1])
-        _FREE.append(spec.compile())
-    return _FREE[0]

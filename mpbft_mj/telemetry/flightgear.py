@@ -603,10 +603,8 @@ def stream_live(stream: FlightGearStream, flight) -> Callable[[int, float], None
     every = max(1, int(round(stream.period_s / flight.scenario.sim.control_period_s)))
 
     def hook(k: int, _t: float) -> None:
-        if (k + 1) % every:
-            return
-        rec = flight.recorder.cols
-        i = int(flight.recorder.rows[0]) - 1  # the newest complete row
+        rows, rec = flight.newest()
+        i = rows - 1  # the newest complete row
         if i < 0:
             return
         vz = rec["vz_m_s"][i]
@@ -620,6 +618,7 @@ def stream_live(stream: FlightGearStream, flight) -> Callable[[int, float], None
         stream.send(StreamSample(rec["t_s"][i], rec["theta_rad"][i], rec["q_rad_s"][i], rec["altitude_m"][i],
                                  vz, az, rec["nozzle_rad"][i], rec["thrust_n"][i], **extra))
 
+    hook.every = every  # type: ignore[attr-defined]
     return hook
 
 
