@@ -26,8 +26,6 @@ from pathlib import Path
 #: names the cache folder: a change in any of them compiles every law again)
 _COMPILED_SOURCES = ("compiled.py", "trace.py", "gnc/laws.py", "gnc/devices.py", "gnc/computer.py", "physics/air.py",
                      "physics/forces.py", "physics/plant.py", "physics/planar.py", "physics/six.py")
-#: the file in the cache folder that says every law compiled there once (the next run loads them)
-_READY = "compiled.ok"
 
 
 def _sources_hash() -> str:
@@ -39,10 +37,24 @@ def _sources_hash() -> str:
     return h.hexdigest()[:16]
 
 
+def _versions_hash() -> str:
+    """A hash of the numba, llvmlite, numpy and mujoco versions installed (read from their metadata:
+    nothing is imported): another version compiles into a folder of its own."""
+    from importlib import metadata
+
+    parts = []
+    for dist in ("numba", "llvmlite", "numpy", "mujoco"):
+        try:
+            parts.append(f"{dist}={metadata.version(dist)}")
+        except metadata.PackageNotFoundError:  # pragma: no cover - a broken install
+            parts.append(f"{dist}=?")
+    return hashlib.sha256(";".join(parts).encode()).hexdigest()[:8]
+
+
 def _cache_dir() -> Path:
     import platform
 
-    tag = f"py{sys.version_info[0]}{sys.version_info[1]}-{platform.machine()}-{_sources_hash()}"
+    tag = f"py{sys.version_info[0]}{sys.version_info[1]}-{platform.machine()}-{_sources_hash()}-{_versions_hash()}"
     if os.environ.get("MPBFT_NUMBA_CACHE_DIR"):
         return Path(os.environ["MPBFT_NUMBA_CACHE_DIR"])
     user = os.environ.get("NUMBA_CACHE_DIR")
@@ -70,7 +82,7 @@ os.environ["NUMBA_CACHE_DIR"] = str(CACHE_DIR)
 
 import numba  # noqa: E402 - after the cache folder is set
 from numba import types  # noqa: E402
-from numba.extending import intrinsic  # noqa: E402
+from numba.extending import intrinsic, overload  # noqa: E402
 
 if Path(numba.config.CACHE_DIR) != CACHE_DIR:  # numba was imported before us: point it here all the same
     numba.config.CACHE_DIR = str(CACHE_DIR)
@@ -146,6 +158,25 @@ def f64_2d(address, rows, cols):
 
 
 @numba.njit(inline="always", cache=True)
+def f64_3d(address, a, b, c):
+    """``a x b x c`` float64 numbers at ``address``, row-major, as a 3-D array view (built with its
+    shape, never by ``reshape``, which costs 25 ns a call where a view costs 1)."""
+    return numba.carray(_as_f64_pointer(address), (a, b, c))
+
+
+@numba.njit(inline="always", cache=True)
+def f64_4d(address, a, b, c, e):
+    """``a x b x c x e`` float64 numbers at ``address``, row-major, as a 4-D array view."""
+    return numba.carray(_as_f64_pointer(address), (a, b, c, e))
+
+
+@numba.njit(inline="always", cache=True)
+def i64_2d(address, rows, cols):
+    """``rows x cols`` int64 numbers at ``address``, row-major, as a 2-D array view."""
+    return numba.carray(_as_i64_pointer(address), (rows, cols))
+
+
+@numba.njit(inline="always", cache=True)
 def i64(address, n):
     """The ``n`` int64 numbers at ``address`` as a 1-D array view."""
     return numba.carray(_as_i64_pointer(address), (n,))
@@ -157,25 +188,77 @@ def i32(address, n):
     return numba.carray(_as_i32_pointer(address), (n,))
 
 
-def first_compile() -> bool:
-    """Whether the laws have not been compiled into this cache folder yet (the first run after an
-    install or a change: it takes a while, and a terminal is told so)."""
-    return not (CACHE_DIR / _READY).exists()
+def build_once(kind: str, jobs: "tuple") -> tuple:
+    """Build a vehicle kind's compiled callbacks (``jobs``: zero-argument functions, each returning
+    one) and return them. The first time in a cache folder (no ``built-<kind>.ok`` there) a
+    terminal is told so, and the jobs after the first compile in forked processes while this one
+    compiles the first (two cores: about half the wait); once they are done each loads from the
+    cache here. A child that fails only costs the time: its job then compiles here."""
+    import sys
+
+    marker = CACHE_DIR / f"built-{kind}.ok"
+    first = not marker.exists()
+    children = []
+    if first:
+        if sys.stderr.isatty():
+            what = {"planar": "the planar vehicle's", "six": "the 6-DOF vehicle's"}.get(kind, kind)
+            print(f"compiling the flight laws, first run only ({what}, under a minute)", file=sys.stderr, flush=True)
+        if hasattr(os, "fork") and (os.cpu_count() or 1) > 1:
+            for job in jobs[1:]:
+                pid = _fork_job(job)
+                if pid:
+                    children.append(pid)
+    results = [jobs[0]()]
+    for pid in children:
+        try:
+            os.waitpid(pid, 0)
+        except ChildProcessError:  # pragma: no cover - reaped elsewhere
+            pass
+    results += [job() for job in jobs[1:]]
+    if first:
+        try:
+            marker.write_text(numba.__version__ + "\n")
+        except OSError:
+            pass
+    return tuple(results)
 
 
-def mark_compiled() -> None:
-    """Record that every law compiled into the cache folder (the next run loads them)."""
+def _fork_job(job) -> int:
+    """Run ``job`` in a forked child that exits right after (0: could not fork)."""
     try:
-        (CACHE_DIR / _READY).write_text(numba.__version__ + "\n")
+        pid = os.fork()
     except OSError:
-        pass
+        return 0
+    if pid == 0:  # the child: compile into the cache, then leave without running any cleanup of the parent's
+        code = 1
+        try:
+            import signal
+
+            signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+            job()
+            code = 0
+        finally:
+            os._exit(code)
+    return pid
 
 
 def layout(name: str, fields: "tuple[str, ...]"):
-    """A declared table of names as a named tuple of their indices, ``0 .. len - 1``: the one
-    place a compiled array's columns are defined (compiled code reads ``L.field`` as a constant)."""
-    from collections import namedtuple
+    """A declared table of names as an ``IntEnum`` of their indices, ``0 .. len - 1``: the one
+    place a compiled array's columns are defined. Compiled code reads ``L.field`` as a constant and
+    ``len(L)`` as the table's width; ``L._fields`` is the names in order. (An enum, not a named
+    tuple: numba types each attribute of a named tuple anew, four times slower to compile.)"""
+    import enum
 
     if len(set(fields)) != len(fields):
         raise ValueError(f"{name}: duplicate field names")  # pragma: no cover - a table must never ship so
-    return namedtuple(name, fields)(*range(len(fields)))
+    table = enum.IntEnum(name, {f: i for i, f in enumerate(fields)}, module=__name__)
+    table._fields = tuple(fields)
+    return table
+
+
+@overload(len)
+def _layout_len(table):
+    """``len(L)`` of a :func:`layout` in compiled code: its width, a constant."""
+    if isinstance(table, types.IntEnumClass):
+        width = len(table.instance_class)
+        return lambda table: width

@@ -30,7 +30,7 @@ from typing import Sequence
 
 import numpy as np
 
-from ..compiled import law, layout
+from ..compiled import f64_2d, f64_3d, f64_4d, i64_2d, law, layout
 from . import devices as dev
 from . import laws as L
 
@@ -204,30 +204,73 @@ def actuate(cfg, pid_s, act_p, act_s, act_h, prov, meas, cmd, t_s):
     cmd[CMD.thrust_n] = thrust
 
 
+# -- the computer's block: where its arrays are ------------------------------------------------
+
+#: the computer's block (int64): the vehicles' count, the variable sizes, then the address of each
+#: array of :data:`ARRAYS`; the plant's block holds its address
+CB = layout("CB", ("n", "act_len", "sen_len", "noise_cap", "refs_len", *ARRAYS))
+_SS_P = 1 + L.MAX_STATES * L.MAX_STATES + 2 * L.MAX_STATES + 1
+
+
 @law
-def sense_vehicle(arrays, i, k):
+def cfg_of(cb):
+    return f64_2d(cb[CB.cfg], cb[CB.n], len(CFG))
+
+
+@law
+def meas_of(cb):
+    return f64_2d(cb[CB.meas], cb[CB.n], len(MEAS))
+
+
+@law
+def seen_of(cb):
+    return f64_2d(cb[CB.seen], cb[CB.n], len(SEEN))
+
+
+@law
+def cmd_of(cb):
+    return f64_2d(cb[CB.cmd], cb[CB.n], len(CMD))
+
+
+@law
+def noise_of(cb):
+    return f64_3d(cb[CB.noise], cb[CB.n], NOISE_STREAMS, cb[CB.noise_cap])
+
+
+@law
+def cursor_of(cb):
+    return i64_2d(cb[CB.cursor], cb[CB.n], NOISE_STREAMS)
+
+
+@law
+def sense_vehicle(cb, i, k):
     """Vehicle ``i``'s stage 2 at sample ``k``: what its software sees (:func:`sense`), after the
     plant filled its measurement row."""
-    (cfg, pid_p, pid_s, ss_p, ss_s, act_p, act_s, act_h, sen_p, sen_s, sen_h, noise, cursor, refs, meas, seen, cmd,
-     prov, comp_s) = arrays
-    sense(cfg[i], sen_p[i], sen_s[i], sen_h[i], noise[i], cursor[i], refs[i], meas[i], seen[i], comp_s[i], k)
+    n = cb[CB.n]
+    sense(cfg_of(cb)[i], f64_2d(cb[CB.sen_p], n, len(dev.SEN_P))[i], f64_3d(cb[CB.sen_s], n, 3, len(dev.SEN_S))[i],
+          f64_4d(cb[CB.sen_h], n, 3, 2, cb[CB.sen_len])[i], noise_of(cb)[i], cursor_of(cb)[i],
+          f64_2d(cb[CB.refs], n, cb[CB.refs_len])[i], meas_of(cb)[i], seen_of(cb)[i],
+          f64_2d(cb[CB.comp_s], n, len(COMP_S))[i], k)
 
 
 @law
-def command_vehicle(arrays, i, t_s):
+def command_vehicle(cb, i, t_s):
     """Vehicle ``i``'s stages 3 and 4 (:func:`decide`, :func:`actuate`) at sample time ``t_s``."""
-    (cfg, pid_p, pid_s, ss_p, ss_s, act_p, act_s, act_h, sen_p, sen_s, sen_h, noise, cursor, refs, meas, seen, cmd,
-     prov, comp_s) = arrays
-    decide(cfg[i], pid_p[i], pid_s[i], ss_p[i], ss_s[i], prov[i], seen[i], cmd[i], t_s)
-    actuate(cfg[i], pid_s[i], act_p[i], act_s[i], act_h[i], prov[i], meas[i], cmd[i], t_s)
+    n = cb[CB.n]
+    cfg, pid_s, prov, cmd = cfg_of(cb)[i], f64_3d(cb[CB.pid_s], n, 3, len(L.PID_S))[i], \
+        f64_2d(cb[CB.prov], n, len(PROVIDED))[i], cmd_of(cb)[i]
+    decide(cfg, f64_3d(cb[CB.pid_p], n, 3, len(L.PID_P))[i], pid_s, f64_3d(cb[CB.ss_p], n, 2, _SS_P)[i],
+           f64_3d(cb[CB.ss_s], n, 2, L.STATESPACE_STATE)[i], prov, seen_of(cb)[i], cmd, t_s)
+    actuate(cfg, pid_s, f64_2d(cb[CB.act_p], n, len(dev.ACT_P))[i], f64_3d(cb[CB.act_s], n, 2, len(dev.ACT_S))[i],
+            f64_3d(cb[CB.act_h], n, 2, cb[CB.act_len])[i], prov, meas_of(cb)[i], cmd, t_s)
 
 
 @law
-def sample(arrays, i, k, t_s):
+def sample(cb, i, k, t_s):
     """Vehicle ``i``'s flight computer at sample ``k`` (time ``t_s``): :func:`sense`, :func:`decide`,
-    :func:`actuate` on its rows of ``arrays`` (:data:`ARRAYS`)."""
-    sense_vehicle(arrays, i, k)
-    command_vehicle(arrays, i, t_s)
+    :func:`actuate` on its rows of the computer block ``cb`` (:data:`CB`)."""
+    sense_vehicle(cb, i, k)
+    command_vehicle(cb, i, t_s)
 
 
 # -- building the arrays ------------------------------------------------------------------------------
@@ -235,17 +278,32 @@ def sample(arrays, i, k, t_s):
 @dataclass
 class ComputerArrays:
     """The compiled computer's arrays for a batch of scenarios (one row per vehicle; each a numpy
-    array the plant's block points to), and the noise generators Python draws ahead with."""
+    array its block points to), and the noise generators Python draws ahead with."""
 
     arrays: tuple
     streams: list  # (vehicle, stream, generator)
     sensor_rows: list  # vehicles with a sensor
     #: how far each stream's buffer is filled (its cursor is in the arrays)
     filled: np.ndarray | None = None
+    #: the computer's block (:data:`CB`): the sizes and the arrays' addresses
+    block: np.ndarray | None = None
 
     @property
     def by_name(self) -> dict:
         return dict(zip(ARRAYS, self.arrays))
+
+    def make_block(self) -> np.ndarray:
+        a = self.by_name
+        b = np.zeros(len(CB), dtype=np.int64)
+        b[CB.n] = a["cfg"].shape[0]
+        b[CB.act_len], b[CB.sen_len] = a["act_h"].shape[2], a["sen_h"].shape[3]
+        b[CB.noise_cap], b[CB.refs_len] = a["noise"].shape[2], a["refs"].shape[1]
+        for name, array in a.items():
+            if not (array.flags.c_contiguous and array.dtype in (np.float64, np.int64)):
+                raise RuntimeError(f"{name}: not a C-ordered array the compiled laws can read")  # pragma: no cover
+            b[CB._fields.index(name)] = array.ctypes.data
+        self.block = b
+        return b
 
 
 def roll_pid_params(ctrl, torque_limit_n_m: float | None):
@@ -315,8 +373,9 @@ def build(scenarios: Sequence, *, noise_capacity: int, streams: Sequence = ()) -
                     np.random.SeedSequence(s.sensor.seed, spawn_key=(j,))
                 streams.append((i, SENSOR_STREAM0 + j, np.random.default_rng(seq)))
     streams.extend(extra)
-    return ComputerArrays(tuple(a[name] for name in ARRAYS), streams, sensed,
-                          np.zeros((n, NOISE_STREAMS), dtype=np.int64))
+    out = ComputerArrays(tuple(a[name] for name in ARRAYS), streams, sensed, np.zeros((n, NOISE_STREAMS), dtype=np.int64))
+    out.make_block()
+    return out
 
 
 def refill_noise(ca: ComputerArrays, need: np.ndarray) -> None:

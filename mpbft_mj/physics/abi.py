@@ -108,13 +108,34 @@ def function_address(name: str) -> int:
         raise CompiledLawsError(f"mujoco {mujoco.__version__}: its library has no {name}") from None
 
 
-def check_callbacks(passive_address: int) -> None:
-    """Refuse to fly if the library the compiled laws call into is not the one whose passive
-    callback the bindings just set (two copies of MuJoCo in the process would each have their own)."""
-    got = ctypes.c_void_p.in_dll(_library(), "mjcb_passive").value
-    if got != passive_address:
-        raise CompiledLawsError(f"mujoco {mujoco.__version__}: the library found beside the bindings is not the one they "
-                                "use (its mjcb_passive is not the callback just set)")
+def set_callbacks(passive_address: int, control_address: int) -> None:
+    """Point MuJoCo's global ``mjcb_passive`` and ``mjcb_control`` at compiled functions (0: none).
+
+    Written straight into the library's globals: the bindings' own ``set_mjcb_*`` would put their
+    trampoline in between, which reads the clock at every call (a sixth of a flight's time,
+    measured with ``perf``). :func:`check_callback_path` proves once that the library found is the
+    one the bindings step."""
+    lib = _library()
+    ctypes.c_void_p.in_dll(lib, "mjcb_passive").value = passive_address or None
+    ctypes.c_void_p.in_dll(lib, "mjcb_control").value = control_address or None
+
+
+def timer(address: int | None = None) -> int:
+    """MuJoCo's ``mjcb_time`` (the clock its per-stage profiler reads, ``mjData.timer``): the
+    bindings set one that reads the steady clock at every stage of every evaluation, a sixth of a
+    flight's time here. Returns the address it held; with ``address`` (0: none) sets it."""
+    slot = ctypes.c_void_p.in_dll(_library(), "mjcb_time")
+    held = slot.value or 0
+    if address is not None:
+        slot.value = address or None
+    return held
+
+
+def callbacks_set() -> tuple[int, int]:
+    """The addresses MuJoCo's ``mjcb_passive`` and ``mjcb_control`` hold now (0: none)."""
+    lib = _library()
+    return (ctypes.c_void_p.in_dll(lib, "mjcb_passive").value or 0,
+            ctypes.c_void_p.in_dll(lib, "mjcb_control").value or 0)
 
 
 def attach(data: mujoco.MjData, block: np.ndarray) -> None:

@@ -44,6 +44,7 @@ class _Installed:
         self._callbacks: Any = None
         self._users = 0
         self._checked = False
+        self._timer = 0
 
     def acquire(self, callbacks: tuple) -> None:
         with self._cond:
@@ -51,11 +52,14 @@ class _Installed:
                 self._cond.wait()
             if self._users == 0:
                 passive, control = callbacks
-                mujoco.set_mjcb_passive(passive.ctypes)
-                mujoco.set_mjcb_control(control.ctypes)
+                if mujoco.get_mjcb_passive() is not None or mujoco.get_mjcb_control() is not None:
+                    raise ConfigError("another MuJoCo callback is installed (mujoco.set_mjcb_passive or "
+                                      "set_mjcb_control): the compiled flight laws need both; unset them first")
                 if not self._checked:
-                    abi.check_callbacks(passive.address)
+                    _check_callback_path(passive.address, control.address)
                     self._checked = True
+                abi.set_callbacks(passive.address, control.address)
+                self._timer = abi.timer(0)  # MuJoCo's stage profiler off while the laws fly (mjData.timer unused)
                 self._callbacks = callbacks
             self._users += 1
 
@@ -63,13 +67,39 @@ class _Installed:
         with self._cond:
             self._users -= 1
             if self._users == 0:
-                mujoco.set_mjcb_control(None)
-                mujoco.set_mjcb_passive(None)
+                abi.set_callbacks(0, 0)
+                abi.timer(self._timer)
                 self._callbacks = None
                 self._cond.notify_all()
 
 
 _CALLBACKS = _Installed()
+
+
+def _check_callback_path(passive_address: int, control_address: int) -> None:
+    """Prove that MuJoCo, as the bindings step it, calls the callbacks written into the library's
+    globals (:func:`~.abi.set_callbacks`): a probe model with an empty block is evaluated once;
+    the passive callback's stage count must have moved. Otherwise refuse, in one line."""
+    from ..errors import CompiledLawsError
+
+    spec = mujoco.MjSpec()
+    spec.nuserdata = abi.USERDATA_SLOTS
+    spec.worldbody.add_body().add_freejoint()
+    spec.body("world").first_body().add_geom(size=[0.1, 0.1, 0.1])
+    m = spec.compile()
+    d = mujoco.MjData(m)
+    block = np.zeros(len(BLOCK), dtype=np.int64)
+    block[BLOCK.stages] = block[BLOCK.substeps] = 1  # no vehicle, no sample: only the stage count moves
+    abi.attach(d, block)
+    abi.set_callbacks(passive_address, control_address)
+    try:
+        mujoco.mj_forward(m, d)
+    finally:
+        abi.set_callbacks(0, 0)
+        abi.detach(d)
+    if block[BLOCK.next_step] != 1:
+        raise CompiledLawsError(f"mujoco {mujoco.__version__}: the library found beside the bindings is not the one "
+                                "they step (the compiled callbacks were not called); reinstall mujoco")
 
 
 def batch_key(scenario: Scenario) -> tuple:
@@ -190,7 +220,6 @@ class Batch:
     def _block(self) -> np.ndarray:
         b = np.zeros(len(BLOCK), dtype=np.int64)
         m, d, sim = self.model, self.data, self.sim
-        ca = self.computer.by_name
         b[BLOCK.n], b[BLOCK.substeps], b[BLOCK.n_samples] = self.n, sim.substeps, sim.n_samples
         b[BLOCK.stages] = 4 if sim.integrator == "RK4" else 1
         b[BLOCK.ncols], b[BLOCK.kind] = len(self.channels), KIND_SIX if sim.dof == 6 else KIND_PLANAR
@@ -201,7 +230,7 @@ class Batch:
                             ("ix", self.ix), ("vp", self.vp), ("vs", self.vs), ("feet", self.feet),
                             ("feet_body", self.feet_body), ("wind_p", self.wind_p), ("wind_s", self.wind_s),
                             ("dist", self.dist), ("density", self.density), ("trace", self.table), ("quat", self.quat),
-                            ("cols", self.cols), *((f"c_{k}", v) for k, v in ca.items())):
+                            ("cols", self.cols), ("computer", self.computer.block)):
             if not (array.flags.c_contiguous and array.dtype in (np.float64, np.int64, np.int32)):
                 raise RuntimeError(f"{name}: not a C-ordered array the compiled laws can read")  # pragma: no cover
             b[BLOCK._fields.index(name)] = array.ctypes.data
@@ -211,8 +240,7 @@ class Batch:
         b[BLOCK.nbody], b[BLOCK.ngeom] = m.nbody, m.ngeom
         b[BLOCK.nix], b[BLOCK.maxfeet], b[BLOCK.maxdist] = self.ix.shape[1], self.feet.shape[1], self.dist.shape[1]
         b[BLOCK.ndensity], b[BLOCK.record_quat] = self.density.shape[0], int(self.record_quat)
-        b[BLOCK.act_len], b[BLOCK.sen_len] = ca["act_h"].shape[2], ca["sen_h"].shape[3]
-        b[BLOCK.noise_cap], b[BLOCK.refs_len] = ca["noise"].shape[2], ca["refs"].shape[1]
+        b[BLOCK.nwind_p], b[BLOCK.nwind_s] = self.wind_p.shape[1], self.wind_s.shape[1]
         return b
 
     # -- the interface of the run loop -------------------------------------------------------------

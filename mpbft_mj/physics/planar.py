@@ -21,12 +21,13 @@ import math
 
 from numba import cfunc, types
 
-from ..compiled import f64, f64_2d, i32, i64, law, layout
+from ..compiled import build_once, f64, law, layout
 from ..gnc import computer as gc
 from . import air, forces
-from .plant import (BLOCK, CH, PARK_ALTITUDE_M, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS, _f64_3d,
-                    _i64_2d, after_touchdown, available, computer_arrays, contact, deplete, header,
-                    mid_period_mass, record, remass, set_body_mass, stage_of, stop, watch_touchdown)
+from .plant import (BLOCK, CH, PARK_ALTITUDE_M, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS, after_touchdown,
+                    available, computer_of, cols_of, ctrl_of, deplete, density_of, dist_of, feet_body_of, feet_contact,
+                    feet_of, header, ix_of, qfrc_of, qpos_of, quat_of, qvel_of, record, remass, set_vehicle_mass,
+                    stage_of, stop, trace_of, vp_of, vs_of, watch_touchdown, wind_p_of, wind_s_of, xquat_of)
 
 #: a planar vehicle's indices: the slide's and the hinge's positions and degrees of freedom, the
 #: thrust and gimbal actuators, the body
@@ -34,21 +35,30 @@ IX = layout("IX", ("z_qpos", "th_qpos", "z_dof", "th_dof", "ctrl_thrust", "ctrl_
 
 
 @law
-def _passive_vehicle(blk, t_stage, stage, i, qpos, qvel, qfrc, ix, vp, vs, wind_p, wind_s, dist, table, noise,
-                     cursor, feet, feet_body):
+def _passive_vehicle(blk, i, stage, t_stage):
+    """Vehicle ``i``'s passive forces at this evaluation (``stage`` 0: the step's first, which also
+    takes the air over the step, the held disturbance and the watch for a landing's first contact;
+    -1: an evaluation done again, forces only)."""
+    qpos, qvel, qfrc = qpos_of(blk), qvel_of(blk), qfrc_of(blk)
+    ix, vp, vs = ix_of(blk)[i], vp_of(blk)[i], vs_of(blk)[i]
     iz, ith, izd, ithd = ix[IX.z_qpos], ix[IX.th_qpos], ix[IX.z_dof], ix[IX.th_dof]
     z, th, vz, q = qpos[iz], qpos[ith], qvel[izd], qvel[ithd]
     windy = vp[VP.windy] != 0.0
+    dist = dist_of(blk)[i]
     if stage == 0:
         step = blk[BLOCK.step]
         t0 = step * vp[VP.h_s]  # the step's start on the grid
         if windy:  # the air over this step, from the state at its start
-            vs[VS.air_x], vs[VS.air_z] = air.air_velocity_planar(wind_p, wind_s, noise[gc.DRYDEN_UW], cursor[3:4],
-                                                                 vp[VP.h_s], t0, z, vz)
+            cb = computer_of(blk)
+            vs[VS.air_x], vs[VS.air_z] = air.air_velocity_planar(wind_p_of(blk)[i], wind_s_of(blk)[i],
+                                                                 gc.noise_of(cb)[i, gc.DRYDEN_UW],
+                                                                 gc.cursor_of(cb)[i, 3:4], vp[VP.h_s], t0, z, vz)
         if vp[VP.n_dist] > 0:
             vs[VS.dist_held] = forces.jumps_n_m(dist, int(vp[VP.n_dist]), t0)
         vs[VS.native_0], vs[VS.native_1] = qfrc[izd], qfrc[ithd]
-        watch_touchdown(blk, vp, vs, feet, feet_body, qpos[iz:iz + 2], qvel[izd:izd + 2], t_stage, step)
+        watch_touchdown(blk, vp, vs, feet_of(blk)[i], feet_body_of(blk)[i], qpos[iz:iz + 2], qvel[izd:izd + 2],
+                        t_stage, step)
+    table = density_of(blk)
     pitch_force(vp, vs, qfrc, ithd, th, q, z, vz, table, dist, t_stage, qfrc[ithd])
     if vp[VP.drag] != 0.0:
         rho = air.density(table, z + vp[VP.site_elevation_m])
@@ -73,14 +83,16 @@ def pitch_force(vp, vs, qfrc, ithd, th, q, z, vz, table, dist, t_stage, native):
 
 @functools.lru_cache(maxsize=None)
 def _callbacks(time_offset: int, userdata_offset: int):
-    """:func:`make_callbacks`, once per layout (the same objects for every flight)."""
-    return make_callbacks(time_offset, userdata_offset)
+    """The compiled ``(passive, control)`` callbacks for this MuJoCo's ``mjData`` layout
+    (:func:`mpbft_mj.physics.abi.data_layout`; the offsets are constants of the compiled code, one
+    cached build per layout), the same objects for every flight. Compiled the first time in two
+    processes at once (:func:`mpbft_mj.compiled.build_once`)."""
+    jobs = (lambda: make_passive(time_offset, userdata_offset), lambda: make_control(time_offset, userdata_offset))
+    return build_once("planar", jobs)
 
 
-def make_callbacks(time_offset: int, userdata_offset: int):
-    """The planar vehicle's compiled ``(passive, control)`` callbacks for this MuJoCo's ``mjData``
-    layout (:func:`mpbft_mj.physics.abi.data_layout`; the offsets are constants of the compiled
-    code, one cached build per layout)."""
+def make_passive(time_offset: int, userdata_offset: int):
+    """MuJoCo's ``mjcb_passive`` for this layout."""
     t_off, ud_off = time_offset, userdata_offset
 
     @cfunc(types.void(types.intp, types.intp), cache=True, error_model="numpy")
@@ -90,22 +102,17 @@ def make_callbacks(time_offset: int, userdata_offset: int):
             return
         stage = -1 if blk[BLOCK.repeat] != 0 else stage_of(blk)  # -1: an evaluation done again (remass)
         t_stage = f64(d + t_off, 1)[0]
-        n = blk[BLOCK.n]
-        qpos, qvel = f64(blk[BLOCK.qpos], blk[BLOCK.nq]), f64(blk[BLOCK.qvel], blk[BLOCK.nv])
-        qfrc = f64(blk[BLOCK.qfrc], blk[BLOCK.nv])
-        ix = _i64_2d(blk[BLOCK.ix], n, blk[BLOCK.nix])
-        vp, vs = f64_2d(blk[BLOCK.vp], n, len(VP)), f64_2d(blk[BLOCK.vs], n, len(VS))
-        wind_p, wind_s = f64_2d(blk[BLOCK.wind_p], n, len(air.WIND_P)), f64_2d(blk[BLOCK.wind_s], n, len(air.WIND_S))
-        dist = _f64_3d(blk[BLOCK.dist], n, blk[BLOCK.maxdist], 4)
-        table = f64(blk[BLOCK.density], blk[BLOCK.ndensity])
-        noise = _f64_3d(blk[BLOCK.c_noise], n, gc.NOISE_STREAMS, blk[BLOCK.noise_cap])
-        cursor = _i64_2d(blk[BLOCK.c_cursor], n, gc.NOISE_STREAMS)
-        feet, feet_body = _i64_2d(blk[BLOCK.feet], n, blk[BLOCK.maxfeet]), _i64_2d(blk[BLOCK.feet_body], n,
-                                                                                  blk[BLOCK.maxfeet])
-        for i in range(n):
+        vs = vs_of(blk)
+        for i in range(blk[BLOCK.n]):
             if vs[i, VS.active] != 0.0:
-                _passive_vehicle(blk, t_stage, stage, i, qpos, qvel, qfrc, ix[i], vp[i], vs[i], wind_p[i], wind_s[i],
-                                 dist[i], table, noise[i], cursor[i], feet[i], feet_body[i])
+                _passive_vehicle(blk, i, stage, t_stage)
+
+    return passive
+
+
+def make_control(time_offset: int, userdata_offset: int):
+    """MuJoCo's ``mjcb_control`` for this layout."""
+    t_off, ud_off = time_offset, userdata_offset
 
     @cfunc(types.void(types.intp, types.intp), cache=True, error_model="numpy")
     def control(m, d):
@@ -118,42 +125,21 @@ def make_callbacks(time_offset: int, userdata_offset: int):
         sample_all(blk, step // sub, f64(d + t_off, 1)[0])
         remass(blk, m, d)
 
-    return passive, control
-
-
-@law
-def views(blk):
-    """The block's arrays the control sample works on, as one tuple."""
-    n = blk[BLOCK.n]
-    return (f64(blk[BLOCK.qpos], blk[BLOCK.nq]), f64(blk[BLOCK.qvel], blk[BLOCK.nv]),
-            f64(blk[BLOCK.qfrc], blk[BLOCK.nv]), f64(blk[BLOCK.ctrl], blk[BLOCK.nu]),
-            f64(blk[BLOCK.xquat], 4 * blk[BLOCK.nbody]), _i64_2d(blk[BLOCK.ix], n, blk[BLOCK.nix]),
-            f64_2d(blk[BLOCK.vp], n, len(VP)), f64_2d(blk[BLOCK.vs], n, len(VS)),
-            _f64_3d(blk[BLOCK.dist], n, blk[BLOCK.maxdist], 4), f64(blk[BLOCK.density], blk[BLOCK.ndensity]),
-            _f64_3d(blk[BLOCK.trace], n, blk[BLOCK.n_samples], blk[BLOCK.ncols]),
-            _f64_3d(blk[BLOCK.quat], n, blk[BLOCK.n_samples] if blk[BLOCK.record_quat] != 0 else 0, 4),
-            i64(blk[BLOCK.cols], len(CH)), _i64_2d(blk[BLOCK.feet], n, blk[BLOCK.maxfeet]),
-            _i64_2d(blk[BLOCK.feet_body], n, blk[BLOCK.maxfeet]), f64(blk[BLOCK.body_mass], blk[BLOCK.nbody]),
-            f64(blk[BLOCK.body_inertia], 3 * blk[BLOCK.nbody]), f64(blk[BLOCK.dof_m0], blk[BLOCK.nv]),
-            i32(blk[BLOCK.geom_conaffinity], blk[BLOCK.ngeom]), i32(blk[BLOCK.body_conaffinity], blk[BLOCK.nbody]),
-            computer_arrays(blk))
+    return control
 
 
 @law
 def sample_all(blk, k, t_stage):
     """Sample ``k`` of every vehicle of the block (the first evaluation of its step); a vehicle
     whose command Python decided (:func:`pre_sample`) was measured there already."""
-    v = views(blk)
-    vs = v[7]
+    vs = vs_of(blk)
     for i in range(blk[BLOCK.n]):
         if vs[i, VS.active] == 0.0:
-            qpos, qvel, _, ctrl, _, ix, vp, _, _, _, _, _, _, feet, feet_body, _, _, _, geom_aff, body_aff, _ = v
-            park(qpos, qvel, ctrl, ix[i])
-            contact(vp[i], feet[i], feet_body[i], False, geom_aff, body_aff)
+            park(blk, i)
             continue
-        if vs[i, VS.sampled_k] != k and not measure(v, i, k):
+        if vs[i, VS.sampled_k] != k and not measure(blk, i, k):
             continue
-        if command(v, i, k, t_stage):
+        if command(blk, i, k, t_stage):
             blk[BLOCK.remass] = 1
 
 
@@ -162,24 +148,23 @@ def pre_sample(blk, k):
     """Sample ``k``'s measurement of the vehicles whose command Python decides (a user's class,
     an external flight computer), before the step: their rows of the computer's ``meas`` and
     ``seen`` are then what the law is given. Returns how many still fly."""
-    v = views(blk)
-    vs, cfg = v[7], v[20][0]
+    vs, cfg = vs_of(blk), gc.cfg_of(computer_of(blk))
     flying = 0
     for i in range(blk[BLOCK.n]):
         if vs[i, VS.active] != 0.0 and cfg[i, gc.CFG.law] == gc.LAW_PROVIDED:
-            if measure(v, i, k):
+            if measure(blk, i, k):
                 vs[i, VS.sampled_k] = k
                 flying += 1
     return flying
 
 
 @law
-def measure(v, i, k):
+def measure(blk, i, k):
     """Vehicle ``i``'s state at sample ``k`` into the computer's measurement row and what its
     software sees, after the period that ended (its propellant, a landing's run after touchdown);
     False when it stops here (out of its envelope, or a pitch step at the ground)."""
-    qpos, qvel, _, _, _, ix, vp, vs, _, _, _, _, _, _, _, _, _, _, _, _, comp = v
-    row_ix, row_p, row_s = ix[i], vp[i], vs[i]
+    qpos, qvel = qpos_of(blk), qvel_of(blk)
+    row_ix, row_p, row_s = ix_of(blk)[i], vp_of(blk)[i], vs_of(blk)[i]
     t = k * row_p[VP.period_s]
     th, z, q, vz = qpos[row_ix[IX.th_qpos]], qpos[row_ix[IX.z_qpos]], qvel[row_ix[IX.th_dof]], qvel[row_ix[IX.z_dof]]
     if k > 0:  # the period that just ended: its propellant, and a landing's run after touchdown
@@ -191,58 +176,60 @@ def measure(v, i, k):
     if row_p[VP.pitch_step] != 0.0 and z - row_p[VP.foot_depth_m] <= 0.0:
         stop(row_s, REASON_GROUND, t, th, q, vz)
         return False
-    m = comp[14][i]
+    cb = computer_of(blk)
+    m = gc.meas_of(cb)[i]
     m[gc.MEAS.t_s], m[gc.MEAS.theta_rad], m[gc.MEAS.q_rad_s] = t, th, q
     m[gc.MEAS.qw], m[gc.MEAS.z_m], m[gc.MEAS.vz_m_s] = 1.0, z, vz
     m[gc.MEAS.height_feet_m] = z - row_p[VP.foot_depth_m]
     m[gc.MEAS.mass_kg], m[gc.MEAS.thrust_n] = row_s[VS.mass_kg], row_s[VS.thrust_n]
     m[gc.MEAS.available] = 1.0 if available(row_p, row_s) else 0.0
-    gc.sense_vehicle(comp, i, k)
+    gc.sense_vehicle(cb, i, k)
     return True
 
 
 @law
-def command(v, i, k, t_stage):
+def command(blk, i, k, t_stage):
     """Vehicle ``i``'s command at sample ``k`` applied (``ctrl``; this first evaluation's hinge
     force with the thrust just decided, so the step starts with it), its row recorded, the
     burning body's mass set for the period (True then: the caller has the evaluation's mass-dependent
     stages done again, :func:`mpbft_mj.physics.plant.remass`); a landing's run may end with this sample."""
-    (qpos, qvel, qfrc, ctrl, xquat, ix, vp, vs, dist, table, trace, quat, cols, _, _, body_mass, body_inertia, dof_m0,
-     _, _, comp) = v
-    row_ix, row_p, row_s = ix[i], vp[i], vs[i]
+    qpos, qvel, qfrc, ctrl = qpos_of(blk), qvel_of(blk), qfrc_of(blk), ctrl_of(blk)
+    row_ix, row_p, row_s = ix_of(blk)[i], vp_of(blk)[i], vs_of(blk)[i]
     t = k * row_p[VP.period_s]
     ith, iz, ithd, izd = row_ix[IX.th_qpos], row_ix[IX.z_qpos], row_ix[IX.th_dof], row_ix[IX.z_dof]
     th, z, q, vz = qpos[ith], qpos[iz], qvel[ithd], qvel[izd]
-    gc.command_vehicle(comp, i, t)
-    c = comp[16][i]
+    cb = computer_of(blk)
+    gc.command_vehicle(cb, i, t)
+    c = gc.cmd_of(cb)[i]
     delta, thrust = c[gc.CMD.gimbal_pitch_rad], c[gc.CMD.thrust_n]
     row_s[VS.thrust_n] = thrust
     row_s[VS.thrust_arm_n_m] = thrust * row_p[VP.arm_m]  # T l of the restoring moment, held with the thrust
     scale = thrust / row_p[VP.thrust_nominal_n]  # the gimbal moment scales with the thrust it deflects
     ctrl[row_ix[IX.ctrl_tvc]] = delta * scale
     ctrl[row_ix[IX.ctrl_thrust]] = thrust
-    pitch_force(row_p, row_s, qfrc, ithd, th, q, z, vz, table, dist[i], t_stage, row_s[VS.native_1])
-    _record(trace[i], cols, quat[i], k, t, th, q, z, vz, delta, thrust, scale, row_p, row_s, comp[15][i], c, table,
-            xquat, row_ix[IX.body], quat.shape[1] > 0)
+    table = density_of(blk)
+    pitch_force(row_p, row_s, qfrc, ithd, th, q, z, vz, table, dist_of(blk)[i], t_stage, row_s[VS.native_1])
+    _record(blk, i, k, t, th, q, z, vz, delta, thrust, scale, c)
     row_s[VS.rows] = k + 1
     if 0.0 <= row_s[VS.settle_k] <= k:  # a landing's run ends with this sample
         stop(row_s, REASON_ENDED, t, th, q, vz)
     elif row_p[VP.isp_g0] > 0.0:
-        set_body_mass(row_p, body_mass, body_inertia, dof_m0, row_ix[IX.body], row_ix[IX.z_dof:IX.th_dof + 1],
-                      mid_period_mass(row_p, row_s))
+        set_vehicle_mass(blk, i, row_ix[IX.body], row_ix[IX.z_dof])
         return True
     return False
 
 
 @law
-def _record(tr, cols, quat, k, t, th, q, z, vz, delta, thrust, scale, vp, vs, seen, c, table, xquat, body,
-            record_quat):
+def _record(blk, i, k, t, th, q, z, vz, delta, thrust, scale, c):
     """Sample ``k``'s row: every channel of :data:`mpbft_mj.trace.CHANNELS` the planar vehicle has."""
+    vp, vs = vp_of(blk)[i], vs_of(blk)[i]
+    seen = gc.seen_of(computer_of(blk))[i]
+    tr, cols = trace_of(blk)[i], cols_of(blk)
     limit = vp[VP.gimbal_limit_rad]
     nozzle = limit if delta > limit else (-limit if delta < -limit else delta)
     aero = 0.0
     if vp[VP.windy] != 0.0:
-        rho = air.density(table, z + vp[VP.site_elevation_m])
+        rho = air.density(density_of(blk), z + vp[VP.site_elevation_m])
         aero = forces.planar_aero_n_m(th, vz, vs[VS.air_x], vs[VS.air_z], rho, vp[VP.half_s], vp[VP.slope],
                                       vp[VP.cross], vp[VP.cop_m], vp[VP.still_air] != 0.0)
     record(tr, cols, k, CH.t_s, t)
@@ -266,17 +253,22 @@ def _record(tr, cols, quat, k, t, th, q, z, vz, delta, thrust, scale, vp, vs, se
     record(tr, cols, k, CH.aero_moment_n_m, aero)
     record(tr, cols, k, CH.link_round_trip_s, c[gc.CMD.link_round_trip_s])
     record(tr, cols, k, CH.link_status, c[gc.CMD.link_status])
-    if record_quat:
+    quat = quat_of(blk)[i]
+    if quat.shape[0] > 0:
+        xquat, body = xquat_of(blk), ix_of(blk)[i, IX.body]
         for j in range(4):
             quat[k, j] = xquat[4 * body + j]
 
 
 @law
-def park(qpos, qvel, ctrl, ix):
-    """A stopped vehicle held upright, at rest and unpowered, high above the ground."""
+def park(blk, i):
+    """A stopped vehicle held upright, at rest and unpowered, high above the ground, its feet out of
+    contact detection."""
+    qpos, qvel, ctrl, ix = qpos_of(blk), qvel_of(blk), ctrl_of(blk), ix_of(blk)[i]
     qpos[ix[IX.z_qpos]] = PARK_ALTITUDE_M
     qpos[ix[IX.th_qpos]] = 0.0
     qvel[ix[IX.z_dof]] = 0.0
     qvel[ix[IX.th_dof]] = 0.0
     ctrl[ix[IX.ctrl_thrust]] = 0.0
     ctrl[ix[IX.ctrl_tvc]] = 0.0
+    feet_contact(blk, i, False)

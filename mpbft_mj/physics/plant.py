@@ -6,8 +6,9 @@ The block is an int64 array (columns :data:`BLOCK`): sizes, the addresses of MuJ
 (``qpos``, ``qvel``, ``ctrl``, ``qfrc_passive``, ``xmat``, ``geom_xpos``; the model's masses,
 inertias and contact masks), of the plant's arrays (:data:`VP` parameters and :data:`VS` state per
 vehicle, indices, feet, wind, disturbances, the density table, the trace table and its column
-map) and of the flight computer's (:data:`mpbft_mj.gnc.computer.ARRAYS`), and the callbacks'
-counters. :func:`view` turns it into arrays.
+map) and of the flight computer's block (:data:`mpbft_mj.gnc.computer.CB`), and the callbacks'
+counters. The ``*_of(blk)`` accessors view one array each (a view costs about a nanosecond; each
+compiled function takes the block and views what it reads).
 
 Time: the callbacks count the physics steps (``next_step``, set by the loop before each chunk of
 steps, counts on) and, under RK4, the four evaluations of each step (``stage``, 0 at the first
@@ -19,10 +20,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..compiled import call_model_data, f64, f64_2d, i32, i64, law, layout
+from ..compiled import call_model_data, f64, f64_2d, f64_3d, i32, i64, i64_2d, law, layout
 from ..gnc import computer as gc
-from ..gnc import devices as gd
-from ..gnc import laws as gl
 from ..trace import NAMES
 
 #: the trace's channels, by name, as the compiled code writes them (their columns are ``cols[CH.x]``)
@@ -34,9 +33,8 @@ BLOCK = layout("BLOCK", (
     "stage", "cur_stage", "next_step", "step", "time_offset", "repeat", "remass", "fn_fwd_position", "fn_fwd_velocity",
     "qpos", "qvel", "ctrl", "qfrc", "xmat", "xquat", "geom_xpos", "nq", "nv", "nu", "nbody", "ngeom",
     "body_mass", "body_inertia", "dof_m0", "geom_conaffinity", "body_conaffinity",
-    "ix", "nix", "vp", "vs", "feet", "feet_body", "maxfeet", "wind_p", "wind_s", "dist", "maxdist",
-    "density", "ndensity", "trace", "quat", "cols", "record_quat",
-    *(f"c_{name}" for name in gc.ARRAYS), "act_len", "sen_len", "noise_cap", "refs_len",
+    "ix", "nix", "vp", "vs", "feet", "feet_body", "maxfeet", "wind_p", "wind_s", "nwind_p", "nwind_s", "dist", "maxdist",
+    "density", "ndensity", "trace", "quat", "cols", "record_quat", "computer",
 ))
 
 #: a vehicle's plant parameters (both kinds; the 6-DOF ones at the end)
@@ -107,42 +105,117 @@ def stage_of(blk):
     return stage
 
 
+# -- views of the block's arrays ----------------------------------------------------------------------
+
 @law
-def computer_arrays(blk):
-    """The flight computer's arrays (:data:`mpbft_mj.gnc.computer.ARRAYS`) of the block."""
-    n = blk[BLOCK.n]
-    b = BLOCK
-    f3 = _f64_3d
-    return (f64_2d(blk[b.c_cfg], n, len(gc.CFG)),
-            f3(blk[b.c_pid_p], n, 3, len(gl.PID_P)), f3(blk[b.c_pid_s], n, 3, len(gl.PID_S)),
-            f3(blk[b.c_ss_p], n, 2, _SS_P), f3(blk[b.c_ss_s], n, 2, gl.STATESPACE_STATE),
-            f64_2d(blk[b.c_act_p], n, len(gd.ACT_P)), f3(blk[b.c_act_s], n, 2, len(gd.ACT_S)),
-            f3(blk[b.c_act_h], n, 2, blk[b.act_len]),
-            f64_2d(blk[b.c_sen_p], n, len(gd.SEN_P)), f3(blk[b.c_sen_s], n, 3, len(gd.SEN_S)),
-            _f64_4d(blk[b.c_sen_h], n, 3, 2, blk[b.sen_len]),
-            f3(blk[b.c_noise], n, gc.NOISE_STREAMS, blk[b.noise_cap]),
-            _i64_2d(blk[b.c_cursor], n, gc.NOISE_STREAMS), f64_2d(blk[b.c_refs], n, blk[b.refs_len]),
-            f64_2d(blk[b.c_meas], n, len(gc.MEAS)), f64_2d(blk[b.c_seen], n, len(gc.SEEN)),
-            f64_2d(blk[b.c_cmd], n, len(gc.CMD)), f64_2d(blk[b.c_prov], n, len(gc.PROVIDED)),
-            f64_2d(blk[b.c_comp_s], n, len(gc.COMP_S)))
-
-
-_SS_P = 1 + gl.MAX_STATES * gl.MAX_STATES + 2 * gl.MAX_STATES + 1
+def qpos_of(blk):
+    return f64(blk[BLOCK.qpos], blk[BLOCK.nq])
 
 
 @law
-def _f64_3d(address, a, b, c):
-    return f64(address, a * b * c).reshape((a, b, c))
+def qvel_of(blk):
+    return f64(blk[BLOCK.qvel], blk[BLOCK.nv])
 
 
 @law
-def _f64_4d(address, a, b, c, e):
-    return f64(address, a * b * c * e).reshape((a, b, c, e))
+def qfrc_of(blk):
+    return f64(blk[BLOCK.qfrc], blk[BLOCK.nv])
 
 
 @law
-def _i64_2d(address, a, b):
-    return i64(address, a * b).reshape((a, b))
+def ctrl_of(blk):
+    return f64(blk[BLOCK.ctrl], blk[BLOCK.nu])
+
+
+@law
+def xquat_of(blk):
+    return f64(blk[BLOCK.xquat], 4 * blk[BLOCK.nbody])
+
+
+@law
+def xmat_of(blk):
+    return f64(blk[BLOCK.xmat], 9 * blk[BLOCK.nbody])
+
+
+@law
+def ix_of(blk):
+    return i64_2d(blk[BLOCK.ix], blk[BLOCK.n], blk[BLOCK.nix])
+
+
+@law
+def vp_of(blk):
+    return f64_2d(blk[BLOCK.vp], blk[BLOCK.n], len(VP))
+
+
+@law
+def vs_of(blk):
+    return f64_2d(blk[BLOCK.vs], blk[BLOCK.n], len(VS))
+
+
+@law
+def wind_p_of(blk):
+    return f64_2d(blk[BLOCK.wind_p], blk[BLOCK.n], blk[BLOCK.nwind_p])
+
+
+@law
+def wind_s_of(blk):
+    return f64_2d(blk[BLOCK.wind_s], blk[BLOCK.n], blk[BLOCK.nwind_s])
+
+
+@law
+def dist_of(blk):
+    return f64_3d(blk[BLOCK.dist], blk[BLOCK.n], blk[BLOCK.maxdist], 4)
+
+
+@law
+def density_of(blk):
+    return f64(blk[BLOCK.density], blk[BLOCK.ndensity])
+
+
+@law
+def trace_of(blk):
+    return f64_3d(blk[BLOCK.trace], blk[BLOCK.n], blk[BLOCK.n_samples], blk[BLOCK.ncols])
+
+
+@law
+def quat_of(blk):
+    return f64_3d(blk[BLOCK.quat], blk[BLOCK.n], blk[BLOCK.n_samples] if blk[BLOCK.record_quat] != 0 else 0, 4)
+
+
+@law
+def cols_of(blk):
+    return i64(blk[BLOCK.cols], len(CH))
+
+
+@law
+def feet_of(blk):
+    return i64_2d(blk[BLOCK.feet], blk[BLOCK.n], blk[BLOCK.maxfeet])
+
+
+@law
+def feet_body_of(blk):
+    return i64_2d(blk[BLOCK.feet_body], blk[BLOCK.n], blk[BLOCK.maxfeet])
+
+
+@law
+def computer_of(blk):
+    """The flight computer's block (:data:`mpbft_mj.gnc.computer.CB`)."""
+    return i64(blk[BLOCK.computer], len(gc.CB))
+
+
+@law
+def set_vehicle_mass(blk, i, body, dof0):
+    """Vehicle ``i``'s body mass for the coming period set (:func:`set_body_mass`)."""
+    vp, vs = vp_of(blk)[i], vs_of(blk)[i]
+    set_body_mass(vp, f64(blk[BLOCK.body_mass], blk[BLOCK.nbody]), f64(blk[BLOCK.body_inertia], 3 * blk[BLOCK.nbody]),
+                  f64(blk[BLOCK.dof_m0], blk[BLOCK.nv]), body, dof0, mid_period_mass(vp, vs))
+
+
+@law
+def feet_contact(blk, i, on):
+    """Vehicle ``i``'s feet in (``on``) or out of contact detection (:func:`contact`)."""
+    contact(vp_of(blk)[i], feet_of(blk)[i], feet_body_of(blk)[i], on, i32(blk[BLOCK.geom_conaffinity], blk[BLOCK.ngeom]),
+            i32(blk[BLOCK.body_conaffinity], blk[BLOCK.nbody]))
 
 
 # -- shared per-vehicle laws ---------------------------------------------------------------------------
@@ -185,9 +258,9 @@ def mid_period_mass(vp, vs):
 
 
 @law
-def set_body_mass(vp, body_mass, body_inertia, dof_m0, body, dofs, mass_kg):
+def set_body_mass(vp, body_mass, body_inertia, dof_m0, body, dof0, mass_kg):
     """The body's mass, its inertia scaled with it, and MuJoCo's diagonal mass ``dof_M0`` of its
-    degrees of freedom (a "simple" body keeps it from compiling). The caller has :func:`remass`
+    degrees of freedom (``VP.n_mass_dofs`` of them from ``dof0``; a "simple" body keeps it from compiling). The caller has :func:`remass`
     redo the evaluation's mass-dependent stages."""
     ratio = mass_kg / vp[VP.body_mass0_kg]
     body_mass[body] = mass_kg
@@ -195,7 +268,7 @@ def set_body_mass(vp, body_mass, body_inertia, dof_m0, body, dofs, mass_kg):
     body_inertia[3 * body + 1] = vp[VP.inertia0_y] * ratio
     body_inertia[3 * body + 2] = vp[VP.inertia0_z] * ratio
     for j in range(int(vp[VP.n_mass_dofs])):
-        dof_m0[dofs[j]] = vp[VP.m0_0 + j] * ratio
+        dof_m0[dof0 + j] = vp[VP.m0_0 + j] * ratio
 
 
 @law

@@ -12,17 +12,16 @@ from __future__ import annotations
 import functools
 import math
 
-import numpy as np
 from numba import cfunc, types
 
-from ..compiled import f64, f64_2d, law, layout
+from ..compiled import build_once, f64, law, layout
 from ..gnc import computer as gc
 from ..gnc.laws import maximum, minimum
 from . import air, forces
-from .planar import views as planar_views
-from .plant import (BLOCK, CH, PARK_ALTITUDE_M, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS, _f64_3d,
-                    _i64_2d, after_touchdown, available, contact, deplete, header, mid_period_mass,
-                    record, remass, set_body_mass, stage_of, stop, watch_touchdown)
+from .plant import (BLOCK, CH, PARK_ALTITUDE_M, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS, after_touchdown,
+                    available, computer_of, cols_of, ctrl_of, deplete, density_of, dist_of, feet_body_of, feet_contact,
+                    feet_of, header, ix_of, qfrc_of, qpos_of, quat_of, qvel_of, record, remass, set_vehicle_mass,
+                    stage_of, stop, trace_of, vp_of, vs_of, watch_touchdown, wind_p_of, wind_s_of, xmat_of, xquat_of)
 
 #: a 6-DOF vehicle's indices: its free joint's positions and degrees of freedom, the body and the
 #: nozzle's body (the body's own with the ideal torque), the gimbal actuators (pitch, yaw), the
@@ -93,32 +92,42 @@ def _apply_forces(vs, ix, qfrc, f):
 
 
 @law
-def _passive_vehicle(blk, t_stage, stage, qpos, qvel, qfrc, xmat, ix, vp, vs, wind_p, wind_s, dist, table, noise,
-                     cursor, feet, feet_body):
+def _passive_vehicle(blk, i, stage, t_stage):
+    """Vehicle ``i``'s passive forces at this evaluation (``stage`` 0 also takes the air over the
+    step, the held disturbance and the contact watch; -1: an evaluation done again, forces only)."""
+    qpos, qvel, qfrc = qpos_of(blk), qvel_of(blk), qfrc_of(blk)
+    ix, vp, vs = ix_of(blk)[i], vp_of(blk)[i], vs_of(blk)[i]
+    dist = dist_of(blk)[i]
     a, b = ix[IX.qpos], ix[IX.dof]
     if stage == 0:
         step = blk[BLOCK.step]
         t0 = step * vp[VP.h_s]
         if vp[VP.windy] != 0.0:  # the air over this step, from the state at its start
+            cb = computer_of(blk)
+            noise, cursor = gc.noise_of(cb)[i], gc.cursor_of(cb)[i]
             vs[VS.air_x], vs[VS.air_y], vs[VS.air_z] = air.air_velocity_3d(
-                wind_p, wind_s, noise[gc.DRYDEN_UW], cursor[3:4], noise[gc.DRYDEN_V], cursor[4:5], vp[VP.h_s], t0,
-                qpos[a + 2], qvel[b], qvel[b + 1], qvel[b + 2])
+                wind_p_of(blk)[i], wind_s_of(blk)[i], noise[gc.DRYDEN_UW], cursor[3:4], noise[gc.DRYDEN_V],
+                cursor[4:5], vp[VP.h_s], t0, qpos[a + 2], qvel[b], qvel[b + 1], qvel[b + 2])
         if vp[VP.n_dist] > 0:
             vs[VS.dist_held] = forces.jumps_n_m(dist, int(vp[VP.n_dist]), t0)
-        watch_touchdown(blk, vp, vs, feet, feet_body, qpos[a:a + 7], qvel[b:b + 6], t_stage, step)
+        watch_touchdown(blk, vp, vs, feet_of(blk)[i], feet_body_of(blk)[i], qpos[a:a + 7], qvel[b:b + 6], t_stage, step)
     for j in range(6):
         vs[VS.native_0 + j] = qfrc[b + j]
-    _apply_forces(vs, ix, qfrc, six_forces(vp, vs, ix, qpos, qvel, xmat, dist, table, t_stage))
+    _apply_forces(vs, ix, qfrc, six_forces(vp, vs, ix, qpos, qvel, xmat_of(blk), dist, density_of(blk), t_stage))
 
 
 @functools.lru_cache(maxsize=None)
 def _callbacks(time_offset: int, userdata_offset: int):
-    """:func:`make_callbacks`, once per layout (the same objects for every flight)."""
-    return make_callbacks(time_offset, userdata_offset)
+    """The compiled ``(passive, control)`` callbacks for this MuJoCo's ``mjData`` layout
+    (:func:`mpbft_mj.physics.abi.data_layout`; the offsets are constants of the compiled code, one
+    cached build per layout), the same objects for every flight. Compiled the first time in two
+    processes at once (:func:`mpbft_mj.compiled.build_once`)."""
+    jobs = (lambda: make_passive(time_offset, userdata_offset), lambda: make_control(time_offset, userdata_offset))
+    return build_once("six", jobs)
 
 
-def make_callbacks(time_offset: int, userdata_offset: int):
-    """The 6-DOF vehicle's compiled ``(passive, control)`` callbacks for this ``mjData`` layout."""
+def make_passive(time_offset: int, userdata_offset: int):
+    """MuJoCo's ``mjcb_passive`` for this layout."""
     t_off, ud_off = time_offset, userdata_offset
 
     @cfunc(types.void(types.intp, types.intp), cache=True, error_model="numpy")
@@ -128,22 +137,17 @@ def make_callbacks(time_offset: int, userdata_offset: int):
             return
         stage = -1 if blk[BLOCK.repeat] != 0 else stage_of(blk)  # -1: an evaluation done again (remass)
         t_stage = f64(d + t_off, 1)[0]
-        n = blk[BLOCK.n]
-        qpos, qvel = f64(blk[BLOCK.qpos], blk[BLOCK.nq]), f64(blk[BLOCK.qvel], blk[BLOCK.nv])
-        qfrc, xmat = f64(blk[BLOCK.qfrc], blk[BLOCK.nv]), f64(blk[BLOCK.xmat], 9 * blk[BLOCK.nbody])
-        ix = _i64_2d(blk[BLOCK.ix], n, blk[BLOCK.nix])
-        vp, vs = f64_2d(blk[BLOCK.vp], n, len(VP)), f64_2d(blk[BLOCK.vs], n, len(VS))
-        wind_p, wind_s = f64_2d(blk[BLOCK.wind_p], n, len(air.WIND_P)), f64_2d(blk[BLOCK.wind_s], n, len(air.WIND_S))
-        dist = _f64_3d(blk[BLOCK.dist], n, blk[BLOCK.maxdist], 4)
-        table = f64(blk[BLOCK.density], blk[BLOCK.ndensity])
-        noise = _f64_3d(blk[BLOCK.c_noise], n, gc.NOISE_STREAMS, blk[BLOCK.noise_cap])
-        cursor = _i64_2d(blk[BLOCK.c_cursor], n, gc.NOISE_STREAMS)
-        feet, feet_body = _i64_2d(blk[BLOCK.feet], n, blk[BLOCK.maxfeet]), _i64_2d(blk[BLOCK.feet_body], n,
-                                                                                  blk[BLOCK.maxfeet])
-        for i in range(n):
+        vs = vs_of(blk)
+        for i in range(blk[BLOCK.n]):
             if vs[i, VS.active] != 0.0:
-                _passive_vehicle(blk, t_stage, stage, qpos, qvel, qfrc, xmat, ix[i], vp[i], vs[i], wind_p[i],
-                                 wind_s[i], dist[i], table, noise[i], cursor[i], feet[i], feet_body[i])
+                _passive_vehicle(blk, i, stage, t_stage)
+
+    return passive
+
+
+def make_control(time_offset: int, userdata_offset: int):
+    """MuJoCo's ``mjcb_control`` for this layout."""
+    t_off, ud_off = time_offset, userdata_offset
 
     @cfunc(types.void(types.intp, types.intp), cache=True, error_model="numpy")
     def control(m, d):
@@ -156,7 +160,7 @@ def make_callbacks(time_offset: int, userdata_offset: int):
         sample_all(blk, step // sub, f64(d + t_off, 1)[0])
         remass(blk, m, d)
 
-    return passive, control
+    return control
 
 
 @law
@@ -181,39 +185,28 @@ def rotation(w, x, y, z):
 
 
 @law
-def views(blk):
-    """The block's arrays the control sample works on, as one tuple (the planar one's, and ``xmat``)."""
-    from_planar = planar_views(blk)
-    return from_planar + (f64(blk[BLOCK.xmat], 9 * blk[BLOCK.nbody]),)
-
-
-@law
 def sample_all(blk, k, t_stage):
     """Sample ``k`` of every 6-DOF vehicle of the block; one whose command Python decided
     (:func:`pre_sample`) was measured there already."""
-    v = views(blk)
-    vs = v[7]
+    vs = vs_of(blk)
     for i in range(blk[BLOCK.n]):
         if vs[i, VS.active] == 0.0:
-            qpos, qvel, _, ctrl, _, ix, vp, _, _, _, _, _, _, feet, feet_body, _, _, _, geom_aff, body_aff, _, _ = v
-            park(qpos, qvel, ctrl, ix[i])
-            contact(vp[i], feet[i], feet_body[i], False, geom_aff, body_aff)
+            park(blk, i)
             continue
-        if vs[i, VS.sampled_k] != k and not measure(v, i, k):
+        if vs[i, VS.sampled_k] != k and not measure(blk, i, k):
             continue
-        if command(v, i, k, t_stage):
+        if command(blk, i, k, t_stage):
             blk[BLOCK.remass] = 1
 
 
 @law
 def pre_sample(blk, k):
     """:func:`mpbft_mj.physics.planar.pre_sample` for the 6-DOF vehicles."""
-    v = views(blk)
-    vs, cfg = v[7], v[20][0]
+    vs, cfg = vs_of(blk), gc.cfg_of(computer_of(blk))
     flying = 0
     for i in range(blk[BLOCK.n]):
         if vs[i, VS.active] != 0.0 and cfg[i, gc.CFG.law] == gc.LAW_PROVIDED:
-            if measure(v, i, k):
+            if measure(blk, i, k):
                 vs[i, VS.sampled_k] = k
                 flying += 1
     return flying
@@ -229,11 +222,11 @@ def _com(vp, w, x, y, z, px, py, pz):
 
 
 @law
-def measure(v, i, k):
+def measure(blk, i, k):
     """Vehicle ``i``'s state at sample ``k`` into the computer's measurement row and what its
     software sees (:func:`mpbft_mj.physics.planar.measure`'s 6-DOF twin)."""
-    qpos, qvel, _, _, _, ix, vp, vs, _, _, _, _, _, _, _, _, _, _, _, _, comp, _ = v
-    row_ix, row_p, row_s = ix[i], vp[i], vs[i]
+    qpos, qvel = qpos_of(blk), qvel_of(blk)
+    row_ix, row_p, row_s = ix_of(blk)[i], vp_of(blk)[i], vs_of(blk)[i]
     t = k * row_p[VP.period_s]
     w, x, y, z, wx, wy, wz, px, py, pz, vx, vy, vz = _state(qpos, qvel, row_ix)
     th = pitch_of(w, x, y, z)
@@ -250,7 +243,8 @@ def measure(v, i, k):
         stop(row_s, REASON_GROUND, t, th, q, vz)
         return False
     cx, cy, cz = _com(row_p, w, x, y, z, px, py, pz)
-    m = comp[14][i]
+    cb = computer_of(blk)
+    m = gc.meas_of(cb)[i]
     m[gc.MEAS.t_s], m[gc.MEAS.theta_rad], m[gc.MEAS.q_rad_s] = t, th, q
     m[gc.MEAS.qw], m[gc.MEAS.qx], m[gc.MEAS.qy], m[gc.MEAS.qz] = w, x, y, z
     m[gc.MEAS.wx_rad_s], m[gc.MEAS.wy_rad_s], m[gc.MEAS.wz_rad_s] = wx, wy, wz
@@ -259,24 +253,24 @@ def measure(v, i, k):
     m[gc.MEAS.height_feet_m] = pz - row_p[VP.foot_depth_m]
     m[gc.MEAS.mass_kg], m[gc.MEAS.thrust_n] = row_s[VS.mass_kg], row_s[VS.thrust_n]
     m[gc.MEAS.available] = 1.0 if available(row_p, row_s) else 0.0
-    gc.sense_vehicle(comp, i, k)
+    gc.sense_vehicle(cb, i, k)
     return True
 
 
 @law
-def command(v, i, k, t_stage):
+def command(blk, i, k, t_stage):
     """Vehicle ``i``'s command at sample ``k`` applied to the chosen gimbal (``ctrl``; this first
     evaluation's passive forces with the thrust just decided), its row recorded, the burning
-    body's mass set for the period."""
-    (qpos, qvel, qfrc, ctrl, xquat, ix, vp, vs, dist, table, trace, quat, cols, _, _, body_mass, body_inertia, dof_m0,
-     _, _, comp, xmat) = v
-    row_ix, row_p, row_s = ix[i], vp[i], vs[i]
+    body's mass set for the period (True then, as :func:`mpbft_mj.physics.planar.command`)."""
+    qpos, qvel, qfrc, ctrl = qpos_of(blk), qvel_of(blk), qfrc_of(blk), ctrl_of(blk)
+    row_ix, row_p, row_s = ix_of(blk)[i], vp_of(blk)[i], vs_of(blk)[i]
     t = k * row_p[VP.period_s]
     w, x, y, z, wx, wy, wz, px, py, pz, vx, vy, vz = _state(qpos, qvel, row_ix)
     th, q = pitch_of(w, x, y, z), -wy
     cx, cy, cz = _com(row_p, w, x, y, z, px, py, pz)
-    gc.command_vehicle(comp, i, t)
-    c = comp[16][i]
+    cb = computer_of(blk)
+    gc.command_vehicle(cb, i, t)
+    c = gc.cmd_of(cb)[i]
     delta, delta_yaw, thrust = c[gc.CMD.gimbal_pitch_rad], c[gc.CMD.gimbal_yaw_rad], c[gc.CMD.thrust_n]
     limit_roll = row_p[VP.roll_limit_n_m]
     roll = minimum(maximum(c[gc.CMD.roll_torque_n_m], -limit_roll), limit_roll)
@@ -295,25 +289,26 @@ def command(v, i, k, t_stage):
         nozzle = qpos[row_ix[IX.g_qpos0]]
         moment = thrust * -row_p[VP.gimbal_z_m] * math.sin(nozzle)
     ctrl[row_ix[IX.roll]] = roll
-    _apply_forces(row_s, row_ix, qfrc, six_forces(row_p, row_s, row_ix, qpos, qvel, xmat, dist[i], table, t_stage))
-    _record(trace[i], cols, quat[i], k, t, th, q, w, x, y, z, wx, wz, cx, cy, cz, pz, vx, vy, vz, delta, delta_yaw,
-            nozzle, moment, roll, thrust, row_p, row_s, comp[15][i], c, table, xquat, row_ix[IX.body],
-            quat.shape[1] > 0)
+    _apply_forces(row_s, row_ix, qfrc, six_forces(row_p, row_s, row_ix, qpos, qvel, xmat_of(blk), dist_of(blk)[i],
+                                                  density_of(blk), t_stage))
+    _record(blk, i, k, t, th, q, w, x, y, z, wx, wz, cx, cy, cz, pz, vx, vy, vz, delta, delta_yaw, nozzle, moment, roll,
+            thrust, c)
     row_s[VS.rows] = k + 1
     if 0.0 <= row_s[VS.settle_k] <= k:
         stop(row_s, REASON_ENDED, t, th, q, vz)
     elif row_p[VP.isp_g0] > 0.0:
-        b = row_ix[IX.dof]
-        set_body_mass(row_p, body_mass, body_inertia, dof_m0, row_ix[IX.body], np.arange(b, b + 6),
-                      mid_period_mass(row_p, row_s))
+        set_vehicle_mass(blk, i, row_ix[IX.body], row_ix[IX.dof])
         return True
     return False
 
 
 @law
-def _record(tr, cols, quat, k, t, th, q, w, x, y, z, wx, wz, cx, cy, cz, pz, vx, vy, vz, delta, delta_yaw, nozzle,
-            moment, roll, thrust, vp, vs, seen, c, table, xquat, body, record_quat):
+def _record(blk, i, k, t, th, q, w, x, y, z, wx, wz, cx, cy, cz, pz, vx, vy, vz, delta, delta_yaw, nozzle, moment, roll,
+            thrust, c):
     """Sample ``k``'s row: every channel of :data:`mpbft_mj.trace.CHANNELS`."""
+    vp, vs = vp_of(blk)[i], vs_of(blk)[i]
+    seen = gc.seen_of(computer_of(blk))[i]
+    tr, cols, table = trace_of(blk)[i], cols_of(blk), density_of(blk)
     aero = 0.0
     if vp[VP.windy] != 0.0:  # the normal force's pitch moment (about -y) at the sample
         r = rotation(w, x, y, z)
@@ -360,15 +355,19 @@ def _record(tr, cols, quat, k, t, th, q, w, x, y, z, wx, wz, cx, cy, cz, pz, vx,
     record(tr, cols, k, CH.vy_m_s, vy)
     record(tr, cols, k, CH.wind_y_m_s, vs[VS.air_y] + 0.0)
     record(tr, cols, k, CH.delta_yaw_rad, delta_yaw)
-    if record_quat:
+    quat = quat_of(blk)[i]
+    if quat.shape[0] > 0:
+        xquat, body = xquat_of(blk), ix_of(blk)[i, IX.body]
         for j in range(4):
             quat[k, j] = xquat[4 * body + j]
 
 
 @law
-def park(qpos, qvel, ctrl, ix):
+def park(blk, i):
     """A stopped vehicle held upright at rest, high above the ground, its nozzle centred, its
-    gimbal and roll commands off (its thrust is off already: it has no passive forces)."""
+    gimbal and roll commands off (its thrust is off already: it has no passive forces), its feet
+    out of contact detection."""
+    qpos, qvel, ctrl, ix = qpos_of(blk), qvel_of(blk), ctrl_of(blk), ix_of(blk)[i]
     a, b = ix[IX.qpos], ix[IX.dof]
     qpos[a + 2] = PARK_ALTITUDE_M
     qpos[a + 3], qpos[a + 4], qpos[a + 5], qpos[a + 6] = 1.0, 0.0, 0.0, 0.0
@@ -383,3 +382,4 @@ def park(qpos, qvel, ctrl, ix):
     ctrl[ix[IX.roll]] = 0.0
     ctrl[ix[IX.g_pitch]] = 0.0
     ctrl[ix[IX.g_yaw]] = 0.0
+    feet_contact(blk, i, False)
