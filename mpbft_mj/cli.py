@@ -531,6 +531,11 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
 
     if not 1 <= args.workers <= 256:
         raise ConfigError(f"--workers {args.workers}: must be within 1..256")
+    if not 1 <= args.threads <= 64:
+        raise ConfigError(f"--threads {args.threads}: must be within 1..64")
+    if args.threads > 1 and args.scheduler:
+        raise ConfigError(f"--threads {args.threads} is for local workers; a Dask worker's threads are its own "
+                          "(dask worker --nthreads N)")
     if args.resume and args.overwrite:
         raise ConfigError("give --resume (continue the campaign in --out) or --overwrite (replace it), not both")
     if args.resume and args.rerun_sample is not None:
@@ -542,6 +547,9 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
                           f"{campaign.base.controller.type!r}")
     if args.rerun_sample is not None:
         return _rerun_sample(args, campaign, sil_client)
+    if args.threads > 1 and campaign.base.controller.type == "external":
+        raise ConfigError(f"--threads {args.threads}: an external flight computer serves one flight at a time per "
+                          "worker (--workers W for W clients)")
     addresses = mc.sil_addresses(campaign, args.workers, args.scheduler)  # refused before any folder is made
     out_dir = prepare_out_dir(args.out, overwrite=args.overwrite, reuse=args.resume)
     from .files import deferred_interrupt
@@ -553,7 +561,7 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
         with clients:
             path = mc.run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler,
                                    resume=args.resume, overwrite=args.overwrite, progress=not args.json,
-                                   options=options)
+                                   options=options, threads=args.threads)
         import pyarrow.parquet as pq
 
         table = pq.read_table(path)
@@ -908,6 +916,9 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--config", metavar="FILE.toml", help="base scenario + [[dispersion]] (default assets/scenarios/monte-carlo.toml)")
     p.add_argument("--workers", type=int, default=max(1, min(2, os.cpu_count() or 1)), metavar="W",
                    help="local worker processes (default: the cores, at most 2)")
+    p.add_argument("--threads", type=int, default=1, metavar="T",
+                   help="batches each local worker flies at once, one thread each (default 1); the results do not "
+                        "depend on it")
     p.add_argument("--scheduler", metavar="ADDR", help="a Dask distributed scheduler (tcp://host:8786) instead of local workers")
     p.add_argument("--batch-size", type=int, default=None, metavar="B",
                    help="samples flown side by side per batch (default: the runs shared by the workers, at most 500 "

@@ -23,7 +23,7 @@ from typing import Any, Callable, Protocol, Sequence
 import mujoco
 import numpy as np
 
-from .errors import ConfigError, LinkError, SimulationDiverged
+from .errors import ConfigError, LinkError, SimulationDiverged, Stopped
 from .params import Scenario
 from .physics.batch import SHARED_SIM, Batch, batch_key
 from .trace import Trace
@@ -112,13 +112,15 @@ def _chunk_periods(batch: Batch, wall_per_step: float, limit: int) -> int:
 
 
 def run(batch: Batch, laws: Any = None, observers: Sequence[Observer] = (),
-        on_done: Callable[[int, Trace], None] | None = None, *, per_period: bool = False) -> list[Trace]:
+        on_done: Callable[[int, Trace], None] | None = None, *, per_period: bool = False,
+        stop: threading.Event | None = None) -> list[Trace]:
     """Fly every vehicle of ``batch``; one :class:`Trace` each, in order.
 
     ``laws`` (:class:`~mpbft_mj.gnc.provided.ProvidedLaws`) decide the commands of the vehicles
     whose law Python runs, at each of their samples; ``observers`` follow the run; ``on_done(i,
     trace)`` is told of vehicle ``i``'s final trace as its run ends. ``per_period``: one chunk per
     control period (how a flight that made MuJoCo warn is flown again, to stop at that period).
+    ``stop``: set by another thread to end the run at its next chunk (raises ``Stopped``).
 
     Raises:
         _Diverged: MuJoCo warned (the caller flies again per period or alone).
@@ -152,6 +154,8 @@ def run(batch: Batch, laws: Any = None, observers: Sequence[Observer] = (),
             if _Warnings.first() is not None or _warned(batch.data) or abs(batch.data.time - k * period) > 1e-6 * period:
                 raise _Diverged(k)
             _report_done(batch, on_done, reported)
+            if stop is not None and stop.is_set():
+                raise Stopped("stopped: another thread of the campaign stopped")
             for observer, every in cadence:
                 if k % every == 0:
                     observer(k - 1, k * period)
@@ -255,6 +259,8 @@ class Engine:
         #: what follows the run as it flies (:class:`Observer`)
         self.observers: list[Observer] = [] if on_sample is None else [on_sample]
         self.on_done = on_done
+        #: set by another thread to stop this run at its next chunk (:func:`fly_many` with threads)
+        self.stop: threading.Event | None = None
 
     @property
     def model(self) -> mujoco.MjModel:
@@ -290,7 +296,7 @@ class Engine:
 
     def _run(self) -> list[Trace]:
         try:
-            traces = run(self.plant, self.laws, self.observers, self.on_done)
+            traces = run(self.plant, self.laws, self.observers, self.on_done, stop=self.stop)
         except _Diverged:
             if self.n == 1:
                 raise diverged(self._link(_diverged_trace(self.plant, self.laws))) from None
@@ -373,7 +379,8 @@ def fly(scenario: Scenario) -> Trace:
 
 def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
              channels: Sequence[str] | None = None, progress: Callable[[int], None] | None = None,
-             on_done: Callable[[int, Trace], None] | None = None) -> list[Trace]:
+             on_done: Callable[[int, Trace], None] | None = None, threads: int = 1,
+             stop: threading.Event | None = None) -> list[Trace]:
     """Fly ``scenarios`` in batches of up to ``batch_size`` per model (consecutive scenarios that
     share the simulation options); one trace each, in order, whatever the batching (a vehicle's
     trace does not depend on its batch). A scenario flown by an external flight computer flies
@@ -381,9 +388,17 @@ def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
     hello, or no reply in time) stops the list there, the traces so far attached as ``traces``.
     ``progress(n)`` is told of every ``n`` vehicle-samples flown (for a progress bar; the total is
     the sum of the scenarios' ``n_samples``). ``on_done(j, trace)`` is told of scenario ``j``'s
-    final trace as soon as its run ends (:class:`Engine`'s ``on_done``)."""
-    out: list[Trace] = []
+    final trace as soon as its run ends (:class:`Engine`'s ``on_done``).
+
+    ``threads``: batches flown at once, each in a thread of its own (MuJoCo's step and the
+    compiled laws run without the GIL; the batches are then at most ``len / threads`` vehicles).
+    The traces are the same bits whatever the thread count; the callbacks are called one at a time.
+    ``stop``: set by another thread to end the flights at their next chunk."""
     scenarios = list(scenarios)
+    if threads > 1 and len(scenarios) > 1 and not any(s.controller.type == "external" for s in scenarios):
+        return _fly_threads(scenarios, min(batch_size, -(-len(scenarios) // threads)), channels, progress, on_done,
+                            threads)
+    out: list[Trace] = []
     i = 0
     try:
         while i < len(scenarios):
@@ -399,7 +414,9 @@ def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
             else:
                 done = None if on_done is None else (lambda v, trace, first=i: on_done(first + v, trace))
                 hook = None if progress is None else _ProgressHook(progress, j - i)
-                out.extend(Engine(scenarios[i:j], channels=channels, on_sample=hook, on_done=done).run())
+                engine = Engine(scenarios[i:j], channels=channels, on_sample=hook, on_done=done)
+                engine.stop = stop
+                out.extend(engine.run())
                 told = 0 if hook is None else hook.told
             if progress is not None:  # the rest of the batch (its last samples, runs that ended early)
                 progress(scenarios[i].sim.n_samples * (j - i) - told)
@@ -408,6 +425,79 @@ def fly_many(scenarios: Sequence[Scenario], *, batch_size: int = 200,
         exc.traces = out + list(getattr(exc, "traces", []))  # type: ignore[attr-defined]
         raise
     return out
+
+
+def _fly_threads(scenarios: list[Scenario], batch_size: int, channels: Sequence[str] | None,
+                 progress: Callable[[int], None] | None, on_done: Callable[[int, Trace], None] | None,
+                 threads: int) -> list[Trace]:
+    """:func:`fly_many`'s batches shared out over ``threads`` threads. Ctrl-C (or an error in one)
+    stops every thread at its next chunk; the traces flown so far are attached as ``traces``."""
+    spans, i = [], 0
+    while i < len(scenarios):
+        j = _batch_end(scenarios, i, batch_size)
+        spans.append((i, j))
+        i = j
+    lock, stop = threading.Lock(), threading.Event()
+    done: dict[int, list[Trace]] = {}
+    partial: dict[int, list[Trace]] = {}
+    failed: list[BaseException] = []
+    queue = list(reversed(spans))
+
+    def told(n: int) -> None:
+        with lock:
+            progress(n)  # type: ignore[misc]
+
+    def finished(start: int) -> Callable[[int, Trace], None] | None:
+        if on_done is None:
+            return None
+
+        def call(v: int, trace: Trace) -> None:
+            with lock:
+                on_done(start + v, trace)
+        return call
+
+    def worker() -> None:
+        while not stop.is_set():
+            with lock:
+                if not queue:
+                    return
+                start, end = queue.pop()
+            hook = None if progress is None else _ProgressHook(told, end - start)
+            engine = Engine(scenarios[start:end], channels=channels, on_sample=hook, on_done=finished(start))
+            engine.stop = stop
+            try:
+                done[start] = engine.run()
+            except BaseException as exc:  # noqa: BLE001 - passed to the caller's thread
+                partial[start] = list(getattr(exc, "traces", []))
+                if not isinstance(exc, Stopped):
+                    failed.append(exc)
+                stop.set()
+                return
+            if hook is not None:
+                told(scenarios[start].sim.n_samples * (end - start) - hook.told)
+
+    pool = [threading.Thread(target=worker, name=f"mpbft-fly-{t}", daemon=True) for t in range(min(threads, len(spans)))]
+    try:
+        for t in pool:
+            t.start()
+        for t in pool:
+            while t.is_alive():
+                t.join(0.05)  # short waits: Ctrl-C reaches this thread at once
+    except BaseException as exc:
+        stop.set()
+        for t in pool:
+            t.join()
+        exc.traces = _in_order(done, partial)  # type: ignore[attr-defined]
+        raise
+    if failed:
+        exc = failed[0]
+        exc.traces = _in_order(done, partial)  # type: ignore[attr-defined]
+        raise exc
+    return [tr for start, _ in spans for tr in done[start]]
+
+
+def _in_order(done: dict[int, list[Trace]], partial: dict[int, list[Trace]]) -> list[Trace]:
+    return [tr for start in sorted({**done, **partial}) for tr in done.get(start, partial.get(start, []))]
 
 
 def _batch_end(scenarios: list[Scenario], i: int, batch_size: int) -> int:

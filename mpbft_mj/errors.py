@@ -44,3 +44,8 @@ class CompiledLawsError(MpbftError, RuntimeError):
     """The compiled flight laws cannot run here: a MuJoCo whose ``mjData`` layout is not the one
     they read, or a numba that cannot compile them. The command line says so in one line and exits
     with code 69 (EX_UNAVAILABLE)."""
+
+
+class Stopped(BaseException):
+    """A run ended because another thread asked it to (a campaign stopping: Ctrl-C, an error in a
+    batch beside it). Like ``KeyboardInterrupt``, not an error: ``except Exception`` lets it pass."""

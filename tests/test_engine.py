@@ -427,3 +427,20 @@ def test_a_ctrl_c_at_any_moment_of_a_flight_stops_it(capsys):
         signal.signal(signal.SIGALRM, previous)
     assert all(stopped), f"{stopped.count(False)} of {len(stopped)} interrupts were lost"
     assert "Exception ignored" not in capsys.readouterr().err
+
+
+def test_batches_flown_in_threads_are_the_traces_flown_in_one():
+    # fly_many with threads: batches at once, one thread each (MuJoCo's step and the compiled laws
+    # run without the GIL); each vehicle's trace is the same bits, the callbacks come one at a time
+    from mpbft_mj.engine import fly_many
+
+    scenarios = _dispersed("pitch-step", 24)
+    one = fly_many(scenarios, batch_size=6)
+    seen: list[int] = []
+    told = [0]
+    two = fly_many(scenarios, batch_size=6, threads=3, on_done=lambda j, tr: seen.append(j),
+                   progress=lambda n: told.__setitem__(0, told[0] + n))
+    for a, b in zip(one, two):
+        assert not _differences(a, b)
+    assert sorted(seen) == list(range(24))
+    assert told[0] == sum(s.sim.n_samples for s in scenarios)

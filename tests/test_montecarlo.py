@@ -77,11 +77,13 @@ def _campaign_bytes(tmp, name, **kw):
 
 
 @pytest.mark.slow
-def test_a_1000_sample_campaign_is_byte_identical_with_1_and_2_workers_and_dask(short_campaign):
+def test_a_1000_sample_campaign_is_byte_identical_with_1_and_2_workers_threads_and_dask(short_campaign):
     tmp = short_campaign.parent
     one = _campaign_bytes(tmp, "w1", workers=1)
     two = _campaign_bytes(tmp, "w2", workers=2)
     assert one == two
+    assert _campaign_bytes(tmp, "t2", workers=1, threads=2) == one  # two batches at once in one process
+    assert _campaign_bytes(tmp, "w2t2", workers=2, threads=2) == one
     from dask.distributed import LocalCluster
 
     with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:

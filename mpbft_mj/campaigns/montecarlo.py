@@ -321,7 +321,7 @@ class _Report:
 
 def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequence[np.random.SeedSequence],
               progress: Callable[[int], None] | None = None,
-              emit: Callable[[dict[str, Any]], None] | None = None) -> list[dict[str, Any]]:
+              emit: Callable[[dict[str, Any]], None] | None = None, stop: Any = None) -> list[dict[str, Any]]:
     """Fly samples ``indices`` (their seeds given) and return one row each. Never raises for a
     sample: invalid inputs, divergence and exceptions become rows with a status and an error;
     only a silent external flight computer (:class:`~mpbft_mj.errors.LinkError`) stops the batch,
@@ -332,7 +332,8 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
     campaign that is interrupted keeps every sample that finished; a row emitted again (its batch
     flown again one vehicle at a time) replaces the earlier one. A pitch-step row also carries
     ``_theta_deg``, its pitch history decimated for the envelope plot (keys starting with ``_``
-    are not table columns)."""
+    are not table columns). ``stop`` (a ``threading.Event``): set by another thread to end the
+    batch at its next chunk (:class:`~mpbft_mj.errors.Stopped`)."""
     from ..engine import batch_key, fly_many
 
     campaign = campaign_from_json(campaign_json)
@@ -367,13 +368,13 @@ def run_batch(campaign_json: dict[str, Any], indices: Sequence[int], seeds: Sequ
         channels = (SCORED_CHANNELS if not all(sc.mode == "pitch-step" for _, sc in flyable) else
                     SIX_DOF_STEP_CHANNELS if campaign.base.sim.dof == 6 else PITCH_STEP_CHANNELS)
         fly_many([sc for _, sc in flyable], batch_size=max(len(flyable), 1), channels=channels,
-                 progress=progress, on_done=finished)
+                 progress=progress, on_done=finished, stop=stop)
     except LinkError:
         raise
     except Exception:  # noqa: BLE001 - isolate the culprit: fly this batch one by one
         for j, (i, scenario) in enumerate(flyable):
             try:
-                tr = fly_many([scenario])[0]
+                tr = fly_many([scenario], stop=stop)[0]
             except LinkError:
                 raise
             except Exception as exc:  # noqa: BLE001 - a failed sample is a result, not a crash
@@ -721,7 +722,7 @@ def _connect(scheduler: str):
 
 def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, scheduler: str | None = None,
                  resume: bool = False, overwrite: bool = False, progress: bool = True,
-                 options: Mapping[str, Any] | None = None) -> Path:
+                 options: Mapping[str, Any] | None = None, threads: int = 1) -> Path:
     """Fly every sample not done yet (locally or on Dask), then assemble ``results.parquet``.
 
     Each sample's row is kept as soon as it is final: a batch's rows go to ``parts/`` when the
@@ -730,7 +731,10 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
     (``*.partial.*``), after the workers have been stopped; ``resume`` flies only the rest.
     With an external flight computer each local worker flies its samples one after another
     against its own client (:func:`sil_addresses`; clients started with ``--serve``); a client
-    that does not answer stops the campaign with :class:`~mpbft_mj.errors.LinkError`."""
+    that does not answer stops the campaign with :class:`~mpbft_mj.errors.LinkError`.
+    ``threads``: batches each local worker flies at once, each in a thread (MuJoCo's step and the
+    compiled laws run without the GIL); the batches are the campaign's own, so the table is the
+    same bytes for any count of workers and threads."""
     import sys
 
     import pyarrow.parquet as pq
@@ -794,10 +798,10 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
             finally:
                 client.close()
         elif workers <= 1:
-            _fly_here(cj, tasks, addresses, on_row, None if bar.disable else advance, on_done)
+            _fly_here(cj, tasks, addresses, on_row, None if bar.disable else advance, on_done, threads=threads)
         else:
             pool.fly_local(run_batch, cj, tasks, workers=workers, addresses=addresses, on_row=on_row,
-                           on_progress=None if bar.disable else advance, on_done=on_done)
+                           on_progress=None if bar.disable else advance, on_done=on_done, threads=threads)
     except BaseException:
         with deferred_interrupt():  # a second Ctrl-C still leaves a consistent folder
             _store_partials(campaign, out_dir, kept)
@@ -815,15 +819,20 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
 
 
 def _fly_here(cj: dict[str, Any], tasks: list, addresses: list[str] | None, on_row: Callable, advance: Callable | None,
-              on_done: Callable) -> None:
-    """The batches flown one after another in this process (one worker)."""
+              on_done: Callable, *, threads: int = 1) -> None:
+    """The batches flown in this process (one worker): one after another, or ``threads`` at once."""
     global _WORKER_SIL_ADDRESS
     _WORKER_SIL_ADDRESS = addresses[0] if addresses else None
     try:
-        for b, indices, sample_seeds in tasks:
-            run_batch(cj, indices, sample_seeds, progress=None if advance is None else _Report(advance, b),
-                      emit=lambda row, b=b: on_row(b, row))
-            on_done(b)
+        if threads <= 1:
+            for b, indices, sample_seeds in tasks:
+                run_batch(cj, indices, sample_seeds, progress=None if advance is None else _Report(advance, b),
+                          emit=lambda row, b=b: on_row(b, row))
+                on_done(b)
+            return
+        from .workers import fly_threads
+
+        fly_threads(run_batch, cj, tasks, threads=threads, on_row=on_row, on_progress=advance, on_done=on_done)
     finally:
         _WORKER_SIL_ADDRESS = None
 

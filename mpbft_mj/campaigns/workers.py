@@ -13,11 +13,12 @@ from __future__ import annotations
 import os
 import queue as queue_module
 import signal
+import threading
 import time
 import uuid
 from typing import Any, Callable, Sequence
 
-from ..errors import LinkError
+from ..errors import LinkError, Stopped
 
 #: how long stopping waits for the workers to hand over the rows they sent, s (then they are killed)
 STOP_GRACE_S = 1.0
@@ -35,36 +36,101 @@ def _stop_on_sigterm(_signum: int, _frame: Any) -> None:
     raise _Stop()
 
 
+def _task_loop(run: Callable, campaign_json: dict, next_task: Callable, put: Callable, progress: bool,
+               stop: threading.Event) -> None:
+    """Fly the batches ``next_task()`` gives until it gives ``None`` (or ``stop`` is set), telling
+    ``put(message)`` of each row, progress, batch done, and a failure (which sets ``stop``)."""
+    while not stop.is_set():
+        task = next_task()
+        if task is None:
+            return
+        b, indices, seeds = task
+        report = (lambda n, b=b: put(("progress", b, n))) if progress else None
+        try:
+            run(campaign_json, indices, seeds, progress=report, emit=lambda row, b=b: put(("row", b, row)), stop=stop)
+        except LinkError as exc:
+            put(("link", b, str(exc)))
+            stop.set()
+            return
+        except (_Stop, Stopped):
+            stop.set()
+            return
+        except Exception as exc:  # noqa: BLE001 - a bug: reported to the main process, which stops
+            put(("error", b, f"{type(exc).__name__}: {exc}"))
+            stop.set()
+            return
+        put(("done", b, None))
+
+
 def _worker_main(run: Callable, campaign_json: dict, tasks: Any, results: Any, address: str | None,
-                 progress: bool) -> None:
-    """A local worker process: fly the batches it takes off ``tasks`` until it takes ``None``.
-    Ctrl-C is the main process's to handle (it started this process with SIGINT ignored); SIGTERM
-    stops it, and the rows it sent before are delivered as it exits."""
+                 progress: bool, threads: int = 1) -> None:
+    """A local worker process: fly the batches it takes off ``tasks`` until it takes ``None``,
+    ``threads`` at once. Ctrl-C is the main process's to handle (it started this process with
+    SIGINT ignored); SIGTERM stops it (every thread at its next chunk), and the rows it sent before
+    are delivered as it exits."""
     from . import montecarlo
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _stop_on_sigterm)
     montecarlo._WORKER_SIL_ADDRESS = address
+    stop = threading.Event()
+    extra = [threading.Thread(target=_task_loop, args=(run, campaign_json, tasks.get, results.put, progress, stop),
+                              daemon=True) for _ in range(threads - 1)]
     try:
-        while True:
-            task = tasks.get()
-            if task is None:
-                return
-            b, indices, seeds = task
-            report = (lambda n, b=b: results.put(("progress", b, n))) if progress else None
-            try:
-                run(campaign_json, indices, seeds, progress=report, emit=lambda row, b=b: results.put(("row", b, row)))
-            except LinkError as exc:
-                results.put(("link", b, str(exc)))
-                return
-            except _Stop:
-                return
-            except Exception as exc:  # noqa: BLE001 - a bug: reported to the main process, which stops
-                results.put(("error", b, f"{type(exc).__name__}: {exc}"))
-                return
-            results.put(("done", b, None))
+        for t in extra:
+            t.start()
+        _task_loop(run, campaign_json, tasks.get, results.put, progress, stop)
+        for t in extra:
+            while t.is_alive():
+                t.join(0.05)
     except _Stop:
-        return
+        stop.set()
+        for t in extra:
+            t.join(2.0)
+
+
+def fly_threads(run: Callable, campaign_json: dict, tasks: Sequence[tuple], *, threads: int, on_row: Callable,
+                on_progress: Callable | None, on_done: Callable) -> None:
+    """Fly ``tasks`` in this process, ``threads`` batches at once (the callbacks called from this
+    thread, in order of arrival). Ctrl-C or a failure stops every thread at its next chunk; every
+    row they sent is handed over first."""
+    todo: queue_module.Queue = queue_module.Queue()
+    for task in tasks:
+        todo.put(task)
+    messages: queue_module.Queue = queue_module.Queue()
+    handle = _Handler(on_row, on_progress or (lambda b, n: None), on_done)
+    handle.pending = {t[0] for t in tasks}
+    stop = threading.Event()
+
+    def next_task() -> Any:
+        try:
+            return todo.get_nowait()
+        except queue_module.Empty:
+            return None
+
+    pool = [threading.Thread(target=_task_loop, args=(run, campaign_json, next_task, messages.put,
+                                                      on_progress is not None, stop), daemon=True)
+            for _ in range(max(1, threads))]
+    try:
+        for t in pool:
+            t.start()
+        while handle.pending:
+            try:
+                message = messages.get(timeout=0.05)
+            except queue_module.Empty:
+                if not any(t.is_alive() for t in pool):
+                    raise WorkerFailed(f"every thread ended with batches {sorted(handle.pending)} unfinished") from None
+                continue
+            handle(message)
+    finally:
+        stop.set()
+        for t in pool:
+            t.join()
+        while True:
+            try:
+                handle(messages.get_nowait(), rows_only=True)
+            except queue_module.Empty:
+                break
 
 
 class _Handler:
@@ -93,7 +159,7 @@ class _Handler:
 
 def fly_local(run: Callable, campaign_json: dict, tasks: Sequence[tuple], *, workers: int,
               addresses: Sequence[str] | None, on_row: Callable, on_progress: Callable | None,
-              on_done: Callable) -> None:
+              on_done: Callable, threads: int = 1) -> None:
     """Fly ``tasks`` (``(batch, indices, seeds)``) in ``workers`` local processes (spawned, so
     each imports a fresh MuJoCo), worker ``j`` talking to ``addresses[j]`` when there is an
     external flight computer. Returns when every batch is done; on any exception (an interrupt
@@ -104,7 +170,7 @@ def fly_local(run: Callable, campaign_json: dict, tasks: Sequence[tuple], *, wor
     todo, results = ctx.Queue(), ctx.Queue()
     for task in tasks:
         todo.put(task)
-    for _ in range(workers):
+    for _ in range(workers * max(1, threads)):  # one end for each thread of each worker
         todo.put(None)
     handle = _Handler(on_row, on_progress or (lambda b, n: None), on_done)
     handle.pending = {t[0] for t in tasks}
@@ -117,7 +183,7 @@ def fly_local(run: Callable, campaign_json: dict, tasks: Sequence[tuple], *, wor
         for j in range(workers):
             p = ctx.Process(target=_worker_main, daemon=True, name=f"mpbft-worker-{j}",
                             args=(run, campaign_json, todo, results, addresses[j] if addresses else None,
-                                  on_progress is not None))
+                                  on_progress is not None, max(1, threads)))
             p.start()
             procs.append(p)
     finally:
