@@ -1,104 +1,132 @@
-"""``mpbft bench``: speed of the flight test against a plain ``mj_step`` loop, in one run.
+"""``mpbft bench``: the speed of the compiled flight laws, of the flight test a user waits for,
+and of campaigns, each against a plain loop of MuJoCo's own on the same model, in one run.
 
-Every figure is measured in the same process, back to back, best of ``repeats``; compare ratios,
-not absolute numbers, across machines (these are shared and noisy).
+Every figure is measured in the same process (or, for the fresh-process figures, in subprocesses
+started from it), the compared runs alternated and the best of ``repeats`` kept: compare ratios,
+not absolute numbers, across machines (these are shared and noisy). Each figure says what it
+covers: "in-process" figures start after the imports and the model build; "fresh process" ones
+are the whole command a user types.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import subprocess
+import sys
+import tempfile
 import time
+from pathlib import Path
 from typing import Any
 
 import mujoco
 import numpy as np
 
-from .model import RocketModel, build
-from .params import Scenario
 from .engine import Flight
+from .params import Scenario
+from .physics import abi
+from .physics.batch import Batch
+
+#: the windy landing the issue times: servo, noisy sensor and light Dryden turbulence, 40 s
+WINDY_LANDING = {"wind.enabled": True, "wind.speed_m_s": 6.0, "wind.turbulence": "light", "actuator.enabled": True,
+                 "actuator.lag_time_constant_s": 0.03, "actuator.rate_limit_deg_s": 60.0, "sensor.enabled": True,
+                 "sensor.noise_deg": 0.02, "simulation.duration_s": 40.0}
+#: wind, turbulence, servo and sensor on a pitch step
+DEVICES_AND_WIND = {"wind.enabled": True, "wind.speed_m_s": 8.0, "wind.turbulence": "light", "actuator.enabled": True,
+                    "actuator.lag_time_constant_s": 0.02, "sensor.enabled": True, "sensor.noise_deg": 0.02}
 
 
-def _plain_loop_s(rocket: RocketModel, scenario: Scenario, steps: int, repeats: int) -> float:
-    """Best wall time of ``steps`` bare ``mj_step`` calls on the same compiled model (no callbacks,
-    same initial state and contact setting as the flight)."""
-    m = rocket.model
-    d = mujoco.MjData(m)
-    flags0 = m.opt.disableflags
-    m.opt.disableflags = flags0 | int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    best = float("inf")
+def _plain_loop_s(scenario: Scenario, steps: int, *, timer: bool = True) -> float:
+    """Wall time of ``steps`` bare ``mj_step`` calls from Python on the model the flight flies
+    (:class:`~mpbft_mj.physics.batch.Batch`'s, its initial state, no callbacks). ``timer``: with
+    the bindings' stage profiler (``mjcb_time``) on, as a user's own loop has it; off, as the
+    flight runs."""
+    batch = Batch([scenario])
+    m, d = batch.model, batch.data
+    batch.reset()
+    abi.detach(d)
+    held = abi.timer()
+    if not timer:
+        abi.timer(0)
     try:
-        for _ in range(repeats):
-            mujoco.mj_resetData(m, d)
-            d.qpos[rocket.altitude_qpos] = scenario.initial.altitude_m
-            d.qvel[rocket.altitude_dof] = scenario.initial.vertical_speed_m_s
-            d.ctrl[rocket.thrust_actuator] = scenario.vehicle.thrust_n
-            step = mujoco.mj_step
-            t0 = time.perf_counter()
-            for _ in range(steps):
-                step(m, d)
-            best = min(best, time.perf_counter() - t0)
+        step = mujoco.mj_step
+        t0 = time.perf_counter()
+        for _ in range(steps):
+            step(m, d)
+        return time.perf_counter() - t0
     finally:
-        m.opt.disableflags = flags0
-    return best
+        abi.timer(held)
 
 
 def bench_flight(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
-    """Flight-test and plain-loop rates for ``scenario`` (its integrator and rates)."""
-    t0 = time.perf_counter()
-    rocket = build(scenario)
-    build_s = time.perf_counter() - t0
+    """The flight (in-process, after the model build; the trace's ``wall_time_s``) against the
+    plain Python ``mj_step`` loop on the same model, alternated, best of ``repeats`` each."""
     steps = (scenario.sim.n_samples - 1) * scenario.sim.substeps
-    flight_s = float("inf")
+    Flight(scenario).run()  # loaded once
+    flight = plain = plain_off = float("inf")
     for _ in range(repeats):
-        trace = Flight(scenario).run()
-        flight_s = min(flight_s, trace.wall_time_s)
-    plain_s = _plain_loop_s(rocket, scenario, steps, repeats)
-    return {
-        "integrator": scenario.sim.integrator,
-        "physics_hz": 1.0 / scenario.sim.physics_dt_s,
-        "control_hz": 1.0 / scenario.sim.control_period_s,
-        "simulated_s": scenario.sim.duration_s,
-        "steps": steps,
-        "model_build_s": build_s,
-        "flight_wall_s": flight_s,
-        "flight_steps_per_s": steps / flight_s,
-        "plain_loop_wall_s": plain_s,
-        "plain_steps_per_s": steps / plain_s,
-        "flight_to_plain_ratio": plain_s / flight_s,
-    }
+        flight = min(flight, Flight(scenario).run().wall_time_s)
+        plain = min(plain, _plain_loop_s(scenario, steps))
+        plain_off = min(plain_off, _plain_loop_s(scenario, steps, timer=False))
+    return {"integrator": scenario.sim.integrator, "physics_hz": 1.0 / scenario.sim.physics_dt_s,
+            "control_hz": 1.0 / scenario.sim.control_period_s, "simulated_s": scenario.sim.duration_s, "steps": steps,
+            "flight_wall_s": flight, "plain_loop_wall_s": plain, "plain_loop_timer_off_wall_s": plain_off,
+            "flight_to_plain_ratio": plain / flight, "flight_to_plain_timer_off_ratio": plain_off / flight}
 
 
 def bench_flight_test(scenario: Scenario, *, repeats: int = 2, short_s: float = 2.0) -> dict[str, Any]:
-    """What a user waits for: ``mpbft flight-test``'s whole pipeline (flight, scoring, linear
-    responses, recording, CSV, report, plots) for the scenario's duration and for ``short_s``; the
-    difference is the marginal cost of the extra simulated seconds, as a rate beside the plain
-    ``mj_step`` loop's on the same model."""
-    import tempfile
-    from pathlib import Path
-
+    """What a user waits for after the imports: ``mpbft flight-test``'s whole pipeline in-process
+    (flight, scoring, the linear reference, recording, CSV, report, plots) for the scenario's
+    duration and for ``short_s``, alternated; the difference is the marginal cost of the extra
+    simulated seconds, as a rate beside the plain ``mj_step`` loop's on the same model."""
     from .runner import run_flight_test
 
     def timed(sc: Scenario) -> float:
-        best = float("inf")
-        for _ in range(repeats):
-            with tempfile.TemporaryDirectory() as tmp:
-                t0 = time.perf_counter()
-                outcome = run_flight_test(sc, Path(tmp))
-                best = min(best, time.perf_counter() - t0)
-            if outcome.error is not None:
-                raise outcome.error
-        return best
+        with tempfile.TemporaryDirectory() as tmp:
+            t0 = time.perf_counter()
+            outcome = run_flight_test(sc, Path(tmp))
+            wall = time.perf_counter() - t0
+        if outcome.error is not None:
+            raise outcome.error
+        return wall
 
-    long_s = scenario.sim.duration_s
     short = scenario.replace(sim=dataclasses.replace(scenario.sim, duration_s=short_s))
-    t_long, t_short = timed(scenario), timed(short)
-    steps = round((long_s - short_s) / scenario.sim.physics_dt_s)
-    rocket = build(scenario)
-    plain_s = _plain_loop_s(rocket, scenario, steps, 3)
+    timed(short)  # the linear reference kept, the figures' fonts loaded
+    t_long = t_short = float("inf")
+    for _ in range(repeats):
+        t_long, t_short = min(t_long, timed(scenario)), min(t_short, timed(short))
+    steps = round((scenario.sim.duration_s - short_s) / scenario.sim.physics_dt_s)
+    plain_s = min(_plain_loop_s(scenario, steps) for _ in range(repeats))
     marginal_s = max(t_long - t_short, 1e-9)
-    return {"long_s": long_s, "short_s": short_s, "flight_test_long_wall_s": t_long, "flight_test_short_wall_s": t_short,
-            "marginal_steps_per_s": steps / marginal_s, "plain_steps_per_s": steps / plain_s,
-            "marginal_to_plain_ratio": plain_s / marginal_s}
+    return {"long_s": scenario.sim.duration_s, "short_s": short_s, "flight_test_long_wall_s": t_long,
+            "flight_test_short_wall_s": t_short, "marginal_steps_per_s": steps / marginal_s,
+            "plain_steps_per_s": steps / plain_s, "marginal_to_plain_ratio": plain_s / marginal_s}
+
+
+def bench_fresh_process(scenario_name: str = "pitch-step", *, repeats: int = 3) -> dict[str, Any]:
+    """The whole ``mpbft flight-test`` as a user runs it, a fresh process each time, against a fresh
+    interpreter that imports mujoco, loads the same scene and steps it 20 000 times; alternated,
+    best of ``repeats``. The compiled laws' cache and the linear reference's are warm (a first run
+    after an install compiles for about 15 s and says so)."""
+    from .assets import asset_path
+
+    scene = asset_path("scene.xml")
+    plain = [sys.executable, "-c", "import mujoco\nm = mujoco.MjModel.from_xml_path(%r)\nd = mujoco.MjData(m)\n"
+             "for _ in range(20000): mujoco.mj_step(m, d)" % str(scene)]
+
+    def run(cmd: list[str]) -> float:
+        t0 = time.perf_counter()
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+        return time.perf_counter() - t0
+
+    with tempfile.TemporaryDirectory() as tmp:
+        flight = [sys.executable, "-m", "mpbft_mj.cli", "flight-test", "--scenario", scenario_name, "--overwrite",
+                  "--out", str(Path(tmp) / "out")]
+        run(flight)  # warm: the compiled laws and the linear reference kept
+        t_flight = t_plain = float("inf")
+        for _ in range(repeats):
+            t_flight, t_plain = min(t_flight, run(flight)), min(t_plain, run(plain))
+    return {"flight_test_fresh_process_s": t_flight, "plain_fresh_process_s": t_plain,
+            "flight_test_to_plain_ratio": t_flight / t_plain}
 
 
 def bench_sil(scenario: Scenario) -> dict[str, Any]:
@@ -187,8 +215,8 @@ def bench_recording(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
     from .flighttest import software_versions
     from .telemetry.rerun_sink import FlightRecording
 
-    rocket = build(scenario)
-    trace = Flight(scenario).run()
+    flight = Flight(scenario)
+    trace, rocket = flight.run(), flight.rocket
     best = float("inf")
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(repeats):
@@ -212,7 +240,6 @@ def bench_flightgear(scenario: Scenario, *, timing_s: float = 10.5) -> dict[str,
     probe.bind(("127.0.0.1", 0))
     port = probe.getsockname()[1]
     probe.close()  # nobody listens there now
-    rocket = build(scenario)
     flight = Flight(scenario)
     stream = FlightGearStream(f"127.0.0.1:{port}", scenario, realtime_factor=None)
     flight.observers = [stream_live(stream, flight)]
@@ -248,140 +275,131 @@ def _under_load(measure: Any) -> Any:
     return result
 
 
-#: the campaigns ``mpbft bench`` times: the default (ideal pitch steps), the same with wind,
-#: turbulence, actuator and sensor on, and the dispersed landings
-CAMPAIGNS = {
-    "ideal pitch steps": (None, {}),
-    "pitch steps, wind + devices": (None, {
-        "wind.enabled": True, "wind.speed_m_s": 8.0, "wind.turbulence": "light", "actuator.enabled": True,
-        "actuator.rate_limit_deg_s": 60.0, "actuator.lag_time_constant_s": 0.02, "sensor.enabled": True,
-        "sensor.noise_deg": 0.02, "sensor.sample_period_s": 0.002}),
-    "landings": ("landing-monte-carlo", {}),
-    "6-DOF landings": ("landing-monte-carlo", {"simulation.dof": 6}),
-}
+def bench_python_law(*, repeats: int = 3) -> dict[str, Any]:
+    """A user's Python controller class (``scripts/controllers/scheduled_pid.toml``, 10 s) against
+    the built-in PID's flight: what stopping MuJoCo at every control period for Python costs."""
+    from .assets import scenario_path
+
+    root = Path(__file__).resolve().parent.parent / "scripts" / "controllers"
+    if not (root / "scheduled_pid.toml").exists():
+        return {"skipped": "scripts/controllers/ is not beside the package (an installed copy)"}
+    from . import load_scenario
+
+    python = load_scenario(root / "scheduled_pid.toml")
+    builtin = Scenario.from_toml(scenario_path("pitch-step")).with_values(
+        {"simulation.duration_s": python.sim.duration_s})
+    Flight(python).run()
+    t_py = t_pid = float("inf")
+    for _ in range(repeats):
+        t_py, t_pid = min(t_py, Flight(python).run().wall_time_s), min(t_pid, Flight(builtin).run().wall_time_s)
+    periods = python.sim.n_samples - 1
+    return {"python_flight_s": t_py, "builtin_flight_s": t_pid, "python_per_period_us": t_py / periods * 1e6,
+            "builtin_per_period_us": t_pid / periods * 1e6, "python_to_builtin_ratio": t_py / t_pid}
 
 
-def bench_campaign(*, runs: int = 500, workers: int = 2, batch_size: int | None = None, kind: str = "ideal pitch steps") -> dict[str, Any]:
-    """A Monte Carlo campaign of ``kind`` (:data:`CAMPAIGNS`), its aggregate simulated vehicle
-    steps per second, beside MuJoCo's own multi-threaded open-loop ``rollout`` of the single-vehicle
-    model and of the engine's batch model with the same number of threads (the ceiling: no
-    controller, no passive forces)."""
-    import tempfile
-    from pathlib import Path
+def bench_batch_sizes(*, sizes: tuple[int, ...] = (1, 4, 16, 64, 200), seconds: float = 6.0) -> dict[str, Any]:
+    """Per-vehicle wall time of dispersed windy pitch steps with servo and sensor (``seconds`` of
+    flight each) in batches of each size, against the same vehicles flown alone."""
+    base = Scenario().with_values({**DEVICES_AND_WIND, "simulation.duration_s": seconds})
+    vehicles = [base.with_values({"wind.seed": i, "sensor.seed": i, "controller.kp": 10.0 + 0.05 * i})
+                for i in range(max(sizes))]
+    from .engine import Engine
 
+    Engine(vehicles[:2]).run()
+    alone = min(sum(Engine([v]).run()[0].wall_time_s for v in vehicles[:8]) / 8 for _ in range(2))
+    out = {"alone_per_vehicle_s": alone, "sizes": {}}
+    for n in sizes:
+        wall = min(max(t.wall_time_s for t in Engine(vehicles[:n]).run()) for _ in range(2))
+        out["sizes"][n] = {"per_vehicle_s": wall / n, "to_alone_ratio": (wall / n) / alone}
+    return out
+
+
+def bench_landing_campaign(*, runs: int = 1000, workers: int = 2, threads: int = 1) -> dict[str, Any]:
+    """``runs`` dispersed windy landings with servo and sensor (``landing-monte-carlo.toml`` with
+    wind, light turbulence, servo and sensor) on ``workers`` processes, against two ceilings on the
+    same cores: the plain Python ``mj_step`` loop's rate on one such landing's model, and MuJoCo's
+    own multi-threaded ``rollout`` of the campaign's batch model without callbacks."""
     from mujoco import rollout
 
     from .assets import scenario_path
     from .campaigns import montecarlo as mc
+    from .engine import fly
 
-    name, changes = CAMPAIGNS[kind]
-    camp = mc.load_campaign(None if name is None else scenario_path(name), runs=runs, seed=0, batch_size=batch_size,
-                            workers=workers)
-    if changes:
-        camp = dataclasses.replace(camp, base=camp.base.with_values(changes))
+    camp = mc.load_campaign(scenario_path("landing-monte-carlo"), runs=runs, seed=0, workers=workers)
+    changes = {k: v for k, v in WINDY_LANDING.items() if k != "simulation.duration_s"}
+    camp = dataclasses.replace(camp, base=camp.base.with_values(changes))
     with tempfile.TemporaryDirectory() as tmp:
         t0 = time.perf_counter()
-        mc.run_campaign(camp, Path(tmp), workers=workers, progress=False)
+        mc.run_campaign(camp, Path(tmp), workers=workers, progress=False, threads=threads)
         campaign_s = time.perf_counter() - t0
-    # the steps a flight takes: a landing ends at its own sample (the base landing's count is used)
-    if camp.base.mode == "landing":
-        from .engine import fly
-
-        steps_per_flight = (len(fly(camp.base).t_s) - 1) * camp.base.sim.substeps
-    else:
-        steps_per_flight = (camp.base.sim.n_samples - 1) * camp.base.sim.substeps
-    total = runs * steps_per_flight
-    result = {
-        "kind": kind, "runs": runs, "workers": workers, "batch_size": camp.batch_size,
-        "steps_per_flight": steps_per_flight, "campaign_wall_s": campaign_s,
-        "campaign_steps_per_s": total / campaign_s,
-        "projected_1000_flights_s": 1000 * steps_per_flight / (total / campaign_s),
-    }
-    if camp.base.sim.dof == 6:  # the rollout ceilings below are the planar model's
-        return result
-    rocket = build(camp.base)
-    m = rocket.model
-    m.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
+    steps = (len(fly(camp.base).t_s) - 1) * camp.base.sim.substeps  # a landing ends at its own sample
+    total = runs * steps
+    plain_rate = min(steps / _plain_loop_s(camp.base, steps) for _ in range(1)) if steps else 1.0
+    ceiling_s = total / (workers * plain_rate)
+    batch = Batch([camp.base] * camp.batch_size)
+    m = batch.model
     datas = [mujoco.MjData(m) for _ in range(workers)]
-    nbatch = max(2 * workers, 8)
-    d0 = datas[0]
-    d0.qpos[rocket.altitude_qpos] = camp.base.initial.altitude_m
-    spec = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
-    state0 = np.zeros(mujoco.mj_stateSize(m, spec))
-    mujoco.mj_getState(m, d0, state0, spec)
-    ctrl = np.zeros((nbatch, 1, m.nu))
-    ctrl[:, :, rocket.thrust_actuator] = camp.base.vehicle.thrust_n
+    kind = int(mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    batch.reset()
+    abi.detach(batch.data)
+    state = np.zeros(mujoco.mj_stateSize(m, kind))
+    mujoco.mj_getState(m, batch.data, state, kind)
+    n_roll = 2000
     t0 = time.perf_counter()
-    n_roll = min(steps_per_flight, 20000)
-    rollout.rollout([m] * nbatch, datas, np.tile(state0, (nbatch, 1)), ctrl, nstep=n_roll)
-    rollout_s = time.perf_counter() - t0
-    # The same open-loop rollout of the engine's batch model (batch_size vehicles per MjData, as
-    # the engine flies them: contact off while clear of the ground), one per thread.
-    from .model import build_many
-
-    bm = build_many([camp.base] * camp.batch_size, visual=False)[0].model
-    bm.opt.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)
-    bdatas = [mujoco.MjData(bm) for _ in range(workers)]
-    bstate = np.zeros(mujoco.mj_stateSize(bm, spec))
-    mujoco.mj_getState(bm, bdatas[0], bstate, spec)
-    bctrl = np.zeros((workers, 1, bm.nu))
-    t0 = time.perf_counter()
-    rollout.rollout([bm] * workers, bdatas, np.tile(bstate, (workers, 1)), bctrl, nstep=n_roll // 4)
-    batch_rollout_s = time.perf_counter() - t0
-    return {**result, "rollout_threads": workers, "rollout_steps_per_s": nbatch * n_roll / rollout_s,
-            "batch_rollout_vehicle_steps_per_s": workers * camp.batch_size * (n_roll // 4) / batch_rollout_s}
+    rollout.rollout([m] * workers, datas, np.tile(state, (workers, 1)), np.zeros((workers, 1, m.nu)), nstep=n_roll)
+    rollout_rate = workers * camp.batch_size * n_roll / (time.perf_counter() - t0)
+    return {"runs": runs, "workers": workers, "threads": threads, "batch_size": camp.batch_size, "steps_per_flight": steps,
+            "campaign_wall_s": campaign_s, "campaign_vehicle_steps_per_s": total / campaign_s,
+            "plain_loop_ceiling_s": ceiling_s, "campaign_to_ceiling_ratio": campaign_s / ceiling_s,
+            "rollout_vehicle_steps_per_s": rollout_rate,
+            "campaign_to_rollout_rate_ratio": (total / campaign_s) / rollout_rate}
 
 
 def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: float = 10.5,
               campaign_runs: int = 1000, say: Any = None) -> dict[str, Any]:
-    """The flight-test benchmark for the scenario's integrator, and for Euler beside it.
-    ``say(text)``: told of each stage as it starts (progress for a terminal)."""
+    """Every figure of the compiled engine's targets (see :data:`TARGETS`), for ``scenario`` and
+    the cases named in each function. ``say(text)``: told of each stage as it starts."""
     say = say or (lambda _text: None)
-    t0 = time.perf_counter()
-    import mpbft_mj.flighttest  # noqa: F401  (start-up: the imports a flight test needs)
+    results: dict[str, Any] = {}
+    say(f"bench: flights ({repeats} repeats each, alternated with the plain loop)")
+    windy = scenario.with_values(DEVICES_AND_WIND)
+    results["flights"] = {"nominal": bench_flight(scenario, repeats=repeats),
+                          "devices and wind": bench_flight(windy, repeats=repeats)}
+    say("bench: the flight-test pipeline, in-process (20 s and 2 s; a windy 40 s landing and 2 s)")
+    from .assets import scenario_path
 
-    startup_s = time.perf_counter() - t0
-    say(f"bench: flights ({repeats} repeats each)")
-    results = {"startup_import_s": startup_s, "cases": [bench_flight(scenario, repeats=repeats)]}
-    if scenario.sim.integrator != "Euler":
-        euler = scenario.replace(sim=dataclasses.replace(scenario.sim, integrator="Euler"))
-        results["cases"].append(bench_flight(euler, repeats=repeats))
-    say("bench: the flight-test pipeline")
+    landing = Scenario.from_toml(scenario_path("landing")).with_values(WINDY_LANDING)
     results["flight_test"] = bench_flight_test(scenario)
-    say("bench: software in the loop (both reference clients)")
-    results["sil"] = bench_sil(scenario)
+    results["landing_flight_test"] = bench_flight_test(landing, repeats=1)
+    say("bench: the whole flight test as a fresh process")
+    results["fresh_process"] = bench_fresh_process(repeats=repeats)
     say("bench: the 6-DOF vehicle")
     results["six_dof"] = bench_six_dof(scenario, repeats=repeats) if not _six_dof_unsupported(scenario) else None
+    say("bench: a Python controller class")
+    results["python_law"] = bench_python_law(repeats=repeats)
+    say("bench: batch sizes")
+    results["batch_sizes"] = bench_batch_sizes()
+    say("bench: software in the loop (both reference clients)")
+    results["sil"] = bench_sil(scenario)
     say("bench: the Rerun recording")
     results["recording"] = bench_recording(scenario, repeats=repeats)
     say("bench: the FlightGear stream")
     results["flightgear"] = bench_flightgear(scenario, timing_s=flightgear_timing_s)
     if campaign_runs > 0:
-        landings = max(campaign_runs // 2, 20)
-        say(f"bench: campaigns ({campaign_runs} ideal pitch steps, {campaign_runs} with wind and devices, "
-            f"{landings} landings, planar and 6-DOF: several minutes)")
-        results["campaigns"] = [bench_campaign(runs=campaign_runs),
-                                bench_campaign(runs=campaign_runs, kind="pitch steps, wind + devices"),
-                                # half the landings (each flies ~45 s): two batches of 250, so each
-                                # worker flies the batches of a campaign of 1000 (four), one of its two
-                                bench_campaign(runs=landings, kind="landings"),
-                                bench_campaign(runs=landings, kind="6-DOF landings")]
-    results["targets"] = {
-        "flight_to_plain_ratio_min": 0.25,
-        "flight_test_marginal_to_plain_ratio_min": 0.25,
-        "sil_c_client_to_in_process_max": 10.0,
-        "flight_wall_s_max_20s_at_1khz": 0.25,
-        "recording_to_flight_ratio_max": 0.20,
-        "flightgear_send_to_flight_ratio_max": 0.05,
-        "flightgear_rate_hz": "50 +/- 1 %",
-        "flightgear_jitter_std_ms_max": 2.0,
-        "campaign_1000_flights_s_max": 13.0,
-        "campaign_wind_devices_to_ideal_max": 3.0,
-        "campaign_1000_landings_s_max": 120.0,
-        "six_dof_flight_to_planar_max": 2.0,
-        "six_dof_landings_to_planar_max": 2.0,
-    }
+        say(f"bench: a campaign of {campaign_runs} dispersed windy landings with servo and sensor on 2 workers "
+            "(several minutes)")
+        results["campaign"] = bench_landing_campaign(runs=campaign_runs)
+    results["targets"] = dict(TARGETS)
     return results
+
+
+#: the issue's targets (ratios; see format_bench for what each covers)
+TARGETS = {
+    "flight_to_plain_min": 0.90, "devices_and_wind_flight_to_plain_min": 0.75,
+    "flight_test_marginal_to_plain_min": 0.70, "landing_flight_test_marginal_to_plain_min": 0.50,
+    "fresh_process_to_plain_max": 2.5, "six_dof_to_planar_max": 1.3, "campaign_to_ceiling_max": 3.0,
+    "campaign_to_rollout_rate_min": 0.80, "batch_per_vehicle_to_alone_max": 1.0,
+}
 
 
 def _six_dof_unsupported(scenario: Scenario) -> list[str]:
@@ -390,78 +408,66 @@ def _six_dof_unsupported(scenario: Scenario) -> list[str]:
     return unsupported(scenario)
 
 
+def _verdict(ok: bool) -> str:
+    return "meets" if ok else "MISSES"
+
+
 def format_bench(results: dict[str, Any]) -> str:
-    from tabulate import tabulate
-
-    rows = []
-    for c in results["cases"]:
-        rows.append([
-            f"{c['integrator']} {c['physics_hz']:g} Hz / ctrl {c['control_hz']:g} Hz",
-            f"{c['steps']}",
-            f"{c['flight_wall_s']:.3f} s",
-            f"{c['flight_steps_per_s']:,.0f}",
-            f"{c['plain_steps_per_s']:,.0f}",
-            f"{c['flight_to_plain_ratio']:.1%}",
-            f"{c['model_build_s'] * 1e3:.0f} ms",
-        ])
-    table = tabulate(rows, headers=["case", "steps", "flight (sim only)", "flight steps/s", "plain mj_step steps/s",
-                                    "flight/plain", "model build"])
-    t = results["targets"]
-    r = results["recording"]
-    return (
-        f"start-up (imports): {results['startup_import_s']:.2f} s, not included below\n{table}\n"
-        + _format_flight_test(results.get("flight_test")) + _format_sil(results.get("sil"))
-        + _format_six_dof(results.get("six_dof")) +
-        f"Rerun recording: {r['recording_write_s'] * 1e3:.0f} ms to write ({r['rrd_bytes'] / 1e6:.1f} MB) "
-        f"= {r['recording_to_flight_ratio']:.1%} of that flight's {r['flight_wall_s']:.3f} s simulation\n"
-        + _format_fg(results["flightgear"]) + "".join(_format_campaign(c) for c in results.get("campaigns", [])) +
-        f"targets: flight/plain >= {t['flight_to_plain_ratio_min']:.0%}; flight-test marginal/plain >= "
-        f"{t['flight_test_marginal_to_plain_ratio_min']:.0%}; a 20 s flight at 1 kHz in "
-        f"< {t['flight_wall_s_max_20s_at_1khz']} s (simulation wall time); recording < "
-        f"{t['recording_to_flight_ratio_max']:.0%} of the flight; FlightGear packets < "
-        f"{t['flightgear_send_to_flight_ratio_max']:.0%} of the flight; stream {t['flightgear_rate_hz']} Hz with jitter "
-        f"< {t['flightgear_jitter_std_ms_max']:g} ms; 1000 ideal campaign flights < {t['campaign_1000_flights_s_max']:g} s, "
-        f"with wind and devices < {t['campaign_wind_devices_to_ideal_max']:g}x that, 1000 landings < "
-        f"{t['campaign_1000_landings_s_max']:g} s; a lockstep flight with the C client <= "
-        f"{t['sil_c_client_to_in_process_max']:g}x the in-process flight; a 6-DOF flight <= "
-        f"{t['six_dof_flight_to_planar_max']:g}x the planar one, 6-DOF landings <= "
-        f"{t['six_dof_landings_to_planar_max']:g}x the planar ones" + _six_dof_landing_ratio(results.get("campaigns", []))
-    )
-
-
-def _six_dof_landing_ratio(campaigns: list[dict[str, Any]]) -> str:
-    """The 6-DOF landing campaign's wall time over the planar one's (same runs, same run)."""
-    by_kind = {c["kind"]: c for c in campaigns if c}
-    if "landings" not in by_kind or "6-DOF landings" not in by_kind:
-        return ""
-    a, b = by_kind["6-DOF landings"], by_kind["landings"]
-    return f"\n6-DOF landings / planar landings (campaign wall time, {a['runs']} each): " \
-           f"{a['campaign_wall_s'] / b['campaign_wall_s']:.2f}x"
-
-
-def _format_flight_test(f: dict[str, Any] | None) -> str:
-    if not f:
-        return ""
-    return (f"mpbft flight-test, whole pipeline: {f['flight_test_long_wall_s']:.2f} s for {f['long_s']:g} s simulated, "
-            f"{f['flight_test_short_wall_s']:.2f} s for {f['short_s']:g} s -> marginal {f['marginal_steps_per_s']:,.0f} "
-            f"steps/s = {f['marginal_to_plain_ratio']:.1%} of the plain loop's {f['plain_steps_per_s']:,.0f}\n")
-
-
-def _format_campaign(c: dict[str, Any] | None) -> str:
-    if not c:
-        return ""
-    if "rollout_steps_per_s" not in c:  # the 6-DOF vehicle's: no rollout ceiling of its own
-        return (f"Monte Carlo, {c['kind']}: {c['runs']} dispersed {c['steps_per_flight']}-step flights (batches of "
-                f"{c['batch_size']}) on {c['workers']} workers in {c['campaign_wall_s']:.1f} s = "
-                f"{c['campaign_steps_per_s']:,.0f} steps/s (1000 flights: ~{c['projected_1000_flights_s']:.0f} s)\n")
-    return (f"Monte Carlo, {c['kind']}: {c['runs']} dispersed {c['steps_per_flight']}-step flights (batches of "
-            f"{c['batch_size']}) on {c['workers']} workers in "
-            f"{c['campaign_wall_s']:.1f} s = {c['campaign_steps_per_s']:,.0f} steps/s (1000 flights: "
-            f"~{c['projected_1000_flights_s']:.0f} s); MuJoCo rollout, open loop, {c['rollout_threads']} threads: "
-            f"{c['rollout_steps_per_s']:,.0f} steps/s of the one-vehicle model, "
-            f"{c['batch_rollout_vehicle_steps_per_s']:,.0f} vehicle-steps/s of the batch model (the ceiling of this "
-            f"design: no controller, no passive forces) -> campaign at "
-            f"{c['campaign_steps_per_s'] / c['batch_rollout_vehicle_steps_per_s']:.0%} of it\n")
+    """The bench as lines a person reads: each figure, what it covers, and the target."""
+    t, lines = results["targets"], []
+    for name, f in results["flights"].items():
+        key = "flight_to_plain_min" if name == "nominal" else "devices_and_wind_flight_to_plain_min"
+        lines.append(f"flight, {name} ({f['simulated_s']:g} s, {f['integrator']} {f['physics_hz']:g} Hz, in-process after "
+                     f"the model build): {f['flight_wall_s'] * 1e3:.0f} ms; plain Python mj_step loop "
+                     f"{f['plain_loop_wall_s'] * 1e3:.0f} ms -> {f['flight_to_plain_ratio']:.0%} of its rate "
+                     f"({_verdict(f['flight_to_plain_ratio'] >= t[key])} >= {t[key]:.0%}); against the plain loop with "
+                     f"MuJoCo's stage profiler off as the flight has it: {f['flight_to_plain_timer_off_ratio']:.0%}")
+    for key, label, target in (("flight_test", "nominal flight-test", "flight_test_marginal_to_plain_min"),
+                               ("landing_flight_test", "windy landing flight-test", "landing_flight_test_marginal_to_plain_min")):
+        f = results.get(key)
+        if f:
+            lines.append(f"{label}, in-process pipeline (flight, scoring, linear reference, recording, CSV, plots): "
+                         f"{f['flight_test_long_wall_s']:.2f} s for {f['long_s']:g} s simulated, {f['flight_test_short_wall_s']:.2f} s "
+                         f"for {f['short_s']:g} s -> marginal {f['marginal_to_plain_ratio']:.0%} of the plain loop's rate "
+                         f"({_verdict(f['marginal_to_plain_ratio'] >= t[target])} >= {t[target]:.0%})")
+    f = results.get("fresh_process")
+    if f:
+        lines.append(f"the whole `mpbft flight-test`, a fresh process (warm caches): {f['flight_test_fresh_process_s']:.2f} s; "
+                     f"a fresh interpreter importing mujoco and stepping the scene 20 000 times: "
+                     f"{f['plain_fresh_process_s']:.2f} s -> {f['flight_test_to_plain_ratio']:.1f}x "
+                     f"({_verdict(f['flight_test_to_plain_ratio'] <= t['fresh_process_to_plain_max'])} <= "
+                     f"{t['fresh_process_to_plain_max']:g}x)")
+    r = results.get("six_dof")
+    if r:
+        lines.append(f"6-DOF, one {r['simulated_s']:g} s flight: planar {r['planar_s'] * 1e3:.0f} ms; ideal torque "
+                     f"{r['ideal_torque_to_planar']:.2f}x; thrust-force gimbal {r['thrust_force_to_planar']:.2f}x the planar "
+                     f"({_verdict(r['ideal_torque_to_planar'] <= t['six_dof_to_planar_max'])} <= {t['six_dof_to_planar_max']:g}x)")
+    r = results.get("python_law")
+    if r and "skipped" not in r:
+        lines.append(f"a Python controller class: {r['python_per_period_us']:.1f} us a control period against the built-in "
+                     f"PID's {r['builtin_per_period_us']:.2f} us ({r['python_to_builtin_ratio']:.1f}x: MuJoCo stops for "
+                     "Python every period)")
+    r = results.get("batch_sizes")
+    if r:
+        worst = max(v["to_alone_ratio"] for v in r["sizes"].values())
+        lines.append("batches, per vehicle against alone: " + ", ".join(
+            f"{n}: {v['to_alone_ratio']:.2f}x" for n, v in r["sizes"].items())
+            + f" ({_verdict(worst <= t['batch_per_vehicle_to_alone_max'] * 1.05)}: no batch slower than alone, 5 % noise)")
+    rec = results.get("recording")
+    if rec:
+        lines.append(f"Rerun recording: {rec['recording_write_s'] * 1e3:.0f} ms to write ({rec['rrd_bytes'] / 1e6:.1f} MB)")
+    lines.append(_format_sil(results.get("sil")).rstrip())
+    lines.append(_format_fg(results["flightgear"]).rstrip())
+    c = results.get("campaign")
+    if c:
+        lines.append(f"campaign: {c['runs']} dispersed windy landings with servo and sensor on {c['workers']} workers in "
+                     f"{c['campaign_wall_s']:.1f} s; the plain loop's ceiling on {c['workers']} cores {c['plain_loop_ceiling_s']:.1f} s "
+                     f"-> {c['campaign_to_ceiling_ratio']:.2f}x ({_verdict(c['campaign_to_ceiling_ratio'] <= t['campaign_to_ceiling_max'])} "
+                     f"<= {t['campaign_to_ceiling_max']:g}x); aggregate {c['campaign_vehicle_steps_per_s']:,.0f} vehicle-steps/s "
+                     f"= {c['campaign_to_rollout_rate_ratio']:.0%} of MuJoCo's rollout of the batch model without callbacks "
+                     f"({_verdict(c['campaign_to_rollout_rate_ratio'] >= t['campaign_to_rollout_rate_min'])} >= "
+                     f"{t['campaign_to_rollout_rate_min']:.0%})")
+    return "\n".join(line for line in lines if line)
 
 
 def _format_fg(fgr: dict[str, Any]) -> str:

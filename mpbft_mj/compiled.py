@@ -54,25 +54,14 @@ def _versions_hash() -> str:
 def _cache_dir() -> Path:
     import platform
 
+    from .cache import folder
+
     tag = f"py{sys.version_info[0]}{sys.version_info[1]}-{platform.machine()}-{_sources_hash()}-{_versions_hash()}"
     if os.environ.get("MPBFT_NUMBA_CACHE_DIR"):
         return Path(os.environ["MPBFT_NUMBA_CACHE_DIR"])
     user = os.environ.get("NUMBA_CACHE_DIR")
-    bases = [Path(user) / "mpbft-mj"] if user else []
-    xdg = os.environ.get("XDG_CACHE_HOME")
-    bases += [Path(xdg) / "mpbft-mj"] if xdg else []
-    bases += [Path.home() / ".cache" / "mpbft-mj", Path(tempfile.gettempdir()) / f"mpbft-mj-{getattr(os, 'getuid', lambda: 0)()}"]
-    for base in bases:
-        folder = base / tag
-        try:
-            folder.mkdir(parents=True, exist_ok=True)
-            probe = folder / f".probe-{os.getpid()}"
-            probe.write_bytes(b"")
-            probe.unlink()
-            return folder
-        except OSError:
-            continue
-    return Path(tempfile.mkdtemp(prefix="mpbft-mj-numba-"))  # nowhere lasting: compile each run
+    found = folder(f"numba/{tag}", extra=Path(user) / "mpbft-mj" if user else None)
+    return found if found is not None else Path(tempfile.mkdtemp(prefix="mpbft-mj-numba-"))  # nowhere lasting
 
 
 CACHE_DIR = _cache_dir()
@@ -196,7 +185,8 @@ def build_once(kind: str, jobs: "tuple") -> tuple:
     cache here. A child that fails only costs the time: its job then compiles here."""
     import sys
 
-    marker = CACHE_DIR / f"built-{kind}.ok"
+    where = hashlib.sha256(str(Path(__file__).resolve().parent).encode()).hexdigest()[:8]  # numba keys on the path
+    marker = CACHE_DIR / f"built-{kind}-{where}.ok"
     first = not marker.exists()
     children = []
     if first:

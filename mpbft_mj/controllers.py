@@ -53,7 +53,6 @@ from pathlib import Path
 from typing import Any, NamedTuple
 
 import numpy as np
-from scipy.linalg import expm
 
 from .errors import ConfigError, SimulationDiverged
 from .params import ControllerConfig
@@ -100,6 +99,8 @@ def discrete_matrices(cfg: ControllerConfig, period_s: float) -> tuple[np.ndarra
     n = a.shape[0]
     big = np.zeros((n + 1, n + 1))
     big[:n, :n], big[:n, n:] = a, b
+    from scipy.linalg import expm
+
     e = expm(big * period_s)
     return e[:n, :n], e[:n, n:], c, d
 

@@ -126,6 +126,8 @@ def stepped_axis(trace: Trace) -> tuple[np.ndarray, np.ndarray | None]:
 
 #: responses computed ahead (:func:`start_linear_responses`), each taken once: ``(scenario, sampled_data) -> response``
 _AHEAD: dict[tuple[Scenario, bool], linear.LinearResponse] = {}
+#: closed-loop poles computed ahead, taken once: ``scenario -> summary``
+_POLES_AHEAD: dict[Scenario, linear.PoleSummary] = {}
 
 
 def _axis_response(s: Scenario, *, sampled_data: bool, t_s: np.ndarray | None) -> linear.LinearResponse:
@@ -154,24 +156,31 @@ def cross_coupling_deg(trace: Trace) -> dict[str, float] | None:
             if k != trace.scenario.command.axis}
 
 
-#: a flight of at least this many samples has its linear responses computed while it flies
-AHEAD_SAMPLES = 10_000
-
-
 def start_linear_responses(scenario: Scenario) -> Callable[[], None]:
-    """Begin computing the cross-check's linear responses of ``scenario`` on its whole sample grid
-    in a forked process (:func:`_forked`), while the caller flies it on the other core (0.1-0.2 s
-    of a 20 s flight test at 1 kHz); returns ``done()``, which waits for them and keeps them for
-    :func:`cross_check` (each taken once; the same function in a copy of this process: the same
-    bits). Where they do not come (no linear loop, a short flight, no fork, the child failed), the
-    cross-check computes them itself, as always."""
+    """Have the cross-check's linear reference of ``scenario`` (its responses on the whole sample
+    grid and its poles) ready when the flight is scored: kept from an earlier run
+    (:mod:`mpbft_mj.linear.cache`: then python-control is not even imported), or computed in a
+    forked process (:func:`_forked`, where python-control is imported) while the caller flies it on
+    the other core, and kept for the next run. Returns ``done()``, which waits for them and keeps
+    them for :func:`cross_check` and :func:`evaluate` (each taken once; the same functions in a copy
+    of this process: the same bits). Where they do not come (no linear loop, no fork, the child
+    failed), the scoring computes them itself, as always."""
     _AHEAD.clear()
-    if not _FORK_SAFE or not linear.has_linear_loop(scenario) or scenario.sim.n_samples < AHEAD_SAMPLES:
+    _POLES_AHEAD.clear()
+    if not linear.has_linear_loop(scenario):
+        return lambda: None
+    from .linear import cache
+
+    kept = cache.load(scenario)
+    if kept is not None:
+        _take(scenario, kept)
+        return lambda: None
+    if not _FORK_SAFE:
         return lambda: None
     import multiprocessing
 
     receive, send = multiprocessing.get_context("fork").Pipe(duplex=False)
-    child = _forked(_send_responses, scenario, send)
+    child = _forked(_send_reference, scenario, send)
     send.close()
     if child is None:
         receive.close()
@@ -188,22 +197,39 @@ def start_linear_responses(scenario: Scenario) -> Callable[[], None]:
             # A child that answered exits by itself: not waited for here (its exit, the teardown of a
             # copy of this process, takes a few ms); multiprocessing reaps it at the next fork or at
             # exit. One that did not answer is waited for, then stopped.
-            if not isinstance(got, dict):
+            if got is None:
                 child.join(5.0)
                 if child.is_alive():  # pragma: no cover - a child that never answered
                     child.kill()
-        if isinstance(got, dict):
-            _AHEAD.update(got)
+        if got is not None:
+            _take(scenario, got)
 
     return done
 
 
-def _send_responses(scenario: Scenario, send: Any) -> None:
-    # on the grid a whole flight records (the linear model's default; the caller checks it is the trace's)
-    out = {(scenario, True): _axis_response(scenario, sampled_data=True, t_s=None)}
-    if linear.has_continuous_loop(scenario):
-        out[(scenario, False)] = _axis_response(scenario, sampled_data=False, t_s=None)
-    send.send(out)
+def linear_reference(scenario: Scenario) -> Any:
+    """The scenario's linear reference on its whole grid (:class:`mpbft_mj.linear.cache.Reference`),
+    computed here with python-control."""
+    from .linear.cache import Reference
+
+    sampled = _axis_response(scenario, sampled_data=True, t_s=None)
+    continuous = _axis_response(scenario, sampled_data=False, t_s=None) if linear.has_continuous_loop(scenario) else None
+    return Reference(sampled, continuous, linear.pole_summary(linear.closed_loop_poles(scenario)))
+
+
+def _take(scenario: Scenario, ref: Any) -> None:
+    _AHEAD[(scenario, True)] = ref.sampled
+    if ref.continuous is not None:
+        _AHEAD[(scenario, False)] = ref.continuous
+    _POLES_AHEAD[scenario] = ref.poles
+
+
+def _send_reference(scenario: Scenario, send: Any) -> None:
+    from .linear import cache
+
+    ref = linear_reference(scenario)
+    cache.store(scenario, ref)  # the next run of this scenario needs no python-control
+    send.send(ref)
 
 
 #: where a process with threads (Rerun's, BLAS's) can fork a copy of itself safely: Linux (macOS
@@ -377,7 +403,9 @@ def evaluate(trace: Trace) -> FlightTestResult:
     verdict = judge(metrics, s.thresholds, gimbal_limit_rad=math.radians(s.controller.gimbal_limit_deg))
     check, ref = cross_check(trace)
     lin_metrics = None if ref is None else score_trace(s, ref.t_s, ref.theta_rad, None if u is None else ref.u_rad)
-    poles = linear.pole_summary(linear.closed_loop_poles(s)) if linear.has_linear_loop(s) else None
+    poles = None
+    if linear.has_linear_loop(s):
+        poles = _POLES_AHEAD.pop(s, None) or linear.pole_summary(linear.closed_loop_poles(s))
     return FlightTestResult(trace, metrics, verdict, lin_metrics, poles, check, ref, controller_description(trace))
 
 

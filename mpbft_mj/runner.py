@@ -78,6 +78,17 @@ def run_flight_test(
     flight or the scoring is caught, the partial results are written (``metrics.json`` says
     ``complete: false`` and why), and the exception is returned in ``error`` (not raised).
     """
+    plotter = Plotter.start() if plots else None  # matplotlib imported beside the flight, not after it
+    try:
+        return _run_flight_test(scenario, out_dir, plots, recording, on_sample, flightgear, flown, progress, plotter)
+    finally:
+        if plotter is not None:
+            plotter.close()
+
+
+def _run_flight_test(scenario: Scenario, out_dir: Path, plots: bool, recording: RecordingOptions,
+                     on_sample: Callable[[int, float], None] | None, flightgear: Any, flown: Trace | None,
+                     progress: bool | None, plotter: Any) -> FlightTestOutcome:
     try:
         flight, rec, paths, bars = _prepare(scenario, out_dir, recording, on_sample, flightgear, progress)
     except KeyboardInterrupt as exc:  # before the flight began: say so, in the folder asked for
@@ -127,10 +138,13 @@ def run_flight_test(
             paths["trace"] = out_dir / "trace.csv"
             csv_written = start_trace_csv(trace, paths["trace"])  # beside the plots and the recording
             try:
-                paths.update(_write_plots(result, out_dir, plots))
+                drawing = plotter.draw(result, out_dir) if plotter is not None and plots else None
+                begun = rec.begin(trace) if rec is not None else None  # while the figures are drawn
+                drawn = drawing() if drawing is not None else None
+                paths.update(drawn if drawn is not None else _write_plots(result, out_dir, plots))
                 if rec is not None:
                     rec.finish(trace, metrics_json=result.to_json(), metrics_markdown=report(result, fmt="github"),
-                               cross_check_png=paths.get(figure), software=software_versions())
+                               cross_check_png=paths.get(figure), software=software_versions(), begun=begun)
             finally:
                 csv_written()
             paths["metrics"] = out_dir / "metrics.json"
@@ -166,6 +180,87 @@ def _write_incomplete(trace: Trace, exc: BaseException, out_dir: Path, paths: di
                        software=software_versions())
         write_json(summary, paths["metrics"])
     return FlightTestOutcome(trace, None, paths, exc)
+
+
+class Plotter:
+    """The flight test's figures drawn in a process forked before the flight, which imports
+    matplotlib while the vehicle flies (about a third of a second) and draws when the result comes
+    (while this process writes the recording). Where no process can be forked (not Linux), or the
+    child fails, the figures are drawn here as before (:func:`_write_plots`): the same files."""
+
+    def __init__(self, process: Any, pipe: Any) -> None:
+        self.process, self.pipe = process, pipe
+
+    @classmethod
+    def start(cls) -> "Plotter | None":
+        from .flighttest import _FORK_SAFE
+
+        if not _FORK_SAFE:
+            return None
+        import multiprocessing
+
+        ctx = multiprocessing.get_context("fork")
+        parent, child = ctx.Pipe()
+        try:
+            process = ctx.Process(target=_plotter_main, args=(child, parent), daemon=True, name="mpbft-plots")
+            process.start()
+        except (OSError, ValueError):
+            return None
+        child.close()
+        return cls(process, parent)
+
+    def draw(self, result: Any, out_dir: Path) -> Callable[[], dict[str, Path] | None]:
+        """Send ``result`` to be drawn into ``out_dir``; the returned ``wait()`` gives the figures'
+        paths (None: the child failed, draw them here)."""
+        try:
+            self.pipe.send((result, out_dir))
+        except (OSError, ValueError, EOFError):
+            return lambda: None
+
+        def wait() -> dict[str, Path] | None:
+            try:
+                got = self.pipe.recv() if self.pipe.poll(120.0) else None
+            except (EOFError, OSError):
+                return None
+            return got if isinstance(got, dict) else None
+
+        return wait
+
+    def close(self) -> None:
+        try:
+            self.pipe.close()
+        finally:
+            self.process.join(2.0)
+            if self.process.is_alive():  # pragma: no cover - a child that never finished
+                self.process.kill()
+
+
+def _plotter_main(pipe: Any, parents_end: Any) -> None:
+    import os
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it writes what it has
+    parents_end.close()  # (this copy of it: the parent closing its own then ends the loop below)
+    code = 0
+    try:
+        import importlib
+
+        for module in ("plots", "vertical"):  # matplotlib, now
+            importlib.import_module(f"{__package__}.{module}")
+
+        while True:
+            try:
+                result, out_dir = pipe.recv()
+            except EOFError:
+                break
+            try:
+                pipe.send(_write_plots(result, out_dir, True))
+            except Exception as exc:  # noqa: BLE001 - the parent draws them itself
+                pipe.send(f"{type(exc).__name__}: {exc}")
+    except BaseException:
+        code = 1
+    finally:
+        os._exit(code)
 
 
 def _write_plots(result: Any, out_dir: Path, plots: bool) -> dict[str, Path]:
@@ -219,8 +314,9 @@ def _prepare(scenario: Scenario, out_dir: Path, recording: RecordingOptions,
              progress: bool | None = None) -> tuple[Flight, Any, dict[str, Path], list[Callable[[], None]]]:
     """The flight and its sinks, built before anything is written (a refused scenario stops here),
     and the closers of its progress bars."""
-    rocket = build(scenario)
     flight = Flight(scenario)  # validates the devices before anything is written
+    # the drawn vehicle: the flight's own model (a 6-DOF flight is drawn on the planar vehicle's shapes)
+    rocket = flight.rocket if scenario.sim.dof != 6 else build(scenario)
     rec = None
     paths: dict[str, Path] = {}
     if recording.enabled:

@@ -42,11 +42,15 @@ class DataLayout:
     userdata: int
 
 
-def _scan(base: int, value: bytes, stop: int) -> int:
-    """The first 8-byte-aligned offset below ``stop`` where ``value`` (8 bytes) lies, or -1."""
-    for off in range(0, stop, 8):
-        if ctypes.string_at(base + off, 8) == value:
-            return off
+def _scan(base: int, value: bytes, stop: int, piece: int = 256) -> int:
+    """The first 8-byte-aligned offset below ``stop`` where ``value`` (8 bytes) lies, or -1. Read
+    in pieces of ``piece`` bytes and searched, so the read ends at most one piece past the field
+    found (always inside the struct: more fields follow both)."""
+    for start in range(0, stop, piece):
+        memory = ctypes.string_at(base + start, min(piece, stop - start))
+        for off in range(0, len(memory) - 7, 8):
+            if memory[off:off + 8] == value:
+                return start + off
     return -1
 
 

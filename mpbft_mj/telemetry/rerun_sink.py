@@ -308,21 +308,28 @@ class FlightRecording:
             "| package | version |\n|---|---|\n" + "\n".join(f"| {k} | {v} |" for k, v in software.items()),
             media_type=rr.MediaType.MARKDOWN), static=True)
 
+    def begin(self, trace: Trace) -> Any:
+        """The recording's first part, which needs only the trace (the vehicle and every sample);
+        :meth:`end` adds the results and writes it. (A flight test logs the trace while its plots
+        are drawn: the recording holds the cross-check figure.)"""
+        rec = rr.RecordingStream(APP_ID, recording_id=self.recording_id, send_properties=False)
+        if self.path is None:
+            self.memory = rec.memory_recording()
+            stream = None
+        else:
+            stream = rec.binary_stream()
+        rec.send_blueprint(blueprint(trace.scenario.sim.dof))
+        self._log_static(rec, trace.scenario)
+        self._send(rec, trace, 0)
+        return rec, stream
+
     def finish(self, trace: Trace, *, metrics_json: dict | None, metrics_markdown: str | None,
-               cross_check_png: Path | None, software: dict[str, str]) -> None:
-        """Write the whole recording (file, atomically) and close the live stream, if any."""
+               cross_check_png: Path | None, software: dict[str, str], begun: Any = None) -> None:
+        """Write the whole recording (file, atomically) and close the live stream, if any
+        (``begun``: what :meth:`begin` returned for this trace, else it is begun here)."""
         results = (metrics_json, metrics_markdown, cross_check_png, software)
         try:
-            rec = rr.RecordingStream(APP_ID, recording_id=self.recording_id, send_properties=False)
-            if self.path is None:
-                self.memory = rec.memory_recording()
-                rec.send_blueprint(blueprint(trace.scenario.sim.dof))
-                stream = None
-            else:
-                stream = rec.binary_stream()
-                rec.send_blueprint(blueprint(trace.scenario.sim.dof))
-            self._log_static(rec, trace.scenario)
-            self._send(rec, trace, 0)
+            rec, stream = begun if begun is not None else self.begin(trace)
             self._log_results(rec, trace, *results)
             data = stream.read(flush=True, flush_timeout_sec=30.0) if stream is not None else None
             if stream is not None:

@@ -12,8 +12,10 @@ from dataclasses import dataclass
 import control
 import numpy as np
 
-from .controllers import roll_config
-from .params import ControllerConfig, Scenario, Vehicle
+from ..controllers import roll_config
+from ..params import ControllerConfig, Scenario, Vehicle
+from .records import (LinearResponse, PoleSummary, _sample_times, _zeta_wn, has_continuous_loop,  # noqa: F401
+                      has_linear_loop, pole_summary, reference_samples)
 
 
 # --------------------------------------------------------------------------------------------
@@ -55,28 +57,10 @@ def controller_tf(ctrl: ControllerConfig, *, ideal: bool = False) -> control.Tra
     return ctrl.kp + ctrl.ki / s + deriv
 
 
-def has_linear_loop(scenario: Scenario) -> bool:
-    """Whether the loop has a linear model here: the PID and state-space controllers do, on the
-    paper's plant (planar, or the 6-DOF vehicle with the ideal gimbal torque, whose pitch loop it
-    is); the 6-DOF vehicle's physical thrust-force gimbal has its own (:func:`gimbal_plant`, with
-    the PID, without ramp disturbances); a user's Python class has none, so its flights get no
-    closed-loop cross-check."""
-    if scenario.sim.dof == 6 and scenario.sim.gimbal != "ideal-torque":
-        # the physical gimbal's own linear plant (gimbal_plant), with the PID; no ramp disturbances
-        return scenario.controller.type == "pid" and not any(d.kind == "ramp" for d in scenario.disturbances)
-    return scenario.controller.type in ("pid", "statespace")
-
-
-def has_continuous_loop(scenario: Scenario) -> bool:
-    """Whether a continuous-time loop is defined (not for a controller given in discrete time)."""
-    c = scenario.controller
-    return c.type == "pid" or (c.type == "statespace" and not c.discrete)
-
-
 def _statespace_controller(ctrl: ControllerConfig, sample_period_s: float | None) -> control.StateSpace:
     """The state-space controller with inputs ``r, theta`` (its input is ``e = r - theta``) and
     output ``delta``: continuous, or the discrete matrices the flight uses at ``sample_period_s``."""
-    from .controllers import continuous_matrices, discrete_matrices
+    from ..controllers import continuous_matrices, discrete_matrices
 
     if sample_period_s is None:
         if ctrl.discrete:
@@ -217,7 +201,7 @@ def servo(scenario: Scenario, sample_period_s: float | None = None) -> control.S
     C, D = np.eye(len(states))[:1], np.zeros((1, 1))
     if sample_period_s is None:
         return control.ss(A, B, C, D, states=states, **names)
-    from .gnc.servo import servo_matrices
+    from ..gnc.servo import servo_matrices
 
     ad, bd, cm, dm = servo_matrices(a, sample_period_s)
     return control.ss(ad, bd, cm, dm, dt=sample_period_s, states=states, **names)
@@ -319,33 +303,6 @@ def routh_hurwitz(coefficients: np.ndarray, *, epsilon: float = 1e-9) -> RouthRe
 # poles, damping, margins
 
 
-@dataclass(frozen=True)
-class PoleSummary:
-    """Closed-loop poles and the derived second-order figures.
-
-    Attributes:
-        poles: closed-loop poles, 1/s.
-        dominant_pole: the pole closest to the imaginary axis (slowest mode).
-        dominant_damping_ratio, dominant_natural_frequency_rad_s: of that pole.
-        least_damped_ratio: smallest damping ratio over all poles.
-        least_damped_frequency_rad_s: natural frequency of that pole.
-        stable: every pole strictly in the left half-plane.
-    """
-
-    poles: tuple[complex, ...]
-    dominant_pole: complex
-    dominant_damping_ratio: float
-    dominant_natural_frequency_rad_s: float
-    least_damped_ratio: float
-    least_damped_frequency_rad_s: float
-    stable: bool
-
-
-def _zeta_wn(p: complex) -> tuple[float, float]:
-    wn = abs(p)
-    return (-p.real / wn if wn > 0 else 1.0), wn
-
-
 def closed_loop_poles(scenario: Scenario) -> np.ndarray:
     """The poles of the continuous closed loop (plant, PID with its derivative filter, and the
     servo when the actuator model has one; a 6-DOF roll step's: the roll loop's): the one place
@@ -371,24 +328,6 @@ def closed_loop_poles(scenario: Scenario) -> np.ndarray:
     if servo(scenario) is None:
         return np.roots(characteristic_polynomial(scenario.vehicle, scenario.controller, ideal=False))
     return closed_loop(scenario).poles()
-
-
-def pole_summary(poles: np.ndarray) -> PoleSummary:
-    poles = np.asarray(poles, dtype=complex)
-    order = np.argsort(-poles.real)  # closest to the imaginary axis first
-    dominant = complex(poles[order[0]])
-    zeta_d, wn_d = _zeta_wn(dominant)
-    zetas = [(_zeta_wn(complex(p)), complex(p)) for p in poles]
-    (zeta_l, wn_l), _ = min(zetas, key=lambda x: x[0][0])
-    return PoleSummary(
-        poles=tuple(complex(p) for p in poles[order]),
-        dominant_pole=dominant,
-        dominant_damping_ratio=zeta_d,
-        dominant_natural_frequency_rad_s=wn_d,
-        least_damped_ratio=zeta_l,
-        least_damped_frequency_rad_s=wn_l,
-        stable=bool(np.all(poles.real < 0.0)),
-    )
 
 
 @dataclass(frozen=True)
@@ -446,7 +385,7 @@ def initial_state(scenario: Scenario, *, sampled: bool = False) -> np.ndarray:
     # the servo's states, after the delay line's (zeros: the actuator starts from rest)
     servo_states = np.zeros((0 if sv is None else sv.nstates) + (delay_frames(scenario) if sampled else 0))
     if scenario.controller.type == "statespace":  # flown from x = 0
-        from .controllers import continuous_matrices
+        from ..controllers import continuous_matrices
 
         n = continuous_matrices(scenario.controller)[0].shape[0]
         return np.concatenate([[th0, q0, 0.0], np.zeros(n), servo_states])
@@ -466,27 +405,6 @@ def disturbance_samples(scenario: Scenario, t_s: np.ndarray) -> tuple[np.ndarray
         else:
             pwc += d.torque_samples(t)
     return pwc, rate
-
-
-def reference_samples(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
-    """The commanded pitch (rad) on a control-sample grid, as the controller sees it (a step at
-    the first sample at or after ``step_time_s``, or the profile at the sample times:
-    :func:`mpbft_mj.command.reference_samples_rad`)."""
-    from .command import reference_samples_rad
-
-    period = scenario.sim.control_period_s
-    k = np.rint(np.asarray(t_s) / period).astype(int)
-    return reference_samples_rad(scenario.command, k, period)
-
-
-@dataclass(frozen=True)
-class LinearResponse:
-    """Linear-model response on a time grid: ``theta_rad``, ``q_rad_s``, ``u_rad``."""
-
-    t_s: np.ndarray
-    theta_rad: np.ndarray
-    q_rad_s: np.ndarray
-    u_rad: np.ndarray
 
 
 def response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | None = None) -> LinearResponse:
@@ -530,7 +448,7 @@ def gimbal_plant(scenario: Scenario) -> control.StateSpace:
     order in the angles (``sin(delta) = delta``, the thrust's vertical part ``T cos(delta) = T``),
     the drag (applied at the body's frame origin, ``m_n (a + c) / m`` from the centre of mass), and
     the servo target's clamp at the gimbal's travel (:func:`mpbft_mj.model6.build_many6`)."""
-    from .model6 import Vehicle6
+    from ..model6 import Vehicle6
 
     v6 = Vehicle6.from_scenario(scenario)
     mb, mn, m = v6.body_mass_kg(), v6.nozzle_mass_kg, v6.mass_kg
@@ -602,13 +520,6 @@ def roll_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | N
     r0 = math.radians(scenario.command.initial_deg)
     z0 = 0.0 if ctrl.derivative_on == "measurement" else r0  # the PID's filter starts at its first input
     return _respond(loop, r, np.array([0.0, 0.0, 0.0, z0]), t_s)
-
-
-def _sample_times(scenario: Scenario, t_s: np.ndarray | None) -> np.ndarray:
-    """The control-sample grid of the scenario (or the one given), s."""
-    if t_s is None:
-        return np.arange(scenario.sim.n_samples) * scenario.sim.control_period_s
-    return np.asarray(t_s, dtype=float)
 
 
 def _respond(loop: control.StateSpace, u_in: np.ndarray, x0: np.ndarray, t_s: np.ndarray) -> LinearResponse:
@@ -795,7 +706,7 @@ def linear_model(scenario: Scenario) -> LinearModel:
     :class:`LinearModel`): for the PID and state-space laws the plant, the law and the loops; for
     a Python class or an external flight computer the plant alone."""
     if not isinstance(scenario, Scenario):
-        from .errors import ConfigError
+        from ..errors import ConfigError
 
         raise ConfigError(f"linear_model(): expected a Scenario (mpbft_mj.load_scenario), got {type(scenario).__name__}")
     period = scenario.sim.control_period_s
