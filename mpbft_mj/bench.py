@@ -28,7 +28,7 @@ from .physics.batch import Batch
 
 #: the windy landing the issue times: servo, noisy sensor and light Dryden turbulence, 40 s
 WINDY_LANDING = {"wind.enabled": True, "wind.speed_m_s": 6.0, "wind.turbulence": "light", "actuator.enabled": True,
-                 "actuator.lag_time_constant_s": 0.03, "actuator.rate_limit_deg_s": 60.0, "sensor.enabled": True,
+                 "actuator.lag_time_constant_s": 0.03, "sensor.enabled": True,
                  "sensor.noise_deg": 0.02, "simulation.duration_s": 40.0}
 #: wind, turbulence, servo and sensor on a pitch step
 DEVICES_AND_WIND = {"wind.enabled": True, "wind.speed_m_s": 8.0, "wind.turbulence": "light", "actuator.enabled": True,

@@ -10,11 +10,12 @@ from pathlib import Path
 
 from typing import Sequence
 
-from .errors import ConfigError, LinkError, MpbftError, OutputError, RecordingError
+from .errors import CompiledLawsError, ConfigError, LinkError, MpbftError, OutputError, RecordingError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
 EXIT_REQUIREMENTS = 3  # --check: the flight flew, and a requirement failed
 EXIT_INTERNAL = 70  # EX_SOFTWARE: a bug in the package, never the user's input
+EXIT_UNAVAILABLE = 69  # EX_UNAVAILABLE: the compiled flight laws cannot run here (MuJoCo's layout, numba)
 
 
 class _Parser(argparse.ArgumentParser):
@@ -1009,6 +1010,9 @@ def _main(argv: Sequence[str] | None) -> int:
     except (ConfigError, OutputError, RecordingError) as exc:
         print(f"mpbft: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_USAGE
+    except CompiledLawsError as exc:
+        print(f"mpbft: error: {_one_line(exc)}", file=sys.stderr)
+        return EXIT_UNAVAILABLE
     except MpbftError as exc:
         print(f"mpbft: error: {_one_line(exc)}", file=sys.stderr)
         return EXIT_FAILED

@@ -178,6 +178,44 @@ def i32(address, n):
 
 
 def build_once(kind: str, jobs: "tuple") -> tuple:
+    """:func:`_build_once`, with a cache that cannot be loaded emptied and the laws compiled again
+    (numba unpickles its cache files: a damaged one is never trusted), and a numba that cannot
+    compile them refused in one line (:class:`~mpbft_mj.errors.CompiledLawsError`)."""
+    from .errors import CompiledLawsError
+
+    try:
+        return _build_once(kind, jobs)
+    except (KeyboardInterrupt, CompiledLawsError):
+        raise
+    except Exception as exc:  # noqa: BLE001 - numba's errors are many; each is this one problem
+        failure: Exception = exc
+    if _clear_cache():
+        try:
+            return _build_once(kind, jobs)
+        except (KeyboardInterrupt, CompiledLawsError):
+            raise
+        except Exception as exc:  # noqa: BLE001
+            failure = exc
+    first = " ".join(str(failure).split())[:300]
+    raise CompiledLawsError(f"numba {numba.__version__} could not compile the flight laws ({type(failure).__name__}: "
+                            f"{first}); this mpbft-mj is tested with numba 0.68") from None
+
+
+def _clear_cache() -> bool:
+    """Empty the cache folder (its files could not be loaded: numba unpickles what it finds there);
+    True when there was something to remove."""
+    import shutil
+
+    entries = list(CACHE_DIR.iterdir()) if CACHE_DIR.is_dir() else []
+    for entry in entries:
+        try:
+            shutil.rmtree(entry) if entry.is_dir() else entry.unlink()
+        except OSError:
+            pass
+    return bool(entries)
+
+
+def _build_once(kind: str, jobs: "tuple") -> tuple:
     """Build a vehicle kind's compiled callbacks (``jobs``: zero-argument functions, each returning
     one) and return them. The first time in a cache folder (no ``built-<kind>.ok`` there) a
     terminal is told so, and the jobs after the first compile in forked processes while this one
@@ -198,12 +236,14 @@ def build_once(kind: str, jobs: "tuple") -> tuple:
                 pid = _fork_job(job)
                 if pid:
                     children.append(pid)
-    results = [jobs[0]()]
-    for pid in children:
-        try:
-            os.waitpid(pid, 0)
-        except ChildProcessError:  # pragma: no cover - reaped elsewhere
-            pass
+    try:
+        results = [jobs[0]()]
+    finally:
+        for pid in children:
+            try:
+                os.waitpid(pid, 0)
+            except ChildProcessError:  # pragma: no cover - reaped elsewhere
+                pass
     results += [job() for job in jobs[1:]]
     if first:
         try:

@@ -75,14 +75,28 @@ def test_wheel_holds_every_subpackage_and_the_assets(installed: Path, tmp_path: 
 
 
 def test_installed_package_flies_a_pitch_step_and_a_landing_from_another_folder(installed: Path, tmp_path: Path) -> None:
+    # As from a system location: the installed package read-only, and an empty cache of the
+    # user's own (the compiled laws are compiled there on the first flight, never beside the package)
     mpbft = str(installed / "bin" / "mpbft")
-    step = _run([mpbft, "flight-test", "--duration", "4", "--no-plots", "--out", "step"], cwd=tmp_path, env=_env(installed))
-    assert step.returncode == 0, step.stderr
+    site = next((installed / "lib").glob("python*/site-packages"))
+    env = {**_env(installed), "XDG_CACHE_HOME": str(tmp_path / "cache"), "HOME": str(tmp_path / "home")}
+    env.pop("NUMBA_CACHE_DIR", None)
+    env.pop("MPBFT_NUMBA_CACHE_DIR", None)
+    modes = {p: p.stat().st_mode for p in [site / "mpbft_mj", *(site / "mpbft_mj").rglob("*")]}
+    for p in modes:
+        p.chmod(modes[p] & ~0o222)
+    try:
+        step = _run([mpbft, "flight-test", "--duration", "4", "--no-plots", "--out", "step"], cwd=tmp_path, env=env)
+        assert step.returncode == 0, step.stderr
+        assert not list((site / "mpbft_mj").rglob("*.nbi"))  # nothing written beside the package
+        assert list((tmp_path / "cache" / "mpbft-mj" / "numba").rglob("*.nbi"))  # the laws compiled into the user's cache
+        land = _run([mpbft, "flight-test", "--scenario", "landing", "--no-plots", "--out", "land"], cwd=tmp_path, env=env)
+    finally:
+        for p, mode in sorted(modes.items(), key=lambda kv: -len(kv[0].parts)):
+            p.chmod(mode)
     metrics = json.loads((tmp_path / "step" / "metrics.json").read_text())
     assert metrics["complete"] is True and metrics["overshoot_pct"] > 0
     assert (tmp_path / "step" / "run.rrd").stat().st_size > 0
-    land = _run([mpbft, "flight-test", "--scenario", "landing", "--no-plots", "--out", "land"], cwd=tmp_path,
-                env=_env(installed))
     assert land.returncode == 0, land.stderr
     landing = json.loads((tmp_path / "land" / "metrics.json").read_text())
     assert landing["touchdown"] is not None and landing["touchdown"]["vertical_speed_m_s"] < 0

@@ -1,0 +1,109 @@
+"""Start-up and the compiled laws' cache: what a user's first command costs and says, and that a
+cache is never trusted blindly (:mod:`mpbft_mj.compiled`, :mod:`mpbft_mj.physics.abi`)."""
+
+from __future__ import annotations
+
+import os
+import pty
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parent.parent
+FLY = ("import mpbft_mj as mp\n"
+       "from mpbft_mj.engine import fly\n"
+       "t = fly(mp.load_scenario('pitch-step').with_values({'simulation.duration_s': 2.0}))\n"
+       "print(repr(float(t.theta_rad[-1])), len(t))\n")
+
+
+def _env(cache: Path | None = None) -> dict:
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    if cache is not None:
+        env["MPBFT_NUMBA_CACHE_DIR"] = str(cache)
+    return env
+
+
+@pytest.mark.parametrize("flag", ["--help", "--version"])
+def test_help_and_version_import_neither_numba_nor_python_control(flag):
+    done = subprocess.run([sys.executable, "-X", "importtime", "-m", "mpbft_mj.cli", flag], capture_output=True,
+                          text=True, env=_env(), cwd=ROOT)
+    assert done.returncode == 0
+    imported = {line.rsplit("|", 1)[-1].strip() for line in done.stderr.splitlines() if line.startswith("import time:")}
+    assert not {"numba", "control", "mujoco", "matplotlib", "rerun"} & imported
+
+
+def _on_a_terminal(code: str, env: dict) -> tuple[int, str]:
+    """Run ``python -c code`` with its stderr (and stdout) on a pseudo-terminal; its exit status and output."""
+    leader, follower = pty.openpty()
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=follower, stderr=follower, env=env, cwd=ROOT)
+    os.close(follower)
+    out = b""
+    while True:
+        try:
+            chunk = os.read(leader, 4096)
+        except OSError:  # the child closed the terminal
+            break
+        if not chunk:
+            break
+        out += chunk
+    os.close(leader)
+    return proc.wait(), out.decode(errors="replace")
+
+
+@pytest.mark.slow
+def test_the_first_flight_compiles_from_an_empty_cache_says_so_and_a_damaged_cache_is_rebuilt(tmp_path):
+    # An empty cache: the laws compile (the terminal is told, once) and fly; the second run loads
+    # them and says nothing. Then every cached file is damaged: the laws are compiled again, not
+    # trusted, and fly the same bits.
+    cache = tmp_path / "cache"
+    code, first = _on_a_terminal(FLY, _env(cache))
+    assert code == 0, first
+    assert "compiling the flight laws, first run only" in first
+    assert list(cache.glob("built-planar-*.ok")) and list(cache.rglob("*.nbi"))
+    code, second = _on_a_terminal(FLY, _env(cache))
+    assert code == 0 and "compiling" not in second
+    assert first.splitlines()[-1] == second.splitlines()[-1]
+    for f in cache.rglob("*.nbc"):
+        f.write_bytes(b"not a numba cache file")
+    again = subprocess.run([sys.executable, "-c", FLY], capture_output=True, text=True, env=_env(cache), cwd=ROOT)
+    assert again.returncode == 0, again.stderr
+    assert again.stdout.splitlines()[-1] == first.splitlines()[-1].strip()
+
+
+def test_a_mujoco_whose_mjdata_layout_does_not_match_is_refused_in_one_line(monkeypatch, tmp_path, capsys):
+    # The offsets of mjData.time and mjData.userdata are found and then checked against the
+    # bindings on fresh data; a MuJoCo where they do not agree must never be read: one line, exit 69
+    from mpbft_mj.cli import EXIT_UNAVAILABLE, main
+    from mpbft_mj.physics import abi
+
+    abi.data_layout.cache_clear()
+    monkeypatch.setattr(abi, "_agrees", lambda layout, data: False)
+    try:
+        code = main(["flight-test", "--duration", "2", "--no-plots", "--out", str(tmp_path / "o")])
+    finally:
+        abi.data_layout.cache_clear()
+    err = capsys.readouterr().err
+    assert code == EXIT_UNAVAILABLE == 69
+    assert len(err.strip().splitlines()) == 1 and "mjData layout" in err and "mujoco" in err
+
+
+def test_a_numba_that_cannot_compile_the_laws_is_refused_in_one_line(monkeypatch, tmp_path, capsys):
+    from mpbft_mj import compiled
+    from mpbft_mj.cli import EXIT_UNAVAILABLE, main
+    from mpbft_mj.physics import planar
+
+    def broken(*_args):
+        raise TypeError("a numba this package does not know")
+
+    planar._callbacks.cache_clear()
+    monkeypatch.setattr(planar, "make_passive", broken)
+    monkeypatch.setattr(compiled, "_clear_cache", lambda: False)  # (the real cache stays as it is)
+    try:
+        code = main(["flight-test", "--duration", "2", "--no-plots", "--out", str(tmp_path / "o")])
+    finally:
+        planar._callbacks.cache_clear()
+    err = capsys.readouterr().err
+    assert code == EXIT_UNAVAILABLE
+    assert len(err.strip().splitlines()) == 1 and "could not compile the flight laws" in err
