@@ -20,7 +20,7 @@ In a notebook::
 """
 
 from .errors import ConfigError, InertSettingWarning, LinkError, MpbftError, OutputError, RecordingError, SimulationDiverged
-from .params import (
+from .config import (
     ControllerConfig,
     Geometry,
     InitialState,

@@ -15,7 +15,7 @@ from typing import Callable
 import numpy as np
 from fluids.atmosphere import ATMOSPHERE_1976
 
-from .params import MAX_ALTITUDE_MSL_M
+from .config import MAX_ALTITUDE_MSL_M
 
 #: Highest geometric altitude of the 1976 standard's lower atmosphere model, m (scenarios are
 #: validated against it).

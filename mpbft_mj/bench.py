@@ -22,7 +22,7 @@ import mujoco
 import numpy as np
 
 from .engine import Flight
-from .params import Scenario
+from .config import Scenario
 from .physics import abi
 from .physics.batch import Batch
 

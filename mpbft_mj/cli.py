@@ -10,6 +10,7 @@ from pathlib import Path
 
 from typing import Sequence
 
+from .config import INTEGRATORS
 from .errors import CompiledLawsError, ConfigError, LinkError, MpbftError, OutputError, RecordingError
 
 EXIT_OK, EXIT_FAILED, EXIT_USAGE, EXIT_INTERRUPTED = 0, 1, 2, 130
@@ -46,7 +47,7 @@ _FLAG_FIELDS = (("kp", "--kp", "controller.kp"), ("ki", "--ki", "controller.ki")
 
 def _load_scenario(args: argparse.Namespace):
     from .assets import scenario_path
-    from .params import Scenario
+    from .config import Scenario
 
     if getattr(args, "config", None) and getattr(args, "scenario", None):
         raise ConfigError("give either --config FILE or --scenario NAME, not both")
@@ -87,7 +88,7 @@ def _load_scenario(args: argparse.Namespace):
 
 def _file_values(path) -> dict:
     """A scenario file's ``TABLE.FIELD`` values as written (read again; the file was valid)."""
-    from .params import read_toml
+    from .config import read_toml
 
     return {f"{table}.{name}": value for table, fields in read_toml(path, "scenario file").items()
             if isinstance(fields, dict) for name, value in fields.items()}
@@ -345,16 +346,28 @@ def cmd_flightgear_model(args: argparse.Namespace) -> int:
     return EXIT_OK
 
 
+def _refuse_old_set(old: str | None) -> None:
+    """``robustness --set`` was the case set's name before it became ``--cases``."""
+    if old is None:
+        return
+    if old in ("all", "paper", "fidelity", "link"):
+        raise ConfigError(f"robustness --set {old}: the case set is now --cases {old} (--set is TABLE.FIELD=VALUE "
+                          "in the other commands)")
+    raise ConfigError(f"robustness --set {old!r}: robustness takes no --set; the cases are --cases "
+                      "all|paper|fidelity|link, and the base scenario's fields are the --config file's tables")
+
+
 def cmd_robustness(args: argparse.Namespace) -> int:
+    _refuse_old_set(args.old_set)
     from .campaigns import robustness as rb
     from .campaigns import stress as st
     from .files import deferred_interrupt, prepare_out_dir
     from .paper import format_table3
-    from .params import Scenario
+    from .config import Scenario
 
-    if args.set == "link":  # the link-fault cases of an external flight computer
+    if args.cases == "link":  # the link-fault cases of an external flight computer
         if not args.sil:
-            raise ConfigError("--set link flies an external flight computer: give --sil HOST:PORT (and start it there, "
+            raise ConfigError("--cases link flies an external flight computer: give --sil HOST:PORT (and start it there, "
                               "e.g. python scripts/sil/pid_client.py HOST:PORT --serve)")
         base = rb.load_set(args.config, cases=False)[0] if args.config else Scenario()
         cases = rb.link_cases(base, args.sil)
@@ -378,8 +391,8 @@ def cmd_robustness(args: argparse.Namespace) -> int:
             print(f"\nresults in {out_dir}/: robustness.json, overlay.png, one folder per case")
         return EXIT_REQUIREMENTS if args.check and not all(r.passed for r in results) else EXIT_OK
     if args.sil:
-        raise ConfigError("--sil is for --set link (the other sets fly the scenario's own controller)")
-    wants_cases = args.set != "fidelity"
+        raise ConfigError("--sil is for --cases link (the other sets fly the scenario's own controller)")
+    wants_cases = args.cases != "fidelity"
     if args.config:
         base, cases = rb.load_set(args.config, cases=wants_cases)
     else:
@@ -388,10 +401,10 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     gains = dict(kp=args.kp, ki=args.ki, kd=args.kd)
     base = base.with_gains(**gains)
     cases = [rb.Case(c.name, c.scenario.with_gains(**gains)) for c in cases]
-    fidelity = rb.fidelity_cases(base) if args.set != "paper" else []
-    if args.set == "fidelity":
+    fidelity = rb.fidelity_cases(base) if args.cases != "paper" else []
+    if args.cases == "fidelity":
         cases = fidelity
-    elif args.set == "all":
+    elif args.cases == "all":
         cases = cases + fidelity
     rb.check_folders(cases)
     _inert(args, (base.inert_settings(_file_values(args.config)) if args.config else base.inert_settings())
@@ -444,7 +457,7 @@ def cmd_robustness(args: argparse.Namespace) -> int:
     if sweeps:
         print()
         print(st.format_sweeps(sweeps))
-    if args.set != "fidelity":
+    if args.cases != "fidelity":
         print("\nThe paper's Table 3 (claims / this simulation):")
         print(format_table3(results))
     print(f"\nresults in {out_dir}/: {paths['json'].name}, {paths['overlay'].name}, one folder per case")
@@ -678,7 +691,7 @@ def cmd_tune(args: argparse.Namespace) -> int:
              None: None}[args.derivative]
     if not 0.0 <= args.margin < 0.5:
         raise ConfigError(f"--margin {args.margin}: must be within [0, 0.5)")
-    from .params import MAX_SEED
+    from .config import MAX_SEED
 
     if not 0 <= args.seed <= MAX_SEED:
         raise ConfigError(f"--seed {args.seed}: must be within 0..{MAX_SEED}")
@@ -818,7 +831,7 @@ def cmd_linear(args: argparse.Namespace) -> int:
 def cmd_paper(args: argparse.Namespace) -> int:
     from .evaluation import evaluate
     from .paper import format_table2
-    from .params import Scenario
+    from .config import Scenario
     from .engine import fly
 
     result = evaluate(fly(Scenario()))
@@ -852,7 +865,7 @@ def build_parser() -> argparse.ArgumentParser:
     p = sub.add_parser("flight-test", help="fly a scenario, score it, cross-check it, write results")
     _add_scenario_args(p)
     p.add_argument("--duration", type=_float, metavar="S", help="simulated time, s")
-    p.add_argument("--integrator", choices=("RK4", "Euler", "implicit", "implicitfast"), help="MuJoCo integrator")
+    p.add_argument("--integrator", choices=tuple(INTEGRATORS), help="MuJoCo integrator")
     p.add_argument("--linearized", action="store_true", help="use theta for sin(theta) (exact linear comparison)")
     p.add_argument("--out", metavar="DIR", help="output folder (default runs/<timestamp>/)")
     p.add_argument("--overwrite", action="store_true", help="replace the results already in --out (refused otherwise)")
@@ -894,11 +907,12 @@ def build_parser() -> argparse.ArgumentParser:
                                           "(servo lag, rate limit, sensor noise, gust), with what each breaks first")
     p.add_argument("--config", metavar="FILE.toml", help="base scenario tables plus [[case]] entries")
     p.add_argument("--sil", metavar="HOST:PORT",
-                   help="with --set link: the external flight computer's address (start it with --serve)")
-    p.add_argument("--set", choices=("all", "paper", "fidelity", "link"), default="all",
+                   help="with --cases link: the external flight computer's address (start it with --serve)")
+    p.add_argument("--cases", choices=("all", "paper", "fidelity", "link"), default="all",
                    help="paper: the file's cases (default the paper's four); fidelity: the four fidelity cases and their "
                         "sweeps; all (default): both; link: an external flight computer (--sil) on a clean link and "
                         "with each seeded link fault (loss, duplicates, jitter, delay)")
+    p.add_argument("--set", dest="old_set", metavar="...", help=argparse.SUPPRESS)  # refused with a hint
     _add_gain_args(p, "the file, in every case")
     p.add_argument("--no-sweep", action="store_true",
                    help="skip the severity sweeps that find where each requirement breaks (about 3 min of flights)")

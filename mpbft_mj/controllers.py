@@ -55,7 +55,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from .errors import ConfigError, SimulationDiverged
-from .params import ControllerConfig
+from .config import ControllerConfig
 
 
 class AttitudeReference(NamedTuple):

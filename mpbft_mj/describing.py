@@ -35,7 +35,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from . import linear
-from .params import Scenario
+from .config import Scenario
 
 
 def _simulate() -> tuple[np.ndarray, np.ndarray]:

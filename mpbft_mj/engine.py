@@ -24,7 +24,7 @@ import mujoco
 import numpy as np
 
 from .errors import ConfigError, LinkError, SimulationDiverged, Stopped
-from .params import Scenario
+from .config import Scenario
 from .physics.batch import SHARED_SIM, Batch, batch_key
 from .trace import Trace
 
@@ -91,8 +91,12 @@ class _Warnings:
 
 
 def _warned(d: mujoco.MjData) -> list[str]:
-    """The warnings MuJoCo counted in ``d``, by name and count."""
-    return [f"{name} ({d.warning[i].number} times)" for name, i in _WARNINGS if d.warning[i].number > 0]
+    """The warnings MuJoCo counted in ``d``, by name and count (empty, in about a microsecond, when
+    there are none: this is asked after every chunk)."""
+    counts = d.warning.number
+    if not np.count_nonzero(counts):
+        return []
+    return [f"{name} ({counts[i]} times)" for name, i in _WARNINGS if counts[i] > 0]
 
 
 _WARNINGS = tuple((name, int(value)) for name, value in mujoco.mjtWarning.__members__.items() if name != "mjNWARNING")
@@ -139,13 +143,17 @@ def run(batch: Batch, laws: Any = None, observers: Sequence[Observer] = (),
     _Warnings.install()
     batch.install()
     try:
+        each_period = bool(laws) or per_period
+        arrays = batch.computer.by_name
         while True:
-            if laws and batch.active.any():
-                laws.decide(batch.computer.by_name, k, batch.pre_sample(k))
-            if k >= n - 1 or not batch.active.any():
+            flying = batch.any_active()
+            if laws and flying:
+                laws.decide(arrays, k, batch.pre_sample(k))
+                flying = batch.any_active()
+            if k >= n - 1 or not flying:
                 break
-            limit = 1 if (laws or per_period) else min([e - k % e for _, e in cadence] + [n - 1 - k])
-            periods = _chunk_periods(batch, wall_per_step, min(limit, n - 1 - k))
+            limit = 1 if each_period else min([e - k % e for _, e in cadence] + [n - 1 - k])
+            periods = 1 if each_period else _chunk_periods(batch, wall_per_step, min(limit, n - 1 - k))
             t0 = time.perf_counter()
             batch.step(periods * sub)
             wall_per_step = (time.perf_counter() - t0) / (periods * sub)
@@ -153,7 +161,8 @@ def run(batch: Batch, laws: Any = None, observers: Sequence[Observer] = (),
             batch.record_touchdowns()
             if _Warnings.first() is not None or _warned(batch.data) or abs(batch.data.time - k * period) > 1e-6 * period:
                 raise _Diverged(k)
-            _report_done(batch, on_done, reported)
+            if on_done is not None:
+                _report_done(batch, on_done, reported)
             if stop is not None and stop.is_set():
                 raise Stopped("stopped: another thread of the campaign stopped")
             for observer, every in cadence:

@@ -37,7 +37,7 @@ class RecordingError(MpbftError, ValueError):
 
 class InertSettingWarning(UserWarning):
     """A scenario sets a field that changes nothing in it (a field of a disabled table, a
-    controller field the chosen law does not read): :meth:`mpbft_mj.params.Scenario.inert_settings`."""
+    controller field the chosen law does not read): :meth:`mpbft_mj.config.Scenario.inert_settings`."""
 
 
 class CompiledLawsError(MpbftError, RuntimeError):

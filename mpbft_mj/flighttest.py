@@ -15,7 +15,7 @@ from tabulate import tabulate
 
 from . import files, linear
 from .metrics import METRIC_KEYS, StepMetrics, Verdict, judge, step_metrics, tracking_metrics
-from .params import Scenario
+from .config import Scenario
 from .trace import Trace
 
 

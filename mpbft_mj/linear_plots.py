@@ -22,7 +22,7 @@ from matplotlib.figure import Figure
 from . import linear
 from .files import save_figure
 from .plots import figure
-from .params import Scenario
+from .config import Scenario
 
 
 def _figure(size=(8, 5)) -> Figure:

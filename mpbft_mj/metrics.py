@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .params import Thresholds
+from .config import Thresholds
 
 METRIC_KEYS = (
     "rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_deg", "peak_time_s",

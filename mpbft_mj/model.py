@@ -3,7 +3,7 @@
 ``assets/scene.xml`` (which includes ``assets/rocket.xml``) gives the structure: bodies, joints,
 actuators, sensors, materials. :func:`build` loads it with :class:`mujoco.MjSpec` and sets every
 physical number (mass, inertia, actuator gear, integrator, gravity) and every geometry size from the
-validated :class:`~mpbft_mj.params.Scenario`, then compiles. Consumers that draw the vehicle (the
+validated :class:`~mpbft_mj.config.Scenario`, then compiles. Consumers that draw the vehicle (the
 Rerun sink, the FlightGear model) read the compiled model's geoms, so there is one geometry.
 """
 
@@ -18,15 +18,7 @@ import numpy as np
 
 from .assets import asset_path
 from .errors import ConfigError
-from .params import Geometry, Scenario, SimOptions, Vehicle
-
-_INTEGRATORS = {
-    "RK4": mujoco.mjtIntegrator.mjINT_RK4,
-    "Euler": mujoco.mjtIntegrator.mjINT_EULER,
-    "implicit": mujoco.mjtIntegrator.mjINT_IMPLICIT,
-    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
-}
-
+from .config import INTEGRATORS, Geometry, Scenario, SimOptions, Vehicle
 
 @dataclass(frozen=True)
 class RocketModel:
@@ -342,7 +334,7 @@ def _bounding_radius_m(model: mujoco.MjModel, body_id: int) -> float:
 
 def _set_options(spec: mujoco.MjSpec, sim: SimOptions) -> None:
     spec.option.timestep = sim.physics_dt_s
-    spec.option.integrator = _INTEGRATORS[sim.integrator]
+    spec.option.integrator = getattr(mujoco.mjtIntegrator, INTEGRATORS[sim.integrator][0])
     spec.option.gravity = [0.0, 0.0, -sim.gravity_m_s2]
     # Sparse constraint Jacobians whatever the size: MuJoCo's default ("auto") switches to sparse
     # at 60 degrees of freedom, i.e. between 29 and 30 vehicles in one model, and the two paths

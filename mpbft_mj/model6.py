@@ -33,14 +33,11 @@ import mujoco
 import numpy as np
 
 from .assets import asset_path
+from .config import INTEGRATORS, SIX_DOF_INTEGRATORS
 from .errors import ConfigError
 
 #: The gimbal models (``[simulation] gimbal`` in issue 14's scenario tables).
 GIMBALS = ("ideal-torque", "thrust-force")
-
-_INTEGRATORS = {"euler": mujoco.mjtIntegrator.mjINT_EULER, "rk4": mujoco.mjtIntegrator.mjINT_RK4,
-                "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST}
-
 
 @dataclass(frozen=True)
 class Vehicle6:
@@ -209,8 +206,8 @@ class Rocket6Model:
 def _check_options(gimbal: str, physics_dt_s: float, integrator: str, gravity_m_s2: float) -> None:
     if gimbal not in GIMBALS:
         raise ConfigError(f"gimbal = {gimbal!r}: must be one of {', '.join(map(repr, GIMBALS))}")
-    if integrator not in _INTEGRATORS:
-        raise ConfigError(f"integrator = {integrator!r}: must be one of {', '.join(map(repr, _INTEGRATORS))}")
+    if integrator not in SIX_DOF_INTEGRATORS:
+        raise ConfigError(f"integrator = {integrator!r}: must be one of {', '.join(map(repr, SIX_DOF_INTEGRATORS))}")
     if not (isinstance(physics_dt_s, (int, float)) and math.isfinite(physics_dt_s) and 0.0 < physics_dt_s <= 0.1):
         raise ConfigError(f"physics_dt_s = {physics_dt_s!r}: must be within (0, 0.1] s")
     if not (isinstance(gravity_m_s2, (int, float)) and math.isfinite(gravity_m_s2) and 0.0 <= gravity_m_s2 <= 100.0):
@@ -275,7 +272,7 @@ def _vehicle_spec(vehicle: Vehicle6, gimbal: str, thrust_motor: bool = True) -> 
 
 
 def build6(vehicle: Vehicle6 | None = None, *, gimbal: str = "thrust-force", physics_dt_s: float = 0.001,
-           integrator: str = "rk4", gravity_m_s2: float = 9.80665, thrust_motor: bool = True) -> Rocket6Model:
+           integrator: str = "RK4", gravity_m_s2: float = 9.80665, thrust_motor: bool = True) -> Rocket6Model:
     """Compile the 6-DOF vehicle with the chosen gimbal model (:data:`GIMBALS`)."""
     return build_many6([Vehicle6() if vehicle is None else vehicle], gimbal=gimbal, physics_dt_s=physics_dt_s,
                        integrator=integrator, gravity_m_s2=gravity_m_s2, thrust_motor=thrust_motor)[0]
@@ -322,7 +319,7 @@ def build_many6(vehicles: list[Vehicle6], *, gimbal: str, physics_dt_s: float, i
 
     def options(sp: mujoco.MjSpec) -> None:  # every vehicle's spec the same (attaching compares them)
         sp.option.timestep = float(physics_dt_s)
-        sp.option.integrator = _INTEGRATORS[integrator]
+        sp.option.integrator = getattr(mujoco.mjtIntegrator, INTEGRATORS[integrator][0])
         sp.option.gravity = [0.0, 0.0, -float(gravity_m_s2)]
         if legs is None:
             sp.option.disableflags |= int(mujoco.mjtDisableBit.mjDSBL_CONTACT)

@@ -24,7 +24,7 @@ from .flighttest import (
     write_trace_csv,
 )
 from .model import build
-from .params import Scenario
+from .config import Scenario
 from .engine import Flight, diverged
 from .trace import Trace, empty as empty_trace
 

@@ -56,6 +56,7 @@ import struct
 import time
 from dataclasses import dataclass, field
 
+from .config.address import parse_host_port
 from .errors import ConfigError, LinkError
 
 #: the protocol version this bench speaks (the session packet's ``version``)
@@ -169,12 +170,9 @@ class Session:
 
 
 def parse_address(text: str) -> tuple[str, int]:
-    """``HOST:PORT`` -> (host, port); a one-line ConfigError naming the bad value otherwise."""
-    host, sep, port = str(text).rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 <= int(port) <= 65535:
-        raise ConfigError(f"--sil {text!r}: expected HOST:PORT, e.g. 127.0.0.1:5600 (port 0..65535)")
-    return host, int(port)
-
+    """``HOST:PORT`` -> (host, port), port 0 letting the system choose; a one-line ConfigError
+    naming the bad value otherwise."""
+    return parse_host_port(text, what="--sil", example="127.0.0.1:5600", lowest_port=0)
 
 
 def worker_addresses(address: str, workers: int) -> list[str]:

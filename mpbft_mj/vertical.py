@@ -4,7 +4,7 @@
 With the throttle moving, the thrust-dependent pitch terms vary in time, so there is no linear
 time-invariant model to cross-check the whole flight against; these flights are scored on what they
 are for. Landing: the touchdown (first contact of the vehicle with the ground, from MuJoCo's contact
-data), against :class:`~mpbft_mj.params.TouchdownLimits`. Launch: lift-off, climb, and the
+data), against :class:`~mpbft_mj.config.TouchdownLimits`. Launch: lift-off, climb, and the
 pitch-over scored as a pitch step with the same metrics code as the flight test.
 """
 

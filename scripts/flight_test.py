@@ -23,7 +23,7 @@ def main() -> None:
     parser.add_argument("--out", default=None, help="output folder (default runs/<timestamp>/)")
     args = parser.parse_args()
 
-    # Edit here: any field of mpbft_mj.params can be changed the same way.
+    # Edit here: any field of mpbft_mj.config can be changed the same way.
     scenario = Scenario(name="my-flight-test")
     scenario = scenario.replace(
         controller=ControllerConfig(kp=20.0, ki=4.0, kd=6.0, derivative_filter_s=0.05, derivative_on="measurement"),

@@ -8,7 +8,7 @@ import socket
 import mujoco
 import pytest
 
-from mpbft_mj.params import Scenario
+from mpbft_mj.config import Scenario
 
 
 def scenario_with(base: Scenario | None = None, **sections) -> Scenario:

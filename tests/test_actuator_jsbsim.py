@@ -15,7 +15,7 @@ import numpy as np
 import pytest
 
 from mpbft_mj.gnc.handles import Actuator
-from mpbft_mj.params import ActuatorConfig
+from mpbft_mj.config import ActuatorConfig
 
 jsbsim = pytest.importorskip("jsbsim")
 
@@ -132,7 +132,7 @@ def test_deadband_and_hysteresis_widths_are_full_widths_as_in_jsbsim(tmp_path):
 
 def test_old_actuator_names_are_refused_with_their_replacement():
     from mpbft_mj.errors import ConfigError
-    from mpbft_mj.params import Scenario
+    from mpbft_mj.config import Scenario
 
     for old, new in (("lag_s", "lag_time_constant_s"), ("deadband_deg", "deadband_width_deg"),
                      ("backlash_deg", "hysteresis_width_deg")):

@@ -12,7 +12,7 @@ from mpbft_mj.campaigns import robustness as rb
 from mpbft_mj.campaigns import tune as tn
 from mpbft_mj.cli import main
 from mpbft_mj.errors import ConfigError
-from mpbft_mj.params import Disturbance, Scenario
+from mpbft_mj.config import Disturbance, Scenario
 
 from conftest import scenario_with
 
@@ -157,7 +157,7 @@ def test_unknown_cost_is_an_error():
 
 def test_tune_writes_its_gains_as_a_scenario_to_fly_again(tmp_path):
     from mpbft_mj.engine import fly
-    from mpbft_mj.params import Scenario
+    from mpbft_mj.config import Scenario
 
     cases = [rb.Case(c.name, c.scenario.with_values({"simulation.duration_s": 4.0})) for c in rb.paper_cases()[:1]]
     result = tn.tune(cases, maxiter=4, popsize=5, polish_evals=0)

@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import argparse
 import csv
 import json
 import math
@@ -133,7 +134,7 @@ def test_check_gives_a_documented_exit_code_when_a_requirement_fails(tmp_path, c
     capsys.readouterr()
     f = tmp_path / "rb.toml"
     f.write_text("[simulation]\nduration_s = 6.0\n")  # the paper's disturbance case acts at 5 s
-    assert main(["robustness", "--config", str(f), "--set", "paper", "--no-recordings", "--json", "--check",
+    assert main(["robustness", "--config", str(f), "--cases", "paper", "--no-recordings", "--json", "--check",
                  "--out", str(tmp_path / "c")]) == 3
 
 
@@ -167,7 +168,7 @@ def test_the_readme_commands_table_lists_every_option():
         text = " ".join(r for r in rows if r.startswith(f"| `mpbft {name}"))
         assert text, f"mpbft {name} has no row in the README's commands table"
         missing = [o for a in parser._actions for o in a.option_strings if o.startswith("--") and o != "--help"
-                   and o not in text]
+                   and a.help != argparse.SUPPRESS and o not in text]  # a hidden option only refuses, with a hint
         assert not missing, f"mpbft {name}: {missing} not in the README's commands table"
 
 

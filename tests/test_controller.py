@@ -11,7 +11,7 @@ import pytest
 from mpbft_mj import linear
 from mpbft_mj.gnc.handles import PID
 from mpbft_mj.errors import ConfigError
-from mpbft_mj.params import ControllerConfig
+from mpbft_mj.config import ControllerConfig
 
 DT = 0.001
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 
 from mpbft_mj.flighttest import cross_check, evaluate
-from mpbft_mj.params import Scenario
+from mpbft_mj.config import Scenario
 from mpbft_mj.engine import fly
 
 from conftest import scenario_with

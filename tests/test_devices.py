@@ -10,7 +10,7 @@ import pytest
 
 from mpbft_mj.gnc.handles import Actuator, Sensor
 from mpbft_mj.flighttest import cross_check
-from mpbft_mj.params import ActuatorConfig, SensorConfig
+from mpbft_mj.config import ActuatorConfig, SensorConfig
 from mpbft_mj.engine import fly
 
 from conftest import scenario_with

@@ -22,7 +22,7 @@ import pytest
 import mpbft_mj as mp
 from mpbft_mj.engine import SHARED_SIM, Engine, Flight, batch_key
 from mpbft_mj.errors import ConfigError
-from mpbft_mj.params import _SECTIONS, Disturbance
+from mpbft_mj.config import _SECTIONS, Disturbance
 from mpbft_mj.trace import NAMES
 
 LONG = os.environ.get("MPBFT_ENGINE_LONG") == "1"

@@ -12,7 +12,7 @@ import pytest
 
 from mpbft_mj.cli import main
 from mpbft_mj.errors import ConfigError
-from mpbft_mj.params import Scenario
+from mpbft_mj.config import Scenario
 from mpbft_mj.telemetry import flightgear as fg
 
 from conftest import drain_packets, scenario_with, udp_receiver

@@ -231,7 +231,7 @@ def _command(kind: str, config: Path, out: Path, overwrite: bool) -> list[str]:
     if kind == "campaign":
         return ["monte-carlo", "--config", str(config), "--runs", "3", "--workers", "1", "--json", "--out", str(out),
                 *extra]
-    return ["robustness", "--config", str(config), "--set", "paper", "--no-recordings", "--json", "--out", str(out),
+    return ["robustness", "--config", str(config), "--cases", "paper", "--no-recordings", "--json", "--out", str(out),
             *extra]
 
 
@@ -277,7 +277,7 @@ FLAGS = {
     "replay": ["--csv"],
     "flightgear-command": ["--port", "--telnet-port", "--scenario", "--time-of-day"],
     "flightgear-model": ["--out", "--scenario"],
-    "robustness": ["--kp", "--set", "--config", "--out"],
+    "robustness": ["--kp", "--cases", "--set", "--config", "--out"],
 }
 
 
@@ -298,8 +298,8 @@ def test_hostile_flag_values_are_one_line_errors_or_run(tmp_path_factory, comman
         argv += [flag, data.draw(st.sampled_from(FLAG_VALUES))]
     if "--out" not in flags and command in ("flight-test", "monte-carlo", "robustness", "flightgear-model"):
         argv += ["--out", str(tmp / "out")]
-    if command == "robustness" and "--set" not in flags:
-        argv += ["--set", "paper", "--no-recordings"]
+    if command == "robustness" and "--cases" not in flags:
+        argv += ["--cases", "paper", "--no-recordings"]
     if command == "flight-test" and "--flightgear" in flags:
         argv += ["--realtime-factor", "1000"] if "--realtime-factor" not in flags else []
     cwd = os.getcwd()

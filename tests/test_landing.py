@@ -14,7 +14,7 @@ from mpbft_mj.assets import scenario_path
 from mpbft_mj.campaigns import montecarlo as mc
 from mpbft_mj.cli import main
 from mpbft_mj.errors import ConfigError
-from mpbft_mj.params import STANDARD_GRAVITY_M_S2, Scenario
+from mpbft_mj.config import STANDARD_GRAVITY_M_S2, Scenario
 from mpbft_mj.engine import fly
 from mpbft_mj.vertical import evaluate_vertical
 
@@ -95,7 +95,7 @@ def test_pitch_terms_follow_the_actual_thrust():
     ({"disturbance": 25000.0}, "tilted"),  # a steady 25 kN m torque holds it ~6 deg off vertical
 ])
 def test_failed_landings_end_cleanly_with_the_reason(tmp_path, sections, needle):
-    from mpbft_mj.params import Disturbance
+    from mpbft_mj.config import Disturbance
     from mpbft_mj.runner import run_flight_test
 
     torque = sections.pop("disturbance", None)
@@ -115,7 +115,7 @@ def test_failed_landings_end_cleanly_with_the_reason(tmp_path, sections, needle)
 def test_tipping_over_is_detected_after_touchdown():
     # After a good touchdown the engine is off: a strong gust-like torque (150 kN m, more than the
     # ~60 kN m the legs' footprint can hold against) pushes the vehicle over on its legs.
-    from mpbft_mj.params import Disturbance
+    from mpbft_mj.config import Disturbance
 
     calm = fly(landing())
     t_td = calm.events["touchdown"]["time_s"]

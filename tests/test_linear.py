@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 
 from mpbft_mj import linear
-from mpbft_mj.params import ControllerConfig, Scenario, Vehicle
+from mpbft_mj.config import ControllerConfig, Scenario, Vehicle
 from mpbft_mj.engine import linearize_mujoco
 
 from conftest import scenario_with

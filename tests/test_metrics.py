@@ -13,7 +13,7 @@ import pytest
 from scipy.optimize import brentq
 
 from mpbft_mj.metrics import judge, step_metrics
-from mpbft_mj.params import Thresholds
+from mpbft_mj.config import Thresholds
 
 DT = 0.001
 ZETA, WN = 0.45, 3.0

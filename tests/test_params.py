@@ -11,7 +11,7 @@ import pytest
 
 from mpbft_mj.assets import scenario_path
 from mpbft_mj.errors import ConfigError
-from mpbft_mj.params import ControllerConfig, Scenario, SimOptions, Vehicle
+from mpbft_mj.config import ControllerConfig, Scenario, SimOptions, Vehicle
 
 
 def test_vehicle_defaults_are_table1_of_the_paper():
@@ -87,7 +87,7 @@ def test_unknown_builtin_scenario_lists_the_known_ones():
 
 
 def test_a_step_too_late_to_score_is_an_error():
-    from mpbft_mj.params import PitchCommand
+    from mpbft_mj.config import PitchCommand
 
     with pytest.raises(ConfigError, match="step_time_s"):
         Scenario(command=PitchCommand(step_time_s=20.0))
@@ -177,7 +177,7 @@ def test_the_reference_file_lists_every_key_at_its_default():
     import re
 
     from mpbft_mj.assets import scenario_path
-    from mpbft_mj.params import _SECTIONS, reference_toml
+    from mpbft_mj.config import _SECTIONS, reference_toml
 
     path = scenario_path("all-keys")
     text = path.read_text()

@@ -120,7 +120,7 @@ def test_recording_holds_geometry_blueprint_and_results(flown):
 
 def test_geometry_comes_from_the_compiled_mjcf():
     from mpbft_mj.model import build, vehicle_shapes
-    from mpbft_mj.params import Scenario
+    from mpbft_mj.config import Scenario
 
     s = scenario_with(geometry={"leg_count": 3})
     shapes = {sh.name: sh for sh in vehicle_shapes(build(s))}

@@ -87,7 +87,7 @@ def test_read_only_and_too_long_output_paths_are_one_line_errors(tmp_path, capsy
 def test_cases_that_would_share_a_folder_are_refused(tmp_path, capsys):
     f = tmp_path / "rb.toml"
     f.write_text('[simulation]\nduration_s = 3.0\n[[case]]\nname = "Heavy Case"\n[[case]]\nname = "heavy-case"\n')
-    err = one_line_error(capsys, main(["robustness", "--config", str(f), "--set", "paper", "--out", str(tmp_path / "o")]))
+    err = one_line_error(capsys, main(["robustness", "--config", str(f), "--cases", "paper", "--out", str(tmp_path / "o")]))
     assert "share the folder" in err
 
 
@@ -289,7 +289,7 @@ def test_ctrl_c_during_a_flight_test_leaves_a_consistent_set(tmp_path, delay_s):
 def test_ctrl_c_stops_a_whole_robustness_set(tmp_path):
     out = tmp_path / "o"
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
-    p = subprocess.Popen([*MPBFT, "robustness", "--set", "paper", "--out", str(out)], cwd=tmp_path, env=env,
+    p = subprocess.Popen([*MPBFT, "robustness", "--cases", "paper", "--out", str(out)], cwd=tmp_path, env=env,
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     _started(out)
     while not (out / "nominal" / "metrics.json").exists() and p.poll() is None:
@@ -362,7 +362,7 @@ def full_disk(tmp_path):
 
 @pytest.mark.parametrize("command", [
     ["flight-test", "--duration", "20"],
-    ["robustness", "--set", "paper"],
+    ["robustness", "--cases", "paper"],
     ["monte-carlo", "--runs", "4", "--workers", "1"],
 ])
 def test_a_full_disk_is_one_line_and_never_hangs(full_disk, capsys, command):
@@ -382,7 +382,7 @@ def test_a_full_disk_is_one_line_and_never_hangs(full_disk, capsys, command):
 
 def test_an_interrupt_while_the_run_is_set_up_still_writes_the_set(tmp_path, monkeypatch):
     # Ctrl-C before the first sample (the fuzz of signal timings found it: no trace was attached)
-    from mpbft_mj.params import Scenario
+    from mpbft_mj.config import Scenario
     from mpbft_mj.physics import batch
     from mpbft_mj.runner import run_flight_test
 
@@ -409,7 +409,7 @@ def test_a_long_trace_csv_written_beside_the_plots_is_the_same_file(tmp_path, mo
     from mpbft_mj import flighttest
     from mpbft_mj.engine import fly
     from mpbft_mj.errors import OutputError
-    from mpbft_mj.params import Scenario
+    from mpbft_mj.config import Scenario
 
     trace = fly(Scenario().with_values({"simulation.duration_s": 6.0}))
     assert len(trace) * 21 >= flighttest.BACKGROUND_CSV_VALUES
@@ -440,7 +440,7 @@ def test_the_linear_responses_computed_during_the_flight_are_the_cross_checks_ow
     # not have computed them again.
     from mpbft_mj import flighttest, linear
     from mpbft_mj.evaluation import evaluate
-    from mpbft_mj.params import Scenario
+    from mpbft_mj.config import Scenario
     from mpbft_mj.runner import run_flight_test
 
     scenario = Scenario().with_values({"simulation.duration_s": 12.0})

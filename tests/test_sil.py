@@ -373,7 +373,7 @@ def test_the_link_fault_set_shows_each_fault_against_the_clean_link(tmp_path, ca
     f.write_text("[simulation]\nduration_s = 4.0\n")
     proc = subprocess.Popen([*PY_CLIENT, f"127.0.0.1:{port}", "--serve"])
     try:
-        code = main(["robustness", "--set", "link", "--sil", f"127.0.0.1:{port}", "--config", str(f),
+        code = main(["robustness", "--cases", "link", "--sil", f"127.0.0.1:{port}", "--config", str(f),
                      "--no-recordings", "--out", str(tmp_path / "o")])
     finally:
         proc.kill()
@@ -387,7 +387,7 @@ def test_the_link_fault_set_shows_each_fault_against_the_clean_link(tmp_path, ca
     assert iae["10 % of frames duplicated"] == iae["clean link"]  # a duplicate changes nothing: it is dropped
     for k in ("10 % of frames lost", "0-3 frames of jitter", "2 frames of delay"):
         assert iae[k] != iae["clean link"], k
-    assert main(["robustness", "--set", "link", "--out", str(tmp_path / "o2")]) == 2
+    assert main(["robustness", "--cases", "link", "--out", str(tmp_path / "o2")]) == 2
 
 
 def _free_ports(n: int) -> int:
@@ -525,7 +525,7 @@ def test_a_flight_computer_that_goes_silent_stops_a_robustness_set_and_keeps_the
                  '[simulation]\nduration_s = 7.0\n')
     proc = subprocess.Popen([*PY_CLIENT, f"127.0.0.1:{port}"])
     try:
-        code = main(["robustness", "--config", str(f), "--set", "paper", "--no-recordings", "--out", str(tmp_path / "o")])
+        code = main(["robustness", "--config", str(f), "--cases", "paper", "--no-recordings", "--out", str(tmp_path / "o")])
     finally:
         proc.kill()
         proc.wait()

@@ -12,7 +12,7 @@ from scipy.integrate import solve_ivp
 from mpbft_mj import atmosphere
 from mpbft_mj.errors import SimulationDiverged
 from mpbft_mj.model import build, pitch_quaternion_wxyz
-from mpbft_mj.params import Scenario
+from mpbft_mj.config import Scenario
 from mpbft_mj.engine import fly
 
 from conftest import scenario_with

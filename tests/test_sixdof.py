@@ -268,7 +268,7 @@ def test_the_6dof_vehicle_with_the_ideal_torque_flies_the_planar_models_pitch_st
     # 1e-6 deg (the issue's); measured 3e-14 deg: the free joint integrates a quaternion where the
     # hinge integrates an angle, and the attitude error is the quaternion's (rounding only).
     from mpbft_mj.engine import Flight
-    from mpbft_mj.params import Disturbance
+    from mpbft_mj.config import Disturbance
 
     base = mp.load_scenario("pitch-step").with_values({"initial.pitch_deg": 1.5, "initial.pitch_rate_deg_s": -4.0})
     base = base.replace(disturbances=(Disturbance("step", 6.0, 400.0), Disturbance("pulse", 9.0, -900.0, 0.4),
@@ -860,7 +860,7 @@ def test_all_three_axes_are_measured_through_the_sensor_model():
     planar, pitch, yaw = _pitch_and_yaw_fly_the_planar_flight(base)
     assert np.all(pitch.phi_rad == 0.0) and np.all(pitch.psi_rad == 0.0)
     from mpbft_mj.gnc.handles import Sensor
-    from mpbft_mj.params import SensorConfig
+    from mpbft_mj.config import SensorConfig
 
     cfg = SensorConfig(enabled=True, noise_deg=1.0, seed=11)
     axes = [Sensor(cfg, 0.001, stream=j) for j in (0, 1, 2)]

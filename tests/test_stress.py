@@ -13,7 +13,7 @@ import pytest
 from mpbft_mj.campaigns import robustness as rb
 from mpbft_mj.campaigns import stress as st
 from mpbft_mj.cli import main
-from mpbft_mj.params import Scenario
+from mpbft_mj.config import Scenario
 
 from conftest import scenario_with
 
@@ -81,7 +81,7 @@ def test_fidelity_cases_are_the_four_knobs():
 def test_cli_fidelity_set_without_sweep(tmp_path, capsys):
     f = tmp_path / "rb.toml"
     f.write_text("[simulation]\nduration_s = 4.0\n")
-    code = main(["robustness", "--config", str(f), "--set", "fidelity", "--no-sweep", "--no-recordings",
+    code = main(["robustness", "--config", str(f), "--cases", "fidelity", "--no-sweep", "--no-recordings",
                  "--out", str(tmp_path / "o"), *sum((["--" + k, str(v)] for k, v in TUNED.items()), [])])
     out = capsys.readouterr().out
     assert code == 0
@@ -96,8 +96,18 @@ def test_cli_fidelity_set_without_sweep(tmp_path, capsys):
     assert {"overshoot_pct", "damping_ratio"} <= set(lag["newly_failed"])
 
 
-def test_cli_bad_set_is_a_one_line_error(capsys):
+def test_cli_bad_cases_is_a_one_line_error(capsys):
     with pytest.raises(SystemExit) as info:  # argparse's usage error, made one line by the CLI
-        main(["robustness", "--set", "everything"])
+        main(["robustness", "--cases", "everything"])
     err = capsys.readouterr().err
     assert info.value.code == 2 and "everything" in err and len(err.strip().splitlines()) == 1, err
+
+
+@pytest.mark.parametrize("old, hint", [("paper", "--cases paper"), ("link", "--cases link"),
+                                       ("controller.kp=20", "takes no --set")])
+def test_cli_old_set_spelling_is_refused_with_a_hint(capsys, tmp_path, old, hint):
+    # robustness --set NAME was the case set; --set means TABLE.FIELD=VALUE everywhere else
+    assert main(["robustness", "--set", old, "--out", str(tmp_path / "o")]) == 2
+    err = capsys.readouterr().err
+    assert hint in err and len(err.strip().splitlines()) == 1, err
+    assert not (tmp_path / "o").exists()

@@ -22,7 +22,7 @@ import numpy as np
 from ..errors import ConfigError, LinkError, MpbftError
 from ..files import deferred_interrupt, save_figure, write_json, writing
 from ..metrics import METRIC_KEYS, judge
-from ..params import MAX_SEED, Scenario, brief, read_toml
+from ..config import MAX_SEED, Scenario, brief, read_toml
 
 DISTRIBUTIONS = ("normal", "uniform", "truncnormal")
 #: the largest campaign (its seeds and its table must fit in memory), and the largest batch
@@ -62,7 +62,7 @@ class Dispersion:
 
 
 def _num(where: str, key: str, value: Any) -> float:
-    from ..params import MAX_MAGNITUDE
+    from ..config import MAX_MAGNITUDE
 
     if isinstance(value, bool) or not isinstance(value, (int, float)):
         raise ConfigError(f"{where}: {key} = {brief(value)}: expected a finite number")

@@ -30,7 +30,7 @@ from ..errors import ConfigError, LinkError
 from ..files import save_figure
 from ..flighttest import FlightTestResult, write_json
 from ..metrics import time_into_band
-from ..params import Disturbance, Scenario, brief, parse_disturbances, read_toml
+from ..config import Disturbance, Scenario, brief, parse_disturbances, read_toml
 from ..runner import RecordingOptions, run_flight_test
 
 

@@ -23,7 +23,7 @@ from typing import Any, Callable, Mapping
 
 from ..flighttest import score_trace
 from ..metrics import judge
-from ..params import Scenario
+from ..config import Scenario
 from ..physics.wind import dryden_scales
 
 REQUIREMENTS = ("rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_deg", "damping_ratio")

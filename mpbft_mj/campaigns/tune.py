@@ -26,7 +26,7 @@ from .. import linear
 from ..errors import ConfigError
 from ..flighttest import score_trace
 from ..metrics import StepMetrics
-from ..params import ControllerConfig, Scenario, Vehicle
+from ..config import ControllerConfig, Scenario, Vehicle
 from .robustness import Case
 
 COSTS = ("itae", "iae")

@@ -24,6 +24,7 @@ that order (:class:`ComputerArrays` builds them from the scenarios); a law's own
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -288,8 +289,9 @@ class ComputerArrays:
     #: the computer's block (:data:`CB`): the sizes and the arrays' addresses
     block: np.ndarray | None = None
 
-    @property
+    @functools.cached_property
     def by_name(self) -> dict:
+        """The arrays by name (the same arrays: a dict built once)."""
         return dict(zip(ARRAYS, self.arrays))
 
     def make_block(self) -> np.ndarray:
@@ -378,18 +380,20 @@ def build(scenarios: Sequence, *, noise_capacity: int, streams: Sequence = ()) -
     return out
 
 
-def refill_noise(ca: ComputerArrays, need: np.ndarray) -> None:
-    """Keep at least ``need[i, j]`` unread normals in vehicle ``i``'s stream ``j`` (moving the
-    unread ones to the front; the buffer's capacity bounds a chunk)."""
+def refill_noise(ca: ComputerArrays, need: int) -> None:
+    """Keep at least ``need`` unread normals in every vehicle's every stream (moving the unread
+    ones to the front; the buffer's capacity bounds a chunk)."""
+    if not ca.streams:
+        return
     noise, cursor = ca.by_name["noise"], ca.by_name["cursor"]
     cap = noise.shape[2]
+    if need > cap:
+        raise ValueError(f"a chunk needs {need} normals of a stream; the buffer holds {cap}")  # pragma: no cover
     for i, j, rng in ca.streams:
         start, filled = int(cursor[i, j]), int(ca.filled[i, j])
         unread = filled - start
-        if unread >= need[i, j]:
+        if unread >= need:
             continue
-        if need[i, j] > cap:
-            raise ValueError(f"a chunk needs {need[i, j]} normals of a stream; the buffer holds {cap}")  # pragma: no cover
         row = noise[i, j]
         row[:unread] = row[start:filled]
         row[unread:] = rng.standard_normal(cap - unread)

@@ -17,7 +17,7 @@ from . import laws as L
 
 
 class PID:
-    """The sampled PID of a :class:`~mpbft_mj.params.ControllerConfig` (:func:`.laws.pid_update`).
+    """The sampled PID of a :class:`~mpbft_mj.config.ControllerConfig` (:func:`.laws.pid_update`).
     Call :meth:`update` once per control sample with its time (s), the measurement and the
     setpoint (rad).
 
@@ -65,7 +65,7 @@ class PID:
 
 
 class Actuator:
-    """The servo of an :class:`~mpbft_mj.params.ActuatorConfig` sampled at ``period_s``
+    """The servo of an :class:`~mpbft_mj.config.ActuatorConfig` sampled at ``period_s``
     (:func:`.devices.actuator_update`). Call :meth:`update` once per control sample with its time
     (s) and the command (rad); it returns the gimbal angle (rad) for the next period."""
 
@@ -94,7 +94,7 @@ class Actuator:
 
 
 class Sensor:
-    """The sensor of a :class:`~mpbft_mj.params.SensorConfig`, called at every control sample of
+    """The sensor of a :class:`~mpbft_mj.config.SensorConfig`, called at every control sample of
     period ``period_s`` (:func:`.devices.sensor_measure`). ``stream``: which of the seed's
     independent noise streams it draws (0, the pitch axis', is the seed's own; the 6-DOF vehicle's
     yaw and roll axes measure with streams 1 and 2)."""

@@ -53,27 +53,23 @@ class ProvidedLaws:
         for i, kind, law in self.laws:
             if not flying[i]:
                 continue
-            m, s = meas[i], seen[i]
-            t = float(m[gc.MEAS.t_s])
+            m, s = meas[i].tolist(), seen[i].tolist()  # Python floats: a row read once
+            t = m[_M_T]
             mm = _measurement(m, s, self.six)
-            row = prov[i]
             if self.six:
-                ref = AttitudeReference(float(s[gc.SEEN.ref_pitch_rad]), float(s[gc.SEEN.ref_yaw_rad]),
-                                        float(s[gc.SEEN.ref_roll_rad]))
+                ref = AttitudeReference(s[_S_REF_PITCH], s[_S_REF_YAW], s[_S_REF_ROLL])
                 cmd = tuple(law.step(t, mm, ref)) if kind == "external" else tuple(python_command3(law, t, mm, ref))
             else:
-                ref = float(s[gc.SEEN.ref_pitch_rad])
+                ref = s[_S_REF_PITCH]
                 u = law.step(t, mm, ref) if kind == "external" else python_command(law, t, mm, ref)
                 cmd = (u, 0.0, 0.0)
-            row[gc.PROVIDED.k] = k
-            row[gc.PROVIDED.u_pitch_rad], row[gc.PROVIDED.u_yaw_rad], row[gc.PROVIDED.roll_torque_n_m] = cmd
             if kind == "external":
-                row[gc.PROVIDED.thrust_n] = law.thrust_n
-                row[gc.PROVIDED.link_round_trip_s] = law.last_round_trip_s
-                row[gc.PROVIDED.link_status] = law.last_status
+                extra = (law.thrust_n, law.last_round_trip_s, law.last_status)
             else:
-                row[gc.PROVIDED.thrust_n] = row[gc.PROVIDED.link_round_trip_s] = math.nan
-                row[gc.PROVIDED.link_status] = math.nan
+                extra = (math.nan, math.nan, math.nan)
+            row = prov[i]
+            for c, value in zip(_PROVIDED_COLUMNS, (k, *cmd, *extra)):
+                row[c] = value
 
     def close(self, *, complete: bool = True) -> None:
         """End the flight for the laws that hold a resource (an external flight computer's link);
@@ -111,20 +107,32 @@ class ProvidedLaws:
         return {}
 
 
-def _measurement(m, s, six: bool) -> Measurement:
-    """The :class:`Measurement` a Python law is given: the plant's state, with the angles and rates
-    the software sees (the sensor model's; 6-DOF: each axis' reference plus its deviation)."""
-    f = float
-    M, S = gc.MEAS, gc.SEEN
+_M, _S, _P = gc.MEAS, gc.SEEN, gc.PROVIDED
+_M_T = int(_M.t_s)
+_S_REF_PITCH, _S_REF_YAW, _S_REF_ROLL = int(_S.ref_pitch_rad), int(_S.ref_yaw_rad), int(_S.ref_roll_rad)
+#: the columns of a provided command, in the order :meth:`ProvidedLaws.decide` writes them
+_PROVIDED_COLUMNS = [int(c) for c in (_P.k, _P.u_pitch_rad, _P.u_yaw_rad, _P.roll_torque_n_m, _P.thrust_n,
+                                      _P.link_round_trip_s, _P.link_status)]
+_M_QUAT = [int(c) for c in (_M.qw, _M.qx, _M.qy, _M.qz)]
+_M_OMEGA = [int(c) for c in (_M.wx_rad_s, _M.wy_rad_s, _M.wz_rad_s)]
+_M_POS = [int(c) for c in (_M.x_m, _M.y_m, _M.z_m)]
+_M_VEL = [int(c) for c in (_M.vx_m_s, _M.vy_m_s, _M.vz_m_s)]
+_M_HEIGHT, _M_MASS, _M_AVAILABLE, _M_THRUST = int(_M.height_feet_m), int(_M.mass_kg), int(_M.available), int(_M.thrust_n)
+_S_THETA, _S_Q, _S_PSI, _S_PHI = int(_S.theta_rad), int(_S.q_rad_s), int(_S.psi_rad), int(_S.phi_rad)
+_S_WX, _S_WZ = int(_S.wx_rad_s), int(_S.wz_rad_s)
+
+
+def _measurement(m: list, s: list, six: bool) -> Measurement:
+    """The :class:`Measurement` a Python law is given (``m``, ``s``: the vehicle's ``meas`` and
+    ``seen`` rows as lists): the plant's state, with the angles and rates the software sees (the
+    sensor model's; 6-DOF: each axis' reference plus its deviation)."""
     out = Measurement(
-        t_s=f(m[M.t_s]), theta_rad=f(s[S.theta_rad]), q_rad_s=f(s[S.q_rad_s]),
-        quat_wxyz=(f(m[M.qw]), f(m[M.qx]), f(m[M.qy]), f(m[M.qz])),
-        omega_body_rad_s=(f(m[M.wx_rad_s]), f(m[M.wy_rad_s]), f(m[M.wz_rad_s])),
-        position_m=(f(m[M.x_m]), f(m[M.y_m]), f(m[M.z_m])),
-        velocity_m_s=(f(m[M.vx_m_s]), f(m[M.vy_m_s]), f(m[M.vz_m_s])),
-        height_feet_m=f(m[M.height_feet_m]), mass_kg=f(m[M.mass_kg]), engine_available=bool(m[M.available]),
-        thrust_n=f(m[M.thrust_n]))
+        t_s=m[_M_T], theta_rad=s[_S_THETA], q_rad_s=s[_S_Q],
+        quat_wxyz=tuple([m[c] for c in _M_QUAT]), omega_body_rad_s=tuple([m[c] for c in _M_OMEGA]),
+        position_m=tuple([m[c] for c in _M_POS]), velocity_m_s=tuple([m[c] for c in _M_VEL]),
+        height_feet_m=m[_M_HEIGHT], mass_kg=m[_M_MASS], engine_available=bool(m[_M_AVAILABLE]),
+        thrust_n=m[_M_THRUST])
     if six:
-        out.psi_rad, out.phi_rad = f(s[S.psi_rad]), f(s[S.phi_rad])
-        out.omega_body_rad_s = (f(s[S.wx_rad_s]), -f(s[S.q_rad_s]), f(s[S.wz_rad_s]))
+        out.psi_rad, out.phi_rad = s[_S_PSI], s[_S_PHI]
+        out.omega_body_rad_s = (s[_S_WX], -s[_S_Q], s[_S_WZ])
     return out

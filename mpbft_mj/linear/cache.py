@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from ..params import Scenario
+from ..config import Scenario
 from .records import LinearResponse, PoleSummary
 
 _SOURCES = ("linear/model.py", "linear/records.py", "controllers.py", "gnc/servo.py", "command.py")

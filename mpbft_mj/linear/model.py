@@ -13,7 +13,7 @@ import control
 import numpy as np
 
 from ..controllers import roll_config
-from ..params import ControllerConfig, Scenario, Vehicle
+from ..config import ControllerConfig, Scenario, Vehicle
 from .records import (LinearResponse, PoleSummary, _sample_times, _zeta_wn, has_continuous_loop,  # noqa: F401
                       has_linear_loop, pole_summary, reference_samples)
 

@@ -8,7 +8,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from ..params import Scenario
+from ..config import Scenario
 
 
 def has_linear_loop(scenario: Scenario) -> bool:

@@ -23,10 +23,12 @@ import numpy as np
 from .. import trace as tr
 from ..errors import ConfigError
 from ..gnc import computer as gc
-from ..params import STANDARD_GRAVITY_M_S2, Scenario
+from ..config import INTEGRATORS, STANDARD_GRAVITY_M_S2, Scenario
 from . import abi, air, touchdown
-from .plant import (BLOCK, CH, KIND_PLANAR, KIND_SIX, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS)
+from .plant import (BLOCK, CH, KIND_PLANAR, KIND_SIX, REASON_DIVERGED, REASON_GROUND, VP, VS)
 
+#: the state columns Python reads after every chunk (an IntEnum member costs an index lookup)
+_ACTIVE, _PEND, _SAMPLED_K = int(VS.active), int(VS.pend), int(VS.sampled_k)
 #: the longest chunk of physics steps the noise buffers hold the normals of
 MAX_CHUNK_STEPS = 4096
 #: simulation options every vehicle of one model shares
@@ -221,7 +223,7 @@ class Batch:
         b = np.zeros(len(BLOCK), dtype=np.int64)
         m, d, sim = self.model, self.data, self.sim
         b[BLOCK.n], b[BLOCK.substeps], b[BLOCK.n_samples] = self.n, sim.substeps, sim.n_samples
-        b[BLOCK.stages] = 4 if sim.integrator == "RK4" else 1
+        b[BLOCK.stages] = INTEGRATORS[sim.integrator][1]
         b[BLOCK.ncols], b[BLOCK.kind] = len(self.channels), KIND_SIX if sim.dof == 6 else KIND_PLANAR
         for name, array in (("qpos", d.qpos), ("qvel", d.qvel), ("ctrl", d.ctrl), ("qfrc", d.qfrc_passive),
                             ("xmat", d.xmat), ("xquat", d.xquat), ("geom_xpos", d.geom_xpos),
@@ -293,13 +295,13 @@ class Batch:
     def pre_sample(self, k: int) -> np.ndarray:
         """Sample ``k``'s measurement of the vehicles whose law Python decides, before the step
         (:func:`mpbft_mj.physics.planar.pre_sample`); which of them fly on (a mask over all)."""
-        gc.refill_noise(self.computer, np.full((self.n, gc.NOISE_STREAMS), 6))
+        gc.refill_noise(self.computer, 6)
         self.kind.pre_sample(self.block, k)
-        return self.vs[:, VS.sampled_k] == k
+        return self.vs[:, _SAMPLED_K] == k
 
     def step(self, n_steps: int) -> None:
         """``n_steps`` physics steps (at most :data:`MAX_CHUNK_STEPS`) in one call into MuJoCo."""
-        gc.refill_noise(self.computer, np.full((self.n, gc.NOISE_STREAMS), 3 * (n_steps + 2)))
+        gc.refill_noise(self.computer, 3 * (n_steps + 2))
         self.block[BLOCK.stage] = 0
         self.block[BLOCK.next_step] = self.steps_done
         mujoco.mj_step(self.model, self.data, nstep=n_steps)
@@ -307,19 +309,26 @@ class Batch:
 
     def finish(self) -> None:
         """The last sample (an evaluation of the dynamics, no step)."""
-        gc.refill_noise(self.computer, np.full((self.n, gc.NOISE_STREAMS), 6))
+        gc.refill_noise(self.computer, 6)
         self.block[BLOCK.stage] = 0
         self.block[BLOCK.next_step] = self.steps_done
         mujoco.mj_forward(self.model, self.data)
 
     @property
     def active(self) -> np.ndarray:
-        return self.vs[:, VS.active] != 0.0
+        return self.vs[:, _ACTIVE] != 0.0
+
+    def any_active(self) -> bool:
+        """Whether a vehicle still flies."""
+        return np.count_nonzero(self.vs[:, _ACTIVE]) > 0  # count_nonzero: a C call, ndarray.any a Python one
 
     def record_touchdowns(self) -> None:
         """The touchdown record of each vehicle whose first contact the last chunk found
         (:func:`mpbft_mj.physics.touchdown.record`)."""
-        for i in np.flatnonzero(self.vs[:, VS.pend] != 0.0):
+        pending = self.vs[:, _PEND]
+        if not np.count_nonzero(pending):
+            return
+        for i in np.flatnonzero(pending != 0.0):
             self.events[int(i)]["touchdown"] = touchdown.record(self, int(i), self._scratch)
 
     def rows(self, i: int) -> int:

@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from ..params import STANDARD_GRAVITY_M_S2
+from ..config import STANDARD_GRAVITY_M_S2
 from .plant import VS
 
 

@@ -13,6 +13,7 @@ from typing import Any, Sequence
 import mujoco
 import numpy as np
 
+from ..config import SIX_DOF_INTEGRATORS
 from ..errors import ConfigError
 from ..model6 import Legs6
 from . import planar, six
@@ -150,8 +151,6 @@ def contact_gap_m(kind, i: int, qseg, scratch: dict) -> float:
 
 # -- the 6-DOF kind, on the Python side -------------------------------------------------------------------
 
-#: the integrators the 6-DOF model flies (the scenario's names to the model builder's)
-_INTEGRATOR_NAMES = {"RK4": "rk4", "Euler": "euler", "implicitfast": "implicitfast"}
 
 
 def unsupported(scenario: Any) -> list[str]:
@@ -162,8 +161,8 @@ def unsupported(scenario: Any) -> list[str]:
         out.append(f"mode = {s.mode!r}")
     if s.sim.linearized:
         out.append("simulation.linearized = true")
-    if s.sim.integrator not in _INTEGRATOR_NAMES:
-        out.append(f"simulation.integrator = {s.sim.integrator!r} (RK4, Euler or implicitfast)")
+    if s.sim.integrator not in SIX_DOF_INTEGRATORS:
+        out.append(f"simulation.integrator = {s.sim.integrator!r} ({', '.join(SIX_DOF_INTEGRATORS)})")
     return out
 
 
@@ -224,7 +223,7 @@ class SixKind:
                                   "that reaches the ground needs at least 3 legs to stand on")
         sim = scenarios[0].sim
         built = build_many6([Vehicle6.from_scenario(s) for s in scenarios], gimbal=sim.gimbal,
-                            physics_dt_s=sim.physics_dt_s, integrator=_INTEGRATOR_NAMES[sim.integrator],
+                            physics_dt_s=sim.physics_dt_s, integrator=sim.integrator,
                             gravity_m_s2=sim.gravity_m_s2, thrust_motor=False,
                             legs=[Legs6.from_scenario(s) for s in scenarios] if contact else None)
         self.scenarios = scenarios

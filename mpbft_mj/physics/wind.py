@@ -70,7 +70,7 @@ __all__ = ["DrydenTurbulence", "Wind", "dryden_scales", "gust_m_s", "steady_spee
 
 def _row(intensity: str = "none", scale: float = 1.0, **fields) -> np.ndarray:
     """The compiled wind row (:data:`~mpbft_mj.physics.air.WIND_P`) of a configuration with these fields."""
-    from ..params import WindConfig
+    from ..config import WindConfig
 
     cfg = WindConfig(enabled=True, turbulence=intensity, turbulence_scale=scale, **fields)
     return air.wind_params(cfg)
@@ -85,12 +85,12 @@ def dryden_scales(intensity: str, height_m: float, scale: float = 1.0) -> tuple[
 
 
 def gust_m_s(cfg, t_s: float) -> float:
-    """The discrete gust of a :class:`~mpbft_mj.params.WindConfig` at ``t_s``, m/s."""
+    """The discrete gust of a :class:`~mpbft_mj.config.WindConfig` at ``t_s``, m/s."""
     return float(air.gust_m_s(air.wind_params(cfg), float(t_s)))
 
 
 def steady_speed_m_s(cfg, height_m: float) -> float:
-    """The steady wind of a :class:`~mpbft_mj.params.WindConfig` at ``height_m``, m/s."""
+    """The steady wind of a :class:`~mpbft_mj.config.WindConfig` at ``height_m``, m/s."""
     return float(air.steady_m_s(air.wind_params(cfg), float(height_m)))
 
 
@@ -186,7 +186,7 @@ class DrydenTurbulence:
 
 
 class Wind:
-    """The wind of a :class:`~mpbft_mj.params.WindConfig` as the flight sees it, one physics step
+    """The wind of a :class:`~mpbft_mj.config.WindConfig` as the flight sees it, one physics step
     at a time (:func:`mpbft_mj.physics.air.air_velocity_planar` and ``air_velocity_3d``).
 
     :meth:`sample` gives the air velocity ``(w_x, w_z)`` (m/s, world frame) over the step that

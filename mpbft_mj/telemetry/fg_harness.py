@@ -13,7 +13,7 @@ import subprocess
 import time
 from pathlib import Path
 
-from ..params import Scenario
+from ..config import Scenario
 from .flightgear import fgfs_command
 
 

@@ -21,7 +21,7 @@ import numpy as np
 
 from ..errors import OutputError
 from ..model import RocketModel, Shape, build, vehicle_shapes
-from ..params import Scenario
+from ..config import Scenario
 
 AIRCRAFT = "mpbft-rocket"
 _SEGMENTS = 32

@@ -34,8 +34,9 @@ from typing import Callable, Iterator, Sequence
 import numpy as np
 
 from ..atmosphere import density_lookup
+from ..config.address import parse_host_port
 from ..errors import ConfigError
-from ..params import Scenario, Site
+from ..config import Scenario, Site
 
 FDM_VERSION = 24
 FT_PER_M = 1.0 / 0.3048
@@ -332,21 +333,7 @@ SIX_DOF_CHANNELS = {"x_m": "x_m", "y_m": "y_m", "psi_rad": "psi_rad", "phi_rad":
 
 def parse_address(text: str, *, default_port: int = 5502) -> tuple[str, int]:
     """``HOST[:PORT]`` -> (resolved IPv4/IPv6 address, port). One-line ConfigError when bad."""
-    if text.startswith("["):  # [IPv6]:PORT
-        host, _, rest = text[1:].partition("]")
-        port_text = rest[1:] if rest.startswith(":") else str(default_port)
-    elif text.count(":") == 1:
-        host, _, port_text = text.partition(":")
-    else:
-        host, port_text = text, str(default_port)
-    if not host:
-        raise ConfigError(f"--flightgear {text!r}: expected HOST:PORT, e.g. 127.0.0.1:5502")
-    try:
-        port = int(port_text)
-    except ValueError:
-        raise ConfigError(f"--flightgear {text!r}: port {port_text!r} is not a number (1-65535)") from None
-    if not 0 < port < 65536:
-        raise ConfigError(f"--flightgear {text!r}: port {port} is outside 1-65535")
+    host, port = parse_host_port(text, what="--flightgear", example="127.0.0.1:5502", default_port=default_port)
     try:
         info = socket.getaddrinfo(host, port, type=socket.SOCK_DGRAM)
     except socket.gaierror as exc:

@@ -12,7 +12,7 @@ import numpy as np
 import pyarrow as pa
 
 from ..errors import ConfigError, RecordingError
-from ..params import Scenario
+from ..config import Scenario
 from ..trace import BY_NAME, PLANAR_CHANNELS, channels_for, csv_header
 from .rerun_sink import METRICS_JSON_ENTITY, POSE_ENTITY, SCENARIO_JSON_ENTITY, STATUS_ENTITY, TIMELINE
 

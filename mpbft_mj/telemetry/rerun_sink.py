@@ -29,7 +29,8 @@ import rerun as rr
 import rerun.blueprint as rrb
 
 from .. import files
-from ..errors import ConfigError, OutputError
+from ..config.address import parse_host_port
+from ..errors import OutputError
 from ..model import RocketModel, Shape, vehicle_shapes
 from .. import trace as trace_schema
 from ..trace import Trace
@@ -135,10 +136,8 @@ def normalise_address(addr: str) -> str:
     """``HOST:PORT`` or a ``rerun+http://`` URL -> the gRPC URL of a viewer's proxy."""
     if addr.startswith(("rerun://", "rerun+http://", "rerun+https://")):
         return addr
-    host, sep, port = addr.rpartition(":")
-    if not sep or not host or not port.isdigit() or not 0 < int(port) < 65536:
-        raise ConfigError(f"--connect {addr!r}: expected HOST:PORT (e.g. 127.0.0.1:9876) or a rerun+http:// URL")
-    return f"rerun+http://{host}:{port}/proxy"
+    host, port = parse_host_port(addr, what="--connect", example="127.0.0.1:9876 or a rerun+http:// URL")
+    return f"rerun+http://{f'[{host}]' if ':' in host else host}:{port}/proxy"
 
 
 #: how long the end of a run waits for a live viewer to take the last data, s
