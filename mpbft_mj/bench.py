@@ -212,16 +212,16 @@ def bench_recording(scenario: Scenario, *, repeats: int = 3) -> dict[str, Any]:
     import tempfile
     from pathlib import Path
 
-    from .flighttest import software_versions
-    from .telemetry.rerun_sink import FlightRecording
+    from .evaluation.results import software_versions
+    from .sinks.rerun_sink import FlightRecording
 
     flight = Flight(scenario)
-    trace, rocket = flight.run(), flight.rocket
+    trace, drawing = flight.run(), flight.drawing
     best = float("inf")
     with tempfile.TemporaryDirectory() as tmp:
         for i in range(repeats):
             t0 = time.perf_counter()
-            rec = FlightRecording(Path(tmp) / f"run{i}.rrd", rocket)
+            rec = FlightRecording(Path(tmp) / f"run{i}.rrd", drawing)
             rec.finish(trace, metrics_json={}, metrics_markdown="", cross_check_png=None, software=software_versions())
             best = min(best, time.perf_counter() - t0)
         size = (Path(tmp) / "run0.rrd").stat().st_size
@@ -234,7 +234,7 @@ def bench_flightgear(scenario: Scenario, *, timing_s: float = 10.5) -> dict[str,
     a port nobody listens on, against that flight's simulation time; (2) paced loopback timing."""
     import socket
 
-    from .telemetry.flightgear import FlightGearStream, loopback_timing, stream_live
+    from .sinks.flightgear import FlightGearStream, loopback_timing, stream_live
 
     probe = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
     probe.bind(("127.0.0.1", 0))

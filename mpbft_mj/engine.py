@@ -25,14 +25,12 @@ import numpy as np
 
 from .errors import ConfigError, LinkError, SimulationDiverged, Stopped
 from .config import Scenario
-from .physics.batch import SHARED_SIM, Batch, batch_key
+from .physics.batch import GROUND_STOP, SHARED_SIM, Batch, batch_key
 from .trace import Trace
 
 __all__ = ["Engine", "Flight", "Observer", "fly", "fly_many", "run", "diverged", "batch_key", "SHARED_SIM",
            "GROUND_STOP", "linearize_mujoco"]
 
-#: how a pitch-step flight that reached the ground says so (its stop reason starts with this)
-GROUND_STOP = "hit the ground at"
 #: the wall time one chunk of physics steps aims at, s (Ctrl-C waits for the chunk to end)
 CHUNK_WALL_S = 0.05
 
@@ -352,6 +350,14 @@ class Flight(Engine):
     @property
     def rocket(self) -> Any:
         return self.rockets[0]
+
+    @property
+    def drawing(self) -> Any:
+        """What the sinks draw of the vehicle (:class:`~mpbft_mj.trace.VehicleDrawing`: the planar
+        model's geoms; a 6-DOF flight is drawn on the planar vehicle's shapes)."""
+        from .physics.model import build, vehicle_drawing
+
+        return vehicle_drawing(self.rocket if self.scenario.sim.dof != 6 else build(self.scenario))
 
     def run(self) -> Trace:  # type: ignore[override]
         """Fly the whole scenario and return its trace.

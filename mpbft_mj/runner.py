@@ -13,17 +13,9 @@ from typing import Any, Callable
 from .errors import SimulationDiverged
 from .files import deferred_interrupt
 from .evaluation import evaluate
-from .flighttest import (
-    FlightTestResult,
-    format_report,
-    incomplete_json,
-    software_versions,
-    start_linear_responses,
-    start_trace_csv,
-    write_json,
-    write_trace_csv,
-)
-from .model import build
+from .evaluation.pitch_step import FlightTestResult, start_linear_responses
+from .sinks.report import format_report, incomplete_json, start_trace_csv, write_json, write_trace_csv
+from .evaluation.results import software_versions
 from .config import Scenario
 from .engine import Flight, diverged
 from .trace import Trace, empty as empty_trace
@@ -64,7 +56,7 @@ def run_flight_test(
 
     ``on_sample(k, t_s)`` is called after each control period (outside the physics), for sinks
     that follow the run as it goes. ``flightgear`` (a
-    :class:`~mpbft_mj.telemetry.flightgear.FlightGearStream`) paces the run to wall clock and sends
+    :class:`~mpbft_mj.sinks.flightgear.FlightGearStream`) paces the run to wall clock and sends
     one packet per 20 ms of simulated time. ``flown``: the trace of this scenario already flown
     (in a batch, by :func:`mpbft_mj.engine.fly_many`): it is scored and written, not flown again.
     ``progress``: a bar of simulated time on stderr for a long flight (:data:`LONG_FLIGHT_STEPS`)
@@ -121,7 +113,7 @@ def _run_flight_test(scenario: Scenario, out_dir: Path, plots: bool, recording: 
     if scenario.mode == "pitch-step":
         report, figure = format_report, "pitch_plot"
     else:
-        from .vertical import format_vertical
+        from .sinks.report import format_vertical
 
         report, figure = format_vertical, "flight_plot"
     try:
@@ -193,7 +185,7 @@ class Plotter:
 
     @classmethod
     def start(cls) -> "Plotter | None":
-        from .flighttest import _FORK_SAFE
+        from .background import _FORK_SAFE
 
         if not _FORK_SAFE:
             return None
@@ -243,10 +235,7 @@ def _plotter_main(pipe: Any, parents_end: Any) -> None:
     parents_end.close()  # (this copy of it: the parent closing its own then ends the loop below)
     code = 0
     try:
-        import importlib
-
-        for module in ("plots", "vertical"):  # matplotlib, now
-            importlib.import_module(f"{__package__}.{module}")
+        from .sinks import plots  # noqa: F401 - matplotlib, now, while the vehicle flies
 
         while True:
             try:
@@ -269,11 +258,11 @@ def _write_plots(result: Any, out_dir: Path, plots: bool) -> dict[str, Path]:
     if not plots:
         return paths
     if result.scenario.mode == "pitch-step":
-        from .plots import plot_flight
+        from .sinks.plots import plot_flight
 
         paths.update(plot_flight(result, out_dir))
     else:
-        from .vertical import plot_vertical
+        from .sinks.plots import plot_vertical
 
         paths.update(plot_vertical(result, out_dir))
     return paths
@@ -315,20 +304,18 @@ def _prepare(scenario: Scenario, out_dir: Path, recording: RecordingOptions,
     """The flight and its sinks, built before anything is written (a refused scenario stops here),
     and the closers of its progress bars."""
     flight = Flight(scenario)  # validates the devices before anything is written
-    # the drawn vehicle: the flight's own model (a 6-DOF flight is drawn on the planar vehicle's shapes)
-    rocket = flight.rocket if scenario.sim.dof != 6 else build(scenario)
     rec = None
     paths: dict[str, Path] = {}
     if recording.enabled:
-        from .telemetry.rerun_sink import FlightRecording
+        from .sinks.rerun_sink import FlightRecording
 
         paths["recording"] = out_dir / "run.rrd"
-        rec = FlightRecording(paths["recording"], rocket, spawn=recording.spawn, connect=recording.connect,
+        rec = FlightRecording(paths["recording"], flight.drawing, spawn=recording.spawn, connect=recording.connect,
                               recording_id=out_dir.name)
         rec.log_static(scenario)
     hooks = [on_sample] if on_sample is not None else []
     if flightgear is not None:
-        from .telemetry.flightgear import stream_live
+        from .sinks.flightgear import stream_live
 
         hooks.append(stream_live(flightgear, flight))
         hooks.append(_stream_progress(flightgear, scenario, on=None if progress is False else progress))

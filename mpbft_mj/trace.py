@@ -23,6 +23,44 @@ _DEG = 180.0 / math.pi
 
 
 @dataclass(frozen=True)
+class Shape:
+    """One geom of the compiled vehicle, in the body frame (what sinks draw: :class:`VehicleDrawing`).
+
+    Attributes:
+        name: geom name (``body``, ``nose``, ``nozzle``, ``leg0``, ``foot0``, ...).
+        kind: ``"cylinder"``, ``"capsule"``, ``"ellipsoid"``, ``"sphere"`` or ``"box"``.
+        size_m: MuJoCo's size triple (radius/half-sizes/half-length, m).
+        pos_m: centre in the body frame, m.
+        quat_wxyz: orientation in the body frame (MuJoCo order).
+        rgba: colour, 0..1.
+    """
+
+    name: str
+    kind: str
+    size_m: tuple[float, float, float]
+    pos_m: tuple[float, float, float]
+    quat_wxyz: tuple[float, float, float, float]
+    rgba: tuple[float, float, float, float]
+
+
+@dataclass(frozen=True)
+class VehicleDrawing:
+    """The vehicle as the sinks draw it (Rerun, FlightGear's aircraft), from the compiled MJCF:
+    physics makes it once per flight (:func:`mpbft_mj.physics.model.vehicle_drawing`), so a sink
+    needs neither MuJoCo nor the model builder.
+
+    Attributes:
+        shapes: the geoms, in the body frame, the nozzle at zero gimbal angle.
+        gimbal_offset_m: how far the gimbal point is below the centre of mass, m.
+        bounding_radius_m: the radius of a sphere about the centre of mass holding every geom, m.
+    """
+
+    shapes: tuple[Shape, ...]
+    gimbal_offset_m: float
+    bounding_radius_m: float
+
+
+@dataclass(frozen=True)
 class Channel:
     """One recorded quantity, sampled once per control period.
 
@@ -95,7 +133,7 @@ CHANNELS: tuple[Channel, ...] = (
             "software in the loop: 0 answered in its control period, 2 not answered in it (the last command was "
             "held; a reply that came later is counted late in metrics.json); NaN without an external flight computer"),
     # the 6-DOF vehicle's other axes and horizontal motion (Euler angles: pitch about -y first, then
-    # yaw about the pitched x, then roll about the body's long axis; mpbft_mj.model6.attitude_euler_rad)
+    # yaw about the pitched x, then roll about the body's long axis; mpbft_mj.physics.model6.attitude_euler_rad)
     Channel("psi_rad", "psi_deg", _DEG, "plots/yaw/psi_deg", "yaw (deg)", (31, 119, 180),
             "yaw, rotation about the pitched body x (nose toward -y positive)", True),
     Channel("psi_ref_rad", "psi_ref_deg", _DEG, "plots/yaw/psi_ref_deg", "yaw command (deg)", (40, 40, 40),

@@ -14,7 +14,7 @@ import dataclasses
 
 from mpbft_mj import ControllerConfig, Scenario
 from mpbft_mj.files import prepare_out_dir
-from mpbft_mj.flighttest import format_report
+from mpbft_mj.sinks.report import format_report
 from mpbft_mj.runner import run_flight_test
 
 

@@ -16,8 +16,8 @@ import time
 from pathlib import Path
 
 from mpbft_mj import Scenario
-from mpbft_mj.telemetry import fg_harness
-from mpbft_mj.telemetry.flightgear import FlightGearStream, StreamSample
+from mpbft_mj.sinks import fg_harness
+from mpbft_mj.sinks.flightgear import FlightGearStream, StreamSample
 
 
 def main() -> int:

@@ -9,8 +9,8 @@ Same as `mpbft paper`. The claims are quoted as claims; every other number is co
 from __future__ import annotations
 
 from mpbft_mj import Scenario
-from mpbft_mj.flighttest import evaluate
-from mpbft_mj.paper import format_table2
+from mpbft_mj.evaluation.pitch_step import evaluate
+from mpbft_mj.sinks.paper import format_table2
 from mpbft_mj.engine import fly
 
 

@@ -17,7 +17,7 @@ import sys
 
 from mpbft_mj import Scenario
 from mpbft_mj.files import prepare_out_dir
-from mpbft_mj.flighttest import format_report
+from mpbft_mj.sinks.report import format_report
 from mpbft_mj.runner import run_flight_test
 
 

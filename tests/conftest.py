@@ -33,7 +33,7 @@ def udp_receiver(timeout_s: float = 0.3):
 
 def drain_packets(rx) -> list[dict]:
     """Every FlightGear packet queued on ``rx``, decoded; closes it."""
-    from mpbft_mj.telemetry.flightgear import decode
+    from mpbft_mj.sinks.flightgear import decode
 
     got = []
     while True:

@@ -56,7 +56,8 @@ SS = ["--set", "controller.type='statespace'", "--set", "controller.num=[2.0, 1.
                                   ["--set", "simulation.dof=6", "--set", "command.axis='roll'", "--set", "command.step_deg=0.5"]],
                          ids=["pid", "pid-servo", "statespace", "physical-gimbal", "roll"])
 def test_linear_model_poles_equal_mpbft_linears(capsys, argv):
-    from mpbft_mj.cli import _load_scenario, build_parser
+    from mpbft_mj.commands.common import _load_scenario
+    from mpbft_mj.cli import build_parser
 
     args = build_parser().parse_args(["linear", *argv])
     lm = mp.linear_model(_load_scenario(args))

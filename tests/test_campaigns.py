@@ -55,7 +55,7 @@ def test_robustness_outputs_and_the_table3_view(paper_set, tmp_path, capsys):
     assert len(data["cases"]) == 4 and data["all_passed"] is False
     assert all(c["linear_stable"] for c in data["cases"]) and data["cases"][3]["recovered"] is False
     assert paths["overlay"].stat().st_size > 10_000
-    from mpbft_mj.paper import format_table3
+    from mpbft_mj.sinks.paper import format_table3
 
     text = format_table3(results)
     assert "8.2 / 18.1" in text and "not reproduced" in text

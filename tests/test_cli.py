@@ -10,7 +10,7 @@ import math
 import pytest
 
 from mpbft_mj.cli import main
-from mpbft_mj.metrics import METRIC_KEYS
+from mpbft_mj.evaluation.metrics import METRIC_KEYS
 
 
 def run_cli(capsys, *argv):
@@ -126,7 +126,7 @@ def test_paper_command_shows_claims_beside_computed_values(capsys):
 
 
 def test_check_gives_a_documented_exit_code_when_a_requirement_fails(tmp_path, capsys):
-    from mpbft_mj.cli import EXIT_REQUIREMENTS
+    from mpbft_mj.commands.common import EXIT_REQUIREMENTS
 
     # the paper's gains fail their own requirements: 0 without --check (make run), 3 with it
     assert main(["flight-test", "--duration", "3", "--no-plots", "--out", str(tmp_path / "a")]) == 0

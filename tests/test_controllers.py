@@ -13,8 +13,10 @@ import pytest
 
 import mpbft_mj as mp
 from mpbft_mj import linear
+from mpbft_mj.evaluation import pitch_step
+from mpbft_mj.sinks import report
 from mpbft_mj.cli import main
-from mpbft_mj.controllers import discrete_matrices
+from mpbft_mj.gnc.controllers import discrete_matrices
 from mpbft_mj.engine import Engine, fly
 from mpbft_mj.errors import ConfigError, SimulationDiverged
 from mpbft_mj.evaluation import evaluate
@@ -121,7 +123,7 @@ def test_a_state_space_law_equals_its_exact_sampled_data_loop(discrete):
     else:
         assert 0.0 < r.check.max_abs_error_deg < 0.2  # the continuous loop: the sample-and-hold difference
     assert r.poles.stable and "state-space controller (2 states" in r.controller
-    assert "Kp=" not in mp.flighttest.format_report(r)
+    assert "Kp=" not in report.format_report(r)
 
 
 def test_a_python_controller_gets_no_cross_check_and_reports_name_it(user_file, tmp_path):
@@ -209,7 +211,7 @@ def test_a_command_profile_is_sampled_as_the_linear_model_sees_it(interpolation)
     assert r.metrics.reference == "profile" and r.metrics.rise_time_s is None and r.verdict.rise_time_s is None
     assert r.metrics.steady_state_error_deg == pytest.approx(abs(1.0 - tr.theta_deg[-1]), abs=1e-12)
     assert r.verdict.overall == (r.metrics.steady_state_error_deg < s.thresholds.steady_state_error_deg)
-    text = mp.flighttest.format_report(r)
+    text = report.format_report(r)
     assert "n/a (profile)" in text and "command profile of 5 points" in text
 
 
@@ -369,7 +371,7 @@ def test_the_quaternion_pd_example_flies_both_vehicles_alike():
     assert np.max(np.abs(yaw.theta_rad)) == 0.0 and np.max(np.abs(yaw.phi_rad)) == 0.0
     r = evaluate(fly(mp.load_scenario(str(SCRIPTS / "quaternion_pd.toml"))))
     assert "quaternion-feedback PD" in r.controller and r.verdict.overall
-    assert mp.flighttest.cross_coupling_deg(r.trace) == {"pitch": 0.0, "roll": 0.0}
+    assert pitch_step.cross_coupling_deg(r.trace) == {"pitch": 0.0, "roll": 0.0}
 
 
 @pytest.mark.parametrize("cls, message", [
@@ -383,3 +385,49 @@ def test_a_6dof_python_law_that_returns_the_wrong_command_stops_with_the_reason(
     with pytest.raises(SimulationDiverged, match=message) as exc:
         fly(_python3(_six_axis("pitch", 5.0), user_file3, cls))
     assert "\n" not in str(exc.value)
+
+
+COMPILED_PID = '''
+from mpbft_mj import load_scenario
+from mpbft_mj.gnc.handles import PID
+
+
+class CompiledPID:
+    """The built-in PID's compiled law through the one AttitudeLaw interface (its handle's step)."""
+
+    def __init__(self):
+        self.pid = PID(load_scenario("pitch-step").controller)
+
+    def reset(self):
+        self.pid.reset()
+
+    def step(self, t_s, measurement, reference_rad):
+        assert measurement.theta_ref_rad == reference_rad  # the measurement carries the command too
+        return self.pid.step(t_s, measurement).u_rad
+'''
+
+
+def test_every_attitude_law_is_one_interface_the_built_in_pid_through_it_flies_the_same_bits(tmp_path):
+    # The PID handle, the state-space handle, a user's class (PythonLaw) and the external flight
+    # computer (ExternalLaw) all have reset() and step(t_s, measurement) -> Command. The built-in
+    # PID's own compiled law, stepped from Python through that interface, flies the same bits as
+    # the flight computer inside MuJoCo (the same function on the same numbers: no tolerance).
+    from mpbft_mj.gnc import AttitudeLaw, Command, Measurement
+    from mpbft_mj.gnc.controllers import ExternalLaw, PythonLaw
+    from mpbft_mj.gnc.handles import PID, StateSpaceLaw
+
+    for cls in (PID, StateSpaceLaw, PythonLaw, ExternalLaw):
+        assert callable(getattr(cls, "reset")) and callable(getattr(cls, "step")), cls
+    s = mp.load_scenario("pitch-step")
+    assert isinstance(PID(s.controller).step(0.0, Measurement(theta_ref_rad=0.1)), Command)
+    ss_cfg = _pid_as_statespace(s).controller
+    a, b = StateSpaceLaw(ss_cfg, 0.001), StateSpaceLaw(ss_cfg, 0.001)
+    for k in range(3):  # the step of the measurement is the law of its error, r - theta
+        m = Measurement(theta_rad=0.01 * k, theta_ref_rad=0.1)
+        assert a.step(k * 0.001, m).u_rad == b.update(0.1 - 0.01 * k)
+    f = tmp_path / "compiled_pid.py"
+    f.write_text(COMPILED_PID)
+    mine = fly(s.with_values({"controller.type": "python", "controller.python_class": f"{f}:CompiledPID"}))
+    ref = fly(s)
+    assert np.array_equal(mine.theta_rad, ref.theta_rad) and np.array_equal(mine.u_rad, ref.u_rad)
+    assert AttitudeLaw.__doc__ and "rad" in AttitudeLaw.step.__doc__

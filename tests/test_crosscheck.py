@@ -13,7 +13,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from mpbft_mj.flighttest import cross_check, evaluate
+from mpbft_mj.evaluation.pitch_step import cross_check, evaluate
 from mpbft_mj.config import Scenario
 from mpbft_mj.engine import fly
 

@@ -1,4 +1,4 @@
-"""Describing-function estimates (mpbft_mj.describing) against the bench's own actuator model and
+"""Describing-function estimates (mpbft_mj.linear.describing) against the bench's own actuator model and
 against MuJoCo flights: the rate limiter's describing function, the limit cycle a gimbal rate
 limit sustains (its frequency and gimbal swing), the threshold below which oscillations die out,
 and no limit cycle for a position limit where the loop never reaches -180 deg."""
@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 import mpbft_mj as mp
-from mpbft_mj import describing as dfn
+from mpbft_mj.linear import describing as dfn
 from mpbft_mj.gnc.handles import Actuator
 
 

@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 from mpbft_mj.gnc.handles import Actuator, Sensor
-from mpbft_mj.flighttest import cross_check
+from mpbft_mj.evaluation.pitch_step import cross_check
 from mpbft_mj.config import ActuatorConfig, SensorConfig
 from mpbft_mj.engine import fly
 

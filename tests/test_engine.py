@@ -257,7 +257,7 @@ def test_a_batch_model_built_from_templates_is_the_model_of_its_vehicles_shaped_
     # from each vehicle's whole spec stripped to its physics. Without the feet the extents come
     # from a template too (model._extents) and must be those of the whole vehicle compiled alone
     # (with the feet, the model's own contact geoms give them: the same arrays, the same extents).
-    from mpbft_mj import model as mdl
+    from mpbft_mj.physics import model as mdl
 
     rng = np.random.default_rng(4)
     base = mp.load_scenario("landing")

@@ -13,7 +13,7 @@ import pytest
 from mpbft_mj.cli import main
 from mpbft_mj.errors import ConfigError
 from mpbft_mj.config import Scenario
-from mpbft_mj.telemetry import flightgear as fg
+from mpbft_mj.sinks import flightgear as fg
 
 from conftest import drain_packets, scenario_with, udp_receiver
 
@@ -61,7 +61,7 @@ def test_every_field_we_set_decodes_with_the_right_value_and_unit_in_an_independ
     assert d.v_body_u == pytest.approx(-math.sin(math.radians(4.2)) * 42.0 * FT, rel=1e-6)
     # accelerometer: (3 m/s^2 up + g) along body -z
     assert d.A_Z_pilot_ft_per_s_per_s == pytest.approx(-math.cos(math.radians(4.2)) * (3.0 + 9.81) * FT, rel=1e-6)
-    from mpbft_mj.atmosphere import density_kg_m3
+    from mpbft_mj.physics.atmosphere import density_kg_m3
 
     eas_kt = 42.0 * math.sqrt(density_kg_m3(site.elevation_m + 1234.5) / 1.225) * 3600 / 1852
     assert d.vcas == pytest.approx(eas_kt, rel=1e-6)  # knots
@@ -231,9 +231,10 @@ def test_flightgear_command_names_our_aircraft_and_the_socket(capsys):
 
 def test_committed_aircraft_is_what_the_generator_makes_from_the_mjcf(tmp_path):
     from mpbft_mj.assets import asset_path
-    from mpbft_mj.telemetry.fg_model import write_aircraft
+    from mpbft_mj.physics.model import build, vehicle_drawing
+    from mpbft_mj.sinks.fg_model import write_aircraft
 
-    files = write_aircraft(Scenario(), tmp_path)
+    files = write_aircraft(Scenario(), tmp_path, vehicle_drawing(build(Scenario())))
     for key, path in files.items():
         committed = asset_path("flightgear", *path.relative_to(tmp_path).parts)
         assert committed.read_text() == path.read_text(), f"{committed} is stale: run `mpbft flightgear-model`"
@@ -241,12 +242,12 @@ def test_committed_aircraft_is_what_the_generator_makes_from_the_mjcf(tmp_path):
 
 def test_aircraft_mesh_matches_the_mjcf_geometry():
     # The AC3D vertices, mapped back to the MuJoCo body frame, span the compiled geoms.
-    from mpbft_mj.model import build, vehicle_shapes
-    from mpbft_mj.telemetry.fg_model import ac3d_text
+    from mpbft_mj.physics.model import build, vehicle_drawing, vehicle_shapes
+    from mpbft_mj.sinks.fg_model import ac3d_text
 
     s = Scenario()
     r = build(s)
-    text = ac3d_text(r)
+    text = ac3d_text(vehicle_drawing(r))
     objects = {}
     name = None
     lines = text.splitlines()
@@ -395,8 +396,8 @@ def test_a_6dof_yaw_gimbal_is_sent_as_the_rudder_and_the_model_turns_the_nozzle_
     s = Scenario()
     d = fdm_v24.fdm_struct.parse(fg.PacketBuilder(s).packet(_sample(u_yaw_rad=math.radians(2.0))))
     assert d.rudder == pytest.approx(2.0 / s.controller.gimbal_limit_deg, rel=1e-6)
-    from mpbft_mj.model import build
-    from mpbft_mj.telemetry.fg_model import model_xml
+    from mpbft_mj.physics.model import build, vehicle_drawing
+    from mpbft_mj.sinks.fg_model import model_xml
 
-    xml = model_xml(s, build(s))
+    xml = model_xml(s, vehicle_drawing(build(s)))
     assert "surface-positions/rudder-pos-norm" in xml and "surface-positions/elevator-pos-norm" in xml

@@ -20,8 +20,8 @@ import numpy as np
 import pytest
 
 from mpbft_mj.runner import run_flight_test
-from mpbft_mj.telemetry import fg_harness
-from mpbft_mj.telemetry.flightgear import FT_PER_M, FlightGearStream
+from mpbft_mj.sinks import fg_harness
+from mpbft_mj.sinks.flightgear import FT_PER_M, FlightGearStream
 
 from conftest import scenario_with
 

@@ -63,7 +63,7 @@ def _env(env_dir: Path) -> dict:
 
 
 def test_wheel_holds_every_subpackage_and_the_assets(installed: Path, tmp_path: Path) -> None:
-    code = ("import mpbft_mj, mpbft_mj.campaigns.montecarlo, mpbft_mj.telemetry.rerun_sink, mpbft_mj.telemetry.flightgear;"
+    code = ("import mpbft_mj, mpbft_mj.campaigns.montecarlo, mpbft_mj.sinks.rerun_sink, mpbft_mj.sinks.flightgear;"
             "from mpbft_mj.assets import assets_dir, builtin_scenarios;"
             "print(mpbft_mj.__file__); print(assets_dir()); print(','.join(builtin_scenarios()))")
     out = _run([str(installed / "bin" / "python"), "-c", code], cwd=tmp_path, env=_env(installed))

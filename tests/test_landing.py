@@ -9,14 +9,14 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mpbft_mj import atmosphere
+from mpbft_mj.physics import atmosphere
 from mpbft_mj.assets import scenario_path
 from mpbft_mj.campaigns import montecarlo as mc
 from mpbft_mj.cli import main
 from mpbft_mj.errors import ConfigError
 from mpbft_mj.config import STANDARD_GRAVITY_M_S2, Scenario
 from mpbft_mj.engine import fly
-from mpbft_mj.vertical import evaluate_vertical
+from mpbft_mj.evaluation.vertical import evaluate_vertical
 
 from conftest import scenario_with
 
@@ -107,7 +107,7 @@ def test_failed_landings_end_cleanly_with_the_reason(tmp_path, sections, needle)
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["passed"]["overall"] is False
     assert any(needle in r for r in metrics["reasons"]), metrics["reasons"]
-    from mpbft_mj.telemetry.rerun_replay import read_recording
+    from mpbft_mj.sinks.rerun_replay import read_recording
 
     assert read_recording(tmp_path / "run.rrd").status["complete"] is True
 
@@ -141,7 +141,7 @@ def test_launch_lifts_off_climbs_and_pitches_over(tmp_path, capsys):
 def test_landing_cli_and_recording_show_thrust_and_mass(tmp_path, capsys):
     assert main(["flight-test", "--scenario", "landing", "--out", str(tmp_path), "--no-plots"]) == 0
     assert "touchdown" in capsys.readouterr().out
-    from mpbft_mj.telemetry.rerun_replay import read_recording
+    from mpbft_mj.sinks.rerun_replay import read_recording
 
     rec = read_recording(tmp_path / "run.rrd")
     assert rec.series["plots/thrust/thrust_n"].max() > 20000.0
@@ -188,7 +188,7 @@ def test_engine_off_impact_speed_is_scored_at_first_contact_against_the_closed_f
     s = landing(engine={"propellant_kg": 0.0}, initial={"altitude_m": 60.0, "vertical_speed_m_s": -30.0, "pitch_deg": 0.0},
                 simulation={"drag": False, "duration_s": 10.0})
     tr = fly(s)
-    from mpbft_mj.model import build
+    from mpbft_mj.physics.model import build
 
     depth = build(s).foot_depth_m
     g, v0, h0 = s.sim.gravity_m_s2, s.initial.vertical_speed_m_s, s.initial.altitude_m
@@ -207,7 +207,7 @@ def test_engine_off_impact_with_drag_matches_scipy_at_first_contact():
     s = landing(engine={"propellant_kg": 0.0}, initial={"altitude_m": 400.0, "vertical_speed_m_s": -60.0, "pitch_deg": 0.0},
                 simulation={"duration_s": 20.0})
     tr = fly(s)
-    from mpbft_mj.model import build
+    from mpbft_mj.physics.model import build
 
     depth = build(s).foot_depth_m
     v = s.vehicle
@@ -240,7 +240,7 @@ def test_powered_impact_with_mass_depletion_matches_scipy_at_first_contact():
     td = _impact(tr)
     k_td = int(np.searchsorted(tr.t_s, td["time_s"]))
     assert np.all(tr.thrust_n[:k_td] == thrust)
-    from mpbft_mj.model import build
+    from mpbft_mj.physics.model import build
 
     depth = build(s).foot_depth_m
     c = isp * STANDARD_GRAVITY_M_S2

@@ -12,7 +12,7 @@ import numpy as np
 import pytest
 from scipy.optimize import brentq
 
-from mpbft_mj.metrics import judge, step_metrics
+from mpbft_mj.evaluation.metrics import judge, step_metrics
 from mpbft_mj.config import Thresholds
 
 DT = 0.001

@@ -78,7 +78,7 @@ def test_the_shipped_scenarios_and_examples_set_nothing_that_is_inert(capsys):
     files = sorted((ROOT / "assets" / "scenarios").glob("*.toml")) + sorted((ROOT / "scripts").rglob("*.toml"))
     assert len(files) >= 10
     for f in files:
-        data = mp.params.read_toml(f, "file")
+        data = mp.config.read_toml(f, "file")
         data.pop("dispersion", None), data.pop("case", None)
         sc = mp.Scenario.from_dict(data, source=str(f))
         given = {f"{t}.{k}": v for t, fields in data.items() if isinstance(fields, dict) for k, v in fields.items()}
@@ -106,7 +106,7 @@ def test_a_pitch_step_that_reaches_the_ground_stops_there_with_the_speed_it_flew
     # the run ends at the first sample at or below the ground (the trace holds the samples before
     # it, as for a diverged flight). The vehicle flies in free of contact (pitch steps never touch
     # the ground), so the speed is the free flight's: the last recorded speed one period on.
-    from mpbft_mj.model import build
+    from mpbft_mj.physics.model import build
 
     foot = build(_low(200.0)).foot_depth_m
     period = tr.scenario.sim.control_period_s

@@ -16,11 +16,11 @@ from scipy.spatial.transform import Rotation
 
 from mpbft_mj.cli import main
 from mpbft_mj.errors import RecordingError
-from mpbft_mj.metrics import METRIC_KEYS
+from mpbft_mj.evaluation.metrics import METRIC_KEYS
 from mpbft_mj.runner import run_flight_test
 from mpbft_mj.trace import CSV_HEADER, PLANAR_CHANNELS
-from mpbft_mj.telemetry import rerun_sink
-from mpbft_mj.telemetry.rerun_replay import read_recording
+from mpbft_mj.sinks import rerun_sink
+from mpbft_mj.sinks.rerun_replay import read_recording
 
 from conftest import scenario_with
 
@@ -60,7 +60,7 @@ def test_recorded_series_equal_trace_csv_at_every_sample(flown):
 def test_replay_metrics_reproduces_metrics_json(flown, capsys):
     out, _ = flown
     stored = json.loads((out / "metrics.json").read_text())
-    from mpbft_mj.telemetry.rerun_replay import replay_metrics
+    from mpbft_mj.sinks.rerun_replay import replay_metrics
 
     metrics, verdict = replay_metrics(read_recording(out / "run.rrd"))
     dt = 0.001
@@ -119,7 +119,7 @@ def test_recording_holds_geometry_blueprint_and_results(flown):
 
 
 def test_geometry_comes_from_the_compiled_mjcf():
-    from mpbft_mj.model import build, vehicle_shapes
+    from mpbft_mj.physics.model import build, vehicle_shapes
     from mpbft_mj.config import Scenario
 
     s = scenario_with(geometry={"leg_count": 3})
@@ -158,12 +158,11 @@ def test_diverged_run_leaves_a_readable_recording(tmp_path):
 
 
 def test_memory_recording_needs_no_file():
-    from mpbft_mj.model import build
+    from mpbft_mj.physics.model import build, vehicle_drawing
     from mpbft_mj.engine import fly
 
     s = scenario_with(simulation={"duration_s": 1.5})
-    r = build(s)
-    rec = rerun_sink.FlightRecording(None, r)
+    rec = rerun_sink.FlightRecording(None, vehicle_drawing(build(s)))
     rec.finish(fly(s), metrics_json=None, metrics_markdown=None, cross_check_png=None, software={})
     assert rec.memory is not None and len(rec.memory.drain_as_bytes()) > 10_000
 
@@ -207,6 +206,6 @@ def test_the_simulator_does_not_import_rerun():
     import subprocess
     import sys
 
-    code = "import sys, mpbft_mj.engine, mpbft_mj.flighttest, mpbft_mj.runner; print('rerun' in sys.modules)"
+    code = "import sys, mpbft_mj.engine, mpbft_mj.evaluation.pitch_step, mpbft_mj.runner; print('rerun' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"

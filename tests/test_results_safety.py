@@ -149,9 +149,9 @@ def test_an_interrupt_caught_after_it_left_an_exec_still_exits_130(tmp_path):
     made during a lazy import) and, unless reset, kills the process with SIGINT at exit (-2) after
     main() returned 130 and wrote its results. Run as ``python -m`` (as ``python -m mpbft_mj.cli``
     is): ``-c`` and scripts leave through another exit path that does not look at that record."""
-    (tmp_path / "probe.py").write_text("import sys\nfrom mpbft_mj import cli\n"
+    (tmp_path / "probe.py").write_text("import sys\nfrom mpbft_mj import cli\nfrom mpbft_mj.commands import tools\n"
                                        "def interrupted(args):\n    exec('raise KeyboardInterrupt')\n"
-                                       "cli.cmd_paper = interrupted\nsys.exit(cli.main(['paper']))\n")
+                                       "tools.cmd_paper = interrupted\nsys.exit(cli.main(['paper']))\n")
     env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(tmp_path)])}
     done = subprocess.run([sys.executable, "-m", "probe"], cwd=tmp_path, env=env, capture_output=True, text=True,
                           timeout=120)
@@ -276,7 +276,7 @@ def test_ctrl_c_during_a_flight_test_leaves_a_consistent_set(tmp_path, delay_s):
         if rows == 0:  # before the flight began (a busy machine still importing): nothing else to hold
             assert "before the flight started" in metrics["stop_reason"]
             return
-        from mpbft_mj.telemetry.rerun_replay import read_recording
+        from mpbft_mj.sinks.rerun_replay import read_recording
 
         rec = read_recording(out / "run.rrd")  # readable, and says the same as metrics.json
         assert bool(rec.status.get("complete")) == metrics["complete"] and len(rec.t_s) == rows
@@ -406,29 +406,30 @@ def test_a_long_trace_csv_written_beside_the_plots_is_the_same_file(tmp_path, mo
     # and an error writing it must reach the caller.
     import multiprocessing
 
-    from mpbft_mj import flighttest
+    from mpbft_mj import background
+    from mpbft_mj.sinks import report
     from mpbft_mj.engine import fly
     from mpbft_mj.errors import OutputError
     from mpbft_mj.config import Scenario
 
     trace = fly(Scenario().with_values({"simulation.duration_s": 6.0}))
-    assert len(trace) * 21 >= flighttest.BACKGROUND_CSV_VALUES
-    flighttest.write_trace_csv(trace, tmp_path / "here.csv")
-    finish = flighttest.start_trace_csv(trace, tmp_path / "beside.csv")
+    assert len(trace) * 21 >= report.BACKGROUND_CSV_VALUES
+    report.write_trace_csv(trace, tmp_path / "here.csv")
+    finish = report.start_trace_csv(trace, tmp_path / "beside.csv")
     if sys.platform.startswith("linux"):
         assert multiprocessing.active_children()  # written by a process of its own
     finish()
     assert (tmp_path / "beside.csv").read_bytes() == (tmp_path / "here.csv").read_bytes()
-    monkeypatch.setattr(flighttest, "_child_main", lambda *args: os._exit(1))  # the child fails
-    flighttest.start_trace_csv(trace, tmp_path / "again.csv")()
+    monkeypatch.setattr(background, "_child_main", lambda *args: os._exit(1))  # the child fails
+    report.start_trace_csv(trace, tmp_path / "again.csv")()
     assert (tmp_path / "again.csv").read_bytes() == (tmp_path / "here.csv").read_bytes()
     monkeypatch.undo()
 
     def full(path, text):
         raise OutputError(f"cannot write {str(path)!r}: no space left on device")
 
-    monkeypatch.setattr(flighttest.files, "write_text", full)
-    finish = flighttest.start_trace_csv(trace, tmp_path / "full.csv")
+    monkeypatch.setattr(report.files, "write_text", full)
+    finish = report.start_trace_csv(trace, tmp_path / "full.csv")
     with pytest.raises(OutputError, match="no space left"):
         finish()
     assert not (tmp_path / "full.csv").exists()
@@ -438,8 +439,8 @@ def test_the_linear_responses_computed_during_the_flight_are_the_cross_checks_ow
     # The flight test computes the cross-check's linear responses in a forked process while it
     # flies; metrics.json must be what scoring the trace here gives, and (Linux) this process must
     # not have computed them again.
-    from mpbft_mj import flighttest, linear
-    from mpbft_mj.evaluation import evaluate
+    from mpbft_mj import linear
+    from mpbft_mj.evaluation import evaluate, pitch_step
     from mpbft_mj.config import Scenario
     from mpbft_mj.runner import run_flight_test
 
@@ -453,4 +454,26 @@ def test_the_linear_responses_computed_during_the_flight_are_the_cross_checks_ow
     here = evaluate(outcome.trace)  # computed here
     assert calls and json.loads((tmp_path / "metrics.json").read_text())["cross_check"] == \
         json.loads(json.dumps(here.to_json()))["cross_check"]
-    assert not flighttest._AHEAD  # each taken once
+    assert not pitch_step._AHEAD  # each taken once
+
+
+def test_the_figures_are_drawn_by_the_process_forked_before_the_flight(tmp_path):
+    # The plotter child imports matplotlib while the vehicle flies and draws the figures; where it
+    # fails the flight test draws them itself (the same files), so only this test sees a child
+    # that fails every time (a module it imports was moved, say).
+    from mpbft_mj.evaluation import evaluate
+    from mpbft_mj.config import Scenario
+    from mpbft_mj.engine import fly
+    from mpbft_mj.runner import Plotter
+
+    plotter = Plotter.start()
+    if not sys.platform.startswith("linux"):
+        assert plotter is None
+        return
+    try:
+        result = evaluate(fly(Scenario().with_values({"simulation.duration_s": 2.0})))
+        paths = plotter.draw(result, tmp_path)()
+    finally:
+        plotter.close()
+    assert paths is not None and {p.name for p in paths.values()} == {"pitch.png", "error_control.png"}
+    assert all(p.stat().st_size > 10_000 for p in paths.values())

@@ -1,4 +1,4 @@
-"""Software in the loop over UDP (mpbft_mj.sil): the reference flight computers (Python and C, in
+"""Software in the loop over UDP (mpbft_mj.gnc.sil): the reference flight computers (Python and C, in
 their own processes) fly the bench's PID in lockstep and equal the in-process flight; timeouts end
 the run with the reason and keep the samples; bad packets are counted and dropped, never fatal."""
 
@@ -17,7 +17,7 @@ import numpy as np
 import pytest
 
 import mpbft_mj as mp
-from mpbft_mj import sil
+from mpbft_mj.gnc import sil
 from mpbft_mj.cli import main
 from mpbft_mj.engine import Flight, fly
 from mpbft_mj.errors import ConfigError, SimulationDiverged

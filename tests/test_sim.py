@@ -9,9 +9,10 @@ import numpy as np
 import pytest
 from scipy.integrate import solve_ivp
 
-from mpbft_mj import atmosphere
+from mpbft_mj.physics import atmosphere
+from mpbft_mj.physics import air
 from mpbft_mj.errors import SimulationDiverged
-from mpbft_mj.model import build, pitch_quaternion_wxyz
+from mpbft_mj.physics.model import build, pitch_quaternion_wxyz
 from mpbft_mj.config import Scenario
 from mpbft_mj.engine import fly
 
@@ -110,12 +111,12 @@ def test_a_model_test_that_fails_on_any_mujoco_warning():
 def test_density_matches_published_us76_values_at_geometric_altitudes(h_m, rho):
     # U.S. Standard Atmosphere 1976 tables (geometric altitude), to 0.1 %
     assert atmosphere.density_kg_m3(h_m) == pytest.approx(rho, rel=1e-3)
-    assert atmosphere.density_lookup()(h_m) == pytest.approx(rho, rel=1e-3)
+    assert air.density_lookup()(h_m) == pytest.approx(rho, rel=1e-3)
 
 
 def test_density_lookup_matches_the_library_between_grid_points():
     rng = np.random.default_rng(3)
-    rho = atmosphere.density_lookup()
+    rho = air.density_lookup()
     for h in rng.uniform(0.0, 85_000.0, 300):
         assert rho(h) == pytest.approx(atmosphere.density_kg_m3(h), rel=1e-6)
 

@@ -1,4 +1,4 @@
-"""The 6-DOF plant (mpbft_mj.model6, assets/rocket6.xml) against closed forms and an independent
+"""The 6-DOF plant (mpbft_mj.physics.model6, assets/rocket6.xml) against closed forms and an independent
 integration: its mass properties, the gimbal geometry's force and moment, torque-free precession,
 conservation of energy and angular momentum, the nozzle's reaction on the body, and a scipy
 integration of the same rigid-body equations (quaternion kinematics)."""
@@ -12,7 +12,8 @@ import numpy as np
 import pytest
 
 from mpbft_mj.errors import ConfigError
-from mpbft_mj.model6 import GIMBALS, Legs6, Vehicle6, attitude_euler_rad, build6, whole_vehicle_cg_m
+from mpbft_mj.physics.model6 import GIMBALS, attitude_euler_rad, build6, whole_vehicle_cg_m
+from mpbft_mj.config.vehicle6 import Legs6, Vehicle6
 
 V = Vehicle6()
 
@@ -224,7 +225,7 @@ def test_an_independent_integration_of_the_rigid_body_equations_agrees():
 
 
 def test_euler_angles_of_a_pitch_only_attitude_are_the_planar_pitch():
-    from mpbft_mj.model import pitch_quaternion_wxyz
+    from mpbft_mj.physics.model import pitch_quaternion_wxyz
 
     for theta in (-1.2, -0.3, 0.0, 0.4, 1.4):
         got = attitude_euler_rad(pitch_quaternion_wxyz(theta))
@@ -360,9 +361,9 @@ def test_a_6dof_trace_records_yaw_roll_and_position_and_its_recording_replays_th
     # the recording reads back to trace.csv's table; the Euler angles are the quaternion's.
     import csv
 
-    from mpbft_mj.model6 import attitude_euler_rad
+    from mpbft_mj.physics.model6 import attitude_euler_rad
     from mpbft_mj.runner import run_flight_test
-    from mpbft_mj.telemetry.rerun_replay import read_recording
+    from mpbft_mj.sinks.rerun_replay import read_recording
     from mpbft_mj.trace import csv_header
 
     s = _six("thrust-force", **{"simulation.duration_s": 3.0, "initial.pitch_deg": 2.0})
@@ -419,7 +420,7 @@ def test_yaw_and_roll_steps_match_their_own_linear_models_and_the_coupling_is_re
     assert outcome.result.metrics.rise_time_s is not None  # scored on the roll axis
     # with the physical gimbal the Cardan hinges couple the axes at second order: reported, finite
     t6 = mp.fly(_six("thrust-force", **{"command.step_deg": 5.0, "simulation.duration_s": 4.0, "command.axis": "yaw"}))
-    from mpbft_mj.flighttest import cross_coupling_deg
+    from mpbft_mj.evaluation.pitch_step import cross_coupling_deg
 
     c = cross_coupling_deg(t6)
     assert set(c) == {"pitch", "roll"} and all(np.isfinite(v) for v in c.values())
@@ -540,7 +541,7 @@ def test_flightgear_sees_a_6dof_flights_heading_and_roll_live_and_in_replay(tmp_
 
     from mpbft_mj.cli import main
     from mpbft_mj.runner import run_flight_test
-    from mpbft_mj.telemetry import flightgear as fg
+    from mpbft_mj.sinks import flightgear as fg
 
     s = _six(**{"command.axis": "yaw", "command.step_deg": 2.0, "simulation.duration_s": 3.0,
                 "command.step_time_s": 0.5, "initial.pitch_deg": 1.0, "site.heading_deg": 90.0})
@@ -585,7 +586,7 @@ def test_the_engines_thrust_is_the_thrust_motors_force(gimbal):
     # and the nozzle's frames. Against the MJCF's own motor (MuJoCo's site transmission), at
     # tumbled attitudes and deflected nozzles: the same generalised force to rounding, and none on
     # the gimbal hinges.
-    from mpbft_mj.model6 import thrust_forces
+    from mpbft_mj.physics.model6 import thrust_forces
 
     rng = np.random.default_rng(3)
     with_motor = build6(gimbal=gimbal)

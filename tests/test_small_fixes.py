@@ -30,7 +30,7 @@ def _inside(fig) -> list[str]:
 @pytest.mark.parametrize("values", [{}, {"controller.type": "python",
                                           "controller.python_class": str(ROOT / "scripts/controllers/lqr.py:LQRWithIntegral")}])
 def test_no_title_label_or_legend_is_cut_at_a_figures_edge(values):
-    from mpbft_mj.plots import flight_figures
+    from mpbft_mj.sinks.plots import flight_figures
 
     sc = mp.load_scenario("pitch-step").with_values({"simulation.duration_s": 3.0, **values})
     result = mp.evaluate(mp.fly(sc))
@@ -42,8 +42,8 @@ def test_no_title_label_or_legend_is_cut_at_a_figures_edge(values):
 
 
 def test_a_state_space_laws_legend_and_cross_check_name_its_own_loop(tmp_path):
-    from mpbft_mj.flighttest import format_report
-    from mpbft_mj.plots import flight_figures
+    from mpbft_mj.sinks.report import format_report
+    from mpbft_mj.sinks.plots import flight_figures
 
     ss = mp.load_scenario("pitch-step").with_values({"simulation.duration_s": 3.0, "controller.type": "statespace",
                                                      "controller.num": [2.0, 1.0], "controller.den": [0.05, 1.0]})

@@ -75,7 +75,8 @@ def test_the_first_flight_compiles_from_an_empty_cache_says_so_and_a_damaged_cac
 def test_a_mujoco_whose_mjdata_layout_does_not_match_is_refused_in_one_line(monkeypatch, tmp_path, capsys):
     # The offsets of mjData.time and mjData.userdata are found and then checked against the
     # bindings on fresh data; a MuJoCo where they do not agree must never be read: one line, exit 69
-    from mpbft_mj.cli import EXIT_UNAVAILABLE, main
+    from mpbft_mj.commands.common import EXIT_UNAVAILABLE
+    from mpbft_mj.cli import main
     from mpbft_mj.physics import abi
 
     abi.data_layout.cache_clear()
@@ -91,7 +92,8 @@ def test_a_mujoco_whose_mjdata_layout_does_not_match_is_refused_in_one_line(monk
 
 def test_a_numba_that_cannot_compile_the_laws_is_refused_in_one_line(monkeypatch, tmp_path, capsys):
     from mpbft_mj import compiled
-    from mpbft_mj.cli import EXIT_UNAVAILABLE, main
+    from mpbft_mj.commands.common import EXIT_UNAVAILABLE
+    from mpbft_mj.cli import main
     from mpbft_mj.physics import planar
 
     def broken(*_args):

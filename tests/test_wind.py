@@ -14,7 +14,7 @@ from scipy.signal import welch
 
 from mpbft_mj import linear
 from mpbft_mj.errors import ConfigError
-from mpbft_mj.model import build, nozzle_quat_wxyz
+from mpbft_mj.physics.model import build, nozzle_quat_wxyz
 from mpbft_mj.config import Scenario, WindConfig
 from mpbft_mj.engine import Flight, fly
 from mpbft_mj.physics.wind import (FT_M, KT_M_S, DrydenTurbulence, Wind, dryden_scales, gust_m_s, psd_u, psd_w,

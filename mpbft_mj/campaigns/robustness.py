@@ -28,8 +28,9 @@ import numpy as np
 from .. import linear
 from ..errors import ConfigError, LinkError
 from ..files import save_figure
-from ..flighttest import FlightTestResult, write_json
-from ..metrics import time_into_band
+from ..evaluation.pitch_step import FlightTestResult
+from ..sinks.report import write_json
+from ..evaluation.metrics import time_into_band
 from ..config import Disturbance, Scenario, brief, parse_disturbances, read_toml
 from ..runner import RecordingOptions, run_flight_test
 
@@ -295,7 +296,7 @@ def _poles(scenario):
 def _linear_label(r: CaseResult) -> str:
     """The linear model's verdict, with what it leaves out of this case beside it, and a word
     when the flown vehicle did what the linear model cannot (swung wide to the end of the run)."""
-    from ..flighttest import linear_model_gaps
+    from ..evaluation.pitch_step import linear_model_gaps
 
     if r.poles is None:
         return "no linear model"
@@ -309,7 +310,7 @@ def _linear_label(r: CaseResult) -> str:
         swing = float(np.ptp(tr.theta_deg[tail])) if tail.any() else 0.0
         if r.result.metrics.settling_time_s is None and swing > abs(s.command.step_deg or 1.0):
             text += f"; flown: still swinging {swing:.3g} deg peak to peak at the end"
-    from .. import describing
+    from ..linear import describing
 
     if describing.applies(r.case.scenario):  # what the actuator's limits can sustain
         cycles = [c for c in describing.limit_cycles(r.case.scenario) if c.stable]
@@ -328,7 +329,7 @@ def to_json(results: list[CaseResult]) -> dict[str, Any]:
         }
         if r.result is not None:
             entry["metrics"] = r.result.to_json()
-        from .. import describing
+        from ..linear import describing
 
         if describing.applies(r.case.scenario):
             entry["describing_function"] = describing.to_json(r.case.scenario)
@@ -382,7 +383,7 @@ def overlay_plot(results: list[CaseResult], path: Path) -> Path:
     """Every case's pitch on one axis. The axis is scaled to the command and the cases that stay
     near it, so one case that diverges or swings wide does not flatten the others: it is drawn
     clipped, dashed, and flagged where it leaves the axis (and where a diverged one stopped)."""
-    from ..plots import figure
+    from ..sinks.plots import figure
 
     fig = figure((9, 5))
     ax = fig.add_subplot()

@@ -21,8 +21,7 @@ import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Mapping
 
-from ..flighttest import score_trace
-from ..metrics import judge
+from ..evaluation.scoring import score
 from ..config import Scenario
 from ..physics.wind import dryden_scales
 
@@ -183,7 +182,7 @@ def verdicts_many(scenarios: list[Scenario]) -> list[dict[str, bool]]:
         if not tr.complete:
             out.append({k: False for k in REQUIREMENTS})
             continue
-        v = judge(score_trace(scenario, tr.t_s, tr.theta_rad, tr.u_rad), scenario.thresholds).as_dict()
+        v = score(scenario, tr.t_s, tr.theta_rad, tr.u_rad).verdict.as_dict()
         out.append({k: bool(v[k]) for k in REQUIREMENTS})
     return out
 

@@ -24,8 +24,8 @@ from scipy.linalg import expm
 
 from .. import linear
 from ..errors import ConfigError
-from ..flighttest import score_trace
-from ..metrics import StepMetrics
+from ..evaluation.scoring import score_trace
+from ..evaluation.metrics import StepMetrics
 from ..config import ControllerConfig, Scenario, Vehicle
 from .robustness import Case
 
@@ -353,7 +353,7 @@ def write_tuned(out_dir, cases: Sequence[Any], gains: Any, tuned: Sequence[Any],
     gains and with the paper's, as MuJoCo flew them)."""
     from pathlib import Path
 
-    from ..plots import figure
+    from ..sinks.plots import figure
 
     from .. import files
 

@@ -4,7 +4,7 @@ cluster. Each sample's row comes back to this process as soon as it is final, so
 stopping takes the workers down with it, within about a second.
 
 A batch is flown by ``run(campaign_json, indices, seeds, progress=None, emit=None)`` (the
-campaign's :func:`~mpbft_mj.campaigns.montecarlo.run_batch`); what it reports reaches the caller
+campaign's :func:`~mpbft_mj.campaigns.batches.run_batch`); what it reports reaches the caller
 as ``on_row(batch, row)``, ``on_progress(batch, vehicle_samples)`` and ``on_done(batch)``.
 """
 
@@ -19,6 +19,10 @@ import uuid
 from typing import Any, Callable, Sequence
 
 from ..errors import LinkError, Stopped
+
+#: The address this worker process's external flight computer talks to, in a list of one (set per
+#: worker process as it starts; None: the campaign file's own ``controller.sil_address``).
+SIL_ADDRESS: list[str | None] = [None]
 
 #: how long stopping waits for the workers to hand over the rows they sent, s (then they are killed)
 STOP_GRACE_S = 1.0
@@ -68,11 +72,9 @@ def _worker_main(run: Callable, campaign_json: dict, tasks: Any, results: Any, a
     ``threads`` at once. Ctrl-C is the main process's to handle (it started this process with
     SIGINT ignored); SIGTERM stops it (every thread at its next chunk), and the rows it sent before
     are delivered as it exits."""
-    from . import montecarlo
-
     signal.signal(signal.SIGINT, signal.SIG_IGN)
     signal.signal(signal.SIGTERM, _stop_on_sigterm)
-    montecarlo._WORKER_SIL_ADDRESS = address
+    SIL_ADDRESS[0] = address
     stop = threading.Event()
     extra = [threading.Thread(target=_task_loop, args=(run, campaign_json, tasks.get, results.put, progress, stop),
                               daemon=True) for _ in range(threads - 1)]

@@ -21,17 +21,19 @@ Every physical field carries its unit in its name. Sign conventions, used throug
   ``k_delta * u`` newton-metres about the pitch axis.
 """
 
-from .fields import MAX_MAGNITUDE, MAX_CONTROL_SAMPLES, MAX_PHYSICS_STEPS, MAX_SEED, MAX_ALTITUDE_MSL_M, brief, read_toml
-from .vehicle import Vehicle, Geometry
-from .controller import DERIVATIVE_MODES, CONTROLLER_TYPES, MAX_CONTROLLER_STATES, ControllerConfig
-from .flight import InitialState, PROFILE_INTERPOLATIONS, MAX_PROFILE_POINTS, PitchCommand, DISTURBANCE_KINDS, Disturbance
-from .simulation import INTEGRATORS, SIX_DOF_INTEGRATORS, GIMBALS, AXES, SimOptions
-from .requirements import METRIC_REFERENCES, Thresholds, Site
-from .propulsion import THROTTLE_LAWS, FLIGHT_MODES, STANDARD_GRAVITY_M_S2, PropulsionConfig, TouchdownLimits
-from .devices import FAILURES, ActuatorConfig, SensorConfig
-from .wind import WIND_PROFILES, TURBULENCE_INTENSITIES, GUST_AXES, WindConfig
 from .address import parse_host_port
-from .scenario import parse_disturbances, Scenario, reference_toml, _SECTIONS  # noqa: F401 - the tables, for tests
+from .controller import CONTROLLER_TYPES, DERIVATIVE_MODES, MAX_CONTROLLER_STATES, ControllerConfig
+from .devices import FAILURES, ActuatorConfig, SensorConfig
+from .fields import (MAX_ALTITUDE_MSL_M, MAX_CONTROL_SAMPLES, MAX_MAGNITUDE, MAX_PHYSICS_STEPS, MAX_SEED, brief,
+                     read_toml)
+from .flight import (DISTURBANCE_KINDS, MAX_PROFILE_POINTS, PROFILE_INTERPOLATIONS, Disturbance, InitialState,
+                     PitchCommand)
+from .propulsion import FLIGHT_MODES, STANDARD_GRAVITY_M_S2, THROTTLE_LAWS, PropulsionConfig, TouchdownLimits
+from .requirements import METRIC_REFERENCES, Site, Thresholds
+from .scenario import _SECTIONS, Scenario, parse_disturbances, reference_toml  # noqa: F401 - the tables, for tests
+from .simulation import AXES, GIMBALS, INTEGRATORS, SIX_DOF_INTEGRATORS, SimOptions
+from .vehicle import Geometry, Vehicle
+from .wind import GUST_AXES, TURBULENCE_INTENSITIES, WIND_PROFILES, WindConfig
 
 __all__ = [
     "parse_host_port",

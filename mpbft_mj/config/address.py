@@ -38,7 +38,7 @@ def parse_host_port(text: str, *, what: str, example: str, default_port: int | N
         host, sep, port_text = text.rpartition(":")
         if not sep:
             host, port_text = text, None
-    valid = f"expected HOST:PORT, e.g. {example} (port {lowest_port}..{MAX_PORT})"
+    valid = f"expected HOST:PORT, e.g. {example} (port {lowest_port}-{MAX_PORT})"
     if port_text is None:
         if default_port is None:
             raise ConfigError(f"{what} {text!r}: {valid}")
@@ -49,5 +49,5 @@ def parse_host_port(text: str, *, what: str, example: str, default_port: int | N
         raise ConfigError(f"{what} {text!r}: port {port_text!r} is not a number; {valid}")
     port = int(port_text)
     if not lowest_port <= port <= MAX_PORT:
-        raise ConfigError(f"{what} {text!r}: port {port} is outside {lowest_port}..{MAX_PORT}; {valid}")
+        raise ConfigError(f"{what} {text!r}: port {port} is outside {lowest_port}-{MAX_PORT}; {valid}")
     return host, port

@@ -11,7 +11,6 @@ from typing import Any, Mapping
 from ..errors import ConfigError
 from .fields import _check_fields, _choice, _flag, _non_negative, _number, _positive, _seed, _text, brief
 
-
 #: the PID's gains and filter when the TOML leaves them out (a state-space or Python law reads none)
 _CONTROLLER_DEFAULTS = {"kp": 12.5, "ki": 0.08, "kd": 5.2, "derivative_filter_s": 0.05, "derivative_on": "error",
                         "output_limit_rad": None}
@@ -100,7 +99,7 @@ class ControllerConfig:
         gimbal_limit_deg: the gimbal's mechanical limit, deg; peak demands beyond it are flagged.
         type: the attitude law that flies: ``"pid"`` (the fields above), ``"statespace"`` (a
             linear controller from the pitch error to the gimbal command, below) or ``"python"``
-            (a user's class, :mod:`mpbft_mj.controllers`).
+            (a user's class, :mod:`mpbft_mj.gnc.controllers`).
         a, b, c, d: the state-space controller ``x' = A x + B e``, ``u = C x + D e`` (``e`` the
             pitch error, rad; ``u`` the gimbal command, rad): ``A`` n x n, ``B`` n x 1, ``C``
             1 x n, ``D`` 1 x 1. Or ``num``/``den``: its transfer function ``U(s)/E(s)``.
@@ -112,7 +111,7 @@ class ControllerConfig:
             then in the current folder (a scenario built in Python: the current folder).
         params: keyword arguments for the Python class (a table).
         sil_address: ``type = "external"``: the ``HOST:PORT`` the bench listens on for the flight
-            computer (software in the loop over UDP, lockstep: :mod:`mpbft_mj.sil`).
+            computer (software in the loop over UDP, lockstep: :mod:`mpbft_mj.gnc.sil`).
         sil_timeout_s: how long the bench waits for each reply (and for the hello), s.
         sil_delay_frames: an injected link delay: the command answering frame ``k`` is applied at
             frame ``k + d`` (0 before the first ``d``), as a slow link or a pipelined flight

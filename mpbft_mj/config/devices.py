@@ -10,7 +10,6 @@ from dataclasses import dataclass
 from ..errors import ConfigError
 from .fields import _check_fields, _choice, _non_negative, _number, _positive, _seed, brief
 
-
 FAILURES = ("none", "zero", "hardover", "stuck")
 
 

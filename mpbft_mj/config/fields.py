@@ -14,7 +14,6 @@ from typing import Any, Mapping
 
 from ..errors import ConfigError
 
-
 # --------------------------------------------------------------------------------------------
 # validation helpers
 
@@ -29,7 +28,7 @@ MAX_CONTROL_SAMPLES = 1_000_000
 MAX_PHYSICS_STEPS = 10_000_000
 #: Seeds: numpy's SeedSequence takes any size, but results tables and other tools expect 32 bits.
 MAX_SEED = 2**32 - 1
-#: the top of the US 1976 standard atmosphere's lower model (mpbft_mj.atmosphere.MAX_ALTITUDE_M), m
+#: the top of the US 1976 standard atmosphere's lower model (mpbft_mj.physics.atmosphere.MAX_ALTITUDE_M), m
 MAX_ALTITUDE_MSL_M = 86_000.0
 
 _brief_repr = reprlib.Repr()

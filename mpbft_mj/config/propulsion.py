@@ -10,7 +10,6 @@ from dataclasses import dataclass, fields
 from ..errors import ConfigError
 from .fields import _check_fields, _choice, _non_negative, _number, _positive, brief
 
-
 THROTTLE_LAWS = ("fixed", "vertical-speed", "flight-computer")
 FLIGHT_MODES = ("pitch-step", "landing", "launch")
 STANDARD_GRAVITY_M_S2 = 9.80665  # for the specific impulse (by definition, not the local g)

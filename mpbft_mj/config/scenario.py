@@ -11,14 +11,14 @@ from pathlib import Path
 from typing import Any, Mapping
 
 from ..errors import ConfigError
-from .fields import MAX_ALTITUDE_MSL_M, _choice, _from_mapping, _plain, _text, brief, read_toml
-from .vehicle import Geometry, Vehicle
 from .controller import ControllerConfig
-from .flight import Disturbance, InitialState, PitchCommand
-from .simulation import SimOptions
-from .requirements import Site, Thresholds
-from .propulsion import FLIGHT_MODES, PropulsionConfig, TouchdownLimits
 from .devices import ActuatorConfig, SensorConfig
+from .fields import MAX_ALTITUDE_MSL_M, _choice, _from_mapping, _plain, _text, brief, read_toml
+from .flight import Disturbance, InitialState, PitchCommand
+from .propulsion import FLIGHT_MODES, PropulsionConfig, TouchdownLimits
+from .requirements import Site, Thresholds
+from .simulation import SimOptions
+from .vehicle import Geometry, Vehicle
 from .wind import WindConfig
 
 

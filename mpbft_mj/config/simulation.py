@@ -10,7 +10,6 @@ from dataclasses import dataclass
 from ..errors import ConfigError
 from .fields import MAX_CONTROL_SAMPLES, MAX_PHYSICS_STEPS, _check_fields, _choice, _non_negative, _positive, brief
 
-
 #: the integrators, the one table of their names: the scenario's name -> MuJoCo's ``mjtIntegrator``
 #: member (by name: this folder does not import MuJoCo), the evaluations of the dynamics per step,
 #: and whether the 6-DOF vehicle flies it (its free joint under ``implicit`` is not validated yet)
@@ -44,7 +43,7 @@ class SimOptions:
         max_pitch_rate_deg_s: a pitch rate beyond this is treated as divergence, deg/s.
         dof: the vehicle model: ``2`` (default, the paper's planar model: a vertical slide and a
             pitch hinge) or ``6`` (a free rigid body with a two-axis gimbal and roll control,
-            :mod:`mpbft_mj.model6`; three-axis attitude control).
+            :mod:`mpbft_mj.physics.model6`; three-axis attitude control).
         gimbal: with ``dof = 6``: ``"ideal-torque"`` (the paper's gimbal: a pure torque
             ``k_delta delta`` and the thrust along the body axis) or ``"thrust-force"`` (a
             nozzle with mass on two hinges, the thrust a force along its axis at the gimbal

@@ -10,7 +10,6 @@ from dataclasses import dataclass
 from ..errors import ConfigError
 from .fields import _check_fields, _choice, _non_negative, _number, _positive, _seed, brief
 
-
 WIND_PROFILES = ("uniform", "power", "log")
 TURBULENCE_INTENSITIES = ("none", "light", "moderate", "severe")
 GUST_AXES = ("horizontal", "vertical")

@@ -7,6 +7,6 @@ user's class, an external flight computer). It may import ``params`` (the valida
 ``compiled`` and ``trace``; never ``physics``, ``engine``, MuJoCo or a sink.
 """
 
-from .records import Command, Measurement
+from .records import AttitudeLaw, Command, Measurement
 
-__all__ = ["Command", "Measurement"]
+__all__ = ["AttitudeLaw", "Command", "Measurement"]

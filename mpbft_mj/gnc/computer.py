@@ -319,7 +319,7 @@ def build(scenarios: Sequence, *, noise_capacity: int, streams: Sequence = ()) -
     """The computer's arrays for ``scenarios`` (they share the simulation options). ``streams``:
     the plant's own noise streams in the same buffer, ``(vehicle, stream, generator)`` (the Dryden
     filters' :data:`DRYDEN_UW` and :data:`DRYDEN_V`)."""
-    from ..command import reference_samples_rad
+    from .command import reference_samples_rad
 
     n = len(scenarios)
     s0 = scenarios[0]
@@ -359,7 +359,7 @@ def build(scenarios: Sequence, *, noise_capacity: int, streams: Sequence = ()) -
         a["pid_p"][i, 0] = a["pid_p"][i, 1] = pid  # yaw flies the pitch gains: an axisymmetric vehicle
         a["pid_p"][i, 2] = roll_pid_params(c, s.vehicle.roll_torque_limit_n_m)
         if c.type == "statespace":
-            from ..controllers import discrete_matrices
+            from .controllers import discrete_matrices
 
             ad, bd, cc, dd = discrete_matrices(c, period)
             a["ss_p"][i, 0] = a["ss_p"][i, 1] = L.statespace_params(ad, bd, cc, float(np.asarray(dd).reshape(-1)[0]))

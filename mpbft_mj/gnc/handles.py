@@ -8,12 +8,14 @@ implementation of any law: a handle only owns the arrays and checks its inputs.
 
 from __future__ import annotations
 
+import math
 
 import numpy as np
 
 from ..errors import ConfigError
 from . import devices as dev
 from . import laws as L
+from .records import Command, Measurement
 
 
 class PID:
@@ -43,6 +45,14 @@ class PID:
         if s[L.PID_S.started] != 0.0 and not t_s > s[L.PID_S.t_prev_s]:
             raise ConfigError(f"PID.update: time {t_s!r} s is not after the previous sample {s[L.PID_S.t_prev_s]!r} s")
         return float(L.pid_update(self.params, s, float(t_s), float(measurement_rad), float(setpoint_rad)))
+
+    def step(self, t_s: float, measurement: Measurement) -> Command:
+        """The :class:`~mpbft_mj.gnc.records.AttitudeLaw` step: the pitch PID on the measurement's
+        pitch and its commanded pitch (rad), its terms beside the output (rad)."""
+        u = self.update(t_s, measurement.theta_rad, measurement.theta_ref_rad)
+        return Command(u_rad=u, thrust_n=math.nan, theta_ref_rad=measurement.theta_ref_rad,
+                       theta_meas_rad=measurement.theta_rad, p_term_rad=self.p_term, i_term_rad=self.i_term,
+                       d_term_rad=self.d_term)
 
     def _get(self, field: int) -> float:
         return float(self.state[field])
@@ -128,20 +138,37 @@ class Sensor:
         return float(a), float(r)
 
 
-def statespace_law(cfg, period_s: float):
-    """A state-space controller's compiled row and a fresh state, and the function that steps it:
-    ``step(error_rad) -> u_rad`` (:func:`.laws.statespace_step`)."""
-    from ..controllers import discrete_matrices
+class StateSpaceLaw:
+    """A state-space controller's compiled row and state (:func:`.laws.statespace_step`), sampled
+    at ``period_s``: :meth:`update` maps the pitch error (rad) to ``u`` (rad); as an
+    :class:`~mpbft_mj.gnc.records.AttitudeLaw`, :meth:`step` takes the measurement."""
 
-    ad, bd, cc, dd = discrete_matrices(cfg, period_s)
-    params = L.statespace_params(ad, bd, cc, float(np.asarray(dd).reshape(-1)[0]))
-    state = np.zeros(L.STATESPACE_STATE)
+    def __init__(self, cfg, period_s: float) -> None:
+        from .controllers import discrete_matrices
 
-    def step(error_rad: float) -> float:
-        return float(L.statespace_step(params, state, float(error_rad)))
+        ad, bd, cc, dd = discrete_matrices(cfg, period_s)
+        self.params = L.statespace_params(ad, bd, cc, float(np.asarray(dd).reshape(-1)[0]))
+        self.state = np.zeros(L.STATESPACE_STATE)
 
-    step.reset = lambda: state.fill(0.0)  # type: ignore[attr-defined]
-    return step
+    def reset(self) -> None:
+        self.state.fill(0.0)
+
+    def update(self, error_rad: float) -> float:
+        return float(L.statespace_step(self.params, self.state, float(error_rad)))
+
+    __call__ = update  # the law as a function of the error
+
+    def step(self, t_s: float, measurement: Measurement) -> Command:
+        u = self.update(measurement.theta_ref_rad - measurement.theta_rad)
+        return Command(u_rad=u, thrust_n=math.nan, theta_ref_rad=measurement.theta_ref_rad,
+                       theta_meas_rad=measurement.theta_rad, p_term_rad=math.nan, i_term_rad=math.nan,
+                       d_term_rad=math.nan)
+
+
+def statespace_law(cfg, period_s: float) -> StateSpaceLaw:
+    """A state-space controller of ``cfg`` at ``period_s``: call it with the pitch error (rad)
+    for ``u`` (rad); ``.reset()`` forgets its state."""
+    return StateSpaceLaw(cfg, period_s)
 
 
 def throttle_n(scenario, *, available: bool, mass_kg: float, vz_m_s: float, height_feet_m: float) -> float:
@@ -150,4 +177,4 @@ def throttle_n(scenario, *, available: bool, mass_kg: float, vz_m_s: float, heig
                             float(height_feet_m)))
 
 
-__all__ = ["PID", "Actuator", "Sensor", "statespace_law", "throttle_n"]
+__all__ = ["PID", "Actuator", "Sensor", "StateSpaceLaw", "statespace_law", "throttle_n"]

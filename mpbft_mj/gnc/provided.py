@@ -10,66 +10,56 @@ flight computer then flies through the same actuator and throttle as the built-i
 
 from __future__ import annotations
 
-import math
 from typing import Any, Sequence
 
-from ..controllers import (AttitudeReference, ExternalLaw, describe as describe_law, python_command, python_command3,
-                           python_law)
 from ..errors import ConfigError
 from . import computer as gc
-from .records import Measurement
+from .controllers import ExternalLaw, PythonLaw
+from .controllers import describe as describe_law
+from .records import AttitudeLaw, Measurement
 
 
 class ProvidedLaws:
-    """The vehicles of a batch whose attitude law runs in Python, and those laws (one object each)."""
+    """The vehicles of a batch whose attitude law runs in Python, and those laws: one
+    :class:`~mpbft_mj.gnc.records.AttitudeLaw` each (a user's class through
+    :class:`~mpbft_mj.gnc.controllers.PythonLaw`, an external flight computer)."""
 
     def __init__(self, scenarios: Sequence) -> None:
         self.scenarios = list(scenarios)
-        self.laws: list[tuple[int, str, Any]] = []
+        self.six = bool(self.scenarios) and self.scenarios[0].sim.dof == 6
+        self.laws: list[tuple[int, AttitudeLaw]] = []
         n = len(self.scenarios)
         for i, s in enumerate(self.scenarios):
             if s.controller.type == "python":
-                self.laws.append((i, "python", python_law(s.controller)))
+                self.laws.append((i, PythonLaw(s.controller, self.six)))
             elif s.controller.type == "external":
                 if n > 1:
                     raise ConfigError("controller.type = 'external' flies one vehicle at a time (one flight computer "
                                       "per link); campaigns with an external flight computer are not supported yet")
-                self.laws.append((i, "external", ExternalLaw(s, s.sim.control_period_s)))
+                self.laws.append((i, ExternalLaw(s, s.sim.control_period_s)))
         #: the external flight computer, when one flies (it flies alone)
-        self.external = next((law for _, kind, law in self.laws if kind == "external"), None)
-        self.six = bool(self.scenarios) and self.scenarios[0].sim.dof == 6
+        self.external = next((law for _, law in self.laws if isinstance(law, ExternalLaw)), None)
 
     def __bool__(self) -> bool:
         return bool(self.laws)
 
     def reset(self) -> None:
-        for _, _, law in self.laws:
+        for _, law in self.laws:
             law.reset()
 
     def decide(self, arrays: dict, k: int, flying: Any) -> None:
         """Sample ``k``'s command of every vehicle flying (``flying[i]``) whose law is Python's,
         into its ``prov`` row (``arrays``: the computer's arrays by name)."""
         meas, seen, prov = arrays["meas"], arrays["seen"], arrays["prov"]
-        for i, kind, law in self.laws:
+        for i, law in self.laws:
             if not flying[i]:
                 continue
             m, s = meas[i].tolist(), seen[i].tolist()  # Python floats: a row read once
-            t = m[_M_T]
-            mm = _measurement(m, s, self.six)
-            if self.six:
-                ref = AttitudeReference(s[_S_REF_PITCH], s[_S_REF_YAW], s[_S_REF_ROLL])
-                cmd = tuple(law.step(t, mm, ref)) if kind == "external" else tuple(python_command3(law, t, mm, ref))
-            else:
-                ref = s[_S_REF_PITCH]
-                u = law.step(t, mm, ref) if kind == "external" else python_command(law, t, mm, ref)
-                cmd = (u, 0.0, 0.0)
-            if kind == "external":
-                extra = (law.thrust_n, law.last_round_trip_s, law.last_status)
-            else:
-                extra = (math.nan, math.nan, math.nan)
+            cmd = law.step(m[_M_T], _measurement(m, s, self.six))
             row = prov[i]
-            for c, value in zip(_PROVIDED_COLUMNS, (k, *cmd, *extra)):
-                row[c] = value
+            row[_P_K] = k
+            row[_P_PITCH], row[_P_YAW], row[_P_ROLL] = cmd.u_rad, cmd.u_yaw_rad, cmd.roll_torque_n_m
+            row[_P_THRUST], row[_P_RT], row[_P_STATUS] = cmd.thrust_n, cmd.link_round_trip_s, cmd.link_status
 
     def close(self, *, complete: bool = True) -> None:
         """End the flight for the laws that hold a resource (an external flight computer's link);
@@ -93,16 +83,13 @@ class ProvidedLaws:
         if self.six and c.type in ("pid", "statespace"):  # the law on pitch and yaw, and the roll PID
             roll = f"roll: PID Kp={c.roll_kp:g} Ki={c.roll_ki:g} Kd={c.roll_kd:g} N m per rad"
             return f"{describe_law(c)}, on pitch and on yaw; {roll}"
-        for j, kind, law in self.laws:
-            if j == i and kind == "python":
-                own = getattr(law, "describe", None)
-                return f"{describe_law(c)}: {own()}" if callable(own) else describe_law(c)
-        return describe_law(c)
+        own = next((law.describe() for j, law in self.laws if j == i and isinstance(law, PythonLaw)), None)
+        return f"{describe_law(c)}: {own}" if own else describe_law(c)
 
     def events(self, i: int) -> dict:
         """What vehicle ``i``'s trace says of its law: its description where a report needs more than
         the scenario's fields (a user's class, the 6-DOF loops)."""
-        if self.six or any(j == i and kind == "python" for j, kind, _ in self.laws):
+        if self.six or any(j == i and isinstance(law, PythonLaw) for j, law in self.laws):
             return {"controller": self.describe(i)}
         return {}
 
@@ -110,9 +97,9 @@ class ProvidedLaws:
 _M, _S, _P = gc.MEAS, gc.SEEN, gc.PROVIDED
 _M_T = int(_M.t_s)
 _S_REF_PITCH, _S_REF_YAW, _S_REF_ROLL = int(_S.ref_pitch_rad), int(_S.ref_yaw_rad), int(_S.ref_roll_rad)
-#: the columns of a provided command, in the order :meth:`ProvidedLaws.decide` writes them
-_PROVIDED_COLUMNS = [int(c) for c in (_P.k, _P.u_pitch_rad, _P.u_yaw_rad, _P.roll_torque_n_m, _P.thrust_n,
-                                      _P.link_round_trip_s, _P.link_status)]
+#: the columns of a provided command (an IntEnum member costs an index lookup)
+_P_K, _P_PITCH, _P_YAW, _P_ROLL = int(_P.k), int(_P.u_pitch_rad), int(_P.u_yaw_rad), int(_P.roll_torque_n_m)
+_P_THRUST, _P_RT, _P_STATUS = int(_P.thrust_n), int(_P.link_round_trip_s), int(_P.link_status)
 _M_QUAT = [int(c) for c in (_M.qw, _M.qx, _M.qy, _M.qz)]
 _M_OMEGA = [int(c) for c in (_M.wx_rad_s, _M.wy_rad_s, _M.wz_rad_s)]
 _M_POS = [int(c) for c in (_M.x_m, _M.y_m, _M.z_m)]
@@ -131,8 +118,9 @@ def _measurement(m: list, s: list, six: bool) -> Measurement:
         quat_wxyz=tuple([m[c] for c in _M_QUAT]), omega_body_rad_s=tuple([m[c] for c in _M_OMEGA]),
         position_m=tuple([m[c] for c in _M_POS]), velocity_m_s=tuple([m[c] for c in _M_VEL]),
         height_feet_m=m[_M_HEIGHT], mass_kg=m[_M_MASS], engine_available=bool(m[_M_AVAILABLE]),
-        thrust_n=m[_M_THRUST])
+        thrust_n=m[_M_THRUST], theta_ref_rad=s[_S_REF_PITCH])
     if six:
+        out.psi_ref_rad, out.phi_ref_rad = s[_S_REF_YAW], s[_S_REF_ROLL]
         out.psi_rad, out.phi_rad = s[_S_PSI], s[_S_PHI]
         out.omega_body_rad_s = (s[_S_WX], -s[_S_Q], s[_S_WZ])
     return out

@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import Protocol
 
 
 @dataclass(slots=True)
@@ -31,6 +32,8 @@ class Measurement:
         engine_available: False once the engine cannot or may not burn (propellant gone, cut off).
         thrust_n: the engine thrust decided at the previous sample (what the flight software
             knows of its engine), N.
+        theta_ref_rad, psi_ref_rad, phi_ref_rad: the commanded pitch, yaw and roll at this
+            sample, rad (yaw and roll 0 for the planar vehicle).
     """
 
     t_s: float = 0.0
@@ -46,6 +49,9 @@ class Measurement:
     thrust_n: float = 0.0
     psi_rad: float = 0.0
     phi_rad: float = 0.0
+    theta_ref_rad: float = 0.0
+    psi_ref_rad: float = 0.0
+    phi_ref_rad: float = 0.0
 
 
 @dataclass(slots=True)
@@ -81,3 +87,27 @@ class Command:
     psi_ref_rad: float = 0.0
     phi_ref_rad: float = 0.0
     u_yaw_rad: float = 0.0
+
+
+class AttitudeLaw(Protocol):
+    """The one interface of an attitude law that Python samples once per control period: a
+    user's class (:class:`~mpbft_mj.gnc.controllers.PythonLaw` adapts its documented
+    ``step(t_s, measurement, reference)``), an external flight computer
+    (:class:`~mpbft_mj.gnc.controllers.ExternalLaw`), and the built-in PID and state-space laws
+    through their handles (:class:`~mpbft_mj.gnc.handles.PID`,
+    :func:`~mpbft_mj.gnc.handles.statespace_law`), which call the compiled law the flight
+    computer flies inside MuJoCo.
+
+    The flight computer then takes the command through the same actuator and throttle as the
+    built-in laws (:mod:`mpbft_mj.gnc.computer`).
+    """
+
+    def reset(self) -> None:
+        """Forget all state (called before each flight)."""
+
+    def step(self, t_s: float, measurement: Measurement) -> Command:
+        """The command at sample time ``t_s`` (s) for ``measurement`` (as the flight software sees
+        it, with the commanded attitude): ``u_rad`` (the pitch gimbal command before the actuator,
+        rad), ``u_yaw_rad`` (rad) and ``roll_torque_n_m`` (N m) for the 6-DOF vehicle, ``thrust_n``
+        (N; NaN: the bench's throttle law decides), and an external computer's link
+        (``link_round_trip_s``, s; ``link_status``; NaN otherwise)."""

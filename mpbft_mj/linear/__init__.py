@@ -1,11 +1,14 @@
 """linear/: the independent linear reference (the paper's Eq. 6-16), against which every flight is
-cross-checked. It may import ``params``, ``controllers`` and ``gnc.servo`` (numbers of the
-configuration); never MuJoCo, the engine, the physics or a sink.
+cross-checked. It may import :mod:`mpbft_mj.config` and, of the flight computer, only the pure
+numbers :mod:`mpbft_mj.gnc.controllers`, :mod:`mpbft_mj.gnc.servo` and :mod:`mpbft_mj.gnc.command`
+derive from the configuration; never MuJoCo, the engine, the physics or a sink.
 
 :mod:`.records` (the results, and which loops have a model: numpy only) is imported with this
-package; :mod:`.model` (the loops built with python-control, 1-3 s to import) only when one of
-its names is first used, so a flight test whose responses are cached (:mod:`.cache`) never
-imports python-control.
+package; :mod:`.model` (the loops built with python-control, 1-3 s to import), :mod:`.routh` (the
+characteristic polynomial and its Routh table), :mod:`.summary` (``mpbft linear``'s description,
+:func:`linear_model`) and :mod:`.describing` (limit cycles of the actuator's limits) only when
+one of their names is first used, so a flight test whose responses are cached (:mod:`.cache`)
+never imports python-control.
 """
 
 from __future__ import annotations
@@ -23,13 +26,16 @@ def __getattr__(name: str) -> Any:
     """A name of :mod:`.model` (python-control's loops), imported on first use."""
     import importlib
 
-    if name in ("cache", "model", "records"):  # the submodules themselves (``from .linear import cache``)
+    if name in _SUBMODULES:  # the submodules themselves (``from .linear import cache``)
         return importlib.import_module(f"{__name__}.{name}")
     if name.startswith("__"):
         raise AttributeError(name)
+    for where in ("model", "summary", "routh"):
+        value = getattr(importlib.import_module(f"{__name__}.{where}"), name, _MISSING)
+        if value is not _MISSING:
+            return value
+    raise AttributeError(f"module 'mpbft_mj.linear' has no attribute {name!r}")
 
-    model = importlib.import_module(__name__ + ".model")
-    try:
-        return getattr(model, name)
-    except AttributeError:
-        raise AttributeError(f"module 'mpbft_mj.linear' has no attribute {name!r}") from None
+
+_SUBMODULES = ("cache", "describing", "model", "records", "routh", "summary")
+_MISSING = object()

@@ -25,7 +25,7 @@ import numpy as np
 from ..config import Scenario
 from .records import LinearResponse, PoleSummary
 
-_SOURCES = ("linear/model.py", "linear/records.py", "controllers.py", "gnc/servo.py", "command.py")
+_SOURCES = ("linear/model.py", "linear/records.py", "gnc/controllers.py", "gnc/servo.py", "gnc/command.py")
 _FIELDS = ("t_s", "theta_rad", "q_rad_s", "u_rad")
 
 

@@ -77,8 +77,8 @@ def pole_summary(poles: np.ndarray) -> PoleSummary:
 def reference_samples(scenario: Scenario, t_s: np.ndarray) -> np.ndarray:
     """The commanded pitch (rad) on a control-sample grid, as the controller sees it (a step at
     the first sample at or after ``step_time_s``, or the profile at the sample times:
-    :func:`mpbft_mj.command.reference_samples_rad`)."""
-    from ..command import reference_samples_rad
+    :func:`mpbft_mj.gnc.command.reference_samples_rad`)."""
+    from ..gnc.command import reference_samples_rad
 
     period = scenario.sim.control_period_s
     k = np.rint(np.asarray(t_s) / period).astype(int)

@@ -1,0 +1,13 @@
+"""physics/: the plant. What MuJoCo steps and every force beside its own, compiled into its
+callbacks: the vehicle models (:mod:`.model` planar, :mod:`.model6` 6-DOF: MJCF built from the
+validated scenario), the two vehicle kinds' compiled callbacks (:mod:`.planar`, :mod:`.six`), what
+they share (:mod:`.plant`: the block of addresses, sampling, stops, mass depletion, the trace rows;
+:mod:`.touchdown`: the first contact's record), the forces (:mod:`.forces`; :mod:`.air`: wind,
+Dryden turbulence, aerodynamics, the US 1976 density; :mod:`.atmosphere`: the library it comes
+from), the batch of vehicles the loop flies (:mod:`.batch`, :mod:`.vehicles`), MuJoCo's ABI
+(:mod:`.abi`), and Python handles of the compiled force laws (:mod:`.wind`).
+
+physics may import :mod:`mpbft_mj.config`, :mod:`mpbft_mj.compiled`, :mod:`mpbft_mj.trace` and
+:mod:`mpbft_mj.gnc` (the flight computer runs inside its control callback); never the engine's
+loop, the evaluation, a campaign or a sink.
+"""

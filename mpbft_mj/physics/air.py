@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import functools
 import math
+from typing import Callable
 
 import numpy as np
 
@@ -39,9 +40,9 @@ DENSITY_STEP_M = 10.0
 def density_table() -> np.ndarray:
     """``rho`` (kg/m^3) of the US 1976 atmosphere every :data:`DENSITY_STEP_M` from 0 to 86 km
     (geometric altitude above mean sea level), from the ``fluids`` library. Read-only."""
-    from .. import atmosphere
+    from . import atmosphere
 
-    table = np.array(atmosphere._density_grid(DENSITY_STEP_M))
+    table = np.array(atmosphere.density_grid(DENSITY_STEP_M))
     table.flags.writeable = False
     return table
 
@@ -59,6 +60,28 @@ def density(table, altitude_msl_m):
     i = int(x)
     lo = table[i]
     return lo + (table[i + 1] - lo) * (x - i)
+
+
+def density_lookup(*, step_m: float = 10.0, offset_m: float = 0.0) -> Callable[[float], float]:
+    """``rho(altitude_m)`` (kg/m^3) as the flight has it: the compiled lookup
+    (:func:`density`) on the library's values every ``step_m`` (10 m, the
+    table the flight uses), ``offset_m`` (the site's elevation above MSL, m) added to the argument.
+
+    Linear between the grid's points, clamped to the 0-86 km range (NaN gives the bottom). The
+    relative error is below ``dh**2 / 8 * |rho''| / rho = (dh / H)**2 / 8`` for a local scale height
+    ``H`` (>= 5.5 km below 86 km): 4e-7 at 10 m (tested against the library).
+    """
+    from . import atmosphere
+
+    table = np.array(atmosphere.density_grid(float(step_m)))
+    if float(step_m) != DENSITY_STEP_M:
+        raise ValueError(f"step_m = {step_m!r}: the flight's table has {DENSITY_STEP_M:g} m")
+    offset = float(offset_m)
+
+    def rho(altitude_m: float) -> float:
+        return float(density(table, float(altitude_m) + offset))
+
+    return rho
 
 
 # -- the steady wind and the gust -------------------------------------------------------------------

@@ -27,6 +27,8 @@ from ..config import INTEGRATORS, STANDARD_GRAVITY_M_S2, Scenario
 from . import abi, air, touchdown
 from .plant import (BLOCK, CH, KIND_PLANAR, KIND_SIX, REASON_DIVERGED, REASON_GROUND, VP, VS)
 
+#: how a pitch-step flight that reached the ground says so (its stop reason starts with this)
+GROUND_STOP = "hit the ground at"
 #: the state columns Python reads after every chunk (an IntEnum member costs an index lookup)
 _ACTIVE, _PEND, _SAMPLED_K = int(VS.active), int(VS.pend), int(VS.sampled_k)
 #: the longest chunk of physics steps the noise buffers hold the normals of
@@ -376,8 +378,6 @@ class Batch:
                     f"{math.degrees(v[VS.stop_q_rad_s]):.6g} deg/s at t={v[VS.stop_t_s]:.4f} s: "
                     "the vehicle left the (-90, 90) deg envelope or the state diverged")
         if v[VS.reason] == REASON_GROUND:
-            from ..engine import GROUND_STOP
-
             vz = v[VS.stop_vz_m_s]
             return (f"{GROUND_STOP} t = {v[VS.stop_t_s]:.4f} s, {abs(vz):.4g} m/s {'down' if vz <= 0.0 else 'up'}: a "
                     "pitch-step flight is flown clear of the ground (give it the height or the duration it needs, or "

@@ -1,5 +1,5 @@
 """The 6-DOF vehicle (a free rigid body; with the physical thrust-force gimbal a nozzle on two
-hinges driven by servos, :mod:`mpbft_mj.model6`) in MuJoCo's callbacks, compiled, for every
+hinges driven by servos, :mod:`mpbft_mj.physics.model6`) in MuJoCo's callbacks, compiled, for every
 vehicle of a batch: its passive forces (:mod:`mpbft_mj.physics.forces`) at every evaluation, and
 its control sample (the attitude quaternion, body rates, position and velocity into the flight
 computer's measurement; the gimbal pitch and yaw, the roll torque and the thrust applied to the

@@ -15,7 +15,7 @@ import numpy as np
 
 from ..config import SIX_DOF_INTEGRATORS
 from ..errors import ConfigError
-from ..model6 import Legs6
+from ..config.vehicle6 import Legs6
 from . import planar, six
 from .plant import VP
 
@@ -26,7 +26,7 @@ class PlanarKind:
     vehicle may reach the ground: a single flight, any landing or launch), indices and feet."""
 
     def __init__(self, scenarios) -> None:
-        from ..model import build_many
+        from .model import build_many
 
         self.scenarios = scenarios
         feet = len(scenarios) == 1 or any(s.mode != "pitch-step" for s in scenarios)
@@ -210,7 +210,8 @@ class SixKind:
     segment_sizes = (7, 6)
 
     def __init__(self, scenarios) -> None:
-        from ..model6 import Legs6, Vehicle6, build_many6
+        from ..config.vehicle6 import Legs6, Vehicle6
+        from .model6 import build_many6
 
         if any(s.sim.dof != 6 for s in scenarios):
             raise ConfigError("vehicles flown in one model must share simulation.dof")

@@ -1,4 +1,4 @@
-"""A reference flight computer over UDP (mpbft_mj.sil's lockstep link): the bench's PID, written
+"""A reference flight computer over UDP (mpbft_mj.gnc.sil's lockstep link): the bench's PID, written
 with nothing but the standard library, as flight software in its own process would be.
 
     python scripts/sil/pid_client.py HOST:PORT [--serve]    # the bench's --sil address

@@ -16,9 +16,10 @@ from dataclasses import dataclass
 import mujoco
 import numpy as np
 
-from .assets import asset_path
-from .errors import ConfigError
-from .config import INTEGRATORS, Geometry, Scenario, SimOptions, Vehicle
+from ..assets import asset_path
+from ..errors import ConfigError
+from ..config import INTEGRATORS, Geometry, Scenario, SimOptions, Vehicle
+from ..trace import Shape, VehicleDrawing
 
 @dataclass(frozen=True)
 class RocketModel:
@@ -361,27 +362,6 @@ def pitch_quaternion_wxyz(theta_rad: np.ndarray) -> np.ndarray:
     return np.stack([np.cos(half), zeros, -np.sin(half), zeros], axis=-1)
 
 
-@dataclass(frozen=True)
-class Shape:
-    """One geom of the compiled vehicle, in the body frame (what sinks draw).
-
-    Attributes:
-        name: geom name (``body``, ``nose``, ``nozzle``, ``leg0``, ``foot0``, ...).
-        kind: ``"cylinder"``, ``"capsule"``, ``"ellipsoid"``, ``"sphere"`` or ``"box"``.
-        size_m: MuJoCo's size triple (radius/half-sizes/half-length, m).
-        pos_m: centre in the body frame, m.
-        quat_wxyz: orientation in the body frame (MuJoCo order).
-        rgba: colour, 0..1.
-    """
-
-    name: str
-    kind: str
-    size_m: tuple[float, float, float]
-    pos_m: tuple[float, float, float]
-    quat_wxyz: tuple[float, float, float, float]
-    rgba: tuple[float, float, float, float]
-
-
 _KINDS = {
     int(mujoco.mjtGeom.mjGEOM_CYLINDER): "cylinder",
     int(mujoco.mjtGeom.mjGEOM_CAPSULE): "capsule",
@@ -389,6 +369,12 @@ _KINDS = {
     int(mujoco.mjtGeom.mjGEOM_SPHERE): "sphere",
     int(mujoco.mjtGeom.mjGEOM_BOX): "box",
 }
+
+
+def vehicle_drawing(rocket: RocketModel) -> VehicleDrawing:
+    """What the sinks draw of ``rocket``: its shapes, gimbal point and size (physics computes it
+    once per flight; the sinks never see the model)."""
+    return VehicleDrawing(tuple(vehicle_shapes(rocket)), float(rocket.gimbal_offset_m), float(rocket.bounding_radius_m))
 
 
 def vehicle_shapes(rocket: RocketModel) -> list[Shape]:

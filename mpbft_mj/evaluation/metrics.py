@@ -30,7 +30,7 @@ from dataclasses import asdict, dataclass
 
 import numpy as np
 
-from .config import Thresholds
+from ..config import Thresholds
 
 METRIC_KEYS = (
     "rise_time_s", "settling_time_s", "overshoot_pct", "steady_state_error_deg", "peak_time_s",
@@ -86,6 +86,31 @@ def time_into_band(t: np.ndarray, dev: np.ndarray, band: float) -> float | None:
     return float(t[i] + frac * (t[i + 1] - t[i]))
 
 
+def _after_step(t_s: np.ndarray, theta_deg: np.ndarray, step_time_s: float, step_deg: float):
+    """The samples from the step on: (the index of the first at or after ``step_time_s``, their
+    times from it, s, and their pitch, deg); ValueError where there is no step to score."""
+    t = np.asarray(t_s, dtype=float)
+    y_deg = np.asarray(theta_deg, dtype=float)
+    if t.shape != y_deg.shape or t.ndim != 1 or t.size < 3:
+        raise ValueError(f"t_s and theta_deg must be 1-D of equal length >= 3, got {t.shape}, {y_deg.shape}")
+    if step_deg == 0.0:
+        raise ValueError("step_deg must be non-zero to score a step response")
+    i0 = int(np.searchsorted(t, step_time_s - 1e-9 * max(1.0, abs(step_time_s))))
+    if i0 >= t.size - 2:
+        raise ValueError(f"the step at {step_time_s} s leaves fewer than 3 samples to score")
+    return i0, t[i0:] - float(t[i0]), y_deg[i0:]
+
+
+def _second_order_fit(overshoot_pct: float, peak_time_s: float) -> tuple[float | None, float | None]:
+    """The damping ratio and natural frequency (rad/s) of the second-order system with this
+    overshoot and peak time (None for a response without overshoot)."""
+    if not (overshoot_pct > 0.0 and peak_time_s > 0.0):
+        return None, None
+    ln_mp = math.log(overshoot_pct / 100.0)
+    zeta = -ln_mp / math.sqrt(math.pi**2 + ln_mp**2)
+    return zeta, math.pi / (peak_time_s * math.sqrt(1.0 - zeta**2))
+
+
 def step_metrics(
     t_s: np.ndarray,
     theta_deg: np.ndarray,
@@ -109,17 +134,7 @@ def step_metrics(
         band: settling band as a fraction of ``|A|``.
         reference: ``"command"`` or ``"final"`` (``stepinfo``).
     """
-    t = np.asarray(t_s, dtype=float)
-    y_deg = np.asarray(theta_deg, dtype=float)
-    if t.shape != y_deg.shape or t.ndim != 1 or t.size < 3:
-        raise ValueError(f"t_s and theta_deg must be 1-D of equal length >= 3, got {t.shape}, {y_deg.shape}")
-    if step_deg == 0.0:
-        raise ValueError("step_deg must be non-zero to score a step response")
-    i0 = int(np.searchsorted(t, step_time_s - 1e-9 * max(1.0, abs(step_time_s))))
-    if i0 >= t.size - 2:
-        raise ValueError(f"the step at {step_time_s} s leaves fewer than 3 samples to score")
-    t0 = float(t[i0])
-    tt, yy = t[i0:] - t0, y_deg[i0:]
+    i0, tt, yy = _after_step(t_s, theta_deg, step_time_s, step_deg)
     target = initial_deg + step_deg
 
     if reference == "final":
@@ -142,12 +157,7 @@ def step_metrics(
     itae = float(np.trapezoid(tt * err, tt))
     ess = float(abs(target - yy[-1]))
 
-    zeta = wn = None
-    if overshoot > 0.0 and peak_time > 0.0:
-        ln_mp = math.log(overshoot / 100.0)
-        zeta = -ln_mp / math.sqrt(math.pi**2 + ln_mp**2)
-        wn = math.pi / (peak_time * math.sqrt(1.0 - zeta**2))
-
+    zeta, wn = _second_order_fit(overshoot, peak_time)
     dt = np.diff(tt)
 
     def held_rms(x: np.ndarray | None) -> float | None:

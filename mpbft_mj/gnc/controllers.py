@@ -54,8 +54,9 @@ from typing import Any, NamedTuple
 
 import numpy as np
 
-from .errors import ConfigError, SimulationDiverged
-from .config import ControllerConfig
+from ..config import ControllerConfig
+from ..errors import ConfigError, SimulationDiverged
+from .records import Command
 
 
 class AttitudeReference(NamedTuple):
@@ -123,7 +124,7 @@ def describe(cfg: ControllerConfig) -> str:
 
 
 class ExternalLaw:
-    """The flight computer in another process (:mod:`mpbft_mj.sil`): each step sends the
+    """The flight computer in another process (:mod:`mpbft_mj.gnc.sil`): each step sends the
     measurement and waits for the command, so simulated time waits for it (lockstep). For the
     6-DOF vehicle it sends the 6-DOF state layout and flies the reply's three axes; the session
     packet that answers its hello describes ``scenario``'s flight."""
@@ -172,10 +173,21 @@ class ExternalLaw:
                           omega_z_rad_s=wz, x_m=pos[0], y_m=pos[1], vx_m_s=vel[0], vy_m_s=vel[1])
         return values
 
-    def step(self, t_s: float, m: Any, reference: Any) -> Any:
-        """The command for this sample: the gimbal command ``u`` (rad) for the planar vehicle; an
-        :class:`AttitudeCommand` for the 6-DOF one (``reference`` its :class:`AttitudeReference`).
-        The reply's thrust (NaN: the bench's) is left in :attr:`thrust_n`."""
+    def step(self, t_s: float, m: Any) -> Command:
+        """The :class:`~mpbft_mj.gnc.records.AttitudeLaw` step: the reply's command for this
+        sample, its thrust (NaN: the bench's) and the link's round trip and status."""
+        reference = (AttitudeReference(m.theta_ref_rad, m.psi_ref_rad, m.phi_ref_rad) if self.six_dof
+                     else m.theta_ref_rad)
+        out = self.exchange(t_s, m, reference)
+        pitch, yaw, roll = out if self.six_dof else (out, 0.0, 0.0)
+        return Command(u_rad=pitch, u_yaw_rad=yaw, roll_torque_n_m=roll, thrust_n=self.thrust_n,
+                       link_round_trip_s=self.last_round_trip_s, link_status=self.last_status)
+
+    def exchange(self, t_s: float, m: Any, reference: Any) -> Any:
+        """One frame with the flight computer: the gimbal command ``u`` (rad) for the planar
+        vehicle; an :class:`AttitudeCommand` for the 6-DOF one (``reference`` its
+        :class:`AttitudeReference`). The reply's thrust (NaN: the bench's) is left in
+        :attr:`thrust_n`."""
         values = self._values(t_s, m, reference)
         if self.realtime:
             if self.link.peer is None:
@@ -303,6 +315,32 @@ def python_law(cfg: ControllerConfig) -> Any:
                           f"{type(exc).__name__}: {exc}") from None
 
 
+class PythonLaw:
+    """A user's Python class as an :class:`~mpbft_mj.gnc.records.AttitudeLaw`: its documented
+    ``step(t_s, measurement, reference)`` called with the pitch reference (planar) or the
+    :class:`AttitudeReference` (6-DOF), its command checked (:func:`python_command`,
+    :func:`python_command3`); the thrust stays the bench's."""
+
+    def __init__(self, cfg: ControllerConfig, six_dof: bool) -> None:
+        self.user = python_law(cfg)
+        self.six_dof = six_dof
+
+    def reset(self) -> None:
+        self.user.reset()
+
+    def step(self, t_s: float, m: Any) -> Command:
+        if self.six_dof:
+            ref = AttitudeReference(m.theta_ref_rad, m.psi_ref_rad, m.phi_ref_rad)
+            pitch, yaw, roll = python_command3(self.user, t_s, m, ref)
+            return Command(u_rad=pitch, u_yaw_rad=yaw, roll_torque_n_m=roll, thrust_n=math.nan)
+        return Command(u_rad=python_command(self.user, t_s, m, m.theta_ref_rad), thrust_n=math.nan)
+
+    def describe(self) -> str | None:
+        """The class's own one line (its ``describe()``), or None."""
+        own = getattr(self.user, "describe", None)
+        return own() if callable(own) else None
+
+
 def python_command(law: Any, t_s: float, measurement: Any, reference_rad: float) -> float:
     """The user's command, checked: a finite number (anything else stops the flight with a reason)."""
     u = law.step(t_s, measurement, reference_rad)
@@ -324,7 +362,7 @@ def python_command3(law: Any, t_s: float, measurement: Any, reference: AttitudeR
     a sequence or a mapping of finite numbers (anything else stops the flight with a reason)."""
     out = law.step(t_s, measurement, reference)
     expected = ("expected (u_pitch_rad, u_yaw_rad, roll_torque_n_m) for the 6-DOF vehicle: a sequence of three "
-                "numbers, a mapping with those keys, or mpbft_mj.controllers.AttitudeCommand")
+                "numbers, a mapping with those keys, or mpbft_mj.gnc.controllers.AttitudeCommand")
     try:
         if isinstance(out, dict):
             missing = [k for k in _COMMAND_KEYS if k not in out]

@@ -19,31 +19,41 @@ import control
 import numpy as np
 from matplotlib.figure import Figure
 
-from . import linear
-from .files import save_figure
+from .. import linear
+from ..files import save_figure
 from .plots import figure
-from .config import Scenario
+from ..config import Scenario
+from ..trace import Trace
 
 
 def _figure(size=(8, 5)) -> Figure:
     return figure(size)
 
 
-def write_linear_plots(scenario: Scenario, out_dir: Path) -> dict[str, Path]:
-    """The four figures into ``out_dir`` (which must exist)."""
+def write_linear_plots(scenario: Scenario, out_dir: Path, trace: Trace) -> dict[str, Path]:
+    """The four figures into ``out_dir`` (which must exist); ``trace``: the scenario flown in MuJoCo,
+    drawn beside the linear model's step response."""
     if not linear.has_continuous_loop(scenario):
-        from .errors import ConfigError
+        from ..errors import ConfigError
 
         raise ConfigError(f"mpbft linear --plots: controller.type = {scenario.controller.type!r} has no continuous "
                           "linear loop to draw (a PID or a continuous state-space controller has)")
     out_dir = Path(out_dir)
     paths = {k: out_dir / f"{k}.png" for k in ("bode", "root_locus", "nyquist", "step")}
     loop = linear.loop_tf(scenario)
-    m = linear.margins(scenario)
     w = np.logspace(-2, 4, 2000)
     resp = control.frequency_response(loop, w)
-    mag, phase = np.abs(resp.complex).ravel(), np.unwrap(np.angle(resp.complex).ravel())
+    _bode(scenario, w, resp, paths["bode"])
+    _root_locus(scenario, paths["root_locus"])
+    _nyquist(resp, paths["nyquist"])
+    _step(scenario, trace, paths["step"])
+    return paths
 
+
+def _bode(scenario: Scenario, w: np.ndarray, resp, path: Path) -> None:
+    """The loop's Bode plot with its margins marked."""
+    m = linear.margins(scenario)
+    mag, phase = np.abs(resp.complex).ravel(), np.unwrap(np.angle(resp.complex).ravel())
     fig = _figure((8, 6))
     a1, a2 = fig.subplots(2, 1, sharex=True)
     a1.semilogx(w, 20 * np.log10(mag))
@@ -68,8 +78,11 @@ def write_linear_plots(scenario: Scenario, out_dir: Path) -> dict[str, Path]:
     for ax in (a1, a2):
         ax.grid(alpha=0.3, which="both")
     fig.suptitle(f"Bode of the loop L = Gc Gp ({scenario.name})")
-    save_figure(fig, paths["bode"])
+    save_figure(fig, path)
 
+
+def _root_locus(scenario: Scenario, path: Path) -> None:
+    """The closed-loop poles as Kp sweeps (a PID), or the controller's own."""
     fig = _figure()
     ax = fig.add_subplot()
     if scenario.controller.type == "pid":
@@ -90,8 +103,11 @@ def write_linear_plots(scenario: Scenario, out_dir: Path) -> dict[str, Path]:
     ax.set_ylabel("imaginary (rad/s)")
     ax.grid(alpha=0.3)
     ax.legend(loc="best")
-    save_figure(fig, paths["root_locus"])
+    save_figure(fig, path)
 
+
+def _nyquist(resp, path: Path) -> None:
+    """The loop's Nyquist plot, zoomed on -1."""
     fig = _figure((6, 6))
     ax = fig.add_subplot()
     z = resp.complex.ravel()
@@ -107,11 +123,11 @@ def write_linear_plots(scenario: Scenario, out_dir: Path) -> dict[str, Path]:
     ax.set_title("Nyquist of L (zoomed on -1)")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower left", fontsize=8)
-    save_figure(fig, paths["nyquist"])
+    save_figure(fig, path)
 
-    from .engine import fly
 
-    tr = fly(scenario)
+def _step(scenario: Scenario, tr: Trace, path: Path) -> None:
+    """MuJoCo's step response beside both linear models'."""
     cont = linear.response(scenario, sampled_data=False, t_s=tr.t_s)
     disc = linear.response(scenario, sampled_data=True, t_s=tr.t_s)
     fig = _figure()
@@ -126,5 +142,4 @@ def write_linear_plots(scenario: Scenario, out_dir: Path) -> dict[str, Path]:
     ax.set_title(f"Step response: MuJoCo within {gap:.2g} deg of the sampled-data model")
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
-    save_figure(fig, paths["step"])
-    return paths
+    save_figure(fig, path)

@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 
-from .config import PitchCommand
+from ..config import PitchCommand
 
 
 def reference_samples_rad(command: PitchCommand, k: np.ndarray, period_s: float) -> np.ndarray:

@@ -8,10 +8,11 @@ from typing import TYPE_CHECKING
 import numpy as np
 from matplotlib.figure import Figure
 
-from .files import save_figure
+from ..files import save_figure
 
-if TYPE_CHECKING:
-    from .flighttest import FlightTestResult
+if TYPE_CHECKING:  # the results' types only: a result draws itself through this module
+    from ..evaluation.pitch_step import FlightTestResult
+    from ..evaluation.vertical import VerticalResult
 
 
 def figure(figsize: tuple[float, float]) -> Figure:
@@ -86,3 +87,39 @@ def flight_figures(result: "FlightTestResult") -> dict[str, Figure]:
     fig.suptitle("Tracking error and control signal")
     figures["error_control_plot"] = fig
     return figures
+
+
+def plot_vertical(r: VerticalResult, out_dir: Path) -> dict[str, Path]:
+    """Write ``flight.png`` (:func:`vertical_figure`)."""
+    path = out_dir / "flight.png"
+    save_figure(vertical_figure(r), path, dpi=100)
+    return {"flight_plot": path}
+
+
+def vertical_figure(r: VerticalResult):
+    """Altitude, vertical speed, thrust and mass, and pitch against time (a matplotlib Figure)."""
+
+    tr = r.trace
+    fig = figure((9, 9))
+    axes = fig.subplots(4, 1, sharex=True)
+    axes[0].plot(tr.t_s, tr.altitude_m)
+    axes[0].set_ylabel("altitude (m)")
+    axes[1].plot(tr.t_s, tr.vz_m_s)
+    axes[1].set_ylabel("vertical speed (m/s)")
+    axes[2].plot(tr.t_s, tr.thrust_n / 1e3, label="thrust (kN)")
+    ax_m = axes[2].twinx()
+    ax_m.plot(tr.t_s, tr.mass_kg, color="tab:orange", label="mass (kg)")
+    axes[2].set_ylabel("thrust (kN)")
+    ax_m.set_ylabel("mass (kg)")
+    axes[3].plot(tr.t_s, tr.theta_ref_deg, "k--", lw=1, label="command")
+    axes[3].plot(tr.t_s, tr.theta_deg, label="pitch")
+    axes[3].set_ylabel("pitch (deg)")
+    axes[3].set_xlabel("time (s)")
+    axes[3].legend(loc="best")
+    td = r.touchdown
+    for ax in axes:
+        ax.grid(alpha=0.3)
+        if td is not None:
+            ax.axvline(td["time_s"], color="tab:red", ls=":", lw=1)
+    fig.suptitle(f"{r.scenario.mode}: " + ("PASS" if r.passed else "FAIL"))
+    return fig

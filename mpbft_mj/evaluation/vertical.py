@@ -1,5 +1,6 @@
-"""Landing and launch flights: scoring, report and plots (the pitch-step flight test is in
-:mod:`mpbft_mj.flighttest`).
+"""Landing and launch flights: scoring (their report is :func:`mpbft_mj.sinks.report.format_vertical`,
+their figure :func:`mpbft_mj.sinks.plots.vertical_figure`; the pitch step is in
+:mod:`mpbft_mj.evaluation.pitch_step`).
 
 With the throttle moving, the thrust-dependent pitch terms vary in time, so there is no linear
 time-invariant model to cross-check the whole flight against; these flights are scored on what they
@@ -16,15 +17,15 @@ from typing import Any
 
 import numpy as np
 
-from .files import save_figure
-from .flighttest import score_trace, software_versions
-from .metrics import METRIC_KEYS, StepMetrics, judge
-from .trace import Trace
+from ..trace import Trace
+from .metrics import METRIC_KEYS, StepMetrics
+from .results import Result, software_versions
+from .scoring import score
 
 
 @dataclass(frozen=True)
-class VerticalResult:
-    """A landing or launch flight, scored."""
+class VerticalResult(Result):
+    """A landing or launch flight, scored (``passed``: every check of :attr:`checks` held)."""
 
     trace: Trace
     passed: bool
@@ -34,15 +35,13 @@ class VerticalResult:
     pitch_metrics: StepMetrics | None
     flight: dict[str, Any]
 
-    @property
-    def scenario(self):
-        return self.trace.scenario
-
     def plot(self, out_dir: "Path | str | None" = None):
         """The flight's figure (a matplotlib Figure, which a notebook shows); with ``out_dir``,
         also written there as ``flight.png`` (returns its path then)."""
+        from ..sinks.plots import plot_vertical, vertical_figure  # matplotlib: only when drawn
+
         if out_dir is not None:
-            from .files import ensure_folder
+            from ..files import ensure_folder
 
             return plot_vertical(self, ensure_folder(out_dir))["flight_plot"]
         return vertical_figure(self)
@@ -137,11 +136,15 @@ def evaluate_vertical(tr: Trace) -> VerticalResult:
         if not tr.complete:
             reasons.append(f"the flight stopped: {tr.stop_reason}")
         if s.command.step_deg != 0.0 and len(tr) > 3 and tr.t_s[-1] > s.command.step_time_s:
-            pitch = score_trace(s, tr.t_s, tr.theta_rad, tr.u_rad)
-            v = judge(pitch, s.thresholds)
+            scored = score(s, tr.t_s, tr.theta_rad, tr.u_rad)
+            pitch, v = scored.metrics, scored.verdict
             checks = {k: bool(getattr(v, k)) for k in ("rise_time_s", "settling_time_s", "overshoot_pct",
                                                       "steady_state_error_deg", "damping_ratio")}
-            reasons += [f"pitch-over: {k} fails its threshold" for k, ok in checks.items() if not ok]
+            checks["gimbal_limit"] = v.gimbal_ok is not False
+            reasons += [f"pitch-over: {k} fails its threshold" for k, ok in checks.items() if not ok and k != "gimbal_limit"]
+            if not checks["gimbal_limit"]:
+                reasons.append(f"pitch-over: the gimbal command reached {pitch.peak_actuator_demand_rad:.3g} rad, beyond "
+                               f"the gimbal limit of {s.controller.gimbal_limit_deg:g} deg")
         if tr.altitude_m.max() <= tr.altitude_m[0] + 0.1:
             reasons.append("never lifted off")
         passed = not reasons
@@ -149,78 +152,3 @@ def evaluate_vertical(tr: Trace) -> VerticalResult:
     return VerticalResult(tr, passed, tuple(reasons), td, checks, pitch, _flight_summary(tr))
 
 
-def format_vertical(r: VerticalResult, *, fmt: str = "simple") -> str:
-    from tabulate import tabulate
-
-    s = r.scenario
-    f = r.flight
-    lines = [f"{s.mode} flight '{s.name}': {f['duration_flown_s']:g} s flown, altitude {f['altitude_start_m']:.1f} -> "
-             f"{f['altitude_end_m']:.2f} m (max {f['altitude_max_m']:.1f} m), thrust {f['thrust_min_n']:.0f}-"
-             f"{f['thrust_max_n']:.0f} N, propellant used {f['propellant_used_kg']:.1f} kg "
-             f"({f['propellant_left_kg']:.1f} kg left), max |pitch| {f['max_abs_pitch_deg']:.3g} deg", ""]
-    if s.mode == "landing":
-        lim = s.touchdown
-        td = r.touchdown
-        if td is not None:
-            ok = lambda k: "PASS" if r.checks.get(k) else "FAIL"  # noqa: E731
-            rows = [
-                ["touchdown time", f"{td['time_s']:.3f} s", "-", ""],
-                ["sink rate", f"{abs(td['vertical_speed_m_s']):.3g} m/s", f"<= {lim.max_vertical_speed_m_s:g} m/s", ok("vertical_speed")],
-                ["lateral speed of the feet", f"{td['lateral_speed_m_s']:.3g} m/s", f"<= {lim.max_lateral_speed_m_s:g} m/s", ok("lateral_speed")],
-                ["tilt", f"{td['tilt_deg']:.3g} deg", f"<= {lim.max_tilt_deg:g} deg", ok("tilt")],
-                ["tilt rate", f"{td['tilt_rate_deg_s']:.3g} deg/s", f"<= {lim.max_tilt_rate_deg_s:g} deg/s", ok("tilt_rate")],
-                *([["distance from the pad", f"{td['position_error_m']:.3g} m", f"<= {lim.max_position_error_m:g} m",
-                    ok("position")]] if "position_error_m" in td else []),
-                ["propellant used", f"{td['propellant_used_kg']:.1f} kg", f"<= {s.engine.propellant_kg:g} kg", ok("propellant")],
-                ["stays upright", "yes" if r.checks.get("upright") else "no", f"|pitch| < {lim.tip_over_deg:g} deg", ok("upright")],
-            ]
-            lines.append(tabulate(rows, headers=["touchdown", "value", "limit", "verdict"], tablefmt=fmt))
-    elif r.pitch_metrics is not None:
-        m = r.pitch_metrics
-        def secs(x: float | None) -> str:
-            return "never" if x is None else f"{x:.3g} s"
-
-        lines.append(f"pitch-over ({s.command.step_deg:g} deg at {s.command.step_time_s:g} s): rise "
-                     f"{secs(m.rise_time_s)}, overshoot {m.overshoot_pct:.3g} %, settling {secs(m.settling_time_s)}, "
-                     f"error at the end {m.steady_state_error_deg:.3g} deg")
-        if f["lift_off_s"] is not None:
-            lines.append(f"lift-off at {f['lift_off_s']:.3f} s")
-    lines += ["", "overall: " + ("PASS" if r.passed else "FAIL: " + "; ".join(r.reasons))]
-    return ("\n\n" if fmt == "github" else "\n").join(line for line in lines if line or fmt != "github")
-
-
-def plot_vertical(r: VerticalResult, out_dir: Path) -> dict[str, Path]:
-    """Write ``flight.png`` (:func:`vertical_figure`)."""
-    path = out_dir / "flight.png"
-    save_figure(vertical_figure(r), path, dpi=100)
-    return {"flight_plot": path}
-
-
-def vertical_figure(r: VerticalResult):
-    """Altitude, vertical speed, thrust and mass, and pitch against time (a matplotlib Figure)."""
-    from .plots import figure
-
-    tr = r.trace
-    fig = figure((9, 9))
-    axes = fig.subplots(4, 1, sharex=True)
-    axes[0].plot(tr.t_s, tr.altitude_m)
-    axes[0].set_ylabel("altitude (m)")
-    axes[1].plot(tr.t_s, tr.vz_m_s)
-    axes[1].set_ylabel("vertical speed (m/s)")
-    axes[2].plot(tr.t_s, tr.thrust_n / 1e3, label="thrust (kN)")
-    ax_m = axes[2].twinx()
-    ax_m.plot(tr.t_s, tr.mass_kg, color="tab:orange", label="mass (kg)")
-    axes[2].set_ylabel("thrust (kN)")
-    ax_m.set_ylabel("mass (kg)")
-    axes[3].plot(tr.t_s, tr.theta_ref_deg, "k--", lw=1, label="command")
-    axes[3].plot(tr.t_s, tr.theta_deg, label="pitch")
-    axes[3].set_ylabel("pitch (deg)")
-    axes[3].set_xlabel("time (s)")
-    axes[3].legend(loc="best")
-    td = r.touchdown
-    for ax in axes:
-        ax.grid(alpha=0.3)
-        if td is not None:
-            ax.axvline(td["time_s"], color="tab:red", ls=":", lw=1)
-    fig.suptitle(f"{r.scenario.mode}: " + ("PASS" if r.passed else "FAIL"))
-    return fig

@@ -31,9 +31,8 @@ import rerun.blueprint as rrb
 from .. import files
 from ..config.address import parse_host_port
 from ..errors import OutputError
-from ..model import RocketModel, Shape, vehicle_shapes
 from .. import trace as trace_schema
-from ..trace import Trace
+from ..trace import Shape, Trace, VehicleDrawing
 
 APP_ID = "mpbft-mj"
 TIMELINE = "sim_time"
@@ -157,7 +156,7 @@ class FlightRecording:
 
     Args:
         path: the ``.rrd`` file to write (None: memory only, for tests).
-        rocket: the compiled model, for the geometry.
+        drawing: the vehicle as drawn (:class:`~mpbft_mj.trace.VehicleDrawing`: the MJCF's geoms).
         spawn: also stream to a newly spawned viewer.
         connect: also stream to a running viewer (``HOST:PORT`` or URL).
         recording_id: stable id (a run's folder name, say).
@@ -166,13 +165,13 @@ class FlightRecording:
     def __init__(
         self,
         path: Path | None,
-        rocket: RocketModel,
+        drawing: VehicleDrawing,
         *,
         spawn: bool = False,
         connect: str | None = None,
         recording_id: str | None = None,
     ) -> None:
-        self.rocket = rocket
+        self.drawing = drawing
         self.path = path
         self.recording_id = recording_id
         self.memory = None
@@ -208,8 +207,8 @@ class FlightRecording:
                                            colors=[[96, 98, 100]], fill_mode="solid"), static=True)
         rec.log("world/pad", rr.Cylinders3D(lengths=[0.02], radii=[12.0], centers=[[0.0, 0.0, 0.01]],
                                            colors=[[200, 200, 60]], fill_mode="solid"), static=True)
-        gimbal_z = -self.rocket.gimbal_offset_m
-        for shape in vehicle_shapes(self.rocket):
+        gimbal_z = -self.drawing.gimbal_offset_m
+        for shape in self.drawing.shapes:
             if shape.name == "nozzle":
                 rel = (shape.pos_m[0], shape.pos_m[1], shape.pos_m[2] - gimbal_z)
                 self._log_shape(rec, f"{GIMBAL_ENTITY}/nozzle", shape, rel)

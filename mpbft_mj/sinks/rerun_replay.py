@@ -70,73 +70,14 @@ def _floats(arr: pa.Array) -> np.ndarray:
 
 def read_recording(path: str | Path) -> RecordedFlight:
     """Read a flight recording; raises :class:`RecordingError` with one line on any problem."""
-    from rerun.chunk import RrdReader
-
     path = Path(path)
     if not path.exists():
         raise RecordingError(f"recording {str(path)!r} does not exist")
     if not path.is_file():
         raise RecordingError(f"recording {str(path)!r} is not a file")
-    scalars: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
-    poses: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
-    texts: dict[str, str] = {}
-    try:
-        with warnings.catch_warnings(record=True) as caught:
-            warnings.simplefilter("always")
-            reader = RrdReader(path)
-            chunks = list(reader.stream())
-        if any("no footer" in str(w.message) for w in caught):
-            raise RecordingError(f"recording {str(path)!r} is truncated or was not closed (no footer)")
-    except RecordingError:
-        raise
-    except Exception as exc:  # noqa: BLE001 - Rerun raises RuntimeError/ValueError/OSError variants
-        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
-        raise RecordingError(f"recording {str(path)!r} is not a readable .rrd file: {msg}") from None
-
-    for chunk in chunks:
-        entity = str(chunk.entity_path).lstrip("/")
-        batch = chunk.to_record_batch()
-        if batch.num_rows == 0:
-            continue
-        text = _column(batch, "TextDocument:text")
-        if text is not None:
-            while pa.types.is_list(text.type) or pa.types.is_large_list(text.type):
-                text = text.flatten()
-            texts[entity] = str(text[len(text) - 1].as_py())
-            continue
-        times = _column(batch, TIMELINE)
-        if times is None:
-            continue
-        t_ns = times.cast(pa.int64()).to_numpy(zero_copy_only=False)
-        values = _column(batch, "Scalars:scalars")
-        if values is not None:
-            flat = _floats(values)
-            scalars.setdefault(entity, []).append((t_ns, flat))
-            continue
-        if entity == POSE_ENTITY:
-            q = _column(batch, "Transform3D:quaternion")
-            tr = _column(batch, "Transform3D:translation")
-            if q is not None and tr is not None:
-                qa = _floats(q).reshape(-1, 4)
-                ta = _floats(tr).reshape(-1, 3)
-                poses.append((t_ns, qa, ta))
-
-    needed = [c.entity for c in PLANAR_CHANNELS]  # a 6-DOF recording's own channels are checked below
-    missing = [e for e in needed if e not in scalars]
-    if SCENARIO_JSON_ENTITY not in texts:
-        missing.append(SCENARIO_JSON_ENTITY)
-    if not poses:
-        missing.append(POSE_ENTITY)
-    if missing:
-        raise RecordingError(
-            f"recording {str(path)!r} is not an mpbft flight recording: missing {', '.join(missing[:4])}"
-            + (f" and {len(missing) - 4} more" if len(missing) > 4 else "")
-        )
-    try:
-        scenario = Scenario.from_dict(json.loads(texts[SCENARIO_JSON_ENTITY]), source=str(path))
-    except (json.JSONDecodeError, ConfigError) as exc:
-        raise RecordingError(f"recording {str(path)!r}: its scenario cannot be read back: {exc}") from None
-
+    scalars, poses, texts = _sort_chunks(_read_chunks(path))
+    scenario = _recorded_scenario(path, scalars, poses, texts)
+    needed = [c.entity for c in PLANAR_CHANNELS]
     if scenario.sim.dof == 6:
         six = [c.entity for c in channels_for(6) if c.six_dof]
         absent = [e for e in six if e not in scalars]
@@ -159,6 +100,77 @@ def read_recording(path: str | Path) -> RecordedFlight:
     status = json.loads(texts[STATUS_ENTITY]) if STATUS_ENTITY in texts else {"complete": False, "stop_reason": "no status"}
     return RecordedFlight(path, scenario, _sample_times_s(t_ref, scenario.sim.control_period_s), series, quat, trans,
                           metrics, status)
+
+
+def _read_chunks(path: Path) -> list:
+    """The recording's chunks (Rerun's reader), or one line saying why they cannot be had."""
+    from rerun.chunk import RrdReader
+
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            reader = RrdReader(path)
+            chunks = list(reader.stream())
+        if any("no footer" in str(w.message) for w in caught):
+            raise RecordingError(f"recording {str(path)!r} is truncated or was not closed (no footer)")
+    except RecordingError:
+        raise
+    except Exception as exc:  # noqa: BLE001 - Rerun raises RuntimeError/ValueError/OSError variants
+        msg = str(exc).splitlines()[0] if str(exc) else type(exc).__name__
+        raise RecordingError(f"recording {str(path)!r} is not a readable .rrd file: {msg}") from None
+    return chunks
+
+
+def _sort_chunks(chunks: list) -> tuple[dict, list, dict]:
+    """The chunks by kind: scalar series by entity (``(t_ns, values)`` pieces), the pose pieces
+    (``(t_ns, quaternions, translations)``) and the text documents (the last of each entity)."""
+    scalars: dict[str, list[tuple[np.ndarray, np.ndarray]]] = {}
+    poses: list[tuple[np.ndarray, np.ndarray, np.ndarray]] = []
+    texts: dict[str, str] = {}
+    for chunk in chunks:
+        entity = str(chunk.entity_path).lstrip("/")
+        batch = chunk.to_record_batch()
+        if batch.num_rows == 0:
+            continue
+        text = _column(batch, "TextDocument:text")
+        if text is not None:
+            while pa.types.is_list(text.type) or pa.types.is_large_list(text.type):
+                text = text.flatten()
+            texts[entity] = str(text[len(text) - 1].as_py())
+            continue
+        times = _column(batch, TIMELINE)
+        if times is None:
+            continue
+        t_ns = times.cast(pa.int64()).to_numpy(zero_copy_only=False)
+        values = _column(batch, "Scalars:scalars")
+        if values is not None:
+            scalars.setdefault(entity, []).append((t_ns, _floats(values)))
+            continue
+        if entity == POSE_ENTITY:
+            q = _column(batch, "Transform3D:quaternion")
+            tr = _column(batch, "Transform3D:translation")
+            if q is not None and tr is not None:
+                poses.append((t_ns, _floats(q).reshape(-1, 4), _floats(tr).reshape(-1, 3)))
+    return scalars, poses, texts
+
+
+def _recorded_scenario(path: Path, scalars: dict, poses: list, texts: dict) -> Scenario:
+    """The recording's scenario, once it is known to be a flight recording (the planar channels,
+    the scenario and the pose present)."""
+    missing = [c.entity for c in PLANAR_CHANNELS if c.entity not in scalars]  # 6-DOF channels: checked after
+    if SCENARIO_JSON_ENTITY not in texts:
+        missing.append(SCENARIO_JSON_ENTITY)
+    if not poses:
+        missing.append(POSE_ENTITY)
+    if missing:
+        raise RecordingError(
+            f"recording {str(path)!r} is not an mpbft flight recording: missing {', '.join(missing[:4])}"
+            + (f" and {len(missing) - 4} more" if len(missing) > 4 else "")
+        )
+    try:
+        return Scenario.from_dict(json.loads(texts[SCENARIO_JSON_ENTITY]), source=str(path))
+    except (json.JSONDecodeError, ConfigError) as exc:
+        raise RecordingError(f"recording {str(path)!r}: its scenario cannot be read back: {exc}") from None
 
 
 def _sample_times_s(t_ns: np.ndarray, period_s: float) -> np.ndarray:
@@ -187,20 +199,16 @@ def _merge(parts: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.n
 def replay_metrics(flight: RecordedFlight):
     """The requirements metrics recomputed from the recorded pitch and command, with the same code
     that scored the flight, and the verdict against the recorded scenario's thresholds."""
-    import math
+    from ..evaluation.scoring import score
 
-    from ..flighttest import score_trace
-    from ..metrics import judge
-
-    s = flight.scenario
-    metrics = score_trace(s, flight.t_s, flight.channel("theta_rad"), flight.channel("u_rad"))
-    return metrics, judge(metrics, s.thresholds, gimbal_limit_rad=math.radians(s.controller.gimbal_limit_deg))
+    scored = score(flight.scenario, flight.t_s, flight.channel("theta_rad"), flight.channel("u_rad"))
+    return scored.metrics, scored.verdict
 
 
 def format_replay_metrics(flight: RecordedFlight) -> str:
     from tabulate import tabulate
 
-    from ..metrics import METRIC_KEYS
+    from ..evaluation.metrics import METRIC_KEYS
 
     if flight.scenario.mode != "pitch-step":
         stored = flight.metrics or {}

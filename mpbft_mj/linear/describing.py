@@ -34,8 +34,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from . import linear
-from .config import Scenario
+from .. import linear
+from ..config import Scenario
 
 
 def _simulate() -> tuple[np.ndarray, np.ndarray]:

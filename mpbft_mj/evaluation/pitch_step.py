@@ -3,20 +3,19 @@
 from __future__ import annotations
 
 import math
-import platform
-import sys
 from dataclasses import dataclass
-from importlib import metadata
 from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
-from tabulate import tabulate
 
-from . import files, linear
-from .metrics import METRIC_KEYS, StepMetrics, Verdict, judge, step_metrics, tracking_metrics
-from .config import Scenario
-from .trace import Trace
+from .. import linear
+from ..background import _FORK_SAFE, _forked
+from ..config import Scenario
+from ..trace import Trace
+from .metrics import METRIC_KEYS, StepMetrics, Verdict
+from .results import Result, software_versions
+from .scoring import score, score_trace
 
 
 @dataclass(frozen=True)
@@ -169,7 +168,7 @@ def start_linear_responses(scenario: Scenario) -> Callable[[], None]:
     _POLES_AHEAD.clear()
     if not linear.has_linear_loop(scenario):
         return lambda: None
-    from .linear import cache
+    from ..linear import cache
 
     kept = cache.load(scenario)
     if kept is not None:
@@ -210,7 +209,7 @@ def start_linear_responses(scenario: Scenario) -> Callable[[], None]:
 def linear_reference(scenario: Scenario) -> Any:
     """The scenario's linear reference on its whole grid (:class:`mpbft_mj.linear.cache.Reference`),
     computed here with python-control."""
-    from .linear.cache import Reference
+    from ..linear.cache import Reference
 
     sampled = _axis_response(scenario, sampled_data=True, t_s=None)
     continuous = _axis_response(scenario, sampled_data=False, t_s=None) if linear.has_continuous_loop(scenario) else None
@@ -225,45 +224,11 @@ def _take(scenario: Scenario, ref: Any) -> None:
 
 
 def _send_reference(scenario: Scenario, send: Any) -> None:
-    from .linear import cache
+    from ..linear import cache
 
     ref = linear_reference(scenario)
     cache.store(scenario, ref)  # the next run of this scenario needs no python-control
     send.send(ref)
-
-
-#: where a process with threads (Rerun's, BLAS's) can fork a copy of itself safely: Linux (macOS
-#: forbids it in its system libraries; Windows has no fork)
-_FORK_SAFE = sys.platform.startswith("linux")
-
-
-def _forked(target: Callable[..., None], *args: Any) -> Any:
-    """A process forked from this one to run ``target(*args)`` beside it (a daemon; it ignores
-    Ctrl-C, exits 0 only when ``target`` returned, and skips the interpreter's shutdown: no atexit,
-    nothing of the parent's sinks flushed twice); None where forking a process with threads is not
-    safe (:data:`_FORK_SAFE`) or no process can be had."""
-    if not _FORK_SAFE:
-        return None
-    import multiprocessing
-
-    try:
-        child = multiprocessing.get_context("fork").Process(target=_child_main, args=(target, *args), daemon=True)
-        child.start()
-    except (OSError, ValueError):
-        return None
-    return child
-
-
-def _child_main(target: Callable[..., None], *args: Any) -> None:
-    import os
-    import signal
-
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    try:
-        target(*args)
-    except BaseException:
-        os._exit(1)
-    os._exit(0)
 
 
 def cross_check(trace: Trace) -> tuple[CrossCheck, linear.LinearResponse | None]:
@@ -294,25 +259,10 @@ def cross_check(trace: Trace) -> tuple[CrossCheck, linear.LinearResponse | None]
                       model=continuous_model_name(s)), cont
 
 
-def score_trace(scenario: Scenario, t_s: np.ndarray, theta_rad: np.ndarray, u_rad: np.ndarray | None) -> StepMetrics:
-    """Metrics of a pitch response for ``scenario``'s command (MuJoCo trace or linear model)."""
-    c = scenario.command
-    u = None if u_rad is None else np.asarray(u_rad)
-    if c.profile:  # a command profile: scored by its tracking error
-        ref = np.degrees(linear.reference_samples(scenario, t_s))
-        return tracking_metrics(t_s, np.degrees(theta_rad), ref, u_rad=u,
-                                moment_n_m=None if u is None else u * scenario.vehicle.control_effectiveness_n_m_rad)
-    return step_metrics(
-        t_s, np.degrees(theta_rad),
-        step_time_s=c.step_time_s, initial_deg=c.initial_deg, step_deg=c.step_deg,
-        u_rad=u, moment_n_m=None if u is None else u * scenario.vehicle.control_effectiveness_n_m_rad,
-        band=scenario.thresholds.settling_band, reference=scenario.thresholds.reference,
-    )
-
-
 @dataclass(frozen=True)
-class FlightTestResult:
-    """Everything a flight test reports."""
+class FlightTestResult(Result):
+    """A pitch step scored: its metrics and verdict, the linear model's, the closed-loop poles and
+    the cross-check."""
 
     trace: Trace
     metrics: StepMetrics
@@ -321,12 +271,12 @@ class FlightTestResult:
     poles: linear.PoleSummary | None
     check: CrossCheck
     linear_response: linear.LinearResponse | None
-    #: the attitude law that flew, one line (mpbft_mj.controllers.describe)
+    #: the attitude law that flew, one line (mpbft_mj.gnc.controllers.describe)
     controller: str = ""
 
     @property
-    def scenario(self) -> Scenario:
-        return self.trace.scenario
+    def passed(self) -> bool:  # type: ignore[override]
+        return bool(self.verdict.overall)
 
     @property
     def gimbal_limit_rad(self) -> float:
@@ -336,10 +286,10 @@ class FlightTestResult:
         """The pitch response (a matplotlib Figure: pitch, command, linear model, settling band),
         which a notebook shows; with ``out_dir``, both figures are written there as
         ``pitch.png`` and ``error_control.png`` (returns their paths then)."""
-        from .plots import flight_figures, plot_flight
+        from ..sinks.plots import flight_figures, plot_flight
 
         if out_dir is not None:
-            from .files import ensure_folder
+            from ..files import ensure_folder
 
             return plot_flight(self, ensure_folder(out_dir))
         return flight_figures(self)["pitch_plot"]
@@ -399,8 +349,8 @@ def evaluate(trace: Trace) -> FlightTestResult:
     """Score a (complete) trace and cross-check it against the linear model."""
     s = trace.scenario
     angle, u = stepped_axis(trace)
-    metrics = score_trace(s, trace.t_s, angle, u)
-    verdict = judge(metrics, s.thresholds, gimbal_limit_rad=math.radians(s.controller.gimbal_limit_deg))
+    scored = score(s, trace.t_s, angle, u)
+    metrics, verdict = scored.metrics, scored.verdict
     check, ref = cross_check(trace)
     lin_metrics = None if ref is None else score_trace(s, ref.t_s, ref.theta_rad, None if u is None else ref.u_rad)
     poles = None
@@ -412,179 +362,12 @@ def evaluate(trace: Trace) -> FlightTestResult:
 def controller_description(trace: Trace) -> str:
     """The attitude law that flew the trace, one line (a Python class's own ``describe()`` too,
     when the flight recorded it)."""
-    from .controllers import describe
+    from ..gnc.controllers import describe
 
     return trace.events.get("controller") or describe(trace.scenario.controller)
-
-
-def software_versions() -> dict[str, str]:
-    out = {"python": platform.python_version()}
-    for dist in ("mpbft-mj", "mujoco", "control", "numpy", "scipy", "rerun-sdk", "fluids"):
-        try:
-            out[dist] = metadata.version(dist)
-        except metadata.PackageNotFoundError:
-            out[dist] = "not installed"
-    return out
 
 
 # --------------------------------------------------------------------------------------------
 # presentation
 
 
-def _fmt(x: float | None, unit: str = "", digits: int = 4) -> str:
-    if x is None:
-        return "never" if unit == " s" else "n/a"
-    return f"{x:.{digits}g}{unit}"
-
-
-def requirements_table(result: FlightTestResult) -> list[list[str]]:
-    """Rows: metric, value, linear model, threshold, verdict."""
-    m, th, v = result.metrics, result.scenario.thresholds, result.verdict
-    lm = result.linear_metrics if result.linear_metrics is not None else _NoLinear()
-    ok = lambda b: "n/a (profile)" if b is None else ("PASS" if b else "FAIL")  # noqa: E731
-    rows = [
-        ["rise time (10-90 %)", _fmt(m.rise_time_s, " s"), _fmt(lm.rise_time_s, " s"), f"< {th.rise_time_s:g} s", ok(v.rise_time_s)],
-        [f"settling time ({th.settling_band:.0%})", _fmt(m.settling_time_s, " s"), _fmt(lm.settling_time_s, " s"),
-         f"< {th.settling_time_s:g} s", ok(v.settling_time_s)],
-        ["overshoot", _fmt(m.overshoot_pct, " %"), _fmt(lm.overshoot_pct, " %"), f"< {th.overshoot_pct:g} %", ok(v.overshoot_pct)],
-        ["steady-state error", _fmt(m.steady_state_error_deg, " deg"), _fmt(lm.steady_state_error_deg, " deg"),
-         f"< {th.steady_state_error_deg:g} deg", ok(v.steady_state_error_deg)],
-        ["damping ratio (from overshoot)", _fmt(m.damping_ratio), _fmt(lm.damping_ratio), f"> {th.damping_ratio_min:g}",
-         ok(v.damping_ratio)],
-        ["peak time", _fmt(m.peak_time_s, " s"), _fmt(lm.peak_time_s, " s"), "-", "reported"],
-        ["natural frequency (from overshoot)", _fmt(m.natural_frequency_rad_s, " rad/s"),
-         _fmt(lm.natural_frequency_rad_s, " rad/s"), "-", "reported"],
-        ["IAE", _fmt(m.iae_deg_s, " deg s"), _fmt(lm.iae_deg_s, " deg s"), "-", "reported"],
-        ["ITAE", _fmt(m.itae_deg_s2, " deg s^2"), _fmt(lm.itae_deg_s2, " deg s^2"), "-", "reported"],
-        ["u RMS", _fmt(m.u_rms_rad, " rad"), _fmt(lm.u_rms_rad, " rad"), "-", "reported"],
-        ["control moment RMS", _fmt(m.control_moment_rms_nm, " N m"), _fmt(lm.control_moment_rms_nm, " N m"), "-", "reported"],
-        ["peak gimbal demand", _fmt(m.peak_actuator_demand_rad, " rad"), _fmt(lm.peak_actuator_demand_rad, " rad"),
-         f"<= {result.gimbal_limit_rad:.4g} rad ({result.scenario.controller.gimbal_limit_deg:g} deg)",
-         "FLAG: exceeds gimbal limit" if result.verdict.gimbal_ok is False else "ok"],
-    ]
-    if result.linear_metrics is None:  # no linear model of this controller
-        for row in rows:
-            row[2] = "n/a"
-    if m.reference == "profile":  # a step's metrics do not apply to a profile
-        for row in rows:
-            if row[4] == "n/a (profile)" or row[0] in ("peak time", "natural frequency (from overshoot)"):
-                row[1] = row[2] = "n/a"
-        rows[3][0] = "tracking error at the end"
-    return rows
-
-
-class _NoLinear:
-    """The linear column of a controller without a linear model: every entry n/a."""
-
-    def __getattr__(self, name: str) -> None:
-        return None
-
-
-def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
-    """The requirements table, the dominant poles and the cross-check, as text."""
-    s = result.scenario
-    head = ["metric", "MuJoCo", "linear model", "threshold", "verdict"]
-    table = tabulate(requirements_table(result), headers=head, tablefmt=fmt)
-    p = result.poles
-    if p is None:
-        linear_line = "linear model: none for this controller (no poles, no closed-loop cross-check)"
-    else:
-        linear_line = (f"linear model: dominant pole {p.dominant_pole.real:.4g}{p.dominant_pole.imag:+.4g}j "
-                       f"(zeta {p.dominant_damping_ratio:.3g}, wn {p.dominant_natural_frequency_rad_s:.4g} rad/s); "
-                       f"least damped zeta {p.least_damped_ratio:.3g}; {'stable' if p.stable else 'UNSTABLE'}")
-    c = result.check
-    if c.max_abs_error_deg is None and c.sampled_data_max_abs_error_deg is None:
-        check_line = f"cross-check: {c.missing}"
-    else:
-        check_line = ("cross-check: max |theta_MuJoCo - theta_linear| = "
-                      + ("n/a (continuous-time: " + (c.missing or "") + ")" if c.max_abs_error_deg is None else
-                         f"{c.max_abs_error_deg:.3g} deg (continuous-time, {c.model})")
-                      + f"; {c.sampled_data_max_abs_error_deg:.3g} deg (exact sampled-data model)")
-    lines = [
-        f"flight test '{s.name}': {result.controller or s.controller.type}, "
-        + (f"command profile of {len(s.command.profile)} points ({s.command.interpolation}), " if s.command.profile else
-           f"{s.command.step_deg:g} deg {'' if s.command.axis == 'pitch' else s.command.axis + ' '}step at "
-           f"t={s.command.step_time_s:g} s, ") + f"{s.sim.duration_s:g} s, "
-        f"physics {1.0 / s.sim.physics_dt_s:g} Hz {s.sim.integrator}, control {1.0 / s.sim.control_period_s:g} Hz"
-        + (", linearized" if s.sim.linearized else "")
-        + (f", 6-DOF ({s.sim.gimbal} gimbal)" if s.sim.dof == 6 else ""),
-        "",
-        table,
-        "",
-        f"overall: {'PASS' if result.verdict.overall else 'FAIL'} (metrics relative to the {result.metrics.reference}"
-        + (" value" if result.metrics.reference == "final" else "") + ")",
-        linear_line,
-        check_line
-        + (f"; not in the linear model, so part of that gap: {', '.join(result.check.not_modelled)}"
-           if result.check.not_modelled else ""),
-    ]
-    coupling = cross_coupling_deg(result.trace)
-    if coupling is not None:
-        lines.append(f"{s.command.axis} step, cross-coupling: "
-                     + ", ".join(f"max |{k}| {v:.3g} deg" for k, v in coupling.items()))
-    return ("\n\n" if fmt == "github" else "\n").join(line for line in lines if line or fmt != "github")
-
-
-def write_trace_csv(trace: Trace, path: Path) -> None:
-    write_csv_table(*trace.csv_table(), path)
-
-
-#: a trace of at least this many values is written by a process of its own (:func:`start_trace_csv`)
-BACKGROUND_CSV_VALUES = 100_000
-
-
-def start_trace_csv(trace: Trace, path: Path) -> Callable[[], None]:
-    """Begin writing ``trace.csv``; returns ``finish()``, which returns once the file is written
-    and raises what writing it raised. The float text of a long trace (0.17-0.4 s for a 20 s flight
-    at 1 kHz, as fast as the flight itself: 420,000 float reprs) is written by
-    a forked process (:func:`_forked`) while the caller draws the plots and finishes the recording;
-    if it does not succeed for any reason the file is written here, in ``finish()``. Short traces,
-    and systems without a safe fork, are written at once."""
-    header, data = trace.csv_table()
-    child = _forked(write_csv_table, header, data, path) if data.size >= BACKGROUND_CSV_VALUES else None
-    if child is None:
-        write_csv_table(header, data, path)
-        return lambda: None
-
-    def finish() -> None:
-        child.join()
-        if child.exitcode != 0:
-            write_csv_table(header, data, path)  # whatever went wrong there: here, with its error
-
-    return finish
-
-
-def write_csv_table(header: list[str], data: np.ndarray, path: Path) -> None:
-    """A CSV with a header row; floats written with ``repr`` (round-trip exact); atomically."""
-    lines = [",".join(header)]
-    lines += [",".join(map(repr, row)) for row in np.asarray(data, dtype=float).tolist()]  # Python floats: fast repr
-    files.write_text(path, "\r\n".join(lines) + "\r\n")  # the csv module's dialect, as before
-
-
-def write_json(obj: dict[str, Any], path: Path) -> None:
-    files.write_json(obj, path, default=_json_default)
-
-
-def _json_default(x: Any) -> Any:
-    if isinstance(x, (np.floating, np.integer)):
-        return x.item()
-    if isinstance(x, np.ndarray):
-        return x.tolist()
-    raise TypeError(f"not JSON serialisable: {type(x).__name__}")
-
-
-def incomplete_json(trace: Trace) -> dict[str, Any]:
-    """``metrics.json`` content for a run that stopped early: what is known, marked incomplete
-    (an external flight computer's link statistics included: they matter most when it stopped)."""
-    out = {
-        "scenario": trace.scenario.name,
-        "complete": False,
-        "stop_reason": trace.stop_reason,
-        "samples_recorded": len(trace),
-        "last_time_s": float(trace.t_s[-1]) if len(trace) else None,
-        "parameters": trace.scenario.to_dict(),
-        "software": software_versions(),
-    }
-    if "sil_link" in trace.events:
-        out["sil_link"] = trace.events["sil_link"]
-    return out

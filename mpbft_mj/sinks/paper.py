@@ -12,7 +12,7 @@ from dataclasses import dataclass
 
 from tabulate import tabulate
 
-from .flighttest import FlightTestResult
+from ..evaluation.pitch_step import FlightTestResult
 
 #: Paper, Table 2 (claims): metric key -> (label, claimed value, unit).
 TABLE2_CLAIMS: dict[str, tuple[str, float, str]] = {
@@ -54,7 +54,7 @@ def _verdict(claim: float, value: float | None) -> str:
 def compare_table2(result: FlightTestResult) -> list[ClaimRow]:
     """Row by row: the paper's claim, the MuJoCo flight, the linear model, a verdict."""
     if result.linear_metrics is None or result.poles is None:
-        from .errors import ConfigError
+        from ..errors import ConfigError
 
         raise ConfigError("the paper comparison is of the paper's PID: controller.type = "
                           f"{result.scenario.controller.type!r} has no linear model to set beside the claims")

@@ -56,8 +56,8 @@ import struct
 import time
 from dataclasses import dataclass, field
 
-from .config.address import parse_host_port
-from .errors import ConfigError, LinkError
+from ..config.address import parse_host_port
+from ..errors import ConfigError, LinkError
 
 #: the protocol version this bench speaks (the session packet's ``version``)
 PROTOCOL_VERSION = 2

@@ -1,0 +1,42 @@
+"""Processes forked to work beside the flight (Linux): the cross-check's linear reference, the
+trace's CSV text, the figures. Where a fork is not safe or fails, the caller does the work itself:
+the same files, the same bits.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any, Callable
+
+#: where a process with threads (Rerun's, BLAS's) can fork a copy of itself safely: Linux (macOS
+#: forbids it in its system libraries; Windows has no fork)
+_FORK_SAFE = sys.platform.startswith("linux")
+
+
+def _forked(target: Callable[..., None], *args: Any) -> Any:
+    """A process forked from this one to run ``target(*args)`` beside it (a daemon; it ignores
+    Ctrl-C, exits 0 only when ``target`` returned, and skips the interpreter's shutdown: no atexit,
+    nothing of the parent's sinks flushed twice); None where forking a process with threads is not
+    safe (:data:`_FORK_SAFE`) or no process can be had."""
+    if not _FORK_SAFE:
+        return None
+    import multiprocessing
+
+    try:
+        child = multiprocessing.get_context("fork").Process(target=_child_main, args=(target, *args), daemon=True)
+        child.start()
+    except (OSError, ValueError):
+        return None
+    return child
+
+
+def _child_main(target: Callable[..., None], *args: Any) -> None:
+    import os
+    import signal
+
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        target(*args)
+    except BaseException:
+        os._exit(1)
+    os._exit(0)

@@ -1,1 +1,0 @@
-"""Sinks fed from a recorded trace: Rerun recordings, FlightGear stream, plots."""
