@@ -205,3 +205,32 @@ def test_every_package_folder_is_installed():
     listed = set(tomllib.loads((PKG.parent / "pyproject.toml").read_text())["tool"]["setuptools"]["packages"])
     folders = {_module(p) for p in PKG.rglob("__init__.py")}
     assert folders <= listed, f"not in pyproject.toml's packages: {sorted(folders - listed)}"
+
+
+def test_every_module_with_compiled_code_names_the_cache():
+    # the compiled cache's folder is named by a hash of these sources: a compiled module left out
+    # would load its old build after a change
+    from mpbft_mj.compiled import _COMPILED_SOURCES
+
+    import re
+
+    marks = re.compile(r"^@law\b|@cfunc\(|= layout\(", re.M)  # a compiled law, a callback, a compiled table
+    compiled = {str(p.relative_to(PKG)) for p in PKG.rglob("*.py") if marks.search(p.read_text())}
+    compiled -= {"compiled.py"} if "compiled.py" in _COMPILED_SOURCES else set()
+    assert compiled <= set(_COMPILED_SOURCES), sorted(compiled - set(_COMPILED_SOURCES))
+
+
+@pytest.mark.parametrize("module", sorted(MODULES))
+def test_no_closure_reaches_for_more_than_twelve_names(module):
+    import symtable
+
+    path = MODULES[module]
+    table = symtable.symtable(path.read_text(), str(path), "exec")
+    wide, todo = [], [table]
+    while todo:
+        t = todo.pop()
+        for child in t.get_children():
+            if child.get_type() == "function" and len(child.get_frees()) > 12:
+                wide.append(f"{child.get_name()} (line {child.get_lineno()}: {len(child.get_frees())} names)")
+            todo.append(child)
+    assert not wide, f"{module}: {wide}"

@@ -85,6 +85,10 @@ class Scenario:
         if self.engine.throttle == "flight-computer" and self.controller.type != "external":
             raise ConfigError(f"engine.throttle = 'flight-computer' hands the thrust to an external flight computer's "
                               f"replies: it needs controller.type = 'external' (got {brief(self.controller.type)})")
+        if self.sim.dof == 6:  # the mass split between body and nozzle, checked once, under the scenario's names
+            from .vehicle6 import Vehicle6
+
+            Vehicle6.from_scenario(self).check_scenario()
         if (self.touchdown.pad_x_m, self.touchdown.pad_y_m) != (0.0, 0.0) and self.sim.dof != 6:
             raise ConfigError(f"touchdown.pad_x_m, pad_y_m = {brief(self.touchdown.pad_x_m)}, "
                               f"{brief(self.touchdown.pad_y_m)} need simulation.dof = 6 (the planar model lands "

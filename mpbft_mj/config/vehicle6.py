@@ -15,6 +15,20 @@ from dataclasses import dataclass, fields
 from ..errors import ConfigError
 
 
+#: the scenario's name of each :class:`Vehicle6` field (``vehicle.*`` unless said)
+SCENARIO_NAMES = {
+    "mass_kg": "vehicle.mass_kg", "inertia_transverse_kg_m2": "vehicle.inertia_yy_kg_m2",
+    "inertia_roll_kg_m2": "vehicle.inertia_roll_kg_m2", "moment_arm_m": "vehicle.moment_arm_m",
+    "nozzle_mass_kg": "vehicle.nozzle_mass_kg", "nozzle_cg_below_gimbal_m": "vehicle.nozzle_cg_below_gimbal_m",
+    "nozzle_inertia_transverse_kg_m2": "vehicle.nozzle_inertia_transverse_kg_m2",
+    "nozzle_inertia_roll_kg_m2": "vehicle.nozzle_inertia_roll_kg_m2",
+    "servo_natural_frequency_rad_s": "vehicle.gimbal_servo_frequency_rad_s",
+    "servo_damping_ratio": "vehicle.gimbal_servo_damping_ratio", "gimbal_limit_rad": "controller.gimbal_limit_deg",
+    "control_effectiveness_n_m_rad": "vehicle.control_effectiveness_n_m_rad",
+    "roll_torque_limit_n_m": "vehicle.roll_torque_limit_n_m",
+}
+
+
 @dataclass(frozen=True)
 class Vehicle6:
     """Mass properties, geometry and actuator limits of the 6-DOF vehicle.
@@ -53,39 +67,63 @@ class Vehicle6:
     roll_torque_limit_n_m: float = 500.0
 
     def __post_init__(self) -> None:
+        self.check()
+
+    def check(self, names: dict[str, str] | None = None) -> None:
+        """Refuse a vehicle that cannot be built (ConfigError, one line); ``names``: what each field
+        is called where the values came from (a scenario's ``vehicle.*`` keys), so the message names
+        the value the user gave."""
+        def name(f: str) -> str:
+            return (names or {}).get(f, f"vehicle6.{f}")
+
         for f in fields(self):
             v = getattr(self, f.name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or not v > 0.0:
-                raise ConfigError(f"vehicle6.{f.name} = {v!r}: must be a finite number > 0")
+                raise ConfigError(f"{name(f.name)} = {v!r}: must be a finite number > 0")
         if not self.nozzle_mass_kg < 0.5 * self.mass_kg:
-            raise ConfigError(f"vehicle6.nozzle_mass_kg = {self.nozzle_mass_kg!r}: must be below half of "
-                              f"mass_kg = {self.mass_kg!r}")
+            raise ConfigError(f"{name('nozzle_mass_kg')} = {self.nozzle_mass_kg!r}: must be below half of "
+                              f"{name('mass_kg')} = {self.mass_kg!r}")
         if not self.gimbal_limit_rad < 0.5 * math.pi:
-            raise ConfigError(f"vehicle6.gimbal_limit_rad = {self.gimbal_limit_rad!r}: must be below pi/2")
+            if names:  # the scenario gives it in degrees
+                raise ConfigError(f"{name('gimbal_limit_rad')} = {math.degrees(self.gimbal_limit_rad)!r}: the 6-DOF "
+                                  "gimbal's hinges must travel less than 90 deg")
+            raise ConfigError(f"{name('gimbal_limit_rad')} = {self.gimbal_limit_rad!r}: must be below pi/2")
         body = self.body_inertia_kg_m2()
         if min(body) <= 0.0:
-            raise ConfigError("vehicle6: the nozzle's inertia about the centre of mass exceeds the vehicle's "
-                              f"(inertia_transverse_kg_m2 = {self.inertia_transverse_kg_m2!r}, inertia_roll_kg_m2 = "
-                              f"{self.inertia_roll_kg_m2!r}): the body alone would have none left")
+            raise ConfigError(f"{name('nozzle_inertia_transverse_kg_m2')} = {self.nozzle_inertia_transverse_kg_m2!r}: "
+                              f"the nozzle's inertia about the centre of mass exceeds the vehicle's "
+                              f"({name('inertia_transverse_kg_m2')} = {self.inertia_transverse_kg_m2!r}, "
+                              f"{name('inertia_roll_kg_m2')} = {self.inertia_roll_kg_m2!r}): the body alone would "
+                              "have none left")
         t, _, r = body
         if r >= 2.0 * t:
-            raise ConfigError(f"vehicle6.inertia_roll_kg_m2 = {self.inertia_roll_kg_m2!r}: with the transverse "
+            raise ConfigError(f"{name('inertia_roll_kg_m2')} = {self.inertia_roll_kg_m2!r}: with the transverse "
                               "inertia it breaks the triangle inequality of a rigid body (roll < 2 x transverse)")
 
     @classmethod
     def from_scenario(cls, scenario) -> "Vehicle6":
-        """The 6-DOF vehicle of a scenario's ``[vehicle]`` table (and its controller's gimbal limit)."""
+        """The 6-DOF vehicle of a scenario's ``[vehicle]`` table (and its controller's gimbal limit),
+        checked once, where the scenario is validated (:meth:`mpbft_mj.config.Scenario`), under the
+        scenario's own names."""
         v = scenario.vehicle
-        return cls(mass_kg=v.mass_kg, inertia_transverse_kg_m2=v.inertia_yy_kg_m2,
-                   inertia_roll_kg_m2=v.roll_inertia_kg_m2(), moment_arm_m=v.moment_arm_m,
-                   nozzle_mass_kg=v.nozzle_mass_kg, nozzle_cg_below_gimbal_m=v.nozzle_cg_below_gimbal_m,
-                   nozzle_inertia_transverse_kg_m2=v.nozzle_inertia_transverse_kg_m2,
-                   nozzle_inertia_roll_kg_m2=v.nozzle_inertia_roll_kg_m2,
-                   servo_natural_frequency_rad_s=v.gimbal_servo_frequency_rad_s,
-                   servo_damping_ratio=v.gimbal_servo_damping_ratio,
-                   gimbal_limit_rad=math.radians(scenario.controller.gimbal_limit_deg),
-                   control_effectiveness_n_m_rad=v.control_effectiveness_n_m_rad,
-                   roll_torque_limit_n_m=v.roll_torque_limit_n_m)
+        self = cls.__new__(cls)
+        values = dict(mass_kg=v.mass_kg, inertia_transverse_kg_m2=v.inertia_yy_kg_m2,
+                      inertia_roll_kg_m2=v.roll_inertia_kg_m2(), moment_arm_m=v.moment_arm_m,
+                      nozzle_mass_kg=v.nozzle_mass_kg, nozzle_cg_below_gimbal_m=v.nozzle_cg_below_gimbal_m,
+                      nozzle_inertia_transverse_kg_m2=v.nozzle_inertia_transverse_kg_m2,
+                      nozzle_inertia_roll_kg_m2=v.nozzle_inertia_roll_kg_m2,
+                      servo_natural_frequency_rad_s=v.gimbal_servo_frequency_rad_s,
+                      servo_damping_ratio=v.gimbal_servo_damping_ratio,
+                      gimbal_limit_rad=math.radians(scenario.controller.gimbal_limit_deg),
+                      control_effectiveness_n_m_rad=v.control_effectiveness_n_m_rad,
+                      roll_torque_limit_n_m=v.roll_torque_limit_n_m)
+        for key, value in values.items():
+            object.__setattr__(self, key, value)
+        return self
+
+    def check_scenario(self) -> None:
+        """:meth:`check` under the scenario's names (``vehicle.*``, ``controller.gimbal_limit_deg``)."""
+        self.check(SCENARIO_NAMES)
 
     # -- the mass properties split between body and nozzle (zero gimbal angle) ----------------
 

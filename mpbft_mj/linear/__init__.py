@@ -6,7 +6,8 @@ derive from the configuration; never MuJoCo, the engine, the physics or a sink.
 :mod:`.records` (the results, and which loops have a model: numpy only) is imported with this
 package; :mod:`.model` (the loops built with python-control, 1-3 s to import), :mod:`.routh` (the
 characteristic polynomial and its Routh table), :mod:`.summary` (``mpbft linear``'s description,
-:func:`linear_model`) and :mod:`.describing` (limit cycles of the actuator's limits) only when
+:func:`linear_model`), :mod:`.sampled` (the PID loop's sampled-data model in closed form, for tune's
+search) and :mod:`.describing` (limit cycles of the actuator's limits) only when
 one of their names is first used, so a flight test whose responses are cached (:mod:`.cache`)
 never imports python-control.
 """
@@ -37,5 +38,5 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'mpbft_mj.linear' has no attribute {name!r}")
 
 
-_SUBMODULES = ("cache", "describing", "model", "records", "routh", "summary")
+_SUBMODULES = ("cache", "describing", "model", "records", "routh", "sampled", "summary")
 _MISSING = object()

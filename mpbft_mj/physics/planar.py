@@ -24,10 +24,11 @@ from numba import cfunc, types
 from ..compiled import build_once, f64, law, layout
 from ..gnc import computer as gc
 from . import air, forces
-from .plant import (BLOCK, CH, PARK_ALTITUDE_M, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS, after_touchdown,
-                    available, computer_of, cols_of, ctrl_of, deplete, density_of, dist_of, feet_body_of, feet_contact,
-                    feet_of, header, ix_of, qfrc_of, qpos_of, quat_of, qvel_of, record, remass, set_vehicle_mass,
-                    stage_of, stop, trace_of, vp_of, vs_of, watch_touchdown, wind_p_of, wind_s_of, xquat_of)
+from .contact import after_touchdown, feet_contact, watch_touchdown
+from .mass import available, deplete, remass, set_vehicle_mass
+from .plant import (BLOCK, CH, PARK_ALTITUDE_M, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS, cols_of,
+                    computer_of, ctrl_of, density_of, dist_of, feet_body_of, feet_of, header, ix_of, qfrc_of, qpos_of,
+                    quat_of, qvel_of, record, stage_of, stop, trace_of, vp_of, vs_of, wind_p_of, wind_s_of, xquat_of)
 
 #: a planar vehicle's indices: the slide's and the hinge's positions and degrees of freedom, the
 #: thrust and gimbal actuators, the body
@@ -192,7 +193,7 @@ def command(blk, i, k, t_stage):
     """Vehicle ``i``'s command at sample ``k`` applied (``ctrl``; this first evaluation's hinge
     force with the thrust just decided, so the step starts with it), its row recorded, the
     burning body's mass set for the period (True then: the caller has the evaluation's mass-dependent
-    stages done again, :func:`mpbft_mj.physics.plant.remass`); a landing's run may end with this sample."""
+    stages done again, :func:`mpbft_mj.physics.mass.remass`); a landing's run may end with this sample."""
     qpos, qvel, qfrc, ctrl = qpos_of(blk), qvel_of(blk), qfrc_of(blk), ctrl_of(blk)
     row_ix, row_p, row_s = ix_of(blk)[i], vp_of(blk)[i], vs_of(blk)[i]
     t = k * row_p[VP.period_s]

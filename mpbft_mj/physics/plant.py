@@ -18,9 +18,7 @@ step starting at ``k * substeps``: the sample time is ``k * control_period_s`` e
 
 from __future__ import annotations
 
-import numpy as np
-
-from ..compiled import call_model_data, f64, f64_2d, f64_3d, i32, i64, i64_2d, law, layout
+from ..compiled import f64, f64_2d, f64_3d, i64, i64_2d, law, layout
 from ..gnc import computer as gc
 from ..trace import NAMES
 
@@ -74,22 +72,6 @@ def header(d, ud_offset):
     if ud[0] != 0x3176544642504D:  # physics.abi.MAGIC
         return i64(d, 0)
     return i64(ud[1], len(BLOCK))
-
-
-@law
-def remass(blk, m, d):
-    """After a sample set a burning body's mass (inside the step's first evaluation, once MuJoCo
-    formed its mass matrix with the old one): that evaluation's position and velocity stages again,
-    MuJoCo's own ``mj_fwdPosition`` and ``mj_fwdVelocity``, so the whole step flies the new mass as
-    if it had been set before the step. The passive callback then only recomputes its forces
-    (``repeat``): the step's air, disturbances and contact watch were taken already."""
-    if blk[BLOCK.remass] == 0:
-        return
-    blk[BLOCK.remass] = 0
-    blk[BLOCK.repeat] = 1
-    call_model_data(blk[BLOCK.fn_fwd_position], m, d)
-    call_model_data(blk[BLOCK.fn_fwd_velocity], m, d)
-    blk[BLOCK.repeat] = 0
 
 
 @law
@@ -203,21 +185,6 @@ def computer_of(blk):
     return i64(blk[BLOCK.computer], len(gc.CB))
 
 
-@law
-def set_vehicle_mass(blk, i, body, dof0):
-    """Vehicle ``i``'s body mass for the coming period set (:func:`set_body_mass`)."""
-    vp, vs = vp_of(blk)[i], vs_of(blk)[i]
-    set_body_mass(vp, f64(blk[BLOCK.body_mass], blk[BLOCK.nbody]), f64(blk[BLOCK.body_inertia], 3 * blk[BLOCK.nbody]),
-                  f64(blk[BLOCK.dof_m0], blk[BLOCK.nv]), body, dof0, mid_period_mass(vp, vs))
-
-
-@law
-def feet_contact(blk, i, on):
-    """Vehicle ``i``'s feet in (``on``) or out of contact detection (:func:`contact`)."""
-    contact(vp_of(blk)[i], feet_of(blk)[i], feet_body_of(blk)[i], on, i32(blk[BLOCK.geom_conaffinity], blk[BLOCK.ngeom]),
-            i32(blk[BLOCK.body_conaffinity], blk[BLOCK.nbody]))
-
-
 # -- shared per-vehicle laws ---------------------------------------------------------------------------
 
 @law
@@ -229,134 +196,11 @@ def record(trace, cols, k, channel, value):
 
 
 @law
-def available(vp, vs):
-    """Whether the engine can burn: not cut, propellant left, the vehicle flying."""
-    return vs[VS.active] != 0.0 and vs[VS.engine_off] == 0.0 and not vs[VS.mass_kg] <= vp[VP.floor_kg] + 1e-9
-
-
-@law
-def deplete(vp, vs, t_s):
-    """The propellant burnt over the period that just ended at ``t_s`` (the paper's instantaneous
-    mass: ``dm = -T dt / (Isp g0)``, at the thrust of that period), and the moment it ran out."""
-    isp_g0 = vp[VP.isp_g0]
-    if not (isp_g0 > 0.0 and vs[VS.mass_kg] > vp[VP.floor_kg]):
-        return
-    from_ = vs[VS.mass_kg] - vp[VP.period_s] * vs[VS.thrust_n] / isp_g0
-    vs[VS.mass_kg] = from_ if (from_ > vp[VP.floor_kg] or from_ != from_) else vp[VP.floor_kg]
-    if vs[VS.active] != 0.0 and vs[VS.mass_kg] <= vp[VP.floor_kg] and vs[VS.exhausted_t_s] != vs[VS.exhausted_t_s]:
-        vs[VS.exhausted_t_s] = t_s
-
-
-@law
-def mid_period_mass(vp, vs):
-    """The burning body's mass over the coming period (its mass at the period's middle, from the
-    thrust just decided; the body carries it from the period's second RK4 stage on), kg."""
-    isp_g0 = vp[VP.isp_g0]
-    m = vs[VS.mass_kg] - 0.5 * vp[VP.period_s] * vs[VS.thrust_n] / isp_g0
-    m = m if (m > vp[VP.floor_kg] or m != m) else vp[VP.floor_kg]
-    return m - vp[VP.nozzle_mass_kg]
-
-
-@law
-def set_body_mass(vp, body_mass, body_inertia, dof_m0, body, dof0, mass_kg):
-    """The body's mass, its inertia scaled with it, and MuJoCo's diagonal mass ``dof_M0`` of its
-    degrees of freedom (``VP.n_mass_dofs`` of them from ``dof0``; a "simple" body keeps it from compiling). The caller has :func:`remass`
-    redo the evaluation's mass-dependent stages."""
-    ratio = mass_kg / vp[VP.body_mass0_kg]
-    body_mass[body] = mass_kg
-    body_inertia[3 * body] = vp[VP.inertia0_x] * ratio
-    body_inertia[3 * body + 1] = vp[VP.inertia0_y] * ratio
-    body_inertia[3 * body + 2] = vp[VP.inertia0_z] * ratio
-    for j in range(int(vp[VP.n_mass_dofs])):
-        dof_m0[dof0 + j] = vp[VP.m0_0 + j] * ratio
-
-
-@law
-def after_touchdown(vp, vs, k, t_s, tilt_deg):
-    """A landing's run after its first contact, at sample ``k``: the engine cut, then the run ends
-    ``settle_s`` later, or at once if it tips over (the tip-over is an event, not a failure of the
-    run)."""
-    if vs[VS.touched] == 0.0 or vs[VS.active] == 0.0:
-        return
-    if vs[VS.settle_k] < 0.0:
-        if vp[VP.cutoff] != 0.0 and vs[VS.cutoff_t_s] != vs[VS.cutoff_t_s]:
-            vs[VS.engine_off] = 1.0
-            vs[VS.cutoff_t_s] = t_s
-        vs[VS.settle_k] = k + vp[VP.settle_periods]
-    elif tilt_deg > vp[VP.tip_over_deg] and vs[VS.tipped_t_s] != vs[VS.tipped_t_s]:
-        vs[VS.tipped_t_s] = t_s
-        vs[VS.settle_k] = k
-
-
-@law
 def stop(vs, reason, t_s, theta_rad, q_rad_s, vz_m_s):
     """End the vehicle's run (its trace keeps the rows before; ``reason``: :data:`VS`)."""
     vs[VS.active] = 0.0
     vs[VS.reason] = reason
     vs[VS.stop_t_s], vs[VS.stop_theta_rad], vs[VS.stop_q_rad_s], vs[VS.stop_vz_m_s] = t_s, theta_rad, q_rad_s, vz_m_s
-
-
-@law
-def feet_gap_m(vp, feet, geom_xpos):
-    """The lowest foot's height above the pad (the plane z = 0), m: each foot a sphere."""
-    gap = 1e300
-    for j in range(feet.shape[0]):
-        g = feet[j]
-        if g < 0:
-            break
-        z = geom_xpos[3 * g + 2] - vp[VP.foot_radius_m]
-        gap = z if z < gap else gap
-    return gap
-
-
-@law
-def contact(vp, feet, feet_body, on, geom_conaffinity, body_conaffinity):
-    """Switch a vehicle's feet in or out of MuJoCo's contact detection (their compiled masks, or 0)."""
-    for j in range(feet.shape[0]):
-        g = feet[j]
-        if g < 0:
-            break
-        geom_conaffinity[g] = np.int32(vp[VP.foot_mask]) if on else np.int32(0)
-        body_conaffinity[feet_body[j]] = np.int32(vp[VP.body_mask]) if on else np.int32(0)
-
-
-@law
-def watch_touchdown(blk, vp, vs, feet, feet_body, qseg, vseg, t_s, step):
-    """A landing's first contact, looked for at the first evaluation of every physics step: its
-    feet are kept out of contact until then, so the step that crossed the ground was flown free;
-    the state at this step's start is that free step's end. The step's start state was saved at
-    the step before; both go to the pending record (Python finds the contact instant in the step),
-    and the feet are switched into contact. ``qseg``, ``vseg``: the vehicle's own positions and
-    velocities (views)."""
-    if vs[VS.active] == 0.0 or vs[VS.touched] != 0.0 or vp[VP.landing] == 0.0:
-        return
-    geom_xpos = f64(blk[BLOCK.geom_xpos], 3 * blk[BLOCK.ngeom])
-    if vs[VS.watch] != 0.0 and feet_gap_m(vp, feet, geom_xpos) <= 0.0:
-        vs[VS.pend] = 1.0
-        for j in range(qseg.shape[0]):
-            vs[VS.pq0_0 + j] = vs[VS.q0_0 + j]
-            vs[VS.pq1_0 + j] = qseg[j]
-        for j in range(vseg.shape[0]):
-            vs[VS.pv0_0 + j] = vs[VS.v0_0 + j]
-            vs[VS.pv1_0 + j] = vseg[j]
-        vs[VS.pend_t0_s] = vs[VS.watch_t_s]
-        vs[VS.pend_h_s] = t_s - vs[VS.watch_t_s]
-        vs[VS.pend_k] = (step - 1) // blk[BLOCK.substeps]
-        vs[VS.pend_thrust_n], vs[VS.pend_mass_kg] = vs[VS.thrust_n], vs[VS.mass_kg]
-        vs[VS.touched] = 1.0
-        vs[VS.watch] = 0.0
-        contact(vp, feet, feet_body, True, i32(blk[BLOCK.geom_conaffinity], blk[BLOCK.ngeom]),
-                i32(blk[BLOCK.body_conaffinity], blk[BLOCK.nbody]))
-        return
-    vs[VS.watch] = 0.0
-    z = _height_index(qseg.shape[0])
-    if qseg[z] - vp[VP.reach_m] < 1.0 + 4.0 * vp[VP.period_s] * abs(vseg[z]):
-        vs[VS.watch] = 1.0  # its bounding sphere can reach the ground: this step may cross it
-        vs[VS.watch_t_s] = t_s
-        for j in range(qseg.shape[0]):
-            vs[VS.q0_0 + j] = qseg[j]
-        for j in range(vseg.shape[0]):
-            vs[VS.v0_0 + j] = vseg[j]
 
 
 @law

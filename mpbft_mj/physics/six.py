@@ -18,10 +18,12 @@ from ..compiled import build_once, f64, law, layout
 from ..gnc import computer as gc
 from ..gnc.laws import maximum, minimum
 from . import air, forces
-from .plant import (BLOCK, CH, PARK_ALTITUDE_M, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS, after_touchdown,
-                    available, computer_of, cols_of, ctrl_of, deplete, density_of, dist_of, feet_body_of, feet_contact,
-                    feet_of, header, ix_of, qfrc_of, qpos_of, quat_of, qvel_of, record, remass, set_vehicle_mass,
-                    stage_of, stop, trace_of, vp_of, vs_of, watch_touchdown, wind_p_of, wind_s_of, xmat_of, xquat_of)
+from .contact import after_touchdown, feet_contact, watch_touchdown
+from .mass import available, deplete, remass, set_vehicle_mass
+from .plant import (BLOCK, CH, PARK_ALTITUDE_M, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS, cols_of,
+                    computer_of, ctrl_of, density_of, dist_of, feet_body_of, feet_of, header, ix_of, qfrc_of, qpos_of,
+                    quat_of, qvel_of, record, stage_of, stop, trace_of, vp_of, vs_of, wind_p_of, wind_s_of, xmat_of,
+                    xquat_of)
 
 #: a 6-DOF vehicle's indices: its free joint's positions and degrees of freedom, the body and the
 #: nozzle's body (the body's own with the ideal torque), the gimbal actuators (pitch, yaw), the

@@ -1,5 +1,5 @@
 """A landing's first contact, recorded: the instant within the free step the compiled laws kept
-(:func:`mpbft_mj.physics.plant.watch_touchdown`) and the vehicle's state then.
+(:func:`mpbft_mj.physics.contact.watch_touchdown`) and the vehicle's state then.
 
 The compiled passive callback keeps a landing vehicle's feet out of contact until a step ends
 with a foot below the pad; that step was flown free, and its start and end states are saved. Here
