@@ -37,6 +37,7 @@ class _Stop(BaseException):
 
 
 def _stop_on_sigterm(_signum: int, _frame: Any) -> None:
+    signal.signal(signal.SIGTERM, signal.SIG_IGN)  # once: stopping already, the rows sent must get out
     raise _Stop()
 
 
@@ -89,6 +90,10 @@ def _worker_main(run: Callable, campaign_json: dict, tasks: Any, results: Any, a
         stop.set()
         for t in extra:
             t.join(2.0)
+    finally:
+        # exiting: a SIGTERM now (the campaign stopping as this worker finished) must not interrupt
+        # the queue's flush of the rows already sent (the main process kills a worker that hangs)
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
 
 
 def fly_threads(run: Callable, campaign_json: dict, tasks: Sequence[tuple], *, threads: int, on_row: Callable,
