@@ -166,7 +166,7 @@ def run(batch: Batch, laws: Any = None, observers: Sequence[Observer] = (),
             for observer, every in cadence:
                 if k % every == 0:
                     observer(k - 1, k * period)
-        if batch.active.any():
+        if batch.any_active():
             batch.finish()
             if _Warnings.first() is not None or _warned(batch.data):
                 raise _Diverged(k)
@@ -203,10 +203,8 @@ def _put_away(batch: Batch) -> None:
         raise interrupted
 
 
-def _report_done(batch: Batch, on_done: Callable | None, reported: list[bool]) -> None:
+def _report_done(batch: Batch, on_done: Callable, reported: list[bool]) -> None:
     """Tell ``on_done`` of the vehicles whose run ended in the last chunk."""
-    if on_done is None:
-        return
     for i in np.flatnonzero(~batch.active):
         if not reported[i]:
             reported[i] = True

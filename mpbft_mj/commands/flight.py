@@ -159,11 +159,10 @@ def cmd_flightgear_command(args: argparse.Namespace) -> int:
 
 def cmd_flightgear_model(args: argparse.Namespace) -> int:
     from ..assets import assets_dir
+    from ..physics.model import build, vehicle_drawing
     from ..sinks.fg_model import write_aircraft
 
     out = args.out if args.out is not None else assets_dir() / "flightgear"
-    from ..physics.model import build, vehicle_drawing
-
     scenario = _load_scenario(args)
     files = write_aircraft(scenario, out, vehicle_drawing(build(scenario)))
     print("wrote " + ", ".join(str(p) for p in files.values()))

@@ -78,7 +78,6 @@ def cmd_tune(args: argparse.Namespace) -> int:
 
 
 def cmd_linear(args: argparse.Namespace) -> int:
-    from .. import linear
     from ..linear import describe, format_description
 
     scenario = _load_scenario(args)
@@ -106,11 +105,9 @@ def cmd_linear(args: argparse.Namespace) -> int:
     if args.plots:
         from ..engine import fly
         from ..files import prepare_out_dir
-        from ..sinks.linear_plots import write_linear_plots
+        from ..sinks.linear_plots import check_drawable, write_linear_plots
 
-        if not linear.has_continuous_loop(scenario):  # refused before the folder is made
-            raise ConfigError(f"mpbft linear --plots: controller.type = {scenario.controller.type!r} has no "
-                              "continuous linear loop to draw (a PID or a continuous state-space controller has)")
+        check_drawable(scenario)  # refused before the folder is made
         out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)
         paths = write_linear_plots(scenario, out_dir, fly(scenario))
         print(f"plots in {out_dir}/: {', '.join(p.name for p in paths.values())}", file=sys.stderr if args.json else sys.stdout)

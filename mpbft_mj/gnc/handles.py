@@ -156,19 +156,11 @@ class StateSpaceLaw:
     def update(self, error_rad: float) -> float:
         return float(L.statespace_step(self.params, self.state, float(error_rad)))
 
-    __call__ = update  # the law as a function of the error
-
     def step(self, t_s: float, measurement: Measurement) -> Command:
         u = self.update(measurement.theta_ref_rad - measurement.theta_rad)
         return Command(u_rad=u, thrust_n=math.nan, theta_ref_rad=measurement.theta_ref_rad,
                        theta_meas_rad=measurement.theta_rad, p_term_rad=math.nan, i_term_rad=math.nan,
                        d_term_rad=math.nan)
-
-
-def statespace_law(cfg, period_s: float) -> StateSpaceLaw:
-    """A state-space controller of ``cfg`` at ``period_s``: call it with the pitch error (rad)
-    for ``u`` (rad); ``.reset()`` forgets its state."""
-    return StateSpaceLaw(cfg, period_s)
 
 
 def throttle_n(scenario, *, available: bool, mass_kg: float, vz_m_s: float, height_feet_m: float) -> float:
@@ -177,4 +169,4 @@ def throttle_n(scenario, *, available: bool, mass_kg: float, vz_m_s: float, heig
                             float(height_feet_m)))
 
 
-__all__ = ["PID", "Actuator", "Sensor", "StateSpaceLaw", "statespace_law", "throttle_n"]
+__all__ = ["PID", "Actuator", "Sensor", "StateSpaceLaw", "throttle_n"]

@@ -95,7 +95,7 @@ class AttitudeLaw(Protocol):
     ``step(t_s, measurement, reference)``), an external flight computer
     (:class:`~mpbft_mj.gnc.controllers.ExternalLaw`), and the built-in PID and state-space laws
     through their handles (:class:`~mpbft_mj.gnc.handles.PID`,
-    :func:`~mpbft_mj.gnc.handles.statespace_law`), which call the compiled law the flight
+    :class:`~mpbft_mj.gnc.handles.StateSpaceLaw`), which call the compiled law the flight
     computer flies inside MuJoCo.
 
     The flight computer then takes the command through the same actuator and throttle as the

@@ -30,14 +30,19 @@ def _figure(size=(8, 5)) -> Figure:
     return figure(size)
 
 
-def write_linear_plots(scenario: Scenario, out_dir: Path, trace: Trace) -> dict[str, Path]:
-    """The four figures into ``out_dir`` (which must exist); ``trace``: the scenario flown in MuJoCo,
-    drawn beside the linear model's step response."""
+def check_drawable(scenario: Scenario) -> None:
+    """Refuse, in one line, a scenario whose controller has no continuous linear loop to draw."""
     if not linear.has_continuous_loop(scenario):
         from ..errors import ConfigError
 
         raise ConfigError(f"mpbft linear --plots: controller.type = {scenario.controller.type!r} has no continuous "
                           "linear loop to draw (a PID or a continuous state-space controller has)")
+
+
+def write_linear_plots(scenario: Scenario, out_dir: Path, trace: Trace) -> dict[str, Path]:
+    """The four figures into ``out_dir`` (which must exist); ``trace``: the scenario flown in MuJoCo,
+    drawn beside the linear model's step response."""
+    check_drawable(scenario)
     out_dir = Path(out_dir)
     paths = {k: out_dir / f"{k}.png" for k in ("bode", "root_locus", "nyquist", "step")}
     loop = linear.loop_tf(scenario)
