@@ -70,6 +70,9 @@ def run_flight_test(
     flight or the scoring is caught, the partial results are written (``metrics.json`` says
     ``complete: false`` and why), and the exception is returned in ``error`` (not raised).
     """
+    from .gnc.guidance import check_reach
+
+    check_reach(scenario)  # a guided landing beyond the vehicle's reach: refused before anything is written
     plotter = Plotter.start() if plots else None  # matplotlib imported beside the flight, not after it
     try:
         return _run_flight_test(scenario, out_dir, plots, recording, on_sample, flightgear, flown, progress, plotter)

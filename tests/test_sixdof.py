@@ -650,7 +650,10 @@ def test_6dof_wind_on_without_any_wind_is_the_still_air_flight_exactly():
 
 
 def _landing6(gimbal="ideal-torque", **extra):
-    return mp.load_scenario("landing").with_values({"simulation.dof": 6, "simulation.gimbal": gimbal, **extra})
+    """The paper's landing flown by the free body, held vertical (the landing guidance off: these
+    tests are of the plant; the guidance's are in tests/test_guidance.py)."""
+    return mp.load_scenario("landing").with_values({"simulation.dof": 6, "simulation.gimbal": gimbal,
+                                                    "guidance.mode": "off", **extra})
 
 
 def test_a_6dof_engine_off_impact_tilted_and_drifting_is_scored_at_first_contact_against_the_closed_form():
@@ -721,7 +724,7 @@ def test_a_6dof_landing_is_scored_against_the_pad_and_its_report_says_so(tmp_pat
     assert r2.checks["position"] and r2.touchdown["position_error_m"] == pytest.approx(3.0, abs=1e-9)
     out = tmp_path / "o"
     args = ["flight-test", "--scenario", "landing", "--out", str(out), "--no-plots"]
-    for key, value in {"simulation.dof": 6, **windy}.items():
+    for key, value in {"simulation.dof": 6, "guidance.mode": "off", **windy}.items():
         args += ["--set", f"{key}={'true' if value is True else value}"]
     assert main(args) in (0, 3)
     report = capsys.readouterr().out
@@ -766,14 +769,14 @@ def test_a_6dof_landing_campaign_scores_the_distance_from_the_pad(tmp_path):
     f.write_text('mode = "landing"\n[simulation]\ndof = 6\nduration_s = 14.0\n[initial]\naltitude_m = 25.0\n'
                  'vertical_speed_m_s = -8.0\npitch_deg = 2.0\n[command]\nstep_deg = 0.0\n[engine]\n'
                  'throttle = "vertical-speed"\nisp_s = 280.0\npropellant_kg = 700.0\n[wind]\nenabled = true\n'
-                 '[touchdown]\nsettle_s = 1.0\n'
+                 '[touchdown]\nsettle_s = 1.0\n[guidance]\nmode = "off"\n'
                  '[[dispersion]]\nparameter = "wind.direction_deg"\ndistribution = "uniform"\nlow = 0.0\nhigh = 360.0\n'
                  '[[dispersion]]\nparameter = "wind.speed_m_s"\ndistribution = "uniform"\nlow = 0.0\nhigh = 4.0\n')
     out = tmp_path / "mc"
     assert main(["monte-carlo", "--config", str(f), "--runs", "4", "--workers", "1", "--json", "--out", str(out)]) in (0, 3)
     rows = pq.read_table(out / "results.parquet").to_pylist()
     assert len(rows) == 4 and all(r["td_position_error_m"] is not None for r in rows)
-    assert max(r["td_position_error_m"] for r in rows) > 1.0  # the wind blows them off the pad
+    assert max(r["td_position_error_m"] for r in rows) > 1.0  # unguided, the wind blows them off the pad
 
 
 def test_a_command_profile_flies_the_stepped_axis_as_the_planar_model_flies_pitch():

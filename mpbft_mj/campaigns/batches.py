@@ -51,10 +51,17 @@ def _score_vertical(row: dict[str, Any], trace) -> None:
     row["td_lateral_speed_m_s"] = td.get("lateral_speed_m_s")
     row["td_tilt_deg"] = td.get("tilt_deg")
     row["td_tilt_rate_deg_s"] = td.get("tilt_rate_deg_s")
-    if trace.scenario.sim.dof == 6:  # where it came down
+    row["td_sink_rate_m_s"] = -td["vertical_speed_m_s"] if td else None
+    six = trace.scenario.sim.dof == 6
+    if six:  # where it came down
         row["td_position_error_m"] = td.get("position_error_m")
+        row["td_x_m"], row["td_y_m"] = td.get("x_m"), td.get("y_m")
     row["propellant_used_kg"] = r.flight["propellant_used_kg"]
     row["outcome"] = "; ".join(r.reasons) if r.reasons else "ok"
+    if trace.scenario.mode == "landing":
+        from .landing_report import criterion_passes
+
+        row.update({f"pass:{c}": ok for c, ok in criterion_passes(r, six).items()})
     if r.pitch_metrics is not None:
         for key in METRIC_KEYS:
             row[key] = getattr(r.pitch_metrics, key)

@@ -21,11 +21,26 @@ CAMPAIGN_FILE = "campaign.json"
 
 
 def _schema(campaign: Campaign):
+    """The results table's columns: the sample, its inputs and status; a pitch step's metrics and
+    verdicts (a launch's pitch-over too); a landing's touchdown, one ``pass:<criterion>`` column
+    per touchdown criterion (:data:`.landing_report.LANDING_CRITERIA`) and no pitch-step column."""
     import pyarrow as pa
 
     fields = [pa.field("sample", pa.int64())]
     fields += [pa.field(f"in:{d.parameter}", pa.float64()) for d in campaign.dispersions]
     fields += [pa.field("status", pa.string()), pa.field("error", pa.string())]
+    if campaign.base.mode == "landing":
+        from .landing_report import criteria
+
+        six = campaign.base.sim.dof == 6
+        fields += [pa.field("passed", pa.bool_())]
+        fields += [pa.field(k, pa.float64()) for k in ("td_vertical_speed_m_s", "td_sink_rate_m_s",
+                                                       "td_lateral_speed_m_s", "td_tilt_deg", "td_tilt_rate_deg_s")]
+        if six:
+            fields += [pa.field(k, pa.float64()) for k in ("td_x_m", "td_y_m", "td_position_error_m")]
+        fields += [pa.field("propellant_used_kg", pa.float64())]
+        fields += [pa.field(f"pass:{c}", pa.bool_()) for c in criteria(six)]
+        return pa.schema(fields + [pa.field("outcome", pa.string())])
     fields += [pa.field(k, pa.float64()) for k in METRIC_KEYS]
     fields += [pa.field("peak_actuator_demand_rad", pa.float64())]
     fields += [pa.field(f"pass:{k}", pa.bool_()) for k in ("rise_time_s", "settling_time_s", "overshoot_pct",
@@ -73,7 +88,8 @@ _PARTIAL_ENVELOPE = "envelope-{:05d}.partial.npz"
 
 
 #: what a campaign writes into its folder (replaced by --overwrite)
-CAMPAIGN_OUTPUTS = (CAMPAIGN_FILE, "results.parquet", "summary.json", "histograms.png", "scatter.png", "envelope.png")
+CAMPAIGN_OUTPUTS = (CAMPAIGN_FILE, "results.parquet", "summary.json", "histograms.png", "scatter.png", "envelope.png",
+                    "dispersion.png")
 
 
 #: the most points of a flight the envelope keeps

@@ -28,9 +28,7 @@ def summarise(campaign: Campaign, table) -> dict[str, Any]:
     pct = {}
     keys = METRIC_KEYS + ("peak_actuator_demand_rad",)
     if campaign.base.mode == "landing":  # the touchdown is what a landing is scored on
-        keys = ("td_vertical_speed_m_s", "td_lateral_speed_m_s", "td_tilt_deg", "td_tilt_rate_deg_s", "propellant_used_kg")
-        if campaign.base.sim.dof == 6:
-            keys += ("td_position_error_m",)
+        keys = landing_quantities(campaign.base)
     for key in keys:
         vals = np.array([r.get(key) for r in rows if r.get(key) is not None], dtype=float)
         pct[key] = {"n": int(vals.size), "missing": n - int(vals.size)}
@@ -38,11 +36,11 @@ def summarise(campaign: Campaign, table) -> dict[str, Any]:
             for p in (5, 50, 95, 99):
                 pct[key][f"p{p}"] = float(np.percentile(vals, p))
     landing = campaign.base.mode == "landing"
-    key_metric = "td_vertical_speed_m_s" if landing else "itae_deg_s2"
+    key_metric = landing_key_metric(campaign.base, rows) if landing else "itae_deg_s2"
     infl = influence(campaign, rows, key_metric)
     ok_rows = [r for r in rows if r["status"] == "ok"]
-    if landing:
-        worst = sorted(ok_rows, key=lambda r: (r[key_metric] if r[key_metric] is not None else -1e9))[:5]
+    if landing:  # every landing quantity is worse the larger it is
+        worst = sorted(ok_rows, key=lambda r: -(r[key_metric] if r[key_metric] is not None else math.inf))[:5]
     else:
         worst = sorted(ok_rows, key=lambda r: -(r["itae_deg_s2"] or 0.0))[:5]
     failures = [r for r in rows if r["status"] != "ok" or (landing and not r["passed"])][:10]
@@ -50,7 +48,7 @@ def summarise(campaign: Campaign, table) -> dict[str, Any]:
     for r in rows:
         if "outcome" in r:
             outcomes[r["outcome"] or r["status"]] = outcomes.get(r["outcome"] or r["status"], 0) + 1
-    return {
+    out = {
         "runs": n, "seed": campaign.seed, "passed": passes, "pass_rate": passes / n,
         "pass_rate_ci95_wilson": [float(ci.low), float(ci.high)], "status": status,
         "percentiles": pct, "key_metric": key_metric, "influence_on_itae": infl, "outcomes": outcomes,
@@ -59,6 +57,41 @@ def summarise(campaign: Campaign, table) -> dict[str, Any]:
         "failures": [{"sample": r["sample"], "status": r["status"], "error": r["error"] or r.get("outcome"),
                       "inputs": {k[3:]: v for k, v in r.items() if k.startswith("in:")}} for r in failures],
     }
+    if landing:
+        from .landing_report import clopper_pearson_lower, landing_report
+
+        out["pass_rate_lower_90_clopper_pearson"] = clopper_pearson_lower(passes, n)
+        out.update(landing_report(campaign, rows))
+    return out
+
+
+def landing_quantities(base: Scenario) -> tuple[str, ...]:
+    """The scored quantities of a landing campaign (the table's columns)."""
+    keys = ("td_sink_rate_m_s", "td_lateral_speed_m_s", "td_tilt_deg", "td_tilt_rate_deg_s", "propellant_used_kg")
+    return keys + (("td_position_error_m",) if base.sim.dof == 6 else ())
+
+
+def landing_key_metric(base: Scenario, rows: list[dict[str, Any]]) -> str:
+    """A landing campaign's key metric: the quantity of the criterion that fails most (where one
+    fails), else the miss distance (6-DOF), else the quantity nearest its limit at the 95th
+    percentile (the planar vehicle's: it cannot miss the pad)."""
+    from .landing_report import CRITERION_COLUMN, criteria
+
+    six = base.sim.dof == 6
+    fails = {c: sum(1 for r in rows if r.get(f"pass:{c}") is False) for c in criteria(six)}
+    worst = max(fails, key=lambda c: fails[c])
+    if fails[worst]:
+        return CRITERION_COLUMN[worst] or ("td_position_error_m" if six else "td_sink_rate_m_s")
+    if six:
+        return "td_position_error_m"
+    labels = _histogram_labels(base)
+
+    def used(key: str) -> float:
+        vals = [abs(r[key]) for r in rows if r.get(key) is not None]
+        limit = labels[key][1]
+        return float(np.percentile(vals, 95)) / limit if vals and limit else -1.0
+
+    return max(landing_quantities(base), key=used)
 
 
 def influence(campaign: Campaign, rows: list[dict[str, Any]], metric: str) -> list[dict[str, Any]]:
@@ -83,8 +116,10 @@ def format_summary(s: dict[str, Any]) -> str:
     from tabulate import tabulate
 
     lo, hi = s["pass_rate_ci95_wilson"]
+    bound = s.get("pass_rate_lower_90_clopper_pearson")
     lines = [f"{s['runs']} dispersed flights (seed {s['seed']}): {s['passed']} passed every requirement, "
-             f"pass rate {s['pass_rate']:.1%} (95 % CI {lo:.1%} - {hi:.1%}, Wilson); status: "
+             f"pass rate {s['pass_rate']:.1%} (95 % CI {lo:.1%} - {hi:.1%}, Wilson"
+             + (f"; 90 % lower bound {bound:.2%}, Clopper-Pearson" if bound is not None else "") + "); status: "
              + ", ".join(f"{k} {v}" for k, v in sorted(s["status"].items())), ""]
     rows = []
     for key, p in s["percentiles"].items():
@@ -104,6 +139,10 @@ def format_summary(s: dict[str, Any]) -> str:
         lines.append("outcomes: " + "; ".join(f"{v} x {k}" for k, v in sorted(s["outcomes"].items(), key=lambda kv: -kv[1])))
     for f in s["failures"]:
         lines.append(f"failed sample #{f['sample']} ({f['status']}): {f['error']}")
+    if "requirements" in s:
+        from .landing_report import format_report
+
+        lines += format_report(s)
     return "\n".join(lines)
 
 
@@ -119,11 +158,12 @@ def _histogram_labels(base: Scenario) -> dict[str, tuple[str, float | None, str]
         "itae_deg_s2": ("ITAE (deg s^2)", None, "no value"),
         "peak_actuator_demand_rad": ("peak gimbal demand (rad)", math.radians(base.controller.gimbal_limit_deg), "no value"),
         "td_vertical_speed_m_s": ("touchdown vertical speed (m/s, up +)", None, "no touchdown"),
+        "td_sink_rate_m_s": ("sink rate at first contact (m/s)", td.max_vertical_speed_m_s, "no touchdown"),
         "td_lateral_speed_m_s": ("touchdown lateral speed (m/s)", td.max_lateral_speed_m_s, "no touchdown"),
-        "td_tilt_deg": ("touchdown tilt (deg)", None, "no touchdown"),
-        "td_tilt_rate_deg_s": ("touchdown tilt rate (deg/s)", None, "no touchdown"),
+        "td_tilt_deg": ("touchdown tilt (deg)", td.max_tilt_deg, "no touchdown"),
+        "td_tilt_rate_deg_s": ("touchdown tilt rate (deg/s)", td.max_tilt_rate_deg_s, "no touchdown"),
         "td_position_error_m": ("touchdown distance from the pad (m)", td.max_position_error_m, "no touchdown"),
-        "propellant_used_kg": ("propellant used (kg)", None, "no value"),
+        "propellant_used_kg": ("propellant used (kg)", base.engine.propellant_kg, "no value"),
     }
 
 
@@ -168,6 +208,8 @@ def _envelope_plot(campaign: Campaign, out_dir: Path) -> Path | None:
 
 
 def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> dict[str, Path]:
+    from matplotlib.ticker import MaxNLocator
+
     from ..sinks.plots import figure
 
     rows = table.to_pylist()
@@ -175,8 +217,7 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
     keys = ("overshoot_pct", "settling_time_s", "steady_state_error_deg", "rise_time_s", "itae_deg_s2",
             "peak_actuator_demand_rad")
     if campaign.base.mode == "landing":
-        keys = ("td_vertical_speed_m_s", "td_lateral_speed_m_s", "td_tilt_deg", "td_tilt_rate_deg_s",
-                "propellant_used_kg") + tuple(f"in:{d.parameter}" for d in campaign.dispersions[:1])
+        keys = landing_quantities(campaign.base)
     fig = figure((12, 7))
     labels = _histogram_labels(campaign.base)
     for n, key in enumerate(keys):
@@ -190,7 +231,10 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
                 lo, hi = min(lo, limit), max(hi, limit)
             if hi <= lo:
                 lo, hi = lo - 0.5 * (abs(lo) or 1.0), hi + 0.5 * (abs(hi) or 1.0)
-            ax.hist(vals, bins=np.linspace(lo, hi, 41), color="tab:blue", alpha=0.8)
+            edges = np.histogram_bin_edges(vals, bins="fd")  # Freedman-Diaconis: width 2 IQR n^(-1/3)
+            width = (edges[-1] - edges[0]) / max(len(edges) - 1, 1) if len(edges) > 1 else 0.0
+            count = int(min(max(round((hi - lo) / width), 5), 200)) if width > 0 else 20
+            ax.hist(vals, bins=np.linspace(lo, hi, count + 1), color="tab:blue", alpha=0.8)
         if limit is not None:  # the requirement, and how many samples fail it
             over = int(np.sum(vals >= limit))
             ax.axvline(limit, color="tab:red", ls="--", lw=1.2, label=f"limit {limit:.4g} ({over} at or beyond)")
@@ -202,9 +246,15 @@ def plots(campaign: Campaign, table, summary: dict[str, Any], out_dir: Path) -> 
                     va="top", color="tab:red")
         ax.set_xlabel(label, fontsize=9)
         ax.set_ylabel("flights", fontsize=9)
+        ax.xaxis.set_major_locator(MaxNLocator(5))
+        ax.tick_params(labelsize=8)
         ax.grid(alpha=0.3)
-    fig.suptitle(f"Monte Carlo, {len(rows)} flights")
+    fig.suptitle(f"Monte Carlo, {len(rows)} flights (bins: the Freedman-Diaconis width, over the values and the limit)")
     save_figure(fig, paths["histograms"], dpi=100)
+    if summary.get("dispersion"):
+        from .landing_report import dispersion_plot
+
+        paths["dispersion"] = dispersion_plot(rows, summary["dispersion"], campaign.base, out_dir)
     env = _envelope_plot(campaign, out_dir)
     if env is not None:
         paths["envelope"] = env

@@ -22,6 +22,9 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
     from ..sinks.report import format_report
 
     scenario = _load_scenario(args)
+    from ..gnc.guidance import check_reach
+
+    check_reach(scenario)  # a guided landing that cannot make the pad: refused before a folder exists
     if args.connect:
         from ..sinks.rerun_sink import normalise_address
 

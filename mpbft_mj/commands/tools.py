@@ -100,6 +100,12 @@ def cmd_linear(args: argparse.Namespace) -> int:
         desc["describing_function"] = describing.to_json(scenario)
         if not args.json:
             print(describing.summary(scenario))
+    if scenario.guidance.active(scenario):  # the landing guidance's position loop around the attitude loop
+        from ..linear import guidance
+
+        desc["guidance"] = guidance.margins(scenario).as_dict()
+        if not args.json:
+            print(guidance.summary(scenario))
     if args.json:
         print(json.dumps(desc, indent=2))
     if args.plots:

@@ -22,6 +22,12 @@ class InitialState:
         vertical_speed_m_s: vertical speed, m/s, positive up (the default descends at 60 m/s).
         pitch_deg: initial pitch, deg.
         pitch_rate_deg_s: initial pitch rate, deg/s.
+        x_m, y_m: with ``simulation.dof = 6``: where the centre of mass starts, downrange and
+            crossrange, m, in the frame of the touchdown's ``x_m`` and ``y_m`` (origin at the default
+            pad's centre, so that with the default pad these are the start's offset from it; the
+            pad may be moved, ``touchdown.pad_x_m``, ``pad_y_m``). The planar vehicle: 0.
+        vx_m_s, vy_m_s: with ``simulation.dof = 6``: the initial horizontal velocity, m/s (the
+            planar vehicle: 0).
     """
 
     _section = "initial"
@@ -29,6 +35,13 @@ class InitialState:
     vertical_speed_m_s: float = -60.0
     pitch_deg: float = 0.0
     pitch_rate_deg_s: float = 0.0
+    x_m: float = 0.0
+    y_m: float = 0.0
+    vx_m_s: float = 0.0
+    vy_m_s: float = 0.0
+
+    #: the fields the planar vehicle has no degree of freedom for
+    HORIZONTAL = ("x_m", "y_m", "vx_m_s", "vy_m_s")
 
     def __post_init__(self) -> None:
         _check_fields(
@@ -38,6 +51,7 @@ class InitialState:
                 "vertical_speed_m_s": _number,
                 "pitch_deg": _number,
                 "pitch_rate_deg_s": _number,
+                "x_m": _number, "y_m": _number, "vx_m_s": _number, "vy_m_s": _number,
             },
         )
         if abs(self.pitch_deg) >= 90.0:

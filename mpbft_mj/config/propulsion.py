@@ -84,8 +84,9 @@ class TouchdownLimits:
         tip_over_deg: a |pitch| beyond this after contact is a tip-over, deg.
         max_position_error_m: with ``simulation.dof = 6``: the largest horizontal distance of the
             feet's centre from the pad at contact, m (the planar model does not move sideways).
-        pad_x_m, pad_y_m: with ``simulation.dof = 6``: the pad's centre, downrange and crossrange
-            from the point below the vehicle's start, m.
+        pad_x_m, pad_y_m: with ``simulation.dof = 6``: the pad's centre, downrange and crossrange,
+            m, in the frame of ``initial.x_m``, ``y_m`` and the touchdown's ``x_m``, ``y_m`` (by
+            default the origin: below a vehicle that starts at ``x = y = 0``).
     """
 
     _section = "touchdown"

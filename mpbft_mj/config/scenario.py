@@ -15,6 +15,7 @@ from .controller import ControllerConfig
 from .devices import ActuatorConfig, SensorConfig
 from .fields import MAX_ALTITUDE_MSL_M, _choice, _from_mapping, _plain, _text, brief, read_toml
 from .flight import Disturbance, InitialState, PitchCommand
+from .guidance import GuidanceConfig
 from .propulsion import FLIGHT_MODES, PropulsionConfig, TouchdownLimits
 from .requirements import Site, Thresholds
 from .simulation import SimOptions
@@ -48,6 +49,7 @@ _SECTIONS = {
     "actuator": ("actuator", ActuatorConfig),
     "sensor": ("sensor", SensorConfig),
     "wind": ("wind", WindConfig),
+    "guidance": ("guidance", GuidanceConfig),
 }
 
 
@@ -73,6 +75,7 @@ class Scenario:
     actuator: ActuatorConfig = field(default_factory=ActuatorConfig)
     sensor: SensorConfig = field(default_factory=SensorConfig)
     wind: WindConfig = field(default_factory=WindConfig)
+    guidance: GuidanceConfig = field(default_factory=GuidanceConfig)
     disturbances: tuple[Disturbance, ...] = ()
     mode: str = "pitch-step"
 
@@ -93,6 +96,12 @@ class Scenario:
             raise ConfigError(f"touchdown.pad_x_m, pad_y_m = {brief(self.touchdown.pad_x_m)}, "
                               f"{brief(self.touchdown.pad_y_m)} need simulation.dof = 6 (the planar model lands "
                               "where it starts: 0, 0)")
+        moved = [f"initial.{f} = {brief(getattr(self.initial, f))}" for f in InitialState.HORIZONTAL
+                 if getattr(self.initial, f) != 0.0]
+        if moved and self.sim.dof != 6:
+            raise ConfigError(f"{', '.join(moved)} needs simulation.dof = 6 (the planar vehicle starts over the pad "
+                              "and cannot move sideways); valid for it: 0")
+        self.guidance.check_scenario(self)
         if self.wind.direction_deg != 0.0 and self.sim.dof != 6:
             raise ConfigError(f"wind.direction_deg = {brief(self.wind.direction_deg)} needs simulation.dof = 6 (the "
                               "planar model's wind blows along x only: 0, or a negative speed_m_s for -x)")

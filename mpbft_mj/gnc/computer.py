@@ -33,6 +33,7 @@ import numpy as np
 
 from ..compiled import f64_2d, f64_3d, f64_4d, i64_2d, law, layout
 from . import devices as dev
+from . import guidance as G
 from . import laws as L
 
 #: the attitude laws as the compiled computer knows them
@@ -41,16 +42,17 @@ AXES = ("pitch", "yaw", "roll")
 
 #: a vehicle's configuration: its law, 6-DOF (1.0), the stepped axis (0, 1, 2), actuator and
 #: sensor on (1.0), the step (its first sample, the angle before and after, rad), a profile (1.0),
-#: the roll torque limit (N m), then the throttle law's row (:data:`.laws.THROTTLE_P`)
+#: the roll torque limit (N m), the landing guidance on (1.0; its row is ``gd_p``), then the throttle law's row (:data:`.laws.THROTTLE_P`)
 CFG = layout("CFG", ("law", "six", "axis", "actuator", "sensor", "k_step", "ref_before_rad", "ref_after_rad",
-                     "profile", "roll_limit_n_m", *(f"thr_{f}" for f in L.THROTTLE_P._fields)))
+                     "profile", "roll_limit_n_m", "guided", *(f"thr_{f}" for f in L.THROTTLE_P._fields)))
 #: the measurement the plant fills at a sample (the true state): time (s), pitch and its rate
 #: (rad, rad/s), the body-to-world quaternion (w first), the body rates (rad/s), the CoM position
 #: and velocity (m, m/s; world x downrange, y left, z up), the feet's height above the pad (m), the
-#: mass (kg), 1.0 when the engine can burn, the thrust decided at the last sample (N)
+#: mass (kg), 1.0 when the engine can burn, the thrust decided at the last sample (N), the air's
+#: density at the vehicle (kg/m^3; the air data a guidance law reads)
 MEAS = layout("MEAS", ("t_s", "theta_rad", "q_rad_s", "qw", "qx", "qy", "qz", "wx_rad_s", "wy_rad_s", "wz_rad_s",
                        "x_m", "y_m", "z_m", "vx_m_s", "vy_m_s", "vz_m_s", "height_feet_m", "mass_kg", "available",
-                       "thrust_n"))
+                       "thrust_n", "rho_kg_m3"))
 #: what the software sees: each axis' measured angle (rad) and rate (rad/s) after the sensor
 #: model, and each axis' reference (rad)
 SEEN = layout("SEEN", ("theta_rad", "q_rad_s", "psi_rad", "phi_rad", "wx_rad_s", "wz_rad_s",
@@ -69,7 +71,7 @@ COMP_S = layout("COMP_S", ("ref_w", "ref_x", "ref_y", "ref_z", "key_pitch", "key
 
 #: the arrays of a batch's computer, in the order :func:`sample` takes them
 ARRAYS = ("cfg", "pid_p", "pid_s", "ss_p", "ss_s", "act_p", "act_s", "act_h", "sen_p", "sen_s", "sen_h",
-          "noise", "cursor", "refs", "meas", "seen", "cmd", "prov", "comp_s")
+          "noise", "cursor", "refs", "meas", "seen", "cmd", "prov", "comp_s", "gd_p", "gd_s")
 #: the noise streams of a vehicle: the sensor's three axes, the Dryden filters' u/w and v
 NOISE_STREAMS = 5
 SENSOR_STREAM0, DRYDEN_UW, DRYDEN_V = 0, 3, 4
@@ -116,8 +118,9 @@ def quaternion_deviation(qw, qx, qy, qz, rw, rx, ry, rz):
 
 
 @law
-def sense(cfg, sen_p, sen_s, sen_h, noise, cursor, refs, meas, seen, comp_s, k):
-    """Stage 2: the references and what the software sees, into ``seen`` (one vehicle's rows)."""
+def sense(cfg, sen_p, sen_s, sen_h, noise, cursor, refs, meas, seen, comp_s, gd_p, gd_s, k):
+    """Stage 2: the references (a guided landing's: the guidance's, :func:`.guidance.guide`) and
+    what the software sees, into ``seen`` (one vehicle's rows)."""
     ref = reference(cfg, refs, k)
     th, q = meas[MEAS.theta_rad], meas[MEAS.q_rad_s]
     sensed = cfg[CFG.sensor] != 0.0
@@ -131,6 +134,11 @@ def sense(cfg, sen_p, sen_s, sen_h, noise, cursor, refs, meas, seen, comp_s, k):
     ref_yaw = ref if axis == 1.0 else 0.0
     ref_roll = ref if axis == 2.0 else 0.0
     ref = ref if axis == 0.0 else 0.0
+    if cfg[CFG.guided] != 0.0:
+        ref, ref_yaw = G.guide(gd_p, gd_s, meas[MEAS.t_s], meas[MEAS.x_m], meas[MEAS.y_m], meas[MEAS.vx_m_s],
+                               meas[MEAS.vy_m_s], meas[MEAS.vz_m_s], meas[MEAS.thrust_n], meas[MEAS.mass_kg],
+                               meas[MEAS.rho_kg_m3])
+        ref_roll = 0.0
     if comp_s[COMP_S.key_valid] == 0.0 or comp_s[COMP_S.key_pitch] != ref or comp_s[COMP_S.key_yaw] != ref_yaw \
             or comp_s[COMP_S.key_roll] != ref_roll:
         rw, rx, ry, rz = reference_quat(ref, ref_yaw, ref_roll)
@@ -180,9 +188,9 @@ def decide(cfg, pid_p, pid_s, ss_p, ss_s, prov, seen, cmd, t_s):
 
 
 @law
-def actuate(cfg, pid_s, act_p, act_s, act_h, prov, meas, cmd, t_s):
+def actuate(cfg, pid_s, act_p, act_s, act_h, prov, meas, cmd, gd_p, t_s):
     """Stage 4: the gimbal servos (each axis' saturation fed back to its PID's anti-windup) and
-    the throttle law, into ``cmd``."""
+    the throttle law (a guided landing's: :func:`.guidance.guided_thrust`), into ``cmd``."""
     u, u_yaw = cmd[CMD.u_rad], cmd[CMD.u_yaw_rad]
     delta, delta_yaw = u, u_yaw
     if cfg[CFG.actuator] != 0.0:
@@ -194,7 +202,12 @@ def actuate(cfg, pid_s, act_p, act_s, act_h, prov, meas, cmd, t_s):
     cmd[CMD.gimbal_pitch_rad], cmd[CMD.gimbal_yaw_rad] = delta, delta_yaw
     thr = cfg[CFG.thr_law:CFG.thr_law + len(L.THROTTLE_P)]
     available = meas[MEAS.available] != 0.0
-    thrust = L.throttle(thr, available, meas[MEAS.mass_kg], meas[MEAS.vz_m_s], meas[MEAS.height_feet_m])
+    if cfg[CFG.guided] != 0.0:
+        qx, qy = meas[MEAS.qx], meas[MEAS.qy]
+        thrust = G.guided_thrust(gd_p, available, meas[MEAS.mass_kg], meas[MEAS.vz_m_s], meas[MEAS.height_feet_m],
+                                 1.0 - 2.0 * (qx * qx + qy * qy))
+    else:
+        thrust = L.throttle(thr, available, meas[MEAS.mass_kg], meas[MEAS.vz_m_s], meas[MEAS.height_feet_m])
     if cfg[CFG.law] == LAW_PROVIDED:
         own = prov[PROVIDED.thrust_n]
         if own == own:  # the external flight computer owns the throttle: its thrust, within the range
@@ -251,7 +264,8 @@ def sense_vehicle(cb, i, k):
     sense(cfg_of(cb)[i], f64_2d(cb[CB.sen_p], n, len(dev.SEN_P))[i], f64_3d(cb[CB.sen_s], n, 3, len(dev.SEN_S))[i],
           f64_4d(cb[CB.sen_h], n, 3, 2, cb[CB.sen_len])[i], noise_of(cb)[i], cursor_of(cb)[i],
           f64_2d(cb[CB.refs], n, cb[CB.refs_len])[i], meas_of(cb)[i], seen_of(cb)[i],
-          f64_2d(cb[CB.comp_s], n, len(COMP_S))[i], k)
+          f64_2d(cb[CB.comp_s], n, len(COMP_S))[i], f64_2d(cb[CB.gd_p], n, len(G.GD_P))[i],
+          f64_2d(cb[CB.gd_s], n, len(G.GD_S))[i], k)
 
 
 @law
@@ -263,7 +277,8 @@ def command_vehicle(cb, i, t_s):
     decide(cfg, f64_3d(cb[CB.pid_p], n, 3, len(L.PID_P))[i], pid_s, f64_3d(cb[CB.ss_p], n, 2, _SS_P)[i],
            f64_3d(cb[CB.ss_s], n, 2, L.STATESPACE_STATE)[i], prov, seen_of(cb)[i], cmd, t_s)
     actuate(cfg, pid_s, f64_2d(cb[CB.act_p], n, len(dev.ACT_P))[i], f64_3d(cb[CB.act_s], n, 2, len(dev.ACT_S))[i],
-            f64_3d(cb[CB.act_h], n, 2, cb[CB.act_len])[i], prov, meas_of(cb)[i], cmd, t_s)
+            f64_3d(cb[CB.act_h], n, 2, cb[CB.act_len])[i], prov, meas_of(cb)[i], cmd,
+            f64_2d(cb[CB.gd_p], n, len(G.GD_P))[i], t_s)
 
 
 @law
@@ -338,7 +353,7 @@ def build(scenarios: Sequence, *, noise_capacity: int, streams: Sequence = ()) -
         "cursor": np.zeros((n, NOISE_STREAMS), dtype=np.int64),
         "refs": np.zeros((n, n_samples if profiled else 1)), "meas": np.zeros((n, len(MEAS))),
         "seen": np.zeros((n, len(SEEN))), "cmd": np.zeros((n, len(CMD))), "prov": np.full((n, len(PROVIDED)), np.nan),
-        "comp_s": np.zeros((n, len(COMP_S))),
+        "comp_s": np.zeros((n, len(COMP_S))), "gd_p": np.zeros((n, len(G.GD_P))), "gd_s": np.zeros((n, len(G.GD_S))),
     }
     streams, sensed, extra = [], [], list(streams)
     for i, s in enumerate(scenarios):
@@ -352,6 +367,9 @@ def build(scenarios: Sequence, *, noise_capacity: int, streams: Sequence = ()) -
         cfg[CFG.ref_after_rad] = math.radians(s.command.initial_deg + s.command.step_deg)
         cfg[CFG.roll_limit_n_m] = s.vehicle.roll_torque_limit_n_m
         cfg[CFG.thr_law:CFG.thr_law + len(L.THROTTLE_P)] = L.throttle_params(s)
+        if six and s.guidance.active(s):
+            cfg[CFG.guided] = 1.0
+            a["gd_p"][i] = G.guidance_params(s)
         if s.command.profile:
             cfg[CFG.profile] = 1.0
             a["refs"][i] = reference_samples_rad(s.command, np.arange(n_samples), period)

@@ -38,5 +38,5 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'mpbft_mj.linear' has no attribute {name!r}")
 
 
-_SUBMODULES = ("cache", "describing", "model", "records", "routh", "sampled", "summary")
+_SUBMODULES = ("cache", "describing", "guidance", "model", "records", "routh", "sampled", "summary")
 _MISSING = object()

@@ -183,6 +183,7 @@ def measure(blk, i, k):
     m[gc.MEAS.qw], m[gc.MEAS.z_m], m[gc.MEAS.vz_m_s] = 1.0, z, vz
     m[gc.MEAS.height_feet_m] = z - row_p[VP.foot_depth_m]
     m[gc.MEAS.mass_kg], m[gc.MEAS.thrust_n] = row_s[VS.mass_kg], row_s[VS.thrust_n]
+    m[gc.MEAS.rho_kg_m3] = air.density(density_of(blk), z + row_p[VP.site_elevation_m])
     m[gc.MEAS.available] = 1.0 if available(row_p, row_s) else 0.0
     gc.sense_vehicle(cb, i, k)
     return True

@@ -254,6 +254,7 @@ def measure(blk, i, k):
     m[gc.MEAS.vx_m_s], m[gc.MEAS.vy_m_s], m[gc.MEAS.vz_m_s] = vx, vy, vz
     m[gc.MEAS.height_feet_m] = pz - row_p[VP.foot_depth_m]
     m[gc.MEAS.mass_kg], m[gc.MEAS.thrust_n] = row_s[VS.mass_kg], row_s[VS.thrust_n]
+    m[gc.MEAS.rho_kg_m3] = air.density(density_of(blk), pz + row_p[VP.site_elevation_m])
     m[gc.MEAS.available] = 1.0 if available(row_p, row_s) else 0.0
     gc.sense_vehicle(cb, i, k)
     return True

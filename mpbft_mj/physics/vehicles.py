@@ -280,11 +280,14 @@ class SixKind:
             # the long axis (c0 = 0 with the ideal torque)
             theta = math.radians(s.initial.pitch_deg)
             c0 = h.com_below_origin_m
-            if c0:
-                d.qpos[a] = -c0 * math.sin(theta)  # the long axis leans towards -x for a positive pitch
+            # where the centre of mass starts (initial.x_m, y_m: the touchdown's frame, the default pad's at 0, 0)
+            x0, y0 = s.initial.x_m, s.initial.y_m
+            d.qpos[a] = x0 - c0 * math.sin(theta)  # the long axis leans towards -x for a positive pitch
+            d.qpos[a + 1] = y0
             d.qpos[a + 2] = s.initial.altitude_m + c0 * math.cos(theta)
             half = 0.5 * theta
             d.qpos[a + 3:a + 7] = [math.cos(half), 0.0, -math.sin(half), 0.0]  # about -y
+            d.qvel[v], d.qvel[v + 1] = s.initial.vx_m_s, s.initial.vy_m_s
             d.qvel[v + 2] = s.initial.vertical_speed_m_s
             d.qvel[v + 4] = -math.radians(s.initial.pitch_rate_deg_s)
 

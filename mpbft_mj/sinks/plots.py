@@ -97,29 +97,71 @@ def plot_vertical(r: VerticalResult, out_dir: Path) -> dict[str, Path]:
 
 
 def vertical_figure(r: VerticalResult):
-    """Altitude, vertical speed, thrust and mass, and pitch against time (a matplotlib Figure)."""
-
+    """Altitude, vertical speed, thrust and mass, and pitch against time; a 6-DOF vehicle's
+    horizontal position and velocity against time and its ground track over the pad and the
+    touchdown's limit circle too (a matplotlib Figure)."""
     tr = r.trace
-    fig = figure((9, 9))
-    axes = fig.subplots(4, 1, sharex=True)
+    six = r.scenario.sim.dof == 6
+    fig = figure((14, 10) if six else (9, 9))
+    grid = fig.add_gridspec(4, 2 if six else 1)
+    axes = [fig.add_subplot(grid[0, 0])]
+    axes += [fig.add_subplot(grid[i, 0], sharex=axes[0]) for i in range(1, 4)]
     axes[0].plot(tr.t_s, tr.altitude_m)
     axes[0].set_ylabel("altitude (m)")
     axes[1].plot(tr.t_s, tr.vz_m_s)
     axes[1].set_ylabel("vertical speed (m/s)")
-    axes[2].plot(tr.t_s, tr.thrust_n / 1e3, label="thrust (kN)")
+    thrust = axes[2].plot(tr.t_s, tr.thrust_n / 1e3, label="thrust (kN)")
     ax_m = axes[2].twinx()
-    ax_m.plot(tr.t_s, tr.mass_kg, color="tab:orange", label="mass (kg)")
+    mass = ax_m.plot(tr.t_s, tr.mass_kg, color="tab:orange", label="mass (kg)")
     axes[2].set_ylabel("thrust (kN)")
     ax_m.set_ylabel("mass (kg)")
+    axes[2].legend(thrust + mass, [ln.get_label() for ln in thrust + mass], loc="best", fontsize=8)
     axes[3].plot(tr.t_s, tr.theta_ref_deg, "k--", lw=1, label="command")
     axes[3].plot(tr.t_s, tr.theta_deg, label="pitch")
     axes[3].set_ylabel("pitch (deg)")
     axes[3].set_xlabel("time (s)")
     axes[3].legend(loc="best")
+    if six:
+        axes += _horizontal_axes(fig, grid, r, axes[0])
     td = r.touchdown
-    for ax in axes:
+    for ax in axes[:6]:
         ax.grid(alpha=0.3)
         if td is not None:
             ax.axvline(td["time_s"], color="tab:red", ls=":", lw=1)
     fig.suptitle(f"{r.scenario.mode}: " + ("PASS" if r.passed else "FAIL"))
     return fig
+
+
+def _horizontal_axes(fig, grid, r: VerticalResult, share) -> list:
+    """The 6-DOF landing's horizontal position and velocity against time (relative to the pad)
+    and its ground track: the pad, the limit circle (``touchdown.max_position_error_m``) and
+    where the feet came down."""
+    tr, td_lim = r.trace, r.scenario.touchdown
+    x, y = tr.x_m - td_lim.pad_x_m, tr.y_m - td_lim.pad_y_m
+    pos, vel = fig.add_subplot(grid[0, 1], sharex=share), fig.add_subplot(grid[1, 1], sharex=share)
+    pos.plot(tr.t_s, x, label="x (downrange)")
+    pos.plot(tr.t_s, y, label="y (crossrange)")
+    pos.set_ylabel("from the pad (m)")
+    pos.legend(loc="best", fontsize=8)
+    vel.plot(tr.t_s, tr.vx_m_s, label="vx")
+    vel.plot(tr.t_s, tr.vy_m_s, label="vy")
+    vel.set_ylabel("horizontal velocity (m/s)")
+    vel.set_xlabel("time (s)")
+    vel.legend(loc="best", fontsize=8)
+    track = fig.add_subplot(grid[2:, 1])
+    track.plot(x, y, lw=1, label="centre of mass")
+    limit = td_lim.max_position_error_m
+    angle = np.linspace(0.0, 2.0 * np.pi, 200)
+    track.plot(limit * np.cos(angle), limit * np.sin(angle), "r--", lw=1, label=f"limit {limit:g} m")
+    track.plot([0.0], [0.0], "k+", ms=12, label="pad")
+    td = r.touchdown
+    if td is not None:
+        track.plot([td["x_m"] - td_lim.pad_x_m], [td["y_m"] - td_lim.pad_y_m], "rx", ms=9,
+                   label=f"touchdown, {td['position_error_m']:.3g} m off")
+    track.set_aspect("equal", adjustable="datalim")
+    track.set_xlabel("x from the pad (m)")
+    track.set_ylabel("y from the pad (m)")
+    track.set_title("ground track", fontsize=10)
+    track.legend(loc="best", fontsize=8)
+    track.grid(alpha=0.3)
+    return [pos, vel, track]

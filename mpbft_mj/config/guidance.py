@@ -1,0 +1,95 @@
+"""``[guidance]``: the 6-DOF landing guidance of the built-in flight computer (the pad-seeking
+outer loop over the attitude loops, and the vertical profile of the throttle).
+
+Part of :mod:`mpbft_mj.config` (units and sign conventions: its docstring). The law itself is
+:mod:`mpbft_mj.gnc.guidance`, where its equations are written out.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from ..errors import ConfigError
+from .fields import _check_fields, _choice, _positive, brief
+
+GUIDANCE_MODES = ("auto", "on", "off")
+#: the largest tilt limit the guidance takes, deg: beyond it the small-tilt model of the position
+#: loop (horizontal acceleration ``g tan(tilt)``) and the landing's attitude loops are far outside
+#: what they were designed for
+MAX_TILT_LIMIT_DEG = 45.0
+
+
+@dataclass(frozen=True)
+class GuidanceConfig:
+    """The landing guidance: steer the vehicle's centre of mass over the pad (``touchdown.pad_x_m``,
+    ``pad_y_m``) by commanding its attitude, and follow a descent profile with the throttle.
+
+    Attributes:
+        mode: ``"auto"`` (on for a 6-DOF landing flown by the built-in PID or state-space law, off
+            otherwise), ``"on"`` (a 6-DOF landing only; refused elsewhere) or ``"off"`` (the
+            attitude loops hold the commanded attitude and the throttle follows
+            ``[engine]``'s profile, as before guidance existed).
+        tilt_limit_deg: the largest tilt from the vertical the guidance commands, deg, in (0, 45].
+        position_gain_1_s: ``k_p``: the horizontal speed commanded per metre off the pad, 1/s.
+        max_horizontal_speed_m_s: the limit of that commanded speed, m/s.
+        velocity_gain_1_s: ``k_v``: the horizontal acceleration commanded per m/s of speed error, 1/s.
+        velocity_integral_gain_1_s2: ``k_i``: the same per m of integrated speed error (what holds
+            the vehicle over the pad against a steady wind), 1/s^2.
+        braking_deceleration_m_s2: ``a_b``: the constant deceleration of the descent profile's
+            braking part, m/s^2; below the engine's reach (``max_thrust / mass - g``).
+    """
+
+    _section = "guidance"
+
+    mode: str = "auto"
+    tilt_limit_deg: float = 15.0
+    position_gain_1_s: float = 0.35
+    max_horizontal_speed_m_s: float = 10.0
+    velocity_gain_1_s: float = 1.2
+    velocity_integral_gain_1_s2: float = 0.12
+    braking_deceleration_m_s2: float = 2.5
+
+    def __post_init__(self) -> None:
+        _check_fields(self, {
+            "mode": lambda o, n, v: _choice(o, n, v, GUIDANCE_MODES),
+            "tilt_limit_deg": _positive, "position_gain_1_s": _positive, "max_horizontal_speed_m_s": _positive,
+            "velocity_gain_1_s": _positive, "velocity_integral_gain_1_s2": _positive,
+            "braking_deceleration_m_s2": _positive,
+        })
+        if self.tilt_limit_deg > MAX_TILT_LIMIT_DEG:
+            raise ConfigError(f"guidance.tilt_limit_deg = {brief(self.tilt_limit_deg)}: valid: (0, "
+                              f"{MAX_TILT_LIMIT_DEG:g}] deg")
+
+    def active(self, scenario) -> bool:
+        """Whether the guidance flies ``scenario`` (``auto``: a 6-DOF landing with a built-in law)."""
+        if self.mode == "off":
+            return False
+        if self.mode == "on":
+            return True
+        return scenario.sim.dof == 6 and scenario.mode == "landing" and scenario.controller.type in ("pid", "statespace")
+
+    def check_scenario(self, scenario) -> None:
+        """One line for guidance asked of a flight it cannot fly (the offset it cannot reach:
+        :func:`mpbft_mj.gnc.guidance.check_reach`)."""
+        if self.mode == "on":
+            if scenario.sim.dof != 6:
+                raise ConfigError("guidance.mode = 'on' needs simulation.dof = 6 (the planar vehicle cannot move "
+                                  "sideways); valid for the planar vehicle: 'auto' or 'off'")
+            if scenario.mode != "landing":
+                raise ConfigError(f"guidance.mode = 'on' guides a landing: it needs mode = 'landing' (got "
+                                  f"{brief(scenario.mode)}); valid otherwise: 'auto' or 'off'")
+            if scenario.controller.type not in ("pid", "statespace"):
+                raise ConfigError(f"guidance.mode = 'on' steers the built-in attitude law; controller.type = "
+                                  f"{brief(scenario.controller.type)} takes that role itself (it is given the "
+                                  "position and velocity, and may set the thrust): use 'auto' or 'off'")
+        if self.active(scenario):
+            if scenario.sim.gravity_m_s2 <= 0.0:
+                raise ConfigError("the landing guidance tilts the thrust against gravity: it needs "
+                                  "simulation.gravity_m_s2 > 0 (got 0); or set guidance.mode = 'off'")
+            most = scenario.engine.max_thrust_n / scenario.vehicle.mass_kg - scenario.sim.gravity_m_s2
+            if self.braking_deceleration_m_s2 >= most:
+                raise ConfigError(f"guidance.braking_deceleration_m_s2 = {brief(self.braking_deceleration_m_s2)}: the "
+                                  f"engine can decelerate the vehicle by at most {most:.3g} m/s^2 (engine.max_thrust_n "
+                                  "/ vehicle.mass_kg - g); valid: below that")
+
+

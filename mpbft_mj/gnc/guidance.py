@@ -1,0 +1,229 @@
+"""The 6-DOF landing guidance, compiled (:func:`mpbft_mj.compiled.law`): an outer loop that steers the
+centre of mass over the pad by commanding the attitude the attitude loops then hold, and the
+vertical profile the throttle follows. Configured by ``[guidance]``
+(:class:`mpbft_mj.config.guidance.GuidanceConfig`); called once per control sample by the flight
+computer (:mod:`.computer`), before its sensor stage, and callable from Python and tests alike.
+
+**Horizontal** (each of x and y; ``p`` the centre of mass relative to the pad, ``v`` its velocity,
+both true: the navigation is taken as perfect, the attitude sensor model applies to the attitude
+loops underneath)::
+
+    v_cmd = -k_p p                          limited to |v_cmd| <= v_max (as a vector)
+    a_cmd = k_v (v_cmd - v) + k_i I,        I' = v_cmd - v
+    a_cmd limited to |a_cmd| <= g tan(tilt_limit) (as a vector; I is not integrated while the
+    limit holds and the error pushes further out: conditional anti-windup)
+
+The integral is what holds the vehicle over the pad in a steady wind. In the linear range this is
+a PID on the position error, ``a = -(k_v k_p + k_i) p - k_v v - k_i k_p \\int p``; with the
+attitude loop ``T(s)`` between the commanded and the flown tilt and ``a = -g theta`` (small
+tilts), the loop :func:`mpbft_mj.linear.guidance.position_loop` analyses (its margins are
+``mpbft linear``'s).
+
+**Attitude**: the thrust direction that gives ``a_cmd`` over gravity, ``n = (a_x, a_y, g) / |.|``,
+as the package's Euler angles (pitch about -y, then yaw about the pitched x): ``theta_ref =
+atan2(-a_x, g)``, ``psi_ref = asin(-a_y / |(a_x, a_y, g)|)``; roll is held at 0. The tilt of ``n``
+is ``atan(|a_cmd| / g)``, within the limit.
+
+**Vertical** (``h`` the feet's height above the pad): the reference sink rate is the least of the
+cap, a constant-deceleration braking curve and a final exponential approach::
+
+    v_ref(h) = -min(v_max_descent, sqrt(v_td^2 + 2 a_b h), v_td + h / tau)
+
+(``[engine]`` ``max_descent_speed_m_s``, ``touchdown_speed_m_s``, ``descent_time_constant_s``;
+``[guidance]`` ``braking_deceleration_m_s2``): from the cap the vehicle brakes at ``a_b`` until the
+exponential approach is the slower, which brings it down to ``v_td`` at the pad with time constant
+``tau``. The thrust is the vertical-speed loop's over the actual tilt,
+``T = m (g + k (v_ref - v_z)) / cos(tilt)`` (``cos(tilt)`` no lower than ``cos(tilt_limit)``), within
+the engine's range.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from ..compiled import law, layout
+from .laws import clip, maximum, minimum
+
+#: the guidance's parameters: the pad (m, world), the gains (1/s, 1/s, 1/s^2), the speed limit
+#: (m/s), the tilt limit (rad), gravity (m/s^2), the profile's braking deceleration (m/s^2), cap,
+#: touchdown speed (m/s) and time constant (s), the vertical-speed gain (1/s), the thrust range (N),
+#: 1.0 where the vehicle's own motion meets aerodynamic forces (``simulation.drag``), half its
+#: reference area (m^2), its normal-force slope (per rad) and axial drag coefficient
+GD_P = layout("GD_P", ("pad_x_m", "pad_y_m", "kp_1_s", "kv_1_s", "ki_1_s2", "v_max_m_s", "tilt_max_rad",
+                       "gravity_m_s2", "brake_m_s2", "max_descent_m_s", "touchdown_m_s", "descent_tc_s",
+                       "speed_gain_1_s", "min_n", "max_n", "aero", "half_area_m2", "slope_per_rad", "drag_coefficient"))
+#: its state: started (1.0 after the first sample), the previous sample's time (s), the speed
+#: error's integral (m), the previous speed error (m/s), the acceleration command (m/s^2), 1.0
+#: while the tilt limit held, the references it gave (rad), and the acceleration per unit of
+#: tilt it reckoned with (``G``, m/s^2)
+GD_S = layout("GD_S", ("started", "t_prev_s", "int_x_m", "int_y_m", "ev_x_m_s", "ev_y_m_s", "ax_m_s2", "ay_m_s2",
+                       "limited", "theta_ref_rad", "psi_ref_rad", "gain_m_s2"))
+
+
+def guidance_params(scenario) -> np.ndarray:
+    """The guidance's row of a scenario (:data:`GD_P`)."""
+    g, e, td = scenario.guidance, scenario.engine, scenario.touchdown
+    row = np.zeros(len(GD_P))
+    row[GD_P.pad_x_m], row[GD_P.pad_y_m] = td.pad_x_m, td.pad_y_m
+    row[GD_P.kp_1_s], row[GD_P.kv_1_s], row[GD_P.ki_1_s2] = g.position_gain_1_s, g.velocity_gain_1_s, \
+        g.velocity_integral_gain_1_s2
+    row[GD_P.v_max_m_s], row[GD_P.tilt_max_rad] = g.max_horizontal_speed_m_s, math.radians(g.tilt_limit_deg)
+    row[GD_P.gravity_m_s2], row[GD_P.brake_m_s2] = scenario.sim.gravity_m_s2, g.braking_deceleration_m_s2
+    row[GD_P.max_descent_m_s], row[GD_P.touchdown_m_s] = e.max_descent_speed_m_s, e.touchdown_speed_m_s
+    row[GD_P.descent_tc_s], row[GD_P.speed_gain_1_s] = e.descent_time_constant_s, e.speed_gain_1_s
+    row[GD_P.min_n], row[GD_P.max_n] = e.min_thrust_n, e.max_thrust_n
+    row[GD_P.aero] = 1.0 if scenario.sim.drag else 0.0
+    row[GD_P.half_area_m2] = 0.5 * scenario.vehicle.reference_area_m2
+    row[GD_P.slope_per_rad], row[GD_P.drag_coefficient] = scenario.wind.normal_force_slope_per_rad, \
+        scenario.vehicle.drag_coefficient
+    return row
+
+
+#: below this acceleration per unit of tilt (a fraction of g), where the thrust and the aerodynamic
+#: normal force cancel, the inversion ``1 / G`` becomes ``G / eps^2``: the tilt's command fades
+#: through ``G = 0`` instead of growing without bound, and the integral is held
+REGULARISATION_G = 0.25
+
+
+@law
+def tilt_gain_m_s2(p, thrust_n, mass_kg, rho_kg_m3, speed_m_s):
+    """``G``: the horizontal acceleration per unit of tilt (m/s^2), and ``k_n / m`` (1/s), the
+    aerodynamic damping of horizontal motion: ``G = (T + D - k_n V) / m`` with the axial drag
+    ``D = 1/2 rho S C_D V^2`` and ``k_n = 1/2 rho S C_N_alpha V`` (the normal force's slope at
+    speed ``V`` through still air; :func:`guide`)."""
+    if p[GD_P.aero] == 0.0:
+        return thrust_n / mass_kg, 0.0
+    q_s = p[GD_P.half_area_m2] * rho_kg_m3 * speed_m_s
+    kn = q_s * p[GD_P.slope_per_rad]
+    drag = q_s * p[GD_P.drag_coefficient] * speed_m_s
+    return (thrust_n + drag - kn * speed_m_s) / mass_kg, kn / mass_kg
+
+
+@law
+def guide(p, s, t_s, x_m, y_m, vx_m_s, vy_m_s, vz_m_s, thrust_n, mass_kg, rho_kg_m3):
+    """Advance the guidance of parameters ``p`` and state ``s`` to sample time ``t_s`` (s) for the
+    centre of mass at ``(x, y)`` (m, world) moving at ``(vx, vy, vz)`` (m/s), under the thrust
+    decided at the last sample (N), of mass (kg), in air of density (kg/m^3); returns the commanded
+    pitch and yaw (rad) and leaves the acceleration command in ``s``."""
+    ex, ey = x_m - p[GD_P.pad_x_m], y_m - p[GD_P.pad_y_m]
+    kp = p[GD_P.kp_1_s]
+    vcx, vcy = -kp * ex, -kp * ey
+    vc = math.hypot(vcx, vcy)
+    if vc > p[GD_P.v_max_m_s]:
+        scale = p[GD_P.v_max_m_s] / vc
+        vcx, vcy = vcx * scale, vcy * scale
+    evx, evy = vcx - vx_m_s, vcy - vy_m_s
+    g = p[GD_P.gravity_m_s2]
+    speed = math.sqrt(vx_m_s * vx_m_s + vy_m_s * vy_m_s + vz_m_s * vz_m_s)
+    gain, damping = tilt_gain_m_s2(p, thrust_n, mass_kg, rho_kg_m3, speed)
+    eps = REGULARISATION_G * g
+    if s[GD_S.started] != 0.0:  # the integral over the interval since the last sample (its error held: ZOH)
+        pushing = s[GD_S.ev_x_m_s] * s[GD_S.ax_m_s2] + s[GD_S.ev_y_m_s] * s[GD_S.ay_m_s2] > 0.0
+        if abs(s[GD_S.gain_m_s2]) >= eps and not (s[GD_S.limited] != 0.0 and pushing):
+            dt = t_s - s[GD_S.t_prev_s]
+            s[GD_S.int_x_m] = s[GD_S.int_x_m] + dt * s[GD_S.ev_x_m_s]
+            s[GD_S.int_y_m] = s[GD_S.int_y_m] + dt * s[GD_S.ev_y_m_s]
+    s[GD_S.started], s[GD_S.t_prev_s], s[GD_S.ev_x_m_s], s[GD_S.ev_y_m_s] = 1.0, t_s, evx, evy
+    kv, ki = p[GD_P.kv_1_s], p[GD_P.ki_1_s2]
+    ax, ay = kv * evx + ki * s[GD_S.int_x_m], kv * evy + ki * s[GD_S.int_y_m]
+    a_max = g * math.tan(p[GD_P.tilt_max_rad])
+    a = math.hypot(ax, ay)
+    s[GD_S.limited] = 0.0
+    if a > a_max:
+        ax, ay = ax * a_max / a, ay * a_max / a
+        s[GD_S.limited] = 1.0
+    s[GD_S.ax_m_s2], s[GD_S.ay_m_s2], s[GD_S.gain_m_s2] = ax, ay, gain
+    # the tilt vector (the long axis' horizontal part) that gives a_cmd: a = G tau - (k_n / m) v_h
+    inv = 1.0 / gain if abs(gain) >= eps else gain / (eps * eps)  # fading through G = 0, continuous at |G| = eps
+    tx, ty = (ax + damping * vx_m_s) * inv, (ay + damping * vy_m_s) * inv
+    t_max = math.sin(p[GD_P.tilt_max_rad])
+    t = math.hypot(tx, ty)
+    if t > t_max:
+        tx, ty = tx * t_max / t, ty * t_max / t
+        s[GD_S.limited] = 1.0
+    nz = math.sqrt(1.0 - tx * tx - ty * ty)
+    theta, psi = math.atan2(-tx, nz), math.asin(-ty)
+    s[GD_S.theta_ref_rad], s[GD_S.psi_ref_rad] = theta, psi
+    return theta, psi
+
+
+@law
+def profile_speed_m_s(height_feet_m, max_descent_m_s, touchdown_m_s, descent_tc_s, brake_m_s2):
+    """The descent profile's sink rate at the feet's height ``h`` (m, clamped at 0), m/s (> 0):
+    ``min(v_max, sqrt(v_td^2 + 2 a_b h), v_td + h / tau)``."""
+    h = maximum(height_feet_m, 0.0)
+    braking = math.sqrt(touchdown_m_s * touchdown_m_s + 2.0 * brake_m_s2 * h)
+    return minimum(minimum(max_descent_m_s, braking), touchdown_m_s + h / descent_tc_s)
+
+
+@law
+def guided_thrust(p, available, mass_kg, vz_m_s, height_feet_m, tilt_cos):
+    """The thrust for the coming period, N (0 where the engine cannot burn): the vertical-speed loop
+    on the profile, over the tilt's cosine ``tilt_cos`` (no lower than the tilt limit's)."""
+    if not available:
+        return 0.0
+    v_ref = -profile_speed_m_s(height_feet_m, p[GD_P.max_descent_m_s], p[GD_P.touchdown_m_s], p[GD_P.descent_tc_s],
+                               p[GD_P.brake_m_s2])
+    c = maximum(tilt_cos, math.cos(p[GD_P.tilt_max_rad]))
+    demand = mass_kg * (p[GD_P.gravity_m_s2] + p[GD_P.speed_gain_1_s] * (v_ref - vz_m_s)) / c
+    return clip(demand, p[GD_P.min_n], p[GD_P.max_n])
+
+
+# -- what it can reach, asked before a flight ---------------------------------------------------
+
+def descent_time_s(scenario) -> float:
+    """How long the descent takes along the profile (:func:`profile_speed_m_s`), s: falling from
+    the start until it meets the profile, then on it (steps of 0.05 s; the run's length at most)."""
+    e, gd = scenario.engine, scenario.guidance
+    h = scenario.initial.altitude_m
+    v = max(-scenario.initial.vertical_speed_m_s, 0.0)
+    t, dt = 0.0, 0.05
+    while h > 0.0 and t < scenario.sim.duration_s:
+        target = float(profile_speed_m_s(h, e.max_descent_speed_m_s, e.touchdown_speed_m_s, e.descent_time_constant_s,
+                                         gd.braking_deceleration_m_s2))
+        v = target if v > target else v + scenario.sim.gravity_m_s2 * dt
+        h -= v * dt
+        t += dt
+    return t
+
+
+def offset_and_reach_m(scenario) -> tuple[float, float]:
+    """The horizontal distance the vehicle must cover to stop over the pad, m, and how far it can go
+    and stop in the descent's time, m.
+
+    The acceleration is the tilt limit's, ``a = g tan(tilt_limit)``. The initial speed ``v0`` is
+    cancelled first: the distance to cover is ``|p0 + v0 |v0| / (2 a)|`` (``p0`` from the pad) and
+    the time left ``T = t_descent - |v0| / a - 4 / k_p`` (the last term: the position loop's
+    settling). In ``T``, from rest to rest, the vehicle covers ``a T^2 / 4``, or ``v_max (T - v_max
+    / a)`` once it reaches the speed limit ``v_max``."""
+    i, gd, td = scenario.initial, scenario.guidance, scenario.touchdown
+    a = scenario.sim.gravity_m_s2 * math.tan(math.radians(gd.tilt_limit_deg))
+    speed = math.hypot(i.vx_m_s, i.vy_m_s)
+    offset = math.hypot(i.x_m - td.pad_x_m + i.vx_m_s * speed / (2.0 * a),
+                        i.y_m - td.pad_y_m + i.vy_m_s * speed / (2.0 * a))
+    t = descent_time_s(scenario) - speed / a - 4.0 / gd.position_gain_1_s
+    if t <= 0.0:
+        return offset, 0.0
+    vmax = gd.max_horizontal_speed_m_s
+    return offset, (a * t * t / 4.0 if t <= 2.0 * vmax / a else vmax * (t - vmax / a))
+
+
+def check_reach(scenario) -> None:
+    """A :class:`~mpbft_mj.errors.ConfigError` (one line) where a guided landing starts beyond the
+    vehicle's reach (:func:`offset_and_reach_m`); asked of a single flight test before it flies
+    (a campaign's sample that cannot make the pad is a failed landing in its table)."""
+    if not scenario.guidance.active(scenario):
+        return
+    offset, reach = offset_and_reach_m(scenario)
+    if offset > reach:
+        from ..config import brief
+        from ..errors import ConfigError
+
+        i, gd = scenario.initial, scenario.guidance
+        raise ConfigError(
+            f"initial.x_m, y_m, vx_m_s, vy_m_s = {brief(i.x_m)}, {brief(i.y_m)}, {brief(i.vx_m_s)}, {brief(i.vy_m_s)}: "
+            f"the vehicle would have to cover {offset:.4g} m to stop over the pad, beyond its reach of {reach:.4g} m "
+            f"in this descent (guidance.tilt_limit_deg = {gd.tilt_limit_deg:g}, max_horizontal_speed_m_s = "
+            f"{gd.max_horizontal_speed_m_s:g}); valid: a smaller offset or speed, or a higher start")

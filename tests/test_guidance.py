@@ -1,0 +1,226 @@
+"""The 6-DOF landing guidance (mpbft_mj.gnc.guidance): the compiled law against its documented
+equations, guided landings against the issue's targets (still air, a crosswind from several
+directions with light turbulence, an offset start, a noisy sensor and a lagging servo), the
+position loop's linear model (python-control) against a flown small-offset response, the bad
+inputs it refuses, and a landing campaign's report (dispersion, Clopper-Pearson statements,
+sensitivity) against numpy and scipy computed here."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+import mpbft_mj as mp
+from mpbft_mj.assets import scenario_path
+from mpbft_mj.errors import ConfigError
+from mpbft_mj.evaluation import evaluate
+from mpbft_mj.gnc import guidance as G
+
+
+def _guided(name="landing", **values):
+    return mp.load_scenario(name).with_values({"simulation.dof": 6, **values})
+
+
+def _touchdown(scenario):
+    tr = mp.fly(scenario)
+    return tr, evaluate(tr), tr.events["touchdown"]
+
+
+# -- the law, against its equations -------------------------------------------------------------
+
+def test_the_guidance_law_is_its_documented_equations_in_the_linear_range():
+    s = _guided(**{"simulation.drag": False})
+    p, st = G.guidance_params(s), np.zeros(len(G.GD_S))
+    x, vx, thrust, mass = 2.0, 0.3, 24000.0, 2400.0
+    theta, psi = G.guide(p, st, 0.0, x, 0.0, vx, 0.0, -5.0, thrust, mass, 1.2)
+    g = s.guidance
+    a = g.velocity_gain_1_s * (-g.position_gain_1_s * x - vx)  # the integral starts empty
+    tau = a / (thrust / mass)  # no aerodynamics: G = T / m
+    assert st[G.GD_S.ax_m_s2] == pytest.approx(a, rel=1e-12)
+    assert theta == pytest.approx(math.atan2(-tau, math.sqrt(1 - tau * tau)), rel=1e-12) and psi == 0.0
+    # the next sample integrates the held speed error over the interval (zero-order hold)
+    ev = -g.position_gain_1_s * x - vx
+    G.guide(p, st, 0.01, x, 0.0, vx, 0.0, -5.0, thrust, mass, 1.2)
+    assert st[G.GD_S.int_x_m] == pytest.approx(0.01 * ev, rel=1e-12)
+
+
+def test_the_guidance_limits_the_tilt_and_the_speed_it_commands():
+    s = _guided(**{"guidance.tilt_limit_deg": 10.0})
+    p, st = G.guidance_params(s), np.zeros(len(G.GD_S))
+    s = s.with_values({"simulation.drag": False})
+    p = G.guidance_params(s)
+    mass = 2400.0  # the thrust its weight: G = g, the acceleration's limit g tan(10 deg) a tilt of 10 deg
+    theta, psi = G.guide(p, st, 0.0, 500.0, -300.0, 0.0, 0.0, -5.0, mass * s.sim.gravity_m_s2, mass, 1.2)
+    n_z = math.cos(theta) * math.cos(psi)  # the commanded long axis' vertical component
+    assert math.degrees(math.acos(n_z)) == pytest.approx(10.0, abs=1e-9)
+    assert st[G.GD_S.limited] == 1.0
+
+
+def test_the_descent_profile_is_the_least_of_the_cap_the_braking_curve_and_the_final_approach():
+    for h in (0.0, 3.0, 50.0, 300.0, 2000.0):
+        v = G.profile_speed_m_s(h, 60.0, 1.0, 7.0, 2.5)
+        assert v == pytest.approx(min(60.0, math.sqrt(1.0 + 2 * 2.5 * h), 1.0 + h / 7.0), rel=1e-14)
+
+
+# -- landings, flown ------------------------------------------------------------------------------
+
+def test_a_guided_landing_in_still_air_comes_down_on_the_pad():
+    tr, r, td = _touchdown(_guided())
+    assert r.passed and td["position_error_m"] < 0.5
+    assert "guid" in json.dumps(tr.scenario.to_dict()["guidance"]) or tr.scenario.guidance.mode == "auto"
+
+
+@pytest.mark.parametrize("direction", [0.0, 135.0, 270.0])
+def test_a_guided_landing_in_an_8_m_s_crosswind_with_light_turbulence_makes_the_pad(direction):
+    # From 300 m at 20 m/s (the landing's 60 m/s start is beyond the gimbal's authority in this
+    # wind: the README says why). Measured 0.38 m, 0.15 m/s, 1.4 deg, 1.16 m/s in every direction.
+    s = _guided(**{"initial.altitude_m": 300.0, "initial.vertical_speed_m_s": -20.0, "wind.enabled": True,
+                   "wind.speed_m_s": 8.0, "wind.direction_deg": direction, "wind.turbulence": "light"})
+    _, r, td = _touchdown(s)
+    assert td["position_error_m"] <= 2.0 and td["lateral_speed_m_s"] <= 0.5
+    assert td["tilt_deg"] <= 3.0 and abs(td["vertical_speed_m_s"]) <= 2.0
+
+
+def test_a_guided_landing_from_40_m_off_moving_at_4_m_s_makes_the_pad():
+    _, r, td = _touchdown(_guided(**{"initial.x_m": 40.0, "initial.vy_m_s": 4.0}))
+    assert td["position_error_m"] <= 2.0 and r.passed
+
+
+def test_a_guided_landing_through_a_rate_limited_servo_and_a_noisy_sensor_makes_the_pad_in_still_air():
+    s = _guided(**{"actuator.enabled": True, "actuator.lag_time_constant_s": 0.02, "actuator.rate_limit_deg_s": 150.0,
+                   "actuator.position_limit_deg": 10.0, "sensor.enabled": True, "sensor.noise_deg": 0.05,
+                   "sensor.rate_noise_deg_s": 0.1})
+    _, r, td = _touchdown(s)
+    assert td["position_error_m"] <= 3.0 and r.passed
+
+
+def test_the_shipped_pad_landing_passes():
+    _, r, td = _touchdown(mp.load_scenario("pad-landing"))
+    assert r.passed and td["position_error_m"] <= 2.0
+
+
+# -- the position loop's linear model, against a flown small offset --------------------------------
+
+def test_the_position_loop_margins_and_response_match_a_flown_small_offset():
+    from mpbft_mj.linear import guidance as lg
+
+    # Low and slow (aerodynamics small), 2 m off: no limit is reached, the loop is linear. The
+    # linear attitude loop is the paper's at the nominal thrust (vehicle.thrust_n), so the flight
+    # keeps its thrust near that: the nominal set to the weight, constant mass, and a descent on
+    # the slow final approach from its start (thrust 1.05 of the weight).
+    mass, g = 2500.0, 9.81
+    s = _guided(**{"initial.altitude_m": 400.0, "initial.vertical_speed_m_s": -(1.0 + 400.0 / 30.0),
+                   "initial.pitch_deg": 0.0, "initial.x_m": 2.0, "engine.descent_time_constant_s": 30.0,
+                   "engine.isp_s": 0.0, "vehicle.mass_kg": mass, "vehicle.thrust_n": mass * g})
+    m = lg.margins(s)
+    assert m.phase_margin_deg is not None and m.phase_margin_deg > 45.0
+    assert all(p.real < 0 for p in m.poles)
+    tr = mp.fly(s)
+    t = tr.t_s[tr.t_s < 30.0]
+    flown = tr.x_m[: t.size] - s.touchdown.pad_x_m
+    linear = lg.offset_response_m(s, 2.0, t)
+    # The guidance divides out the measured thrust and mass; what remains is the attitude loop the
+    # free body flies against the paper's planar one the linear model closes: the flown position
+    # lags the linear one by about 0.2 s at first and undershoots 4 cm more. Measured 9.1 % of the
+    # offset at worst (the same with drag off); bound 12 %. Both are within 5 % of it after 8 s.
+    assert np.max(np.abs(flown - linear)) < 0.12 * 2.0
+    late = t >= 8.0
+    assert np.max(np.abs(flown[late])) < 0.05 * 2.0 and np.max(np.abs(linear[late])) < 0.05 * 2.0
+
+
+def test_mpbft_linear_prints_the_guidance_margins(capsys):
+    from mpbft_mj.cli import main
+
+    assert main(["linear", "--scenario", "landing", "--set", "simulation.dof=6", "--json"]) == 0
+    desc = json.loads(capsys.readouterr().out)
+    assert desc["guidance"]["stable"] and desc["guidance"]["phase_margin_deg"] > 45.0
+
+
+# -- bad input ------------------------------------------------------------------------------------
+
+@pytest.mark.parametrize("values, match", [
+    ({"guidance.tilt_limit_deg": 0.0}, "tilt_limit_deg"),
+    ({"guidance.tilt_limit_deg": 46.0}, r"\(0, 45\]"),
+    ({"simulation.dof": 3, "initial.x_m": 1.0}, "simulation.dof"),
+])
+def test_bad_guidance_inputs_are_one_line_errors(values, match):
+    with pytest.raises(ConfigError, match=match):
+        mp.load_scenario("landing").with_values(values)
+
+
+def test_guidance_asked_of_the_planar_vehicle_is_refused():
+    with pytest.raises(ConfigError, match="simulation.dof = 6"):
+        mp.load_scenario("landing").with_values({"guidance.mode": "on"})
+    with pytest.raises(ConfigError, match="x_m = 3.0 needs simulation.dof = 6"):
+        mp.load_scenario("landing").with_values({"initial.x_m": 3.0})
+
+
+def test_an_offset_beyond_reach_is_refused_before_any_folder_exists(tmp_path, capsys):
+    from mpbft_mj.cli import main
+
+    out = tmp_path / "o"
+    code = main(["flight-test", "--scenario", "landing", "--set", "simulation.dof=6", "--set", "initial.x_m=900",
+                 "--out", str(out)])
+    err = capsys.readouterr().err.strip().splitlines()
+    assert code == 2 and len(err) == 1 and "beyond its reach" in err[0] and not out.exists()
+
+
+# -- the campaign's report -------------------------------------------------------------------------
+
+def test_clopper_pearson_and_the_success_run_count_against_scipy():
+    from scipy import stats
+
+    from mpbft_mj.campaigns.landing_report import clopper_pearson_lower, samples_at_zero_failures
+
+    assert clopper_pearson_lower(37, 40) == pytest.approx(stats.beta.ppf(0.10, 37, 4), rel=1e-12)
+    assert clopper_pearson_lower(40, 40) == pytest.approx(0.1 ** (1 / 40), rel=1e-12)  # closed form at n of n
+    assert samples_at_zero_failures(0.99) == 230  # ln 0.1 / ln 0.99 = 229.1
+
+
+def test_the_dispersion_statistics_against_numpy():
+    from scipy import stats
+
+    from mpbft_mj.campaigns.landing_report import dispersion
+
+    rng = np.random.default_rng(3)
+    pts = rng.multivariate_normal([1.0, -0.5], [[4.0, 1.5], [1.5, 1.0]], size=400)
+    rows = [{"td_x_m": x, "td_y_m": y} for x, y in pts]
+    d = dispersion(rows, 0.0, 0.0)
+    miss = np.hypot(pts[:, 0], pts[:, 1])
+    assert d["cep50_m"] == pytest.approx(np.quantile(miss, 0.5)) and d["cep90_m"] == pytest.approx(np.quantile(miss, 0.9))
+    lam = np.linalg.eigvalsh(np.cov(pts.T, ddof=1))
+    e95 = next(e for e in d["ellipses"] if e["probability"] == 0.95)
+    assert e95["semi_major_m"] == pytest.approx(math.sqrt(lam[1] * stats.chi2.ppf(0.95, 2)), rel=1e-12)
+    # the 95 % ellipse holds about 95 % of the points (400 samples: within 3 %)
+    c, (major, minor) = np.array([d["center_x_m"], d["center_y_m"]]), (e95["semi_major_m"], e95["semi_minor_m"])
+    a = math.radians(e95["angle_deg"])
+    rot = np.array([[math.cos(a), math.sin(a)], [-math.sin(a), math.cos(a)]])
+    u = (pts - c) @ rot.T
+    inside = np.mean((u[:, 0] / major) ** 2 + (u[:, 1] / minor) ** 2 <= 1.0)
+    assert abs(inside - 0.95) < 0.03
+
+
+def test_a_landing_campaign_writes_the_landing_report(tmp_path, capsys):
+    import pyarrow.parquet as pq
+
+    from mpbft_mj.cli import main
+
+    out = tmp_path / "mc"
+    code = main(["monte-carlo", "--runs", "16", "--seed", "2", "--config",
+                 str(scenario_path("pad-landing-monte-carlo")), "--out", str(out)])
+    text = capsys.readouterr().out
+    assert code in (0, 3)
+    table = pq.read_table(out / "results.parquet")
+    cols = set(table.column_names)
+    assert {"td_x_m", "td_y_m", "td_position_error_m", "pass:position", "pass:tilt", "pass:touchdown"} <= cols
+    assert not any(c in cols for c in ("itae_deg_s2", "overshoot_pct", "pass:rise_time_s"))  # no pitch-step column
+    s = json.loads((out / "summary.json").read_text())
+    d = s["dispersion"]
+    assert {"cep50_m", "cep90_m", "center_x_m", "center_y_m", "ellipses"} <= set(d)
+    assert [e["probability"] for e in d["ellipses"]] == [0.5, 0.95, 0.99]
+    assert s["key_metric"] != "td_vertical_speed_m_s"
+    assert "Clopper-Pearson" in text and "with 90% confidence" in text and "R^2" in text
+    assert (out / "dispersion.png").stat().st_size > 10_000
