@@ -35,7 +35,7 @@ def test_the_guidance_law_is_its_documented_equations_in_the_linear_range():
     s = _guided(**{"simulation.drag": False})
     p, st = G.guidance_params(s), np.zeros(len(G.GD_S))
     x, vx, thrust, mass = 2.0, 0.3, 24000.0, 2400.0
-    theta, psi = G.guide(p, st, 0.0, x, 0.0, vx, 0.0, -5.0, thrust, mass, 1.2)
+    theta, psi = G.guide(p, st, 0.0, x, 0.0, vx, 0.0, -5.0, thrust, mass, 1.2, 100.0)
     g = s.guidance
     a = g.velocity_gain_1_s * (-g.position_gain_1_s * x - vx)  # the integral starts empty
     tau = a / (thrust / mass)  # no aerodynamics: G = T / m
@@ -43,7 +43,7 @@ def test_the_guidance_law_is_its_documented_equations_in_the_linear_range():
     assert theta == pytest.approx(math.atan2(-tau, math.sqrt(1 - tau * tau)), rel=1e-12) and psi == 0.0
     # the next sample integrates the held speed error over the interval (zero-order hold)
     ev = -g.position_gain_1_s * x - vx
-    G.guide(p, st, 0.01, x, 0.0, vx, 0.0, -5.0, thrust, mass, 1.2)
+    G.guide(p, st, 0.01, x, 0.0, vx, 0.0, -5.0, thrust, mass, 1.2, 100.0)
     assert st[G.GD_S.int_x_m] == pytest.approx(0.01 * ev, rel=1e-12)
 
 
@@ -53,7 +53,7 @@ def test_the_guidance_limits_the_tilt_and_the_speed_it_commands():
     s = s.with_values({"simulation.drag": False})
     p = G.guidance_params(s)
     mass = 2400.0  # the thrust its weight: G = g, the acceleration's limit g tan(10 deg) a tilt of 10 deg
-    theta, psi = G.guide(p, st, 0.0, 500.0, -300.0, 0.0, 0.0, -5.0, mass * s.sim.gravity_m_s2, mass, 1.2)
+    theta, psi = G.guide(p, st, 0.0, 500.0, -300.0, 0.0, 0.0, -5.0, mass * s.sim.gravity_m_s2, mass, 1.2, 100.0)
     n_z = math.cos(theta) * math.cos(psi)  # the commanded long axis' vertical component
     assert math.degrees(math.acos(n_z)) == pytest.approx(10.0, abs=1e-9)
     assert st[G.GD_S.limited] == 1.0
@@ -76,7 +76,7 @@ def test_a_guided_landing_in_still_air_comes_down_on_the_pad():
 @pytest.mark.parametrize("direction", [0.0, 135.0, 270.0])
 def test_a_guided_landing_in_an_8_m_s_crosswind_with_light_turbulence_makes_the_pad(direction):
     # From 300 m at 20 m/s (the landing's 60 m/s start is beyond the gimbal's authority in this
-    # wind: the README says why). Measured 0.38 m, 0.15 m/s, 1.4 deg, 1.16 m/s in every direction.
+    # wind: the README says why). Measured 0.27 m, 0.14 m/s, 1.36 deg, 1.16 m/s in every direction.
     s = _guided(**{"initial.altitude_m": 300.0, "initial.vertical_speed_m_s": -20.0, "wind.enabled": True,
                    "wind.speed_m_s": 8.0, "wind.direction_deg": direction, "wind.turbulence": "light"})
     _, r, td = _touchdown(s)
@@ -110,11 +110,14 @@ def test_the_position_loop_margins_and_response_match_a_flown_small_offset():
     # Low and slow (aerodynamics small), 2 m off: no limit is reached, the loop is linear. The
     # linear attitude loop is the paper's at the nominal thrust (vehicle.thrust_n), so the flight
     # keeps its thrust near that: the nominal set to the weight, constant mass, and a descent on
-    # the slow final approach from its start (thrust 1.05 of the weight).
+    # the slow final approach from its start (thrust 1.02-1.05 of the weight). The derivative acts
+    # on the measurement: on the error, the guidance's first command is a step whose derivative
+    # kick the linear loop has and the flown PID, whose filter starts at the first error, has not.
     mass, g = 2500.0, 9.81
     s = _guided(**{"initial.altitude_m": 400.0, "initial.vertical_speed_m_s": -(1.0 + 400.0 / 30.0),
                    "initial.pitch_deg": 0.0, "initial.x_m": 2.0, "engine.descent_time_constant_s": 30.0,
-                   "engine.isp_s": 0.0, "vehicle.mass_kg": mass, "vehicle.thrust_n": mass * g})
+                   "engine.isp_s": 0.0, "vehicle.mass_kg": mass, "vehicle.thrust_n": mass * g,
+                   "controller.derivative_on": "measurement"})
     m = lg.margins(s)
     assert m.phase_margin_deg is not None and m.phase_margin_deg > 45.0
     assert all(p.real < 0 for p in m.poles)
@@ -122,13 +125,17 @@ def test_the_position_loop_margins_and_response_match_a_flown_small_offset():
     t = tr.t_s[tr.t_s < 30.0]
     flown = tr.x_m[: t.size] - s.touchdown.pad_x_m
     linear = lg.offset_response_m(s, 2.0, t)
-    # The guidance divides out the measured thrust and mass; what remains is the attitude loop the
-    # free body flies against the paper's planar one the linear model closes: the flown position
-    # lags the linear one by about 0.2 s at first and undershoots 4 cm more. Measured 9.1 % of the
-    # offset at worst (the same with drag off); bound 12 %. Both are within 5 % of it after 8 s.
-    assert np.max(np.abs(flown - linear)) < 0.12 * 2.0
-    late = t >= 8.0
-    assert np.max(np.abs(flown[late])) < 0.05 * 2.0 and np.max(np.abs(linear[late])) < 0.05 * 2.0
+    # What remains is the drag and the normal force, which the guidance's inversion models to first
+    # order only: measured 2.6 cm (1.3 % of the offset) at worst, 1 mm with the drag off. Bound 2.5 %.
+    assert np.max(np.abs(flown - linear)) < 0.025 * 2.0
+    # and the same loop's attitude: the flown pitch against T(s) driven by the flown reference
+    import control
+
+    from mpbft_mj.linear.model import reference_loop_tf
+
+    n = t.size
+    th = control.forced_response(reference_loop_tf(s), T=t, U=tr.theta_ref_rad[:n]).outputs
+    assert np.degrees(np.max(np.abs(np.asarray(th).reshape(-1) - tr.theta_rad[:n]))) < 0.05  # measured 0.022 deg
 
 
 def test_mpbft_linear_prints_the_guidance_margins(capsys):
@@ -224,3 +231,124 @@ def test_a_landing_campaign_writes_the_landing_report(tmp_path, capsys):
     assert s["key_metric"] != "td_vertical_speed_m_s"
     assert "Clopper-Pearson" in text and "with 90% confidence" in text and "R^2" in text
     assert (out / "dispersion.png").stat().st_size > 10_000
+
+
+# -- a user's class in the guidance role --------------------------------------------------------
+
+def test_a_users_python_class_can_fly_the_landing_guidance_and_set_the_thrust():
+    # scripts/controllers/pad_lander.py: its own position loop, attitude PD and thrust (a fourth
+    # value); measured 0.30 m from the pad in a 4 m/s crosswind from 20 m off.
+    from pathlib import Path
+
+    import mpbft_mj as mp
+
+    path = Path(__file__).resolve().parents[1] / "scripts" / "controllers" / "pad_lander.toml"
+    s = mp.Scenario.from_toml(path)
+    assert not s.guidance.active(s)  # a user's class takes the role itself
+    tr = mp.fly(s)
+    r = evaluate(tr)
+    assert r.passed and tr.events["touchdown"]["position_error_m"] < 1.0
+    assert np.nanmax(tr.thrust_n) <= s.engine.max_thrust_n and np.nanmin(tr.thrust_n[tr.thrust_n > 0]) >= s.engine.min_thrust_n
+
+
+@pytest.mark.parametrize("returned, ok", [((0.0, 0.0, 0.0), True), ((0.0, 0.0, 0.0, 20000.0), True),
+                                          ({"u_pitch_rad": 0.0, "u_yaw_rad": 0.0, "roll_torque_n_m": 0.0,
+                                            "thrust_n": 20000.0}, True),
+                                          ((0.0, 0.0, 0.0, math.inf), False), ((0.0, 0.0), False)])
+def test_a_6dof_class_may_return_a_fourth_value_the_thrust(returned, ok):
+    from mpbft_mj.errors import SimulationDiverged
+    from mpbft_mj.gnc.controllers import AttitudeReference, python_command3
+
+    class Law:
+        def step(self, t_s, m, ref):
+            return returned
+
+    if ok:
+        cmd, thrust = python_command3(Law(), 0.0, None, AttitudeReference(0.0, 0.0, 0.0))
+        assert tuple(cmd) == (0.0, 0.0, 0.0) and (math.isnan(thrust) if len(returned) == 3 else thrust == 20000.0)
+    else:
+        with pytest.raises(SimulationDiverged, match="the Python controller returned"):
+            python_command3(Law(), 0.0, None, AttitudeReference(0.0, 0.0, 0.0))
+
+
+# -- a 6-DOF step on yaw or roll: the plots, the report and replay use the stepped axis --------------
+
+@pytest.mark.parametrize("axis, symbol", [("yaw", "psi"), ("roll", "phi")])
+def test_a_yaw_or_roll_step_is_reported_and_replayed_on_its_axis(tmp_path, capsys, axis, symbol):
+    import json as _json
+
+    from mpbft_mj.cli import main
+    from mpbft_mj.sinks import rerun_replay
+
+    out = tmp_path / axis
+    assert main(["flight-test", "--set", "simulation.dof=6", "--set", f"command.axis={axis}", "--set",
+                 "simulation.duration_s=4", "--out", str(out)]) in (0, 3)
+    report = capsys.readouterr().out
+    assert f"max |{symbol}_MuJoCo - {symbol}_linear|" in report
+    assert main(["replay", "--metrics", str(out / "run.rrd")]) == 0
+    text = capsys.readouterr().out
+    assert f"recomputed on the stepped axis: {axis}" in text and "MISMATCH" not in text
+    stored = _json.loads((out / "metrics.json").read_text())
+    flight = rerun_replay.read_recording(out / "run.rrd")
+    metrics, _ = rerun_replay.replay_metrics(flight)
+    assert metrics.overshoot_pct == pytest.approx(stored["overshoot_pct"], rel=1e-9)
+    # a recording whose stored metrics do not match what it holds: said, and a non-zero exit
+    flight.metrics["overshoot_pct"] = stored["overshoot_pct"] + 1.0
+    text, differ = rerun_replay.replay_report(flight)
+    assert differ and "MISMATCH" in text
+
+
+def test_replay_exits_non_zero_when_the_recording_contradicts_its_metrics(tmp_path, capsys, monkeypatch):
+    from mpbft_mj.cli import main
+    from mpbft_mj.sinks import rerun_replay
+
+    out = tmp_path / "yaw"
+    assert main(["flight-test", "--set", "simulation.dof=6", "--set", "command.axis=yaw", "--set",
+                 "simulation.duration_s=3", "--out", str(out), "--no-plots"]) in (0, 3)
+    real = rerun_replay.read_recording
+
+    def tampered(path):
+        flight = real(path)
+        flight.metrics["steady_state_error_deg"] = 99.0
+        return flight
+
+    monkeypatch.setattr(rerun_replay, "read_recording", tampered)
+    capsys.readouterr()
+    assert main(["replay", "--metrics", str(out / "run.rrd")]) == 1
+    assert "differ from the ones stored" in capsys.readouterr().err
+
+
+# -- stopping a campaign once its success rate is known well enough -----------------------------
+
+def test_a_campaign_stops_once_the_success_interval_is_narrow_and_says_so(tmp_path, capsys):
+    import pyarrow.parquet as pq
+
+    from mpbft_mj.campaigns.montecarlo import success_interval_90
+    from mpbft_mj.cli import main
+
+    lo, hi = success_interval_90(20, 20)
+    assert lo == pytest.approx(0.05 ** (1 / 20), rel=1e-12) and hi == 1.0
+    f = tmp_path / "mc.toml"
+    f.write_text('mode = "landing"\n[simulation]\ndof = 6\nduration_s = 20.0\n[initial]\naltitude_m = 40.0\n'
+                 'vertical_speed_m_s = -8.0\n[command]\nstep_deg = 0.0\n[engine]\nthrottle = "vertical-speed"\n'
+                 '[touchdown]\nsettle_s = 0.5\n'
+                 '[[dispersion]]\nparameter = "initial.x_m"\ndistribution = "uniform"\nlow = -3.0\nhigh = 3.0\n')
+    out = tmp_path / "mc"
+    code = main(["monte-carlo", "--config", str(f), "--runs", "40", "--batch-size", "10", "--workers", "1",
+                 "--stop-ci-width", "0.2", "--out", str(out)])
+    text = capsys.readouterr().out
+    assert code == 0
+    rows = pq.read_table(out / "results.parquet").num_rows
+    # all pass: the interval after 10 is (0.741, 1), 0.259 wide; after 20 (0.861, 1), 0.139 wide
+    assert rows == 20 and "stopped after 20 of 40 samples" in text
+    s = json.loads((out / "summary.json").read_text())
+    assert s["stopped_early"]["samples"] == 20 and s["runs"] == 20
+    assert main(["monte-carlo", "--runs", "4", "--stop-ci-width", "1.5", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_the_terminal_tilt_limit_holds_below_its_height_and_blends_above():
+    s = _guided(**{"guidance.tilt_limit_deg": 15.0, "guidance.terminal_tilt_limit_deg": 2.0,
+                   "guidance.terminal_height_m": 4.0})
+    p = G.guidance_params(s)
+    deg = [math.degrees(G.tilt_limit_rad(p, h)) for h in (0.0, 4.0, 6.0, 8.0, 50.0)]
+    assert deg == pytest.approx([2.0, 2.0, 8.5, 15.0, 15.0], rel=1e-12)

@@ -26,10 +26,10 @@ from .folder import (_PART, CAMPAIGN_FILE, _store_batch, _store_partials, campai
                      write_table)
 from .summary import format_summary, plots, summarise
 
-__all__ = ["Campaign", "CAMPAIGN_FILE", "DEFAULT_BATCH", "apply_values", "campaign_differences", "campaign_from_json",
+__all__ = ["Campaign", "CAMPAIGN_FILE", "Converged", "DEFAULT_BATCH", "apply_values", "campaign_differences", "campaign_from_json",
            "compare_with_stored_row", "default_batch_size", "finished_batches", "flights_kept", "format_summary",
            "load_campaign", "plots", "rows_to_table", "run_batch", "run_campaign", "sil_addresses", "stored_campaign",
-           "summarise"]
+           "success_interval_90", "summarise"]
 
 
 def sil_addresses(campaign: Campaign, workers: int, scheduler: str | None = None) -> list[str] | None:
@@ -58,7 +58,8 @@ def _connect(scheduler: str):
 
 def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, scheduler: str | None = None,
                  resume: bool = False, overwrite: bool = False, progress: bool = True,
-                 options: Mapping[str, Any] | None = None, threads: int = 1) -> Path:
+                 options: Mapping[str, Any] | None = None, threads: int = 1,
+                 stop_width: float | None = None) -> Path:
     """Fly every sample not done yet (locally or on Dask), then assemble ``results.parquet``.
 
     Each sample's row is kept as soon as it is final: a batch's rows go to ``parts/`` when the
@@ -70,7 +71,12 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
     that does not answer stops the campaign with :class:`~mpbft_mj.errors.LinkError`.
     ``threads``: batches each local worker flies at once, each in a thread (MuJoCo's step and the
     compiled laws run without the GIL); the batches are the campaign's own, so the table is the
-    same bytes for any count of workers and threads."""
+    same bytes for any count of workers and threads.
+
+    ``stop_width``: stop once the success rate's two-sided 90 % Clopper-Pearson interval, over the
+    first batches done in a row (batch 0, 1, ...: the same samples for any count of workers), is
+    narrower than this; ``results.parquet`` then holds those batches' samples, the rows of any
+    later batch already flown stay in ``parts/`` (``--resume`` goes on to all ``runs``)."""
     from . import workers as pool
 
     addresses = sil_addresses(campaign, workers, scheduler)
@@ -81,11 +87,14 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
         if client is not None:
             client.close()
         raise
-    flights = _Flights(campaign, out_dir, done, partial, progress)
+    flights = _Flights(campaign, out_dir, done, partial, progress, stop_width)
     tasks = flights.tasks()
     cj = campaign.to_json()
     advance = None if flights.bar.disable else flights.advance
+    converged = flights.converged()  # a resumed campaign that had already converged
     try:
+        if converged is not None:
+            raise converged
         if client is not None:
             try:
                 pool.fly_dask(client, run_batch, cj, tasks, on_row=flights.on_row, on_done=flights.on_done)
@@ -96,6 +105,11 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
         else:
             pool.fly_local(run_batch, cj, tasks, workers=workers, addresses=addresses, on_row=flights.on_row,
                            on_progress=advance, on_done=flights.on_done, threads=threads)
+    except Converged as stop:
+        with deferred_interrupt():
+            _store_partials(campaign, out_dir, flights.kept)
+        flights.bar.close()
+        return _assemble(campaign, out_dir, batches=stop.batches)
     except BaseException:
         with deferred_interrupt():  # a second Ctrl-C still leaves a consistent folder
             _store_partials(campaign, out_dir, flights.kept)
@@ -105,6 +119,24 @@ def run_campaign(campaign: Campaign, out_dir: Path, *, workers: int = 1, schedul
     return _assemble(campaign, out_dir)
 
 
+class Converged(Exception):
+    """The success rate's interval is narrow enough after ``batches`` (the first, in a row)."""
+
+    def __init__(self, batches: int, samples: int, passed: int, interval: tuple[float, float]) -> None:
+        super().__init__(f"stopped after {samples} samples: the success rate's 90 % interval "
+                         f"{interval[0]:.2%} - {interval[1]:.2%}")
+        self.batches, self.samples, self.passed, self.interval = batches, samples, passed, interval
+
+
+def success_interval_90(passed: int, n: int) -> tuple[float, float]:
+    """The two-sided 90 % Clopper-Pearson interval of a success rate (scipy's beta quantiles)."""
+    from scipy import stats
+
+    lo = 0.0 if passed == 0 else float(stats.beta.ppf(0.05, passed, n - passed + 1))
+    hi = 1.0 if passed == n else float(stats.beta.ppf(0.95, passed + 1, n - passed))
+    return lo, hi
+
+
 class _Flights:
     """A campaign's flights as they finish: the rows kept of the batches still flying, each batch
     stored when its last row came, and the progress bar (which, within a batch, follows the
@@ -112,7 +144,8 @@ class _Flights:
     vehicle-samples flown, counted here as fractions of a flight, and a finished batch is then
     credited exactly)."""
 
-    def __init__(self, campaign: Campaign, out_dir: Path, done: set, partial: dict, progress: bool) -> None:
+    def __init__(self, campaign: Campaign, out_dir: Path, done: set, partial: dict, progress: bool,
+                 stop_width: float | None = None) -> None:
         import sys
 
         from tqdm import tqdm
@@ -126,6 +159,27 @@ class _Flights:
                         bar_format="{l_bar}{bar}| {n:.0f}/{total} flights [{elapsed}<{remaining}]")
         self.per_flight = max(1, campaign.base.sim.n_samples)
         self.credited: dict[int, float] = {}
+        self.stop_width = stop_width
+        self.tally: dict[int, tuple[int, int]] = {}  # batch -> (passed, samples), of the batches stored
+
+    def converged(self) -> Converged | None:
+        """:class:`Converged` once the first batches done in a row give a narrow enough interval."""
+        if self.stop_width is None:
+            return None
+        passed = n = 0
+        for b in range(len(self.batches)):
+            if b not in self.tally:
+                if b not in self.done:
+                    return None
+                import pyarrow.parquet as pq
+
+                flags = pq.read_table(self.out_dir / "parts" / _PART.format(b), columns=["passed"]).column(0).to_pylist()
+                self.tally[b] = (sum(1 for f in flags if f), len(flags))
+            passed, n = passed + self.tally[b][0], n + self.tally[b][1]
+            lo, hi = success_interval_90(passed, n)
+            if hi - lo < self.stop_width and b + 1 < len(self.batches):
+                return Converged(b + 1, n, passed, (lo, hi))
+        return None
 
     def tasks(self) -> list[tuple[int, list[int], list]]:
         """The batches to fly: ``(batch, samples, their seeds)``.
@@ -161,14 +215,19 @@ class _Flights:
         _store_batch(self.campaign, self.out_dir, b, rows)
         del self.kept[b]
         self.bar.update(len(self.batches[b]) - len(self.partial.get(b, ())) - self.credited.pop(b, 0.0))
+        self.tally[b] = (sum(1 for r in rows if r["passed"]), len(rows))
+        stop = self.converged()
+        if stop is not None:
+            raise stop
 
 
-def _assemble(campaign: Campaign, out_dir: Path) -> Path:
-    """``results.parquet``: every batch's rows, sorted by sample."""
+def _assemble(campaign: Campaign, out_dir: Path, batches: int | None = None) -> Path:
+    """``results.parquet``: every batch's rows (the first ``batches`` of them), sorted by sample."""
     import pyarrow as pa
     import pyarrow.parquet as pq
 
-    parts = [out_dir / "parts" / _PART.format(b) for b in range(len(campaign.batches()))]  # ours only, every batch
+    count = len(campaign.batches()) if batches is None else batches
+    parts = [out_dir / "parts" / _PART.format(b) for b in range(count)]  # ours only, every batch
     table = pa.concat_tables([pq.read_table(p) for p in parts]).sort_by("sample")
     table = rows_to_table(campaign, table.to_pylist())
     path = out_dir / "results.parquet"

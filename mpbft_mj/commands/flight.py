@@ -89,7 +89,7 @@ def cmd_replay(args: argparse.Namespace) -> int:
     from ..sinks.rerun_replay import read_recording
 
     flight = read_recording(args.recording)
-    did = False
+    did = mismatch = False
     if args.csv is not None:
         from ..sinks.report import write_csv_table
 
@@ -100,9 +100,12 @@ def cmd_replay(args: argparse.Namespace) -> int:
         print(f"wrote {len(data)} samples to {args.csv}")
         did = True
     if args.metrics:
-        from ..sinks.rerun_replay import format_replay_metrics
+        from ..sinks.rerun_replay import replay_report
 
-        print(format_replay_metrics(flight))
+        text, differ = replay_report(flight)
+        print(text)
+        if differ:  # the recording does not hold what its own metrics say: exit non-zero (after the rest)
+            mismatch = True
         did = True
     if args.spawn:
         import subprocess
@@ -139,6 +142,10 @@ def cmd_replay(args: argparse.Namespace) -> int:
               f"t = {flight.t_s[0]:g} to {flight.t_s[-1]:g} s, "
               + ("complete" if st.get("complete") else f"INCOMPLETE ({st.get('stop_reason')})")
               + "; use --metrics, --csv OUT.csv, --spawn or --flightgear")
+    if mismatch:
+        print(f"mpbft: {flight.path}: the metrics recomputed from the recording differ from the ones stored in it",
+              file=sys.stderr)
+        return EXIT_FAILED
     return EXIT_OK
 
 

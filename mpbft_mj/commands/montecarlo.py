@@ -75,10 +75,8 @@ def _campaign(args: argparse.Namespace):
     return campaign, options
 
 
-def cmd_monte_carlo(args: argparse.Namespace) -> int:
-    from ..campaigns import montecarlo as mc
-    from ..files import prepare_out_dir
-
+def _check_options(args: argparse.Namespace) -> None:
+    """The options that contradict each other or are out of range: one line each."""
     if not 1 <= args.workers <= 256:
         raise ConfigError(f"--workers {args.workers}: must be within 1..256")
     if not 1 <= args.threads <= 64:
@@ -90,6 +88,30 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
         raise ConfigError("give --resume (continue the campaign in --out) or --overwrite (replace it), not both")
     if args.resume and args.rerun_sample is not None:
         raise ConfigError("give --resume (continue the campaign) or --rerun-sample K (fly one sample again), not both")
+    if args.stop_ci_width is not None and not 0.0 < args.stop_ci_width < 1.0:
+        raise ConfigError(f"--stop-ci-width {args.stop_ci_width:g}: the width of the success rate's 90 % interval, "
+                          "valid: within (0, 1), e.g. 0.02")
+
+
+def _note_early_stop(args: argparse.Namespace, campaign, table, summary: dict) -> None:
+    """A campaign stopped by ``--stop-ci-width``: said, and recorded in its summary."""
+    from ..campaigns.montecarlo import success_interval_90
+
+    if table.num_rows >= campaign.runs:
+        return
+    lo, hi = success_interval_90(summary["passed"], table.num_rows)
+    summary["stopped_early"] = {"samples": table.num_rows, "runs": campaign.runs, "width": args.stop_ci_width,
+                                "interval_90_clopper_pearson": [lo, hi]}
+    print(f"stopped after {table.num_rows} of {campaign.runs} samples: the success rate's 90 % interval "
+          f"({lo:.2%} - {hi:.2%}, Clopper-Pearson) is narrower than {args.stop_ci_width:g}",
+          file=sys.stderr if args.json else sys.stdout)
+
+
+def cmd_monte_carlo(args: argparse.Namespace) -> int:
+    from ..campaigns import montecarlo as mc
+    from ..files import prepare_out_dir
+
+    _check_options(args)
     campaign, options = _campaign(args)
     sil_client = options.get("sil_client")
     if sil_client is not None and campaign.base.controller.type != "external":
@@ -111,11 +133,12 @@ def cmd_monte_carlo(args: argparse.Namespace) -> int:
         with clients:
             path = mc.run_campaign(campaign, out_dir, workers=args.workers, scheduler=args.scheduler,
                                    resume=args.resume, overwrite=args.overwrite, progress=not args.json,
-                                   options=options, threads=args.threads)
+                                   options=options, threads=args.threads, stop_width=args.stop_ci_width)
         import pyarrow.parquet as pq
 
         table = pq.read_table(path)
         summary = mc.summarise(campaign, table)
+        _note_early_stop(args, campaign, table, summary)
         figures = mc.plots(campaign, table, summary, out_dir)
         with deferred_interrupt():
             write_json({"complete": True, **summary}, out_dir / "summary.json")  # last: the set is whole
@@ -254,5 +277,8 @@ def _parser_monte_carlo(sub: Any) -> None:
                         "its HOST:PORT (e.g. 'python scripts/sil/pid_client.py {address} --serve'), stop them after")
     p.add_argument("--check", action="store_true",
                    help=f"exit {EXIT_REQUIREMENTS} when a sample fails a requirement (for CI gates)")
+    p.add_argument("--stop-ci-width", type=float, default=None, metavar="W",
+                   help="stop once the success rate's 90 %% interval (Clopper-Pearson, over the first batches in a "
+                        "row) is narrower than W (0-1); --resume goes on to --runs")
     p.add_argument("--json", action="store_true")
     p.set_defaults(func=cmd_monte_carlo)

@@ -103,9 +103,10 @@ def cmd_linear(args: argparse.Namespace) -> int:
     if scenario.guidance.active(scenario):  # the landing guidance's position loop around the attitude loop
         from ..linear import guidance
 
-        desc["guidance"] = guidance.margins(scenario).as_dict()
+        why = guidance.applies(scenario)
+        desc["guidance"] = guidance.margins(scenario).as_dict() if why is None else {"missing": why}
         if not args.json:
-            print(guidance.summary(scenario))
+            print(guidance.summary(scenario) if why is None else f"Landing guidance: no linear model: {why}")
     if args.json:
         print(json.dumps(desc, indent=2))
     if args.plots:

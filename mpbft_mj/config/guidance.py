@@ -10,7 +10,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from ..errors import ConfigError
-from .fields import _check_fields, _choice, _positive, brief
+from .fields import _check_fields, _choice, _non_negative, _positive, brief
 
 GUIDANCE_MODES = ("auto", "on", "off")
 #: the largest tilt limit the guidance takes, deg: beyond it the small-tilt model of the position
@@ -37,6 +37,15 @@ class GuidanceConfig:
             the vehicle over the pad against a steady wind), 1/s^2.
         braking_deceleration_m_s2: ``a_b``: the constant deceleration of the descent profile's
             braking part, m/s^2; below the engine's reach (``max_thrust / mass - g``).
+        terminal_tilt_limit_deg: the tilt limit of the last metres, deg (no more than
+            ``tilt_limit_deg``): below ``terminal_height_m`` of the feet it holds, above twice that the
+            whole limit, linearly between. It keeps the tilt at contact within the landing gear's
+            limit (``touchdown.max_tilt_deg``; set it below that by the attitude loop's error at
+            contact) at the cost of some drift in strong wind: the default is just under the
+            pad-landing's 3 deg. Measured in 100 pad landings in 7-10 m/s of wind: 2.5 deg from
+            10 m keeps every tilt under 3 deg but lets 7 in 100 drift sideways at more than
+            0.5 m/s; 2.9 deg from 3 m, 100 of 100 within both (README, "Landing on the pad").
+        terminal_height_m: where the terminal tilt limit holds whole, m (0: no terminal limit).
     """
 
     _section = "guidance"
@@ -48,13 +57,16 @@ class GuidanceConfig:
     velocity_gain_1_s: float = 1.2
     velocity_integral_gain_1_s2: float = 0.12
     braking_deceleration_m_s2: float = 2.5
+    terminal_tilt_limit_deg: float = 2.9
+    terminal_height_m: float = 3.0
 
     def __post_init__(self) -> None:
         _check_fields(self, {
             "mode": lambda o, n, v: _choice(o, n, v, GUIDANCE_MODES),
             "tilt_limit_deg": _positive, "position_gain_1_s": _positive, "max_horizontal_speed_m_s": _positive,
             "velocity_gain_1_s": _positive, "velocity_integral_gain_1_s2": _positive,
-            "braking_deceleration_m_s2": _positive,
+            "braking_deceleration_m_s2": _positive, "terminal_tilt_limit_deg": _positive,
+            "terminal_height_m": _non_negative,
         })
         if self.tilt_limit_deg > MAX_TILT_LIMIT_DEG:
             raise ConfigError(f"guidance.tilt_limit_deg = {brief(self.tilt_limit_deg)}: valid: (0, "

@@ -137,7 +137,7 @@ def sense(cfg, sen_p, sen_s, sen_h, noise, cursor, refs, meas, seen, comp_s, gd_
     if cfg[CFG.guided] != 0.0:
         ref, ref_yaw = G.guide(gd_p, gd_s, meas[MEAS.t_s], meas[MEAS.x_m], meas[MEAS.y_m], meas[MEAS.vx_m_s],
                                meas[MEAS.vy_m_s], meas[MEAS.vz_m_s], meas[MEAS.thrust_n], meas[MEAS.mass_kg],
-                               meas[MEAS.rho_kg_m3])
+                               meas[MEAS.rho_kg_m3], meas[MEAS.height_feet_m])
         ref_roll = 0.0
     if comp_s[COMP_S.key_valid] == 0.0 or comp_s[COMP_S.key_pitch] != ref or comp_s[COMP_S.key_yaw] != ref_yaw \
             or comp_s[COMP_S.key_roll] != ref_roll:

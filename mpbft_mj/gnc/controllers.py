@@ -18,7 +18,10 @@ is given an :class:`AttitudeReference` (``theta_rad``, ``psi_rad``, ``phi_rad``:
 pitch, yaw and roll) instead of the pitch alone, and returns the three commands, an
 :class:`AttitudeCommand` or any sequence ``(u_pitch_rad, u_yaw_rad, roll_torque_n_m)`` (or a
 mapping with those keys): the pitch and yaw gimbal commands (rad; each through its servo when the
-actuator model is on) and the roll torque (N m, clamped at ``vehicle.roll_torque_limit_n_m``). Its
+actuator model is on) and the roll torque (N m, clamped at ``vehicle.roll_torque_limit_n_m``). A
+fourth value (or ``thrust_n`` in the mapping) is the thrust, N, within the engine's range (NaN:
+the bench's throttle law): with the position and velocity it is given, a class can fly a landing's
+guidance itself (``scripts/controllers/pad_lander.py``). Its
 measurement's ``theta_rad``, ``psi_rad`` and ``phi_rad`` are the angles the built-in PID sees (each
 axis' reference plus that axis' part of the attitude's deviation from the reference attitude,
 sensor model applied; at small angles the package's Euler angles) and ``omega_body_rad_s`` the body
@@ -319,7 +322,7 @@ class PythonLaw:
     """A user's Python class as an :class:`~mpbft_mj.gnc.records.AttitudeLaw`: its documented
     ``step(t_s, measurement, reference)`` called with the pitch reference (planar) or the
     :class:`AttitudeReference` (6-DOF), its command checked (:func:`python_command`,
-    :func:`python_command3`); the thrust stays the bench's."""
+    :func:`python_command3`); the thrust is the bench's unless a 6-DOF class returns its own."""
 
     def __init__(self, cfg: ControllerConfig, six_dof: bool) -> None:
         self.user = python_law(cfg)
@@ -331,8 +334,8 @@ class PythonLaw:
     def step(self, t_s: float, m: Any) -> Command:
         if self.six_dof:
             ref = AttitudeReference(m.theta_ref_rad, m.psi_ref_rad, m.phi_ref_rad)
-            pitch, yaw, roll = python_command3(self.user, t_s, m, ref)
-            return Command(u_rad=pitch, u_yaw_rad=yaw, roll_torque_n_m=roll, thrust_n=math.nan)
+            (pitch, yaw, roll), thrust = python_command3(self.user, t_s, m, ref)
+            return Command(u_rad=pitch, u_yaw_rad=yaw, roll_torque_n_m=roll, thrust_n=thrust)
         return Command(u_rad=python_command(self.user, t_s, m, m.theta_ref_rad), thrust_n=math.nan)
 
     def describe(self) -> str | None:
@@ -357,12 +360,17 @@ def python_command(law: Any, t_s: float, measurement: Any, reference_rad: float)
 _COMMAND_KEYS = AttitudeCommand._fields
 
 
-def python_command3(law: Any, t_s: float, measurement: Any, reference: AttitudeReference) -> AttitudeCommand:
-    """The 6-DOF user's three commands, checked: ``(u_pitch_rad, u_yaw_rad, roll_torque_n_m)`` as
-    a sequence or a mapping of finite numbers (anything else stops the flight with a reason)."""
+def python_command3(law: Any, t_s: float, measurement: Any,
+                    reference: AttitudeReference) -> tuple[AttitudeCommand, float]:
+    """The 6-DOF user's commands, checked: ``(u_pitch_rad, u_yaw_rad, roll_torque_n_m)`` as a
+    sequence or a mapping of finite numbers, optionally with a fourth, the thrust (``thrust_n``,
+    N; NaN or absent: the bench's throttle law; within the engine's range), so that a class can fly
+    a landing's guidance too (anything else stops the flight with a reason). Returns the three
+    commands and the thrust."""
     out = law.step(t_s, measurement, reference)
-    expected = ("expected (u_pitch_rad, u_yaw_rad, roll_torque_n_m) for the 6-DOF vehicle: a sequence of three "
-                "numbers, a mapping with those keys, or mpbft_mj.gnc.controllers.AttitudeCommand")
+    expected = ("expected (u_pitch_rad, u_yaw_rad, roll_torque_n_m[, thrust_n]) for the 6-DOF vehicle: a sequence "
+                "of three or four numbers, a mapping with those keys, or mpbft_mj.gnc.controllers.AttitudeCommand")
+    thrust = math.nan
     try:
         if isinstance(out, dict):
             missing = [k for k in _COMMAND_KEYS if k not in out]
@@ -370,16 +378,22 @@ def python_command3(law: Any, t_s: float, measurement: Any, reference: AttitudeR
                 raise SimulationDiverged(f"the Python controller returned a mapping without {', '.join(missing)} at "
                                          f"t={t_s:.4f} s: {expected}")
             values = tuple(float(out[k]) for k in _COMMAND_KEYS)
+            thrust = float(out.get("thrust_n", math.nan))
         elif isinstance(out, (str, bytes)):
             raise TypeError(out)
         else:
             values = tuple(float(v) for v in out)
+            if len(values) == 4:
+                values, thrust = values[:3], values[3]
     except (TypeError, ValueError):
         raise SimulationDiverged(f"the Python controller returned {out!r} at t={t_s:.4f} s: {expected}") from None
+    if thrust == math.inf or thrust == -math.inf:
+        raise SimulationDiverged(f"the Python controller returned thrust_n = {thrust!r} at t={t_s:.4f} s: not a finite "
+                                 "number (NaN leaves the thrust to the bench's throttle law)")
     if len(values) != 3:
         raise SimulationDiverged(f"the Python controller returned {len(values)} values at t={t_s:.4f} s: {expected}")
     bad = [k for k, v in zip(_COMMAND_KEYS, values, strict=True) if not math.isfinite(v)]
     if bad:
         raise SimulationDiverged(f"the Python controller returned {bad[0]} = {values[_COMMAND_KEYS.index(bad[0])]!r} at "
                                  f"t={t_s:.4f} s: not a finite number")
-    return AttitudeCommand(*values)
+    return AttitudeCommand(*values), thrust

@@ -50,10 +50,12 @@ from .laws import clip, maximum, minimum
 #: (m/s), the tilt limit (rad), gravity (m/s^2), the profile's braking deceleration (m/s^2), cap,
 #: touchdown speed (m/s) and time constant (s), the vertical-speed gain (1/s), the thrust range (N),
 #: 1.0 where the vehicle's own motion meets aerodynamic forces (``simulation.drag``), half its
-#: reference area (m^2), its normal-force slope (per rad) and axial drag coefficient
+#: reference area (m^2), its normal-force slope (per rad) and axial drag coefficient, the terminal
+#: phase's tilt limit (rad) and the feet's height below which it holds whole (m)
 GD_P = layout("GD_P", ("pad_x_m", "pad_y_m", "kp_1_s", "kv_1_s", "ki_1_s2", "v_max_m_s", "tilt_max_rad",
                        "gravity_m_s2", "brake_m_s2", "max_descent_m_s", "touchdown_m_s", "descent_tc_s",
-                       "speed_gain_1_s", "min_n", "max_n", "aero", "half_area_m2", "slope_per_rad", "drag_coefficient"))
+                       "speed_gain_1_s", "min_n", "max_n", "aero", "half_area_m2", "slope_per_rad", "drag_coefficient",
+                       "terminal_tilt_rad", "terminal_height_m"))
 #: its state: started (1.0 after the first sample), the previous sample's time (s), the speed
 #: error's integral (m), the previous speed error (m/s), the acceleration command (m/s^2), 1.0
 #: while the tilt limit held, the references it gave (rad), and the acceleration per unit of
@@ -78,7 +80,20 @@ def guidance_params(scenario) -> np.ndarray:
     row[GD_P.half_area_m2] = 0.5 * scenario.vehicle.reference_area_m2
     row[GD_P.slope_per_rad], row[GD_P.drag_coefficient] = scenario.wind.normal_force_slope_per_rad, \
         scenario.vehicle.drag_coefficient
+    row[GD_P.terminal_tilt_rad] = math.radians(min(g.terminal_tilt_limit_deg, g.tilt_limit_deg))
+    row[GD_P.terminal_height_m] = g.terminal_height_m
     return row
+
+
+@law
+def tilt_limit_rad(p, height_feet_m):
+    """The tilt limit at the feet's height (m): the terminal limit below ``terminal_height_m``, the
+    whole limit above twice that, linear in between."""
+    h0 = p[GD_P.terminal_height_m]
+    if h0 <= 0.0 or height_feet_m >= 2.0 * h0:
+        return p[GD_P.tilt_max_rad]
+    f = maximum(height_feet_m - h0, 0.0) / h0
+    return p[GD_P.terminal_tilt_rad] + f * (p[GD_P.tilt_max_rad] - p[GD_P.terminal_tilt_rad])
 
 
 #: below this acceleration per unit of tilt (a fraction of g), where the thrust and the aerodynamic
@@ -102,11 +117,11 @@ def tilt_gain_m_s2(p, thrust_n, mass_kg, rho_kg_m3, speed_m_s):
 
 
 @law
-def guide(p, s, t_s, x_m, y_m, vx_m_s, vy_m_s, vz_m_s, thrust_n, mass_kg, rho_kg_m3):
+def guide(p, s, t_s, x_m, y_m, vx_m_s, vy_m_s, vz_m_s, thrust_n, mass_kg, rho_kg_m3, height_feet_m):
     """Advance the guidance of parameters ``p`` and state ``s`` to sample time ``t_s`` (s) for the
     centre of mass at ``(x, y)`` (m, world) moving at ``(vx, vy, vz)`` (m/s), under the thrust
-    decided at the last sample (N), of mass (kg), in air of density (kg/m^3); returns the commanded
-    pitch and yaw (rad) and leaves the acceleration command in ``s``."""
+    decided at the last sample (N), of mass (kg), in air of density (kg/m^3), the feet at a height
+    (m); returns the commanded pitch and yaw (rad) and leaves the acceleration command in ``s``."""
     ex, ey = x_m - p[GD_P.pad_x_m], y_m - p[GD_P.pad_y_m]
     kp = p[GD_P.kp_1_s]
     vcx, vcy = -kp * ex, -kp * ey
@@ -128,7 +143,8 @@ def guide(p, s, t_s, x_m, y_m, vx_m_s, vy_m_s, vz_m_s, thrust_n, mass_kg, rho_kg
     s[GD_S.started], s[GD_S.t_prev_s], s[GD_S.ev_x_m_s], s[GD_S.ev_y_m_s] = 1.0, t_s, evx, evy
     kv, ki = p[GD_P.kv_1_s], p[GD_P.ki_1_s2]
     ax, ay = kv * evx + ki * s[GD_S.int_x_m], kv * evy + ki * s[GD_S.int_y_m]
-    a_max = g * math.tan(p[GD_P.tilt_max_rad])
+    tilt_max = tilt_limit_rad(p, height_feet_m)
+    a_max = g * math.tan(tilt_max)
     a = math.hypot(ax, ay)
     s[GD_S.limited] = 0.0
     if a > a_max:
@@ -138,7 +154,7 @@ def guide(p, s, t_s, x_m, y_m, vx_m_s, vy_m_s, vz_m_s, thrust_n, mass_kg, rho_kg
     # the tilt vector (the long axis' horizontal part) that gives a_cmd: a = G tau - (k_n / m) v_h
     inv = 1.0 / gain if abs(gain) >= eps else gain / (eps * eps)  # fading through G = 0, continuous at |G| = eps
     tx, ty = (ax + damping * vx_m_s) * inv, (ay + damping * vy_m_s) * inv
-    t_max = math.sin(p[GD_P.tilt_max_rad])
+    t_max = math.sin(tilt_max)
     t = math.hypot(tx, ty)
     if t > t_max:
         tx, ty = tx * t_max / t, ty * t_max / t

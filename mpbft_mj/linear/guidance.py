@@ -27,6 +27,18 @@ import numpy as np
 from .model import reference_loop_tf
 
 
+def applies(scenario) -> str | None:
+    """None where the position loop has this model (the PID with the ideal torque, the paper's
+    attitude loop), else why not."""
+    if scenario.controller.type != "pid":
+        return (f"controller.type = {scenario.controller.type!r}: the guidance's position loop is modelled around "
+                "the built-in PID's attitude loop only")
+    if scenario.sim.gimbal != "ideal-torque":
+        return (f"simulation.gimbal = {scenario.sim.gimbal!r}: the guidance's position loop is modelled around the "
+                "ideal torque's attitude loop (the paper's plant) only")
+    return None
+
+
 def _law(scenario) -> tuple[control.TransferFunction, float]:
     g = scenario.guidance
     s = control.tf("s")

@@ -37,16 +37,26 @@ def plot_flight(result: "FlightTestResult", out_dir: Path) -> dict[str, Path]:
     return paths
 
 
+#: each stepped axis' recorded angle, reference, command and delivered command, and their names
+_AXES = {"pitch": ("theta_rad", "theta_ref_rad", "u_rad", "delta_rad", "pitch", "u (gimbal command)"),
+         "yaw": ("psi_rad", "psi_ref_rad", "u_yaw_rad", "delta_yaw_rad", "yaw", "u_yaw (gimbal command)"),
+         "roll": ("phi_rad", "phi_ref_rad", "roll_torque_n_m", None, "roll", "roll torque (N m)")}
+
+
 def flight_figures(result: "FlightTestResult") -> dict[str, Figure]:
-    """The pitch response and the tracking error and control signal (matplotlib Figures)."""
+    """The response of the stepped axis (pitch; a 6-DOF vehicle's yaw or roll) with the command and
+    the linear model, and its tracking error and control signal (matplotlib Figures; the files
+    keep their names, ``pitch.png`` and ``error_control.png``, on every axis)."""
     tr, lin, s = result.trace, result.linear_response, result.scenario
+    angle, ref, command, delivered, name, command_label = _AXES[s.command.axis]
     t = tr.t_s
+    angle_deg, ref_deg = np.degrees(getattr(tr, angle)), np.degrees(getattr(tr, ref))
     figures = {}
 
     fig = figure((8, 4.5))
     ax = fig.add_subplot()
-    ax.plot(t, tr.theta_ref_deg, "k--", lw=1.2, label="command")
-    ax.plot(t, tr.theta_deg, lw=1.8, label="MuJoCo")
+    ax.plot(t, ref_deg, "k--", lw=1.2, label="command")
+    ax.plot(t, angle_deg, lw=1.8, label="MuJoCo")
     if lin is not None:
         label = (f"linear model ({result.check.model})" if result.check.max_abs_error_deg is not None else
                  "linear model (exact sampled-data)")
@@ -56,35 +66,44 @@ def flight_figures(result: "FlightTestResult") -> dict[str, Figure]:
         target = s.command.initial_deg + s.command.step_deg
         ax.axhspan(target - band, target + band, color="tab:green", alpha=0.12, label=f"{s.thresholds.settling_band:.0%} band")
     ax.set_xlabel("time (s)")
-    ax.set_ylabel("pitch (deg)")
-    if s.controller.type == "pid":
-        ax.set_title(f"Pitch response: Kp={s.controller.kp:g}, Ki={s.controller.ki:g}, Kd={s.controller.kd:g}")
+    ax.set_ylabel(f"{name} (deg)")
+    title = f"{name.capitalize()} response"
+    if s.controller.type == "pid" and name != "roll":
+        ax.set_title(f"{title}: Kp={s.controller.kp:g}, Ki={s.controller.ki:g}, Kd={s.controller.kd:g}")
+    elif s.controller.type == "pid":
+        ax.set_title(f"{title}: roll PID Kp={s.controller.roll_kp:g}, Ki={s.controller.roll_ki:g}, "
+                     f"Kd={s.controller.roll_kd:g} N m per rad")
     else:  # a law's own description, whole, over as many lines as it needs
         import textwrap
 
-        ax.set_title("\n".join(textwrap.wrap(f"Pitch response: {result.controller or s.controller.type}", 90)),
-                     fontsize=10)
+        ax.set_title("\n".join(textwrap.wrap(f"{title}: {result.controller or s.controller.type}", 90)), fontsize=10)
     ax.grid(alpha=0.3)
     ax.legend(loc="lower right")
     figures["pitch_plot"] = fig
 
     fig = figure((8, 6))
     ax1, ax2 = fig.subplots(2, 1, sharex=True)
-    ax1.plot(t, tr.theta_ref_deg - tr.theta_deg, lw=1.5)
-    ax1.set_ylabel("tracking error (deg)")
+    ax1.plot(t, ref_deg - angle_deg, lw=1.5)
+    ax1.set_ylabel(f"{name} tracking error (deg)")
     ax1.grid(alpha=0.3)
-    ax2.plot(t, tr.u_rad, lw=1.2, label="u (gimbal command)")
-    if s.actuator.enabled:  # what the servo delivered, beside what was asked
-        ax2.plot(t, tr.delta_rad, lw=1.0, ls="--", label="delivered gimbal angle")
-    lim = result.gimbal_limit_rad
-    ax2.axhline(lim, color="tab:red", ls="--", lw=1, label="gimbal limit")
-    ax2.axhline(-lim, color="tab:red", ls="--", lw=1)
-    ax2.set_yscale("symlog", linthresh=max(lim, 1e-3))
-    ax2.set_ylabel("u (rad, symlog)")
+    ax2.plot(t, getattr(tr, command), lw=1.2, label=command_label)
+    if delivered is not None and s.actuator.enabled:  # what the servo delivered, beside what was asked
+        ax2.plot(t, getattr(tr, delivered), lw=1.0, ls="--", label="delivered gimbal angle")
+    if name == "roll":
+        lim = s.vehicle.roll_torque_limit_n_m
+        ax2.axhline(lim, color="tab:red", ls="--", lw=1, label="roll torque limit")
+        ax2.axhline(-lim, color="tab:red", ls="--", lw=1)
+        ax2.set_ylabel("roll torque (N m)")
+    else:
+        lim = result.gimbal_limit_rad
+        ax2.axhline(lim, color="tab:red", ls="--", lw=1, label="gimbal limit")
+        ax2.axhline(-lim, color="tab:red", ls="--", lw=1)
+        ax2.set_yscale("symlog", linthresh=max(lim, 1e-3))
+        ax2.set_ylabel(f"{command_label.split()[0]} (rad, symlog)")
     ax2.set_xlabel("time (s)")
     ax2.grid(alpha=0.3)
     ax2.legend(loc="upper right")
-    fig.suptitle("Tracking error and control signal")
+    fig.suptitle(f"{name.capitalize()} tracking error and control signal")
     figures["error_control_plot"] = fig
     return figures
 

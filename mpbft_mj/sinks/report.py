@@ -83,7 +83,8 @@ def format_report(result: FlightTestResult, *, fmt: str = "simple") -> str:
     if c.max_abs_error_deg is None and c.sampled_data_max_abs_error_deg is None:
         check_line = f"cross-check: {c.missing}"
     else:
-        check_line = ("cross-check: max |theta_MuJoCo - theta_linear| = "
+        sym = {"pitch": "theta", "yaw": "psi", "roll": "phi"}[s.command.axis]
+        check_line = (f"cross-check: max |{sym}_MuJoCo - {sym}_linear| = "
                       + ("n/a (continuous-time: " + (c.missing or "") + ")" if c.max_abs_error_deg is None else
                          f"{c.max_abs_error_deg:.3g} deg (continuous-time, {c.model})")
                       + f"; {c.sampled_data_max_abs_error_deg:.3g} deg (exact sampled-data model)")

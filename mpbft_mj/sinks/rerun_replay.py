@@ -196,16 +196,30 @@ def _merge(parts: list[tuple[np.ndarray, np.ndarray]]) -> tuple[np.ndarray, np.n
     return t, np.concatenate([p[1] for p in parts])[order]
 
 
+#: the recorded angle and gimbal command of each stepped axis (roll's command is a torque: none)
+_AXIS_CHANNELS = {"pitch": ("theta_rad", "u_rad"), "yaw": ("psi_rad", "u_yaw_rad"), "roll": ("phi_rad", None)}
+
+
 def replay_metrics(flight: RecordedFlight):
-    """The requirements metrics recomputed from the recorded pitch and command, with the same code
-    that scored the flight, and the verdict against the recorded scenario's thresholds."""
+    """The requirements metrics recomputed from the recorded angle and command of the axis the
+    command stepped (pitch, or a 6-DOF vehicle's yaw or roll: as the flight was scored), with the
+    same code that scored the flight, and the verdict against the recorded scenario's thresholds."""
     from ..evaluation.scoring import score
 
-    scored = score(flight.scenario, flight.t_s, flight.channel("theta_rad"), flight.channel("u_rad"))
+    angle, command = _AXIS_CHANNELS[flight.scenario.command.axis]
+    scored = score(flight.scenario, flight.t_s, flight.channel(angle),
+                   None if command is None else flight.channel(command))
     return scored.metrics, scored.verdict
 
 
 def format_replay_metrics(flight: RecordedFlight) -> str:
+    """:func:`replay_report`'s text."""
+    return replay_report(flight)[0]
+
+
+def replay_report(flight: RecordedFlight) -> tuple[str, bool]:
+    """The requirements table recomputed from the recording beside the one stored in it, and
+    whether they differ (a metric that is not the same to 1e-6 of its value)."""
     from tabulate import tabulate
 
     from ..evaluation.metrics import METRIC_KEYS
@@ -218,7 +232,7 @@ def format_replay_metrics(flight: RecordedFlight) -> str:
                  f"passed: {stored.get('passed', {}).get('overall')}; reasons: {stored.get('reasons')}"]
         if td:
             lines.append("touchdown: " + ", ".join(f"{k} = {v:.4g}" for k, v in td.items()))
-        return "\n".join(lines)
+        return "\n".join(lines), False
     if not flight.status.get("complete", False):
         head = f"recording of an INCOMPLETE run ({flight.status.get('stop_reason')}); metrics of the recorded part:\n"
     else:
@@ -226,14 +240,18 @@ def format_replay_metrics(flight: RecordedFlight) -> str:
     metrics, verdict = replay_metrics(flight)
     stored = flight.metrics or {}
     vd = verdict.as_dict()
-    rows = []
+    rows, differ = [], False
     for key in METRIC_KEYS:
         new, old = getattr(metrics, key), stored.get(key)
         if new is None or old is None:
             same = "yes" if new is None and old is None else ("-" if key not in stored else "NO")
         else:
             same = "yes" if abs(new - old) <= 1e-6 * max(abs(old), 1e-12) + 1e-12 else f"NO ({new - old:+.3g})"
+        differ = differ or (key in stored and same.startswith("NO"))
         rows.append([key, "null" if new is None else f"{new:.6g}", "-" if key not in stored else ("null" if old is None else f"{old:.6g}"),
                      same, {True: "PASS", False: "FAIL"}.get(vd.get(key), "")])
     table = tabulate(rows, headers=["metric", "recomputed from recording", "stored in recording", "match", "verdict"])
-    return f"{head}{table}\noverall: {'PASS' if verdict.overall else 'FAIL'}"
+    axis = flight.scenario.command.axis
+    head = head + (f"recomputed on the stepped axis: {axis}\n" if flight.scenario.sim.dof == 6 else "")
+    tail = "\nMISMATCH: the recomputed metrics differ from those stored in the recording" if differ else ""
+    return f"{head}{table}\noverall: {'PASS' if verdict.overall else 'FAIL'}{tail}", differ
