@@ -375,7 +375,7 @@ def test_the_quaternion_pd_example_flies_both_vehicles_alike():
 
 
 @pytest.mark.parametrize("cls, message", [
-    ("One", r"returned 0.0 at t=0.0000 s: expected \(u_pitch_rad, u_yaw_rad, roll_torque_n_m\)"),
+    ("One", r"returned 0.0 at t=0.0000 s: expected \(u_pitch_rad, u_yaw_rad, roll_torque_n_m\[, thrust_n\]\)"),
     ("Two", "returned 2 values at t=0.0000 s"),
     ("NoRoll", "a mapping without roll_torque_n_m at t=0.0000 s"),
     ("Late", "returned u_yaw_rad = inf at t=0.2010 s: not a finite number"),

@@ -32,7 +32,7 @@ def _touchdown(scenario):
 # -- the law, against its equations -------------------------------------------------------------
 
 def test_the_guidance_law_is_its_documented_equations_in_the_linear_range():
-    s = _guided(**{"simulation.drag": False})
+    s = _guided(**{"simulation.drag": False, "guidance.max_tilt_rate_deg_s": 1e6})  # no rate limit here
     p, st = G.guidance_params(s), np.zeros(len(G.GD_S))
     x, vx, thrust, mass = 2.0, 0.3, 24000.0, 2400.0
     theta, psi = G.guide(p, st, 0.0, x, 0.0, vx, 0.0, -5.0, thrust, mass, 1.2, 100.0)
@@ -48,7 +48,7 @@ def test_the_guidance_law_is_its_documented_equations_in_the_linear_range():
 
 
 def test_the_guidance_limits_the_tilt_and_the_speed_it_commands():
-    s = _guided(**{"guidance.tilt_limit_deg": 10.0})
+    s = _guided(**{"guidance.tilt_limit_deg": 10.0, "guidance.max_tilt_rate_deg_s": 1e6})
     p, st = G.guidance_params(s), np.zeros(len(G.GD_S))
     s = s.with_values({"simulation.drag": False})
     p = G.guidance_params(s)
@@ -76,7 +76,7 @@ def test_a_guided_landing_in_still_air_comes_down_on_the_pad():
 @pytest.mark.parametrize("direction", [0.0, 135.0, 270.0])
 def test_a_guided_landing_in_an_8_m_s_crosswind_with_light_turbulence_makes_the_pad(direction):
     # From 300 m at 20 m/s (the landing's 60 m/s start is beyond the gimbal's authority in this
-    # wind: the README says why). Measured 0.27 m, 0.14 m/s, 1.36 deg, 1.16 m/s in every direction.
+    # wind: the README says why). Measured 0.35 m, 0.14 m/s, 1.36 deg, 1.16 m/s in every direction.
     s = _guided(**{"initial.altitude_m": 300.0, "initial.vertical_speed_m_s": -20.0, "wind.enabled": True,
                    "wind.speed_m_s": 8.0, "wind.direction_deg": direction, "wind.turbulence": "light"})
     _, r, td = _touchdown(s)
@@ -117,7 +117,7 @@ def test_the_position_loop_margins_and_response_match_a_flown_small_offset():
     s = _guided(**{"initial.altitude_m": 400.0, "initial.vertical_speed_m_s": -(1.0 + 400.0 / 30.0),
                    "initial.pitch_deg": 0.0, "initial.x_m": 2.0, "engine.descent_time_constant_s": 30.0,
                    "engine.isp_s": 0.0, "vehicle.mass_kg": mass, "vehicle.thrust_n": mass * g,
-                   "controller.derivative_on": "measurement"})
+                   "controller.derivative_on": "measurement", "guidance.max_tilt_rate_deg_s": 1e4})
     m = lg.margins(s)
     assert m.phase_margin_deg is not None and m.phase_margin_deg > 45.0
     assert all(p.real < 0 for p in m.poles)
@@ -344,6 +344,19 @@ def test_a_campaign_stops_once_the_success_interval_is_narrow_and_says_so(tmp_pa
     s = json.loads((out / "summary.json").read_text())
     assert s["stopped_early"]["samples"] == 20 and s["runs"] == 20
     assert main(["monte-carlo", "--runs", "4", "--stop-ci-width", "1.5", "--out", str(tmp_path / "x")]) == 2
+
+
+def test_the_commanded_tilt_moves_at_most_at_its_rate_limit_from_the_vertical():
+    s = _guided(**{"guidance.max_tilt_rate_deg_s": 10.0, "simulation.drag": False})
+    p, st = G.guidance_params(s), np.zeros(len(G.GD_S))
+    period, mass = s.sim.control_period_s, 2400.0
+    tilts = []
+    for k in range(400):  # far off the pad: the command wants the whole 15 deg at once
+        theta, psi = G.guide(p, st, k * period, 300.0, 0.0, 0.0, 0.0, -5.0, mass * 9.81, mass, 1.2, 100.0)
+        tilts.append(math.degrees(math.acos(math.cos(theta) * math.cos(psi))))
+    rates = np.diff(tilts) / period
+    assert tilts[0] == pytest.approx(10.0 * period, rel=1e-6) and np.max(rates) <= 10.0 * (1 + 1e-6)
+    assert tilts[-1] == pytest.approx(min(15.0, 10.0 * 400 * period), rel=1e-3)
 
 
 def test_the_terminal_tilt_limit_holds_below_its_height_and_blends_above():

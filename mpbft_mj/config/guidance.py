@@ -46,6 +46,9 @@ class GuidanceConfig:
             10 m keeps every tilt under 3 deg but lets 7 in 100 drift sideways at more than
             0.5 m/s; 2.9 deg from 3 m, 100 of 100 within both (README, "Landing on the pad").
         terminal_height_m: where the terminal tilt limit holds whole, m (0: no terminal limit).
+        max_tilt_rate_deg_s: how fast the commanded tilt may move, deg/s (from the vertical at the
+            start): a command that jumps kicks the attitude PID's derivative, and through a
+            rate-limited servo that kick can start a limit cycle.
     """
 
     _section = "guidance"
@@ -59,6 +62,7 @@ class GuidanceConfig:
     braking_deceleration_m_s2: float = 2.5
     terminal_tilt_limit_deg: float = 2.9
     terminal_height_m: float = 3.0
+    max_tilt_rate_deg_s: float = 20.0
 
     def __post_init__(self) -> None:
         _check_fields(self, {
@@ -66,7 +70,7 @@ class GuidanceConfig:
             "tilt_limit_deg": _positive, "position_gain_1_s": _positive, "max_horizontal_speed_m_s": _positive,
             "velocity_gain_1_s": _positive, "velocity_integral_gain_1_s2": _positive,
             "braking_deceleration_m_s2": _positive, "terminal_tilt_limit_deg": _positive,
-            "terminal_height_m": _non_negative,
+            "terminal_height_m": _non_negative, "max_tilt_rate_deg_s": _positive,
         })
         if self.tilt_limit_deg > MAX_TILT_LIMIT_DEG:
             raise ConfigError(f"guidance.tilt_limit_deg = {brief(self.tilt_limit_deg)}: valid: (0, "

@@ -22,7 +22,9 @@ tilts), the loop :func:`mpbft_mj.linear.guidance.position_loop` analyses (its ma
 **Attitude**: the thrust direction that gives ``a_cmd`` over gravity, ``n = (a_x, a_y, g) / |.|``,
 as the package's Euler angles (pitch about -y, then yaw about the pitched x): ``theta_ref =
 atan2(-a_x, g)``, ``psi_ref = asin(-a_y / |(a_x, a_y, g)|)``; roll is held at 0. The tilt of ``n``
-is ``atan(|a_cmd| / g)``, within the limit.
+is ``atan(|a_cmd| / g)``, within the limit (``terminal_tilt_limit_deg`` in the last metres:
+:func:`tilt_limit_rad`), and the commanded tilt moves at most at ``max_tilt_rate_deg_s``, from the
+vertical at the start (a jump in the command would kick the attitude PID's derivative).
 
 **Vertical** (``h`` the feet's height above the pad): the reference sink rate is the least of the
 cap, a constant-deceleration braking curve and a final exponential approach::
@@ -51,17 +53,19 @@ from .laws import clip, maximum, minimum
 #: touchdown speed (m/s) and time constant (s), the vertical-speed gain (1/s), the thrust range (N),
 #: 1.0 where the vehicle's own motion meets aerodynamic forces (``simulation.drag``), half its
 #: reference area (m^2), its normal-force slope (per rad) and axial drag coefficient, the terminal
-#: phase's tilt limit (rad) and the feet's height below which it holds whole (m)
+#: phase's tilt limit (rad) and the feet's height below which it holds whole (m), the commanded
+#: tilt's rate limit (rad/s)
 GD_P = layout("GD_P", ("pad_x_m", "pad_y_m", "kp_1_s", "kv_1_s", "ki_1_s2", "v_max_m_s", "tilt_max_rad",
                        "gravity_m_s2", "brake_m_s2", "max_descent_m_s", "touchdown_m_s", "descent_tc_s",
                        "speed_gain_1_s", "min_n", "max_n", "aero", "half_area_m2", "slope_per_rad", "drag_coefficient",
-                       "terminal_tilt_rad", "terminal_height_m"))
+                       "terminal_tilt_rad", "terminal_height_m", "tilt_rate_rad_s", "period_s"))
 #: its state: started (1.0 after the first sample), the previous sample's time (s), the speed
 #: error's integral (m), the previous speed error (m/s), the acceleration command (m/s^2), 1.0
 #: while the tilt limit held, the references it gave (rad), and the acceleration per unit of
-#: tilt it reckoned with (``G``, m/s^2)
+#: tilt it reckoned with (``G``, m/s^2), the commanded tilt as an angle vector (rad: its direction
+#: the long axis' horizontal part's, its length the tilt)
 GD_S = layout("GD_S", ("started", "t_prev_s", "int_x_m", "int_y_m", "ev_x_m_s", "ev_y_m_s", "ax_m_s2", "ay_m_s2",
-                       "limited", "theta_ref_rad", "psi_ref_rad", "gain_m_s2"))
+                       "limited", "theta_ref_rad", "psi_ref_rad", "gain_m_s2", "tilt_x", "tilt_y"))
 
 
 def guidance_params(scenario) -> np.ndarray:
@@ -82,6 +86,8 @@ def guidance_params(scenario) -> np.ndarray:
         scenario.vehicle.drag_coefficient
     row[GD_P.terminal_tilt_rad] = math.radians(min(g.terminal_tilt_limit_deg, g.tilt_limit_deg))
     row[GD_P.terminal_height_m] = g.terminal_height_m
+    row[GD_P.tilt_rate_rad_s] = math.radians(g.max_tilt_rate_deg_s)
+    row[GD_P.period_s] = scenario.sim.control_period_s
     return row
 
 
@@ -134,12 +140,13 @@ def guide(p, s, t_s, x_m, y_m, vx_m_s, vy_m_s, vz_m_s, thrust_n, mass_kg, rho_kg
     speed = math.sqrt(vx_m_s * vx_m_s + vy_m_s * vy_m_s + vz_m_s * vz_m_s)
     gain, damping = tilt_gain_m_s2(p, thrust_n, mass_kg, rho_kg_m3, speed)
     eps = REGULARISATION_G * g
+    dt_prev = t_s - s[GD_S.t_prev_s]
     if s[GD_S.started] != 0.0:  # the integral over the interval since the last sample (its error held: ZOH)
         pushing = s[GD_S.ev_x_m_s] * s[GD_S.ax_m_s2] + s[GD_S.ev_y_m_s] * s[GD_S.ay_m_s2] > 0.0
         if abs(s[GD_S.gain_m_s2]) >= eps and not (s[GD_S.limited] != 0.0 and pushing):
-            dt = t_s - s[GD_S.t_prev_s]
-            s[GD_S.int_x_m] = s[GD_S.int_x_m] + dt * s[GD_S.ev_x_m_s]
-            s[GD_S.int_y_m] = s[GD_S.int_y_m] + dt * s[GD_S.ev_y_m_s]
+            s[GD_S.int_x_m] = s[GD_S.int_x_m] + dt_prev * s[GD_S.ev_x_m_s]
+            s[GD_S.int_y_m] = s[GD_S.int_y_m] + dt_prev * s[GD_S.ev_y_m_s]
+    started = s[GD_S.started] != 0.0
     s[GD_S.started], s[GD_S.t_prev_s], s[GD_S.ev_x_m_s], s[GD_S.ev_y_m_s] = 1.0, t_s, evx, evy
     kv, ki = p[GD_P.kv_1_s], p[GD_P.ki_1_s2]
     ax, ay = kv * evx + ki * s[GD_S.int_x_m], kv * evy + ki * s[GD_S.int_y_m]
@@ -159,6 +166,19 @@ def guide(p, s, t_s, x_m, y_m, vx_m_s, vy_m_s, vz_m_s, thrust_n, mass_kg, rho_kg
     if t > t_max:
         tx, ty = tx * t_max / t, ty * t_max / t
         s[GD_S.limited] = 1.0
+    # the commanded tilt (as an angle vector: its direction, and the tilt in rad) moves at most at
+    # its rate limit, from the vertical at the start
+    t = math.hypot(tx, ty)
+    wx, wy = (tx * math.asin(t) / t, ty * math.asin(t) / t) if t > 0.0 else (0.0, 0.0)
+    step = p[GD_P.tilt_rate_rad_s] * (dt_prev if started else p[GD_P.period_s])
+    mx, my = wx - s[GD_S.tilt_x], wy - s[GD_S.tilt_y]
+    moved = math.hypot(mx, my)
+    if moved > step:
+        wx, wy = s[GD_S.tilt_x] + mx * step / moved, s[GD_S.tilt_y] + my * step / moved
+        s[GD_S.limited] = 1.0
+        w = math.hypot(wx, wy)
+        tx, ty = (wx * math.sin(w) / w, wy * math.sin(w) / w) if w > 0.0 else (0.0, 0.0)
+    s[GD_S.tilt_x], s[GD_S.tilt_y] = wx, wy
     nz = math.sqrt(1.0 - tx * tx - ty * ty)
     theta, psi = math.atan2(-tx, nz), math.asin(-ty)
     s[GD_S.theta_ref_rad], s[GD_S.psi_ref_rad] = theta, psi
