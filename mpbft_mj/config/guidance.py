@@ -49,6 +49,22 @@ class GuidanceConfig:
         max_tilt_rate_deg_s: how fast the commanded tilt may move, deg/s (from the vertical at the
             start): a command that jumps kicks the attitude PID's derivative, and through a
             rate-limited servo that kick can start a limit cycle.
+        attitude_trim_gain_1_s: the attitude trim's gain, 1/s (0: none): the guidance integrates
+            the difference between the tilt it commanded and the tilt flown and adds it to the
+            command, so that the attitude loop's steady error (the paper's PID has an integral
+            time constant of about 200 s; a wind's moment leans the vehicle several degrees at
+            speed) does not become a steady sideways force. With the ideal-torque gimbal only: the
+            thrust-force gimbal's nozzle mode (damping ratio 0.006 at 22 rad/s, ``mpbft linear``)
+            is excited by it (measured: a tilt rate of 12.7 deg/s at contact, against 10).
+        attitude_trim_limit_deg: the largest trim, deg.
+        hold_height_m: in the last twice this height, the feet are not brought below it until the
+            centre of mass is within ``hold_radius_m`` of the pad and slower than
+            ``hold_speed_m_s`` across it (a vehicle still coming back from a drift hovers there
+            rather than touching down sliding), m; 0: no hold.
+        hold_radius_m, hold_speed_m_s: what clears the hold, m and m/s.
+        hold_max_s: the longest the hold lasts, s: a vehicle that cannot make the pad (its gimbal
+            cannot hold the tilt, say) then lands where it is rather than hover until the
+            propellant is gone.
     """
 
     _section = "guidance"
@@ -63,6 +79,12 @@ class GuidanceConfig:
     terminal_tilt_limit_deg: float = 2.9
     terminal_height_m: float = 3.0
     max_tilt_rate_deg_s: float = 20.0
+    attitude_trim_gain_1_s: float = 0.5
+    attitude_trim_limit_deg: float = 10.0
+    hold_height_m: float = 10.0
+    hold_radius_m: float = 1.5
+    hold_speed_m_s: float = 0.5
+    hold_max_s: float = 20.0
 
     def __post_init__(self) -> None:
         _check_fields(self, {
@@ -71,6 +93,9 @@ class GuidanceConfig:
             "velocity_gain_1_s": _positive, "velocity_integral_gain_1_s2": _positive,
             "braking_deceleration_m_s2": _positive, "terminal_tilt_limit_deg": _positive,
             "terminal_height_m": _non_negative, "max_tilt_rate_deg_s": _positive,
+            "attitude_trim_gain_1_s": _non_negative, "attitude_trim_limit_deg": _positive,
+            "hold_height_m": _non_negative, "hold_radius_m": _positive, "hold_speed_m_s": _positive,
+            "hold_max_s": _positive,
         })
         if self.tilt_limit_deg > MAX_TILT_LIMIT_DEG:
             raise ConfigError(f"guidance.tilt_limit_deg = {brief(self.tilt_limit_deg)}: valid: (0, "

@@ -118,7 +118,14 @@ def quaternion_deviation(qw, qx, qy, qz, rw, rx, ry, rz):
 
 
 @law
-def sense(cfg, sen_p, sen_s, sen_h, noise, cursor, refs, meas, seen, comp_s, gd_p, gd_s, k):
+def body_axis_xy(meas):
+    """The long axis' horizontal part (world x, y) of the measured attitude: the tilt flown."""
+    w, x, y, z = meas[MEAS.qw], meas[MEAS.qx], meas[MEAS.qy], meas[MEAS.qz]
+    return 2.0 * (x * z + w * y), 2.0 * (y * z - w * x)
+
+
+@law
+def sense(cfg, sen_p, sen_s, sen_h, noise, cursor, refs, meas, seen, comp_s, gd_p, gd_s, act_s, k):
     """Stage 2: the references (a guided landing's: the guidance's, :func:`.guidance.guide`) and
     what the software sees, into ``seen`` (one vehicle's rows)."""
     ref = reference(cfg, refs, k)
@@ -135,9 +142,12 @@ def sense(cfg, sen_p, sen_s, sen_h, noise, cursor, refs, meas, seen, comp_s, gd_
     ref_roll = ref if axis == 2.0 else 0.0
     ref = ref if axis == 0.0 else 0.0
     if cfg[CFG.guided] != 0.0:
+        bx, by = body_axis_xy(meas)
+        saturated = cfg[CFG.actuator] != 0.0 and (act_s[0, dev.ACT_S.saturated] != 0.0
+                                                  or act_s[1, dev.ACT_S.saturated] != 0.0)
         ref, ref_yaw = G.guide(gd_p, gd_s, meas[MEAS.t_s], meas[MEAS.x_m], meas[MEAS.y_m], meas[MEAS.vx_m_s],
                                meas[MEAS.vy_m_s], meas[MEAS.vz_m_s], meas[MEAS.thrust_n], meas[MEAS.mass_kg],
-                               meas[MEAS.rho_kg_m3], meas[MEAS.height_feet_m])
+                               meas[MEAS.rho_kg_m3], meas[MEAS.height_feet_m], bx, by, saturated)
         ref_roll = 0.0
     if comp_s[COMP_S.key_valid] == 0.0 or comp_s[COMP_S.key_pitch] != ref or comp_s[COMP_S.key_yaw] != ref_yaw \
             or comp_s[COMP_S.key_roll] != ref_roll:
@@ -188,7 +198,7 @@ def decide(cfg, pid_p, pid_s, ss_p, ss_s, prov, seen, cmd, t_s):
 
 
 @law
-def actuate(cfg, pid_s, act_p, act_s, act_h, prov, meas, cmd, gd_p, t_s):
+def actuate(cfg, pid_s, act_p, act_s, act_h, prov, meas, cmd, gd_p, gd_s, t_s):
     """Stage 4: the gimbal servos (each axis' saturation fed back to its PID's anti-windup) and
     the throttle law (a guided landing's: :func:`.guidance.guided_thrust`), into ``cmd``."""
     u, u_yaw = cmd[CMD.u_rad], cmd[CMD.u_yaw_rad]
@@ -204,7 +214,7 @@ def actuate(cfg, pid_s, act_p, act_s, act_h, prov, meas, cmd, gd_p, t_s):
     available = meas[MEAS.available] != 0.0
     if cfg[CFG.guided] != 0.0:
         qx, qy = meas[MEAS.qx], meas[MEAS.qy]
-        thrust = G.guided_thrust(gd_p, available, meas[MEAS.mass_kg], meas[MEAS.vz_m_s], meas[MEAS.height_feet_m],
+        thrust = G.guided_thrust(gd_p, gd_s, available, meas[MEAS.mass_kg], meas[MEAS.vz_m_s],
                                  1.0 - 2.0 * (qx * qx + qy * qy))
     else:
         thrust = L.throttle(thr, available, meas[MEAS.mass_kg], meas[MEAS.vz_m_s], meas[MEAS.height_feet_m])
@@ -265,7 +275,7 @@ def sense_vehicle(cb, i, k):
           f64_4d(cb[CB.sen_h], n, 3, 2, cb[CB.sen_len])[i], noise_of(cb)[i], cursor_of(cb)[i],
           f64_2d(cb[CB.refs], n, cb[CB.refs_len])[i], meas_of(cb)[i], seen_of(cb)[i],
           f64_2d(cb[CB.comp_s], n, len(COMP_S))[i], f64_2d(cb[CB.gd_p], n, len(G.GD_P))[i],
-          f64_2d(cb[CB.gd_s], n, len(G.GD_S))[i], k)
+          f64_2d(cb[CB.gd_s], n, len(G.GD_S))[i], f64_3d(cb[CB.act_s], n, 2, len(dev.ACT_S))[i], k)
 
 
 @law
@@ -278,7 +288,7 @@ def command_vehicle(cb, i, t_s):
            f64_3d(cb[CB.ss_s], n, 2, L.STATESPACE_STATE)[i], prov, seen_of(cb)[i], cmd, t_s)
     actuate(cfg, pid_s, f64_2d(cb[CB.act_p], n, len(dev.ACT_P))[i], f64_3d(cb[CB.act_s], n, 2, len(dev.ACT_S))[i],
             f64_3d(cb[CB.act_h], n, 2, cb[CB.act_len])[i], prov, meas_of(cb)[i], cmd,
-            f64_2d(cb[CB.gd_p], n, len(G.GD_P))[i], t_s)
+            f64_2d(cb[CB.gd_p], n, len(G.GD_P))[i], f64_2d(cb[CB.gd_s], n, len(G.GD_S))[i], t_s)
 
 
 @law

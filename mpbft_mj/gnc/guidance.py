@@ -54,18 +54,24 @@ from .laws import clip, maximum, minimum
 #: 1.0 where the vehicle's own motion meets aerodynamic forces (``simulation.drag``), half its
 #: reference area (m^2), its normal-force slope (per rad) and axial drag coefficient, the terminal
 #: phase's tilt limit (rad) and the feet's height below which it holds whole (m), the commanded
-#: tilt's rate limit (rad/s)
+#: tilt's rate limit (rad/s), the control period (s), the attitude trim's gain (1/s) and its limit
+#: (of the tilt vector's length), the hold's height (m), the radius (m) and horizontal speed (m/s)
+#: that clear it, and the longest it holds (s)
 GD_P = layout("GD_P", ("pad_x_m", "pad_y_m", "kp_1_s", "kv_1_s", "ki_1_s2", "v_max_m_s", "tilt_max_rad",
                        "gravity_m_s2", "brake_m_s2", "max_descent_m_s", "touchdown_m_s", "descent_tc_s",
                        "speed_gain_1_s", "min_n", "max_n", "aero", "half_area_m2", "slope_per_rad", "drag_coefficient",
-                       "terminal_tilt_rad", "terminal_height_m", "tilt_rate_rad_s", "period_s"))
+                       "terminal_tilt_rad", "terminal_height_m", "tilt_rate_rad_s", "period_s", "trim_gain_1_s",
+                       "trim_max", "hold_height_m", "hold_radius_m", "hold_speed_m_s", "hold_max_s"))
 #: its state: started (1.0 after the first sample), the previous sample's time (s), the speed
 #: error's integral (m), the previous speed error (m/s), the acceleration command (m/s^2), 1.0
 #: while the tilt limit held, the references it gave (rad), and the acceleration per unit of
 #: tilt it reckoned with (``G``, m/s^2), the commanded tilt as an angle vector (rad: its direction
-#: the long axis' horizontal part's, its length the tilt)
+#: the long axis' horizontal part's, its length the tilt), the attitude trim (of the tilt vector),
+#: 1.0 once the hold is cleared, the vertical speed the throttle is to follow (m/s, up +), when the
+#: hold began (s; -1 before)
 GD_S = layout("GD_S", ("started", "t_prev_s", "int_x_m", "int_y_m", "ev_x_m_s", "ev_y_m_s", "ax_m_s2", "ay_m_s2",
-                       "limited", "theta_ref_rad", "psi_ref_rad", "gain_m_s2", "tilt_x", "tilt_y"))
+                       "limited", "theta_ref_rad", "psi_ref_rad", "gain_m_s2", "tilt_x", "tilt_y", "trim_x",
+                       "trim_y", "cleared", "v_ref_m_s", "hold_start_s"))
 
 
 def guidance_params(scenario) -> np.ndarray:
@@ -84,10 +90,15 @@ def guidance_params(scenario) -> np.ndarray:
     row[GD_P.half_area_m2] = 0.5 * scenario.vehicle.reference_area_m2
     row[GD_P.slope_per_rad], row[GD_P.drag_coefficient] = scenario.wind.normal_force_slope_per_rad, \
         scenario.vehicle.drag_coefficient
-    row[GD_P.terminal_tilt_rad] = math.radians(min(g.terminal_tilt_limit_deg, g.tilt_limit_deg))
+    row[GD_P.terminal_tilt_rad] = min(math.radians(g.terminal_tilt_limit_deg), row[GD_P.tilt_max_rad])
     row[GD_P.terminal_height_m] = g.terminal_height_m
     row[GD_P.tilt_rate_rad_s] = math.radians(g.max_tilt_rate_deg_s)
     row[GD_P.period_s] = scenario.sim.control_period_s
+    # the trim on the ideal torque only: it excites the thrust-force gimbal's lightly damped nozzle mode
+    row[GD_P.trim_gain_1_s] = g.attitude_trim_gain_1_s if scenario.sim.gimbal == "ideal-torque" else 0.0
+    row[GD_P.trim_max] = math.sin(math.radians(g.attitude_trim_limit_deg))
+    row[GD_P.hold_height_m], row[GD_P.hold_radius_m] = g.hold_height_m, g.hold_radius_m
+    row[GD_P.hold_speed_m_s], row[GD_P.hold_max_s] = g.hold_speed_m_s, g.hold_max_s
     return row
 
 
@@ -123,12 +134,53 @@ def tilt_gain_m_s2(p, thrust_n, mass_kg, rho_kg_m3, speed_m_s):
 
 
 @law
-def guide(p, s, t_s, x_m, y_m, vx_m_s, vy_m_s, vz_m_s, thrust_n, mass_kg, rho_kg_m3, height_feet_m):
+def shape_tilt(p, s, tx, ty, dt, bx, by, saturated):
+    """The commanded tilt vector ``(tx, ty)`` (the long axis' horizontal part) rate limited, as an
+    angle vector, over ``dt`` (s) from the last one (from the vertical at the start), then trimmed:
+    the trim integrates, at ``trim_gain_1_s``, the last command's difference from the flown tilt
+    ``(bx, by)`` and is added to the command (within its limit), so that the attitude loop's steady
+    error (its integral is slow) does not become a steady sideways force; not while a gimbal servo
+    is at its limit (``saturated``: the attitude could not follow, and the trim would wind up)."""
+    t = math.hypot(tx, ty)
+    wx, wy = (tx * math.asin(t) / t, ty * math.asin(t) / t) if t > 0.0 else (0.0, 0.0)
+    step = p[GD_P.tilt_rate_rad_s] * dt
+    mx, my = wx - s[GD_S.tilt_x], wy - s[GD_S.tilt_y]
+    moved = math.hypot(mx, my)
+    if moved > step:
+        wx, wy = s[GD_S.tilt_x] + mx * step / moved, s[GD_S.tilt_y] + my * step / moved
+        s[GD_S.limited] = 1.0
+        w = math.hypot(wx, wy)
+        tx, ty = (wx * math.sin(w) / w, wy * math.sin(w) / w) if w > 0.0 else (0.0, 0.0)
+    if p[GD_P.trim_gain_1_s] > 0.0 and not saturated:  # the last command (untrimmed) against the tilt flown now
+        w = math.hypot(s[GD_S.tilt_x], s[GD_S.tilt_y])
+        px, py = (s[GD_S.tilt_x] * math.sin(w) / w, s[GD_S.tilt_y] * math.sin(w) / w) if w > 0.0 else (0.0, 0.0)
+        cx = s[GD_S.trim_x] + p[GD_P.trim_gain_1_s] * dt * (px - bx)
+        cy = s[GD_S.trim_y] + p[GD_P.trim_gain_1_s] * dt * (py - by)
+        c = math.hypot(cx, cy)
+        if c > p[GD_P.trim_max]:
+            cx, cy = cx * p[GD_P.trim_max] / c, cy * p[GD_P.trim_max] / c
+        s[GD_S.trim_x], s[GD_S.trim_y] = cx, cy
+    s[GD_S.tilt_x], s[GD_S.tilt_y] = wx, wy
+    ox, oy = tx + s[GD_S.trim_x], ty + s[GD_S.trim_y]
+    o = math.hypot(ox, oy)
+    if o > 0.99:
+        ox, oy = ox * 0.99 / o, oy * 0.99 / o
+    return ox, oy
+
+
+@law
+def guide(p, s, t_s, x_m, y_m, vx_m_s, vy_m_s, vz_m_s, thrust_n, mass_kg, rho_kg_m3, height_feet_m, bx, by,
+          saturated):
     """Advance the guidance of parameters ``p`` and state ``s`` to sample time ``t_s`` (s) for the
     centre of mass at ``(x, y)`` (m, world) moving at ``(vx, vy, vz)`` (m/s), under the thrust
     decided at the last sample (N), of mass (kg), in air of density (kg/m^3), the feet at a height
-    (m); returns the commanded pitch and yaw (rad) and leaves the acceleration command in ``s``."""
+    (m), the long axis' horizontal part ``(bx, by)`` (the tilt flown), True while a gimbal servo is
+    at its limit; returns the commanded pitch and yaw (rad) and leaves the acceleration command in
+    ``s``."""
     ex, ey = x_m - p[GD_P.pad_x_m], y_m - p[GD_P.pad_y_m]
+    if s[GD_S.started] == 0.0:
+        s[GD_S.hold_start_s] = -1.0
+    vertical_reference(p, s, t_s, height_feet_m, math.hypot(ex, ey), math.hypot(vx_m_s, vy_m_s))
     kp = p[GD_P.kp_1_s]
     vcx, vcy = -kp * ex, -kp * ey
     vc = math.hypot(vcx, vcy)
@@ -166,19 +218,7 @@ def guide(p, s, t_s, x_m, y_m, vx_m_s, vy_m_s, vz_m_s, thrust_n, mass_kg, rho_kg
     if t > t_max:
         tx, ty = tx * t_max / t, ty * t_max / t
         s[GD_S.limited] = 1.0
-    # the commanded tilt (as an angle vector: its direction, and the tilt in rad) moves at most at
-    # its rate limit, from the vertical at the start
-    t = math.hypot(tx, ty)
-    wx, wy = (tx * math.asin(t) / t, ty * math.asin(t) / t) if t > 0.0 else (0.0, 0.0)
-    step = p[GD_P.tilt_rate_rad_s] * (dt_prev if started else p[GD_P.period_s])
-    mx, my = wx - s[GD_S.tilt_x], wy - s[GD_S.tilt_y]
-    moved = math.hypot(mx, my)
-    if moved > step:
-        wx, wy = s[GD_S.tilt_x] + mx * step / moved, s[GD_S.tilt_y] + my * step / moved
-        s[GD_S.limited] = 1.0
-        w = math.hypot(wx, wy)
-        tx, ty = (wx * math.sin(w) / w, wy * math.sin(w) / w) if w > 0.0 else (0.0, 0.0)
-    s[GD_S.tilt_x], s[GD_S.tilt_y] = wx, wy
+    tx, ty = shape_tilt(p, s, tx, ty, dt_prev if started else p[GD_P.period_s], bx, by, saturated)
     nz = math.sqrt(1.0 - tx * tx - ty * ty)
     theta, psi = math.atan2(-tx, nz), math.asin(-ty)
     s[GD_S.theta_ref_rad], s[GD_S.psi_ref_rad] = theta, psi
@@ -195,13 +235,38 @@ def profile_speed_m_s(height_feet_m, max_descent_m_s, touchdown_m_s, descent_tc_
 
 
 @law
-def guided_thrust(p, available, mass_kg, vz_m_s, height_feet_m, tilt_cos):
-    """The thrust for the coming period, N (0 where the engine cannot burn): the vertical-speed loop
-    on the profile, over the tilt's cosine ``tilt_cos`` (no lower than the tilt limit's)."""
-    if not available:
-        return 0.0
+def vertical_reference(p, s, t_s, height_feet_m, distance_m, speed_h_m_s):
+    """The vertical speed to follow, m/s (up +), into ``s``: the profile's; in the last
+    ``2 hold_height_m`` until the hold is cleared (the centre of mass within ``hold_radius_m`` of
+    the pad, slower than ``hold_speed_m_s`` across it; or ``hold_max_s`` after it began), no lower
+    than ``hold_height_m``: ``max(-v_profile, -0.5 (h - h_hold))``, at most 1 m/s up."""
     v_ref = -profile_speed_m_s(height_feet_m, p[GD_P.max_descent_m_s], p[GD_P.touchdown_m_s], p[GD_P.descent_tc_s],
                                p[GD_P.brake_m_s2])
+    hold = p[GD_P.hold_height_m]
+    if hold > 0.0 and s[GD_S.cleared] == 0.0 and height_feet_m < 2.0 * hold:
+        if s[GD_S.hold_start_s] < 0.0:
+            s[GD_S.hold_start_s] = t_s
+        over = distance_m <= p[GD_P.hold_radius_m] and speed_h_m_s <= p[GD_P.hold_speed_m_s]
+        if over or t_s - s[GD_S.hold_start_s] >= p[GD_P.hold_max_s]:
+            s[GD_S.cleared] = 1.0
+        else:
+            v_ref = minimum(maximum(v_ref, -HOLD_GAIN_1_S * (height_feet_m - hold)), 1.0)
+    s[GD_S.v_ref_m_s] = v_ref
+    return v_ref
+
+
+#: how fast the hold closes on its height, 1/s
+HOLD_GAIN_1_S = 0.5
+
+
+@law
+def guided_thrust(p, s, available, mass_kg, vz_m_s, tilt_cos):
+    """The thrust for the coming period, N (0 where the engine cannot burn): the vertical-speed loop
+    on the guidance's vertical reference (:func:`vertical_reference`, in ``s``), over the tilt's
+    cosine ``tilt_cos`` (no lower than the tilt limit's)."""
+    if not available:
+        return 0.0
+    v_ref = s[GD_S.v_ref_m_s]
     c = maximum(tilt_cos, math.cos(p[GD_P.tilt_max_rad]))
     demand = mass_kg * (p[GD_P.gravity_m_s2] + p[GD_P.speed_gain_1_s] * (v_ref - vz_m_s)) / c
     return clip(demand, p[GD_P.min_n], p[GD_P.max_n])

@@ -5,7 +5,8 @@ for small offsets (no limit reached).
 The guidance inverts the acceleration it asks for into a tilt with the thrust and mass it
 measures, so that the flown horizontal acceleration is the commanded one through the attitude
 loop: ``a = T(s) a_cmd`` with ``T(s) = theta / theta_ref`` the closed pitch loop
-(:func:`mpbft_mj.linear.model.reference_loop_tf`, the paper's plant and PID; the same on yaw). The
+(:func:`mpbft_mj.linear.model.reference_loop_tf`, the paper's plant and PID; the same on yaw), with
+the guidance's attitude trim around it (:func:`attitude_tf`). The
 guidance law in the linear range, ``a_cmd = (k_v + k_i / s) (k_p (r - x) - s x)``, gives the loop
 gain (broken at ``a_cmd``) and the response to a reference ``r``::
 
@@ -45,18 +46,29 @@ def _law(scenario) -> tuple[control.TransferFunction, float]:
     return (g.velocity_gain_1_s + g.velocity_integral_gain_1_s2 / s), g.position_gain_1_s
 
 
+def attitude_tf(scenario) -> control.TransferFunction:
+    """The flown tilt per commanded tilt: the attitude loop ``T(s)`` with the guidance's attitude
+    trim around it (gain ``k``, ``guidance.attitude_trim_gain_1_s``): ``T (s + k) / (s + k T)``."""
+    t = reference_loop_tf(scenario)
+    k = scenario.guidance.attitude_trim_gain_1_s if scenario.sim.gimbal == "ideal-torque" else 0.0
+    if k <= 0.0:
+        return t
+    s = control.tf("s")
+    return control.minreal(t * (s + k) / (s + k * t), verbose=False)
+
+
 def position_loop_tf(scenario) -> control.TransferFunction:
     """``L(s)``: the position loop's gain, broken at the acceleration command."""
     law, kp = _law(scenario)
     s = control.tf("s")
-    return law * (s + kp) * reference_loop_tf(scenario) / (s * s)
+    return law * (s + kp) * attitude_tf(scenario) / (s * s)
 
 
 def position_response_tf(scenario) -> control.TransferFunction:
     """``x / r``: the position's response to the position reference."""
     law, kp = _law(scenario)
     s = control.tf("s")
-    forward = law * kp * reference_loop_tf(scenario) / (s * s)
+    forward = law * kp * attitude_tf(scenario) / (s * s)
     return control.minreal(forward / (1 + position_loop_tf(scenario)), verbose=False)
 
 
