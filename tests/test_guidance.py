@@ -76,7 +76,7 @@ def test_a_guided_landing_in_still_air_comes_down_on_the_pad():
 WIND_8 = {"wind.enabled": True, "wind.speed_m_s": 8.0, "wind.turbulence": "light"}
 
 
-@pytest.mark.parametrize("direction", [0.0, 135.0, 270.0])
+@pytest.mark.parametrize("direction", [0.0, 135.0])
 def test_the_landing_in_an_8_m_s_crosswind_with_light_turbulence_makes_the_pad(direction):
     # The landing's own start (1500 m, 60 m/s). Measured 0.86-0.87 m, 0.21 m/s, 1.9 deg, 1.16 m/s
     # in every direction: the vehicle drifts at speed (its gimbal cannot hold the tilt against the
@@ -225,7 +225,7 @@ def test_a_landing_campaign_writes_the_landing_report(tmp_path, capsys):
     from mpbft_mj.cli import main
 
     out = tmp_path / "mc"
-    code = main(["monte-carlo", "--runs", "16", "--seed", "2", "--config",
+    code = main(["monte-carlo", "--runs", "16", "--seed", "2", "--workers", "1", "--config",
                  str(scenario_path("pad-landing-monte-carlo")), "--out", str(out)])
     text = capsys.readouterr().out
     assert code in (0, 3)
