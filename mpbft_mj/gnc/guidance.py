@@ -14,17 +14,22 @@ loops underneath)::
     limit holds and the error pushes further out: conditional anti-windup)
 
 The integral is what holds the vehicle over the pad in a steady wind. In the linear range this is
-a PID on the position error, ``a = -(k_v k_p + k_i) p - k_v v - k_i k_p \\int p``; with the
-attitude loop ``T(s)`` between the commanded and the flown tilt and ``a = -g theta`` (small
-tilts), the loop :func:`mpbft_mj.linear.guidance.position_loop` analyses (its margins are
+a PID on the position error, ``a = -(k_v k_p + k_i) p - k_v v - k_i k_p \\int p``; closed around
+the attitude loop, it is the loop :mod:`mpbft_mj.linear.guidance` analyses (its margins are
 ``mpbft linear``'s).
 
-**Attitude**: the thrust direction that gives ``a_cmd`` over gravity, ``n = (a_x, a_y, g) / |.|``,
-as the package's Euler angles (pitch about -y, then yaw about the pitched x): ``theta_ref =
-atan2(-a_x, g)``, ``psi_ref = asin(-a_y / |(a_x, a_y, g)|)``; roll is held at 0. The tilt of ``n``
-is ``atan(|a_cmd| / g)``, within the limit (``terminal_tilt_limit_deg`` in the last metres:
-:func:`tilt_limit_rad`), and the commanded tilt moves at most at ``max_tilt_rate_deg_s``, from the
-vertical at the start (a jump in the command would kick the attitude PID's derivative).
+**Attitude**: the tilt vector ``tau`` (the long axis' horizontal part) that gives ``a_cmd``, from
+``a = G tau - (k_n / m) v`` (:func:`tilt_gain_m_s2`: the thrust, the axial drag and the normal
+force's slope at the airspeed; above about 40 m/s ``G < 0``, a tilt pushes the other way), its
+length within ``sin(tilt_limit)`` (``terminal_tilt_limit_deg`` in the last metres:
+:func:`tilt_limit_rad`), moving at most at ``max_tilt_rate_deg_s`` (from the vertical at the start:
+a jump in the command would kick the attitude PID's derivative), plus the attitude trim
+(:func:`shape_tilt`); as the package's Euler angles (pitch about -y, then yaw about the pitched x),
+``theta_ref = atan2(-tau_x, n_z)``, ``psi_ref = asin(-tau_y)``; roll is held at 0.
+
+**The last metres** (:func:`vertical_reference`): below twice ``hold_height_m`` the feet are kept
+above it until the centre of mass is over the pad (within ``hold_radius_m``, slower than
+``hold_speed_m_s``), for ``hold_max_s`` at most.
 
 **Vertical** (``h`` the feet's height above the pad): the reference sink rate is the least of the
 cap, a constant-deceleration braking curve and a final exponential approach::
@@ -34,7 +39,7 @@ cap, a constant-deceleration braking curve and a final exponential approach::
 (``[engine]`` ``max_descent_speed_m_s``, ``touchdown_speed_m_s``, ``descent_time_constant_s``;
 ``[guidance]`` ``braking_deceleration_m_s2``): from the cap the vehicle brakes at ``a_b`` until the
 exponential approach is the slower, which brings it down to ``v_td`` at the pad with time constant
-``tau``. The thrust is the vertical-speed loop's over the actual tilt,
+``tau`` (the hold aside). The thrust is the vertical-speed loop's over the actual tilt,
 ``T = m (g + k (v_ref - v_z)) / cos(tilt)`` (``cos(tilt)`` no lower than ``cos(tilt_limit)``), within
 the engine's range.
 """
