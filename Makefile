@@ -3,6 +3,8 @@ PYTHON ?= python3
 VENV   := .venv
 BIN    := $(VENV)/bin
 STAMP  := $(VENV)/.installed
+# make test spreads the suite over this many processes (pytest-xdist); TEST_WORKERS=0 runs it in one
+TEST_WORKERS ?= 2
 
 .PHONY: run test test-flightgear test-realtime bench paper linear clean
 
@@ -17,7 +19,7 @@ run: $(STAMP)
 	$(BIN)/mpbft flight-test
 
 test: $(STAMP)
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n $(TEST_WORKERS)
 
 # Starts a real FlightGear 2020.3 headless (Xvfb + D-Bus) and checks what it shows; needs
 #   apt-get install flightgear xvfb dbus imagemagick
