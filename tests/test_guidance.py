@@ -78,16 +78,29 @@ WIND_8 = {"wind.enabled": True, "wind.speed_m_s": 8.0, "wind.turbulence": "light
 
 @pytest.mark.parametrize("direction", [0.0, 135.0])
 def test_the_landing_in_an_8_m_s_crosswind_with_light_turbulence_makes_the_pad(direction):
-    # The landing's own start (1500 m, 60 m/s). Measured 0.86-0.87 m, 0.21 m/s, 1.9 deg, 1.16 m/s
-    # in every direction: the vehicle drifts at speed (its gimbal cannot hold the tilt against the
-    # wind's moment there), comes back lower down and holds at 10 m until it is over the pad.
+    # The landing's own start (1500 m, 60 m/s), turbulence seed 0. Measured 0.51 m, 0.09 m/s,
+    # 2.1 deg, 1.16 m/s in every direction: the vehicle drifts at speed (its gimbal cannot hold the
+    # tilt against the wind's moment there), comes back lower down and holds at 10 m until it is
+    # over the pad.
     _, r, td = _touchdown(_guided(**WIND_8, **{"wind.direction_deg": direction}))
     assert td["position_error_m"] <= 2.0 and td["lateral_speed_m_s"] <= 0.5
     assert td["tilt_deg"] <= 3.0 and abs(td["vertical_speed_m_s"]) <= 2.0 and r.passed
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("seed", range(1, 13))
+def test_the_crosswind_landing_makes_the_pad_whatever_the_turbulence_seed(seed):
+    # Other turbulence seeds drift further at speed: with seed 4 the vehicle was 248 m downwind at
+    # 56 m altitude. With a 20 s hold, a 1.5 m radius and 0.5 m/s, 10 of seeds 0-59 missed a target
+    # (seeds 4 and 12 touched down 8-9 m off, sliding at 7 m/s); with the defaults (40 s, 1.0 m,
+    # 0.3 m/s) none of the 60 did: worst 1.75 m, 0.48 m/s, 2.90 deg (the terminal limit), 1.16 m/s.
+    _, r, td = _touchdown(_guided(**WIND_8, **{"wind.direction_deg": 30.0 * seed, "wind.seed": seed}))
+    assert td["position_error_m"] <= 2.0 and td["lateral_speed_m_s"] <= 0.5
+    assert td["tilt_deg"] <= 3.0 and abs(td["vertical_speed_m_s"]) <= 2.0 and r.passed
+
+
 def test_the_same_from_40_m_off_moving_at_4_m_s_makes_the_pad():
-    # measured 0.87 m (0 deg), 1.19 m (90 deg), 1.08 m (225 deg)
+    # measured 1.01 m (90 deg), 1.06 m (225 deg); seeds 0-59 from 200 deg: at most 1.16 m
     _, r, td = _touchdown(_guided(**WIND_8, **{"wind.direction_deg": 90.0, "initial.x_m": 40.0,
                                               "initial.vy_m_s": 4.0}))
     assert td["position_error_m"] <= 2.0 and r.passed

@@ -82,9 +82,9 @@ class GuidanceConfig:
     attitude_trim_gain_1_s: float = 0.5
     attitude_trim_limit_deg: float = 10.0
     hold_height_m: float = 10.0
-    hold_radius_m: float = 1.5
-    hold_speed_m_s: float = 0.5
-    hold_max_s: float = 20.0
+    hold_radius_m: float = 1.0
+    hold_speed_m_s: float = 0.3
+    hold_max_s: float = 40.0
 
     def __post_init__(self) -> None:
         _check_fields(self, {
