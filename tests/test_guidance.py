@@ -394,13 +394,67 @@ def test_the_hold_keeps_the_feet_above_its_height_until_over_the_pad_or_for_its_
     p, st = G.guidance_params(s), np.zeros(len(G.GD_S))
     st[G.GD_S.hold_start_s] = -1.0
     g = s.guidance
-    assert G.vertical_reference(p, st, 0.0, 15.0, 5.0, 0.0) == pytest.approx(-0.5 * (15.0 - g.hold_height_m))
-    assert G.vertical_reference(p, st, 1.0, 8.0, 5.0, 0.0) == pytest.approx(1.0)  # below it: back up, at most 1 m/s
+    full = s.vehicle.mass_kg
+    assert G.vertical_reference(p, st, 0.0, 15.0, 5.0, 0.0, full) == pytest.approx(-0.5 * (15.0 - g.hold_height_m))
+    assert G.vertical_reference(p, st, 1.0, 8.0, 5.0, 0.0, full) == pytest.approx(1.0)  # below it: back up, <= 1 m/s
     assert st[G.GD_S.cleared] == 0.0
-    v = G.vertical_reference(p, st, 2.0, 12.0, 1.0, 0.2)  # over the pad and slow: cleared, the profile again
+    v = G.vertical_reference(p, st, 2.0, 12.0, 0.9, 0.2, full)  # over the pad and slow: cleared, the profile again
     assert st[G.GD_S.cleared] == 1.0 and v == pytest.approx(-G.profile_speed_m_s(12.0, 60.0, 1.0, 7.0, 2.5))
-    st[:] = 0.0
+    assert st[G.GD_S.stopped] == 0.0
+
+
+def _holding(s, t_s=30.0, moving_m_s=5.0):
+    p, st = G.guidance_params(s), np.zeros(len(G.GD_S))
     st[G.GD_S.hold_start_s] = -1.0
-    G.vertical_reference(p, st, 30.0, 12.0, 5.0, 0.0)
-    G.vertical_reference(p, st, 30.0 + g.hold_max_s, 12.0, 5.0, 0.0)  # held its longest: it lands where it is
+    G.vertical_reference(p, st, t_s, 12.0, 50.0, moving_m_s, s.vehicle.mass_kg)
+    return p, st
+
+
+def test_a_hold_that_runs_out_away_from_the_pad_stops_the_vehicle_where_it_is_then_comes_down():
+    s = _guided()
+    full, g = s.vehicle.mass_kg, s.guidance
+    p, st = _holding(s)
+    G.vertical_reference(p, st, 30.0 + g.hold_max_s - 0.01, 12.0, 50.0, 5.0, full)
+    assert st[G.GD_S.stopped] == 0.0  # still waiting for the pad
+    G.vertical_reference(p, st, 30.0 + g.hold_max_s, 12.0, 50.0, 5.0, full)
+    assert st[G.GD_S.stopped] == 1.0 and st[G.GD_S.cleared] == 0.0  # gave up: stopping, still held
+    # the position loop commands no speed now: the acceleration asked is k_v (0 - v) and the integral's
+    st[G.GD_S.started] = 0.0
+    G.guide(p, st, 70.0, 50.0, 0.0, 2.0, 0.0, -0.1, 20000.0, full, 1.2, 12.0, 0.0, 0.0, False)
+    assert st[G.GD_S.ev_x_m_s] == pytest.approx(-2.0) and st[G.GD_S.ev_y_m_s] == 0.0
+    G.vertical_reference(p, st, 71.0, 12.0, 50.0, 0.2, full)  # slow: it comes down off the pad
     assert st[G.GD_S.cleared] == 1.0
+    p, st = _holding(s)
+    G.vertical_reference(p, st, 30.0 + g.hold_max_s, 12.0, 50.0, 5.0, full)
+    G.vertical_reference(p, st, 30.0 + 1.25 * g.hold_max_s, 12.0, 50.0, 5.0, full)  # never slow: a quarter more
+    assert st[G.GD_S.cleared] == 1.0
+
+
+def test_a_hold_gives_up_on_the_pad_when_the_propellant_left_is_the_descents_reserve():
+    s = _guided()
+    e, g = s.engine, s.guidance
+    dry = s.vehicle.mass_kg - e.propellant_kg
+    reserve_s = G.hold_descent_s(g.hold_height_m, e.touchdown_speed_m_s, e.descent_time_constant_s) + g.hold_max_s / 4
+    assert reserve_s == pytest.approx(7.0 * math.log(1.0 + 10.0 / 7.0) + 10.0)
+    p = G.guidance_params(s)
+    burn = lambda m: m * s.sim.gravity_m_s2 / (e.isp_s * 9.80665)  # noqa: E731 - kg/s hovering
+    edge = dry + burn(dry + 60.0) * reserve_s  # about: solved below to 1e-9 kg
+    for _ in range(50):
+        edge = dry + burn(edge) * reserve_s
+    assert not G.propellant_short(p, edge + 1e-6, s.sim.gravity_m_s2)
+    assert G.propellant_short(p, edge - 1e-6, s.sim.gravity_m_s2)
+    p, st = _holding(s, t_s=30.0)
+    G.vertical_reference(p, st, 31.0, 12.0, 50.0, 5.0, edge - 1e-6)  # a second into the hold, short: gives up
+    assert st[G.GD_S.stopped] == 1.0
+    constant = G.guidance_params(_guided(**{"engine.isp_s": 0.0}))  # a constant mass is never short
+    assert not G.propellant_short(constant, 1.0, s.sim.gravity_m_s2)
+
+
+def test_a_vehicle_that_cannot_make_the_pad_in_its_hold_lands_off_it_upright_and_slow():
+    # Seed 4 drifts 248 m downwind at speed. With a 20 s hold it used to run out of hold coming back
+    # and touch down 9 m off sliding at 7 m/s (a tip-over); now it stops where it is: measured 52.9 m
+    # off, 0.07 m/s, 2.7 deg.
+    tr, r, td = _touchdown(_guided(**WIND_8, **{"wind.direction_deg": 45.0, "wind.seed": 4,
+                                                "guidance.hold_max_s": 20.0}))
+    assert td["position_error_m"] > 3.0 and not r.passed  # off the pad, and the report says so
+    assert td["lateral_speed_m_s"] <= 0.5 and td["tilt_deg"] <= 3.0 and abs(td["vertical_speed_m_s"]) <= 2.0

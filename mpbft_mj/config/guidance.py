@@ -62,9 +62,12 @@ class GuidanceConfig:
             ``hold_speed_m_s`` across it (a vehicle still coming back from a drift hovers there
             rather than touching down sliding), m; 0: no hold.
         hold_radius_m, hold_speed_m_s: what clears the hold, m and m/s.
-        hold_max_s: the longest the hold lasts, s: a vehicle that cannot make the pad (its gimbal
-            cannot hold the tilt, say) then lands where it is rather than hover until the
-            propellant is gone.
+        hold_max_s: the longest the hold waits for the pad, s. Then, or once the propellant left
+            is only the descent's reserve (hovering's burn over the descent from the hold and a
+            quarter of ``hold_max_s``), a vehicle that cannot make the pad (its gimbal cannot hold
+            the tilt at speed, say) stops where it is and comes down once slower than
+            ``hold_speed_m_s`` (``hold_max_s / 4`` later at the latest): off the pad, upright and
+            slow, rather than sliding in or hovering until the propellant is gone.
     """
 
     _section = "guidance"

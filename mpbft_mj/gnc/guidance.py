@@ -29,7 +29,11 @@ a jump in the command would kick the attitude PID's derivative), plus the attitu
 
 **The last metres** (:func:`vertical_reference`): below twice ``hold_height_m`` the feet are kept
 above it until the centre of mass is over the pad (within ``hold_radius_m``, slower than
-``hold_speed_m_s``), for ``hold_max_s`` at most.
+``hold_speed_m_s``). After ``hold_max_s``, or once the propellant left is no more than the
+descent's reserve (:func:`propellant_short`), a vehicle not over the pad stops where it is: the
+position loop's speed command becomes zero, and the feet come down once it is slower than
+``hold_speed_m_s``, or ``hold_max_s / 4`` later at the latest. It lands off the pad, upright and
+slow, rather than sliding in.
 
 **Vertical** (``h`` the feet's height above the pad): the reference sink rate is the least of the
 cap, a constant-deceleration braking curve and a final exponential approach::
@@ -51,6 +55,7 @@ import math
 import numpy as np
 
 from ..compiled import law, layout
+from ..config.propulsion import STANDARD_GRAVITY_M_S2
 from .laws import clip, maximum, minimum
 
 #: the guidance's parameters: the pad (m, world), the gains (1/s, 1/s, 1/s^2), the speed limit
@@ -61,22 +66,25 @@ from .laws import clip, maximum, minimum
 #: phase's tilt limit (rad) and the feet's height below which it holds whole (m), the commanded
 #: tilt's rate limit (rad/s), the control period (s), the attitude trim's gain (1/s) and its limit
 #: (of the tilt vector's length), the hold's height (m), the radius (m) and horizontal speed (m/s)
-#: that clear it, and the longest it holds (s)
+#: that clear it, the longest it holds (s), the vehicle's dry mass (kg; -1: the mass is constant),
+#: the exhaust speed ``isp g0`` (m/s) and the descent's time from the hold (s)
 GD_P = layout("GD_P", ("pad_x_m", "pad_y_m", "kp_1_s", "kv_1_s", "ki_1_s2", "v_max_m_s", "tilt_max_rad",
                        "gravity_m_s2", "brake_m_s2", "max_descent_m_s", "touchdown_m_s", "descent_tc_s",
                        "speed_gain_1_s", "min_n", "max_n", "aero", "half_area_m2", "slope_per_rad", "drag_coefficient",
                        "terminal_tilt_rad", "terminal_height_m", "tilt_rate_rad_s", "period_s", "trim_gain_1_s",
-                       "trim_max", "hold_height_m", "hold_radius_m", "hold_speed_m_s", "hold_max_s"))
+                       "trim_max", "hold_height_m", "hold_radius_m", "hold_speed_m_s", "hold_max_s", "dry_mass_kg",
+                       "exhaust_m_s", "descent_s"))
 #: its state: started (1.0 after the first sample), the previous sample's time (s), the speed
 #: error's integral (m), the previous speed error (m/s), the acceleration command (m/s^2), 1.0
 #: while the tilt limit held, the references it gave (rad), and the acceleration per unit of
 #: tilt it reckoned with (``G``, m/s^2), the commanded tilt as an angle vector (rad: its direction
 #: the long axis' horizontal part's, its length the tilt), the attitude trim (of the tilt vector),
 #: 1.0 once the hold is cleared, the vertical speed the throttle is to follow (m/s, up +), when the
-#: hold began (s; -1 before)
+#: hold began (s; -1 before), 1.0 once it gave up on the pad (the vehicle stops where it is), and
+#: when it did (s)
 GD_S = layout("GD_S", ("started", "t_prev_s", "int_x_m", "int_y_m", "ev_x_m_s", "ev_y_m_s", "ax_m_s2", "ay_m_s2",
                        "limited", "theta_ref_rad", "psi_ref_rad", "gain_m_s2", "tilt_x", "tilt_y", "trim_x",
-                       "trim_y", "cleared", "v_ref_m_s", "hold_start_s"))
+                       "trim_y", "cleared", "v_ref_m_s", "hold_start_s", "stopped", "stop_start_s"))
 
 
 def guidance_params(scenario) -> np.ndarray:
@@ -104,7 +112,28 @@ def guidance_params(scenario) -> np.ndarray:
     row[GD_P.trim_max] = math.sin(math.radians(g.attitude_trim_limit_deg))
     row[GD_P.hold_height_m], row[GD_P.hold_radius_m] = g.hold_height_m, g.hold_radius_m
     row[GD_P.hold_speed_m_s], row[GD_P.hold_max_s] = g.hold_speed_m_s, g.hold_max_s
+    burning = e.isp_s > 0.0
+    row[GD_P.dry_mass_kg] = scenario.vehicle.mass_kg - e.propellant_kg if burning else -1.0
+    row[GD_P.exhaust_m_s] = e.isp_s * STANDARD_GRAVITY_M_S2 if burning else 0.0
+    row[GD_P.descent_s] = hold_descent_s(g.hold_height_m, e.touchdown_speed_m_s, e.descent_time_constant_s)
     return row
+
+
+def hold_descent_s(hold_height_m: float, touchdown_m_s: float, descent_tc_s: float) -> float:
+    """The descent's time from the hold's height to the pad on the final approach
+    ``dh/dt = -(v_td + h / tau)``: ``tau ln(1 + h_hold / (tau v_td))``, s."""
+    return descent_tc_s * math.log1p(hold_height_m / (descent_tc_s * touchdown_m_s))
+
+
+@law
+def propellant_short(p, mass_kg, gravity_m_s2):
+    """Whether the propellant left (``mass_kg`` less the dry mass) is no more than the reserve the
+    descent from the hold needs: hovering's burn ``m g / (isp g0)`` over the descent's time and the
+    longest stop (``hold_max_s / 4``). Never, with a constant mass."""
+    if p[GD_P.dry_mass_kg] < 0.0 or p[GD_P.exhaust_m_s] <= 0.0:
+        return False
+    burn_kg_s = mass_kg * gravity_m_s2 / p[GD_P.exhaust_m_s]
+    return mass_kg - p[GD_P.dry_mass_kg] <= burn_kg_s * (p[GD_P.descent_s] + 0.25 * p[GD_P.hold_max_s])
 
 
 @law
@@ -185,8 +214,8 @@ def guide(p, s, t_s, x_m, y_m, vx_m_s, vy_m_s, vz_m_s, thrust_n, mass_kg, rho_kg
     ex, ey = x_m - p[GD_P.pad_x_m], y_m - p[GD_P.pad_y_m]
     if s[GD_S.started] == 0.0:
         s[GD_S.hold_start_s] = -1.0
-    vertical_reference(p, s, t_s, height_feet_m, math.hypot(ex, ey), math.hypot(vx_m_s, vy_m_s))
-    kp = p[GD_P.kp_1_s]
+    vertical_reference(p, s, t_s, height_feet_m, math.hypot(ex, ey), math.hypot(vx_m_s, vy_m_s), mass_kg)
+    kp = 0.0 if s[GD_S.stopped] != 0.0 else p[GD_P.kp_1_s]  # gave up on the pad: stop where it is
     vcx, vcy = -kp * ex, -kp * ey
     vc = math.hypot(vcx, vcy)
     if vc > p[GD_P.v_max_m_s]:
@@ -240,21 +269,29 @@ def profile_speed_m_s(height_feet_m, max_descent_m_s, touchdown_m_s, descent_tc_
 
 
 @law
-def vertical_reference(p, s, t_s, height_feet_m, distance_m, speed_h_m_s):
+def vertical_reference(p, s, t_s, height_feet_m, distance_m, speed_h_m_s, mass_kg):
     """The vertical speed to follow, m/s (up +), into ``s``: the profile's; in the last
-    ``2 hold_height_m`` until the hold is cleared (the centre of mass within ``hold_radius_m`` of
-    the pad, slower than ``hold_speed_m_s`` across it; or ``hold_max_s`` after it began), no lower
-    than ``hold_height_m``: ``max(-v_profile, -0.5 (h - h_hold))``, at most 1 m/s up."""
+    ``2 hold_height_m`` until the hold is cleared, no lower than ``hold_height_m``:
+    ``max(-v_profile, -0.5 (h - h_hold))``, at most 1 m/s up. The hold is cleared once the centre of
+    mass is within ``hold_radius_m`` of the pad and slower than ``hold_speed_m_s`` across it. After
+    ``hold_max_s``, or with the propellant short (:func:`propellant_short`), it gives up on the pad
+    (``s`` says ``stopped``: :func:`guide` then commands no speed), and is cleared once slower than
+    ``hold_speed_m_s``, or ``hold_max_s / 4`` later."""
     v_ref = -profile_speed_m_s(height_feet_m, p[GD_P.max_descent_m_s], p[GD_P.touchdown_m_s], p[GD_P.descent_tc_s],
                                p[GD_P.brake_m_s2])
     hold = p[GD_P.hold_height_m]
     if hold > 0.0 and s[GD_S.cleared] == 0.0 and height_feet_m < 2.0 * hold:
         if s[GD_S.hold_start_s] < 0.0:
             s[GD_S.hold_start_s] = t_s
-        over = distance_m <= p[GD_P.hold_radius_m] and speed_h_m_s <= p[GD_P.hold_speed_m_s]
-        if over or t_s - s[GD_S.hold_start_s] >= p[GD_P.hold_max_s]:
+        slow = speed_h_m_s <= p[GD_P.hold_speed_m_s]
+        if s[GD_S.stopped] == 0.0:
+            if distance_m <= p[GD_P.hold_radius_m] and slow:
+                s[GD_S.cleared] = 1.0
+            elif t_s - s[GD_S.hold_start_s] >= p[GD_P.hold_max_s] or propellant_short(p, mass_kg, p[GD_P.gravity_m_s2]):
+                s[GD_S.stopped], s[GD_S.stop_start_s] = 1.0, t_s
+        if s[GD_S.stopped] != 0.0 and (slow or t_s - s[GD_S.stop_start_s] >= 0.25 * p[GD_P.hold_max_s]):
             s[GD_S.cleared] = 1.0
-        else:
+        if s[GD_S.cleared] == 0.0:
             v_ref = minimum(maximum(v_ref, -HOLD_GAIN_1_S * (height_feet_m - hold)), 1.0)
     s[GD_S.v_ref_m_s] = v_ref
     return v_ref
