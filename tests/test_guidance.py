@@ -441,13 +441,13 @@ def test_a_hold_gives_up_on_the_pad_when_the_propellant_left_is_the_descents_res
     edge = dry + burn(dry + 60.0) * reserve_s  # about: solved below to 1e-9 kg
     for _ in range(50):
         edge = dry + burn(edge) * reserve_s
-    assert not G.propellant_short(p, edge + 1e-6, s.sim.gravity_m_s2)
-    assert G.propellant_short(p, edge - 1e-6, s.sim.gravity_m_s2)
+    assert not G.propellant_short(p, edge + 1e-6)
+    assert G.propellant_short(p, edge - 1e-6)
     p, st = _holding(s, t_s=30.0)
     G.vertical_reference(p, st, 31.0, 12.0, 50.0, 5.0, edge - 1e-6)  # a second into the hold, short: gives up
     assert st[G.GD_S.stopped] == 1.0
     constant = G.guidance_params(_guided(**{"engine.isp_s": 0.0}))  # a constant mass is never short
-    assert not G.propellant_short(constant, 1.0, s.sim.gravity_m_s2)
+    assert not G.propellant_short(constant, 1.0)
 
 
 def test_a_vehicle_that_cannot_make_the_pad_in_its_hold_lands_off_it_upright_and_slow():

@@ -55,6 +55,11 @@ class PropulsionConfig:
     climb_rate_m_s: float = 40.0
     cutoff_at_touchdown: bool = True
 
+    @property
+    def exhaust_speed_m_s(self) -> float:
+        """``isp g0``, m/s: the thrust over the mass flow (0: the mass is constant)."""
+        return self.isp_s * STANDARD_GRAVITY_M_S2
+
     def __post_init__(self) -> None:
         _check_fields(self, {
             "throttle": lambda o, n, v: _choice(o, n, v, THROTTLE_LAWS),

@@ -79,6 +79,11 @@ class Scenario:
     disturbances: tuple[Disturbance, ...] = ()
     mode: str = "pitch-step"
 
+    @property
+    def dry_mass_kg(self) -> float:
+        """The vehicle's mass with its propellant gone, kg (``vehicle.mass_kg - engine.propellant_kg``)."""
+        return self.vehicle.mass_kg - self.engine.propellant_kg
+
     def __post_init__(self) -> None:
         object.__setattr__(self, "disturbances", tuple(self.disturbances))
         _choice("scenario", "mode", self.mode, FLIGHT_MODES)

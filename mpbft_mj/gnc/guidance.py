@@ -55,7 +55,6 @@ import math
 import numpy as np
 
 from ..compiled import law, layout
-from ..config.propulsion import STANDARD_GRAVITY_M_S2
 from .laws import clip, maximum, minimum
 
 #: the guidance's parameters: the pad (m, world), the gains (1/s, 1/s, 1/s^2), the speed limit
@@ -66,8 +65,8 @@ from .laws import clip, maximum, minimum
 #: phase's tilt limit (rad) and the feet's height below which it holds whole (m), the commanded
 #: tilt's rate limit (rad/s), the control period (s), the attitude trim's gain (1/s) and its limit
 #: (of the tilt vector's length), the hold's height (m), the radius (m) and horizontal speed (m/s)
-#: that clear it, the longest it holds (s), the vehicle's dry mass (kg; -1: the mass is constant),
-#: the exhaust speed ``isp g0`` (m/s) and the descent's time from the hold (s)
+#: that clear it, the longest it holds (s), the vehicle's dry mass (kg), the exhaust speed ``isp g0``
+#: (m/s; 0: the mass is constant) and the descent's time from the hold (s)
 GD_P = layout("GD_P", ("pad_x_m", "pad_y_m", "kp_1_s", "kv_1_s", "ki_1_s2", "v_max_m_s", "tilt_max_rad",
                        "gravity_m_s2", "brake_m_s2", "max_descent_m_s", "touchdown_m_s", "descent_tc_s",
                        "speed_gain_1_s", "min_n", "max_n", "aero", "half_area_m2", "slope_per_rad", "drag_coefficient",
@@ -112,9 +111,7 @@ def guidance_params(scenario) -> np.ndarray:
     row[GD_P.trim_max] = math.sin(math.radians(g.attitude_trim_limit_deg))
     row[GD_P.hold_height_m], row[GD_P.hold_radius_m] = g.hold_height_m, g.hold_radius_m
     row[GD_P.hold_speed_m_s], row[GD_P.hold_max_s] = g.hold_speed_m_s, g.hold_max_s
-    burning = e.isp_s > 0.0
-    row[GD_P.dry_mass_kg] = scenario.vehicle.mass_kg - e.propellant_kg if burning else -1.0
-    row[GD_P.exhaust_m_s] = e.isp_s * STANDARD_GRAVITY_M_S2 if burning else 0.0
+    row[GD_P.dry_mass_kg], row[GD_P.exhaust_m_s] = scenario.dry_mass_kg, e.exhaust_speed_m_s
     row[GD_P.descent_s] = hold_descent_s(g.hold_height_m, e.touchdown_speed_m_s, e.descent_time_constant_s)
     return row
 
@@ -125,15 +122,20 @@ def hold_descent_s(hold_height_m: float, touchdown_m_s: float, descent_tc_s: flo
     return descent_tc_s * math.log1p(hold_height_m / (descent_tc_s * touchdown_m_s))
 
 
+#: the longest a vehicle that gave up on the pad waits to be slow before it comes down, as a share of
+#: ``hold_max_s``
+STOP_SHARE = 0.25
+
+
 @law
-def propellant_short(p, mass_kg, gravity_m_s2):
+def propellant_short(p, mass_kg):
     """Whether the propellant left (``mass_kg`` less the dry mass) is no more than the reserve the
     descent from the hold needs: hovering's burn ``m g / (isp g0)`` over the descent's time and the
-    longest stop (``hold_max_s / 4``). Never, with a constant mass."""
-    if p[GD_P.dry_mass_kg] < 0.0 or p[GD_P.exhaust_m_s] <= 0.0:
+    longest stop (``STOP_SHARE hold_max_s``). Never, with a constant mass."""
+    if p[GD_P.exhaust_m_s] <= 0.0:
         return False
-    burn_kg_s = mass_kg * gravity_m_s2 / p[GD_P.exhaust_m_s]
-    return mass_kg - p[GD_P.dry_mass_kg] <= burn_kg_s * (p[GD_P.descent_s] + 0.25 * p[GD_P.hold_max_s])
+    burn_kg_s = mass_kg * p[GD_P.gravity_m_s2] / p[GD_P.exhaust_m_s]
+    return mass_kg - p[GD_P.dry_mass_kg] <= burn_kg_s * (p[GD_P.descent_s] + STOP_SHARE * p[GD_P.hold_max_s])
 
 
 @law
@@ -287,9 +289,9 @@ def vertical_reference(p, s, t_s, height_feet_m, distance_m, speed_h_m_s, mass_k
         if s[GD_S.stopped] == 0.0:
             if distance_m <= p[GD_P.hold_radius_m] and slow:
                 s[GD_S.cleared] = 1.0
-            elif t_s - s[GD_S.hold_start_s] >= p[GD_P.hold_max_s] or propellant_short(p, mass_kg, p[GD_P.gravity_m_s2]):
+            elif t_s - s[GD_S.hold_start_s] >= p[GD_P.hold_max_s] or propellant_short(p, mass_kg):
                 s[GD_S.stopped], s[GD_S.stop_start_s] = 1.0, t_s
-        if s[GD_S.stopped] != 0.0 and (slow or t_s - s[GD_S.stop_start_s] >= 0.25 * p[GD_P.hold_max_s]):
+        if s[GD_S.stopped] != 0.0 and (slow or t_s - s[GD_S.stop_start_s] >= STOP_SHARE * p[GD_P.hold_max_s]):
             s[GD_S.cleared] = 1.0
         if s[GD_S.cleared] == 0.0:
             v_ref = minimum(maximum(v_ref, -HOLD_GAIN_1_S * (height_feet_m - hold)), 1.0)

@@ -23,7 +23,7 @@ import numpy as np
 from .. import trace as tr
 from ..errors import ConfigError
 from ..gnc import computer as gc
-from ..config import INTEGRATORS, STANDARD_GRAVITY_M_S2, Scenario
+from ..config import INTEGRATORS, Scenario
 from . import abi, air, touchdown
 from .plant import (BLOCK, CH, KIND_PLANAR, KIND_SIX, REASON_DIVERGED, REASON_GROUND, VP, VS)
 
@@ -211,8 +211,8 @@ class Batch:
         p[VP.half_s] = 0.5 * v.reference_area_m2
         p[VP.slope], p[VP.cross] = s.wind.normal_force_slope_per_rad, s.wind.crossflow_drag_coefficient
         p[VP.cop_m], p[VP.still_air] = s.wind.cop_offset_m, float(s.wind.still_air_moment)
-        p[VP.isp_g0] = s.engine.isp_s * STANDARD_GRAVITY_M_S2
-        p[VP.floor_kg] = v.mass_kg - s.engine.propellant_kg
+        p[VP.isp_g0] = s.engine.exhaust_speed_m_s
+        p[VP.floor_kg] = s.dry_mass_kg
         p[VP.landing], p[VP.launch] = float(s.mode == "landing"), float(s.mode == "launch")
         p[VP.pitch_step], p[VP.cutoff] = float(s.mode == "pitch-step"), float(s.engine.cutoff_at_touchdown)
         p[VP.settle_periods] = int(round(s.touchdown.settle_s / sim.control_period_s))
