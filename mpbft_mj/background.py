@@ -17,17 +17,28 @@ def _forked(target: Callable[..., None], *args: Any) -> Any:
     """A process forked from this one to run ``target(*args)`` beside it (a daemon; it ignores
     Ctrl-C, exits 0 only when ``target`` returned, and skips the interpreter's shutdown: no atexit,
     nothing of the parent's sinks flushed twice); None where forking a process with threads is not
-    safe (:data:`_FORK_SAFE`) or no process can be had."""
+    safe (:data:`_FORK_SAFE`) or no process can be had. Ctrl-C is held over the fork
+    (:func:`start_held`)."""
     if not _FORK_SAFE:
         return None
     import multiprocessing
 
     try:
         child = multiprocessing.get_context("fork").Process(target=_child_main, args=(target, *args), daemon=True)
-        child.start()
+        start_held(child)
     except (OSError, ValueError):
         return None
     return child
+
+
+def start_held(process: Any) -> None:
+    """``process.start()`` with Ctrl-C held over the fork (:func:`mpbft_mj.interrupts.deferred_interrupt`):
+    one that came inside Python's at-fork handlers (the logging module's lock) would be printed as
+    "Exception ignored" with a traceback, and lost; held, it is raised here once the child runs."""
+    from .interrupts import deferred_interrupt
+
+    with deferred_interrupt():
+        process.start()
 
 
 def _child_main(target: Callable[..., None], *args: Any) -> None:

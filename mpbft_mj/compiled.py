@@ -255,21 +255,26 @@ def _build_once(kind: str, jobs: "tuple") -> tuple:
 
 
 def _fork_job(job) -> int:
-    """Run ``job`` in a forked child that exits right after (0: could not fork)."""
-    try:
-        pid = os.fork()
-    except OSError:
-        return 0
-    if pid == 0:  # the child: compile into the cache, then leave without running any cleanup of the parent's
-        code = 1
-        try:
-            import signal
+    """Run ``job`` in a forked child that exits right after (0: could not fork). Ctrl-C is held
+    over the fork (:func:`mpbft_mj.interrupts.deferred_interrupt`): one that came inside Python's at-fork
+    handlers would be printed as ignored and lost; held, it is raised here once the child runs."""
+    from .interrupts import deferred_interrupt
 
-            signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-            job()
-            code = 0
-        finally:
-            os._exit(code)
+    with deferred_interrupt():
+        try:
+            pid = os.fork()
+        except OSError:
+            return 0
+        if pid == 0:  # the child: compile into the cache, then leave without running any cleanup of the parent's
+            code = 1
+            try:
+                import signal
+
+                signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+                job()
+                code = 0
+            finally:
+                os._exit(code)
     return pid
 
 

@@ -16,12 +16,12 @@ import datetime
 import errno
 import json
 import os
-import signal
 import threading
 from pathlib import Path
 from typing import Any, Callable, Iterator
 
 from .errors import OutputError
+from .interrupts import deferred_interrupt  # noqa: F401 - the result writers' callers import it from here
 
 #: the longest file-name component most file systems accept
 _NAME_MAX = 255
@@ -141,24 +141,6 @@ def ensure_folder(path: Path | str) -> Path:
     if not path.is_dir():
         raise OutputError(f"cannot write into {_short(path)!r}: not a folder")
     return path
-
-
-@contextlib.contextmanager
-def deferred_interrupt() -> Iterator[None]:
-    """Hold off Ctrl-C (SIGINT) while the block writes a result set, so it is written whole; an
-    interrupt that came meanwhile is raised as ``KeyboardInterrupt`` when the block ends. A no-op
-    outside the main thread (where Python cannot install signal handlers)."""
-    if threading.current_thread() is not threading.main_thread():
-        yield
-        return
-    caught: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, _frame: caught.append(signum))
-    try:
-        yield
-    finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught:
-        raise KeyboardInterrupt
 
 
 def save_figure(fig: Any, path: Path | str, *, dpi: int = 110) -> Path:

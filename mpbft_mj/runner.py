@@ -188,7 +188,7 @@ class Plotter:
 
     @classmethod
     def start(cls) -> "Plotter | None":
-        from .background import _FORK_SAFE
+        from .background import _FORK_SAFE, start_held
 
         if not _FORK_SAFE:
             return None
@@ -198,7 +198,7 @@ class Plotter:
         parent, child = ctx.Pipe()
         try:
             process = ctx.Process(target=_plotter_main, args=(child, parent), daemon=True, name="mpbft-plots")
-            process.start()
+            start_held(process)
         except (OSError, ValueError):
             return None
         child.close()

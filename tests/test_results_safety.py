@@ -285,6 +285,38 @@ def test_ctrl_c_during_a_flight_test_leaves_a_consistent_set(tmp_path, delay_s):
         assert p.returncode in (0, -signal.SIGINT) and metrics["complete"], (p.returncode, err)
 
 
+_CTRL_C_IN_AN_AT_FORK_HANDLER = r"""
+import os, signal, sys
+import multiprocessing
+from mpbft_mj import background, compiled
+
+# A Ctrl-C that arrives while Python runs its at-fork handlers: the first handler sends it, the
+# second runs bytecode, where Python handles it (as logging's lock release did in a flight test)
+os.register_at_fork(after_in_parent=lambda: os.kill(os.getpid(), signal.SIGINT))
+os.register_at_fork(after_in_parent=lambda: sum(range(1000)))
+got = []
+for name, fork in (("process", lambda: background.start_held(
+                        multiprocessing.get_context("fork").Process(target=os._exit, args=(0,), daemon=True))),
+                   ("compile job", lambda: compiled._fork_job(lambda: None)),
+                   ("beside the flight", lambda: background._forked(os._exit, 0))):
+    try:
+        fork()
+    except KeyboardInterrupt:
+        got.append(name)
+print(",".join(got))
+"""
+
+
+def test_a_ctrl_c_during_a_fork_is_raised_after_it_and_never_printed_as_ignored(tmp_path):
+    # Seen in make test: a Ctrl-C inside Python's at-fork handlers was printed as "Exception
+    # ignored" with a traceback, and lost. Every fork the package makes holds it over the fork.
+    p = subprocess.run([sys.executable, "-c", _CTRL_C_IN_AN_AT_FORK_HANDLER], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert p.returncode == 0, p.stderr
+    assert p.stdout.strip() == "process,compile job,beside the flight", p.stdout
+    assert "Traceback" not in p.stderr and "ignored" not in p.stderr, p.stderr
+
+
 @pytest.mark.slow
 def test_ctrl_c_stops_a_whole_robustness_set(tmp_path):
     out = tmp_path / "o"
