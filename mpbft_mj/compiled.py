@@ -24,9 +24,9 @@ from pathlib import Path
 
 #: the modules holding compiled code, and the tables it is generated from (their sources' hash
 #: names the cache folder: a change in any of them compiles every law again)
-_COMPILED_SOURCES = ("compiled.py", "trace.py", "gnc/laws.py", "gnc/devices.py", "gnc/guidance.py", "gnc/computer.py", "physics/air.py",
-                     "physics/forces.py", "physics/plant.py", "physics/mass.py", "physics/contact.py", "physics/planar.py",
-                     "physics/six.py")
+_COMPILED_SOURCES = ("compiled.py", "trace.py", "gnc/laws.py", "gnc/devices.py", "gnc/guidance.py", "gnc/computer.py",
+                     "physics/air.py", "physics/forces.py", "physics/plant.py", "physics/mass.py", "physics/contact.py",
+                     "physics/sampling.py", "physics/callbacks.py", "physics/planar.py", "physics/six.py")
 
 
 def _sources_hash() -> str:

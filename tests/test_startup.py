@@ -94,18 +94,18 @@ def test_a_numba_that_cannot_compile_the_laws_is_refused_in_one_line(monkeypatch
     from mpbft_mj import compiled
     from mpbft_mj.commands.common import EXIT_UNAVAILABLE
     from mpbft_mj.cli import main
-    from mpbft_mj.physics import planar
+    from mpbft_mj.physics import callbacks
 
     def broken(*_args):
         raise TypeError("a numba this package does not know")
 
-    planar._callbacks.cache_clear()
-    monkeypatch.setattr(planar, "make_passive", broken)
+    callbacks.compiled.cache_clear()
+    monkeypatch.setattr(callbacks, "make_passive", broken)
     monkeypatch.setattr(compiled, "_clear_cache", lambda: False)  # (the real cache stays as it is)
     try:
         code = main(["flight-test", "--duration", "2", "--no-plots", "--out", str(tmp_path / "o")])
     finally:
-        planar._callbacks.cache_clear()
+        callbacks.compiled.cache_clear()
     err = capsys.readouterr().err
     assert code == EXIT_UNAVAILABLE
     assert len(err.strip().splitlines()) == 1 and "could not compile the flight laws" in err

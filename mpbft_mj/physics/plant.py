@@ -208,3 +208,18 @@ def _height_index(nq):
     """Where the height of the body's frame is in a vehicle's positions: the slide (planar, index
     0) or the free joint's z (6-DOF, index 2)."""
     return 0 if nq == 2 else 2
+
+
+@law(inline="always")
+def pre_sample_all(blk, k, measure):
+    """Sample ``k``'s measurement of the vehicles whose command Python decides (a user's class,
+    an external flight computer), before the step: their rows of the computer's ``meas`` and
+    ``seen`` are then what the law is given. Returns how many still fly."""
+    vs, cfg = vs_of(blk), gc.cfg_of(computer_of(blk))
+    flying = 0
+    for i in range(blk[BLOCK.n]):
+        if vs[i, VS.active] != 0.0 and cfg[i, gc.CFG.law] == gc.LAW_PROVIDED:
+            if measure(blk, i, k):
+                vs[i, VS.sampled_k] = k
+                flying += 1
+    return flying

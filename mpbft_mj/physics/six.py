@@ -3,27 +3,25 @@ hinges driven by servos, :mod:`mpbft_mj.physics.model6`) in MuJoCo's callbacks, 
 vehicle of a batch: its passive forces (:mod:`mpbft_mj.physics.forces`) at every evaluation, and
 its control sample (the attitude quaternion, body rates, position and velocity into the flight
 computer's measurement; the gimbal pitch and yaw, the roll torque and the thrust applied to the
-chosen gimbal). The shared machinery (the sample's clock, stops, mass, first contact) is
-:mod:`.plant`'s; :mod:`.planar` is the same for the planar vehicle.
+chosen gimbal): ``passive_vehicle``, ``measure``, ``command`` and ``park``, called by the
+callbacks' shell (:mod:`.callbacks`). The shared machinery (the sample's clock, stops, mass, first
+contact) is :mod:`.plant`'s; :mod:`.planar` is the same for the planar vehicle.
 """
 
 from __future__ import annotations
 
-import functools
 import math
 
-from numba import cfunc, types
-
-from ..compiled import build_once, f64, law, layout
+from ..compiled import law, layout
 from ..gnc import computer as gc
 from ..gnc.laws import maximum, minimum
 from . import air, forces
-from .contact import after_touchdown, feet_contact, watch_touchdown
-from .mass import available, deplete, remass, set_vehicle_mass
-from .plant import (BLOCK, CH, PARK_ALTITUDE_M, REASON_DIVERGED, REASON_ENDED, REASON_GROUND, VP, VS, cols_of,
-                    computer_of, ctrl_of, density_of, dist_of, feet_body_of, feet_of, header, ix_of, qfrc_of, qpos_of,
-                    quat_of, qvel_of, record, stage_of, stop, trace_of, vp_of, vs_of, wind_p_of, wind_s_of, xmat_of,
-                    xquat_of)
+from .contact import feet_contact, watch_touchdown
+from .mass import set_vehicle_mass
+from .plant import (BLOCK, CH, PARK_ALTITUDE_M, REASON_ENDED, VP, VS, cols_of, computer_of, ctrl_of, density_of,
+                    dist_of, feet_body_of, feet_of, ix_of, qfrc_of, qpos_of, pre_sample_all, qvel_of, record, stop,
+                    trace_of, vp_of, vs_of, wind_p_of, wind_s_of, xmat_of)
+from .sampling import period_ended, record_attitude, record_computer, sense, stops_here
 
 #: a 6-DOF vehicle's indices: its free joint's positions and degrees of freedom, the body and the
 #: nozzle's body (the body's own with the ideal torque), the gimbal actuators (pitch, yaw), the
@@ -94,7 +92,7 @@ def _apply_forces(vs, ix, qfrc, f):
 
 
 @law
-def _passive_vehicle(blk, i, stage, t_stage):
+def passive_vehicle(blk, i, stage, t_stage):
     """Vehicle ``i``'s passive forces at this evaluation (``stage`` 0 also takes the air over the
     step, the held disturbance and the contact watch; -1: an evaluation done again, forces only)."""
     qpos, qvel, qfrc = qpos_of(blk), qvel_of(blk), qfrc_of(blk)
@@ -116,53 +114,6 @@ def _passive_vehicle(blk, i, stage, t_stage):
     for j in range(6):
         vs[VS.native_0 + j] = qfrc[b + j]
     _apply_forces(vs, ix, qfrc, six_forces(vp, vs, ix, qpos, qvel, xmat_of(blk), dist, density_of(blk), t_stage))
-
-
-@functools.lru_cache(maxsize=None)
-def _callbacks(time_offset: int, userdata_offset: int):
-    """The compiled ``(passive, control)`` callbacks for this MuJoCo's ``mjData`` layout
-    (:func:`mpbft_mj.physics.abi.data_layout`; the offsets are constants of the compiled code, one
-    cached build per layout), the same objects for every flight. Compiled the first time in two
-    processes at once (:func:`mpbft_mj.compiled.build_once`)."""
-    jobs = (lambda: make_passive(time_offset, userdata_offset), lambda: make_control(time_offset, userdata_offset))
-    return build_once("six", jobs)
-
-
-def make_passive(time_offset: int, userdata_offset: int):
-    """MuJoCo's ``mjcb_passive`` for this layout."""
-    t_off, ud_off = time_offset, userdata_offset
-
-    @cfunc(types.void(types.intp, types.intp), cache=True, error_model="numpy")
-    def passive(m, d):
-        blk = header(d, ud_off)
-        if blk.shape[0] == 0:
-            return
-        stage = -1 if blk[BLOCK.repeat] != 0 else stage_of(blk)  # -1: an evaluation done again (remass)
-        t_stage = f64(d + t_off, 1)[0]
-        vs = vs_of(blk)
-        for i in range(blk[BLOCK.n]):
-            if vs[i, VS.active] != 0.0:
-                _passive_vehicle(blk, i, stage, t_stage)
-
-    return passive
-
-
-def make_control(time_offset: int, userdata_offset: int):
-    """MuJoCo's ``mjcb_control`` for this layout."""
-    t_off, ud_off = time_offset, userdata_offset
-
-    @cfunc(types.void(types.intp, types.intp), cache=True, error_model="numpy")
-    def control(m, d):
-        blk = header(d, ud_off)
-        if blk.shape[0] == 0 or blk[BLOCK.cur_stage] != 0:
-            return
-        step, sub = blk[BLOCK.step], blk[BLOCK.substeps]
-        if step % sub != 0 or step // sub >= blk[BLOCK.n_samples]:
-            return
-        sample_all(blk, step // sub, f64(d + t_off, 1)[0])
-        remass(blk, m, d)
-
-    return control
 
 
 @law
@@ -187,31 +138,9 @@ def rotation(w, x, y, z):
 
 
 @law
-def sample_all(blk, k, t_stage):
-    """Sample ``k`` of every 6-DOF vehicle of the block; one whose command Python decided
-    (:func:`pre_sample`) was measured there already."""
-    vs = vs_of(blk)
-    for i in range(blk[BLOCK.n]):
-        if vs[i, VS.active] == 0.0:
-            park(blk, i)
-            continue
-        if vs[i, VS.sampled_k] != k and not measure(blk, i, k):
-            continue
-        if command(blk, i, k, t_stage):
-            blk[BLOCK.remass] = 1
-
-
-@law
 def pre_sample(blk, k):
-    """:func:`mpbft_mj.physics.planar.pre_sample` for the 6-DOF vehicles."""
-    vs, cfg = vs_of(blk), gc.cfg_of(computer_of(blk))
-    flying = 0
-    for i in range(blk[BLOCK.n]):
-        if vs[i, VS.active] != 0.0 and cfg[i, gc.CFG.law] == gc.LAW_PROVIDED:
-            if measure(blk, i, k):
-                vs[i, VS.sampled_k] = k
-                flying += 1
-    return flying
+    """:func:`mpbft_mj.physics.plant.pre_sample_all` with this kind's measurement; how many still fly."""
+    return pre_sample_all(blk, k, measure)
 
 
 @law
@@ -233,30 +162,18 @@ def measure(blk, i, k):
     w, x, y, z, wx, wy, wz, px, py, pz, vx, vy, vz = _state(qpos, qvel, row_ix)
     th = pitch_of(w, x, y, z)
     q = -wy
-    if k > 0:
-        deplete(row_p, row_s, t)
-        after_touchdown(row_p, row_s, k, t, tilt_deg(x, y))
+    period_ended(row_p, row_s, k, t, tilt_deg(x, y))
     tilt_cos = 1.0 - 2.0 * (x * x + y * y)  # the body axis' vertical component
     rate = math.sqrt(wx * wx + wy * wy + wz * wz)
-    if not (tilt_cos > 0.0 and rate < row_p[VP.q_max_rad_s]):
-        stop(row_s, REASON_DIVERGED, t, th, q, vz)
-        return False
-    if row_p[VP.pitch_step] != 0.0 and pz - row_p[VP.foot_depth_m] <= 0.0:
-        stop(row_s, REASON_GROUND, t, th, q, vz)
+    if stops_here(row_p, row_s, tilt_cos > 0.0 and rate < row_p[VP.q_max_rad_s], t, th, q, vz, pz):
         return False
     cx, cy, cz = _com(row_p, w, x, y, z, px, py, pz)
-    cb = computer_of(blk)
-    m = gc.meas_of(cb)[i]
-    m[gc.MEAS.t_s], m[gc.MEAS.theta_rad], m[gc.MEAS.q_rad_s] = t, th, q
+    m = gc.meas_of(computer_of(blk))[i]
     m[gc.MEAS.qw], m[gc.MEAS.qx], m[gc.MEAS.qy], m[gc.MEAS.qz] = w, x, y, z
     m[gc.MEAS.wx_rad_s], m[gc.MEAS.wy_rad_s], m[gc.MEAS.wz_rad_s] = wx, wy, wz
     m[gc.MEAS.x_m], m[gc.MEAS.y_m], m[gc.MEAS.z_m] = cx, cy, cz
-    m[gc.MEAS.vx_m_s], m[gc.MEAS.vy_m_s], m[gc.MEAS.vz_m_s] = vx, vy, vz
-    m[gc.MEAS.height_feet_m] = pz - row_p[VP.foot_depth_m]
-    m[gc.MEAS.mass_kg], m[gc.MEAS.thrust_n] = row_s[VS.mass_kg], row_s[VS.thrust_n]
-    m[gc.MEAS.rho_kg_m3] = air.density(density_of(blk), pz + row_p[VP.site_elevation_m])
-    m[gc.MEAS.available] = 1.0 if available(row_p, row_s) else 0.0
-    gc.sense_vehicle(cb, i, k)
+    m[gc.MEAS.vx_m_s], m[gc.MEAS.vy_m_s] = vx, vy
+    sense(blk, i, k, t, th, q, vz, pz)
     return True
 
 
@@ -310,7 +227,6 @@ def _record(blk, i, k, t, th, q, w, x, y, z, wx, wz, cx, cy, cz, pz, vx, vy, vz,
             thrust, c):
     """Sample ``k``'s row: every channel of :data:`mpbft_mj.trace.CHANNELS`."""
     vp, vs = vp_of(blk)[i], vs_of(blk)[i]
-    seen = gc.seen_of(computer_of(blk))[i]
     tr, cols, table = trace_of(blk)[i], cols_of(blk), density_of(blk)
     aero = 0.0
     if vp[VP.windy] != 0.0:  # the normal force's pitch moment (about -y) at the sample
@@ -325,32 +241,21 @@ def _record(blk, i, k, t, th, q, w, x, y, z, wx, wz, cx, cy, cz, pz, vx, vy, vz,
     phi = math.atan2(2.0 * (x * y + w * z), 1.0 - 2.0 * (x * x + z * z))
     record(tr, cols, k, CH.t_s, t)
     record(tr, cols, k, CH.theta_rad, th)
-    record(tr, cols, k, CH.theta_ref_rad, seen[gc.SEEN.ref_pitch_rad])
     record(tr, cols, k, CH.q_rad_s, q)
-    record(tr, cols, k, CH.u_rad, c[gc.CMD.u_rad])
     record(tr, cols, k, CH.moment_n_m, moment)
     record(tr, cols, k, CH.altitude_m, cz)
     record(tr, cols, k, CH.vz_m_s, vz)
-    record(tr, cols, k, CH.theta_meas_rad, seen[gc.SEEN.theta_rad])
     record(tr, cols, k, CH.delta_rad, delta)
     record(tr, cols, k, CH.nozzle_rad, nozzle)
-    record(tr, cols, k, CH.p_term_rad, c[gc.CMD.p_term_rad])
-    record(tr, cols, k, CH.i_term_rad, c[gc.CMD.i_term_rad])
-    record(tr, cols, k, CH.d_term_rad, c[gc.CMD.d_term_rad])
     record(tr, cols, k, CH.thrust_n, thrust)
     record(tr, cols, k, CH.mass_kg, vs[VS.mass_kg])
     record(tr, cols, k, CH.wind_x_m_s, vs[VS.air_x] + 0.0)
     record(tr, cols, k, CH.wind_z_m_s, vs[VS.air_z] + 0.0)
     record(tr, cols, k, CH.aero_moment_n_m, aero)
-    record(tr, cols, k, CH.link_round_trip_s, c[gc.CMD.link_round_trip_s])
-    record(tr, cols, k, CH.link_status, c[gc.CMD.link_status])
     record(tr, cols, k, CH.psi_rad, psi)
-    record(tr, cols, k, CH.psi_ref_rad, seen[gc.SEEN.ref_yaw_rad])
     record(tr, cols, k, CH.phi_rad, phi)
-    record(tr, cols, k, CH.phi_ref_rad, seen[gc.SEEN.ref_roll_rad])
     record(tr, cols, k, CH.yaw_rate_rad_s, wx)
     record(tr, cols, k, CH.roll_rate_rad_s, wz)
-    record(tr, cols, k, CH.u_yaw_rad, c[gc.CMD.u_yaw_rad])
     record(tr, cols, k, CH.roll_torque_n_m, roll)
     record(tr, cols, k, CH.x_m, cx)
     record(tr, cols, k, CH.y_m, cy)
@@ -358,11 +263,8 @@ def _record(blk, i, k, t, th, q, w, x, y, z, wx, wz, cx, cy, cz, pz, vx, vy, vz,
     record(tr, cols, k, CH.vy_m_s, vy)
     record(tr, cols, k, CH.wind_y_m_s, vs[VS.air_y] + 0.0)
     record(tr, cols, k, CH.delta_yaw_rad, delta_yaw)
-    quat = quat_of(blk)[i]
-    if quat.shape[0] > 0:
-        xquat, body = xquat_of(blk), ix_of(blk)[i, IX.body]
-        for j in range(4):
-            quat[k, j] = xquat[4 * body + j]
+    record_computer(blk, i, tr, cols, k, c)
+    record_attitude(blk, i, k, ix_of(blk)[i, IX.body])
 
 
 @law

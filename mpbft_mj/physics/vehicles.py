@@ -16,7 +16,7 @@ import numpy as np
 from ..config import SIX_DOF_INTEGRATORS
 from ..errors import ConfigError
 from ..config.vehicle6 import Legs6
-from . import planar, six
+from . import callbacks, planar, six
 from .plant import VP
 
 # -- the planar kind, on the Python side ---------------------------------------------------------------
@@ -42,7 +42,7 @@ class PlanarKind:
         self.feet = [[g for g in r.geom_ids if m.geom_contype[g] or m.geom_conaffinity[g]] for r in self.rockets]
 
     def callbacks(self, time_offset: int, userdata_offset: int):
-        return planar._callbacks(time_offset, userdata_offset)
+        return callbacks.compiled("planar", time_offset, userdata_offset)
 
     @staticmethod
     def pre_sample(block, k: int) -> int:
@@ -244,7 +244,7 @@ class SixKind:
         self.feet = [list(h.six.geom_ids) for h in self.rockets]
 
     def callbacks(self, time_offset: int, userdata_offset: int):
-        return six._callbacks(time_offset, userdata_offset)
+        return callbacks.compiled("six", time_offset, userdata_offset)
 
     @staticmethod
     def pre_sample(block, k: int) -> int:

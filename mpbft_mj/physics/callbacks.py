@@ -1,0 +1,118 @@
+"""MuJoCo's two callbacks, compiled, one shell for both vehicle kinds: which evaluation of a step
+acts, the loop over a batch's vehicles, and the order of a control sample. A kind's own laws
+(:mod:`.planar`'s or :mod:`.six`'s ``passive_vehicle``, ``measure``, ``command`` and ``park``) are
+the arguments of the shell's functions (inlined, so each build calls them directly).
+
+:func:`compiled` builds one kind's ``(passive, control)`` pair for a MuJoCo ``mjData`` layout: the
+kind and the layout's offsets are constants of the compiled code, and the branch on the kind is
+pruned when it compiles, so a build holds one kind's laws and compiles only those. Numba caches
+each build on disk (the constants are integers; a function closed over, or passed as a runtime
+value, would make the build uncacheable).
+"""
+
+from __future__ import annotations
+
+import functools
+
+from numba import cfunc, types
+
+from ..compiled import build_once, f64, law
+from . import planar, six
+from .mass import remass
+from .plant import BLOCK, VS, header, stage_of, vs_of
+
+#: the C signature of both callbacks: ``void (const mjModel*, mjData*)``, the pointers as integers
+SIGNATURE = types.void(types.intp, types.intp)
+#: how both callbacks are compiled (``numba.cfunc``'s options)
+OPTIONS = {"cache": True, "error_model": "numpy"}
+#: the vehicle kinds, as the compiled code knows them
+PLANAR, SIX = 0, 1
+KINDS = {"planar": PLANAR, "six": SIX}
+
+
+@functools.lru_cache(maxsize=None)
+def compiled(kind: str, time_offset: int, userdata_offset: int) -> tuple:
+    """The compiled ``(passive, control)`` callbacks of ``kind`` (``"planar"`` or ``"six"``) for
+    this MuJoCo's ``mjData`` layout (:func:`mpbft_mj.physics.abi.data_layout`), the same objects
+    for every flight; compiled the first time in two processes at once
+    (:func:`mpbft_mj.compiled.build_once`), then loaded from the cache."""
+    code = KINDS[kind]
+    jobs = (lambda: make_passive(code, time_offset, userdata_offset),
+            lambda: make_control(code, time_offset, userdata_offset))
+    return build_once(kind, jobs)
+
+
+def make_passive(kind: int, time_offset: int, userdata_offset: int):
+    """MuJoCo's ``mjcb_passive`` for ``kind`` and this layout (:func:`passive_all`)."""
+    code, t_off, ud_off = kind, time_offset, userdata_offset
+
+    @cfunc(SIGNATURE, **OPTIONS)
+    def passive(m, d):
+        blk, t_stage = header(d, ud_off), f64(d + t_off, 1)[0]
+        if code == SIX:  # a constant: the other kind's branch is pruned before it compiles
+            passive_all(blk, t_stage, six.passive_vehicle)
+        else:
+            passive_all(blk, t_stage, planar.passive_vehicle)
+
+    return passive
+
+
+def make_control(kind: int, time_offset: int, userdata_offset: int):
+    """MuJoCo's ``mjcb_control`` for ``kind`` and this layout (:func:`control_all`)."""
+    code, t_off, ud_off = kind, time_offset, userdata_offset
+
+    @cfunc(SIGNATURE, **OPTIONS)
+    def control(m, d):
+        blk, t_stage = header(d, ud_off), f64(d + t_off, 1)[0]
+        if code == SIX:
+            control_all(m, d, blk, t_stage, six.measure, six.command, six.park)
+        else:
+            control_all(m, d, blk, t_stage, planar.measure, planar.command, planar.park)
+
+    return control
+
+
+@law(inline="always")
+def passive_all(blk, t_stage, passive_vehicle):
+    """``mjcb_passive``: every flying vehicle's passive forces at this evaluation, at time
+    ``t_stage`` (s). ``passive_vehicle(blk, i, stage, t_stage)``: the kind's forces on vehicle
+    ``i``, where ``stage`` 0 is a step's first evaluation and -1 an evaluation done again
+    (:func:`~.mass.remass`: forces only)."""
+    if blk.shape[0] == 0:
+        return
+    stage = -1 if blk[BLOCK.repeat] != 0 else stage_of(blk)
+    vs = vs_of(blk)
+    for i in range(blk[BLOCK.n]):
+        if vs[i, VS.active] != 0.0:
+            passive_vehicle(blk, i, stage, t_stage)
+
+
+@law(inline="always")
+def control_all(m, d, blk, t_stage, measure, command, park):
+    """``mjcb_control``: at the first evaluation of a control sample's step, sample every vehicle
+    (:func:`sample_all`), then have the evaluation's mass-dependent stages done again if a burning
+    vehicle's mass was set (:func:`~.mass.remass`). Every other evaluation holds the command."""
+    if blk.shape[0] == 0 or blk[BLOCK.cur_stage] != 0:
+        return
+    step, sub = blk[BLOCK.step], blk[BLOCK.substeps]
+    if step % sub != 0 or step // sub >= blk[BLOCK.n_samples]:
+        return
+    sample_all(blk, step // sub, t_stage, measure, command, park)
+    remass(blk, m, d)
+
+
+@law(inline="always")
+def sample_all(blk, k, t_stage, measure, command, park):
+    """Sample ``k`` of every vehicle of the block: a stopped one parked (``park(blk, i)``), a
+    flying one measured (``measure(blk, i, k)``, False when it stops there) unless Python measured
+    it already (:func:`mpbft_mj.physics.plant.pre_sample_all`), then commanded
+    (``command(blk, i, k, t_stage)``, True when it set a burning body's mass)."""
+    vs = vs_of(blk)
+    for i in range(blk[BLOCK.n]):
+        if vs[i, VS.active] == 0.0:
+            park(blk, i)
+            continue
+        if vs[i, VS.sampled_k] != k and not measure(blk, i, k):
+            continue
+        if command(blk, i, k, t_stage):
+            blk[BLOCK.remass] = 1
