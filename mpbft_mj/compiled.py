@@ -78,6 +78,28 @@ if Path(numba.config.CACHE_DIR) != CACHE_DIR:  # numba was imported before us: p
     numba.config.CACHE_DIR = str(CACHE_DIR)
 
 
+def _hold_ctrl_c_while_compiling() -> None:
+    """Every numba compile and cache load holds numba's compiler lock; while the main thread holds
+    it, Ctrl-C is held off and delivered when it is released
+    (:class:`mpbft_mj.interrupts.HeldWhileLocked`: raised inside llvmlite's ctypes callbacks it
+    would be printed as ignored and lost). The long first compiles run in forked children
+    (:func:`_build_once`), so the lock is held here for a load's milliseconds, or the fraction of
+    a second a helper called from Python takes to compile the first time. A numba without that
+    lock (another version) is left as it is."""
+    from numba.core import compiler_lock
+
+    from .interrupts import HeldWhileLocked
+
+    lock = getattr(compiler_lock, "global_compiler_lock", None)
+    if lock is None or getattr(lock, "_mpbft_held", False) or not (hasattr(lock, "acquire") and hasattr(lock, "release")):
+        return
+    held = HeldWhileLocked(lock.acquire, lock.release)
+    lock.acquire, lock.release, lock._mpbft_held = held.acquire, held.release, True
+
+
+_hold_ctrl_c_while_compiling()
+
+
 def law(fn=None, **options):
     """``@law``: a compiled law, ``numba.njit(cache=True, nogil=True, error_model="numpy")``;
     callable from Python and from the other laws and MuJoCo's callbacks alike (the one
@@ -219,9 +241,11 @@ def _clear_cache() -> bool:
 def _build_once(kind: str, jobs: "tuple") -> tuple:
     """Build a vehicle kind's compiled callbacks (``jobs``: zero-argument functions, each returning
     one) and return them. The first time in a cache folder (no ``built-<kind>.ok`` there) a
-    terminal is told so, and the jobs after the first compile in forked processes while this one
-    compiles the first (two cores: about half the wait); once they are done each loads from the
-    cache here. A child that fails only costs the time: its job then compiles here."""
+    terminal is told so, and every job compiles in a forked process of its own (two cores: about
+    half the wait) while this one waits, where Ctrl-C stops it at once (the children are killed;
+    numba writes each cache file whole, so none is left half written); once they are done each
+    job loads from the cache here. A child that fails only costs the time: its job then compiles
+    here. Where nothing can be forked, the jobs compile here."""
     import sys
 
     where = hashlib.sha256(str(Path(__file__).resolve().parent).encode()).hexdigest()[:8]  # numba keys on the path
@@ -232,26 +256,36 @@ def _build_once(kind: str, jobs: "tuple") -> tuple:
         if sys.stderr.isatty():
             what = {"planar": "the planar vehicle's", "six": "the 6-DOF vehicle's"}.get(kind, kind)
             print(f"compiling the flight laws, first run only ({what}, under a minute)", file=sys.stderr, flush=True)
-        if hasattr(os, "fork") and (os.cpu_count() or 1) > 1:
-            for job in jobs[1:]:
-                pid = _fork_job(job)
-                if pid:
-                    children.append(pid)
-    try:
-        results = [jobs[0]()]
-    finally:
-        for pid in children:
-            try:
-                os.waitpid(pid, 0)
-            except ChildProcessError:  # pragma: no cover - reaped elsewhere
-                pass
-    results += [job() for job in jobs[1:]]
+        if hasattr(os, "fork"):
+            children = [pid for pid in (_fork_job(job) for job in jobs) if pid]
+    _wait_for(children)
+    results = [job() for job in jobs]
     if first:
         try:
             marker.write_text(numba.__version__ + "\n")
         except OSError:
             pass
     return tuple(results)
+
+
+def _wait_for(children: "list[int]") -> None:
+    """Wait for the compiling children; on Ctrl-C (or any error) kill them first, then raise."""
+    import signal
+
+    try:
+        for pid in children:
+            try:
+                os.waitpid(pid, 0)
+            except ChildProcessError:  # pragma: no cover - reaped elsewhere
+                pass
+    except BaseException:
+        for pid in children:
+            try:
+                os.kill(pid, signal.SIGKILL)
+                os.waitpid(pid, 0)
+            except (ProcessLookupError, ChildProcessError):
+                pass
+        raise
 
 
 def _fork_job(job) -> int:

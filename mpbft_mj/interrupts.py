@@ -1,6 +1,7 @@
-"""Ctrl-C held off where it must not land: while a result set is written (so it is written whole)
-and over a fork (where Python's at-fork handlers would print it as ignored and lose it). Standard
-library only: the compiled laws' fork and the sinks both use it."""
+"""Ctrl-C held off where it must not land: while a result set is written (so it is written whole),
+over a fork (where Python's at-fork handlers would print it as ignored and lose it), and while
+numba compiles or loads a law (:class:`HeldWhileLocked`: inside llvmlite's ctypes callbacks it
+would be lost too). Standard library only: the compiled laws' toolchain and the sinks both use it."""
 
 from __future__ import annotations
 
@@ -27,3 +28,45 @@ def deferred_interrupt() -> Iterator[None]:
     if caught:
         raise KeyboardInterrupt
 
+
+
+class HeldWhileLocked:
+    """Ctrl-C held off, in the main thread, while a lock is held (``acquire``/``release``, nested
+    or not), and delivered when it is released: to the SIGINT handler that was in place before
+    (Python's own raises ``KeyboardInterrupt``; one that ignores it, or notes it, does so then).
+
+    For numba's compiler lock (:mod:`mpbft_mj.compiled`): numba runs part of every compile and
+    cache load inside llvmlite's ctypes callbacks, where a ``KeyboardInterrupt`` is printed as
+    "Exception ignored" and lost, so the flight goes on as if Ctrl-C had not been pressed."""
+
+    def __init__(self, acquire, release) -> None:
+        self._acquire, self._release = acquire, release
+        self._depth, self._previous, self._caught = 0, None, False
+
+    def _note(self, _signum, _frame) -> None:
+        self._caught = True
+
+    def acquire(self, *args, **kwargs):
+        got = self._acquire(*args, **kwargs)
+        if threading.current_thread() is threading.main_thread():
+            if self._depth == 0:
+                self._previous, self._caught = signal.signal(signal.SIGINT, self._note), False
+            self._depth += 1
+        return got
+
+    def release(self) -> None:
+        deliver = None
+        if threading.current_thread() is threading.main_thread() and self._depth > 0:
+            self._depth -= 1
+            if self._depth == 0:
+                previous, self._previous = self._previous, None
+                signal.signal(signal.SIGINT, previous)
+                deliver = previous if self._caught else None
+                self._caught = False
+        self._release()
+        if deliver is None or deliver == signal.SIG_IGN:
+            return
+        if callable(deliver):
+            deliver(signal.SIGINT, None)
+        else:  # SIG_DFL (not Python's handler): what Python's own would do here
+            raise KeyboardInterrupt

@@ -317,6 +317,76 @@ def test_a_ctrl_c_during_a_fork_is_raised_after_it_and_never_printed_as_ignored(
     assert "Traceback" not in p.stderr and "ignored" not in p.stderr, p.stderr
 
 
+_CTRL_C_INSIDE_A_NUMBA_COMPILE = """
+import os, signal, sys
+import mpbft_mj.compiled  # numba, with the package's hold of Ctrl-C over its compiles
+import numba
+from numba.core.registry import cpu_target
+
+engine = cpu_target.target_context.codegen()._engine._ee  # llvmlite's, whose object cache calls back into Python
+notify = engine._object_cache_notify
+
+def interrupted(module, buf):  # Ctrl-C arrives inside llvmlite's ctypes callback
+    os.kill(os.getpid(), signal.SIGINT)
+    return notify(module, buf)
+
+engine._object_cache_notify = interrupted
+try:
+    numba.njit(lambda x: x + 1)(1)
+except KeyboardInterrupt:
+    print("raised")
+    sys.exit(130)
+print("lost")
+"""
+
+
+def test_a_ctrl_c_inside_a_numba_compile_is_raised_after_it_and_never_printed_as_ignored(tmp_path):
+    # Seen in make test (a flight test interrupted 0.3 s into its first compile): numba runs part
+    # of a compile inside llvmlite's ctypes callbacks, where a KeyboardInterrupt is printed as
+    # "Exception ignored" and lost, and the flight went on. Numba's compiler lock holds it now.
+    p = subprocess.run([sys.executable, "-c", _CTRL_C_INSIDE_A_NUMBA_COMPILE], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert (p.returncode, p.stdout.strip()) == (130, "raised"), (p.stdout, p.stderr)
+    assert "Traceback" not in p.stderr and "ignored" not in p.stderr, p.stderr
+
+
+_CTRL_C_DURING_THE_FIRST_BUILD = """
+import os, signal, sys, threading, time, uuid
+from mpbft_mj import compiled
+
+pids = []
+fork = compiled._fork_job
+compiled._fork_job = lambda job: pids.append(fork(job)) or pids[-1]
+threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT)).start()
+t0 = time.monotonic()
+try:
+    compiled._build_once(f"test-{uuid.uuid4().hex}", (lambda: time.sleep(60), lambda: time.sleep(60)))
+except KeyboardInterrupt:
+    alive = []
+    for pid in pids:
+        try:
+            os.kill(pid, 0)
+            alive.append(pid)
+        except ProcessLookupError:
+            pass
+    print(f"{len(pids)} {len(alive)} {time.monotonic() - t0:.2f}")
+    sys.exit(130)
+print("finished")
+"""
+
+
+def test_a_ctrl_c_during_the_first_compile_stops_at_once_and_leaves_no_compiler_running(tmp_path):
+    # The first flight's laws compile in forked children while this process waits: Ctrl-C stops
+    # the wait at once (not after the compile, up to 20 s) and the children are killed with it.
+    p = subprocess.run([sys.executable, "-c", _CTRL_C_DURING_THE_FIRST_BUILD], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=120, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert p.returncode == 130, (p.stdout, p.stderr)
+    forked, alive, seconds = p.stdout.split()
+    assert (int(forked), int(alive)) == (2, 0), p.stdout
+    assert float(seconds) < 30.0, p.stdout  # 0.5 s until the interrupt, not the 60 s the jobs would take
+    assert "Traceback" not in p.stderr, p.stderr
+
+
 @pytest.mark.slow
 def test_ctrl_c_stops_a_whole_robustness_set(tmp_path):
     out = tmp_path / "o"
