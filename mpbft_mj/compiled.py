@@ -109,34 +109,25 @@ def law(fn=None, **options):
     return numba.njit(**opts) if fn is None else numba.njit(**opts)(fn)
 
 
-@intrinsic
-def _as_f64_pointer(typingctx, address):
-    sig = types.CPointer(types.float64)(types.intp)
+def _pointer_cast(element):
+    """A compiled cast of an integer address to a pointer to ``element`` numbers (an intrinsic:
+    ``inttoptr`` in the caller's code, no call)."""
 
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.float64)))
+    @intrinsic
+    def as_pointer(typingctx, address):
+        sig = types.CPointer(element)(types.intp)
 
-    return sig, codegen
+        def codegen(context, builder, signature, args):
+            return builder.inttoptr(args[0], context.get_value_type(types.CPointer(element)))
 
+        return sig, codegen
 
-@intrinsic
-def _as_i64_pointer(typingctx, address):
-    sig = types.CPointer(types.int64)(types.intp)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int64)))
-
-    return sig, codegen
+    return as_pointer
 
 
-@intrinsic
-def _as_i32_pointer(typingctx, address):
-    sig = types.CPointer(types.int32)(types.intp)
-
-    def codegen(context, builder, signature, args):
-        return builder.inttoptr(args[0], context.get_value_type(types.CPointer(types.int32)))
-
-    return sig, codegen
+_as_f64_pointer = _pointer_cast(types.float64)
+_as_i64_pointer = _pointer_cast(types.int64)
+_as_i32_pointer = _pointer_cast(types.int32)
 
 
 @intrinsic
