@@ -369,8 +369,9 @@ def run_bench(scenario: Scenario, *, repeats: int = 3, flightgear_timing_s: floa
     from .assets import scenario_path
 
     landing = Scenario.from_toml(scenario_path("landing")).with_values(WINDY_LANDING)
-    results["flight_test"] = bench_flight_test(scenario)
-    results["landing_flight_test"] = bench_flight_test(landing, repeats=1)
+    # each figure is the difference of two walls of about a second: best of `repeats` pairs, alternated
+    results["flight_test"] = bench_flight_test(scenario, repeats=repeats)
+    results["landing_flight_test"] = bench_flight_test(landing, repeats=repeats)
     say("bench: the whole flight test as a fresh process")
     results["fresh_process"] = bench_fresh_process(repeats=repeats)
     say("bench: the 6-DOF vehicle")
