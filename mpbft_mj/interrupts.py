@@ -47,26 +47,35 @@ class HeldWhileLocked:
         self._caught = True
 
     def acquire(self, *args, **kwargs):
-        got = self._acquire(*args, **kwargs)
-        if threading.current_thread() is threading.main_thread():
+        # the handler goes in before the lock is taken and comes out after it is given back, so a
+        # Ctrl-C can never land between the two and leave the lock held
+        main = threading.current_thread() is threading.main_thread()
+        if main:
             if self._depth == 0:
                 self._previous, self._caught = signal.signal(signal.SIGINT, self._note), False
             self._depth += 1
-        return got
+        try:
+            return self._acquire(*args, **kwargs)
+        except BaseException:
+            if main:
+                self._leave()
+            raise
 
     def release(self) -> None:
-        deliver = None
-        if threading.current_thread() is threading.main_thread() and self._depth > 0:
-            self._depth -= 1
-            if self._depth == 0:
-                previous, self._previous = self._previous, None
-                signal.signal(signal.SIGINT, previous)
-                deliver = previous if self._caught else None
-                self._caught = False
         self._release()
-        if deliver is None or deliver == signal.SIG_IGN:
+        if threading.current_thread() is threading.main_thread() and self._depth > 0:
+            self._leave()
+
+    def _leave(self) -> None:
+        self._depth -= 1
+        if self._depth > 0:
             return
-        if callable(deliver):
-            deliver(signal.SIGINT, None)
+        previous, caught = self._previous, self._caught
+        self._previous, self._caught = None, False
+        signal.signal(signal.SIGINT, previous)
+        if not caught or previous == signal.SIG_IGN:
+            return
+        if callable(previous):
+            previous(signal.SIGINT, None)
         else:  # SIG_DFL (not Python's handler): what Python's own would do here
             raise KeyboardInterrupt

@@ -350,6 +350,37 @@ def test_a_ctrl_c_inside_a_numba_compile_is_raised_after_it_and_never_printed_as
     assert "Traceback" not in p.stderr and "ignored" not in p.stderr, p.stderr
 
 
+def test_a_lock_that_holds_ctrl_c_delivers_it_once_released_and_is_never_left_held():
+    import threading
+
+    from mpbft_mj.interrupts import HeldWhileLocked
+
+    lock = threading.RLock()
+    held = HeldWhileLocked(lock.acquire, lock.release)
+    held.acquire()
+    held.acquire()  # nested: delivered when the outer one is released
+    os.kill(os.getpid(), signal.SIGINT)
+    time.sleep(0.05)  # (a signal is handled between bytecodes: not raised inside)
+    held.release()
+    with pytest.raises(KeyboardInterrupt):
+        held.release()
+    taken = []
+    t = threading.Thread(target=lambda: taken.append(lock.acquire(timeout=5)) or lock.release())
+    t.start()
+    t.join()
+    assert taken == [True]  # released before the interrupt was raised
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)  # ignored before: ignored after
+    try:
+        held.acquire()
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.05)
+        held.release()
+        assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
+    finally:
+        signal.signal(signal.SIGINT, previous)
+
+
 _CTRL_C_DURING_THE_FIRST_BUILD = """
 import os, signal, sys, threading, time, uuid
 from mpbft_mj import compiled
