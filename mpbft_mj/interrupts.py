@@ -11,29 +11,67 @@ import threading
 from typing import Iterator
 
 
+class _Held:
+    """SIGINT noted instead of raised from :meth:`hold` to :meth:`let_go` (nested pairs count as
+    the outermost one), in the main thread."""
+
+    def __init__(self) -> None:
+        self.depth, self._previous, self._caught = 0, None, False
+
+    def _note(self, _signum, _frame) -> None:
+        self._caught = True
+
+    def hold(self) -> None:
+        if self.depth == 0:
+            self._previous, self._caught = signal.signal(signal.SIGINT, self._note), False
+        self.depth += 1
+
+    def let_go(self):
+        """The handler in place before put back once the outermost hold ends; it is returned
+        when an interrupt came meanwhile (to :func:`_deliver` it to), else None."""
+        self.depth -= 1
+        if self.depth > 0:
+            return None
+        previous, caught = self._previous, self._caught
+        self._previous, self._caught = None, False
+        signal.signal(signal.SIGINT, previous)
+        return previous if caught else None
+
+
+def _deliver(handler) -> None:
+    """A held interrupt handed to the handler that was in place before: Python's own raises
+    ``KeyboardInterrupt``, an enclosing hold notes it (so it is raised when that one ends), one
+    that ignores SIGINT ignores it."""
+    if handler is None or handler == signal.SIG_IGN:
+        return
+    if callable(handler):
+        handler(signal.SIGINT, None)
+    else:  # SIG_DFL (not Python's handler): what Python's own would do here
+        raise KeyboardInterrupt
+
+
 @contextlib.contextmanager
 def deferred_interrupt() -> Iterator[None]:
     """Hold off Ctrl-C (SIGINT) while the block runs (a result set written whole, a fork); an
-    interrupt that came meanwhile is raised as ``KeyboardInterrupt`` when the block ends. A no-op
+    interrupt that came meanwhile is handed, when the block ends, to the handler in place before
+    (:func:`_deliver`: ``KeyboardInterrupt`` from Python's own; inside another held block, that
+    block's, so a fork held inside a result set's writing does not cut the writing short). A no-op
     outside the main thread (where Python cannot install signal handlers)."""
     if threading.current_thread() is not threading.main_thread():
         yield
         return
-    caught: list[int] = []
-    previous = signal.signal(signal.SIGINT, lambda signum, _frame: caught.append(signum))
+    held = _Held()
+    held.hold()
     try:
         yield
     finally:
-        signal.signal(signal.SIGINT, previous)
-    if caught:
-        raise KeyboardInterrupt
-
+        handler = held.let_go()
+    _deliver(handler)
 
 
 class HeldWhileLocked:
     """Ctrl-C held off, in the main thread, while a lock is held (``acquire``/``release``, nested
-    or not), and delivered when it is released: to the SIGINT handler that was in place before
-    (Python's own raises ``KeyboardInterrupt``; one that ignores it, or notes it, does so then).
+    or not), and delivered when it is released (:func:`_deliver`).
 
     For numba's compiler lock (:mod:`mpbft_mj.compiled`): numba runs part of every compile and
     cache load inside llvmlite's ctypes callbacks, where a ``KeyboardInterrupt`` is printed as
@@ -41,41 +79,22 @@ class HeldWhileLocked:
 
     def __init__(self, acquire, release) -> None:
         self._acquire, self._release = acquire, release
-        self._depth, self._previous, self._caught = 0, None, False
-
-    def _note(self, _signum, _frame) -> None:
-        self._caught = True
+        self._held = _Held()
 
     def acquire(self, *args, **kwargs):
-        # the handler goes in before the lock is taken and comes out after it is given back, so a
-        # Ctrl-C can never land between the two and leave the lock held
+        # the hold begins before the lock is taken and ends after it is given back, so a Ctrl-C can
+        # never land between the two and leave the lock held
         main = threading.current_thread() is threading.main_thread()
         if main:
-            if self._depth == 0:
-                self._previous, self._caught = signal.signal(signal.SIGINT, self._note), False
-            self._depth += 1
+            self._held.hold()
         try:
             return self._acquire(*args, **kwargs)
         except BaseException:
             if main:
-                self._leave()
+                _deliver(self._held.let_go())
             raise
 
     def release(self) -> None:
         self._release()
-        if threading.current_thread() is threading.main_thread() and self._depth > 0:
-            self._leave()
-
-    def _leave(self) -> None:
-        self._depth -= 1
-        if self._depth > 0:
-            return
-        previous, caught = self._previous, self._caught
-        self._previous, self._caught = None, False
-        signal.signal(signal.SIGINT, previous)
-        if not caught or previous == signal.SIG_IGN:
-            return
-        if callable(previous):
-            previous(signal.SIGINT, None)
-        else:  # SIG_DFL (not Python's handler): what Python's own would do here
-            raise KeyboardInterrupt
+        if threading.current_thread() is threading.main_thread() and self._held.depth > 0:
+            _deliver(self._held.let_go())

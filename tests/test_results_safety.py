@@ -350,6 +350,23 @@ def test_a_ctrl_c_inside_a_numba_compile_is_raised_after_it_and_never_printed_as
     assert "Traceback" not in p.stderr and "ignored" not in p.stderr, p.stderr
 
 
+def test_a_ctrl_c_held_over_a_fork_inside_a_result_sets_writing_waits_for_the_whole_set():
+    # the flight test writes its set with Ctrl-C held, and forks trace.csv's writer inside that
+    # block (its fork held too): the inner hold hands the interrupt on to the outer one, so the set
+    # is written whole and only then interrupted
+    from mpbft_mj.interrupts import deferred_interrupt
+
+    written = []
+    with pytest.raises(KeyboardInterrupt):
+        with deferred_interrupt():
+            with deferred_interrupt():  # the fork's
+                os.kill(os.getpid(), signal.SIGINT)
+                time.sleep(0.05)
+            written.append("the rest of the set")
+    assert written == ["the rest of the set"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+
 def test_a_lock_that_holds_ctrl_c_delivers_it_once_released_and_is_never_left_held():
     import threading
 
