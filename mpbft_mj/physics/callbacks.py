@@ -19,15 +19,14 @@ from numba import cfunc, types
 from ..compiled import build_once, f64, law
 from . import planar, six
 from .mass import remass
-from .plant import BLOCK, VS, header, stage_of, vs_of
+from .plant import BLOCK, KIND_PLANAR, KIND_SIX, VS, header, stage_of, vs_of
 
 #: the C signature of both callbacks: ``void (const mjModel*, mjData*)``, the pointers as integers
 SIGNATURE = types.void(types.intp, types.intp)
 #: how both callbacks are compiled (``numba.cfunc``'s options)
 OPTIONS = {"cache": True, "error_model": "numpy"}
-#: the vehicle kinds, as the compiled code knows them
-PLANAR, SIX = 0, 1
-KINDS = {"planar": PLANAR, "six": SIX}
+#: the vehicle kinds by name, as the block knows them (``BLOCK.kind``)
+KINDS = {"planar": KIND_PLANAR, "six": KIND_SIX}
 
 
 @functools.lru_cache(maxsize=None)
@@ -49,7 +48,7 @@ def make_passive(kind: int, time_offset: int, userdata_offset: int):
     @cfunc(SIGNATURE, **OPTIONS)
     def passive(m, d):
         blk, t_stage = header(d, ud_off), f64(d + t_off, 1)[0]
-        if code == SIX:  # a constant: the other kind's branch is pruned before it compiles
+        if code == KIND_SIX:  # a constant: the other kind's branch is pruned before it compiles
             passive_all(blk, t_stage, six.passive_vehicle)
         else:
             passive_all(blk, t_stage, planar.passive_vehicle)
@@ -64,7 +63,7 @@ def make_control(kind: int, time_offset: int, userdata_offset: int):
     @cfunc(SIGNATURE, **OPTIONS)
     def control(m, d):
         blk, t_stage = header(d, ud_off), f64(d + t_off, 1)[0]
-        if code == SIX:
+        if code == KIND_SIX:
             control_all(m, d, blk, t_stage, six.measure, six.command, six.park)
         else:
             control_all(m, d, blk, t_stage, planar.measure, planar.command, planar.park)
