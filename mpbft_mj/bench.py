@@ -79,6 +79,7 @@ def bench_flight_test(scenario: Scenario, *, repeats: int = 2, short_s: float = 
     duration and for ``short_s``, alternated; the difference is the marginal cost of the extra
     simulated seconds, as a rate beside the plain ``mj_step`` loop's on the same model."""
     from .runner import run_flight_test
+    from .sinks import rerun_sink  # noqa: F401 - after the imports: each recording encoded in this process
 
     def timed(sc: Scenario) -> float:
         with tempfile.TemporaryDirectory() as tmp:

@@ -73,19 +73,53 @@ def run_flight_test(
     from .gnc.guidance import check_reach
 
     check_reach(scenario)  # a guided landing beyond the vehicle's reach: refused before anything is written
-    plotter = Plotter.start() if plots else None  # matplotlib imported beside the flight, not after it
+    # Rerun and matplotlib imported beside the flight, not after it (the recording's process first: it
+    # must not hold a copy of the plotter's pipe, whose end of file stops the plotter)
+    beside = _recording_beside(recording, out_dir) if flown is None else None
+    plotter = Plotter.start() if plots else None
     try:
-        return _run_flight_test(scenario, out_dir, plots, recording, on_sample, flightgear, flown, progress, plotter)
+        return _run_flight_test(scenario, out_dir, plots, recording, on_sample, flightgear, flown, progress, plotter,
+                                beside)
     finally:
-        if plotter is not None:
-            plotter.close()
+        for child in (plotter, beside):
+            if child is not None:
+                child.close()
+
+
+#: whether this process has had a recording encoded beside its flight (:func:`_recording_beside`)
+_BESIDE_ONCE: list[bool] = []
+
+
+def recording_beside(recording: RecordingOptions) -> bool:
+    """Whether this process's next flight test would have its recording encoded by a process forked
+    beside the flight (:class:`~mpbft_mj.sinks.recording_beside.RecordingBeside`), which saves this
+    process Rerun's imports: a recording to the file only (no live viewer), on Linux (forking a
+    process with threads is safe there), in a process that has not imported Rerun and has not had
+    a recording encoded beside it before (a process that flies again encodes its later recordings
+    itself: Rerun imported once)."""
+    import sys
+
+    from .background import _FORK_SAFE
+
+    return (recording.enabled and not recording.spawn and not recording.connect and _FORK_SAFE
+            and "rerun" not in sys.modules and not _BESIDE_ONCE)
+
+
+def _recording_beside(recording: RecordingOptions, out_dir: Path) -> Any:
+    """The recording's encoder, forked now, where :func:`recording_beside`; else None (encoded here)."""
+    if not recording_beside(recording):
+        return None
+    from .sinks.recording_beside import RecordingBeside
+
+    _BESIDE_ONCE.append(True)
+    return RecordingBeside.start(out_dir / "run.rrd", out_dir.name)
 
 
 def _run_flight_test(scenario: Scenario, out_dir: Path, plots: bool, recording: RecordingOptions,
                      on_sample: Callable[[int, float], None] | None, flightgear: Any, flown: Trace | None,
-                     progress: bool | None, plotter: Any) -> FlightTestOutcome:
+                     progress: bool | None, plotter: Any, beside: Any) -> FlightTestOutcome:
     try:
-        flight, rec, paths, bars = _prepare(scenario, out_dir, recording, on_sample, flightgear, progress)
+        flight, rec, paths, bars = _prepare(scenario, out_dir, recording, on_sample, flightgear, progress, beside)
     except KeyboardInterrupt as exc:  # before the flight began: say so, in the folder asked for
         empty, paths = interrupted_before_flight(scenario, out_dir)
         return FlightTestOutcome(empty, None, paths, exc)
@@ -238,7 +272,9 @@ def _plotter_main(pipe: Any, parents_end: Any) -> None:
     parents_end.close()  # (this copy of it: the parent closing its own then ends the loop below)
     code = 0
     try:
-        from .sinks import plots  # noqa: F401 - matplotlib, now, while the vehicle flies
+        from .sinks import plots  # matplotlib, now, while the vehicle flies
+
+        plots.warm_up()  # and the fonts
 
         while True:
             try:
@@ -303,13 +339,19 @@ def _stream_progress(stream: Any, scenario: Scenario, *, on: bool | None = None)
 
 def _prepare(scenario: Scenario, out_dir: Path, recording: RecordingOptions,
              on_sample: Callable[[int, float], None] | None, flightgear: Any,
-             progress: bool | None = None) -> tuple[Flight, Any, dict[str, Path], list[Callable[[], None]]]:
+             progress: bool | None = None, beside: Any = None,
+             ) -> tuple[Flight, Any, dict[str, Path], list[Callable[[], None]]]:
     """The flight and its sinks, built before anything is written (a refused scenario stops here),
-    and the closers of its progress bars."""
+    and the closers of its progress bars. ``beside``: the recording's forked encoder, if it has one
+    (:func:`_recording_beside`)."""
     flight = Flight(scenario)  # validates the devices before anything is written
     rec = None
     paths: dict[str, Path] = {}
-    if recording.enabled:
+    if beside is not None:
+        paths["recording"] = beside.path
+        beside.attach(flight.drawing)
+        rec = beside
+    elif recording.enabled:
         from .sinks.rerun_sink import FlightRecording
 
         paths["recording"] = out_dir / "run.rrd"

@@ -18,7 +18,7 @@ from .common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_REQUIREMENTS, 
 
 def cmd_flight_test(args: argparse.Namespace) -> int:
     from ..files import prepare_out_dir
-    from ..runner import RecordingOptions, run_flight_test
+    from ..runner import RecordingOptions, recording_beside, run_flight_test
     from ..sinks.report import format_report
 
     scenario = _load_scenario(args)
@@ -37,8 +37,10 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
     elif args.realtime_factor != 1.0:
         raise ConfigError("--realtime-factor needs --flightgear (runs are not paced otherwise)")
     recording = RecordingOptions(spawn=args.spawn, connect=args.connect)
-    if recording.enabled:  # the Rerun SDK (about 0.3 s of imports) before the folder exists, so that a
-        from ..sinks import rerun_sink  # noqa: F401 - Ctrl-C meanwhile is not lost in an import
+    if recording.enabled and not recording_beside(recording):
+        # the Rerun SDK (about 0.3 s of imports) before the folder exists, so that a Ctrl-C meanwhile
+        # is not lost in an import (encoded beside the flight, the recording imports it in its own process)
+        from ..sinks import rerun_sink  # noqa: F401
     try:
         out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)  # refused before flying
         outcome = run_flight_test(

@@ -25,6 +25,26 @@ def figure(figsize: tuple[float, float]) -> Figure:
     return fig
 
 
+def warm_up() -> None:
+    """Draw a small throw-away figure with a title, labels, ticks and a legend into memory: the
+    fonts loaded and their text metrics cached, which a process's first figure otherwise pays for
+    (about 0.4 s here), so that a figure drawn later in the same process costs only its drawing."""
+    import io
+
+    fig = figure((3, 2))
+    axes = fig.subplots(2, 1, sharex=True)
+    axes[0].plot([0.0, 1.0], [0.0, 1.0], "k--", label="warm-up")
+    axes[0].set_title("warm-up: 0.1 deg", fontsize=10)
+    axes[0].legend(loc="best", fontsize=8)
+    axes[1].plot([0.0, 1.0], [1.0e-4, 3.0e-4], label="warm-up")  # an offset tick label (mathtext)
+    axes[1].set(xlabel="t (s)", ylabel="pitch (deg)")
+    axes[1].legend(loc="best")
+    for ax in axes:
+        ax.grid(True, alpha=0.3)
+    fig.suptitle("warm-up: PASS")
+    fig.savefig(io.BytesIO(), format="png", dpi=110)
+
+
 def _save(fig: Figure, path: Path) -> None:
     save_figure(fig, path, dpi=110)
 

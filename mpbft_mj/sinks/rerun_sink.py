@@ -148,7 +148,7 @@ class FlightRecording:
 
     The ``.rrd`` file is written once, when the run ends (:meth:`finish`), from the whole trace:
     encoded in memory (Rerun's binary stream) and written atomically by
-    :func:`mpbft_mj.files.write_bytes`. So a run that is refused, interrupted or killed never
+    :func:`write_recording`. So a run that is refused, interrupted or killed never
     leaves a half-written or footer-less file, and never replaces an earlier one until the new one
     is whole; a full disk is one :class:`OutputError` line. A live viewer (``spawn``/``connect``)
     gets its own stream during the flight, whose last flush waits at most
@@ -325,6 +325,15 @@ class FlightRecording:
                cross_check_png: Path | None, software: dict[str, str], begun: Any = None) -> None:
         """Write the whole recording (file, atomically) and close the live stream, if any
         (``begun``: what :meth:`begin` returned for this trace, else it is begun here)."""
+        data = self.encoded(trace, metrics_json=metrics_json, metrics_markdown=metrics_markdown,
+                            cross_check_png=cross_check_png, software=software, begun=begun)
+        if self.path is not None:
+            write_recording(self.path, data)
+
+    def encoded(self, trace: Trace, *, metrics_json: dict | None, metrics_markdown: str | None,
+                cross_check_png: Path | None, software: dict[str, str], begun: Any = None) -> bytes | None:
+        """The whole recording as Rerun's binary stream, the bytes of the ``.rrd`` file (None when it
+        is kept in memory: ``path`` None), the live stream closed; :meth:`finish` without the write."""
         results = (metrics_json, metrics_markdown, cross_check_png, software)
         try:
             rec, stream = begun if begun is not None else self.begin(trace)
@@ -335,10 +344,7 @@ class FlightRecording:
                 data = (data or b"") + (stream.read(flush=True, flush_timeout_sec=30.0) or b"")
         finally:
             self._close_live(trace, results)
-        if self.path is not None:
-            if not data:
-                raise OutputError(f"cannot write {str(self.path)!r}: Rerun produced no data for the recording")
-            files.write_bytes(self.path, data)
+        return data
 
     def _close_live(self, trace: Trace, results: tuple) -> None:
         live, self.live = self.live, None
@@ -360,6 +366,13 @@ class FlightRecording:
         live, self.live = self.live, None
         if live is not None:
             _disconnect_within(live, LIVE_FLUSH_TIMEOUT_S)
+
+
+def write_recording(path: Path, data: bytes | None) -> None:
+    """A recording's bytes (:meth:`FlightRecording.encoded`) into ``path``, atomically."""
+    if not data:
+        raise OutputError(f"cannot write {str(path)!r}: Rerun produced no data for the recording")
+    files.write_bytes(path, data)
 
 
 def _disconnect_within(rec: rr.RecordingStream, timeout_s: float) -> None:
