@@ -19,18 +19,32 @@ In a notebook::
 ``scripts/notebook_api.py`` runs these steps end to end.
 """
 
+from __future__ import annotations
+
+from typing import TYPE_CHECKING, Any
+
 from .errors import ConfigError, InertSettingWarning, LinkError, MpbftError, OutputError, RecordingError, SimulationDiverged
-from .config import (
-    ControllerConfig,
-    Geometry,
-    InitialState,
-    PitchCommand,
-    Scenario,
-    SimOptions,
-    Site,
-    Thresholds,
-    Vehicle,
-)
+
+if TYPE_CHECKING:
+    from .config import (ControllerConfig, Geometry, InitialState, PitchCommand, Scenario, SimOptions, Site, Thresholds,
+                         Vehicle)
+
+#: the configuration's classes, imported from :mod:`mpbft_mj.config` when first asked for: importing
+#: the package costs almost nothing, so ``mpbft`` starts its command (and its Ctrl-C handling) at once
+_CONFIG = ("ControllerConfig", "Geometry", "InitialState", "PitchCommand", "Scenario", "SimOptions", "Site",
+           "Thresholds", "Vehicle")
+
+
+def __getattr__(name: str) -> Any:
+    if name in _CONFIG:
+        from . import config
+
+        return getattr(config, name)
+    raise AttributeError(f"module 'mpbft_mj' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_CONFIG))
 
 
 
@@ -40,6 +54,7 @@ def load_scenario(name_or_path: str) -> Scenario:
     from pathlib import Path
 
     from .assets import builtin_scenarios, scenario_path
+    from .config import Scenario
 
     if not isinstance(name_or_path, (str, Path)):
         raise ConfigError(f"load_scenario(): expected a scenario name or a file path, got {type(name_or_path).__name__}")
@@ -59,6 +74,7 @@ def fly(scenario: Scenario):
     :class:`InertSettingWarning` first."""
     import warnings
 
+    from .config import Scenario
     from .engine import fly as _fly
 
     if not isinstance(scenario, Scenario):

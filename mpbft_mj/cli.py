@@ -29,10 +29,48 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
+def run() -> int:
+    """The ``mpbft`` program (its console script, and ``python -m mpbft_mj.cli``): :func:`main` on
+    the command line's arguments, in a process of its own. MuJoCo's OpenGL contexts are left out
+    (``MUJOCO_GL=disable`` unless it is set): the package renders nothing with MuJoCo, and the
+    default context's library, GLFW, starts a second Python interpreter at every ``import mujoco``
+    to read its version (about 50 ms, and a Ctrl-C that lands in that interpreter's start-up prints
+    its traceback)."""
+    os.environ.setdefault("MUJOCO_GL", "disable")
+    return main()
+
+
+#: the times (monotonic, s) of the Ctrl-Cs :func:`main` has seen in the command it runs
+_CTRL_C: list[float] = []
+
+
 def main(argv: Sequence[str] | None = None) -> int:
+    """Run one ``mpbft`` command; its exit code. A Ctrl-C is noted as it comes (then raised as
+    Python's own handler does), so that an error it caused, such as a C extension's import that it
+    cut short ("initialization failed"), is reported as the interruption it is (exit 130), not as
+    a bug."""
+    import signal
+    import threading
+    import time
+
+    _CTRL_C.clear()
+    ours = (threading.current_thread() is threading.main_thread()
+            and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
+
+    def noted(signum: int, frame: object) -> None:
+        _CTRL_C.append(time.monotonic())
+        raise KeyboardInterrupt
+
+    if ours:
+        signal.signal(signal.SIGINT, noted)
     try:
         return _main(argv)
+    except KeyboardInterrupt:  # while the parser was built, before the command ran
+        print("mpbft: interrupted", file=sys.stderr)
+        return EXIT_INTERRUPTED
     finally:
+        if ours:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
         _forget_handled_interrupt()
 
 
@@ -71,6 +109,9 @@ def _main(argv: Sequence[str] | None) -> int:
         print(f"mpbft: error:{where} {describe_os_error(exc)}", file=sys.stderr)
         return EXIT_USAGE
     except Exception as exc:  # noqa: BLE001 - a bug: one line for the user, the traceback on request
+        if _CTRL_C and not os.environ.get("MPBFT_DEBUG"):  # what the Ctrl-C broke, not a bug
+            print("mpbft: interrupted", file=sys.stderr)
+            return EXIT_INTERRUPTED
         if os.environ.get("MPBFT_DEBUG"):
             raise
         print(f"mpbft: internal error: {type(exc).__name__}: {_one_line(exc)} (a bug: please report it; "
@@ -79,4 +120,4 @@ def _main(argv: Sequence[str] | None) -> int:
 
 
 if __name__ == "__main__":  # pragma: no cover
-    sys.exit(main())
+    sys.exit(run())

@@ -545,6 +545,12 @@ def test_an_interrupt_while_the_run_is_set_up_still_writes_the_set(tmp_path, mon
     metrics = json.loads((tmp_path / "metrics.json").read_text())
     assert metrics["complete"] is False and "before the flight started" in metrics["stop_reason"]
     assert (tmp_path / "trace.csv").read_text().count("\n") == 1 and (tmp_path / "run.rrd").stat().st_size > 0
+    from mpbft_mj.errors import RecordingError
+    from mpbft_mj.sinks.rerun_replay import read_recording
+
+    with pytest.raises(RecordingError, match="holds no samples: the run stopped before its first one "
+                                              r"\(KeyboardInterrupt: before the flight started\)"):
+        read_recording(tmp_path / "run.rrd")  # one true line, not "not an mpbft flight recording"
     import mujoco
 
     assert mujoco.get_mjcb_control() is None and mujoco.get_mjcb_passive() is None
@@ -627,3 +633,44 @@ def test_the_figures_are_drawn_by_the_process_forked_before_the_flight(tmp_path)
         plotter.close()
     assert paths is not None and {p.name for p in paths.values()} == {"pitch.png", "error_control.png"}
     assert all(p.stat().st_size > 10_000 for p in paths.values())
+
+
+def test_an_error_a_ctrl_c_caused_is_reported_as_the_interruption(capsys, monkeypatch):
+    """A Ctrl-C inside a C extension's import is turned by CPython into ``ImportError:
+    initialization failed`` (mujoco's, found by sending SIGINT at random instants); main() noted
+    the Ctrl-C, so it says "interrupted" (130), not "internal error ... a bug" (70). The same error
+    without a Ctrl-C is still a bug."""
+    import signal
+
+    from mpbft_mj import cli
+    from mpbft_mj.commands import tools
+
+    def cut_short(args):
+        try:
+            os.kill(os.getpid(), signal.SIGINT)  # delivered here, to main()'s handler
+            time.sleep(1.0)
+        except KeyboardInterrupt:
+            raise ImportError("initialization failed") from None
+        raise AssertionError("the Ctrl-C did not come")
+
+    monkeypatch.setattr(tools, "cmd_paper", cut_short)
+    assert cli.main(["paper"]) == 130
+    assert capsys.readouterr().err.strip() == "mpbft: interrupted"
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
+
+    monkeypatch.setattr(tools, "cmd_paper", lambda args: (_ for _ in ()).throw(ImportError("initialization failed")))
+    assert cli.main(["paper"]) == 70 and "internal error: ImportError" in capsys.readouterr().err
+
+
+def test_the_program_renders_nothing_with_mujoco(monkeypatch):
+    """``mpbft`` (cli.run) leaves MuJoCo's OpenGL contexts out unless MUJOCO_GL is set: GLFW's
+    import starts a second interpreter at every ``import mujoco``."""
+    from mpbft_mj import cli
+
+    seen = []
+    monkeypatch.setattr(cli, "main", lambda argv=None: seen.append(os.environ.get("MUJOCO_GL")) or 0)
+    monkeypatch.delenv("MUJOCO_GL", raising=False)
+    assert cli.run() == 0
+    monkeypatch.setenv("MUJOCO_GL", "egl")
+    assert cli.run() == 0
+    assert seen == ["disable", "egl"]

@@ -154,10 +154,24 @@ def _sort_chunks(chunks: list) -> tuple[dict, list, dict]:
     return scalars, poses, texts
 
 
+def _status(texts: dict) -> dict | None:
+    """The recording's run status (``complete``, ``stop_reason``, ``samples``), if it has a readable one."""
+    try:
+        status = json.loads(texts[STATUS_ENTITY]) if STATUS_ENTITY in texts else None
+    except ValueError:
+        return None
+    return status if isinstance(status, dict) else None
+
+
 def _recorded_scenario(path: Path, scalars: dict, poses: list, texts: dict) -> Scenario:
     """The recording's scenario, once it is known to be a flight recording (the planar channels,
     the scenario and the pose present)."""
     missing = [c.entity for c in PLANAR_CHANNELS if c.entity not in scalars]  # 6-DOF channels: checked after
+    status = _status(texts)
+    if missing and SCENARIO_JSON_ENTITY in texts and status is not None and status.get("samples") == 0:
+        # a flight test's recording of a run stopped before its first sample: nothing to replay
+        raise RecordingError(f"recording {str(path)!r} holds no samples: the run stopped before its first one "
+                             f"({status.get('stop_reason') or 'no reason recorded'})")
     if SCENARIO_JSON_ENTITY not in texts:
         missing.append(SCENARIO_JSON_ENTITY)
     if not poses:
