@@ -31,6 +31,31 @@ def _forked(target: Callable[..., None], *args: Any) -> Any:
     return child
 
 
+def forked_with_pipe(work: Callable[[Any], None], name: str) -> "tuple[Any, Any] | None":
+    """A process forked from this one to serve ``work(pipe)`` beside it (as :func:`_forked`: a
+    daemon that ignores Ctrl-C and exits 0 only when ``work`` returned), and this process's end of
+    their pipe; None where forking is not safe or no process can be had. The child closes its copy
+    of this process's end, so this process closing its own is an end of file there."""
+    if not _FORK_SAFE:
+        return None
+    import multiprocessing
+
+    ctx = multiprocessing.get_context("fork")
+    parent, child = ctx.Pipe()
+    try:
+        process = ctx.Process(target=_child_main, args=(_served, work, child, parent), daemon=True, name=name)
+        start_held(process)
+    except (OSError, ValueError):
+        return None
+    child.close()
+    return process, parent
+
+
+def _served(work: Callable[[Any], None], pipe: Any, parents_end: Any) -> None:
+    parents_end.close()  # (this copy of it)
+    work(pipe)
+
+
 def start_held(process: Any) -> None:
     """``process.start()`` with Ctrl-C held over the fork (:func:`mpbft_mj.interrupts.deferred_interrupt`):
     one that came inside Python's at-fork handlers (the logging module's lock) would be printed as

@@ -222,21 +222,10 @@ class Plotter:
 
     @classmethod
     def start(cls) -> "Plotter | None":
-        from .background import _FORK_SAFE, start_held
+        from .background import forked_with_pipe
 
-        if not _FORK_SAFE:
-            return None
-        import multiprocessing
-
-        ctx = multiprocessing.get_context("fork")
-        parent, child = ctx.Pipe()
-        try:
-            process = ctx.Process(target=_plotter_main, args=(child, parent), daemon=True, name="mpbft-plots")
-            start_held(process)
-        except (OSError, ValueError):
-            return None
-        child.close()
-        return cls(process, parent)
+        got = forked_with_pipe(_plotter_work, "mpbft-plots")
+        return None if got is None else cls(*got)
 
     def draw(self, result: Any, out_dir: Path) -> Callable[[], dict[str, Path] | None]:
         """Send ``result`` to be drawn into ``out_dir``; the returned ``wait()`` gives the figures'
@@ -264,31 +253,21 @@ class Plotter:
                 self.process.kill()
 
 
-def _plotter_main(pipe: Any, parents_end: Any) -> None:
-    import os
-    import signal
+def _plotter_work(pipe: Any) -> None:
+    """The plotter's process (Ctrl-C is the parent's; it writes what it has): draw each result sent
+    until the parent closes its end."""
+    from .sinks import plots  # matplotlib, now, while the vehicle flies
 
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it writes what it has
-    parents_end.close()  # (this copy of it: the parent closing its own then ends the loop below)
-    code = 0
-    try:
-        from .sinks import plots  # matplotlib, now, while the vehicle flies
-
-        plots.warm_up()  # and the fonts
-
-        while True:
-            try:
-                result, out_dir = pipe.recv()
-            except EOFError:
-                break
-            try:
-                pipe.send(_write_plots(result, out_dir, True))
-            except Exception as exc:  # noqa: BLE001 - the parent draws them itself
-                pipe.send(f"{type(exc).__name__}: {exc}")
-    except BaseException:
-        code = 1
-    finally:
-        os._exit(code)
+    plots.warm_up()  # and the fonts
+    while True:
+        try:
+            result, out_dir = pipe.recv()
+        except EOFError:
+            return
+        try:
+            pipe.send(_write_plots(result, out_dir, True))
+        except Exception as exc:  # noqa: BLE001 - the parent draws them itself
+            pipe.send(f"{type(exc).__name__}: {exc}")
 
 
 def _write_plots(result: Any, out_dir: Path, plots: bool) -> dict[str, Path]:

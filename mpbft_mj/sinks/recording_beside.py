@@ -11,8 +11,6 @@ This module does not import Rerun: the process that flies never pays for it.
 
 from __future__ import annotations
 
-import os
-import signal
 import time
 from pathlib import Path
 from typing import Any
@@ -43,21 +41,10 @@ class RecordingBeside:
     def start(cls, path: Path, recording_id: str | None) -> "RecordingBeside | None":
         """The child forked now (it starts importing Rerun); None where a process with threads cannot
         be forked safely or no process can be had."""
-        from ..background import _FORK_SAFE, start_held
+        from ..background import forked_with_pipe
 
-        if not _FORK_SAFE:
-            return None
-        import multiprocessing
-
-        ctx = multiprocessing.get_context("fork")
-        parent, child = ctx.Pipe()
-        try:
-            process = ctx.Process(target=_child_main, args=(child, parent), daemon=True, name="mpbft-recording")
-            start_held(process)
-        except (OSError, ValueError):
-            return None
-        child.close()
-        return cls(process, parent, path, recording_id)
+        got = forked_with_pipe(_encoder_work, "mpbft-recording")
+        return None if got is None else cls(*got, path, recording_id)
 
     def attach(self, drawing: Any) -> None:
         self.drawing = drawing
@@ -136,20 +123,14 @@ class RecordingBeside:
         return got[1]
 
 
-def _child_main(pipe: Any, parents_end: Any) -> None:
-    signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's; it writes what it has
-    parents_end.close()  # (this copy of it: the parent closing its own is then an end of file here)
-    code = 0
-    try:
-        from . import rerun_sink
+def _encoder_work(pipe: Any) -> None:
+    """The encoder's process (Ctrl-C is the parent's; it writes what it has): Rerun imported, then
+    one recording encoded (:func:`_serve`)."""
+    from . import rerun_sink
 
-        rerun_sink.blueprint()  # Rerun's blueprint, and pandas (pyarrow's first conversion), now
-        pipe.send(("ready", None))
-        _serve(pipe, rerun_sink.FlightRecording)
-    except BaseException:
-        code = 1
-    finally:
-        os._exit(code)
+    rerun_sink.blueprint()  # Rerun's blueprint, and pandas (pyarrow's first conversion), now
+    pipe.send(("ready", None))
+    _serve(pipe, rerun_sink.FlightRecording)
 
 
 def _serve(pipe: Any, recording: Any) -> None:
