@@ -7,8 +7,9 @@ user's class, an external flight computer) and observers (a recorder's live view
 pacer, a progress bar): ``mj_step(m, d, nstep=...)`` runs as many physics steps as it can at once,
 up to the next sample an observer or a Python law needs, about 50 ms of wall time at most (so
 Ctrl-C stops a run within a fifth of a second). Everything a control period does (sensor, law,
-actuator, throttle, the trace row, the stops) happens inside MuJoCo's ``mjcb_control``, every
-force beside MuJoCo's own inside ``mjcb_passive`` (:mod:`mpbft_mj.physics`).
+actuator, throttle, the trace row, the stops) happens inside MuJoCo's ``mjcb_control`` (in a batch
+of burning vehicles called just before the period's step: :meth:`~mpbft_mj.physics.batch.Batch.step`),
+every force beside MuJoCo's own inside ``mjcb_passive`` (:mod:`mpbft_mj.physics`).
 
 :class:`Engine` (N vehicles) and :class:`Flight` (one) are the objects callers hold; :func:`fly`
 and :func:`fly_many` the functions most use.

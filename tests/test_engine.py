@@ -149,6 +149,43 @@ def test_a_dispersed_set_flown_as_one_batch_equals_each_flown_alone(case):
         assert len({len(tr.t_s) for tr in batch}) > 10  # each run ended at its own sample
 
 
+def _six_landing(**extra):
+    return mp.load_scenario("pad-landing").with_values({"initial.altitude_m": 9.0, "initial.x_m": 0.5, "initial.vy_m_s": 0.0,
+                                                        "initial.vertical_speed_m_s": -4.0, "touchdown.settle_s": 0.3,
+                                                        "simulation.duration_s": 6.0, **extra})
+
+
+@pytest.mark.parametrize("case", ["landings", "landings, 4 physics steps a period", "6-DOF landings", "launches"])
+def test_a_sample_taken_before_its_step_flies_the_bits_of_one_taken_inside_it(case):
+    # A batch whose bodies burn propellant takes each period's sample before MuJoCo steps it (so
+    # the step's first evaluation has the new mass) instead of inside that evaluation followed by
+    # a second pass of its position and velocity stages. The two are the same flight, bit for bit,
+    # touchdowns included (a first contact found before the step joins that evaluation's contacts
+    # as the second pass had it).
+    rng = np.random.default_rng(3)
+    if case == "launches":
+        scenarios = [_launch(**{"engine.climb_rate_m_s": rng.uniform(20.0, 60.0)}) for _ in range(6)]
+    elif case == "6-DOF landings":
+        scenarios = [_six_landing(**{"initial.pitch_deg": rng.normal(0.0, 1.0), "initial.altitude_m": rng.uniform(6.0, 12.0),
+                                     "wind.seed": int(rng.integers(99))}) for _ in range(6)]
+    else:
+        extra = {"simulation.control_period_s": 0.004, "sensor.sample_period_s": 0.004} if "4 physics" in case else {}
+        scenarios = [_landing(**{"initial.altitude_m": rng.uniform(5.0, 9.0), "wind.seed": int(rng.integers(99)),
+                                 "initial.pitch_deg": rng.normal(0.0, 1.0), **extra}) for _ in range(6)]
+    flown = {}
+    for before in (True, False):
+        engine = Engine(scenarios)
+        assert engine.plant.sample_before  # six burning vehicles: taken before the step
+        engine.plant.sample_before = before
+        flown[before] = engine.run()
+    if case != "launches":
+        assert all("touchdown" in tr.events for tr in flown[True])  # the contact phase is compared
+    for a, b in zip(flown[True], flown[False]):
+        for n in NAMES + ("quat_wxyz",):
+            assert np.array_equal(getattr(a, n), getattr(b, n), equal_nan=True), n
+        assert (a.events, a.complete, a.stop_reason) == (b.events, b.complete, b.stop_reason)
+
+
 def test_only_vehicles_down_take_part_in_contact_detection_and_each_lands_as_alone():
     # Landers spread from 6 m to 30 m come down one after another: a vehicle's feet are out of
     # MuJoCo's contact detection (their conaffinity zero) until its own first contact, in while it

@@ -12,6 +12,7 @@ loop uses: :meth:`reset`, :meth:`install` / :meth:`remove` (MuJoCo's callbacks a
 
 from __future__ import annotations
 
+import ctypes
 import math
 import threading
 import time
@@ -33,6 +34,10 @@ GROUND_STOP = "hit the ground at"
 _ACTIVE, _PEND, _SAMPLED_K = int(VS.active), int(VS.pend), int(VS.sampled_k)
 #: the longest chunk of physics steps the noise buffers hold the normals of
 MAX_CHUNK_STEPS = 4096
+#: the smallest batch whose samples are taken before their steps when a body burns propellant
+#: (:attr:`Batch.sample_before`): below it the Python call per period costs about what the second
+#: pass saves (CPU time of 1, 2, 4 and 8 windy landings: 1.02, 1.02, 0.98 and 0.85 of it)
+SAMPLE_BEFORE_MIN = 4
 #: simulation options every vehicle of one model shares
 SHARED_SIM = ("duration_s", "physics_dt_s", "control_period_s", "integrator", "linearized", "gravity_m_s2", "drag",
               "dof", "gimbal")
@@ -149,6 +154,13 @@ class Batch:
         self._arrays()
         self.computer = self._build_computer()
         self.block = self._block()
+        #: each period's sample taken before its steps (:meth:`step`) in a batch of
+        #: :data:`SAMPLE_BEFORE_MIN` or more where a body's mass changes at the samples: MuJoCo's
+        #: first evaluation of the step then has it, where a sample inside the step has that
+        #: evaluation's position and velocity stages done again for the whole model
+        #: (:func:`~.mass.remass`). The same bits either way (tests/test_engine.py)
+        self.sample_before = self.n >= SAMPLE_BEFORE_MIN and bool(np.any(self.vp[:, VP.isp_g0] > 0.0))
+        self._control_c = ctypes.CFUNCTYPE(None, ctypes.c_void_p, ctypes.c_void_p)(self._callbacks[1].address)
         self.events: list[dict] = [{} for _ in scenarios]
         self.steps_done = 0
         self._scratch: dict = {}  # the touchdown search's own data
@@ -240,6 +252,7 @@ class Batch:
             b[BLOCK._fields.index(name)] = array.ctypes.data
         b[BLOCK.fn_fwd_position] = abi.function_address("mj_fwdPosition")
         b[BLOCK.fn_fwd_velocity] = abi.function_address("mj_fwdVelocity")
+        b[BLOCK.fn_kinematics] = abi.function_address("mj_kinematics")
         b[BLOCK.nq], b[BLOCK.nv], b[BLOCK.nu] = m.nq, m.nv, m.nu
         b[BLOCK.nbody], b[BLOCK.ngeom] = m.nbody, m.ngeom
         b[BLOCK.nix], b[BLOCK.maxfeet], b[BLOCK.maxdist] = self.ix.shape[1], self.feet.shape[1], self.dist.shape[1]
@@ -271,6 +284,7 @@ class Batch:
         self.wind_s[:] = 0.0
         self.kind.contact_masks(self, on=[s.mode == "launch" for s in self.scenarios])
         self.block[BLOCK.stage] = self.block[BLOCK.next_step] = 0
+        self.block[BLOCK.before] = self.block[BLOCK.sampled_step] = 0
         self.steps_done = 0
         self.events = [{} for _ in self.scenarios]
         self.wall0 = time.perf_counter()
@@ -302,11 +316,22 @@ class Batch:
         return self.vs[:, _SAMPLED_K] == k
 
     def step(self, n_steps: int) -> None:
-        """``n_steps`` physics steps (at most :data:`MAX_CHUNK_STEPS`) in one call into MuJoCo."""
+        """``n_steps`` physics steps (at most :data:`MAX_CHUNK_STEPS`; whole control periods) in one
+        call into MuJoCo; or, in a batch whose vehicles burn propellant (:attr:`sample_before`),
+        each period's sample taken first (the compiled ``mjcb_control``, called here with
+        ``BLOCK.before`` set), then its steps in one call."""
         gc.refill_noise(self.computer, 3 * (n_steps + 2))
-        self.block[BLOCK.stage] = 0
-        self.block[BLOCK.next_step] = self.steps_done
-        mujoco.mj_step(self.model, self.data, nstep=n_steps)
+        block, m, d = self.block, self.model, self.data
+        block[BLOCK.stage] = 0
+        block[BLOCK.next_step] = self.steps_done
+        if not self.sample_before:
+            mujoco.mj_step(m, d, nstep=n_steps)
+        else:
+            sub, control, addresses = self.sim.substeps, self._control_c, (m._address, d._address)
+            for _ in range(n_steps // sub):
+                block[BLOCK.before] = 1
+                control(*addresses)
+                mujoco.mj_step(m, d, nstep=sub)
         self.steps_done += n_steps
 
     def finish(self) -> None:

@@ -1,5 +1,7 @@
 """MuJoCo's two callbacks, compiled, one shell for both vehicle kinds: which evaluation of a step
-acts, the loop over a batch's vehicles, and the order of a control sample. A kind's own laws
+acts, the loop over a batch's vehicles, and the order of a control sample (inside the step's first
+evaluation, or just before the step when the loop calls ``mjcb_control`` with ``BLOCK.before``
+set: :func:`before_sample`). A kind's own laws
 (:mod:`.planar`'s or :mod:`.six`'s ``passive_vehicle``, ``measure``, ``command`` and ``park``) are
 the arguments of the shell's functions (inlined, so each build calls them directly).
 
@@ -16,8 +18,9 @@ import functools
 
 from numba import cfunc, types
 
-from ..compiled import build_once, f64, law
+from ..compiled import build_once, call_model_data, f64, law
 from . import planar, six
+from .contact import feet_contact
 from .mass import remass
 from .plant import BLOCK, KIND_PLANAR, KIND_SIX, VS, header, stage_of, vs_of
 
@@ -64,9 +67,15 @@ def make_control(kind: int, time_offset: int, userdata_offset: int):
     def control(m, d):
         blk, t_stage = header(d, ud_off), f64(d + t_off, 1)[0]
         if code == KIND_SIX:
-            control_all(m, d, blk, t_stage, six.measure, six.command, six.park)
+            if blk.shape[0] != 0 and blk[BLOCK.before] != 0:
+                before_sample(m, d, blk, t_stage, six.step_start, six.measure, six.command, six.park)
+            else:
+                control_all(m, d, blk, t_stage, six.measure, six.command, six.park)
         else:
-            control_all(m, d, blk, t_stage, planar.measure, planar.command, planar.park)
+            if blk.shape[0] != 0 and blk[BLOCK.before] != 0:
+                before_sample(m, d, blk, t_stage, planar.step_start, planar.measure, planar.command, planar.park)
+            else:
+                control_all(m, d, blk, t_stage, planar.measure, planar.command, planar.park)
 
     return control
 
@@ -80,9 +89,14 @@ def passive_all(blk, t_stage, passive_vehicle):
     if blk.shape[0] == 0:
         return
     stage = -1 if blk[BLOCK.repeat] != 0 else stage_of(blk)
+    if stage == 0 and blk[BLOCK.sampled_step] == blk[BLOCK.step] + 1:
+        stage = -2  # the step's start and sample were taken before it (before_sample)
     vs = vs_of(blk)
     for i in range(blk[BLOCK.n]):
         if vs[i, VS.active] != 0.0:
+            if stage == -2 and vs[i, VS.feet_due] != 0.0:
+                vs[i, VS.feet_due] = 0.0
+                feet_contact(blk, i, True)
             passive_vehicle(blk, i, stage, t_stage)
 
 
@@ -94,10 +108,48 @@ def control_all(m, d, blk, t_stage, measure, command, park):
     if blk.shape[0] == 0 or blk[BLOCK.cur_stage] != 0:
         return
     step, sub = blk[BLOCK.step], blk[BLOCK.substeps]
-    if step % sub != 0 or step // sub >= blk[BLOCK.n_samples]:
+    if step % sub != 0 or step // sub >= blk[BLOCK.n_samples] or blk[BLOCK.sampled_step] == step + 1:
         return
     sample_all(blk, step // sub, t_stage, measure, command, park)
     remass(blk, m, d)
+
+
+@law(inline="always")
+def before_sample(m, d, blk, t_stage, step_start, measure, command, park):
+    """The control sample of the coming step (``next_step``, at ``t_stage``), taken before MuJoCo
+    steps it (the loop calls ``mjcb_control`` so, with ``blk[BLOCK.before]`` set; see
+    :meth:`mpbft_mj.physics.batch.Batch.step`): the bodies' poses at the step's start (MuJoCo's
+    ``mj_kinematics``), every flying vehicle's step start (``step_start(blk, i, t_stage)``: the
+    air, the disturbance, the contact watch), then the sample (:func:`sample_all`), so the burning
+    bodies carry their new mass into the step's first evaluation, which then needs no second pass
+    (:func:`~.mass.remass`). The same bits as :func:`control_all`'s sample inside the step: a first
+    contact found here puts the feet into that evaluation's contact detection only when a body's
+    mass was set (as the second pass did), else from the step's second evaluation on (``feet_due``,
+    switched by :func:`passive_all`)."""
+    blk[BLOCK.before] = 0
+    step, sub = blk[BLOCK.next_step], blk[BLOCK.substeps]
+    if step % sub != 0 or step // sub >= blk[BLOCK.n_samples]:
+        return
+    call_model_data(blk[BLOCK.fn_kinematics], m, d)
+    blk[BLOCK.step] = step
+    vs = vs_of(blk)
+    for i in range(blk[BLOCK.n]):
+        if vs[i, VS.active] != 0.0:
+            touched = vs[i, VS.touched]
+            step_start(blk, i, t_stage)
+            vs[i, VS.feet_due] = 1.0 if vs[i, VS.touched] != touched else 0.0
+    blk[BLOCK.before] = 1  # the kinds' commands leave the first evaluation's forces to it
+    sample_all(blk, step // sub, t_stage, measure, command, park)
+    blk[BLOCK.before] = 0
+    massed = blk[BLOCK.remass] != 0
+    blk[BLOCK.remass] = 0
+    for i in range(blk[BLOCK.n]):
+        if vs[i, VS.feet_due] != 0.0:
+            if massed or vs[i, VS.active] == 0.0:
+                vs[i, VS.feet_due] = 0.0
+            else:
+                feet_contact(blk, i, False)
+    blk[BLOCK.sampled_step] = step + 1
 
 
 @law(inline="always")

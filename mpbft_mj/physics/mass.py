@@ -16,7 +16,8 @@ def remass(blk, m, d):
     formed its mass matrix with the old one): that evaluation's position and velocity stages again,
     MuJoCo's own ``mj_fwdPosition`` and ``mj_fwdVelocity``, so the whole step flies the new mass as
     if it had been set before the step. The passive callback then only recomputes its forces
-    (``repeat``): the step's air, disturbances and contact watch were taken already."""
+    (``repeat``): the step's air, disturbances and contact watch were taken already. (A sample
+    taken before its step, :func:`mpbft_mj.physics.callbacks.before_sample`, needs none.)"""
     if blk[BLOCK.remass] == 0:
         return
     blk[BLOCK.remass] = 0

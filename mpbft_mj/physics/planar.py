@@ -12,7 +12,10 @@ row, stop a vehicle outside its envelope or (pitch steps) at the ground, run the
 evaluation's passive forces too, so the step starts with it), record the sample's row, and set
 the burning body's mass for the period (then MuJoCo's position and velocity stages of this
 evaluation run again with it, :func:`~.mass.remass`). The command holds over the period: MuJoCo
-calls ``mjcb_control`` at every evaluation, and it acts only at a sample.
+calls ``mjcb_control`` at every evaluation, and it acts only at a sample. A batch of burning
+vehicles takes the sample just before the step (:func:`.callbacks.before_sample`): the step start
+(:func:`step_start`) and the sample then run there, and the step's first evaluation computes the
+forces with the new command itself.
 """
 
 from __future__ import annotations
@@ -37,33 +40,56 @@ IX = layout("IX", ("z_qpos", "th_qpos", "z_dof", "th_dof", "ctrl_thrust", "ctrl_
 @law
 def passive_vehicle(blk, i, stage, t_stage):
     """Vehicle ``i``'s passive forces at this evaluation (``stage`` 0: the step's first, which also
-    takes the air over the step, the held disturbance and the watch for a landing's first contact;
-    -1: an evaluation done again, forces only)."""
+    takes the step's start (:func:`step_start`) and MuJoCo's own forces of it; -2: the first of a
+    step whose start was taken before it (:func:`mpbft_mj.physics.callbacks.before_sample`), which
+    takes MuJoCo's own forces only; -1: an evaluation done again, forces only)."""
     qpos, qvel, qfrc = qpos_of(blk), qvel_of(blk), qfrc_of(blk)
     ix, vp, vs = ix_of(blk)[i], vp_of(blk)[i], vs_of(blk)[i]
     iz, ith, izd, ithd = ix[IX.z_qpos], ix[IX.th_qpos], ix[IX.z_dof], ix[IX.th_dof]
     z, th, vz, q = qpos[iz], qpos[ith], qvel[izd], qvel[ithd]
-    windy = vp[VP.windy] != 0.0
-    dist = dist_of(blk)[i]
-    if stage == 0:
-        step = blk[BLOCK.step]
-        t0 = step * vp[VP.h_s]  # the step's start on the grid
-        if windy:  # the air over this step, from the state at its start
-            cb = computer_of(blk)
-            vs[VS.air_x], vs[VS.air_z] = air.air_velocity_planar(wind_p_of(blk)[i], wind_s_of(blk)[i],
-                                                                 gc.noise_of(cb)[i, gc.DRYDEN_UW],
-                                                                 gc.cursor_of(cb)[i, 3:4], vp[VP.h_s], t0, z, vz)
-        if vp[VP.n_dist] > 0:
-            vs[VS.dist_held] = forces.jumps_n_m(dist, int(vp[VP.n_dist]), t0)
+    if stage == 0 or stage == -2:
+        if stage == 0:
+            air_and_disturbance(blk, i)
         vs[VS.native_0], vs[VS.native_1] = qfrc[izd], qfrc[ithd]
-        watch_touchdown(blk, vp, vs, feet_of(blk)[i], feet_body_of(blk)[i], qpos[iz:iz + 2], qvel[izd:izd + 2],
-                        t_stage, step)
+        if stage == 0:
+            watch(blk, i, t_stage)
     table = density_of(blk)
-    pitch_force(vp, vs, qfrc, ithd, th, q, z, vz, table, dist, t_stage, qfrc[ithd])
+    pitch_force(vp, vs, qfrc, ithd, th, q, z, vz, table, dist_of(blk)[i], t_stage, qfrc[ithd])
     if vp[VP.drag] != 0.0:
         rho = air.density(table, z + vp[VP.site_elevation_m])
-        w = vz - vs[VS.air_z] if windy else vz
+        w = vz - vs[VS.air_z] if vp[VP.windy] != 0.0 else vz
         qfrc[izd] = forces.planar_drag_n(qfrc[izd], vp[VP.half_cd_a], rho, w)
+
+
+@law
+def step_start(blk, i, t_stage):
+    """Vehicle ``i`` at the start of a physics step (``blk[BLOCK.step]``, at ``t_stage``): the air
+    over the step and the held disturbance, then the watch for a landing's first contact."""
+    air_and_disturbance(blk, i)
+    watch(blk, i, t_stage)
+
+
+@law
+def air_and_disturbance(blk, i):
+    """The air over this step, from the state at its start, and the disturbance held over it."""
+    qpos, qvel, ix, vp, vs = qpos_of(blk), qvel_of(blk), ix_of(blk)[i], vp_of(blk)[i], vs_of(blk)[i]
+    t0 = blk[BLOCK.step] * vp[VP.h_s]  # the step's start on the grid
+    if vp[VP.windy] != 0.0:
+        cb = computer_of(blk)
+        vs[VS.air_x], vs[VS.air_z] = air.air_velocity_planar(wind_p_of(blk)[i], wind_s_of(blk)[i],
+                                                             gc.noise_of(cb)[i, gc.DRYDEN_UW], gc.cursor_of(cb)[i, 3:4],
+                                                             vp[VP.h_s], t0, qpos[ix[IX.z_qpos]], qvel[ix[IX.z_dof]])
+    if vp[VP.n_dist] > 0:
+        vs[VS.dist_held] = forces.jumps_n_m(dist_of(blk)[i], int(vp[VP.n_dist]), t0)
+
+
+@law
+def watch(blk, i, t_stage):
+    """The watch for a landing's first contact at this step's start (:func:`~.contact.watch_touchdown`)."""
+    qpos, qvel, ix = qpos_of(blk), qvel_of(blk), ix_of(blk)[i]
+    iz, izd = ix[IX.z_qpos], ix[IX.z_dof]
+    watch_touchdown(blk, vp_of(blk)[i], vs_of(blk)[i], feet_of(blk)[i], feet_body_of(blk)[i], qpos[iz:iz + 2],
+                    qvel[izd:izd + 2], t_stage, blk[BLOCK.step])
 
 
 @law
@@ -125,8 +151,9 @@ def command(blk, i, k, t_stage):
     scale = thrust / row_p[VP.thrust_nominal_n]  # the gimbal moment scales with the thrust it deflects
     ctrl[row_ix[IX.ctrl_tvc]] = delta * scale
     ctrl[row_ix[IX.ctrl_thrust]] = thrust
-    table = density_of(blk)
-    pitch_force(row_p, row_s, qfrc, ithd, th, q, z, vz, table, dist_of(blk)[i], t_stage, row_s[VS.native_1])
+    if blk[BLOCK.before] == 0:  # (taken before the step, its first evaluation computes the forces itself)
+        pitch_force(row_p, row_s, qfrc, ithd, th, q, z, vz, density_of(blk), dist_of(blk)[i], t_stage,
+                    row_s[VS.native_1])
     _record(blk, i, k, t, th, q, z, vz, delta, thrust, scale, c)
     row_s[VS.rows] = k + 1
     if 0.0 <= row_s[VS.settle_k] <= k:  # a landing's run ends with this sample

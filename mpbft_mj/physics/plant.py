@@ -13,7 +13,9 @@ compiled function takes the block and views what it reads).
 Time: the callbacks count the physics steps (``next_step``, set by the loop before each chunk of
 steps, counts on) and, under RK4, the four evaluations of each step (``stage``, 0 at the first
 one, which is the state at the step's start). A control sample is the first evaluation of the
-step starting at ``k * substeps``: the sample time is ``k * control_period_s`` exactly.
+step starting at ``k * substeps``: the sample time is ``k * control_period_s`` exactly. In a batch
+of burning vehicles the loop takes it just before that step instead (``before`` set while it runs,
+``sampled_step`` the step it was taken for, plus one: :func:`mpbft_mj.physics.callbacks.before_sample`).
 """
 
 from __future__ import annotations
@@ -29,6 +31,7 @@ CH = layout("CH", NAMES)
 BLOCK = layout("BLOCK", (
     "n", "stages", "substeps", "n_samples", "ncols", "kind",
     "stage", "cur_stage", "next_step", "step", "time_offset", "repeat", "remass", "fn_fwd_position", "fn_fwd_velocity",
+    "before", "sampled_step", "fn_kinematics",
     "qpos", "qvel", "ctrl", "qfrc", "xmat", "xquat", "geom_xpos", "nq", "nv", "nu", "nbody", "ngeom",
     "body_mass", "body_inertia", "dof_m0", "geom_conaffinity", "body_conaffinity",
     "ix", "nix", "vp", "vs", "feet", "feet_body", "maxfeet", "wind_p", "wind_s", "nwind_p", "nwind_s", "dist", "maxdist",
@@ -51,7 +54,7 @@ VP = layout("VP", (
 VS = layout("VS", (
     "active", "reason", "stop_t_s", "stop_theta_rad", "stop_q_rad_s", "stop_vz_m_s", "settle_k", "touched",
     "tipped_t_s", "cutoff_t_s", "exhausted_t_s", "engine_off", "mass_kg", "thrust_n", "thrust_arm_n_m",
-    "air_x", "air_y", "air_z", "dist_held", "rows", "sampled_k", "watch", "watch_t_s",
+    "air_x", "air_y", "air_z", "dist_held", "rows", "sampled_k", "watch", "watch_t_s", "feet_due",
     *(f"native_{j}" for j in range(6)), *(f"q0_{j}" for j in range(7)), *(f"v0_{j}" for j in range(6)),
     "pend", *(f"pq0_{j}" for j in range(7)), *(f"pv0_{j}" for j in range(6)), *(f"pq1_{j}" for j in range(7)),
     *(f"pv1_{j}" for j in range(6)), "pend_t0_s", "pend_h_s", "pend_k", "pend_thrust_n", "pend_mass_kg",

@@ -93,27 +93,37 @@ def _apply_forces(vs, ix, qfrc, f):
 
 @law
 def passive_vehicle(blk, i, stage, t_stage):
-    """Vehicle ``i``'s passive forces at this evaluation (``stage`` 0 also takes the air over the
-    step, the held disturbance and the contact watch; -1: an evaluation done again, forces only)."""
-    qpos, qvel, qfrc = qpos_of(blk), qvel_of(blk), qfrc_of(blk)
-    ix, vp, vs = ix_of(blk)[i], vp_of(blk)[i], vs_of(blk)[i]
-    dist = dist_of(blk)[i]
-    a, b = ix[IX.qpos], ix[IX.dof]
+    """Vehicle ``i``'s passive forces at this evaluation (``stage`` 0 also takes the step's start,
+    :func:`step_start`; -2: the first evaluation of a step whose start was taken before it, and
+    -1 an evaluation done again: forces only)."""
+    qfrc, ix, vs = qfrc_of(blk), ix_of(blk)[i], vs_of(blk)[i]
+    b = ix[IX.dof]
     if stage == 0:
-        step = blk[BLOCK.step]
-        t0 = step * vp[VP.h_s]
-        if vp[VP.windy] != 0.0:  # the air over this step, from the state at its start
-            cb = computer_of(blk)
-            noise, cursor = gc.noise_of(cb)[i], gc.cursor_of(cb)[i]
-            vs[VS.air_x], vs[VS.air_y], vs[VS.air_z] = air.air_velocity_3d(
-                wind_p_of(blk)[i], wind_s_of(blk)[i], noise[gc.DRYDEN_UW], cursor[3:4], noise[gc.DRYDEN_V],
-                cursor[4:5], vp[VP.h_s], t0, qpos[a + 2], qvel[b], qvel[b + 1], qvel[b + 2])
-        if vp[VP.n_dist] > 0:
-            vs[VS.dist_held] = forces.jumps_n_m(dist, int(vp[VP.n_dist]), t0)
-        watch_touchdown(blk, vp, vs, feet_of(blk)[i], feet_body_of(blk)[i], qpos[a:a + 7], qvel[b:b + 6], t_stage, step)
+        step_start(blk, i, t_stage)
     for j in range(6):
         vs[VS.native_0 + j] = qfrc[b + j]
-    _apply_forces(vs, ix, qfrc, six_forces(vp, vs, ix, qpos, qvel, xmat_of(blk), dist, density_of(blk), t_stage))
+    _apply_forces(vs, ix, qfrc, six_forces(vp_of(blk)[i], vs, ix, qpos_of(blk), qvel_of(blk), xmat_of(blk),
+                                           dist_of(blk)[i], density_of(blk), t_stage))
+
+
+@law
+def step_start(blk, i, t_stage):
+    """Vehicle ``i`` at the start of a physics step (``blk[BLOCK.step]``, at ``t_stage``): the air
+    over the step from the state at its start, the disturbance held over it, and the contact watch."""
+    qpos, qvel = qpos_of(blk), qvel_of(blk)
+    ix, vp, vs = ix_of(blk)[i], vp_of(blk)[i], vs_of(blk)[i]
+    a, b = ix[IX.qpos], ix[IX.dof]
+    t0 = blk[BLOCK.step] * vp[VP.h_s]
+    if vp[VP.windy] != 0.0:
+        cb = computer_of(blk)
+        noise, cursor = gc.noise_of(cb)[i], gc.cursor_of(cb)[i]
+        vs[VS.air_x], vs[VS.air_y], vs[VS.air_z] = air.air_velocity_3d(
+            wind_p_of(blk)[i], wind_s_of(blk)[i], noise[gc.DRYDEN_UW], cursor[3:4], noise[gc.DRYDEN_V],
+            cursor[4:5], vp[VP.h_s], t0, qpos[a + 2], qvel[b], qvel[b + 1], qvel[b + 2])
+    if vp[VP.n_dist] > 0:
+        vs[VS.dist_held] = forces.jumps_n_m(dist_of(blk)[i], int(vp[VP.n_dist]), t0)
+    watch_touchdown(blk, vp, vs, feet_of(blk)[i], feet_body_of(blk)[i], qpos[a:a + 7], qvel[b:b + 6], t_stage,
+                    blk[BLOCK.step])
 
 
 @law
@@ -209,8 +219,9 @@ def command(blk, i, k, t_stage):
         nozzle = qpos[row_ix[IX.g_qpos0]]
         moment = thrust * -row_p[VP.gimbal_z_m] * math.sin(nozzle)
     ctrl[row_ix[IX.roll]] = roll
-    _apply_forces(row_s, row_ix, qfrc, six_forces(row_p, row_s, row_ix, qpos, qvel, xmat_of(blk), dist_of(blk)[i],
-                                                  density_of(blk), t_stage))
+    if blk[BLOCK.before] == 0:  # (taken before the step, its first evaluation computes the forces itself)
+        _apply_forces(row_s, row_ix, qfrc, six_forces(row_p, row_s, row_ix, qpos, qvel, xmat_of(blk), dist_of(blk)[i],
+                                                      density_of(blk), t_stage))
     _record(blk, i, k, t, th, q, w, x, y, z, wx, wz, cx, cy, cz, pz, vx, vy, vz, delta, delta_yaw, nozzle, moment, roll,
             thrust, c)
     row_s[VS.rows] = k + 1
