@@ -95,6 +95,32 @@ def test_a_1000_sample_campaign_is_byte_identical_with_1_and_2_workers_threads_a
     assert t.num_rows == 1000 and t.column("sample").to_pylist() == list(range(1000))
 
 
+def test_local_workers_start_with_one_blas_thread_unless_the_user_chose(short_campaign, tmp_path, monkeypatch):
+    # Each spawned worker inherits the environment at its start: one OpenBLAS thread (its spinning
+    # threads took the CPU of the other worker's flight), unless the user set the variable; this
+    # process's own environment is as it was after.
+    import multiprocessing.context as mpc
+    import os
+
+    from mpbft_mj.campaigns.workers import WORKER_ENV
+
+    seen = []
+    start = mpc.SpawnProcess.start
+
+    def recording_start(self):
+        seen.append({k: os.environ.get(k) for k in WORKER_ENV})
+        return start(self)
+
+    monkeypatch.setattr(mpc.SpawnProcess, "start", recording_start)
+    monkeypatch.delenv("OPENBLAS_NUM_THREADS", raising=False)
+    monkeypatch.setenv("OMP_NUM_THREADS", "3")  # the user's choice
+    camp = mc.load_campaign(short_campaign, runs=4, seed=2, batch_size=2)
+    (tmp_path / "out").mkdir()
+    mc.run_campaign(camp, tmp_path / "out", progress=False, workers=2)
+    assert seen == [{"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "3"}] * 2
+    assert "OPENBLAS_NUM_THREADS" not in os.environ and os.environ["OMP_NUM_THREADS"] == "3"
+
+
 @pytest.mark.parametrize("mode", ["pitch-step", "landing"])
 def test_the_default_batches_are_as_large_as_memory_allows_and_a_whole_number_per_worker(mode):
     cap = mc.DEFAULT_BATCH["pitch-step" if mode == "pitch-step" else "other"]

@@ -10,6 +10,7 @@ as ``on_row(batch, row)``, ``on_progress(batch, vehicle_samples)`` and ``on_done
 
 from __future__ import annotations
 
+import contextlib
 import os
 import queue as queue_module
 import signal
@@ -26,6 +27,25 @@ SIL_ADDRESS: list[str | None] = [None]
 
 #: how long stopping waits for the workers to hand over the rows they sent, s (then they are killed)
 STOP_GRACE_S = 1.0
+#: the environment each local worker process starts with, where the user set none of it: one BLAS
+#: thread. A worker's linear algebra is small (the scoring's closed-loop poles); OpenBLAS's own
+#: threads spin after each call and took the CPU the other worker's flight needed (200 windy
+#: landings on 2 workers, three rounds alternated: 13.7, 14.1 and 13.4 s against 13.9, 14.9 and 15.1 s)
+WORKER_ENV = {"OPENBLAS_NUM_THREADS": "1", "OMP_NUM_THREADS": "1"}
+
+
+@contextlib.contextmanager
+def worker_environment():
+    """:data:`WORKER_ENV` in this process's environment while the workers are started (a spawned
+    process inherits it), as it was again after; a variable the user set is left as it is."""
+    added = [k for k in WORKER_ENV if k not in os.environ]
+    for k in added:
+        os.environ[k] = WORKER_ENV[k]
+    try:
+        yield
+    finally:
+        for k in added:
+            os.environ.pop(k, None)
 
 
 class WorkerFailed(RuntimeError):
@@ -187,12 +207,13 @@ def fly_local(run: Callable, campaign_json: dict, tasks: Sequence[tuple], *, wor
     # still importing. (A Ctrl-C in the few milliseconds of the forks themselves is ignored.)
     previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
     try:
-        for j in range(workers):
-            p = ctx.Process(target=_worker_main, daemon=True, name=f"mpbft-worker-{j}",
-                            args=(run, campaign_json, todo, results, addresses[j] if addresses else None,
-                                  on_progress is not None, max(1, threads)))
-            p.start()
-            procs.append(p)
+        with worker_environment():
+            for j in range(workers):
+                p = ctx.Process(target=_worker_main, daemon=True, name=f"mpbft-worker-{j}",
+                                args=(run, campaign_json, todo, results, addresses[j] if addresses else None,
+                                      on_progress is not None, max(1, threads)))
+                p.start()
+                procs.append(p)
     finally:
         signal.signal(signal.SIGINT, previous)
     try:
