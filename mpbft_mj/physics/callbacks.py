@@ -67,15 +67,9 @@ def make_control(kind: int, time_offset: int, userdata_offset: int):
     def control(m, d):
         blk, t_stage = header(d, ud_off), f64(d + t_off, 1)[0]
         if code == KIND_SIX:
-            if blk.shape[0] != 0 and blk[BLOCK.before] != 0:
-                before_sample(m, d, blk, t_stage, six.step_start, six.measure, six.command, six.park)
-            else:
-                control_all(m, d, blk, t_stage, six.measure, six.command, six.park)
+            control_all(m, d, blk, t_stage, six.step_start, six.measure, six.command, six.park)
         else:
-            if blk.shape[0] != 0 and blk[BLOCK.before] != 0:
-                before_sample(m, d, blk, t_stage, planar.step_start, planar.measure, planar.command, planar.park)
-            else:
-                control_all(m, d, blk, t_stage, planar.measure, planar.command, planar.park)
+            control_all(m, d, blk, t_stage, planar.step_start, planar.measure, planar.command, planar.park)
 
     return control
 
@@ -101,11 +95,18 @@ def passive_all(blk, t_stage, passive_vehicle):
 
 
 @law(inline="always")
-def control_all(m, d, blk, t_stage, measure, command, park):
+def control_all(m, d, blk, t_stage, step_start, measure, command, park):
     """``mjcb_control``: at the first evaluation of a control sample's step, sample every vehicle
     (:func:`sample_all`), then have the evaluation's mass-dependent stages done again if a burning
-    vehicle's mass was set (:func:`~.mass.remass`). Every other evaluation holds the command."""
-    if blk.shape[0] == 0 or blk[BLOCK.cur_stage] != 0:
+    vehicle's mass was set (:func:`~.mass.remass`). Every other evaluation holds the command.
+    Called by the loop with ``BLOCK.before`` set: the coming step's sample, taken before it
+    (:func:`before_sample`; ``step_start(blk, i, t_stage)``: the kind's step start)."""
+    if blk.shape[0] == 0:
+        return
+    if blk[BLOCK.before] != 0:
+        before_sample(m, d, blk, t_stage, step_start, measure, command, park)
+        return
+    if blk[BLOCK.cur_stage] != 0:
         return
     step, sub = blk[BLOCK.step], blk[BLOCK.substeps]
     if step % sub != 0 or step // sub >= blk[BLOCK.n_samples] or blk[BLOCK.sampled_step] == step + 1:

@@ -48,11 +48,9 @@ def passive_vehicle(blk, i, stage, t_stage):
     iz, ith, izd, ithd = ix[IX.z_qpos], ix[IX.th_qpos], ix[IX.z_dof], ix[IX.th_dof]
     z, th, vz, q = qpos[iz], qpos[ith], qvel[izd], qvel[ithd]
     if stage == 0 or stage == -2:
-        if stage == 0:
-            air_and_disturbance(blk, i)
         vs[VS.native_0], vs[VS.native_1] = qfrc[izd], qfrc[ithd]
-        if stage == 0:
-            watch(blk, i, t_stage)
+    if stage == 0:
+        step_start(blk, i, t_stage)
     table = density_of(blk)
     pitch_force(vp, vs, qfrc, ithd, th, q, z, vz, table, dist_of(blk)[i], t_stage, qfrc[ithd])
     if vp[VP.drag] != 0.0:
@@ -64,32 +62,20 @@ def passive_vehicle(blk, i, stage, t_stage):
 @law
 def step_start(blk, i, t_stage):
     """Vehicle ``i`` at the start of a physics step (``blk[BLOCK.step]``, at ``t_stage``): the air
-    over the step and the held disturbance, then the watch for a landing's first contact."""
-    air_and_disturbance(blk, i)
-    watch(blk, i, t_stage)
-
-
-@law
-def air_and_disturbance(blk, i):
-    """The air over this step, from the state at its start, and the disturbance held over it."""
+    over the step from the state at its start, the disturbance held over it, and the watch for a
+    landing's first contact."""
     qpos, qvel, ix, vp, vs = qpos_of(blk), qvel_of(blk), ix_of(blk)[i], vp_of(blk)[i], vs_of(blk)[i]
+    iz, izd = ix[IX.z_qpos], ix[IX.z_dof]
     t0 = blk[BLOCK.step] * vp[VP.h_s]  # the step's start on the grid
     if vp[VP.windy] != 0.0:
         cb = computer_of(blk)
         vs[VS.air_x], vs[VS.air_z] = air.air_velocity_planar(wind_p_of(blk)[i], wind_s_of(blk)[i],
                                                              gc.noise_of(cb)[i, gc.DRYDEN_UW], gc.cursor_of(cb)[i, 3:4],
-                                                             vp[VP.h_s], t0, qpos[ix[IX.z_qpos]], qvel[ix[IX.z_dof]])
+                                                             vp[VP.h_s], t0, qpos[iz], qvel[izd])
     if vp[VP.n_dist] > 0:
         vs[VS.dist_held] = forces.jumps_n_m(dist_of(blk)[i], int(vp[VP.n_dist]), t0)
-
-
-@law
-def watch(blk, i, t_stage):
-    """The watch for a landing's first contact at this step's start (:func:`~.contact.watch_touchdown`)."""
-    qpos, qvel, ix = qpos_of(blk), qvel_of(blk), ix_of(blk)[i]
-    iz, izd = ix[IX.z_qpos], ix[IX.z_dof]
-    watch_touchdown(blk, vp_of(blk)[i], vs_of(blk)[i], feet_of(blk)[i], feet_body_of(blk)[i], qpos[iz:iz + 2],
-                    qvel[izd:izd + 2], t_stage, blk[BLOCK.step])
+    watch_touchdown(blk, vp, vs, feet_of(blk)[i], feet_body_of(blk)[i], qpos[iz:iz + 2], qvel[izd:izd + 2], t_stage,
+                    blk[BLOCK.step])
 
 
 @law
