@@ -217,3 +217,63 @@ def _processes_in_group(pgid: int) -> list[int]:
         if int(fields[2]) == pgid and fields[0] != "Z":
             out.append(int(stat.parent.name))
     return out
+
+
+#: a script whose two local workers flood the main process with rows of 200 kB (each read in
+#: several pieces) until they are stopped; it prints "flying" when the first row has come
+FLOOD = '''
+import sys
+from mpbft_mj.campaigns import workers
+
+
+def run(campaign_json, indices, seeds, progress=None, emit=None, stop=None):
+    while not stop.is_set():
+        emit({"batch": indices[0], "blob": b"x" * 200_000})
+
+
+def on_row(batch, row, seen=[]):
+    if not seen:
+        seen.append(1)
+        print("flying", flush=True)
+
+
+if __name__ == "__main__":
+    try:
+        workers.fly_local(run, {}, [(b, [b], [b]) for b in range(8)], workers=2, addresses=None, on_row=on_row,
+                          on_progress=None, on_done=lambda b: None)
+    except KeyboardInterrupt:
+        sys.exit(130)
+'''
+
+
+@pytest.mark.slow
+def test_ctrl_c_at_any_instant_of_a_flood_of_rows_stops_the_workers_and_exits(tmp_path):
+    """Ctrl-C to the process group at random instants while the workers send large rows: every time
+    the process exits with 130 within seconds, prints nothing, and leaves no process behind. An
+    interrupt that landed inside the reading of a message left the pipe mid-message: the stop then
+    waited for ever (about 1 run in 10 here), or failed and left the workers to hold the process at
+    its exit; and a task queue's feeder thread ending at exit made Python's resource tracker warn of
+    a leaked semaphore now and then."""
+    import random
+
+    script = tmp_path / "flood.py"
+    script.write_text(FLOOD)
+    env = {**os.environ, "PYTHONPATH": os.pathsep.join([str(ROOT), str(tmp_path)])}
+    rng = random.Random(26)
+    for attempt in range(8):
+        p = subprocess.Popen([sys.executable, str(script)], cwd=tmp_path, env=env, stdout=subprocess.PIPE,
+                             stderr=subprocess.PIPE, text=True, start_new_session=True)
+        assert p.stdout.readline() == "flying\n", p.communicate()[1]
+        time.sleep(rng.uniform(0.0, 0.4))
+        os.killpg(p.pid, signal.SIGINT)
+        try:
+            _, err = p.communicate(timeout=30)
+        except subprocess.TimeoutExpired:
+            os.killpg(p.pid, signal.SIGKILL)
+            p.communicate()
+            pytest.fail(f"attempt {attempt}: still running 30 s after Ctrl-C")
+        assert (p.returncode, err) == (130, ""), f"attempt {attempt}"
+        deadline = time.monotonic() + 10
+        while time.monotonic() < deadline and _processes_in_group(p.pid):
+            time.sleep(0.1)
+        assert not _processes_in_group(p.pid), f"attempt {attempt}: a process was left running"

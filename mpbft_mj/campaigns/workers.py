@@ -20,6 +20,7 @@ import uuid
 from typing import Any, Callable, Sequence
 
 from ..errors import LinkError, Stopped
+from ..interrupts import deferred_interrupt
 
 #: The address this worker process's external flight computer talks to, in a list of one (set per
 #: worker process as it starts; None: the campaign file's own ``controller.sil_address``).
@@ -87,9 +88,9 @@ def _task_loop(run: Callable, campaign_json: dict, next_task: Callable, put: Cal
         put(("done", b, None))
 
 
-def _worker_main(run: Callable, campaign_json: dict, tasks: Any, results: Any, address: str | None,
+def _worker_main(run: Callable, campaign_json: dict, tasks: "_Tasks", results: Any, address: str | None,
                  progress: bool, threads: int = 1) -> None:
-    """A local worker process: fly the batches it takes off ``tasks`` until it takes ``None``,
+    """A local worker process: fly the batches ``tasks()`` hands out until it hands out ``None``,
     ``threads`` at once. Ctrl-C is the main process's to handle (it started this process with
     SIGINT ignored); SIGTERM stops it (every thread at its next chunk), and the rows it sent before
     are delivered as it exits."""
@@ -97,12 +98,12 @@ def _worker_main(run: Callable, campaign_json: dict, tasks: Any, results: Any, a
     signal.signal(signal.SIGTERM, _stop_on_sigterm)
     SIL_ADDRESS[0] = address
     stop = threading.Event()
-    extra = [threading.Thread(target=_task_loop, args=(run, campaign_json, tasks.get, results.put, progress, stop),
+    extra = [threading.Thread(target=_task_loop, args=(run, campaign_json, tasks, results.put, progress, stop),
                               daemon=True) for _ in range(threads - 1)]
     try:
         for t in extra:
             t.start()
-        _task_loop(run, campaign_json, tasks.get, results.put, progress, stop)
+        _task_loop(run, campaign_json, tasks, results.put, progress, stop)
         for t in extra:
             while t.is_alive():
                 t.join(0.05)
@@ -184,6 +185,26 @@ class _Handler:
             raise WorkerFailed(f"a worker failed flying batch {b}: {payload}")
 
 
+class _Tasks:
+    """The batches to fly, handed out in order to whichever worker thread asks next: every worker
+    gets the whole list as it starts, and a counter in shared memory says which task is next.
+
+    (They were a multiprocessing queue. Its feeder thread in this process ended only at interpreter
+    exit, and its end ran the queue's semaphore finalizers in that thread while the process exited:
+    now and then Python's resource tracker then warned on stderr of a "leaked semaphore".)"""
+
+    def __init__(self, tasks: Sequence[tuple], counter: Any) -> None:
+        self.tasks, self.counter = list(tasks), counter
+
+    def __call__(self) -> tuple | None:
+        with self.counter.get_lock():
+            i = self.counter.value
+            if i >= len(self.tasks):
+                return None
+            self.counter.value = i + 1
+        return self.tasks[i]
+
+
 def fly_local(run: Callable, campaign_json: dict, tasks: Sequence[tuple], *, workers: int,
               addresses: Sequence[str] | None, on_row: Callable, on_progress: Callable | None,
               on_done: Callable, threads: int = 1) -> None:
@@ -194,11 +215,7 @@ def fly_local(run: Callable, campaign_json: dict, tasks: Sequence[tuple], *, wor
     import multiprocessing
 
     ctx = multiprocessing.get_context("spawn")
-    todo, results = ctx.Queue(), ctx.Queue()
-    for task in tasks:
-        todo.put(task)
-    for _ in range(workers * max(1, threads)):  # one end for each thread of each worker
-        todo.put(None)
+    todo, results = _Tasks(tasks, ctx.Value("q", 0)), ctx.Queue()
     handle = _Handler(on_row, on_progress or (lambda b, n: None), on_done)
     handle.pending = {t[0] for t in tasks}
     procs = []
@@ -218,47 +235,58 @@ def fly_local(run: Callable, campaign_json: dict, tasks: Sequence[tuple], *, wor
         signal.signal(signal.SIGINT, previous)
     try:
         while handle.pending:
-            try:
-                message = results.get(timeout=0.25)
-            except queue_module.Empty:
-                if not any(p.is_alive() for p in procs):
-                    codes = ", ".join(str(p.exitcode) for p in procs)
-                    raise WorkerFailed(f"every worker process ended (exit codes {codes}) with batches "
-                                       f"{sorted(handle.pending)} unfinished") from None
-                continue
-            handle(message)
+            if not _take(results, handle, timeout_s=0.1) and not any(p.is_alive() for p in procs):
+                codes = ", ".join(str(p.exitcode) for p in procs)
+                raise WorkerFailed(f"every worker process ended (exit codes {codes}) with batches "
+                                   f"{sorted(handle.pending)} unfinished")
     finally:
         _stop_local(procs, results, handle)
-        todo.cancel_join_thread()  # tasks no worker took must not hold this process at exit
-        results.cancel_join_thread()
 
 
 def _stop_local(procs: list, results: Any, handle: _Handler) -> None:
     """Stop the workers (SIGTERM), taking every row they sent until they have exited; a worker
     still alive after :data:`STOP_GRACE_S` is killed (nothing is read after that, so a message it
-    was writing cannot be half-read)."""
+    was writing cannot be half-read). Killed also if the taking fails or is interrupted (a second
+    Ctrl-C): a worker left alive would hold this process at its exit."""
     for p in procs:
         if p.is_alive():
             p.terminate()
-    deadline = time.monotonic() + STOP_GRACE_S
-    while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
-        _drain(results, handle, timeout_s=0.02)
-    if not any(p.is_alive() for p in procs):
-        _drain(results, handle, timeout_s=0.0)
-    for p in procs:
-        if p.is_alive():
-            p.kill()
-        p.join(timeout=1.0)
+    try:
+        deadline = time.monotonic() + STOP_GRACE_S
+        while any(p.is_alive() for p in procs) and time.monotonic() < deadline:
+            _drain(results, handle, timeout_s=0.02)
+        if not any(p.is_alive() for p in procs):
+            _drain(results, handle, timeout_s=0.0)
+    finally:
+        for p in procs:
+            if p.is_alive():
+                p.kill()
+            p.join(timeout=1.0)
+
+
+def _take(results: Any, handle: _Handler, timeout_s: float, *, rows_only: bool = False) -> bool:
+    """Hand the workers' next message to ``handle``, waiting up to ``timeout_s`` for it (none:
+    ``False``). Ctrl-C is held from the wait until the message is handed over, then raised: an
+    interrupt between a message's length and its bytes left the pipe mid-message, and the stop
+    that followed read message bytes as a length, then waited for ever for bytes never sent (or
+    failed to unpickle them before the workers were killed, and this process waited for them at
+    exit). So a Ctrl-C takes effect within ``timeout_s`` plus one message's handling."""
+    with deferred_interrupt():
+        try:
+            message = results.get(timeout=timeout_s) if timeout_s else results.get_nowait()
+        except queue_module.Empty:
+            return False
+        handle(message, rows_only=rows_only)
+    return True
 
 
 def _drain(results: Any, handle: _Handler, timeout_s: float) -> None:
-    while True:
-        try:
-            message = results.get(timeout=timeout_s) if timeout_s else results.get_nowait()
-        except (queue_module.Empty, EOFError, OSError):
-            return
-        handle(message, rows_only=True)
-        timeout_s = 0.0
+    """Hand over rows (only) until none comes within ``timeout_s`` of the first wait, or at once after."""
+    try:
+        while _take(results, handle, timeout_s, rows_only=True):
+            timeout_s = 0.0
+    except (EOFError, OSError):
+        return
 
 
 # -- Dask ---------------------------------------------------------------------------------------
