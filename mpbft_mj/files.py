@@ -18,7 +18,7 @@ import json
 import os
 import threading
 from pathlib import Path
-from typing import Any, Callable, Iterator
+from typing import Any, Callable, Iterator, Sequence
 
 from .errors import OutputError
 from .interrupts import deferred_interrupt  # noqa: F401 - the result writers' callers import it from here
@@ -127,6 +127,20 @@ def prepare_out_dir(out: str | Path | None, *, overwrite: bool = False, reuse: b
             raise OutputError(f"output folder {_short(path)!r} already holds results ({shown}); give --overwrite to "
                               "replace them, or another --out folder")
     return path
+
+
+def remove_results(folder: Path | str, names: Sequence[str]) -> None:
+    """The files ``names`` of an earlier result set removed from ``folder``, in that order, as a run
+    begins to write its own set there (the folder given with ``--overwrite``): nothing of the earlier
+    run (a figure this run does not draw, a recording it does not make) is left beside the new
+    files. Other files in the folder are left alone. One :class:`OutputError` line naming a file
+    that cannot be removed."""
+    for name in names:
+        target = Path(folder) / name
+        try:
+            target.unlink(missing_ok=True)
+        except OSError as exc:
+            raise output_error(target, exc, "replace") from None
 
 
 def ensure_folder(path: Path | str) -> Path:

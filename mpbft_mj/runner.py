@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Callable
 
 from .errors import SimulationDiverged
-from .files import deferred_interrupt
+from .files import deferred_interrupt, remove_results
 from .evaluation import evaluate
 from .evaluation.pitch_step import FlightTestResult, start_linear_responses
 from .sinks.report import format_report, incomplete_json, start_trace_csv, write_json, write_trace_csv
@@ -41,6 +41,11 @@ class FlightTestOutcome:
     error: BaseException | None
 
 
+#: every file a flight test's result set can hold (``metrics.json`` first: it is written last), all
+#: removed from the folder as a run begins to write its own set there (:func:`remove_results`)
+RESULT_FILES = ("metrics.json", "trace.csv", "run.rrd", "pitch.png", "error_control.png", "flight.png")
+
+
 def run_flight_test(
     scenario: Scenario,
     out_dir: Path,
@@ -66,7 +71,9 @@ def run_flight_test(
     Order, so that no result is lost and none is half written: everything that can refuse the
     scenario (model build, devices) runs before any file is touched; then the flight; then the
     scoring; then the result set is written with Ctrl-C held off (each file atomically,
-    ``metrics.json`` last). A :class:`SimulationDiverged` or ``KeyboardInterrupt`` during the
+    ``metrics.json`` last), after the files of an earlier set in ``out_dir`` are removed
+    (:data:`RESULT_FILES`: a figure of another mode, or of a complete run, would otherwise be left
+    beside the new set's files). A :class:`SimulationDiverged` or ``KeyboardInterrupt`` during the
     flight or the scoring is caught, the partial results are written (``metrics.json`` says
     ``complete: false`` and why), and the exception is returned in ``error`` (not raised).
     """
@@ -164,6 +171,7 @@ def _run_flight_test(scenario: Scenario, out_dir: Path, plots: bool, recording: 
         raise
     with deferred_interrupt():
         try:
+            remove_results(out_dir, RESULT_FILES)
             paths["trace"] = out_dir / "trace.csv"
             csv_written = start_trace_csv(trace, paths["trace"])  # beside the plots and the recording
             try:
@@ -191,6 +199,7 @@ def interrupted_before_flight(scenario: Scenario, out_dir: Path) -> tuple[Trace,
     empty = empty_trace(scenario, "KeyboardInterrupt: before the flight started")
     paths = {"trace": out_dir / "trace.csv", "metrics": out_dir / "metrics.json"}
     with deferred_interrupt():
+        remove_results(out_dir, RESULT_FILES)
         write_trace_csv(empty, paths["trace"])  # the header: no sample was flown
         write_json(incomplete_json(empty), paths["metrics"])
     return empty, paths
@@ -200,6 +209,7 @@ def _write_incomplete(trace: Trace, exc: BaseException, out_dir: Path, paths: di
                       rec: Any) -> FlightTestOutcome:
     """The result set of a run that stopped: trace.csv, run.rrd and a metrics.json that says so."""
     with deferred_interrupt():
+        remove_results(out_dir, RESULT_FILES)
         paths["trace"] = out_dir / "trace.csv"
         paths["metrics"] = out_dir / "metrics.json"
         write_trace_csv(trace, paths["trace"])

@@ -44,6 +44,36 @@ def test_out_folder_with_results_is_refused_without_overwrite(tmp_path, capsys):
     assert (out / "trace.csv").read_bytes() != before["trace.csv"]
 
 
+def _names(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
+
+
+def test_overwrite_leaves_only_the_new_result_set_beside_the_users_own_files(tmp_path, monkeypatch):
+    """--overwrite replaces the earlier result set whole: a figure the new run does not draw (another
+    mode, --no-plots, a run that stopped) is removed, never left beside the new files as if it were
+    theirs; a file of the user's is kept."""
+    out = tmp_path / "o"
+    assert main(["flight-test", "--duration", "2", "--out", str(out)]) == 0
+    assert _names(out) == ["error_control.png", "metrics.json", "pitch.png", "run.rrd", "trace.csv"]
+    (out / "notes.txt").write_text("the user's own")
+    assert main(["flight-test", "--scenario", "landing", "--duration", "3", "--out", str(out), "--overwrite"]) == 0
+    assert _names(out) == ["flight.png", "metrics.json", "notes.txt", "run.rrd", "trace.csv"]
+    assert main(["flight-test", "--duration", "2", "--no-plots", "--out", str(out), "--overwrite"]) == 0
+    assert _names(out) == ["metrics.json", "notes.txt", "run.rrd", "trace.csv"]
+    assert main(["flight-test", "--duration", "2", "--out", str(out), "--overwrite"]) == 0
+
+    from mpbft_mj.physics import batch
+
+    def interrupted(self):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(batch.Batch, "reset", interrupted)  # Ctrl-C before the first sample
+    assert main(["flight-test", "--duration", "2", "--out", str(out), "--overwrite"]) == 130
+    assert json.loads((out / "metrics.json").read_text())["complete"] is False
+    assert _names(out) == ["metrics.json", "notes.txt", "run.rrd", "trace.csv"]  # no figure of the run before
+    assert (out / "notes.txt").read_text() == "the user's own"
+
+
 def test_a_refused_scenario_never_touches_earlier_results_even_with_overwrite(tmp_path, capsys):
     out = tmp_path / "o"
     assert main(["flight-test", "--duration", "2", "--no-plots", "--out", str(out)]) == 0
