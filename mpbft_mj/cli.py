@@ -8,7 +8,7 @@ from __future__ import annotations
 import argparse
 import os
 import sys
-from typing import Sequence
+from typing import Any, Sequence
 
 from .commands.common import (EXIT_FAILED, EXIT_INTERNAL, EXIT_INTERRUPTED,  # noqa: F401; (the exit codes, for callers)
                               EXIT_OK, EXIT_REQUIREMENTS, EXIT_UNAVAILABLE, EXIT_USAGE, _one_line, _Parser)
@@ -48,7 +48,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     """Run one ``mpbft`` command; its exit code. A Ctrl-C is noted as it comes (then raised as
     Python's own handler does), so that an error it caused, such as a C extension's import that it
     cut short ("initialization failed"), is reported as the interruption it is (exit 130), not as
-    a bug."""
+    a bug. One that Python would drop (raised inside a ``__del__`` or a weakref callback) is sent
+    again :data:`RESEND_AFTER_S` later (:func:`_interrupt_not_dropped`)."""
     import signal
     import threading
     import time
@@ -57,21 +58,84 @@ def main(argv: Sequence[str] | None = None) -> int:
     ours = (threading.current_thread() is threading.main_thread()
             and signal.getsignal(signal.SIGINT) is signal.default_int_handler)
 
-    def noted(signum: int, frame: object) -> None:
+    def noted(signum: int, frame: Any) -> None:
         _CTRL_C.append(time.monotonic())
         raise KeyboardInterrupt
 
     if ours:
         signal.signal(signal.SIGINT, noted)
+        sys.unraisablehook = _interrupt_not_dropped(sys.unraisablehook)
     try:
         return _main(argv)
     except KeyboardInterrupt:  # while the parser was built, before the command ran
         print("mpbft: interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
+        _cancel_resends()
         if ours:
             signal.signal(signal.SIGINT, signal.default_int_handler)
+            sys.unraisablehook = getattr(sys.unraisablehook, "previous", sys.unraisablehook)
         _forget_handled_interrupt()
+
+
+#: how long after a Ctrl-C that Python dropped it is sent again, s
+RESEND_AFTER_S = 0.01
+
+
+def _interrupt_not_dropped(previous: Any) -> Any:
+    """A ``sys.unraisablehook`` that sends a dropped Ctrl-C again (:func:`_send_again_soon`)
+    instead of printing it, and hands anything else to ``previous``. Python drops, with an
+    "Exception ignored" traceback, a ``KeyboardInterrupt`` raised where no caller can take it: in
+    an object's ``__del__`` or a weakref callback (a library's object, such as Rerun's recording
+    stream, collected at a moment no hold covers); a robustness set then ran on to its end."""
+
+    def hook(unraisable: Any) -> None:
+        if isinstance(unraisable.exc_value, KeyboardInterrupt) and _send_again_soon():
+            return
+        previous(unraisable)
+
+    hook.previous = previous  # type: ignore[attr-defined]
+    return hook
+
+
+def _send_again_soon() -> bool:
+    """SIGINT sent to this process again in :data:`RESEND_AFTER_S` (by then the finalizer has
+    returned); False where no thread can be started (the interpreter shutting down)."""
+    import signal
+    import threading
+
+    if any(t.is_alive() for t in _RESENDS):  # the same Ctrl-C, dropped twice before it was sent again
+        return True
+    timer = threading.Timer(RESEND_AFTER_S, os.kill, (os.getpid(), signal.SIGINT))
+    timer.daemon = True
+    try:
+        timer.start()
+    except RuntimeError:
+        return False
+    _RESENDS.append(timer)
+    return True
+
+
+#: the Ctrl-Cs to be sent again (:func:`_send_again_soon`)
+_RESENDS: list[Any] = []
+
+
+def _cancel_resends() -> None:
+    """As :func:`main` returns, the Ctrl-Cs still to be sent again are not (the command ended
+    meanwhile: nothing is left to interrupt), and one that is being sent is taken here, so that no
+    ``KeyboardInterrupt`` reaches the caller after the exit code."""
+    if not _RESENDS:
+        return
+    import signal
+
+    previous = signal.signal(signal.SIGINT, lambda _signum, _frame: None)
+    try:
+        for timer in _RESENDS:
+            timer.cancel()
+            timer.join()
+    finally:
+        signal.signal(signal.SIGINT, previous)
+        _RESENDS.clear()
 
 
 def _forget_handled_interrupt() -> None:

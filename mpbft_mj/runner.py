@@ -174,6 +174,7 @@ def _run_flight_test(scenario: Scenario, out_dir: Path, plots: bool, recording: 
             remove_results(out_dir, RESULT_FILES)
             paths["trace"] = out_dir / "trace.csv"
             csv_written = start_trace_csv(trace, paths["trace"])  # beside the plots and the recording
+            begun = None
             try:
                 drawing = plotter.draw(result, out_dir) if plotter is not None and plots else None
                 begun = rec.begin(trace) if rec is not None else None  # while the figures are drawn
@@ -184,6 +185,9 @@ def _run_flight_test(scenario: Scenario, out_dir: Path, plots: bool, recording: 
                                cross_check_png=paths.get(figure), software=software_versions(), begun=begun)
             finally:
                 csv_written()
+                # Rerun's stream let go of here, with Ctrl-C held: its __del__ runs Python code, and an
+                # interrupt that landed there was printed as "Exception ignored" and lost
+                begun = None
             paths["metrics"] = out_dir / "metrics.json"
             write_json(result.to_json(), paths["metrics"])  # last: its presence means the set is whole
         except BaseException:

@@ -465,6 +465,42 @@ def test_a_ctrl_c_during_the_first_compile_stops_at_once_and_leaves_no_compiler_
     assert "Traceback" not in p.stderr, p.stderr
 
 
+_CTRL_C_INSIDE_A_FINALIZER = """
+import gc, sys, time, weakref
+from mpbft_mj import cli
+
+class Collected:
+    def __del__(self):
+        raise KeyboardInterrupt  # as a Ctrl-C that lands while a library's object is collected
+
+class Watched:
+    pass
+
+def command(argv):
+    Collected()  # collected at once: Python drops what its __del__ raised
+    watched = Watched()
+    weakref.finalize(watched, lambda: (_ for _ in ()).throw(KeyboardInterrupt))
+    del watched  # and what a weakref callback raised
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 5.0:
+        time.sleep(0.01)
+    print("ran on")
+    return 0
+
+cli._main = command
+sys.exit(cli.main([]))
+"""
+
+
+def test_a_ctrl_c_that_python_would_drop_inside_a_finalizer_still_stops_the_command(tmp_path):
+    # Found by Ctrl-C to a robustness set while it wrote its cases: the interrupt landed in Rerun's
+    # RecordingStream.__del__ (then in a WeakSet callback), was printed as "Exception ignored" and
+    # lost, and the set ran on to its end with exit 0 (3 to 4 times in 8 beside two busy loops)
+    p = subprocess.run([sys.executable, "-c", _CTRL_C_INSIDE_A_FINALIZER], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=60, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert (p.returncode, p.stdout, p.stderr) == (130, "", "mpbft: interrupted\n")
+
+
 @pytest.mark.slow
 def test_ctrl_c_stops_a_whole_robustness_set(tmp_path):
     out = tmp_path / "o"
