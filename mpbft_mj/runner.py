@@ -174,7 +174,6 @@ def _run_flight_test(scenario: Scenario, out_dir: Path, plots: bool, recording: 
             remove_results(out_dir, RESULT_FILES)
             paths["trace"] = out_dir / "trace.csv"
             csv_written = start_trace_csv(trace, paths["trace"])  # beside the plots and the recording
-            begun = None
             try:
                 drawing = plotter.draw(result, out_dir) if plotter is not None and plots else None
                 begun = rec.begin(trace) if rec is not None else None  # while the figures are drawn

@@ -11,7 +11,7 @@ from pathlib import Path
 from typing import Any, Iterable, Mapping
 import numpy as np
 from ..errors import ConfigError, MpbftError
-from ..files import deferred_interrupt, write_json, writing
+from ..files import deferred_interrupt, remove_results, write_json, writing
 from ..evaluation.metrics import METRIC_KEYS
 from ..config import Scenario
 from .campaign import Campaign, campaign_from_json
@@ -203,8 +203,7 @@ def prepare(campaign: Campaign, out_dir: Path, *, resume: bool, overwrite: bool 
             raise ConfigError(f"--resume: the campaign in {str(out_dir)!r} differs: {shown or 'in its layout'}")
     else:
         if overwrite:
-            for name in CAMPAIGN_OUTPUTS:
-                (out_dir / name).unlink(missing_ok=True)
+            remove_results(out_dir, CAMPAIGN_OUTPUTS)
             if parts.is_dir():
                 for p in [*parts.glob("batch-*.parquet*"), *parts.glob("envelope-*.npz*")]:
                     p.unlink()
