@@ -191,21 +191,21 @@ def i32(address, n):
     return numba.carray(_as_i32_pointer(address), (n,))
 
 
-def build_once(kind: str, jobs: "tuple") -> tuple:
+def build_once(kind: str, jobs: "tuple", ahead: "tuple" = ()) -> tuple:
     """:func:`_build_once`, with a cache that cannot be loaded emptied and the laws compiled again
     (numba unpickles its cache files: a damaged one is never trusted), and a numba that cannot
     compile them refused in one line (:class:`~mpbft_mj.errors.CompiledLawsError`)."""
     from .errors import CompiledLawsError
 
     try:
-        return _build_once(kind, jobs)
+        return _build_once(kind, jobs, ahead)
     except (KeyboardInterrupt, CompiledLawsError):
         raise
     except Exception as exc:  # noqa: BLE001 - numba's errors are many; each is this one problem
         failure: Exception = exc
     if _clear_cache():
         try:
-            return _build_once(kind, jobs)
+            return _build_once(kind, jobs, ahead)
         except (KeyboardInterrupt, CompiledLawsError):
             raise
         except Exception as exc:  # noqa: BLE001
@@ -229,14 +229,17 @@ def _clear_cache() -> bool:
     return bool(entries)
 
 
-def _build_once(kind: str, jobs: "tuple") -> tuple:
+def _build_once(kind: str, jobs: "tuple", ahead: "tuple" = ()) -> tuple:
     """Build a vehicle kind's compiled callbacks (``jobs``: zero-argument functions, each returning
     one) and return them. The first time in a cache folder (no ``built-<kind>.ok`` there) a
     terminal is told so, and every job compiles in a forked process of its own (two cores: about
     half the wait) while this one waits, where Ctrl-C stops it at once (the children are killed;
     numba writes each cache file whole, so none is left half written); once they are done each
-    job loads from the cache here. A child that fails only costs the time: its job then compiles
-    here. Where nothing can be forked, the jobs compile here."""
+    job loads from the cache here. ``ahead[j]``, where given (a zero-argument function or None),
+    runs before job ``j`` in its child only: a part of another job's laws compiled there first, to
+    share the compiling out (this process never runs it: loading it would only cost time). A child
+    that fails only costs the time: its job then compiles here. Where nothing can be forked, the
+    jobs compile here."""
     import sys
 
     where = hashlib.sha256(str(Path(__file__).resolve().parent).encode()).hexdigest()[:8]  # numba keys on the path
@@ -248,7 +251,8 @@ def _build_once(kind: str, jobs: "tuple") -> tuple:
             what = {"planar": "the planar vehicle's", "six": "the 6-DOF vehicle's"}.get(kind, kind)
             print(f"compiling the flight laws, first run only ({what}, under a minute)", file=sys.stderr, flush=True)
         if hasattr(os, "fork"):
-            children = [pid for pid in (_fork_job(job) for job in jobs) if pid]
+            firsts = tuple(ahead) + (None,) * (len(jobs) - len(ahead))
+            children = [pid for pid in (_fork_job(job, first) for job, first in zip(jobs, firsts)) if pid]
     _wait_for(children)
     results = [job() for job in jobs]
     if first:
@@ -279,8 +283,9 @@ def _wait_for(children: "list[int]") -> None:
         raise
 
 
-def _fork_job(job) -> int:
-    """Run ``job`` in a forked child that exits right after (0: could not fork). Ctrl-C is held
+def _fork_job(job, first=None) -> int:
+    """Run ``first`` (unless None), then ``job``, in a forked child that exits right after (0: could
+    not fork). Ctrl-C is held
     over the fork (:func:`mpbft_mj.interrupts.deferred_interrupt`): one that came inside Python's at-fork
     handlers would be printed as ignored and lost; held, it is raised here once the child runs."""
     from .interrupts import deferred_interrupt
@@ -296,6 +301,8 @@ def _fork_job(job) -> int:
                 import signal
 
                 signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+                if first is not None:
+                    first()
                 job()
                 code = 0
             finally:

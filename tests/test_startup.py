@@ -62,6 +62,10 @@ def test_the_first_flight_compiles_from_an_empty_cache_says_so_and_a_damaged_cac
     assert code == 0, first
     assert "compiling the flight laws, first run only" in first
     assert list(cache.glob("built-planar-*.ok")) and list(cache.rglob("*.nbi"))
+    # the passive's process compiled the kind's command ahead (callbacks.COMMAND_ARGS) and the
+    # control's process loaded it: one build, so the signature given ahead is the one the control
+    # callback calls (a wrong one would be a second build, and the whole compile again)
+    assert len(list(cache.rglob("planar.command-*.nbc"))) == 1
     code, second = _on_a_terminal(FLY, _env(cache))
     assert code == 0 and "compiling" not in second
     assert first.splitlines()[-1] == second.splitlines()[-1]
@@ -70,6 +74,24 @@ def test_the_first_flight_compiles_from_an_empty_cache_says_so_and_a_damaged_cac
     again = subprocess.run([sys.executable, "-c", FLY], capture_output=True, text=True, env=_env(cache), cwd=ROOT)
     assert again.returncode == 0, again.stderr
     assert again.stdout.splitlines()[-1] == first.splitlines()[-1].strip()
+
+
+def test_a_job_ahead_runs_in_the_compiling_child_only(monkeypatch, tmp_path):
+    # build_once's ``ahead``: a part of the laws compiled in a job's child before that job, never
+    # in this process (where it would only load what the child compiled, at every start)
+    from mpbft_mj import compiled
+
+    if not hasattr(os, "fork"):
+        pytest.skip("no fork here: every job compiles in this process")
+    monkeypatch.setattr(compiled, "CACHE_DIR", tmp_path)
+    ran = tmp_path / "ahead-ran-in"
+    parent = os.getpid()
+    first = (lambda: ran.write_text(str(os.getpid())), None)
+    assert compiled.build_once("test-kind", (lambda: "passive", lambda: "control"), ahead=first) == ("passive", "control")
+    assert ran.read_text() not in ("", str(parent))
+    ran.unlink()
+    assert compiled.build_once("test-kind", (lambda: "passive", lambda: "control"), ahead=first) == ("passive", "control")
+    assert not ran.exists()  # built: nothing forks, nothing runs ahead
 
 
 def test_a_mujoco_whose_mjdata_layout_does_not_match_is_refused_in_one_line(monkeypatch, tmp_path, capsys):

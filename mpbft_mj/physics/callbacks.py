@@ -32,16 +32,29 @@ OPTIONS = {"cache": True, "error_model": "numpy"}
 KINDS = {"planar": KIND_PLANAR, "six": KIND_SIX}
 
 
+#: the argument types with which :func:`sample_all` calls a kind's ``command``: the block, the
+#: vehicle's index, the sample's index, its time (s) (the one signature it is compiled for)
+COMMAND_ARGS = (types.int64[::1], types.int64, types.int64, types.float64)
+
+
 @functools.lru_cache(maxsize=None)
 def compiled(kind: str, time_offset: int, userdata_offset: int) -> tuple:
     """The compiled ``(passive, control)`` callbacks of ``kind`` (``"planar"`` or ``"six"``) for
     this MuJoCo's ``mjData`` layout (:func:`mpbft_mj.physics.abi.data_layout`), the same objects
     for every flight; compiled the first time in two processes at once
-    (:func:`mpbft_mj.compiled.build_once`), then loaded from the cache."""
+    (:func:`mpbft_mj.compiled.build_once`), then loaded from the cache.
+
+    The control callback holds about twice the passive's laws (here 16 s of compiling against
+    7.5 s for the planar kind, 20 s against 6.5 s for the 6-DOF), so the passive's process first
+    compiles the kind's ``command`` (:data:`COMMAND_ARGS`), which the control's process reaches
+    last and then loads from the cache, while the passive's process loads the step start that the
+    control's process compiled first: both then take about 10 s. The code is the same either way;
+    only who compiles which law first changes."""
     code = KINDS[kind]
+    command = six.command if code == KIND_SIX else planar.command
     jobs = (lambda: make_passive(code, time_offset, userdata_offset),
             lambda: make_control(code, time_offset, userdata_offset))
-    return build_once(kind, jobs)
+    return build_once(kind, jobs, ahead=(lambda: command.compile(COMMAND_ARGS), None))
 
 
 def make_passive(kind: int, time_offset: int, userdata_offset: int):
