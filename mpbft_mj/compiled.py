@@ -239,28 +239,62 @@ def _build_once(kind: str, jobs: "tuple", ahead: "tuple" = ()) -> tuple:
     runs before job ``j`` in its child only: a part of another job's laws compiled there first, to
     share the compiling out (this process never runs it: loading it would only cost time). A child
     that fails only costs the time: its job then compiles here. Where nothing can be forked, the
-    jobs compile here."""
+    jobs compile here.
+
+    Processes that start at once on an empty cache (a test run's workers, a campaign's) build one
+    at a time (:func:`_build_lock`): the first compiles, the others wait for it, then load what it
+    built instead of compiling the same laws beside it on the same cores."""
     import sys
 
     where = hashlib.sha256(str(Path(__file__).resolve().parent).encode()).hexdigest()[:8]  # numba keys on the path
     marker = CACHE_DIR / f"built-{kind}-{where}.ok"
     first = not marker.exists()
-    children = []
-    if first:
-        if sys.stderr.isatty():
-            what = {"planar": "the planar vehicle's", "six": "the 6-DOF vehicle's"}.get(kind, kind)
-            print(f"compiling the flight laws, first run only ({what}, under a minute)", file=sys.stderr, flush=True)
-        if hasattr(os, "fork"):
-            firsts = tuple(ahead) + (None,) * (len(jobs) - len(ahead))
-            children = [pid for pid in (_fork_job(job, first) for job, first in zip(jobs, firsts)) if pid]
-    _wait_for(children)
-    results = [job() for job in jobs]
-    if first:
-        try:
-            marker.write_text(numba.__version__ + "\n")
-        except OSError:
-            pass
+    lock = -1
+    if first and sys.stderr.isatty():
+        what = {"planar": "the planar vehicle's", "six": "the 6-DOF vehicle's"}.get(kind, kind)
+        print(f"compiling the flight laws, first run only ({what}, under a minute)", file=sys.stderr, flush=True)
+    try:
+        if first:
+            lock = _build_lock(CACHE_DIR / f"build-{kind}-{where}.lock")
+            first = not marker.exists()  # another process built it while this one waited
+        children = []
+        if first and hasattr(os, "fork"):
+            befores = tuple(ahead) + (None,) * (len(jobs) - len(ahead))
+            children = [pid for pid in (_fork_job(job, before) for job, before in zip(jobs, befores)) if pid]
+        _wait_for(children)
+        results = [job() for job in jobs]
+        if first:
+            try:
+                marker.write_text(numba.__version__ + "\n")
+            except OSError:
+                pass
+    finally:
+        if lock >= 0:
+            os.close(lock)  # releases the lock
     return tuple(results)
+
+
+def _build_lock(path: Path) -> int:
+    """Wait for, and take, the exclusive lock on ``path`` (``flock``: the system releases it when
+    its holder exits, however it ends, so no lock is ever left stale) and return its descriptor
+    (-1 where locks cannot be taken: the build then goes on without one). Ctrl-C stops the wait."""
+    try:
+        import fcntl
+    except ImportError:  # pragma: no cover - not POSIX
+        return -1
+    try:
+        fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
+    except OSError:
+        return -1
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX)
+    except OSError:
+        os.close(fd)
+        return -1
+    except BaseException:
+        os.close(fd)
+        raise
+    return fd
 
 
 def _wait_for(children: "list[int]") -> None:

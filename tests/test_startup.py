@@ -94,6 +94,30 @@ def test_a_job_ahead_runs_in_the_compiling_child_only(monkeypatch, tmp_path):
     assert not ran.exists()  # built: nothing forks, nothing runs ahead
 
 
+BUILD = ("import os, sys, time\n"
+         "from pathlib import Path\n"
+         "from mpbft_mj import compiled\n"
+         "folder = Path(sys.argv[1]); compiled.CACHE_DIR = folder\n"
+         "(folder / f'started-{os.getpid()}').touch()\n"
+         "def ahead():  # the compiling child's first job: log who compiled, once both processes run\n"
+         "    with open(folder / 'compiled-by', 'a') as log: log.write(f'{os.getppid()}\\n')\n"
+         "    t = time.monotonic()\n"
+         "    while len(list(folder.glob('started-*'))) < 2 and time.monotonic() - t < 30: time.sleep(0.05)\n"
+         "    time.sleep(0.5)  # the other process is now waiting on the lock\n"
+         "print(compiled.build_once('test-kind', (lambda: 'passive', lambda: 'control'), ahead=(ahead, None)))\n")
+
+
+def test_processes_that_start_at_once_on_an_empty_cache_compile_once(tmp_path):
+    # The first to take the build's lock compiles; the other waits, then finds the build done and
+    # loads it (a test run's two workers, a campaign's, starting together)
+    procs = [subprocess.Popen([sys.executable, "-c", BUILD, str(tmp_path)], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                              text=True, env=_env(), cwd=ROOT) for _ in range(2)]
+    outs = [p.communicate(timeout=120) for p in procs]
+    assert [p.returncode for p in procs] == [0, 0], outs
+    assert [o.strip() for o, _ in outs] == ["('passive', 'control')"] * 2
+    assert len((tmp_path / "compiled-by").read_text().split()) == 1
+
+
 def test_a_mujoco_whose_mjdata_layout_does_not_match_is_refused_in_one_line(monkeypatch, tmp_path, capsys):
     # The offsets of mjData.time and mjData.userdata are found and then checked against the
     # bindings on fresh data; a MuJoCo where they do not agree must never be read: one line, exit 69
