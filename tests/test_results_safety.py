@@ -430,11 +430,13 @@ def test_a_lock_that_holds_ctrl_c_delivers_it_once_released_and_is_never_left_he
 
 _CTRL_C_DURING_THE_FIRST_BUILD = """
 import os, signal, sys, threading, time, uuid
+from pathlib import Path
 from mpbft_mj import compiled
 
+compiled.CACHE_DIR = Path.cwd()  # its lock file lands here, not in the user's cache
 pids = []
 fork = compiled._fork_job
-compiled._fork_job = lambda job: pids.append(fork(job)) or pids[-1]
+compiled._fork_job = lambda *job: pids.append(fork(*job)) or pids[-1]
 threading.Timer(0.5, os.kill, (os.getpid(), signal.SIGINT)).start()
 t0 = time.monotonic()
 try:
