@@ -274,10 +274,18 @@ def _build_once(kind: str, jobs: "tuple", ahead: "tuple" = ()) -> tuple:
     return tuple(results)
 
 
-def _build_lock(path: Path) -> int:
+#: how long a build waits for another process's build before it compiles beside it (s): a build
+#: takes 10-25 s here; a holder that stopped (Ctrl-Z) must not make every later command hang
+BUILD_WAIT_S = 120.0
+
+
+def _build_lock(path: Path, wait_s: float = BUILD_WAIT_S) -> int:
     """Wait for, and take, the exclusive lock on ``path`` (``flock``: the system releases it when
-    its holder exits, however it ends, so no lock is ever left stale) and return its descriptor
-    (-1 where locks cannot be taken: the build then goes on without one). Ctrl-C stops the wait."""
+    its holder exits, however it ends, so no lock is ever left stale) and return its descriptor;
+    -1 where locks cannot be taken, or after ``wait_s`` seconds of waiting: the build then goes on
+    without one, as if it were alone. Ctrl-C stops the wait."""
+    import time
+
     try:
         import fcntl
     except ImportError:  # pragma: no cover - not POSIX
@@ -286,15 +294,23 @@ def _build_lock(path: Path) -> int:
         fd = os.open(path, os.O_RDWR | os.O_CREAT, 0o644)
     except OSError:
         return -1
+    deadline = time.monotonic() + wait_s
     try:
-        fcntl.flock(fd, fcntl.LOCK_EX)
+        while True:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+                return fd
+            except BlockingIOError:  # held by another process's build
+                if time.monotonic() >= deadline:
+                    break
+                time.sleep(0.05)
     except OSError:
-        os.close(fd)
-        return -1
+        pass
     except BaseException:
         os.close(fd)
         raise
-    return fd
+    os.close(fd)
+    return -1
 
 
 def _wait_for(children: "list[int]") -> None:

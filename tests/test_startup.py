@@ -118,6 +118,28 @@ def test_processes_that_start_at_once_on_an_empty_cache_compile_once(tmp_path):
     assert len((tmp_path / "compiled-by").read_text().split()) == 1
 
 
+def test_a_build_lock_held_too_long_is_given_up_not_waited_on_for_ever(tmp_path):
+    # A process that holds the build's lock and stops (Ctrl-Z) must not hang every later command:
+    # after the wait the build goes on without the lock, as if it were alone
+    import fcntl
+    import time
+
+    from mpbft_mj import compiled
+
+    path = tmp_path / "build.lock"
+    holder = os.open(path, os.O_RDWR | os.O_CREAT)
+    fcntl.flock(holder, fcntl.LOCK_EX)
+    try:
+        t0 = time.monotonic()
+        assert compiled._build_lock(path, wait_s=0.3) == -1
+        assert 0.3 <= time.monotonic() - t0 < 5.0
+    finally:
+        os.close(holder)
+    fd = compiled._build_lock(path, wait_s=0.3)  # free again: taken at once
+    assert fd >= 0
+    os.close(fd)
+
+
 def test_a_mujoco_whose_mjdata_layout_does_not_match_is_refused_in_one_line(monkeypatch, tmp_path, capsys):
     # The offsets of mjData.time and mjData.userdata are found and then checked against the
     # bindings on fresh data; a MuJoCo where they do not agree must never be read: one line, exit 69
