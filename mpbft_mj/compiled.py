@@ -333,11 +333,11 @@ def _wait_for(children: "list[int]") -> None:
         raise
 
 
-def _fork_job(job, first=None) -> int:
-    """Run ``first`` (unless None), then ``job``, in a forked child that exits right after (0: could
-    not fork). Ctrl-C is held
-    over the fork (:func:`mpbft_mj.interrupts.deferred_interrupt`): one that came inside Python's at-fork
-    handlers would be printed as ignored and lost; held, it is raised here once the child runs."""
+def _fork_job(job, before=None) -> int:
+    """Run ``before`` (unless None), then ``job``, in a forked child that exits right after (0:
+    could not fork). Ctrl-C is held over the fork (:func:`mpbft_mj.interrupts.deferred_interrupt`):
+    one that came inside Python's at-fork handlers would be printed as ignored and lost; held, it
+    is raised here once the child runs."""
     from .interrupts import deferred_interrupt
 
     with deferred_interrupt():
@@ -351,8 +351,8 @@ def _fork_job(job, first=None) -> int:
                 import signal
 
                 signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
-                if first is not None:
-                    first()
+                if before is not None:
+                    before()
                 job()
                 code = 0
             finally:
