@@ -7,6 +7,7 @@ import json
 import os
 import shutil
 import signal
+import socket
 import subprocess
 import sys
 import time
@@ -549,11 +550,50 @@ def test_ctrl_c_during_a_campaign_keeps_the_finished_batches_and_resumes(tmp_pat
 # -- viewers that are not there, a full disk -------------------------------------------------------
 
 
-def test_connect_to_no_viewer_does_not_hang(tmp_path, capsys):
+def test_connect_to_no_viewer_does_not_hang(tmp_path, capfd):
+    # Nothing listens there: one warning line, the flight and its files as without --connect (Rerun's
+    # stream would retry through the flight, then fail to flush for about 10 s, with its own error
+    # lines); --strict makes it the error, before any folder exists
     t0 = time.perf_counter()
     code = main(["flight-test", "--duration", "2", "--no-plots", "--connect", "127.0.0.1:1", "--out", str(tmp_path / "o")])
     assert code == 0 and time.perf_counter() - t0 < 60
     assert json.loads((tmp_path / "o" / "metrics.json").read_text())["complete"]
+    assert (tmp_path / "o" / "run.rrd").stat().st_size > 0
+    lines = capfd.readouterr().err.splitlines()  # the file descriptor: Rerun's own lines would come from Rust
+    assert len(lines) == 1 and lines[0].startswith("mpbft: warning: --connect 127.0.0.1:1: no Rerun viewer answers"), lines
+    code = main(["flight-test", "--duration", "2", "--no-plots", "--strict", "--connect", "127.0.0.1:1", "--out", str(tmp_path / "s")])
+    assert code == 2 and not (tmp_path / "s").exists()
+    assert one_line_error(capfd, code).startswith("mpbft: error: --connect 127.0.0.1:1: no Rerun viewer answers")
+
+
+def test_connect_streams_to_a_running_rerun_server_with_no_warning(tmp_path, capfd):
+    # A real Rerun gRPC server (`rerun --serve-grpc`, headless) takes the live stream: no warning,
+    # and no wait for a viewer that is not there
+    rerun = shutil.which("rerun", path=os.path.dirname(sys.executable)) or shutil.which("rerun")
+    if rerun is None:
+        pytest.skip("no rerun executable beside this Python")
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    server = subprocess.Popen([rerun, "--serve-grpc", "--port", str(port)], stdout=subprocess.DEVNULL,
+                              stderr=subprocess.DEVNULL, env={**os.environ, "RERUN_TELEMETRY": "0"})
+    try:
+        t0 = time.monotonic()
+        while time.monotonic() - t0 < 60:
+            try:
+                socket.create_connection(("127.0.0.1", port), timeout=1.0).close()
+                break
+            except OSError:
+                time.sleep(0.2)
+        else:
+            pytest.fail("rerun --serve-grpc did not listen within 60 s")
+        code = main(["flight-test", "--duration", "2", "--no-plots", "--connect", f"127.0.0.1:{port}", "--out", str(tmp_path / "o")])
+        err = capfd.readouterr().err
+        assert code == 0 and "warning" not in err and "ERROR" not in err, err
+        assert json.loads((tmp_path / "o" / "metrics.json").read_text())["complete"]
+    finally:
+        server.terminate()
+        server.wait(timeout=30)
 
 
 def test_spawn_without_a_display_is_one_line(tmp_path, capsys, monkeypatch):

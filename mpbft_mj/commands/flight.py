@@ -25,10 +25,17 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
     from ..gnc.guidance import check_reach
 
     check_reach(scenario)  # a guided landing that cannot make the pad: refused before a folder exists
-    if args.connect:
-        from ..sinks.rerun_sink import normalise_address
+    connect = args.connect
+    if connect:
+        from ..sinks.rerun_sink import normalise_address, viewer_unreachable
 
-        normalise_address(args.connect)  # a bad address is an input error, before flying
+        problem = viewer_unreachable(normalise_address(connect))  # a bad address is an input error, before flying
+        if problem:  # the flight and its files go on; the live view would only wait for nothing, then fail
+            line = f"--connect {connect}: no Rerun viewer answers ({problem})"
+            if getattr(args, "strict", False):
+                raise ConfigError(f"{line} (--strict)")
+            print(f"mpbft: warning: {line}; flying without the live view (run.rrd is written as always)", file=sys.stderr)
+            connect = None
     stream = None
     if args.flightgear:
         from ..sinks.flightgear import FlightGearStream
@@ -36,7 +43,7 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
         stream = FlightGearStream(args.flightgear, scenario, realtime_factor=args.realtime_factor)
     elif args.realtime_factor != 1.0:
         raise ConfigError("--realtime-factor needs --flightgear (runs are not paced otherwise)")
-    recording = RecordingOptions(spawn=args.spawn, connect=args.connect)
+    recording = RecordingOptions(spawn=args.spawn, connect=connect)
     if recording.enabled and not recording_beside(recording):
         # the Rerun SDK (about 0.3 s of imports) before the folder exists, so that a Ctrl-C meanwhile
         # is not lost in an import (encoded beside the flight, the recording imports it in its own process)

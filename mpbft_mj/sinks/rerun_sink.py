@@ -141,6 +141,52 @@ def normalise_address(addr: str) -> str:
 
 #: how long the end of a run waits for a live viewer to take the last data, s
 LIVE_FLUSH_TIMEOUT_S = 3.0
+#: how long :func:`viewer_unreachable` waits for a viewer to take a connection, s, and for the
+#: host's name lookup before that (a resolver that does not answer must not hold the run up)
+VIEWER_PROBE_TIMEOUT_S = 1.0
+VIEWER_LOOKUP_TIMEOUT_S = 4.0
+
+
+def viewer_unreachable(url: str, timeout_s: float = VIEWER_PROBE_TIMEOUT_S) -> str | None:
+    """Why nothing takes a TCP connection at a viewer's gRPC URL (:func:`normalise_address`), or
+    None when something does (or the URL names no port to try). Asked before a run streams live:
+    Rerun's own stream would otherwise retry for the whole flight, then spend about 10 s at the
+    end failing to flush, with its own error lines. The name lookup and the connection are given
+    :data:`VIEWER_LOOKUP_TIMEOUT_S` plus ``timeout_s`` in all, in a thread of their own."""
+    import threading
+    from urllib.parse import urlsplit
+
+    parts = urlsplit(url)
+    try:
+        host, port = parts.hostname, parts.port
+    except ValueError:
+        return None
+    if not host or port is None:
+        return None
+    answer: list[str | None] = []
+    probe = threading.Thread(target=lambda: answer.append(_connect_problem(host, port, timeout_s)), daemon=True)
+    probe.start()
+    probe.join(VIEWER_LOOKUP_TIMEOUT_S + timeout_s)
+    return answer[0] if answer else f"{host}:{port} did not answer within {VIEWER_LOOKUP_TIMEOUT_S + timeout_s:g} s"
+
+
+def _connect_problem(host: str, port: int, timeout_s: float) -> str | None:
+    """Why a TCP connection to ``host:port`` fails within ``timeout_s`` (None: it was taken)."""
+    import socket
+
+    try:
+        with socket.create_connection((host, port), timeout=timeout_s):
+            return None
+    except ConnectionRefusedError:
+        return f"nothing listens at {host}:{port}"
+    except socket.timeout:
+        return f"{host}:{port} did not answer within {timeout_s:g} s"
+    except socket.gaierror:
+        return f"cannot resolve the host {host[:80]!r}"
+    except OSError as exc:
+        return f"cannot reach {host}:{port}: {exc.strerror or exc}"
+    except (UnicodeError, ValueError):  # a name the resolver cannot even encode (a label over 63 characters)
+        return f"cannot resolve the host {host[:80]!r}"
 
 
 class FlightRecording:
