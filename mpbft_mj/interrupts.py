@@ -23,7 +23,8 @@ class _Held:
 
     def hold(self) -> None:
         if self.depth == 0:
-            self._previous, self._caught = signal.signal(signal.SIGINT, self._note), False
+            self._caught = False  # before the handler goes in: an interrupt it notes at once is kept
+            self._previous = signal.signal(signal.SIGINT, self._note)
         self.depth += 1
 
     def let_go(self):
@@ -32,9 +33,12 @@ class _Held:
         self.depth -= 1
         if self.depth > 0:
             return None
-        previous, caught = self._previous, self._caught
-        self._previous, self._caught = None, False
+        previous = self._previous
+        # the handler goes back before the note is read: an interrupt whose handler runs up to that
+        # moment is noted and read here, one after it goes to ``previous`` itself (read first, a
+        # note made between the read and the put-back was lost: a campaign ran on to its end)
         signal.signal(signal.SIGINT, previous)
+        caught, self._previous, self._caught = self._caught, None, False
         return previous if caught else None
 
 

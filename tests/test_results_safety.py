@@ -468,6 +468,42 @@ def test_a_ctrl_c_during_the_first_compile_stops_at_once_and_leaves_no_compiler_
     assert "Traceback" not in p.stderr, p.stderr
 
 
+def test_a_ctrl_c_that_lands_as_a_hold_begins_or_ends_is_not_lost(monkeypatch):
+    # Found by Ctrl-C to a 2-worker campaign beside busy loops: it ran on to its end with exit 0 (2 in
+    # 14 runs). The interrupt's handler ran inside the end of a hold, after the hold had read that no
+    # interrupt came and before it put the handler back: noted, never delivered. Here each change of
+    # handler is where the interrupt's Python handler runs (as a signal that arrives just then)
+    from mpbft_mj import interrupts
+
+    real = signal.signal
+    before = real(signal.SIGINT, signal.default_int_handler)  # Python's own, whatever the test runner set
+
+    def arriving_before(sig, handler):  # its handler runs just before the hold's handler is replaced
+        current = signal.getsignal(sig)
+        if isinstance(getattr(current, "__self__", None), interrupts._Held):
+            current(sig, None)
+        return real(sig, handler)
+
+    def arriving_after(sig, handler):  # its handler runs just after the hold's handler went in
+        previous = real(sig, handler)
+        if isinstance(getattr(handler, "__self__", None), interrupts._Held):
+            handler(sig, None)
+        return previous
+
+    try:
+        for arriving in (arriving_before, arriving_after):
+            monkeypatch.setattr(signal, "signal", arriving)
+            try:
+                with pytest.raises(KeyboardInterrupt):
+                    with interrupts.deferred_interrupt():
+                        pass
+            finally:
+                monkeypatch.setattr(signal, "signal", real)
+            assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+    finally:
+        real(signal.SIGINT, before)
+
+
 _CTRL_C_INSIDE_A_FINALIZER = """
 import gc, sys, time, weakref
 from mpbft_mj import cli
