@@ -181,12 +181,10 @@ def _connect_problem(host: str, port: int, timeout_s: float) -> str | None:
         return f"nothing listens at {host}:{port}"
     except socket.timeout:
         return f"{host}:{port} did not answer within {timeout_s:g} s"
-    except socket.gaierror:
+    except (socket.gaierror, UnicodeError, ValueError):  # unknown, or not even encodable (a label over 63 characters)
         return f"cannot resolve the host {host[:80]!r}"
     except OSError as exc:
         return f"cannot reach {host}:{port}: {exc.strerror or exc}"
-    except (UnicodeError, ValueError):  # a name the resolver cannot even encode (a label over 63 characters)
-        return f"cannot resolve the host {host[:80]!r}"
 
 
 class FlightRecording:
