@@ -448,17 +448,21 @@ def test_a_ctrl_c_at_any_moment_of_a_flight_stops_it(capsys):
     stopped, rng = [], np.random.default_rng(11)
     try:
         for delay in rng.uniform(0.0005, 0.05, 30):
-            flight = Flight(s)
-            signal.setitimer(signal.ITIMER_REAL, float(delay))
+            flight, got = Flight(s), None
+            # The timer is set and cancelled inside the try: Python runs a signal's handler as the
+            # call that was running returns, so a timer that falls due while setitimer returns (this
+            # process descheduled for a millisecond beside busy loops) raises at that call. Outside
+            # the try it escaped the test, and pytest took it for the user's Ctrl-C.
             try:
-                flight.run()
-            except KeyboardInterrupt as got:
-                trace = getattr(got, "trace", None)
-                stopped.append(trace is None or not trace.complete)
-            else:
-                stopped.append(False)
-            finally:
-                signal.setitimer(signal.ITIMER_REAL, 0.0)
+                try:
+                    signal.setitimer(signal.ITIMER_REAL, float(delay))
+                    flight.run()
+                finally:
+                    signal.setitimer(signal.ITIMER_REAL, 0.0)
+            except KeyboardInterrupt as interrupt_seen:
+                got = interrupt_seen
+            trace = getattr(got, "trace", None)
+            stopped.append(got is not None and (trace is None or not trace.complete))
             assert mujoco.get_mjcb_passive() is None and mujoco.get_mjcb_control() is None
     finally:
         signal.signal(signal.SIGALRM, previous)
