@@ -72,7 +72,7 @@ os.environ["NUMBA_CACHE_DIR"] = str(CACHE_DIR)
 
 import numba  # noqa: E402 - after the cache folder is set
 from numba import types  # noqa: E402
-from numba.extending import intrinsic, overload  # noqa: E402
+from numba.extending import intrinsic, lower_builtin, type_callable  # noqa: E402
 
 if Path(numba.config.CACHE_DIR) != CACHE_DIR:  # numba was imported before us: point it here all the same
     numba.config.CACHE_DIR = str(CACHE_DIR)
@@ -101,11 +101,13 @@ _hold_ctrl_c_while_compiling()
 
 
 def law(fn=None, **options):
-    """``@law``: a compiled law, ``numba.njit(cache=True, nogil=True, error_model="numpy")``;
-    callable from Python and from the other laws and MuJoCo's callbacks alike (the one
-    implementation). A division by zero gives IEEE's inf or NaN, as numpy does: compiled code inside
-    a callback cannot raise."""
-    opts = {"cache": True, "nogil": True, "error_model": "numpy", **options}
+    """``@law``: a compiled law, ``numba.njit(cache=True, nogil=True, error_model="numpy",
+    no_cfunc_wrapper=True)``; callable from Python and from the other laws and MuJoCo's callbacks
+    alike (the one implementation). A division by zero gives IEEE's inf or NaN, as numpy does:
+    compiled code inside a callback cannot raise. A law is called, never passed as a first-class
+    function value, so it needs no C-callable twin (numba's cfunc wrapper, which would add about a
+    twentieth to the first compile)."""
+    opts = {"cache": True, "nogil": True, "error_model": "numpy", "no_cfunc_wrapper": True, **options}
     return numba.njit(**opts) if fn is None else numba.njit(**opts)(fn)
 
 
@@ -148,44 +150,44 @@ def call_model_data(typingctx, function, model, data):
     return sig, codegen
 
 
-@numba.njit(inline="always", cache=True)
+@numba.njit(inline="always", cache=True, no_cfunc_wrapper=True)
 def f64(address, n):
     """The ``n`` float64 numbers at ``address`` as a 1-D array (a view, no copy)."""
     return numba.carray(_as_f64_pointer(address), (n,))
 
 
-@numba.njit(inline="always", cache=True)
+@numba.njit(inline="always", cache=True, no_cfunc_wrapper=True)
 def f64_2d(address, rows, cols):
     """``rows x cols`` float64 numbers at ``address``, row-major, as a 2-D array view."""
     return numba.carray(_as_f64_pointer(address), (rows, cols))
 
 
-@numba.njit(inline="always", cache=True)
+@numba.njit(inline="always", cache=True, no_cfunc_wrapper=True)
 def f64_3d(address, a, b, c):
     """``a x b x c`` float64 numbers at ``address``, row-major, as a 3-D array view (built with its
     shape, never by ``reshape``, which costs 25 ns a call where a view costs 1)."""
     return numba.carray(_as_f64_pointer(address), (a, b, c))
 
 
-@numba.njit(inline="always", cache=True)
+@numba.njit(inline="always", cache=True, no_cfunc_wrapper=True)
 def f64_4d(address, a, b, c, e):
     """``a x b x c x e`` float64 numbers at ``address``, row-major, as a 4-D array view."""
     return numba.carray(_as_f64_pointer(address), (a, b, c, e))
 
 
-@numba.njit(inline="always", cache=True)
+@numba.njit(inline="always", cache=True, no_cfunc_wrapper=True)
 def i64_2d(address, rows, cols):
     """``rows x cols`` int64 numbers at ``address``, row-major, as a 2-D array view."""
     return numba.carray(_as_i64_pointer(address), (rows, cols))
 
 
-@numba.njit(inline="always", cache=True)
+@numba.njit(inline="always", cache=True, no_cfunc_wrapper=True)
 def i64(address, n):
     """The ``n`` int64 numbers at ``address`` as a 1-D array view."""
     return numba.carray(_as_i64_pointer(address), (n,))
 
 
-@numba.njit(inline="always", cache=True)
+@numba.njit(inline="always", cache=True, no_cfunc_wrapper=True)
 def i32(address, n):
     """The ``n`` int32 numbers at ``address`` as a 1-D array view (MuJoCo's ``int`` arrays)."""
     return numba.carray(_as_i32_pointer(address), (n,))
@@ -348,9 +350,14 @@ def _fork_job(job, before=None) -> int:
         if pid == 0:  # the child: compile into the cache, then leave without running any cleanup of the parent's
             code = 1
             try:
+                import gc
                 import signal
 
                 signal.signal(signal.SIGINT, signal.SIG_IGN)  # Ctrl-C is the parent's to handle
+                # numba's compiler leaves cycles by the thousand, and each full collection walks
+                # every object the imports made: with none, a compile takes 0.85-0.91x the time
+                # and about 110 MB more, freed as the child exits
+                gc.disable()
                 if before is not None:
                     before()
                 job()
@@ -374,9 +381,20 @@ def layout(name: str, fields: "tuple[str, ...]"):
     return table
 
 
-@overload(len)
-def _layout_len(table):
-    """``len(L)`` of a :func:`layout` in compiled code: its width, a constant."""
-    if isinstance(table, types.IntEnumClass):
-        width = len(table.instance_class)
-        return lambda table: width
+@type_callable(len)
+def _type_layout_len(context):
+    """``len(L)`` of a :func:`layout` in compiled code is an integer (typed here, lowered by
+    :func:`_layout_len`: a constant, with no function compiled per table as an ``overload`` would)."""
+
+    def typer(table):
+        if isinstance(table, types.IntEnumClass):
+            return types.intp
+        return None
+
+    return typer
+
+
+@lower_builtin(len, types.IntEnumClass)
+def _layout_len(context, builder, signature, args):
+    """``len(L)`` of a :func:`layout`: its width, a constant in the caller's code."""
+    return context.get_constant(types.intp, len(signature.args[0].instance_class))

@@ -177,3 +177,20 @@ def test_a_numba_that_cannot_compile_the_laws_is_refused_in_one_line(monkeypatch
     err = capsys.readouterr().err
     assert code == EXIT_UNAVAILABLE
     assert len(err.strip().splitlines()) == 1 and "could not compile the flight laws" in err
+
+
+def test_len_of_a_table_in_compiled_code_is_its_width():
+    # len(L) of a layout is put in place as a constant (compiled.py types and lowers it; no function
+    # is compiled per table): two tables of different widths in one law, with numba's own len()
+    # of an array and of a tuple beside them
+    import numpy as np
+
+    from mpbft_mj.compiled import law, layout
+
+    two, five = layout("Two", ("x", "y")), layout("Five", tuple("abcde"))
+
+    @law(cache=False)
+    def widths(values):
+        return len(two), len(five), len(values), len((1.0, 2.0, 3.0))
+
+    assert widths(np.zeros(7)) == (2, 5, 7, 3)
