@@ -67,10 +67,14 @@ def start_held(process: Any) -> None:
 
 
 def _child_main(target: Callable[..., None], *args: Any) -> None:
+    import gc
     import os
     import signal
 
     signal.signal(signal.SIGINT, signal.SIG_IGN)
+    # one task, then the process is gone: no cyclic collections (each would walk every object
+    # inherited from the parent and every one its imports make, 120-180 ms apiece here)
+    gc.disable()
     try:
         target(*args)
     except BaseException:

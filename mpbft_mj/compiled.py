@@ -16,6 +16,7 @@ and ``mjData*``; everything else is found through the data's ``userdata``, see
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import os
 import sys
@@ -199,22 +200,41 @@ def build_once(kind: str, jobs: "tuple", ahead: "tuple" = ()) -> tuple:
     compile them refused in one line (:class:`~mpbft_mj.errors.CompiledLawsError`)."""
     from .errors import CompiledLawsError
 
-    try:
-        return _build_once(kind, jobs, ahead)
-    except (KeyboardInterrupt, CompiledLawsError):
-        raise
-    except Exception as exc:  # noqa: BLE001 - numba's errors are many; each is this one problem
-        failure: Exception = exc
-    if _clear_cache():
+    with collector_paused():
         try:
             return _build_once(kind, jobs, ahead)
         except (KeyboardInterrupt, CompiledLawsError):
             raise
-        except Exception as exc:  # noqa: BLE001
-            failure = exc
+        except Exception as exc:  # noqa: BLE001 - numba's errors are many; each is this one problem
+            failure: Exception = exc
+        if _clear_cache():
+            try:
+                return _build_once(kind, jobs, ahead)
+            except (KeyboardInterrupt, CompiledLawsError):
+                raise
+            except Exception as exc:  # noqa: BLE001
+                failure = exc
     first = " ".join(str(failure).split())[:300]
     raise CompiledLawsError(f"numba {numba.__version__} could not compile the flight laws ({type(failure).__name__}: "
                             f"{first}); this mpbft-mj is tested with numba 0.68") from None
+
+
+@contextlib.contextmanager
+def collector_paused():
+    """Python's cyclic garbage collector paused over a burst of long-lived objects (numba's
+    registries and the cached laws as they load: tens of thousands, none of them garbage), which
+    are then frozen (``gc.freeze``: later full collections pass them by). A full collection walks
+    every object the collector tracks; in the middle of the load one took 120-200 ms here."""
+    import gc
+
+    enabled = gc.isenabled()
+    gc.disable()
+    try:
+        yield
+    finally:
+        gc.freeze()
+        if enabled:
+            gc.enable()
 
 
 def _clear_cache() -> bool:

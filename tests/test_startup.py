@@ -194,3 +194,24 @@ def test_len_of_a_table_in_compiled_code_is_its_width():
         return len(two), len(five), len(values), len((1.0, 2.0, 3.0))
 
     assert widths(np.zeros(7)) == (2, 5, 7, 3)
+
+
+@pytest.mark.parametrize("enabled", [True, False], ids=["collector on", "collector off"])
+def test_the_collector_is_paused_over_the_laws_load_and_what_it_made_is_frozen(enabled):
+    # compiled.collector_paused: no cyclic collection inside, every object made there frozen after
+    # (later full collections pass them by), and the collector left as it was found
+    import gc
+
+    from mpbft_mj.compiled import collector_paused
+
+    was = gc.isenabled()
+    (gc.enable if enabled else gc.disable)()
+    try:
+        frozen = gc.get_freeze_count()
+        with collector_paused():
+            inside = gc.isenabled()
+            made = [[i] for i in range(1000)]
+        assert not inside and gc.isenabled() is enabled
+        assert gc.get_freeze_count() >= frozen + len(made)
+    finally:
+        (gc.enable if was else gc.disable)()
