@@ -87,11 +87,21 @@ def _interrupt_not_dropped(previous: Any) -> Any:
     instead of printing it, and hands anything else to ``previous``. Python drops, with an
     "Exception ignored" traceback, a ``KeyboardInterrupt`` raised where no caller can take it: in
     an object's ``__del__`` or a weakref callback (a library's object, such as Rerun's recording
-    stream, collected at a moment no hold covers); a robustness set then ran on to its end."""
+    stream, collected at a moment no hold covers); a robustness set then ran on to its end.
+
+    A Ctrl-C can land inside this hook too (another one, or the one sent again coming back while
+    the next is being arranged): raised out of the hook it would be printed and dropped as well,
+    so it is taken here as the same request, and the resend is arranged again."""
 
     def hook(unraisable: Any) -> None:
-        if isinstance(unraisable.exc_value, KeyboardInterrupt) and _send_again_soon():
-            return
+        if isinstance(unraisable.exc_value, KeyboardInterrupt):
+            for _attempt in range(1000):  # each try takes well under the resend's delay
+                try:
+                    if _send_again_soon():
+                        return
+                    break
+                except KeyboardInterrupt:
+                    continue
         previous(unraisable)
 
     hook.previous = previous  # type: ignore[attr-defined]
@@ -100,23 +110,37 @@ def _interrupt_not_dropped(previous: Any) -> Any:
 
 def _send_again_soon() -> bool:
     """SIGINT sent to this process again in :data:`RESEND_AFTER_S` (by then the finalizer has
-    returned); False where no thread can be started (the interpreter shutting down)."""
-    import signal
+    returned); False where no thread can be started (the interpreter shutting down).
+
+    Every call notes that a Ctrl-C is owed and starts a timer of its own (listed before it starts,
+    so :func:`_cancel_resends` finds it even if a Ctrl-C cut its start short). The first timer to
+    fire after the note pays it; the others find nothing owed. So a call cut short and made again
+    sends at most the one Ctrl-C, and a Ctrl-C dropped again after a timer sent it is owed anew."""
     import threading
 
-    if any(t.is_alive() for t in _RESENDS):  # the same Ctrl-C, dropped twice before it was sent again
-        return True
-    timer = threading.Timer(RESEND_AFTER_S, os.kill, (os.getpid(), signal.SIGINT))
+    _OWED[0] = True
+    timer = threading.Timer(RESEND_AFTER_S, _pay_owed)
     timer.daemon = True
+    _RESENDS.append(timer)
     try:
         timer.start()
     except RuntimeError:
+        _RESENDS.remove(timer)
         return False
-    _RESENDS.append(timer)
     return True
 
 
-#: the Ctrl-Cs to be sent again (:func:`_send_again_soon`)
+def _pay_owed() -> None:
+    """A resend timer's work: SIGINT to this process, if a Ctrl-C is still owed."""
+    import signal
+
+    if _OWED[0]:
+        _OWED[0] = False
+        os.kill(os.getpid(), signal.SIGINT)
+
+
+#: whether a dropped Ctrl-C is still to be sent again; the timers that may send it
+_OWED: list[bool] = [False]
 _RESENDS: list[Any] = []
 
 
@@ -124,6 +148,7 @@ def _cancel_resends() -> None:
     """As :func:`main` returns, the Ctrl-Cs still to be sent again are not (the command ended
     meanwhile: nothing is left to interrupt), and one that is being sent is taken here, so that no
     ``KeyboardInterrupt`` reaches the caller after the exit code."""
+    _OWED[0] = False
     if not _RESENDS:
         return
     import signal
@@ -132,7 +157,10 @@ def _cancel_resends() -> None:
     try:
         for timer in _RESENDS:
             timer.cancel()
-            timer.join()
+            try:
+                timer.join()
+            except RuntimeError:  # not started (a Ctrl-C cut its start short): cancelled, it sends nothing
+                pass
     finally:
         signal.signal(signal.SIGINT, previous)
         _RESENDS.clear()

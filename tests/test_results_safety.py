@@ -540,6 +540,52 @@ def test_a_ctrl_c_that_python_would_drop_inside_a_finalizer_still_stops_the_comm
     assert (p.returncode, p.stdout, p.stderr) == (130, "", "mpbft: interrupted\n")
 
 
+_CTRL_C_INSIDE_THE_HOOK = """
+import sys, threading, time
+from mpbft_mj import cli
+
+WHERE, start, cut = sys.argv[1], threading.Timer.start, []
+
+def start_cut_short(timer):  # a Ctrl-C that lands while the hook starts its resend timer, once:
+    if WHERE == "before" and not cut:
+        cut.append(1)
+        raise KeyboardInterrupt  # before the timer's thread is made
+    start(timer)
+    if WHERE == "after" and not cut:
+        cut.append(1)
+        raise KeyboardInterrupt  # or once it is made, as start() waits for it to run
+
+threading.Timer.start = start_cut_short
+
+class Collected:
+    def __del__(self):
+        raise KeyboardInterrupt
+
+def command(argv):
+    Collected()
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 5.0:
+        time.sleep(0.01)
+    print("ran on")
+    return 0
+
+cli._main = command
+sys.exit(cli.main([]))
+"""
+
+
+@pytest.mark.parametrize("where", ["before", "after"])
+def test_a_ctrl_c_that_lands_while_a_dropped_one_is_arranged_again_is_neither_lost_nor_printed(tmp_path, where):
+    # Found beside two busy loops (make test, once): the resend of a dropped Ctrl-C fired before a
+    # second drop's hook ran, and its KeyboardInterrupt landed inside the hook as it started the next
+    # timer. Raised out of the hook it was printed ("Exception ignored in sys.unraisablehook") and
+    # dropped, and when it landed before the timer's thread was made the command ran on. Both
+    # moments, forced: one interrupt, exit 130, the one line
+    p = subprocess.run([sys.executable, "-c", _CTRL_C_INSIDE_THE_HOOK, where], cwd=tmp_path, capture_output=True,
+                       text=True, timeout=60, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    assert (p.returncode, p.stdout, p.stderr) == (130, "", "mpbft: interrupted\n")
+
+
 @pytest.mark.slow
 def test_ctrl_c_stops_a_whole_robustness_set(tmp_path):
     out = tmp_path / "o"
