@@ -504,6 +504,21 @@ def test_a_ctrl_c_that_lands_as_a_hold_begins_or_ends_is_not_lost(monkeypatch):
         real(signal.SIGINT, before)
 
 
+#: what both scripts below run as `mpbft`'s command: their drop(), inside the command, then 5 s
+#: of running on unless interrupted
+_RUNS_ON_UNLESS_INTERRUPTED = """
+def command(argv):
+    drop()
+    t0 = time.monotonic()
+    while time.monotonic() - t0 < 5.0:
+        time.sleep(0.01)
+    print("ran on")
+    return 0
+
+cli._main = command
+sys.exit(cli.main([]))
+"""
+
 _CTRL_C_INSIDE_A_FINALIZER = """
 import gc, sys, time, weakref
 from mpbft_mj import cli
@@ -515,29 +530,25 @@ class Collected:
 class Watched:
     pass
 
-def command(argv):
+def drop():
     Collected()  # collected at once: Python drops what its __del__ raised
     watched = Watched()
     weakref.finalize(watched, lambda: (_ for _ in ()).throw(KeyboardInterrupt))
     del watched  # and what a weakref callback raised
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < 5.0:
-        time.sleep(0.01)
-    print("ran on")
-    return 0
+""" + _RUNS_ON_UNLESS_INTERRUPTED
 
-cli._main = command
-sys.exit(cli.main([]))
-"""
+
+def _interrupted_script(script: str, tmp_path, *args: str) -> tuple[int, str, str]:
+    p = subprocess.run([sys.executable, "-c", script, *args], cwd=tmp_path, capture_output=True, text=True,
+                       timeout=60, env={**os.environ, "PYTHONPATH": str(ROOT)})
+    return p.returncode, p.stdout, p.stderr
 
 
 def test_a_ctrl_c_that_python_would_drop_inside_a_finalizer_still_stops_the_command(tmp_path):
     # Found by Ctrl-C to a robustness set while it wrote its cases: the interrupt landed in Rerun's
     # RecordingStream.__del__ (then in a WeakSet callback), was printed as "Exception ignored" and
     # lost, and the set ran on to its end with exit 0 (3 to 4 times in 8 beside two busy loops)
-    p = subprocess.run([sys.executable, "-c", _CTRL_C_INSIDE_A_FINALIZER], cwd=tmp_path, capture_output=True,
-                       text=True, timeout=60, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    assert (p.returncode, p.stdout, p.stderr) == (130, "", "mpbft: interrupted\n")
+    assert _interrupted_script(_CTRL_C_INSIDE_A_FINALIZER, tmp_path) == (130, "", "mpbft: interrupted\n")
 
 
 _CTRL_C_INSIDE_THE_HOOK = """
@@ -561,17 +572,9 @@ class Collected:
     def __del__(self):
         raise KeyboardInterrupt
 
-def command(argv):
+def drop():
     Collected()
-    t0 = time.monotonic()
-    while time.monotonic() - t0 < 5.0:
-        time.sleep(0.01)
-    print("ran on")
-    return 0
-
-cli._main = command
-sys.exit(cli.main([]))
-"""
+""" + _RUNS_ON_UNLESS_INTERRUPTED
 
 
 @pytest.mark.parametrize("where", ["before", "after"])
@@ -581,9 +584,7 @@ def test_a_ctrl_c_that_lands_while_a_dropped_one_is_arranged_again_is_neither_lo
     # timer. Raised out of the hook it was printed ("Exception ignored in sys.unraisablehook") and
     # dropped, and when it landed before the timer's thread was made the command ran on. Both
     # moments, forced: one interrupt, exit 130, the one line
-    p = subprocess.run([sys.executable, "-c", _CTRL_C_INSIDE_THE_HOOK, where], cwd=tmp_path, capture_output=True,
-                       text=True, timeout=60, env={**os.environ, "PYTHONPATH": str(ROOT)})
-    assert (p.returncode, p.stdout, p.stderr) == (130, "", "mpbft: interrupted\n")
+    assert _interrupted_script(_CTRL_C_INSIDE_THE_HOOK, tmp_path, where) == (130, "", "mpbft: interrupted\n")
 
 
 @pytest.mark.slow
