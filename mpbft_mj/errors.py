@@ -49,3 +49,15 @@ class CompiledLawsError(MpbftError, RuntimeError):
 class Stopped(BaseException):
     """A run ended because another thread asked it to (a campaign stopping: Ctrl-C, an error in a
     batch beside it). Like ``KeyboardInterrupt``, not an error: ``except Exception`` lets it pass."""
+
+
+class InterruptedAfterWriting(KeyboardInterrupt):
+    """Ctrl-C that came while a flight test's result set was being written: held off until the set
+    was on disk, then raised with what was written, so that the caller can say where it is.
+    ``outcome`` is that set's :class:`~mpbft_mj.runner.FlightTestOutcome` (``outcome.result`` is
+    None for a partial set, whose ``outcome.error`` says why the flight stopped). Caught as a
+    ``KeyboardInterrupt`` by code that does not know it."""
+
+    def __init__(self, outcome) -> None:
+        super().__init__()
+        self.outcome = outcome

@@ -10,7 +10,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Callable
 
-from .errors import SimulationDiverged
+from .errors import InterruptedAfterWriting, SimulationDiverged
 from .files import deferred_interrupt, remove_results
 from .evaluation import evaluate
 from .evaluation.pitch_step import FlightTestResult, start_linear_responses
@@ -75,7 +75,10 @@ def run_flight_test(
     (:data:`RESULT_FILES`: a figure of another mode, or of a complete run, would otherwise be left
     beside the new set's files). A :class:`SimulationDiverged` or ``KeyboardInterrupt`` during the
     flight or the scoring is caught, the partial results are written (``metrics.json`` says
-    ``complete: false`` and why), and the exception is returned in ``error`` (not raised).
+    ``complete: false`` and why), and the exception is returned in ``error`` (not raised). A
+    Ctrl-C while a result set is written (or after it, as the helper processes are waited for) is
+    raised once the set is on disk, as :class:`~mpbft_mj.errors.InterruptedAfterWriting`, a
+    ``KeyboardInterrupt`` whose ``outcome`` is that set's.
     """
     from .gnc.guidance import check_reach
 
@@ -84,13 +87,23 @@ def run_flight_test(
     # must not hold a copy of the plotter's pipe, whose end of file stops the plotter)
     beside = _recording_beside(recording, out_dir) if flown is None else None
     plotter = Plotter.start() if plots else None
+    written = None  # once a result set is on disk, a Ctrl-C from here on says where it is
     try:
-        return _run_flight_test(scenario, out_dir, plots, recording, on_sample, flightgear, flown, progress, plotter,
-                                beside)
+        written = _run_flight_test(scenario, out_dir, plots, recording, on_sample, flightgear, flown, progress,
+                                   plotter, beside)
+    except InterruptedAfterWriting as exc:
+        written = exc.outcome
+        raise
     finally:
-        for child in (plotter, beside):
-            if child is not None:
-                child.close()
+        try:
+            for child in (plotter, beside):
+                if child is not None:
+                    child.close()
+        except KeyboardInterrupt as exc:  # waiting for a child that had done its part
+            if written is None:
+                raise
+            raise InterruptedAfterWriting(written) from exc
+    return written
 
 
 #: whether this process has had a recording encoded beside its flight (:func:`_recording_beside`)
@@ -169,30 +182,50 @@ def _run_flight_test(scenario: Scenario, out_dir: Path, plots: bool, recording: 
         if rec is not None:
             rec.close()
         raise
-    with deferred_interrupt():
-        try:
-            remove_results(out_dir, RESULT_FILES)
-            paths["trace"] = out_dir / "trace.csv"
-            csv_written = start_trace_csv(trace, paths["trace"])  # beside the plots and the recording
-            try:
-                drawing = plotter.draw(result, out_dir) if plotter is not None and plots else None
-                begun = rec.begin(trace) if rec is not None else None  # while the figures are drawn
-                drawn = drawing() if drawing is not None else None
-                paths.update(drawn if drawn is not None else _write_plots(result, out_dir, plots))
-                if rec is not None:
-                    rec.finish(trace, metrics_json=result.to_json(), metrics_markdown=report(result, fmt="github"),
-                               cross_check_png=paths.get(figure), software=software_versions(), begun=begun)
-            finally:
-                csv_written()
-                # Rerun's stream let go of here, with Ctrl-C held: its __del__ runs Python code, and an
-                # interrupt that landed there was printed as "Exception ignored" and lost
-                begun = None
-            paths["metrics"] = out_dir / "metrics.json"
-            write_json(result.to_json(), paths["metrics"])  # last: its presence means the set is whole
-        except BaseException:
-            if rec is not None:
-                rec.close()
+    return _held_write(lambda: _write_complete(trace, result, out_dir, paths, rec, plotter, plots, report, figure))
+
+
+def _held_write(write: Callable[[], FlightTestOutcome]) -> FlightTestOutcome:
+    """``write()`` (a result set) with Ctrl-C held off: one that came meanwhile is raised once the
+    set is on disk, as :class:`~mpbft_mj.errors.InterruptedAfterWriting` carrying what was written
+    (a plain ``KeyboardInterrupt`` said only "interrupted", though the set was whole)."""
+    written = None
+    try:
+        with deferred_interrupt():
+            written = write()
+    except KeyboardInterrupt as exc:
+        if written is None:  # raised by the writing itself: nothing whole to point to
             raise
+        raise InterruptedAfterWriting(written) from exc
+    return written
+
+
+def _write_complete(trace: Trace, result: Any, out_dir: Path, paths: dict[str, Path], rec: Any, plotter: Any,
+                    plots: bool, report: Callable[..., str], figure: str) -> FlightTestOutcome:
+    """The whole result set of a scored flight (the caller holds Ctrl-C off)."""
+    try:
+        remove_results(out_dir, RESULT_FILES)
+        paths["trace"] = out_dir / "trace.csv"
+        csv_written = start_trace_csv(trace, paths["trace"])  # beside the plots and the recording
+        try:
+            drawing = plotter.draw(result, out_dir) if plotter is not None and plots else None
+            begun = rec.begin(trace) if rec is not None else None  # while the figures are drawn
+            drawn = drawing() if drawing is not None else None
+            paths.update(drawn if drawn is not None else _write_plots(result, out_dir, plots))
+            if rec is not None:
+                rec.finish(trace, metrics_json=result.to_json(), metrics_markdown=report(result, fmt="github"),
+                           cross_check_png=paths.get(figure), software=software_versions(), begun=begun)
+        finally:
+            csv_written()
+            # Rerun's stream let go of here, with Ctrl-C held: its __del__ runs Python code, and an
+            # interrupt that landed there was printed as "Exception ignored" and lost
+            begun = None
+        paths["metrics"] = out_dir / "metrics.json"
+        write_json(result.to_json(), paths["metrics"])  # last: its presence means the set is whole
+    except BaseException:
+        if rec is not None:
+            rec.close()
+        raise
     return FlightTestOutcome(trace, result, paths, None)
 
 
@@ -211,7 +244,8 @@ def interrupted_before_flight(scenario: Scenario, out_dir: Path) -> tuple[Trace,
 def _write_incomplete(trace: Trace, exc: BaseException, out_dir: Path, paths: dict[str, Path],
                       rec: Any) -> FlightTestOutcome:
     """The result set of a run that stopped: trace.csv, run.rrd and a metrics.json that says so."""
-    with deferred_interrupt():
+
+    def write() -> FlightTestOutcome:
         remove_results(out_dir, RESULT_FILES)
         paths["trace"] = out_dir / "trace.csv"
         paths["metrics"] = out_dir / "metrics.json"
@@ -221,7 +255,9 @@ def _write_incomplete(trace: Trace, exc: BaseException, out_dir: Path, paths: di
             rec.finish(trace, metrics_json=summary, metrics_markdown=None, cross_check_png=None,
                        software=software_versions())
         write_json(summary, paths["metrics"])
-    return FlightTestOutcome(trace, None, paths, exc)
+        return FlightTestOutcome(trace, None, paths, exc)
+
+    return _held_write(write)
 
 
 class Plotter:

@@ -302,8 +302,10 @@ def test_ctrl_c_during_a_flight_test_leaves_a_consistent_set(tmp_path, delay_s):
             assert "KeyboardInterrupt" in metrics["stop_reason"] and rows == metrics["samples_recorded"] <= 60001
             # the whole trace only when the flight had ended and the scoring was interrupted
             assert rows < 60001 or "while scoring" in metrics["stop_reason"]
-        else:  # Ctrl-C came while the whole set was being written: it was finished first
+            assert f"mpbft: interrupted; partial results in {out}" in err, err
+        else:  # Ctrl-C came while the whole set was being written: it was finished first, and said so
             assert rows == 60001
+            assert f"mpbft: interrupted; the results were complete and are in {out}/" in err, err
         if rows == 0:  # before the flight began (a busy machine still importing): nothing else to hold
             assert "before the flight started" in metrics["stop_reason"]
             return
@@ -745,6 +747,115 @@ def test_an_interrupt_while_the_run_is_set_up_still_writes_the_set(tmp_path, mon
     import mujoco
 
     assert mujoco.get_mjcb_control() is None and mujoco.get_mjcb_passive() is None
+
+
+def _ctrl_c_while(monkeypatch, owner, name, when=lambda *args: True):
+    """``owner.name`` sends this process a Ctrl-C each time it is called (where ``when(*args)``),
+    then does its work."""
+    real = getattr(owner, name)
+
+    def interrupted(*args, **kwargs):
+        if when(*args):
+            os.kill(os.getpid(), signal.SIGINT)
+        return real(*args, **kwargs)
+
+    monkeypatch.setattr(owner, name, interrupted)
+
+
+@pytest.mark.parametrize("moment", ["metrics.json written", "figures' process closed"])
+def test_a_ctrl_c_that_came_as_the_set_was_finished_names_the_whole_set(tmp_path, capsys, monkeypatch, moment):
+    """A Ctrl-C while the result set is written is held off until the set is whole (found by sending
+    SIGINT at random instants: 14 of 25 late ones): the command then exits 130 and says the set is
+    complete and where, not a bare "interrupted" that reads as if it were lost. The same after the
+    set, as the figures' process is waited for."""
+    from mpbft_mj import runner
+
+    if moment == "metrics.json written":  # inside the held write: delivered when the set is whole
+        _ctrl_c_while(monkeypatch, runner, "write_json", lambda doc, path: path.name == "metrics.json")
+    else:  # after it, not held: the wait for the figures' process to exit
+        _ctrl_c_while(monkeypatch, runner.Plotter, "close")
+    out = tmp_path / "o"
+    assert main(["flight-test", "--duration", "2", "--out", str(out)]) == 130
+    captured = capsys.readouterr()
+    assert captured.err.strip() == f"mpbft: interrupted; the results were complete and are in {out}/"
+    assert "results in" not in captured.out  # no report: the command stopped where it was asked to
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["complete"] is True
+    assert sorted(p.name for p in out.iterdir()) == ["error_control.png", "metrics.json", "pitch.png", "run.rrd",
+                                                     "trace.csv"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler  # put back
+
+
+def test_a_ctrl_c_as_a_partial_set_is_written_names_it_and_json_still_prints_it(tmp_path, capsys, monkeypatch):
+    """A first Ctrl-C stops the flight; a second one while its partial set is written is held off
+    until that set is whole; the command says where the partial set is, and ``--json`` prints it."""
+    from mpbft_mj import engine, runner
+
+    real_run, real_write_json = engine.Flight.run, runner.write_json
+
+    def run_then_interrupted(self):  # the engine's own way to stop on a Ctrl-C: the trace so far attached
+        trace = real_run(self)
+        trace.complete, trace.stop_reason = False, "KeyboardInterrupt"
+        exc = KeyboardInterrupt()
+        exc.trace = trace
+        raise exc
+
+    monkeypatch.setattr(engine.Flight, "run", run_then_interrupted)
+    _ctrl_c_while(monkeypatch, runner, "write_json", lambda doc, path: path.name == "metrics.json")
+    out = tmp_path / "o"
+    assert main(["flight-test", "--duration", "2", "--out", str(out), "--json"]) == 130
+    captured = capsys.readouterr()
+    assert captured.err.strip() == f"mpbft: interrupted; partial results in {out}"
+    assert json.loads(captured.out)["complete"] is False
+    assert json.loads((out / "metrics.json").read_text())["complete"] is False
+
+    # a sample re-flown alone: the same (it printed "flight stopped: " and exited 0)
+    monkeypatch.setattr(runner, "write_json", real_write_json)
+    f = tmp_path / "mc.toml"
+    f.write_text("[simulation]\nduration_s = 2.0\n[[dispersion]]\nparameter = \"vehicle.inertia_yy_kg_m2\"\n"
+                 "distribution = \"normal\"\nmean = 4250.0\nstd = 200.0\n")
+    assert main(["monte-carlo", "--config", str(f), "--runs", "2", "--out", str(tmp_path / "mc"),
+                 "--rerun-sample", "1"]) == 130
+    captured = capsys.readouterr()
+    assert captured.err.strip() == f"mpbft: interrupted; partial results in {tmp_path / 'mc' / 'sample-1'}"
+    assert "flight stopped" not in captured.out and "results in" not in captured.out
+
+
+def test_a_ctrl_c_as_the_run_begins_names_the_folder_it_wrote(tmp_path, capsys, monkeypatch):
+    """A Ctrl-C between the folder's creation and the run's start: the folder gets the set of a run
+    that had not started, and the one line names it (it said a bare "interrupted")."""
+    from mpbft_mj import runner
+
+    def cut_short(*args, **kwargs):
+        raise KeyboardInterrupt
+
+    monkeypatch.setattr(runner, "run_flight_test", cut_short)
+    out = tmp_path / "o"
+    assert main(["flight-test", "--out", str(out), "--json"]) == 130
+    captured = capsys.readouterr()
+    assert captured.err.strip() == f"mpbft: interrupted; partial results in {out}"
+    assert "before the flight started" in json.loads(captured.out)["stop_reason"]
+    assert sorted(p.name for p in out.iterdir()) == ["metrics.json", "trace.csv"]
+
+
+def test_a_ctrl_c_as_a_robustness_case_is_written_lists_that_case(tmp_path, monkeypatch):
+    """The set stops at the case whose files a Ctrl-C came during; those files were finished first,
+    so the set's summary lists that case with its scores (before, its folder was whole but the
+    summary left it out)."""
+    from mpbft_mj import runner
+    from mpbft_mj.campaigns import robustness as rb
+    from mpbft_mj.config import Scenario
+
+    base = Scenario().with_values({"simulation.duration_s": 2.0})
+    cases = [rb.Case("first", base), rb.Case("second", base.with_values({"controller.kp": 14.0}))]
+    second = str(tmp_path / "second" / "metrics.json")
+    _ctrl_c_while(monkeypatch, runner, "write_json", lambda doc, path: str(path) == second)
+    results = []
+    with pytest.raises(KeyboardInterrupt):
+        rb.run_cases(cases, tmp_path, recordings=False, into=results)
+    assert [r.case.name for r in results] == ["first", "second"]
+    assert all(r.result is not None and r.error is None for r in results)
+    assert json.loads((tmp_path / "second" / "metrics.json").read_text())["complete"] is True
 
 
 def test_a_long_trace_csv_written_beside_the_plots_is_the_same_file(tmp_path, monkeypatch):

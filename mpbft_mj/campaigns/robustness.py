@@ -26,13 +26,14 @@ from typing import Any, Mapping
 import numpy as np
 
 from .. import linear
-from ..errors import ConfigError, LinkError
+from ..errors import ConfigError, InterruptedAfterWriting, LinkError
 from ..files import save_figure
 from ..evaluation.pitch_step import FlightTestResult
 from ..sinks.report import write_json
 from ..evaluation.metrics import time_into_band
 from ..config import Disturbance, Scenario, brief, parse_disturbances, read_toml
 from ..runner import RecordingOptions, run_flight_test
+from ..trace import Trace
 
 
 
@@ -202,6 +203,19 @@ def disturbance_scores(result: FlightTestResult, undisturbed_theta_rad: np.ndarr
     }
 
 
+def _case_result(case: Case, outcome: Any, calm: Trace | None) -> CaseResult:
+    """What a case's written flight test (``outcome``) scores as; ``calm``: its undisturbed twin's
+    trace, for a disturbed case's recovery scores."""
+    poles = _poles(case.scenario)
+    if outcome.result is None:
+        return CaseResult(case, None, poles, None, error=str(outcome.error) or type(outcome.error).__name__,
+                          partial=outcome.trace, paths=outcome.paths)
+    dist = None
+    if case.scenario.disturbances and calm is not None and calm.complete:  # else nothing to score against
+        dist = disturbance_scores(outcome.result, calm.theta_rad)
+    return CaseResult(case, outcome.result, poles, dist, paths=outcome.paths)
+
+
 def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
               into: list[CaseResult] | None = None, progress: bool | None = None) -> list[CaseResult]:
     """Fly every case into ``out_dir/<case>/`` and score it. Results are appended to ``into`` (a
@@ -250,23 +264,15 @@ def run_cases(cases: list[Case], out_dir: Path, *, recordings: bool = True,
     calm = {i: traces[len(cases) + j] for j, i in enumerate(calm_of) if len(cases) + j < len(traces)}
     for i, case in enumerate(cases[:len(traces)]):
         folder = prepare_out_dir(out_dir / case.slug, overwrite=True)  # the set's own folder, refused or not above
-        poles = _poles(case.scenario)
-        outcome = run_flight_test(case.scenario, folder, plots=False, recording=RecordingOptions(enabled=recordings),
-                                  flown=traces[i])
-        if outcome.result is None:
-            results.append(CaseResult(case, None, poles, None, error=str(outcome.error) or type(outcome.error).__name__,
-                                      partial=outcome.trace,
-                                      paths=outcome.paths))
-            if isinstance(outcome.error, KeyboardInterrupt):
-                raise KeyboardInterrupt
-            continue
-        dist = None
-        if case.scenario.disturbances:
-            if i not in calm or not calm[i].complete:  # the calm twin stopped or was not flown: nothing to score against
-                results.append(CaseResult(case, outcome.result, poles, None, paths=outcome.paths))
-                continue
-            dist = disturbance_scores(outcome.result, calm[i].theta_rad)
-        results.append(CaseResult(case, outcome.result, poles, dist, paths=outcome.paths))
+        try:
+            outcome = run_flight_test(case.scenario, folder, plots=False,
+                                      recording=RecordingOptions(enabled=recordings), flown=traces[i])
+        except InterruptedAfterWriting as exc:  # Ctrl-C as its files were written: they are whole, and listed
+            results.append(_case_result(case, exc.outcome, calm.get(i)))
+            raise
+        results.append(_case_result(case, outcome, calm.get(i)))
+        if outcome.result is None and isinstance(outcome.error, KeyboardInterrupt):
+            raise KeyboardInterrupt
     if silent is not None:
         raise silent
     return results

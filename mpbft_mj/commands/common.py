@@ -205,3 +205,11 @@ def _one_line(exc: BaseException) -> str:
     """An error's text on one line (at most about 600 characters)."""
     text = " ".join(str(exc).split())
     return text if len(text) <= 600 else text[:580] + " ..."
+
+
+def _interrupted_with_results(whole: bool, out_dir) -> int:
+    """A flight test's Ctrl-C on stderr, naming the folder of the set it left (whole: it came as the
+    set was written, which was finished first; else partial); the exit code."""
+    where = f"the results were complete and are in {out_dir}/" if whole else f"partial results in {out_dir}"
+    print(f"mpbft: interrupted; {where}", file=sys.stderr)
+    return EXIT_INTERRUPTED

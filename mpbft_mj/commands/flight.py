@@ -11,9 +11,9 @@ from pathlib import Path
 from typing import Any
 
 from ..config import INTEGRATORS
-from ..errors import ConfigError
-from .common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_REQUIREMENTS, _add_flightgear_args,
-                     _add_scenario_args, _add_sil_args, _float, _load_scenario, _one_line)
+from ..errors import ConfigError, InterruptedAfterWriting
+from .common import (EXIT_FAILED, EXIT_OK, EXIT_REQUIREMENTS, _add_flightgear_args,
+                     _add_scenario_args, _add_sil_args, _float, _interrupted_with_results, _load_scenario, _one_line)
 
 
 def cmd_flight_test(args: argparse.Namespace) -> int:
@@ -48,6 +48,7 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
         # the Rerun SDK (about 0.3 s of imports) before the folder exists, so that a Ctrl-C meanwhile
         # is not lost in an import (encoded beside the flight, the recording imports it in its own process)
         from ..sinks import rerun_sink  # noqa: F401
+    out_dir = None
     try:
         out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)  # refused before flying
         outcome = run_flight_test(
@@ -55,14 +56,12 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
             recording=recording, flightgear=stream,
             progress=True if args.progress else None,
         )
+    except InterruptedAfterWriting as exc:  # Ctrl-C while the set was written: it was finished first
+        if args.json:
+            print(exc.outcome.paths["metrics"].read_text(encoding="utf-8"), end="")
+        return _interrupted_with_results(exc.outcome.result is not None, out_dir)
     except KeyboardInterrupt:
-        # Ctrl-C in the instant between creating the folder and starting the run: say so there too
-        from ..runner import interrupted_before_flight
-
-        folder = Path(args.out) if args.out else None
-        if folder is not None and folder.is_dir() and not (folder / "metrics.json").exists():
-            interrupted_before_flight(scenario, folder)
-        raise
+        return _interrupted_before_the_run(args, scenario, out_dir)
     finally:
         if stream is not None:
             stream.close()
@@ -71,8 +70,7 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
         if args.json:  # a JSON document whatever happened: the incomplete metrics.json
             print(outcome.paths["metrics"].read_text(encoding="utf-8"), end="")
         if isinstance(outcome.error, KeyboardInterrupt):
-            print(f"mpbft: interrupted; partial results in {out_dir}", file=sys.stderr)
-            return EXIT_INTERRUPTED
+            return _interrupted_with_results(False, out_dir)
         print(f"mpbft: flight stopped: {_one_line(outcome.error)}; partial results in {out_dir}", file=sys.stderr)
         return EXIT_FAILED
     result = outcome.result
@@ -92,6 +90,21 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
     if args.check and not passed:
         return EXIT_REQUIREMENTS
     return EXIT_OK
+
+
+def _interrupted_before_the_run(args: argparse.Namespace, scenario: Any, out_dir: Path | None) -> int:
+    """Ctrl-C in the instant between creating the folder and starting the run: the folder gets the
+    set of a run that had not started, and the one line names it (raised again where no folder is
+    known yet, or where it holds an earlier set that the run had not yet replaced)."""
+    from ..runner import interrupted_before_flight
+
+    folder = out_dir if out_dir is not None else Path(args.out) if args.out else None
+    if folder is None or not folder.is_dir() or (folder / "metrics.json").exists():
+        raise KeyboardInterrupt
+    _empty, paths = interrupted_before_flight(scenario, folder)
+    if args.json:
+        print(paths["metrics"].read_text(encoding="utf-8"), end="")
+    return _interrupted_with_results(False, folder)
 
 
 def cmd_replay(args: argparse.Namespace) -> int:

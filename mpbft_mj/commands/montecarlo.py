@@ -11,9 +11,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from ..errors import ConfigError, LinkError
+from ..errors import ConfigError, InterruptedAfterWriting, LinkError
 from .common import (EXIT_FAILED, EXIT_INTERRUPTED, EXIT_OK, EXIT_REQUIREMENTS, _add_strict_arg, _file_values, _inert,
-                     _positive_float)
+                     _interrupted_with_results, _positive_float)
 
 
 def _campaign(args: argparse.Namespace):
@@ -220,7 +220,12 @@ def _rerun_sample(args: argparse.Namespace, campaign, sil_client: str | None) ->
         except LinkError as exc:
             raise LinkError(f"{exc} ({_sil_help(addresses, clients)})") from None
         write_json(row, out_dir / "row.json")
-        outcome = run_flight_test(scenario.replace(name=f"sample-{k}"), out_dir)
+        try:
+            outcome = run_flight_test(scenario.replace(name=f"sample-{k}"), out_dir)
+        except InterruptedAfterWriting as exc:  # Ctrl-C as its set was written: finished first
+            return _interrupted_with_results(exc.outcome.result is not None, out_dir)
+    if isinstance(outcome.error, KeyboardInterrupt):  # not "flight stopped: " and exit 0
+        return _interrupted_with_results(False, out_dir)
     print(f"sample {k} of seed {campaign.seed}: " + ", ".join(f"{p} = {v:.6g}" for p, v in values.items()))
     if outcome.result is None:
         print(f"flight stopped: {outcome.error}")
