@@ -1,5 +1,6 @@
 """Ctrl-C held off where it must not land: while a result set is written (so it is written whole),
-over a fork (where Python's at-fork handlers would print it as ignored and lose it), and while
+over a fork (where Python's at-fork handlers would print it as ignored and lose it), over a heavy
+import that may be cut short inside a C extension (:func:`import_whole`), and while
 numba compiles or loads a law (:class:`HeldWhileLocked`: inside llvmlite's ctypes callbacks it
 would be lost too). Standard library only: the compiled laws' toolchain and the sinks both use it."""
 
@@ -71,6 +72,23 @@ def deferred_interrupt() -> Iterator[None]:
     finally:
         handler = held.let_go()
     _deliver(handler)
+
+
+def import_whole(name: str):
+    """The module ``name``, imported with Ctrl-C held off over its import when it is not loaded yet
+    (:func:`deferred_interrupt`; the Ctrl-C is raised once the import is done). A ``KeyboardInterrupt``
+    inside a C extension's initialisation comes out as ``ImportError: initialization failed``, which
+    no Ctrl-C handler catches: a robustness set stopped in python-control's import (matplotlib's
+    ``_path``) left no ``robustness.json``."""
+    import importlib
+    import sys
+
+    module = sys.modules.get(name)
+    if module is not None:
+        return module
+    with deferred_interrupt():
+        module = importlib.import_module(name)
+    return module
 
 
 class HeldWhileLocked:

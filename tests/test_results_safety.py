@@ -400,6 +400,32 @@ def test_a_ctrl_c_held_over_a_fork_inside_a_result_sets_writing_waits_for_the_wh
     assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
 
 
+def test_a_ctrl_c_during_a_heavy_import_is_raised_once_the_module_is_whole(tmp_path, monkeypatch):
+    """Cut short inside a C extension's initialisation, an import raises ``ImportError:
+    initialization failed`` that no Ctrl-C handler catches: a robustness set stopped in python-control's
+    import (found by SIGINT at random instants: 6 of 16) said only "interrupted" and left no
+    robustness.json. import_whole holds the Ctrl-C over the import and raises it after; the
+    linear reference's lazy names are imported through it."""
+    import importlib
+
+    from mpbft_mj import interrupts, linear
+
+    (tmp_path / "slow_heavy_module.py").write_text(
+        "import os, signal, time\nos.kill(os.getpid(), signal.SIGINT)\ntime.sleep(0.05)\nWHOLE = True\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    monkeypatch.delitem(sys.modules, "slow_heavy_module", raising=False)
+    with pytest.raises(KeyboardInterrupt):
+        interrupts.import_whole("slow_heavy_module")
+    assert sys.modules["slow_heavy_module"].WHOLE is True  # imported to its end, then raised
+    assert interrupts.import_whole("slow_heavy_module") is sys.modules["slow_heavy_module"]
+    assert signal.getsignal(signal.SIGINT) is signal.default_int_handler
+
+    imported = []
+    monkeypatch.setattr(interrupts, "import_whole", lambda name: imported.append(name) or importlib.import_module(name))
+    assert linear.margins is not None  # a name of linear.model (names, unlike submodules, are never cached)
+    assert imported == ["mpbft_mj.linear.model"]
+
+
 def test_a_lock_that_holds_ctrl_c_delivers_it_once_released_and_is_never_left_held():
     import threading
 

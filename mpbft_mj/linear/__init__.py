@@ -24,15 +24,17 @@ __all__ = ["LinearResponse", "PoleSummary", "has_continuous_loop", "has_linear_l
 
 
 def __getattr__(name: str) -> Any:
-    """A name of :mod:`.model` (python-control's loops), imported on first use."""
-    import importlib
+    """A name of :mod:`.model` (python-control's loops), imported on first use, with Ctrl-C held
+    off over the import (:func:`mpbft_mj.interrupts.import_whole`: cut short inside one of its C
+    extensions, it was an ``ImportError`` no Ctrl-C handler caught)."""
+    from ..interrupts import import_whole
 
     if name in _SUBMODULES:  # the submodules themselves (``from .linear import cache``)
-        return importlib.import_module(f"{__name__}.{name}")
+        return import_whole(f"{__name__}.{name}")
     if name.startswith("__"):
         raise AttributeError(name)
     for where in ("model", "summary", "routh"):
-        value = getattr(importlib.import_module(f"{__name__}.{where}"), name, _MISSING)
+        value = getattr(import_whole(f"{__name__}.{where}"), name, _MISSING)
         if value is not _MISSING:
             return value
     raise AttributeError(f"module 'mpbft_mj.linear' has no attribute {name!r}")
