@@ -209,3 +209,32 @@ def test_the_simulator_does_not_import_rerun():
     code = "import sys, mpbft_mj.engine, mpbft_mj.evaluation.pitch_step, mpbft_mj.runner; print('rerun' in sys.modules)"
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
     assert out.strip() == "False"
+
+
+def test_replay_reads_a_recording_without_importing_pandas(flown):
+    """pyarrow's ``to_numpy`` imports pandas (0.3 s) inside a shim that dropped a Ctrl-C landing in
+    that import: ``mpbft replay`` ran on to exit 0 (SIGINT at random instants: 9 of 30). The
+    replay reads the columns from their buffers instead; the same series as ``to_numpy`` gives."""
+    import subprocess
+    import sys
+
+    code = ("import sys; from mpbft_mj.sinks.rerun_replay import read_recording; "
+            f"f = read_recording({str(flown[0] / 'run.rrd')!r}); print(len(f.t_s), 'pandas' in sys.modules)")
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True).stdout
+    assert out.split() == [str(len(read_recording(flown[0] / "run.rrd").t_s)), "False"]
+
+
+@pytest.mark.parametrize("values, arrow_type", [([1.5, -2.25, 3.0, 4.75, 5.0], "float64"),
+                                                ([1.5, -2.25, 3.0, 4.75, 5.0], "float32"),
+                                                ([7, -3, 2**40, 0, 9], "int64"), ([7, 3, 250, 0, 9], "uint8"),
+                                                ([1.0, None, 3.0, 4.0, 5.0], "float64")])
+def test_recorded_columns_read_from_their_buffers_equal_pyarrows_own_conversion(values, arrow_type):
+    import pyarrow as pa
+
+    from mpbft_mj.sinks.rerun_replay import _numbers
+
+    arr = pa.array(values, type=getattr(pa, arrow_type)())
+    for piece in (arr, arr.slice(1), arr.slice(2, 2)):  # an offset into the buffer, as a flattened list has
+        ours, theirs = _numbers(piece), piece.to_numpy(zero_copy_only=False)
+        assert ours.dtype == theirs.dtype and np.array_equal(ours, theirs, equal_nan=True)
+        assert ours.flags.writeable  # a copy, not a read-only view of Arrow's memory

@@ -65,7 +65,23 @@ def _floats(arr: pa.Array) -> np.ndarray:
     """All leaf values of a (nested) list array, as float64."""
     while pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type) or pa.types.is_large_list(arr.type):
         arr = arr.flatten()
-    return arr.to_numpy(zero_copy_only=False).astype(float)
+    return _numbers(arr).astype(float)
+
+
+def _numbers(arr: pa.Array) -> np.ndarray:
+    """A numeric Arrow array's values in numpy. Read straight from its buffer where it is integer
+    or floating and has no nulls (every recording this package writes): pyarrow's ``to_numpy``
+    imports pandas (0.3 s here) inside a shim that drops a Ctrl-C landing in that import (the
+    replay then ran on to exit 0). Anything else goes to ``to_numpy``, with the import held."""
+    kind = "f" if pa.types.is_floating(arr.type) else "i" if pa.types.is_signed_integer(arr.type) else (
+        "u" if pa.types.is_unsigned_integer(arr.type) else None)
+    if kind is not None and arr.null_count == 0:
+        dtype = np.dtype(f"{kind}{arr.type.bit_width // 8}")
+        return np.frombuffer(arr.buffers()[1], dtype=dtype, count=len(arr), offset=arr.offset * dtype.itemsize).copy()
+    from ..interrupts import import_whole
+
+    import_whole("pandas")  # what to_numpy imports, whole
+    return arr.to_numpy(zero_copy_only=False)
 
 
 def read_recording(path: str | Path) -> RecordedFlight:
@@ -141,7 +157,7 @@ def _sort_chunks(chunks: list) -> tuple[dict, list, dict]:
         times = _column(batch, TIMELINE)
         if times is None:
             continue
-        t_ns = times.cast(pa.int64()).to_numpy(zero_copy_only=False)
+        t_ns = _numbers(times.cast(pa.int64()))
         values = _column(batch, "Scalars:scalars")
         if values is not None:
             scalars.setdefault(entity, []).append((t_ns, _floats(values)))
