@@ -116,3 +116,18 @@ def test_linear_plots_draws_bode_root_locus_nyquist_and_step(tmp_path, capsys):
     # a law without a continuous loop: one line, exit 2
     assert main(["linear", "--plots", "--set", "controller.type=python", "--set", "controller.python_class=math:x",
                  "--out", str(tmp_path / "o2")]) == 2
+
+
+def test_an_unstable_loops_response_overflows_quietly_and_says_so_in_its_values(capfd):
+    """Gains the validation accepts (kp = 1e9) make a loop whose linear response passes float64's
+    range within the run (sampled at 1 kHz, it is unstable): it is inf or nan from there on, as the
+    recursion gives, and numpy's
+    overflow warnings (four multi-line ones on a flight test's stderr) are not printed."""
+    import warnings
+
+    s = scenario_with(controller={"kp": 1e9}, simulation={"duration_s": 4.0})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        response = linear.response(s, sampled_data=True)
+    assert np.isfinite(response.theta_rad[0]) and not np.all(np.isfinite(response.theta_rad))
+    assert capfd.readouterr().err == ""

@@ -447,9 +447,12 @@ def roll_response(scenario: Scenario, *, sampled_data: bool, t_s: np.ndarray | N
 
 
 def _respond(loop: control.StateSpace, u_in: np.ndarray, x0: np.ndarray, t_s: np.ndarray) -> LinearResponse:
-    """A discrete loop with outputs ``theta, q, delta`` driven from ``x0`` by ``u_in``."""
-    x = _simulate_discrete(loop, u_in, x0)
-    y = loop.C @ x + loop.D @ u_in
+    """A discrete loop with outputs ``theta, q, delta`` driven from ``x0`` by ``u_in``. An unstable
+    loop's response grows without bound: past float64's range it is inf or nan, the true answer
+    in floating point, without numpy's overflow warnings on the user's terminal."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        x = _simulate_discrete(loop, u_in, x0)
+        y = loop.C @ x + loop.D @ u_in
     return LinearResponse(t_s=t_s, theta_rad=y[0], q_rad_s=y[1], u_rad=y[2])
 
 
