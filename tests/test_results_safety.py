@@ -791,7 +791,7 @@ def _ctrl_c_while(monkeypatch, owner, name, when=lambda *args: True):
 @pytest.mark.parametrize("moment", ["metrics.json written", "figures' process closed"])
 def test_a_ctrl_c_that_came_as_the_set_was_finished_names_the_whole_set(tmp_path, capsys, monkeypatch, moment):
     """A Ctrl-C while the result set is written is held off until the set is whole (found by sending
-    SIGINT at random instants: 14 of 25 late ones): the command then exits 130 and says the set is
+    SIGINT at random instants: 15 of 25 late ones): the command then exits 130 and says the set is
     complete and where, not a bare "interrupted" that reads as if it were lost. The same after the
     set, as the figures' process is waited for."""
     from mpbft_mj import runner
