@@ -48,7 +48,7 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
         # the Rerun SDK (about 0.3 s of imports) before the folder exists, so that a Ctrl-C meanwhile
         # is not lost in an import (encoded beside the flight, the recording imports it in its own process)
         from ..sinks import rerun_sink  # noqa: F401
-    out_dir = None
+    out_dir, interrupted = None, False
     try:
         out_dir = prepare_out_dir(args.out, overwrite=args.overwrite)  # refused before flying
         outcome = run_flight_test(
@@ -57,20 +57,18 @@ def cmd_flight_test(args: argparse.Namespace) -> int:
             progress=True if args.progress else None,
         )
     except InterruptedAfterWriting as exc:  # Ctrl-C while the set was written: it was finished first
-        if args.json:
-            print(exc.outcome.paths["metrics"].read_text(encoding="utf-8"), end="")
-        return _interrupted_with_results(exc.outcome.result is not None, out_dir)
+        outcome, interrupted = exc.outcome, True
     except KeyboardInterrupt:
         return _interrupted_before_the_run(args, scenario, out_dir)
     finally:
         if stream is not None:
             stream.close()
             print(stream.stats.summary(), file=sys.stderr)
-    if outcome.error is not None:
-        if args.json:  # a JSON document whatever happened: the incomplete metrics.json
+    if interrupted or outcome.error is not None:
+        if args.json:  # a JSON document whatever happened: the metrics.json written (incomplete, or whole)
             print(outcome.paths["metrics"].read_text(encoding="utf-8"), end="")
-        if isinstance(outcome.error, KeyboardInterrupt):
-            return _interrupted_with_results(False, out_dir)
+        if interrupted or isinstance(outcome.error, KeyboardInterrupt):
+            return _interrupted_with_results(outcome.result is not None, out_dir)
         print(f"mpbft: flight stopped: {_one_line(outcome.error)}; partial results in {out_dir}", file=sys.stderr)
         return EXIT_FAILED
     result = outcome.result

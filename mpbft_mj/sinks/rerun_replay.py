@@ -65,7 +65,7 @@ def _floats(arr: pa.Array) -> np.ndarray:
     """All leaf values of a (nested) list array, as float64."""
     while pa.types.is_list(arr.type) or pa.types.is_fixed_size_list(arr.type) or pa.types.is_large_list(arr.type):
         arr = arr.flatten()
-    return _numbers(arr).astype(float)
+    return _numbers(arr).astype(float, copy=False)  # already this function's own array
 
 
 def _numbers(arr: pa.Array) -> np.ndarray:
