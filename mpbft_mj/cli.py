@@ -35,9 +35,23 @@ def run() -> int:
     (``MUJOCO_GL=disable`` unless it is set): the package renders nothing with MuJoCo, and the
     default context's library, GLFW, starts a second Python interpreter at every ``import mujoco``
     to read its version (about 50 ms, and a Ctrl-C that lands in that interpreter's start-up prints
-    its traceback)."""
+    its traceback).
+
+    Once :func:`main` has returned, Ctrl-C is ignored: the command has ended and its exit code is
+    decided. In Python's exit work that follows (atexit callbacks, finalizers, 0.1-0.9 s here) a
+    Ctrl-C printed "Exception ignored in atexit callback" with a traceback, or killed the process
+    with SIGINT instead of the exit code."""
+    import signal
+
     os.environ.setdefault("MUJOCO_GL", "disable")
-    return main()
+    try:
+        code = main()
+    except KeyboardInterrupt:  # in the instant main() put Python's own handler back
+        print("mpbft: interrupted", file=sys.stderr)
+        code = EXIT_INTERRUPTED
+    finally:  # also after --help, --version or a usage error (SystemExit)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+    return code
 
 
 #: the times (monotonic, s) of the Ctrl-Cs :func:`main` has seen in the command it runs

@@ -1002,3 +1002,25 @@ def test_the_program_renders_nothing_with_mujoco(monkeypatch):
     monkeypatch.setenv("MUJOCO_GL", "egl")
     assert cli.run() == 0
     assert seen == ["disable", "egl"]
+
+
+def test_a_ctrl_c_in_the_programs_exit_work_changes_nothing(tmp_path):
+    """After the command has ended (its output printed, its exit code decided) Python runs its
+    atexit callbacks: a Ctrl-C there printed "Exception ignored in atexit callback" with a
+    traceback (found by SIGINT at random instants: 1 of 12 late ones), or killed the process with
+    SIGINT (exit -2). The program ignores Ctrl-C once main() has returned."""
+    code = ("import atexit, os, signal, sys, time\n"
+            "from mpbft_mj import cli\n"
+            "def late():\n"
+            "    os.kill(os.getpid(), signal.SIGINT)\n"
+            "    time.sleep(0.2)\n"
+            "    print('exit work done', file=sys.stderr)\n"
+            "atexit.register(late)\n"
+            "sys.argv = ['mpbft', *sys.argv[1:]]\n"
+            "sys.exit(cli.run())\n")
+    env = {**os.environ, "PYTHONPATH": str(ROOT)}
+    for args in (["flightgear-command"], ["--version"]):
+        p = subprocess.run([sys.executable, "-c", code, *args], cwd=tmp_path, env=env, capture_output=True,
+                           text=True, timeout=120)
+        assert p.returncode == 0 and p.stderr.strip().endswith("exit work done"), (args, p.returncode, p.stderr)
+        assert "Traceback" not in p.stderr and "Exception ignored" not in p.stderr, p.stderr
